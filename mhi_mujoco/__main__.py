@@ -1,0 +1,5 @@
+import sys
+
+from mhi_mujoco.cli import main
+
+sys.exit(main())

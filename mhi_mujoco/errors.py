@@ -1,0 +1,25 @@
+"""The project's exceptions: one root, subclasses a caller may want to catch apart."""
+
+
+class MhiError(Exception):
+    """Root of every error mhi-mujoco raises on purpose.
+
+    The message is one line: what was wrong, the value seen, and what is accepted.
+    The CLI prints it as it is and exits non-zero.
+    """
+
+
+class ScenarioError(MhiError):
+    """A scenario file, a `--set` override or a configuration value is invalid."""
+
+
+class ModelError(MhiError):
+    """The MJCF model is missing, unreadable, or lacks a name the engine needs."""
+
+
+class SimulationError(MhiError):
+    """The simulation diverged (NaN or Inf in the state, or a MuJoCo warning)."""
+
+
+class OutputError(MhiError):
+    """An output folder or file cannot be written."""

@@ -1,0 +1,148 @@
+"""Finding, loading and reading the MHI's MJCF model.
+
+The engine addresses the model only through the names listed at the top of
+``models/mhi.xml``; :class:`MhiLayout` turns them into indices once, and says which
+name is missing if a model lacks one.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+from mhi_mujoco.errors import ModelError
+
+DEFAULT_MODEL = "mhi.xml"
+
+_PACKAGE_DIR = Path(__file__).resolve().parent
+# In a wheel the models are packaged beside the code; in a source checkout they sit
+# at the repository's top level.
+_MODELS_DIRS = (_PACKAGE_DIR / "models", _PACKAGE_DIR.parent / "models")
+
+
+def models_dir() -> Path:
+    """The folder holding the bundled models."""
+    for folder in _MODELS_DIRS:
+        if folder.is_dir():
+            return folder
+    raise ModelError(f"no models folder found (looked in {', '.join(map(str, _MODELS_DIRS))})")
+
+
+def resolve_model_path(name: str, relative_to: Path | None = None) -> Path:
+    """Resolve a scenario's ``model``: relative to the scenario file, else a bundled model.
+
+    Args:
+      name: the ``model`` value, a path or a file name of the models folder.
+      relative_to: folder of the scenario file, if any.
+
+    Raises:
+      ModelError: naming the path tried when no such file exists.
+    """
+    path = Path(name)
+    candidates = [path] if path.is_absolute() else []
+    if not path.is_absolute():
+        if relative_to is not None:
+            candidates.append(relative_to / path)
+        candidates.append(models_dir() / path)
+    for candidate in candidates:
+        if candidate.is_file():
+            return candidate
+    tried = ", ".join(str(c) for c in candidates)
+    raise ModelError(f"model = {name!r}: no such file (tried {tried})")
+
+
+def load_model(path: Path) -> mujoco.MjModel:
+    """Compile an MJCF file, turning MuJoCo's errors into a one-line ModelError."""
+    try:
+        return mujoco.MjModel.from_xml_path(str(path))
+    except (ValueError, OSError) as error:
+        message = " ".join(str(error).split())
+        raise ModelError(f"model {path}: {message}") from None
+
+
+def _id(model: mujoco.MjModel, kind: mujoco.mjtObj, name: str) -> int:
+    index = mujoco.mj_name2id(model, kind, name)
+    if index < 0:
+        label = kind.name.removeprefix("mjOBJ_").lower()
+        raise ModelError(f"model has no {label} named {name!r}, which the engine needs")
+    return index
+
+
+def _ids(model: mujoco.MjModel, kind: mujoco.mjtObj, *names: str) -> np.ndarray:
+    return np.array([_id(model, kind, name) for name in names])
+
+
+@dataclasses.dataclass(frozen=True)
+class MhiLayout:
+    """Indices and constants of an MHI model that the engine uses.
+
+    Attributes:
+      platform_qpos: qpos addresses of platform_x, platform_y, platform_yaw, (3,).
+      platform_actuators: actuator ids of the platform velocity servos, (3,).
+      arm_actuators: actuator ids of the end-effector force, (3,).
+      hand_actuators: actuator ids of the operator's arm impedance, (3,).
+      ee_in_arm_base: sensordata slice of the arm-relative end-effector position.
+      ee_world: sensordata slice of the true end-effector position.
+      hand_body: body id of the operator's hand.
+      arm_base_in_platform: the device frame's origin in the platform frame, (3,) [m].
+      platform_height_m: height of the platform frame's origin [m].
+      workspace_centre: end-effector position in the device frame at q = 0, (3,) [m].
+      wall_mocap: mocap index of the wall body.
+    """
+
+    platform_qpos: np.ndarray
+    platform_actuators: np.ndarray
+    arm_actuators: np.ndarray
+    hand_actuators: np.ndarray
+    ee_in_arm_base: slice
+    ee_world: slice
+    hand_body: int
+    arm_base_in_platform: np.ndarray
+    platform_height_m: float
+    workspace_centre: np.ndarray
+    wall_mocap: int
+
+    @classmethod
+    def of(cls, model: mujoco.MjModel) -> MhiLayout:
+        obj = mujoco.mjtObj
+        platform_joints = _ids(model, obj.mjOBJ_JOINT, "platform_x", "platform_y", "platform_yaw")
+        if not np.array_equal(np.diff(model.jnt_qposadr[platform_joints]), [1, 1]):
+            raise ModelError("joints platform_x, platform_y, platform_yaw must be consecutive")
+        platform_body = _id(model, obj.mjOBJ_BODY, "platform")
+        arm_base = _id(model, obj.mjOBJ_SITE, "arm_base")
+        if model.site_bodyid[arm_base] != platform_body or not np.allclose(
+            model.site_quat[arm_base], [1, 0, 0, 0]
+        ):
+            raise ModelError("site 'arm_base' must sit on body 'platform' with its axes aligned")
+        if not np.allclose(model.body_pos[platform_body][:2], 0.0):
+            raise ModelError("body 'platform' must start at x = y = 0 (its slides carry the pose)")
+        wall_body = _id(model, obj.mjOBJ_BODY, "wall")
+        if model.body_mocapid[wall_body] < 0:
+            raise ModelError("body 'wall' must be a mocap body")
+
+        def sensor_slice(name: str) -> slice:
+            index = _id(model, obj.mjOBJ_SENSOR, name)
+            start = model.sensor_adr[index]
+            return slice(start, start + model.sensor_dim[index])
+
+        data = mujoco.MjData(model)
+        mujoco.mj_forward(model, data)
+        ee_rel = sensor_slice("ee_in_arm_base")
+        return cls(
+            platform_qpos=model.jnt_qposadr[platform_joints],
+            platform_actuators=_ids(
+                model, obj.mjOBJ_ACTUATOR, "platform_vx", "platform_vy", "platform_wz"
+            ),
+            arm_actuators=_ids(model, obj.mjOBJ_ACTUATOR, "arm_fx", "arm_fy", "arm_fz"),
+            hand_actuators=_ids(model, obj.mjOBJ_ACTUATOR, "hand_x", "hand_y", "hand_z"),
+            ee_in_arm_base=ee_rel,
+            ee_world=sensor_slice("ee_world"),
+            hand_body=_id(model, obj.mjOBJ_BODY, "hand"),
+            arm_base_in_platform=model.site_pos[arm_base].copy(),
+            platform_height_m=float(model.body_pos[platform_body][2]),
+            workspace_centre=data.sensordata[ee_rel].copy(),
+            wall_mocap=int(model.body_mocapid[wall_body]),
+        )

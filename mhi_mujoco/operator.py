@@ -1,0 +1,169 @@
+"""The scripted operator: a hand with its own mass, driven towards a scripted reference.
+
+The hand grips the end-effector rigidly; the operator's arm impedance (stiffness
+K_h, damping B_h, the MJCF's ``hand_*`` actuators) pulls it towards a reference
+r(t) that a small state machine moves through phases:
+
+- ``approach``: towards the wall along its normal until a force is felt;
+- ``press``: on into the wall, slower, until the target force is reached;
+- ``hold``: still, for a while;
+- ``slide``: along the wall's tangent while keeping the pressing depth, so that the
+  platform re-centres under the pressing hand (the case odometry steps hurt);
+- ``release``: back out of the wall;
+- ``walk``: through free space in a given direction.
+
+All trials of a batch share the phase sequence; speeds, forces and durations are
+per trial, each scaled by a seeded factor in [1 − v, 1 + v] (``variability`` v).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Literal
+
+import numpy as np
+
+from mhi_mujoco.errors import ScenarioError
+from mhi_mujoco.validation import (
+    require_choice,
+    require_non_negative,
+    require_positive,
+    require_range,
+)
+
+Phase = Literal["approach", "press", "hold", "slide", "release", "walk"]
+PHASES: tuple[str, ...] = ("approach", "press", "hold", "slide", "release", "walk")
+DONE = "done"  # the phase after the last one: the reference stays where it is
+
+# Force felt [N] that ends the approach: the operator notices the contact.
+CONTACT_FORCE_N = 0.1
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class OperatorCfg:
+    """The operator's hand and script.
+
+    Attributes:
+      phases: the script, in order (see the module docstring).
+      hand_mass_kg: mass of the hand gripping the end-effector [kg].
+      arm_stiffness_n_per_m: K_h, human-arm stiffness towards the reference [N/m].
+      arm_damping_n_s_per_m: B_h, human-arm damping [N·s/m].
+      approach_speed_m_per_s: reference speed towards the wall, and away in ``release``.
+      press_speed_m_per_s: reference speed into the wall while pressing.
+      press_force_n: force at which ``press`` ends [N].
+      hold_s: duration of ``hold`` [s].
+      slide_speed_m_per_s: reference speed along the wall (sign picks the direction).
+      slide_s: duration of ``slide`` [s].
+      release_s: duration of ``release`` [s].
+      walk_speed_m_per_s: reference speed in ``walk``.
+      walk_direction_deg: direction of ``walk`` from the world x axis [deg].
+      walk_s: duration of ``walk`` [s].
+      variability: relative spread of the speeds, force and durations across seeds.
+    """
+
+    phases: tuple[Phase, ...] = ("approach", "press", "hold", "slide", "release")
+    hand_mass_kg: float = 0.5
+    arm_stiffness_n_per_m: float = 300.0
+    arm_damping_n_s_per_m: float = 10.0
+    approach_speed_m_per_s: float = 0.05
+    press_speed_m_per_s: float = 0.02
+    press_force_n: float = 4.0
+    hold_s: float = 0.5
+    slide_speed_m_per_s: float = 0.15
+    slide_s: float = 3.0
+    release_s: float = 0.5
+    walk_speed_m_per_s: float = 0.3
+    walk_direction_deg: float = 0.0
+    walk_s: float = 3.0
+    variability: float = 0.1
+
+    def __post_init__(self) -> None:
+        if not self.phases:
+            raise ScenarioError(f"operator.phases = []: give at least one of {', '.join(PHASES)}")
+        for phase in self.phases:
+            require_choice("operator.phases", phase, PHASES)
+        require_range("operator.hand_mass_kg", self.hand_mass_kg, 0.01, 20.0)
+        require_range("operator.arm_stiffness_n_per_m", self.arm_stiffness_n_per_m, 1.0, 1e5)
+        require_range("operator.arm_damping_n_s_per_m", self.arm_damping_n_s_per_m, 0.0, 1e3)
+        require_positive("operator.approach_speed_m_per_s", self.approach_speed_m_per_s)
+        require_positive("operator.press_speed_m_per_s", self.press_speed_m_per_s)
+        require_range("operator.press_force_n", self.press_force_n, CONTACT_FORCE_N, 1e3)
+        require_non_negative("operator.hold_s", self.hold_s)
+        require_range("operator.slide_speed_m_per_s", self.slide_speed_m_per_s, -5.0, 5.0)
+        require_non_negative("operator.slide_s", self.slide_s)
+        require_non_negative("operator.release_s", self.release_s)
+        require_range("operator.walk_speed_m_per_s", self.walk_speed_m_per_s, 0.0, 5.0)
+        require_range("operator.walk_direction_deg", self.walk_direction_deg, -360.0, 360.0)
+        require_non_negative("operator.walk_s", self.walk_s)
+        require_range("operator.variability", self.variability, 0.0, 0.9)
+
+
+class ScriptedOperator:
+    """The phase machine of every trial, vectorised over trials.
+
+    Args:
+      cfgs: one configuration per trial; all share ``phases``.
+      normals: inward wall normal per trial, (nsim, 3).
+      start: initial reference (the end-effector's start), (nsim, 3) [m].
+      seeds: one seed per trial, (nsim,).
+    """
+
+    def __init__(
+        self, cfgs: list[OperatorCfg], normals: np.ndarray, start: np.ndarray, seeds: np.ndarray
+    ):
+        self.phases: tuple[str, ...] = (*tuple(cfgs[0].phases), DONE)
+        nsim, nphase = len(cfgs), len(self.phases)
+        tangents = np.stack([-normals[:, 1], normals[:, 0], np.zeros(nsim)], axis=1)
+        self.velocity = np.zeros((nsim, nphase, 3))  # reference velocity per phase [m/s]
+        self.limit = np.full((nsim, nphase), np.inf)  # force [N] or duration [s] ending it
+        self.ends_on_force = np.array([p in ("approach", "press") for p in self.phases])
+        for i, (cfg, seed) in enumerate(zip(cfgs, seeds, strict=True)):
+            rng = np.random.default_rng([int(seed), 0])
+            jitter = 1.0 + cfg.variability * rng.uniform(-1.0, 1.0, size=len(PHASES) + 1)
+            walk = np.deg2rad(cfg.walk_direction_deg)
+            table = {
+                "approach": (cfg.approach_speed_m_per_s * normals[i], CONTACT_FORCE_N),
+                "press": (cfg.press_speed_m_per_s * normals[i], cfg.press_force_n),
+                "hold": (np.zeros(3), cfg.hold_s),
+                "slide": (cfg.slide_speed_m_per_s * tangents[i], cfg.slide_s),
+                "release": (-cfg.approach_speed_m_per_s * normals[i], cfg.release_s),
+                "walk": (
+                    cfg.walk_speed_m_per_s * np.array([np.cos(walk), np.sin(walk), 0.0]),
+                    cfg.walk_s,
+                ),
+            }
+            for k, phase in enumerate(self.phases[:-1]):
+                velocity, limit = table[phase]
+                scale = jitter[PHASES.index(phase)]
+                self.velocity[i, k] = velocity * scale
+                # The contact threshold is a perception, not a habit: not jittered.
+                self.limit[i, k] = limit if phase == "approach" else limit * jitter[-1]
+        self._rows = np.arange(nsim)
+        self._start = np.array(start, dtype=float)
+        self.reset()
+
+    def reset(self) -> None:
+        self.phase = np.zeros(len(self._rows), dtype=np.int64)  # index into self.phases
+        self._phase_start_s = np.zeros(len(self._rows))
+        self._phase_origin = self._start.copy()
+
+    def update(self, time_s: float, felt_force_n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Advance the script to ``time_s``; return the reference and its velocity.
+
+        Args:
+          time_s: current time [s].
+          felt_force_n: magnitude of the force the hand feels, (nsim,) [N].
+
+        Returns:
+          reference (nsim, 3) [m] and reference velocity (nsim, 3) [m/s].
+        """
+        velocity = self.velocity[self._rows, self.phase]
+        elapsed = time_s - self._phase_start_s
+        reference = self._phase_origin + velocity * elapsed[:, None]
+        limit = self.limit[self._rows, self.phase]
+        finished = np.where(self.ends_on_force[self.phase], felt_force_n >= limit, elapsed >= limit)
+        if finished.any():
+            self._phase_origin[finished] = reference[finished]
+            self._phase_start_s[finished] = time_s
+            self.phase[finished] = np.minimum(self.phase[finished] + 1, len(self.phases) - 1)
+        return reference, velocity

@@ -1,0 +1,251 @@
+"""Scenarios: TOML files that are nothing but the configuration dataclasses.
+
+A scenario file's tables are the sections of :class:`Scenario`; every key is a field
+of that section's dataclass. Loading checks keys (an unknown one is an error listing
+the valid ones), types, and then each dataclass validates its own ranges. Dotted
+overrides (``--set wall.stiffness_n_per_mm=0.8``) are applied before validation, so
+they are checked the same way.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import tomllib
+import types
+import typing
+from pathlib import Path
+from typing import Any, Literal, get_args, get_origin
+
+from mhi_mujoco.errors import ScenarioError
+from mhi_mujoco.estimators import EstimatorCfg
+from mhi_mujoco.model import DEFAULT_MODEL
+from mhi_mujoco.operator import OperatorCfg
+from mhi_mujoco.platform import PlatformCfg
+from mhi_mujoco.sensors import SensingCfg
+from mhi_mujoco.timing import TimingCfg
+from mhi_mujoco.validation import require_range
+from mhi_mujoco.wall import WallCfg
+
+_PACKAGE_DIR = Path(__file__).resolve().parent
+_SCENARIO_DIRS = (_PACKAGE_DIR / "scenarios", _PACKAGE_DIR.parent / "scenarios")
+
+# Longest scenario accepted [s]: a guard against a typo'd duration filling the memory.
+MAX_DURATION_S = 600.0
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class Scenario:
+    """Everything one trial needs.
+
+    Attributes:
+      name: short identifier (the file name by default).
+      description: one line for ``mhi-mujoco list``.
+      model: MJCF file, relative to the scenario file or a bundled model's name.
+      duration_s: simulated time [s].
+      seed: seeds the operator's variability and the odometry noise.
+      timing, sensing, estimator, platform, wall, operator: the sections.
+      source_dir: folder of the scenario file (not a TOML key), for ``model``.
+    """
+
+    name: str = "scenario"
+    description: str = ""
+    model: str = DEFAULT_MODEL
+    duration_s: float = 5.0
+    seed: int = 0
+    timing: TimingCfg = dataclasses.field(default_factory=TimingCfg)
+    sensing: SensingCfg = dataclasses.field(default_factory=SensingCfg)
+    estimator: EstimatorCfg = dataclasses.field(default_factory=EstimatorCfg)
+    platform: PlatformCfg = dataclasses.field(default_factory=PlatformCfg)
+    wall: WallCfg = dataclasses.field(default_factory=WallCfg)
+    operator: OperatorCfg = dataclasses.field(default_factory=OperatorCfg)
+    source_dir: Path | None = dataclasses.field(default=None, compare=False)
+
+    def __post_init__(self) -> None:
+        require_range("duration_s", self.duration_s, 1e-6, MAX_DURATION_S)
+        if not 0 <= self.seed < 2**63:
+            raise ScenarioError(f"seed = {self.seed!r}: must be an integer in [0, 2**63)")
+
+    def to_dict(self) -> dict[str, Any]:
+        """The scenario as plain data (TOML/JSON-ready), without ``source_dir``."""
+        data = dataclasses.asdict(self)
+        data.pop("source_dir")
+        return _plain(data)
+
+    def to_toml(self) -> str:
+        """The fully resolved scenario as a TOML document."""
+        return dump_toml(self.to_dict())
+
+
+def _plain(value: Any) -> Any:
+    if isinstance(value, dict):
+        return {k: _plain(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_plain(v) for v in value]
+    return value
+
+
+def dump_toml(data: dict[str, Any]) -> str:
+    """Write a two-level dict (scalars, lists, one level of tables) as TOML."""
+
+    def scalar(v: Any) -> str:
+        if isinstance(v, bool):
+            return "true" if v else "false"
+        if isinstance(v, str):
+            return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
+        if isinstance(v, list):
+            return "[" + ", ".join(scalar(x) for x in v) + "]"
+        return repr(v)
+
+    lines = [f"{k} = {scalar(v)}" for k, v in data.items() if not isinstance(v, dict)]
+    for key, table in data.items():
+        if isinstance(table, dict):
+            lines += ["", f"[{key}]"] + [f"{k} = {scalar(v)}" for k, v in table.items()]
+    return "\n".join(lines) + "\n"
+
+
+def scenario_dirs() -> tuple[Path, ...]:
+    return tuple(d for d in _SCENARIO_DIRS if d.is_dir())
+
+
+def find_scenario(name_or_path: str) -> Path:
+    """A scenario file from a path, or from a bundled scenario's name (``wall_slide``)."""
+    path = Path(name_or_path)
+    if path.is_file():
+        return path
+    if path.suffix == "" and len(path.parts) == 1:
+        for folder in scenario_dirs():
+            candidate = folder / f"{name_or_path}.toml"
+            if candidate.is_file():
+                return candidate
+    available = ", ".join(sorted(p.stem for d in scenario_dirs() for p in d.glob("*.toml")))
+    raise ScenarioError(
+        f"scenario {name_or_path!r}: no such file or bundled scenario (bundled: {available})"
+    )
+
+
+def load_scenario(name_or_path: str, overrides: typing.Sequence[str] = ()) -> Scenario:
+    """Read, override and validate a scenario.
+
+    Args:
+      name_or_path: a TOML file, or the name of a bundled scenario.
+      overrides: ``dotted.key=value`` strings; values are TOML (bare words are strings).
+
+    Raises:
+      ScenarioError: on a syntax error, an unknown key, a wrong type or a bad value.
+    """
+    path = find_scenario(name_or_path)
+    try:
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except tomllib.TOMLDecodeError as error:
+        raise ScenarioError(f"{path}: not valid TOML: {error}") from None
+    except (OSError, UnicodeDecodeError) as error:
+        raise ScenarioError(f"{path}: cannot be read: {error}") from None
+    data.setdefault("name", path.stem)
+    for override in overrides:
+        apply_override(data, override)
+    return scenario_from_dict(data, source_dir=path.resolve().parent)
+
+
+def scenario_from_dict(data: dict[str, Any], source_dir: Path | None = None) -> Scenario:
+    """Validate plain data (as parsed from TOML) into a :class:`Scenario`."""
+    if "source_dir" in data:
+        raise ScenarioError(_unknown_key("", "source_dir", Scenario))
+    scenario = _build(Scenario, data, "")
+    return dataclasses.replace(scenario, source_dir=source_dir)
+
+
+def parse_override(override: str) -> tuple[list[str], Any]:
+    """Split ``a.b=value`` into its key path and its TOML value."""
+    key, sep, text = override.partition("=")
+    key = key.strip()
+    if not sep or not key or any(not part.strip() for part in key.split(".")):
+        raise ScenarioError(
+            f"--set {override!r}: expected dotted.key=value, e.g. wall.stiffness_n_per_mm=0.8"
+        )
+    try:
+        value = tomllib.loads(f"v = {text.strip()}")["v"]
+    except tomllib.TOMLDecodeError:
+        value = text.strip()  # a bare word: a string such as raw or smoother
+    return [part.strip() for part in key.split(".")], value
+
+
+def apply_override(data: dict[str, Any], override: str) -> None:
+    """Apply one ``--set`` override to parsed scenario data, in place."""
+    keys, value = parse_override(override)
+    node = data
+    for depth, key in enumerate(keys[:-1]):
+        child = node.setdefault(key, {})
+        if not isinstance(child, dict):
+            raise ScenarioError(
+                f"--set {override!r}: {'.'.join(keys[: depth + 1])} is a value, not a section"
+            )
+        node = child
+    node[keys[-1]] = value
+
+
+def _unknown_key(prefix: str, key: str, cls: type) -> str:
+    valid = ", ".join(f.name for f in dataclasses.fields(cls) if f.name != "source_dir")
+    where = f"[{prefix.rstrip('.')}]" if prefix else "the top level"
+    return f"unknown key {prefix}{key!r} in {where}; valid keys: {valid}"
+
+
+def _build(cls: type, data: Any, prefix: str) -> Any:
+    if not isinstance(data, dict):
+        raise ScenarioError(f"{prefix.rstrip('.') or 'scenario'} = {data!r}: must be a table")
+    hints = typing.get_type_hints(cls)
+    names = {f.name for f in dataclasses.fields(cls)}
+    kwargs = {}
+    for key, value in data.items():
+        if key not in names or key == "source_dir":
+            raise ScenarioError(_unknown_key(prefix, key, cls))
+        kwargs[key] = _convert(hints[key], value, f"{prefix}{key}")
+    return cls(**kwargs)
+
+
+def _type_name(hint: Any) -> str:
+    origin = get_origin(hint)
+    if origin is Literal:
+        return "one of " + ", ".join(map(str, get_args(hint)))
+    if origin is tuple:
+        return "a list"
+    return {float: "a number", int: "an integer", str: "a string"}.get(hint, str(hint))
+
+
+def _convert(hint: Any, value: Any, field: str) -> Any:
+    origin = get_origin(hint)
+    if dataclasses.is_dataclass(hint):
+        return _build(hint, value, field + ".")
+    if origin in (typing.Union, types.UnionType):
+        options = [a for a in get_args(hint) if a is not type(None)]
+        return _convert(options[0], value, field)
+    if origin is Literal:
+        if value not in get_args(hint):
+            raise ScenarioError(f"{field} = {value!r}: must be {_type_name(hint)}")
+        return value
+    if origin is tuple:
+        args = get_args(hint)
+        if not isinstance(value, list):
+            raise ScenarioError(f"{field} = {value!r}: must be a list")
+        if len(args) == 2 and args[1] is Ellipsis:
+            return tuple(_convert(args[0], v, f"{field}[{i}]") for i, v in enumerate(value))
+        if len(value) != len(args):
+            raise ScenarioError(f"{field} = {value!r}: must be a list of {len(args)} values")
+        pairs = enumerate(zip(args, value, strict=True))
+        return tuple(_convert(a, v, f"{field}[{i}]") for i, (a, v) in pairs)
+    if hint is float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ScenarioError(f"{field} = {value!r}: must be a number")
+        value = float(value)
+        if not math.isfinite(value):
+            raise ScenarioError(f"{field} = {value!r}: must be a finite number")
+        return value
+    if hint is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ScenarioError(f"{field} = {value!r}: must be an integer")
+        return value
+    if hint is str:
+        if not isinstance(value, str):
+            raise ScenarioError(f"{field} = {value!r}: must be a string")
+        return value
+    raise ScenarioError(f"{field}: unsupported type {hint}")  # pragma: no cover

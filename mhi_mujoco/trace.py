@@ -1,0 +1,73 @@
+"""The recorded trace of a batch: per-trial, per-haptic-tick arrays."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from mhi_mujoco.scenario import Scenario
+
+
+@dataclasses.dataclass(frozen=True)
+class Trace:
+    """What the engine recorded, at every haptic tick of every trial.
+
+    Shapes use n = trials and T = haptic ticks. Positions are world-frame [m] unless
+    named ``arm_*`` (device frame); poses are (x [m], y [m], yaw [rad]).
+
+    Attributes:
+      scenarios: the trials' scenarios, (n,).
+      time_s: tick instants, (T,) [s].
+      odometry_update: True at the ticks where a new odometry sample arrived, (T,).
+      platform_true: true platform pose, (n, T, 3).
+      odometry: held odometry x̂M, (n, T, 3).
+      estimate: the estimator's pose fed to the controller (yM for ``smoother``), (n, T, 3).
+      arm_measured: encoder reading x̂H in the device frame, (n, T, 3).
+      ee_estimate: x̂E, (n, T, 3).
+      ee_true: true end-effector position, (n, T, 3).
+      depth_estimate: rendered penetration Δ = n·(x̂E − p_wall), (n, T).
+      depth_true: true penetration n·(xE − p_wall), (n, T).
+      force: rendered force on the end-effector, world frame, (n, T, 3) [N].
+      reference: the operator's reference, (n, T, 3).
+      phase: index into ``phase_names`` per tick, (n, T).
+      phase_names: the operator's phases, then ``done``.
+      wall_point: a point of each trial's wall surface, (n, 3).
+      wall_normal: each wall's inward normal, (n, 3).
+      gain: the smoother gain K each trial used (NaN for ``raw``), (n,).
+      wall_time_s: wall-clock time of the simulation loop [s].
+    """
+
+    scenarios: tuple[Scenario, ...]
+    time_s: np.ndarray
+    odometry_update: np.ndarray
+    platform_true: np.ndarray
+    odometry: np.ndarray
+    estimate: np.ndarray
+    arm_measured: np.ndarray
+    ee_estimate: np.ndarray
+    ee_true: np.ndarray
+    depth_estimate: np.ndarray
+    depth_true: np.ndarray
+    force: np.ndarray
+    reference: np.ndarray
+    phase: np.ndarray
+    phase_names: tuple[str, ...]
+    wall_point: np.ndarray
+    wall_normal: np.ndarray
+    gain: np.ndarray
+    wall_time_s: float
+
+    @property
+    def nsim(self) -> int:
+        return len(self.scenarios)
+
+    @property
+    def duration_s(self) -> float:
+        """Simulated time [s]."""
+        return float(self.time_s[-1] + self.scenarios[0].timing.haptic_period_s)
+
+    @property
+    def realtime_factor(self) -> float:
+        """Simulated time per wall-clock time, for the whole batch."""
+        return self.duration_s / self.wall_time_s if self.wall_time_s > 0 else float("inf")

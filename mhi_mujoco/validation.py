@@ -1,0 +1,40 @@
+"""Checks shared by the configuration dataclasses' ``__post_init__``.
+
+Each check raises :class:`ScenarioError` naming the field, the value seen and what
+is allowed, so that a typo in a scenario file is a one-line message.
+"""
+
+from __future__ import annotations
+
+import math
+
+from mhi_mujoco.errors import ScenarioError
+
+
+def require_finite(field: str, value: float) -> None:
+    if not math.isfinite(value):
+        raise ScenarioError(f"{field} = {value!r}: must be a finite number")
+
+
+def require_positive(field: str, value: float) -> None:
+    require_finite(field, value)
+    if value <= 0:
+        raise ScenarioError(f"{field} = {value!r}: must be > 0")
+
+
+def require_non_negative(field: str, value: float) -> None:
+    require_finite(field, value)
+    if value < 0:
+        raise ScenarioError(f"{field} = {value!r}: must be >= 0")
+
+
+def require_range(field: str, value: float, low: float, high: float) -> None:
+    """Require ``low <= value <= high``."""
+    require_finite(field, value)
+    if not low <= value <= high:
+        raise ScenarioError(f"{field} = {value!r}: must be in [{low:g}, {high:g}]")
+
+
+def require_choice(field: str, value: str, choices: tuple[str, ...]) -> None:
+    if value not in choices:
+        raise ScenarioError(f"{field} = {value!r}: must be one of {', '.join(choices)}")

@@ -1,0 +1,105 @@
+"""The virtual wall's local model (the paper's Fig. 2) and its force law.
+
+The wall is a plane through ``p_wall`` with inward unit normal ``n``. With the
+estimated end-effector x̂E, the penetration is Δ = n·(x̂E − p_wall) and the rendered
+force, while Δ > 0, is
+
+    F = −(Kve Δ + Bve Δ̇) n,
+
+never pulling (a wall only pushes) and saturated at the device's force limit.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from mhi_mujoco.validation import require_non_negative, require_positive, require_range
+
+N_PER_MM = 1e3  # [N/m] in one N/mm
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class WallCfg:
+    """A flat virtual wall and how it is rendered.
+
+    Attributes:
+      stiffness_n_per_mm: Kve [N/mm] (the paper sweeps 0.3 to 1.5).
+      damping_n_s_per_mm: Bve [N·s/mm]; 0 by default since the paper gives none and
+        a derivative of quantized positions amplifies every odometry step.
+      distance_m: distance from the end-effector's start to the wall surface, along
+        the normal [m].
+      normal_angle_deg: direction of the inward normal in the horizontal plane,
+        measured from the world x axis [deg]. Keep it off the platform's axes: only
+        odometry steps along the normal reach the force.
+      force_limit_n: the device's force limit; the rendered force is saturated to it [N].
+    """
+
+    stiffness_n_per_mm: float = 0.5
+    damping_n_s_per_mm: float = 0.0
+    distance_m: float = 0.05
+    normal_angle_deg: float = 30.0
+    force_limit_n: float = 12.0
+
+    def __post_init__(self) -> None:
+        require_range("wall.stiffness_n_per_mm", self.stiffness_n_per_mm, 1e-6, 100.0)
+        require_non_negative("wall.damping_n_s_per_mm", self.damping_n_s_per_mm)
+        require_non_negative("wall.distance_m", self.distance_m)
+        require_range("wall.normal_angle_deg", self.normal_angle_deg, -360.0, 360.0)
+        require_positive("wall.force_limit_n", self.force_limit_n)
+
+    @property
+    def stiffness_n_per_m(self) -> float:
+        return self.stiffness_n_per_mm * N_PER_MM
+
+    @property
+    def damping_n_s_per_m(self) -> float:
+        return self.damping_n_s_per_mm * N_PER_MM
+
+    @property
+    def normal(self) -> np.ndarray:
+        """Inward unit normal n, (3,)."""
+        a = np.deg2rad(self.normal_angle_deg)
+        return np.array([np.cos(a), np.sin(a), 0.0])
+
+
+def penetration(position: np.ndarray, wall_point: np.ndarray, normal: np.ndarray) -> np.ndarray:
+    """Δ = n·(x − p_wall) [m], positive inside the wall.
+
+    Args:
+      position: (n, 3) [m].
+      wall_point: a point of the wall surface, (n, 3) [m].
+      normal: inward unit normal, (n, 3).
+
+    Returns:
+      (n,) penetration [m].
+    """
+    return np.einsum("ij,ij->i", position - wall_point, normal)
+
+
+def wall_force(
+    depth_m: np.ndarray,
+    depth_rate_m_per_s: np.ndarray,
+    normal: np.ndarray,
+    stiffness_n_per_m: np.ndarray,
+    damping_n_s_per_m: np.ndarray,
+    force_limit_n: np.ndarray,
+) -> np.ndarray:
+    """Rendered force F = −(Kve Δ + Bve Δ̇) n while Δ > 0, saturated.
+
+    Args:
+      depth_m: Δ, (n,) [m].
+      depth_rate_m_per_s: Δ̇, (n,) [m/s].
+      normal: inward unit normal, (n, 3).
+      stiffness_n_per_m: Kve, (n,) [N/m].
+      damping_n_s_per_m: Bve, (n,) [N·s/m].
+      force_limit_n: device limit, (n,) [N].
+
+    Returns:
+      (n, 3) force on the end-effector [N].
+    """
+    push = stiffness_n_per_m * depth_m + damping_n_s_per_m * depth_rate_m_per_s
+    # Outside the wall nothing; inside, a wall pushes and never pulls.
+    push = np.where(depth_m > 0.0, np.clip(push, 0.0, force_limit_n), 0.0)
+    return -push[:, None] * normal
