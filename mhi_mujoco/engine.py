@@ -8,6 +8,7 @@ sampled and the platform controller runs. All of it is numpy over the trial axis
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import time
 from collections.abc import Sequence
@@ -33,6 +34,8 @@ from mhi_mujoco.wall import penetration, wall_force
 _SHARED = ("model", "duration_s", "timing", "sensing", "source_dir")
 
 # MuJoCo's warning names by index (mjWARN_BADQACC -> BADQACC), for messages.
+# batch.warning is (nsim, mjNWARNING, 2): MjWarningStat's (lastinfo, number).
+_WARNING_COUNT = 1
 _WARNINGS = tuple(
     name.removeprefix("mjWARN_")
     for name, value in sorted(mujoco.mjtWarning.__members__.items(), key=lambda kv: int(kv[1]))
@@ -77,10 +80,6 @@ def _wall_quat(normal: np.ndarray) -> np.ndarray:
     return np.stack([np.cos(half), np.zeros_like(half), np.zeros_like(half), np.sin(half)], 1)
 
 
-def _column(scenarios: Sequence[Scenario], get) -> np.ndarray:
-    return np.array([get(s) for s in scenarios], dtype=float)
-
-
 def simulate(scenarios: Sequence[Scenario], *, nthread: int = 0, progress: bool = False) -> Trace:
     """Run every scenario as one trial of a single batch and record the trace.
 
@@ -95,166 +94,212 @@ def simulate(scenarios: Sequence[Scenario], *, nthread: int = 0, progress: bool 
       ModelError: a missing or incomplete model.
       SimulationError: a trial diverged (NaN/Inf state or a MuJoCo warning).
     """
-    scenarios = tuple(scenarios)
-    _check_shared(scenarios)
-    first = scenarios[0]
-    nsim, timing, sensing = len(scenarios), first.timing, first.sensing
-    model = load_model(resolve_model_path(first.model, first.source_dir))
-    layout = MhiLayout.of(model)
-    model.opt.timestep = timing.physics_timestep_s
-    max_speed = _column(scenarios, lambda s: s.platform.max_speed_m_per_s)
-    for k in layout.platform_actuators[:2]:
-        model.actuator_ctrlrange[k] = (-max_speed.max(), max_speed.max())
+    return ClosedLoop(scenarios, nthread=nthread).run(progress=progress)
 
-    gain = np.array([trial_gain(s) for s in scenarios])
-    bank = EstimatorBank([s.estimator.name for s in scenarios], gain)
 
-    batch = mujoco.batch.Batch(model, nsim, nthread=nthread, persistent=True)
-    arm_k = _column(scenarios, lambda s: s.operator.arm_stiffness_n_per_m)
-    arm_b = _column(scenarios, lambda s: s.operator.arm_damping_n_s_per_m)
-    gainprm, biasprm = batch.expand("actuator_gainprm"), batch.expand("actuator_biasprm")
-    for k in layout.hand_actuators:
-        gainprm[:, k, 0] = arm_k
-        biasprm[:, k, 1] = -arm_k
-        biasprm[:, k, 2] = -arm_b
-    batch.expand("body_mass")[:, layout.hand_body] = _column(
-        scenarios, lambda s: s.operator.hand_mass_kg
-    )
-    batch.set_const()
+class ClosedLoop:
+    """The batch of trials with its sensors, estimators, controllers and operator.
 
-    qpos, ctrl = batch.bind("qpos"), batch.bind("ctrl")
-    sensordata, warning = batch.bind("sensordata"), batch.warning
-    platform_q = slice(layout.platform_qpos[0], layout.platform_qpos[0] + 3)
-    start_pose = np.array([s.platform.start_pose for s in scenarios], dtype=float)
-    qpos[:, platform_q] = start_pose
-    normal = np.array([s.wall.normal for s in scenarios])
-    batch.forward()
-    ee0 = sensordata[:, layout.ee_world].copy()
-    wall_point = ee0 + _column(scenarios, lambda s: s.wall.distance_m)[:, None] * normal
-    mocap_pos, mocap_quat = batch.bind("mocap_pos"), batch.bind("mocap_quat")
-    mocap_pos[:, layout.wall_mocap] = wall_point
-    mocap_quat[:, layout.wall_mocap] = _wall_quat(normal)
-    ctrl[:, layout.hand_actuators] = ee0
-    batch.forward()
+    Args:
+      scenarios: one per trial, sharing model, duration, timing and sensing.
+      nthread: batch threads (0: all cores).
+    """
 
-    seeds = np.array([s.seed for s in scenarios])
-    nticks = timing.ticks(first.duration_s)
-    m = timing.ticks_per_platform_tick
-    odometry = Odometry(sensing, seeds, start_pose, nsamples=-(-nticks // m))
-    bank.reset(odometry.held)
-    operator = ScriptedOperator([s.operator for s in scenarios], normal, ee0, seeds)
+    def __init__(self, scenarios: Sequence[Scenario], nthread: int = 0):
+        self.scenarios = scenarios = tuple(scenarios)
+        _check_shared(scenarios)
+        first = scenarios[0]
+        self.timing, self.sensing = first.timing, first.sensing
+        model = load_model(resolve_model_path(first.model, first.source_dir))
+        self.layout = layout = MhiLayout.of(model)
+        model.opt.timestep = self.timing.physics_timestep_s
 
-    stiffness = _column(scenarios, lambda s: s.wall.stiffness_n_per_m)
-    damping = _column(scenarios, lambda s: s.wall.damping_n_s_per_m)
-    force_limit = _column(scenarios, lambda s: s.wall.force_limit_n)
-    tracking_gain = _column(scenarios, lambda s: s.platform.tracking_gain_per_s)
-    yaw_gain = _column(scenarios, lambda s: s.platform.yaw_gain_per_s)
-    max_yaw_rate = _column(scenarios, lambda s: s.platform.max_yaw_rate_rad_per_s)
-    feedforward = (arm_b / arm_k)[:, None]  # B_h / K_h [s]: the hand follows r + (B/K) ṙ
-    arm_offset = layout.arm_base_in_platform
-    dt_haptic = timing.haptic_period_s
+        def column(get) -> np.ndarray:  # one value per trial, (nsim,)
+            return np.array([get(s) for s in scenarios], dtype=float)
 
-    rec = {
-        name: np.zeros((nsim, nticks, 3))
-        for name in (
-            "platform_true",
-            "odometry",
-            "estimate",
-            "arm_measured",
-            "ee_estimate",
-            "ee_true",
-            "force",
-            "reference",
+        self.max_speed = column(lambda s: s.platform.max_speed_m_per_s)
+        for k in layout.platform_actuators[:2]:
+            model.actuator_ctrlrange[k] = (-self.max_speed.max(), self.max_speed.max())
+        self.gain = np.array([trial_gain(s) for s in scenarios])
+        self.estimators = EstimatorBank([s.estimator.name for s in scenarios], self.gain)
+
+        nsim = len(scenarios)
+        self.batch = batch = mujoco.batch.Batch(model, nsim, nthread=nthread, persistent=True)
+        arm_k = column(lambda s: s.operator.arm_stiffness_n_per_m)
+        arm_b = column(lambda s: s.operator.arm_damping_n_s_per_m)
+        gainprm, biasprm = batch.expand("actuator_gainprm"), batch.expand("actuator_biasprm")
+        for k in layout.hand_actuators:  # position servo: kp (ctrl − length) − kv velocity
+            gainprm[:, k, 0] = arm_k
+            biasprm[:, k, 1] = -arm_k
+            biasprm[:, k, 2] = -arm_b
+        batch.expand("body_mass")[:, layout.hand_body] = column(lambda s: s.operator.hand_mass_kg)
+        batch.set_const()
+        # The hand follows r + (B_h / K_h) ṙ, so that K_h (r − x) + B_h (ṙ − ẋ) is rendered.
+        self.feedforward_s = (arm_b / arm_k)[:, None]
+
+        self.qpos, self.ctrl = batch.bind("qpos"), batch.bind("ctrl")
+        self.sensordata = batch.bind("sensordata")
+        self.start_pose = np.array([s.platform.start_pose for s in scenarios], dtype=float)
+        self.normal = np.array([s.wall.normal for s in scenarios])
+        self.stiffness = column(lambda s: s.wall.stiffness_n_per_m)
+        self.damping = column(lambda s: s.wall.damping_n_s_per_m)
+        self.force_limit = column(lambda s: s.wall.force_limit_n)
+        self.tracking_gain = column(lambda s: s.platform.tracking_gain_per_s)
+        self.yaw_gain = column(lambda s: s.platform.yaw_gain_per_s)
+        self.max_yaw_rate = column(lambda s: s.platform.max_yaw_rate_rad_per_s)
+        self.distance = column(lambda s: s.wall.distance_m)
+        self.seeds = np.array([s.seed for s in scenarios])
+        self.nticks = self.timing.ticks(first.duration_s)
+        q0 = layout.platform_qpos[0]
+        self._platform_q = slice(q0, q0 + 3)
+
+    def _reset(self) -> None:
+        """Initial state: platform at its start pose, arm at its workspace centre, wall placed."""
+        layout, batch = self.layout, self.batch
+        batch.reset()
+        self.qpos[:, self._platform_q] = self.start_pose
+        batch.forward()
+        self.ee_start = self.sensordata[:, layout.ee_world].copy()
+        self.wall_point = self.ee_start + self.distance[:, None] * self.normal
+        batch.bind("mocap_pos")[:, layout.wall_mocap] = self.wall_point
+        batch.bind("mocap_quat")[:, layout.wall_mocap] = _wall_quat(self.normal)
+        self.ctrl[:] = 0.0
+        self.ctrl[:, layout.hand_actuators] = self.ee_start
+        batch.forward()
+        m = self.timing.ticks_per_platform_tick
+        self.odometry = Odometry(self.sensing, self.seeds, self.start_pose, -(-self.nticks // m))
+        self.estimators.reset(self.odometry.held)
+        self.operator = ScriptedOperator(
+            [s.operator for s in self.scenarios], self.normal, self.ee_start, self.seeds
         )
-    }
-    depth_est, depth_true = np.zeros((nsim, nticks)), np.zeros((nsim, nticks))
-    phase = np.zeros((nsim, nticks), dtype=np.int8)
-    time_s = np.arange(nticks) * dt_haptic
-    odometry_update = np.arange(nticks) % m == 0
 
-    bar = _progress(nticks, first.name) if progress else None
-    depth_prev = penetration(
-        compose(
-            odometry.held,
-            layout.platform_height_m,
-            arm_offset + sensordata[:, layout.ee_in_arm_base],
-        ),
-        wall_point,
-        normal,
-    )
-    force_felt = np.zeros(nsim)
-    started = time.perf_counter()
-    for i in range(nticks):
-        t = time_s[i]
-        pose_true = qpos[:, platform_q].copy()
-        arm = encoder_reading(sensordata[:, layout.ee_in_arm_base], sensing.encoder_quantum_m)
-        if odometry_update[i]:
-            held = odometry.sample(pose_true, t)
-            ctrl[:, layout.platform_actuators] = platform_command(
-                arm,
-                layout.workspace_centre,
-                held[:, 2],
-                start_pose[:, 2],
-                tracking_gain,
-                yaw_gain,
-                max_speed,
-                max_yaw_rate,
+    def run(self, progress: bool = False) -> Trace:
+        """Simulate from the initial state to the end; return the recorded trace."""
+        self._reset()
+        layout, timing, nsim, nticks = self.layout, self.timing, len(self.scenarios), self.nticks
+        qpos, ctrl, sensordata = self.qpos, self.ctrl, self.sensordata
+        odometry, operator, warning = self.odometry, self.operator, self.batch.warning
+        m, dt = timing.ticks_per_platform_tick, timing.haptic_period_s
+        arm_offset, height = layout.arm_base_in_platform, layout.platform_height_m
+        wall_point, normal = self.wall_point, self.normal
+
+        rec = {
+            name: np.zeros((nsim, nticks, 3))
+            for name in (
+                "platform_true",
+                "odometry",
+                "estimate",
+                "arm_measured",
+                "ee_estimate",
+                "ee_true",
+                "force",
+                "reference",
             )
-            _check_divergence(qpos, warning, t, scenarios)
-            if bar is not None and i % (100 * m) == 0:
-                bar.update(min(100 * m, nticks - i))
-        estimate = bank.update(odometry.held)
-        ee_estimate = compose(estimate, layout.platform_height_m, arm_offset + arm)
-        depth = penetration(ee_estimate, wall_point, normal)
-        force = wall_force(
-            depth, (depth - depth_prev) / dt_haptic, normal, stiffness, damping, force_limit
+        }
+        depth_estimate = np.zeros((nsim, nticks))
+        phase = np.zeros((nsim, nticks), dtype=np.int8)
+        time_s = np.arange(nticks) * dt
+        odometry_update = np.arange(nticks) % m == 0
+
+        arm_now = arm_offset + sensordata[:, layout.ee_in_arm_base]
+        depth_prev = penetration(compose(odometry.held, height, arm_now), wall_point, normal)
+        force_felt = np.zeros(nsim)
+        bar = _progress(nticks, self.scenarios[0].name) if progress else None
+        started = time.perf_counter()
+        with _mujoco_warnings_captured():
+            for i in range(nticks):
+                t = time_s[i]
+                pose_true = qpos[:, self._platform_q].copy()
+                arm = encoder_reading(
+                    sensordata[:, layout.ee_in_arm_base], self.sensing.encoder_quantum_m
+                )
+                if odometry_update[i]:
+                    held = odometry.sample(pose_true, t)
+                    ctrl[:, layout.platform_actuators] = platform_command(
+                        arm,
+                        layout.workspace_centre,
+                        held[:, 2],
+                        self.start_pose[:, 2],
+                        self.tracking_gain,
+                        self.yaw_gain,
+                        self.max_speed,
+                        self.max_yaw_rate,
+                    )
+                    _check_divergence(qpos, warning, t, self.scenarios)
+                    if bar is not None and i % (100 * m) == 0:
+                        bar.update(min(100 * m, nticks - i))
+                estimate = self.estimators.update(odometry.held)
+                ee_estimate = compose(estimate, height, arm_offset + arm)
+                depth = penetration(ee_estimate, wall_point, normal)
+                force = wall_force(
+                    depth,
+                    (depth - depth_prev) / dt,
+                    normal,
+                    self.stiffness,
+                    self.damping,
+                    self.force_limit,
+                )
+                depth_prev = depth
+                # The device renders the force in its own frame, as it believes it is turned.
+                ctrl[:, layout.arm_actuators] = rotate_z(force, -estimate[:, 2])
+                np.sqrt(np.einsum("ij,ij->i", force, force), out=force_felt)
+                reference, reference_velocity = operator.update(t, force_felt)
+                ctrl[:, layout.hand_actuators] = reference + self.feedforward_s * reference_velocity
+
+                rec["platform_true"][:, i] = pose_true
+                rec["odometry"][:, i] = odometry.held
+                rec["estimate"][:, i] = estimate
+                rec["arm_measured"][:, i] = arm
+                rec["ee_estimate"][:, i] = ee_estimate
+                rec["ee_true"][:, i] = sensordata[:, layout.ee_world]
+                rec["force"][:, i] = force
+                rec["reference"][:, i] = reference
+                depth_estimate[:, i] = depth
+                phase[:, i] = operator.phase
+                self._step(t)
+            _check_divergence(qpos, warning, nticks * dt, self.scenarios)
+        wall_time = time.perf_counter() - started
+        if bar is not None:
+            bar.close()
+
+        depth_true = np.einsum("ntj,nj->nt", rec["ee_true"] - wall_point[:, None], normal)
+        return Trace(
+            scenarios=self.scenarios,
+            time_s=time_s,
+            odometry_update=odometry_update,
+            depth_estimate=depth_estimate,
+            depth_true=depth_true,
+            phase=phase,
+            phase_names=operator.phases,
+            wall_point=wall_point,
+            wall_normal=normal,
+            gain=self.gain,
+            wall_time_s=wall_time,
+            **rec,
         )
-        depth_prev = depth
-        # The device renders the force in its own frame, as it believes it is oriented.
-        ctrl[:, layout.arm_actuators] = rotate_z(force, -estimate[:, 2])
-        np.sqrt(np.einsum("ij,ij->i", force, force), out=force_felt)
-        reference, reference_velocity = operator.update(t, force_felt)
-        ctrl[:, layout.hand_actuators] = reference + feedforward * reference_velocity
 
-        rec["platform_true"][:, i] = pose_true
-        rec["odometry"][:, i] = odometry.held
-        rec["estimate"][:, i] = estimate
-        rec["arm_measured"][:, i] = arm
-        rec["ee_estimate"][:, i] = ee_estimate
-        rec["ee_true"][:, i] = sensordata[:, layout.ee_world]
-        rec["force"][:, i] = force
-        rec["reference"][:, i] = reference
-        depth_est[:, i] = depth
-        phase[:, i] = operator.phase
-
+    def _step(self, t: float) -> None:
+        """One haptic tick of physics; sensors are current at the new state afterwards."""
         try:
-            batch.step(nstep=timing.substeps_per_tick, stage=mujoco.mjtStage.mjSTAGE_VEL)
+            self.batch.step(nstep=self.timing.substeps_per_tick, stage=mujoco.mjtStage.mjSTAGE_VEL)
         except mujoco.batch.SimulationError as error:
-            trial = int(error.ids[0]) if len(getattr(error, "ids", ())) else 0
+            ids = getattr(error, "ids", ())
+            trial = int(ids[0]) if len(ids) else 0
             raise SimulationError(
-                f"trial {trial} ({scenarios[trial].name}) failed at t = {t:.3f} s: "
+                f"trial {trial} ({self.scenarios[trial].name}) failed at t = {t:.3f} s: "
                 f"{' '.join(str(error).split())}"
             ) from None
-    _check_divergence(qpos, warning, time_s[-1] + dt_haptic, scenarios)
-    wall_time = time.perf_counter() - started
-    if bar is not None:
-        bar.close()
 
-    depth_true[:] = np.einsum("ntj,nj->nt", rec["ee_true"] - wall_point[:, None], normal)
-    return Trace(
-        scenarios=scenarios,
-        time_s=time_s,
-        odometry_update=odometry_update,
-        depth_estimate=depth_est,
-        depth_true=depth_true,
-        phase=phase,
-        phase_names=operator.phases,
-        wall_point=wall_point,
-        wall_normal=normal,
-        gain=gain,
-        wall_time_s=wall_time,
-        **rec,
-    )
+
+@contextlib.contextmanager
+def _mujoco_warnings_captured():
+    """Keep MuJoCo's warnings off stderr: the warning counters report them instead."""
+    previous = mujoco.get_mju_user_warning()
+    mujoco.set_mju_user_warning(lambda message: None)
+    try:
+        yield
+    finally:
+        mujoco.set_mju_user_warning(previous)
 
 
 def _check_divergence(
@@ -262,7 +307,7 @@ def _check_divergence(
 ) -> None:
     """Raise SimulationError naming the first trial with a non-finite state or a warning."""
     bad_state = ~np.isfinite(qpos).all(axis=1)
-    warned = warning[:, :, 0].any(axis=1)
+    warned = warning[:, :, _WARNING_COUNT].any(axis=1)
     if not (bad_state.any() or warned.any()):
         return
     trial = int(np.flatnonzero(bad_state | warned)[0])
@@ -270,7 +315,7 @@ def _check_divergence(
         cause = "NaN or Inf in the state"
     else:
         cause = "MuJoCo warning " + ", ".join(
-            _WARNINGS[k] for k in np.flatnonzero(warning[trial, :, 0])
+            _WARNINGS[k] for k in np.flatnonzero(warning[trial, :, _WARNING_COUNT])
         )
     raise SimulationError(
         f"trial {trial} ({scenarios[trial].name}) diverged by t = {t:.3f} s: {cause}; "

@@ -52,62 +52,77 @@ def quantization_error_bound(trace: Trace) -> np.ndarray:
     )
 
 
-def force_magnitude(trace: Trace) -> np.ndarray:
-    """|F| per tick, (n, T) [N]."""
-    return np.linalg.norm(trace.force, axis=2)
+def force_magnitude(force: np.ndarray) -> np.ndarray:
+    """|F| per tick, (n, T) [N], of forces (n, T, 3)."""
+    return np.linalg.norm(force, axis=2)
 
 
-def force_jump_max(trace: Trace) -> np.ndarray:
-    """Largest |F(i + 1) − F(i)| between two haptic ticks, (n,) [N]."""
-    return np.linalg.norm(np.diff(trace.force, axis=1), axis=2).max(axis=1)
+def force_jump_max(force: np.ndarray) -> np.ndarray:
+    """Largest |F(i + 1) − F(i)| between two haptic ticks of forces (n, T, 3), (n,) [N]."""
+    return np.linalg.norm(np.diff(force, axis=1), axis=2).max(axis=1)
 
 
-def in_contact(trace: Trace) -> np.ndarray:
-    """Ticks at which a force is rendered, (n, T) bool."""
-    return force_magnitude(trace) > 0.0
+def steady_contact(contact: np.ndarray, edge_ticks: int) -> np.ndarray:
+    """Contact ticks at least ``edge_ticks`` away from any make or break, (n, T) bool.
 
-
-def steady_contact(trace: Trace, edge_s: float = CONTACT_EDGE_S) -> np.ndarray:
-    """Contact ticks at least ``edge_s`` away from any make or break, (n, T) bool."""
-    contact = in_contact(trace)
-    width = max(1, round(edge_s / trace.scenarios[0].timing.haptic_period_s))
-    # A tick is kept when every tick within `width` of it is in contact: erosion by a
-    # running count over a window of 2·width + 1.
-    padded = np.pad(contact.astype(np.int32), ((0, 0), (width, width)))
+    Args:
+      contact: ticks with a rendered force, (n, T) bool.
+      edge_ticks: ticks to drop on either side of every contact edge.
+    """
+    if edge_ticks <= 0:
+        return contact.copy()
+    w = edge_ticks
+    # Erosion: keep a tick when all 2w + 1 ticks centred on it are in contact.
+    padded = np.pad(contact.astype(np.int64), ((0, 0), (w, w)))
     csum = np.concatenate([np.zeros((contact.shape[0], 1), np.int64), padded.cumsum(1)], axis=1)
-    window = csum[:, 2 * width + 1 :] - csum[:, : -2 * width - 1]
-    return window == 2 * width + 1
+    return csum[:, 2 * w + 1 :] - csum[:, : -2 * w - 1] == 2 * w + 1
 
 
 def band_limited(
     signal: np.ndarray, period_s: float, band_hz: tuple[float, float] = VIBRATION_BAND_HZ
 ) -> np.ndarray:
-    """Zero-phase band-pass of each row of ``signal`` (n, T) by FFT masking."""
+    """Zero-phase band-pass of each row of ``signal`` (n, T) by FFT masking.
+
+    Args:
+      signal: (n, T) samples.
+      period_s: sampling period [s].
+      band_hz: kept band (low, high) [Hz], edges included.
+    """
     spectrum = np.fft.rfft(signal - signal.mean(axis=1, keepdims=True), axis=1)
     freq = np.fft.rfftfreq(signal.shape[1], d=period_s)
     spectrum[:, (freq < band_hz[0]) | (freq > band_hz[1])] = 0.0
     return np.fft.irfft(spectrum, n=signal.shape[1], axis=1)
 
 
-def vibration_rms(trace: Trace, band_hz: tuple[float, float] = VIBRATION_BAND_HZ) -> np.ndarray:
-    """RMS of the band-limited rendered force during steady contact, (n,) [N].
+def vibration_rms(
+    force_n: np.ndarray,
+    period_s: float,
+    band_hz: tuple[float, float] = VIBRATION_BAND_HZ,
+    edge_s: float = CONTACT_EDGE_S,
+) -> np.ndarray:
+    """RMS of the band-limited force magnitude during steady contact, (n,) [N].
 
-    NaN for a trial without steady contact (nothing to feel).
+    Args:
+      force_n: rendered force magnitude |F|, (n, T) [N]; contact is where it is > 0.
+      period_s: haptic period [s].
+      band_hz: vibration band [Hz].
+      edge_s: time dropped around every make and break of contact [s].
+
+    Returns:
+      Ripple RMS per trial; NaN for a trial without steady contact (nothing to feel).
     """
-    ripple = band_limited(
-        force_magnitude(trace), trace.scenarios[0].timing.haptic_period_s, band_hz
-    )
-    mask = steady_contact(trace)
+    ripple = band_limited(force_n, period_s, band_hz)
+    mask = steady_contact(force_n > 0.0, round(edge_s / period_s))
     count = mask.sum(axis=1)
     power = np.where(mask, ripple**2, 0.0).sum(axis=1)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        return np.where(count > 0, np.sqrt(power / np.maximum(count, 1)), np.nan)
+    return np.where(count > 0, np.sqrt(power / np.maximum(count, 1)), np.nan)
 
 
 def summarize(trace: Trace) -> list[dict[str, float | None]]:
     """The headline metrics of every trial, as JSON-ready dicts (NaN becomes None)."""
     error = estimate_error(trace)
     period = trace.scenarios[0].timing.haptic_period_s
+    force_n = force_magnitude(trace.force)
     columns = {
         "estimate_error_max_m": error.max(axis=1),
         "estimate_error_rms_m": np.sqrt((error**2).mean(axis=1)),
@@ -115,10 +130,10 @@ def summarize(trace: Trace) -> list[dict[str, float | None]]:
         "estimate_error_quantization_m": quantization_error_bound(trace),
         "penetration_max_m": np.maximum(trace.depth_true.max(axis=1), 0.0),
         "rendered_penetration_max_m": np.maximum(trace.depth_estimate.max(axis=1), 0.0),
-        "force_max_n": force_magnitude(trace).max(axis=1),
-        "force_jump_max_n": force_jump_max(trace),
-        "vibration_rms_n": vibration_rms(trace),
-        "contact_time_s": in_contact(trace).sum(axis=1) * period,
+        "force_max_n": force_n.max(axis=1),
+        "force_jump_max_n": force_jump_max(trace.force),
+        "vibration_rms_n": vibration_rms(force_n, period),
+        "contact_time_s": (force_n > 0.0).sum(axis=1) * period,
     }
     return [
         {k: (None if np.isnan(v[i]) else float(v[i])) for k, v in columns.items()}

@@ -75,7 +75,7 @@ def log_trace(rec: rr.RecordingStream, trace: Trace, trials: Sequence[int] | Non
     labels = trial_labels(trace)
     t = trace.time_s
     error = estimate_error(trace)
-    force_norm = force_magnitude(trace)
+    force_norm = force_magnitude(trace.force)
     for k in range(trace.nsim) if trials is None else trials:
         label = labels[k]
         own = COLORS.get(label, COLORS["estimate"])

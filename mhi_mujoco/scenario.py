@@ -66,6 +66,10 @@ class Scenario:
         if not 0 <= self.seed < 2**63:
             raise ScenarioError(f"seed = {self.seed!r}: must be an integer in [0, 2**63)")
 
+    def with_estimator(self, name: str) -> Scenario:
+        """The same scenario with another estimator (its gain setting kept)."""
+        return dataclasses.replace(self, estimator=dataclasses.replace(self.estimator, name=name))
+
     def to_dict(self) -> dict[str, Any]:
         """The scenario as plain data (TOML/JSON-ready), without ``source_dir``."""
         data = dataclasses.asdict(self)
@@ -187,7 +191,7 @@ def apply_override(data: dict[str, Any], override: str) -> None:
 def _unknown_key(prefix: str, key: str, cls: type) -> str:
     valid = ", ".join(f.name for f in dataclasses.fields(cls) if f.name != "source_dir")
     where = f"[{prefix.rstrip('.')}]" if prefix else "the top level"
-    return f"unknown key {prefix}{key!r} in {where}; valid keys: {valid}"
+    return f"unknown key '{prefix}{key}' in {where}; valid keys: {valid}"
 
 
 def _build(cls: type, data: Any, prefix: str) -> Any:

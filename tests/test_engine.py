@@ -1,0 +1,168 @@
+import dataclasses
+
+import mujoco
+import numpy as np
+import pytest
+
+from mhi_mujoco.engine import _check_divergence, simulate
+from mhi_mujoco.errors import ModelError, ScenarioError, SimulationError
+from mhi_mujoco.metrics import summarize
+from mhi_mujoco.model import MhiLayout, load_model, resolve_model_path
+from mhi_mujoco.scenario import load_scenario
+
+HEADLINE = (
+    "estimate_error_max_m",
+    "estimate_error_rms_m",
+    "penetration_max_m",
+    "force_max_n",
+    "force_jump_max_n",
+    "vibration_rms_n",
+)
+
+
+def shortened(name: str, duration_s: float, *overrides: str):
+    return load_scenario(name, [f"duration_s={duration_s}", *overrides])
+
+
+def test_exact_sensing_makes_the_estimate_the_truth():
+    # Odometry at every haptic tick with negligible quanta: x̂E = pose ∘ xH must equal
+    # MuJoCo's end-effector position, which checks the planar composition and the model's
+    # frames (arm base offset, platform height) together.
+    scenario = shortened(
+        "wall_slide",
+        2.5,
+        "estimator.name=raw",
+        "timing.platform_period_s=0.001",
+        "sensing.odometry_quantum_m=1e-9",
+        "sensing.odometry_yaw_quantum_rad=1e-9",
+        "sensing.encoder_quantum_m=1e-9",
+        "platform.start_pose=[0.3, -0.2, 0.7]",
+    )
+    trace = simulate([scenario])
+    error = np.linalg.norm(trace.ee_estimate - trace.ee_true, axis=2)
+    assert error.max() < 1e-8  # a few quanta of 1e-9 m
+    assert np.ptp(trace.platform_true[0, :, 0]) > 0.01  # the platform did move
+
+
+def test_smoother_lowers_force_jumps_and_vibration_in_wall_slide(wall_slide_pair):
+    trace, smoother, raw = wall_slide_pair
+    assert trace.scenarios[0].wall == trace.scenarios[1].wall  # same stiffness
+    assert smoother["force_jump_max_n"] < raw["force_jump_max_n"]
+    assert smoother["vibration_rms_n"] < raw["vibration_rms_n"]
+
+
+def test_wall_slide_puts_odometry_steps_along_the_wall_normal_in_contact(wall_slide_pair):
+    # The effect under study: while the hand presses, the platform moves and its x and y
+    # odometry steps each have a component along the oblique wall's normal.
+    trace, _, _ = wall_slide_pair
+    contact = np.linalg.norm(trace.force[1], axis=1) > 0
+    steps = np.diff(trace.odometry[1, :, :2], axis=0)[contact[1:]]  # (ticks, 2)
+    along_normal = np.abs(steps @ trace.wall_normal[1, :2])
+    delta_m = trace.scenarios[1].sensing.odometry_quantum_m
+    assert np.count_nonzero(along_normal > 0.25 * delta_m) > 100
+
+
+@pytest.mark.parametrize("estimator", ["raw", "smoother"])
+@pytest.mark.parametrize("name", ["wall_slide", "free_walk"])
+def test_estimate_error_stays_within_the_papers_bound(name, estimator):
+    # The paper bounds the error by VM·TM; rounding adds the quantization terms.
+    trace = simulate([load_scenario(name, [f"estimator.name={estimator}"])])
+    metrics = summarize(trace)[0]
+    bound = metrics["estimate_error_bound_m"] + metrics["estimate_error_quantization_m"]
+    assert metrics["estimate_error_max_m"] <= bound
+    assert metrics["estimate_error_max_m"] > 0.1 * metrics["estimate_error_bound_m"]
+
+
+def test_estimate_error_bound_holds_near_the_speed_limit():
+    trace = simulate([shortened("free_walk", 2.0, "operator.walk_speed_m_per_s=0.38")])
+    metrics = summarize(trace)[0]
+    assert np.abs(np.diff(trace.platform_true[0, :, :2], axis=0)).max() / 1e-3 > 0.3  # fast
+    assert metrics["estimate_error_max_m"] <= (
+        metrics["estimate_error_bound_m"] + metrics["estimate_error_quantization_m"]
+    )
+
+
+def test_halving_the_timestep_changes_wall_slide_metrics_by_less_than_5_percent(wall_slide_pair):
+    _, smoother, raw = wall_slide_pair
+    base = load_scenario("wall_slide")
+    dt = base.timing.physics_timestep_s
+    fine = dataclasses.replace(
+        base, timing=dataclasses.replace(base.timing, physics_timestep_s=dt / 2)
+    )
+    fine_smoother, fine_raw = summarize(
+        simulate([fine.with_estimator("smoother"), fine.with_estimator("raw")])
+    )
+    for coarse, halved in ((smoother, fine_smoother), (raw, fine_raw)):
+        for key in HEADLINE:
+            assert halved[key] == pytest.approx(coarse[key], rel=0.05), key
+
+
+def test_same_seed_gives_the_same_numbers_and_another_seed_does_not():
+    scenario = shortened("wall_slide", 2.0, "sensing.odometry_noise_m=0.0005")
+    a, b = simulate([scenario]), simulate([scenario])
+    np.testing.assert_array_equal(a.force, b.force)
+    np.testing.assert_array_equal(a.ee_true, b.ee_true)
+    assert summarize(a) == summarize(b)
+    c = simulate([dataclasses.replace(scenario, seed=1)])
+    assert not np.array_equal(a.reference, c.reference)
+
+
+def test_a_trial_does_not_depend_on_its_batch_neighbours():
+    scenario = shortened("wall_slide", 1.5)
+    other = shortened(
+        "wall_slide", 1.5, "wall.stiffness_n_per_mm=1.2", "seed=5", "estimator.name=raw"
+    )
+    alone = simulate([scenario])
+    together = simulate([other, scenario, other])
+    np.testing.assert_array_equal(together.force[1], alone.force[0])
+    np.testing.assert_array_equal(together.ee_true[1], alone.ee_true[0])
+
+
+def test_trials_of_a_batch_must_share_the_clock():
+    a = shortened("wall_slide", 1.0)
+    b = shortened("wall_slide", 2.0)
+    with pytest.raises(ScenarioError, match=r"duration_s = 2\.0 differs"):
+        simulate([a, b])
+
+
+def test_missing_model_file_is_named():
+    with pytest.raises(ModelError, match=r"model = 'no_such_model\.xml': no such file"):
+        simulate([shortened("wall_slide", 0.1, "model=no_such_model.xml")])
+
+
+def test_model_without_a_required_name_is_an_error(tmp_path):
+    text = resolve_model_path("mhi.xml").read_text().replace('name="ee_world"', 'name="ee_global"')
+    path = tmp_path / "broken.xml"
+    path.write_text(text)
+    with pytest.raises(ModelError, match="no sensor named 'ee_world'"):
+        MhiLayout.of(load_model(path))
+
+
+def test_a_diverging_simulation_is_an_error(tmp_path):
+    # An absurd actuator gear makes the hand's accelerations blow up.
+    text = (
+        resolve_model_path("mhi.xml")
+        .read_text()
+        .replace(
+            'name="hand_x" site="hand" refsite="world_origin" gear="1 0 0 0 0 0"',
+            'name="hand_x" site="hand" refsite="world_origin" gear="1e30 0 0 0 0 0"',
+        )
+    )
+    (tmp_path / "diverging.xml").write_text(text)
+    scenario_file = tmp_path / "diverge.toml"
+    scenario_file.write_text('model = "diverging.xml"\nduration_s = 0.5\n')
+    with pytest.raises(SimulationError, match=r"trial 0 \(diverge\) diverged by t = .*s: "):
+        simulate([load_scenario(str(scenario_file))])
+
+
+def test_divergence_check_names_trial_time_and_cause():
+    qpos = np.zeros((3, 4))
+    warning = np.zeros((3, 7, 2), dtype=np.int32)
+    scenarios = [load_scenario("wall_slide")] * 3
+    _check_divergence(qpos, warning, 0.5, scenarios)  # all fine: no error
+    warning[2, mujoco.mjtWarning.mjWARN_BADQACC, 1] = 1  # (lastinfo, number)
+    with pytest.raises(SimulationError, match=r"trial 2 .* t = 0\.500 s: MuJoCo warning BADQACC"):
+        _check_divergence(qpos, warning, 0.5, scenarios)
+    qpos[1, 0] = np.nan
+    with pytest.raises(SimulationError, match=r"trial 1 .*NaN or Inf in the state"):
+        _check_divergence(qpos, warning, 0.5, scenarios)

@@ -1,0 +1,38 @@
+import numpy as np
+import pytest
+
+from mhi_mujoco.metrics import band_limited, force_jump_max, steady_contact, vibration_rms
+
+PERIOD = 0.001  # 1 kHz haptic loop
+
+
+def test_force_jump_is_the_largest_step_between_ticks():
+    force = np.zeros((1, 5, 3))
+    force[0, :, 1] = [0.0, 0.1, 0.6, 0.5, 0.5]
+    assert force_jump_max(force) == pytest.approx([0.5])
+
+
+def test_steady_contact_drops_the_edges():
+    contact = np.array([[0, 1, 1, 1, 1, 1, 1, 0]], dtype=bool)
+    np.testing.assert_array_equal(steady_contact(contact, 2)[0], [0, 0, 0, 1, 1, 0, 0, 0])
+
+
+def test_band_limited_keeps_in_band_and_removes_out_of_band():
+    t = np.arange(2000) * PERIOD
+    in_band, slow = np.sin(2 * np.pi * 100 * t), np.sin(2 * np.pi * 2 * t)
+    np.testing.assert_allclose(band_limited((in_band + slow)[None], PERIOD)[0], in_band, atol=1e-9)
+
+
+def test_vibration_of_a_sine_is_its_rms():
+    # 4 N ± 0.2 N at 100 Hz during contact: ripple RMS 0.2/√2.
+    t = np.arange(3000) * PERIOD
+    force = 4.0 + 0.2 * np.sin(2 * np.pi * 100 * t)
+    assert vibration_rms(force[None], PERIOD)[0] == pytest.approx(0.2 / np.sqrt(2), rel=1e-3)
+
+
+def test_constant_contact_force_has_no_vibration():
+    assert vibration_rms(np.full((1, 1000), 3.0), PERIOD)[0] == pytest.approx(0.0, abs=1e-12)
+
+
+def test_no_contact_means_no_vibration_value():
+    assert np.isnan(vibration_rms(np.zeros((1, 1000)), PERIOD)[0])
