@@ -51,9 +51,9 @@ def _parser() -> argparse.ArgumentParser:
     )
     run.add_argument(
         "--estimator",
-        choices=ESTIMATORS,
         default=None,
-        help="estimator between odometry and the impedance controller",
+        metavar="NAME",
+        help=f"estimator between odometry and impedance controller: {' or '.join(ESTIMATORS)}",
     )
     run.add_argument("--seed", type=int, default=None, help="seed (overrides the scenario's)")
     run.add_argument("--force", action="store_true", help="replace results already in --out")

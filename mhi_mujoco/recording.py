@@ -158,7 +158,8 @@ def write_recording(trace: Trace, path: Path, trials: Sequence[int] | None = Non
     rec = rr.RecordingStream(APPLICATION_ID, send_properties=True)
     rec.save(str(path))
     rec.send_recording_name(f"{first.name} ({', '.join(trial_labels(trace))})")
-    rec.log("scenario", rr.TextDocument(first.to_toml(), media_type="text/markdown"), static=True)
+    document = f"# Scenario `{first.name}`\n\n```toml\n{first.to_toml()}```\n"
+    rec.log("scenario", rr.TextDocument(document, media_type="text/markdown"), static=True)
     log_trace(rec, trace, trials)
     rec.flush()
     rec.disconnect()
