@@ -118,7 +118,8 @@ def format_summary(summary: dict[str, Any]) -> str:
         f"(contact {m['contact_time_s']:.2f} s)",
         f"  force            max {_fmt(m['force_max_n'])} N, "
         f"largest jump between ticks {_fmt(m['force_jump_max_n'])} N",
-        f"  vibration        {_fmt(m['vibration_rms_n'])} N rms in 20-500 Hz during contact",
+        f"  vibration        {_fmt(m['vibration_rms_n'])} N rms in 20-500 Hz during contact "
+        f"({_fmt(m['vibration_above_100hz_rms_n'])} N above 100 Hz)",
     ]
     return "\n".join(lines)
 

@@ -8,6 +8,13 @@ over, the Pacinian one being most sensitive near 250 Hz with thresholds well und
 micrometre there (Verrillo, J. Acoust. Soc. Am. 35, 1963; Bolanowski et al., J.
 Acoust. Soc. Am. 84, 1988). Odometry steps every TM = 10 ms put their 100 Hz
 fundamental and harmonics right in that band, which is why users call them buzzing.
+
+Not all of the ripple is at 100 Hz and above: a platform crossing one δM every
+δM/v seconds, sampled every TM, steps at irregular instants whose pattern beats
+between the two rates (at 0.13 m/s, 130 Hz against 100 Hz: about 30 Hz). That slow
+sawtooth is a property of the odometry, and a first-order smoother with K ≈ 0.45
+(a low-pass near 95 Hz at TH = 1 ms) leaves it mostly in place while it removes the
+step edges. ``vibration_above_100hz_rms_n`` reports the 100–500 Hz part separately.
 """
 
 from __future__ import annotations
@@ -17,6 +24,9 @@ import numpy as np
 from mhi_mujoco.trace import Trace
 
 VIBRATION_BAND_HZ = (20.0, 500.0)
+# The upper part of that band, above the odometry rate of 100 Hz, where the Pacinian
+# channel's sensitivity peaks: the content a first-order smoother can remove.
+HIGH_BAND_HZ = (100.0, 500.0)
 # Contact edges excluded from the ripple [s]: making and breaking contact are
 # deliberate force changes whose broadband edges are not vibration.
 CONTACT_EDGE_S = 0.05
@@ -133,6 +143,7 @@ def summarize(trace: Trace) -> list[dict[str, float | None]]:
         "force_max_n": force_n.max(axis=1),
         "force_jump_max_n": force_jump_max(trace.force),
         "vibration_rms_n": vibration_rms(force_n, period),
+        "vibration_above_100hz_rms_n": vibration_rms(force_n, period, HIGH_BAND_HZ),
         "contact_time_s": (force_n > 0.0).sum(axis=1) * period,
     }
     return [
