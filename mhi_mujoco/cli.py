@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import Any
 
 import mujoco
+import numpy as np
 
 from mhi_mujoco import __version__
 from mhi_mujoco.engine import simulate, trial_gain
@@ -21,9 +22,12 @@ from mhi_mujoco.errors import MhiError, ScenarioError
 from mhi_mujoco.estimators import ESTIMATORS
 from mhi_mujoco.metrics import summarize
 from mhi_mujoco.outputs import json_writer, prepare_folder, write_all
+from mhi_mujoco.recording import write_recording
+from mhi_mujoco.recording.scene import SceneCfg
 from mhi_mujoco.scenario import Scenario, load_scenario, scenario_dirs
 from mhi_mujoco.smoother import smoother_gain
 from mhi_mujoco.trace import Trace
+from mhi_mujoco.viewer import check_can_spawn, serve, spawn, viewer_executable
 
 SUMMARY_FILE, RECORDING_FILE = "summary.json", "run.rrd"
 
@@ -53,11 +57,25 @@ def _parser() -> argparse.ArgumentParser:
         "--estimator",
         default=None,
         metavar="NAME",
-        help=f"estimator between odometry and impedance controller: {' or '.join(ESTIMATORS)}",
+        help="estimator between odometry and impedance controller: "
+        f"{' or '.join(ESTIMATORS)}, or a comma-separated list (raw,smoother) to run them "
+        "side by side as trials of one batch, with the same operator and seed",
     )
     run.add_argument("--seed", type=int, default=None, help="seed (overrides the scenario's)")
     run.add_argument("--force", action="store_true", help="replace results already in --out")
     run.add_argument("--nthread", type=int, default=0, help="batch threads (0: all cores)")
+    run.add_argument(
+        "--display-rate",
+        type=float,
+        default=SceneCfg().display_rate_hz,
+        metavar="HZ",
+        help="rate of the 3D scene in the recording [Hz] (series stay at the haptic rate)",
+    )
+    viewer = run.add_mutually_exclusive_group()
+    viewer.add_argument("--spawn", action="store_true", help="open the Rerun viewer when done")
+    viewer.add_argument(
+        "--serve", action="store_true", help="serve the recording to a web browser when done"
+    )
 
     gain = sub.add_parser("gain", help="print the smoother gain K of equation 3")
     gain.add_argument("--th", type=float, default=0.001, help="haptic period TH [s]")
@@ -69,31 +87,58 @@ def _parser() -> argparse.ArgumentParser:
     return parser
 
 
-def resolve_run_scenario(args: argparse.Namespace) -> Scenario:
-    """The scenario of ``run``, with ``--set``, ``--estimator`` and ``--seed`` applied."""
+def estimator_names(option: str) -> list[str]:
+    """Split ``--estimator raw,smoother`` into names, rejecting unknown and repeated ones."""
+    names = [name.strip() for name in option.split(",")]
+    for name in names:
+        if name not in ESTIMATORS:
+            raise ScenarioError(
+                f"--estimator {option!r}: {name!r} is not an estimator; "
+                f"choose from {', '.join(ESTIMATORS)} (comma-separated to compare)"
+            )
+    if len(set(names)) != len(names):
+        raise ScenarioError(f"--estimator {option!r}: each estimator may appear once")
+    return names
+
+
+def resolve_run_scenarios(args: argparse.Namespace) -> list[Scenario]:
+    """The trials of ``run``: the scenario with ``--set`` and ``--seed`` applied, once per
+    estimator of ``--estimator`` (or with its own estimator)."""
     overrides = list(args.overrides)
-    if args.estimator is not None:
-        overrides.append(f"estimator.name={args.estimator}")
     if args.seed is not None:
         overrides.append(f"seed={args.seed}")
-    return load_scenario(args.scenario, overrides)
+    scenario = load_scenario(args.scenario, overrides)
+    if args.estimator is None:
+        return [scenario]
+    return [scenario.with_estimator(name) for name in estimator_names(args.estimator)]
 
 
-def run_summary(trace: Trace, trial: int = 0) -> dict[str, Any]:
-    """The contents of ``summary.json`` for one trial of a trace."""
-    scenario = trace.scenarios[trial]
-    gain = trace.gain[trial]
+def run_summary(trace: Trace) -> dict[str, Any]:
+    """The contents of ``summary.json``.
+
+    The top-level ``estimator``, ``gain_K`` and ``metrics`` describe the first trial
+    (the only one of a plain run); ``trials`` lists every trial of a comparison.
+    """
+    metrics = summarize(trace)
+    trials = [
+        {
+            "estimator": s.estimator.name,
+            "gain_K": None if np.isnan(trace.gain[k]) else float(trace.gain[k]),
+            "metrics": metrics[k],
+        }
+        for k, s in enumerate(trace.scenarios)
+    ]
+    first = trace.scenarios[0]
     return {
-        "scenario": scenario.name,
-        "estimator": scenario.estimator.name,
-        "gain_K": None if gain != gain else float(gain),
-        "seed": scenario.seed,
+        "scenario": first.name,
+        **trials[0],
+        "seed": first.seed,
         "duration_s": trace.duration_s,
         "wall_time_s": trace.wall_time_s,
         "realtime_factor": trace.realtime_factor,
-        "metrics": summarize(trace)[trial],
+        "trials": trials,
         "versions": {"mhi_mujoco": __version__, "mujoco": mujoco.__version__},
-        "resolved_scenario": scenario.to_dict(),
+        "resolved_scenario": first.to_dict(),
     }
 
 
@@ -101,8 +146,43 @@ def _fmt(value: float | None, scale: float = 1.0, digits: int = 3) -> str:
     return "n/a" if value is None else f"{value * scale:.{digits}f}"
 
 
+_COMPARED = (
+    ("force_jump_max_n", "largest force jump [N]", 1.0),
+    ("vibration_rms_n", "vibration 20-500 Hz [N rms]", 1.0),
+    ("vibration_above_100hz_rms_n", "vibration above 100 Hz [N rms]", 1.0),
+    ("force_max_n", "largest force [N]", 1.0),
+    ("penetration_max_m", "largest penetration [mm]", 1e3),
+    ("estimate_error_max_m", "estimate error max [mm]", 1e3),
+    ("estimate_error_rms_m", "estimate error rms [mm]", 1e3),
+)
+
+
+def format_comparison(summary: dict[str, Any]) -> str:
+    """The trials of a comparison side by side."""
+    trials = summary["trials"]
+    names = [t["estimator"] + (f" K={t['gain_K']:.4f}" if t["gain_K"] else "") for t in trials]
+    width = max(14, *(len(n) for n in names))
+    first = trials[0]["metrics"]
+    lines = [
+        f"{summary['scenario']}: {len(trials)} trials, seed {summary['seed']}, "
+        f"{summary['duration_s']:.2f} s simulated at {summary['realtime_factor']:.1f}x real time",
+        f"  {'':<32}" + "".join(f"{n:>{width + 2}}" for n in names),
+    ]
+    for key, title, scale in _COMPARED:
+        cells = "".join(f"{_fmt(t['metrics'][key], scale):>{width + 2}}" for t in trials)
+        lines.append(f"  {title:<32}{cells}")
+    lines.append(
+        f"  {'bound VM·TM (+ quantization) [mm]':<32}"
+        f"{_fmt(first['estimate_error_bound_m'], 1e3):>{width + 2}}"
+        f" (+ {_fmt(first['estimate_error_quantization_m'], 1e3)})"
+    )
+    return "\n".join(lines)
+
+
 def format_summary(summary: dict[str, Any]) -> str:
     """A short, readable rendering of a run's summary."""
+    if len(summary["trials"]) > 1:
+        return format_comparison(summary)
     m = summary["metrics"]
     gain = summary["gain_K"]
     lines = [
@@ -124,17 +204,35 @@ def format_summary(summary: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
-def run_scenario(scenario: Scenario, out: Path, force: bool, nthread: int = 0) -> dict[str, Any]:
-    """Simulate one scenario and write ``summary.json`` and ``run.rrd`` into ``out``."""
-    from mhi_mujoco.recording import write_recording  # Rerun stays at the edge
+def run_scenarios(
+    scenarios: Sequence[Scenario],
+    out: Path,
+    force: bool,
+    nthread: int = 0,
+    scene: SceneCfg | None = None,
+) -> dict[str, Any]:
+    """Simulate the trials as one batch; write ``summary.json`` and ``run.rrd`` into ``out``.
 
+    Args:
+      scenarios: one per trial (one for a plain run, one per estimator to compare).
+      out: output folder; created if missing, and removed again on failure if so.
+      force: replace results already in ``out``.
+      nthread: batch threads (0: all cores).
+      scene: how the recording's 3D scene is drawn.
+    """
+    scene = scene or SceneCfg()
     created = prepare_folder(out, (SUMMARY_FILE, RECORDING_FILE), force)
     try:
-        trace = simulate([scenario], nthread=nthread, progress=sys.stderr.isatty())
+        trace = simulate(
+            scenarios,
+            nthread=nthread,
+            progress=sys.stderr.isatty(),
+            display_rate_hz=scene.display_rate_hz,
+        )
         summary = run_summary(trace)
         write_all(
             {
-                out / RECORDING_FILE: lambda path: write_recording(trace, path),
+                out / RECORDING_FILE: lambda path: write_recording(trace, path, scene=scene),
                 out / SUMMARY_FILE: json_writer(summary),
             }
         )
@@ -146,16 +244,27 @@ def run_scenario(scenario: Scenario, out: Path, force: bool, nthread: int = 0) -
 
 
 def _run(args: argparse.Namespace) -> int:
-    scenario = resolve_run_scenario(args)
-    trial_gain(scenario)  # an impossible K fails here, before any output is touched
-    out = args.out if args.out is not None else Path("out") / scenario.name
+    scenarios = resolve_run_scenarios(args)
+    for scenario in scenarios:
+        trial_gain(scenario)  # an impossible K fails here, before any output is touched
+    scene = SceneCfg(display_rate_hz=args.display_rate)
+    if args.spawn:
+        check_can_spawn()
+    elif args.serve:
+        viewer_executable()
+    out = args.out if args.out is not None else Path("out") / scenarios[0].name
     started = time.perf_counter()
-    summary = run_scenario(scenario, out, args.force, args.nthread)
+    summary = run_scenarios(scenarios, out, args.force, args.nthread, scene)
+    recording = out / RECORDING_FILE
     print(format_summary(summary))
     print(
-        f"  wrote {out / SUMMARY_FILE} and {out / RECORDING_FILE} "
-        f"in {time.perf_counter() - started:.1f} s; view with: rerun {out / RECORDING_FILE}"
+        f"  wrote {out / SUMMARY_FILE} and {recording} in {time.perf_counter() - started:.1f} s;"
+        f" view with: rerun {recording}"
     )
+    if args.spawn:
+        spawn(recording)
+    elif args.serve:
+        return serve(recording)
     return 0
 
 

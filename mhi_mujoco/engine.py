@@ -26,7 +26,7 @@ from mhi_mujoco.pose import compose, rotate_z
 from mhi_mujoco.scenario import Scenario
 from mhi_mujoco.sensors import Odometry, encoder_reading
 from mhi_mujoco.smoother import smoother_gain
-from mhi_mujoco.trace import Trace
+from mhi_mujoco.trace import Frames, Trace, display_ticks
 from mhi_mujoco.wall import penetration, wall_force
 
 # Fields every trial of one batch must share: they fix the model, the clock and the
@@ -80,7 +80,13 @@ def _wall_quat(normal: np.ndarray) -> np.ndarray:
     return np.stack([np.cos(half), np.zeros_like(half), np.zeros_like(half), np.sin(half)], 1)
 
 
-def simulate(scenarios: Sequence[Scenario], *, nthread: int = 0, progress: bool = False) -> Trace:
+def simulate(
+    scenarios: Sequence[Scenario],
+    *,
+    nthread: int = 0,
+    progress: bool = False,
+    display_rate_hz: float | None = None,
+) -> Trace:
     """Run every scenario as one trial of a single batch and record the trace.
 
     Args:
@@ -88,13 +94,15 @@ def simulate(scenarios: Sequence[Scenario], *, nthread: int = 0, progress: bool 
         (vary the rest with ``dataclasses.replace``).
       nthread: batch threads (0: all cores).
       progress: show a progress bar on stderr.
+      display_rate_hz: also record every body's pose at this rate, for the 3D scene.
 
     Raises:
       ScenarioError: trials that cannot share a batch, or an invalid smoother gain.
       ModelError: a missing or incomplete model.
       SimulationError: a trial diverged (NaN/Inf state or a MuJoCo warning).
     """
-    return ClosedLoop(scenarios, nthread=nthread).run(progress=progress)
+    loop = ClosedLoop(scenarios, nthread=nthread)
+    return loop.run(progress=progress, display_rate_hz=display_rate_hz)
 
 
 class ClosedLoop:
@@ -110,7 +118,8 @@ class ClosedLoop:
         _check_shared(scenarios)
         first = scenarios[0]
         self.timing, self.sensing = first.timing, first.sensing
-        model = load_model(resolve_model_path(first.model, first.source_dir))
+        self.model_path = resolve_model_path(first.model, first.source_dir)
+        model = load_model(self.model_path)
         self.layout = layout = MhiLayout.of(model)
         model.opt.timestep = self.timing.physics_timestep_s
 
@@ -170,11 +179,23 @@ class ClosedLoop:
         self.odometry = Odometry(self.sensing, self.seeds, self.start_pose, -(-self.nticks // m))
         self.estimators.reset(self.odometry.held)
         self.operator = ScriptedOperator(
-            [s.operator for s in self.scenarios], self.normal, self.ee_start, self.seeds
+            [s.operator for s in self.scenarios],
+            self.normal,
+            self.ee_start,
+            self.distance,
+            self.stiffness,
+            self.seeds,
         )
 
-    def run(self, progress: bool = False) -> Trace:
-        """Simulate from the initial state to the end; return the recorded trace."""
+    def run(self, progress: bool = False, display_rate_hz: float | None = None) -> Trace:
+        """Simulate from the initial state to the end; return the recorded trace.
+
+        Args:
+          progress: show a progress bar on stderr.
+          display_rate_hz: also record body poses at this rate (None: don't).
+        """
+        if display_rate_hz is not None and not (0 < display_rate_hz <= 1e4):
+            raise ScenarioError(f"display rate = {display_rate_hz!r} Hz: must be in (0, 10000]")
         self._reset()
         layout, timing, nsim, nticks = self.layout, self.timing, len(self.scenarios), self.nticks
         qpos, ctrl, sensordata = self.qpos, self.ctrl, self.sensordata
@@ -203,7 +224,7 @@ class ClosedLoop:
 
         arm_now = arm_offset + sensordata[:, layout.ee_in_arm_base]
         depth_prev = penetration(compose(odometry.held, height, arm_now), wall_point, normal)
-        force_felt = np.zeros(nsim)
+        frames = None if display_rate_hz is None else self._frame_recorder(display_rate_hz)
         bar = _progress(nticks, self.scenarios[0].name) if progress else None
         started = time.perf_counter()
         with _mujoco_warnings_captured():
@@ -242,8 +263,7 @@ class ClosedLoop:
                 depth_prev = depth
                 # The device renders the force in its own frame, as it believes it is turned.
                 ctrl[:, layout.arm_actuators] = rotate_z(force, -estimate[:, 2])
-                np.sqrt(np.einsum("ij,ij->i", force, force), out=force_felt)
-                reference, reference_velocity = operator.update(t, force_felt)
+                reference, reference_velocity = operator.update(t)
                 ctrl[:, layout.hand_actuators] = reference + self.feedforward_s * reference_velocity
 
                 rec["platform_true"][:, i] = pose_true
@@ -256,6 +276,8 @@ class ClosedLoop:
                 rec["reference"][:, i] = reference
                 depth_estimate[:, i] = depth
                 phase[:, i] = operator.phase
+                if frames is not None and frames.due(i):
+                    frames.record()
                 self._step(t)
             _check_divergence(qpos, warning, nticks * dt, self.scenarios)
         wall_time = time.perf_counter() - started
@@ -275,8 +297,14 @@ class ClosedLoop:
             wall_normal=normal,
             gain=self.gain,
             wall_time_s=wall_time,
+            model_path=self.model_path,
+            frames=None if frames is None else frames.finish(),
             **rec,
         )
+
+    def _frame_recorder(self, display_rate_hz: float) -> _FrameRecorder:
+        ticks = display_ticks(self.nticks, self.timing.haptic_period_s, display_rate_hz)
+        return _FrameRecorder(self.batch, ticks, self.timing.haptic_period_s)
 
     def _step(self, t: float) -> None:
         """One haptic tick of physics; sensors are current at the new state afterwards."""
@@ -289,6 +317,35 @@ class ClosedLoop:
                 f"trial {trial} ({self.scenarios[trial].name}) failed at t = {t:.3f} s: "
                 f"{' '.join(str(error).split())}"
             ) from None
+
+
+class _FrameRecorder:
+    """Copies body poses (and what determines them) at the display ticks."""
+
+    def __init__(self, batch: mujoco.batch.Batch, ticks: np.ndarray, haptic_period_s: float):
+        self.ticks = ticks
+        self._due = np.zeros(ticks[-1] + 1, dtype=bool)
+        self._due[ticks] = True
+        self._sources = {
+            name: batch.bind(name) for name in ("xpos", "xquat", "qpos", "mocap_pos", "mocap_quat")
+        }
+        self._frames = {
+            name: np.zeros((batch.nsim, len(ticks), *src.shape[1:]))
+            for name, src in self._sources.items()
+        }
+        self._count = 0
+        self._period = haptic_period_s
+
+    def due(self, tick: int) -> bool:
+        return tick < len(self._due) and bool(self._due[tick])
+
+    def record(self) -> None:
+        for name, source in self._sources.items():
+            self._frames[name][:, self._count] = source
+        self._count += 1
+
+    def finish(self) -> Frames:
+        return Frames(tick=self.ticks, time_s=self.ticks * self._period, **self._frames)
 
 
 @contextlib.contextmanager

@@ -4,8 +4,10 @@ The hand grips the end-effector rigidly; the operator's arm impedance (stiffness
 K_h, damping B_h, the MJCF's ``hand_*`` actuators) pulls it towards a reference
 r(t) that a small state machine moves through phases:
 
-- ``approach``: towards the wall along its normal until a force is felt;
-- ``press``: on into the wall, slower, until the target force is reached;
+- ``approach``: towards the wall along its normal until the reference reaches it;
+- ``press``: on into the wall, slower, to the depth at which the target force holds
+  in static equilibrium: F (1/Kve + 1/K_h) beyond the surface (wall and arm springs
+  in series);
 - ``hold``: still, for a while;
 - ``slide``: along the wall's tangent while keeping the pressing depth, so that the
   platform re-centres under the pressing hand (the case odometry steps hurt);
@@ -14,6 +16,11 @@ r(t) that a small state machine moves through phases:
 
 All trials of a batch share the phase sequence; speeds, forces and durations are
 per trial, each scaled by a seeded factor in [1 − v, 1 + v] (``variability`` v).
+
+The script is open loop, a function of time alone: the operator does not react to the
+force it feels. Two trials with the same operator and seed therefore follow the same
+reference whatever their estimators render, which is what a comparison of estimators
+needs (and what a subject asked to repeat one movement approximates).
 """
 
 from __future__ import annotations
@@ -35,8 +42,8 @@ Phase = Literal["approach", "press", "hold", "slide", "release", "walk"]
 PHASES: tuple[str, ...] = ("approach", "press", "hold", "slide", "release", "walk")
 DONE = "done"  # the phase after the last one: the reference stays where it is
 
-# Force felt [N] that ends the approach: the operator notices the contact.
-CONTACT_FORCE_N = 0.1
+# Smallest press force [N]: below it there is no contact to speak of.
+MIN_PRESS_FORCE_N = 0.1
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
@@ -50,7 +57,7 @@ class OperatorCfg:
       arm_damping_n_s_per_m: B_h, human-arm damping [N·s/m].
       approach_speed_m_per_s: reference speed towards the wall, and away in ``release``.
       press_speed_m_per_s: reference speed into the wall while pressing.
-      press_force_n: force at which ``press`` ends [N].
+      press_force_n: target force of ``press`` [N] (static equilibrium).
       hold_s: duration of ``hold`` [s].
       slide_speed_m_per_s: reference speed along the wall (sign picks the direction).
       slide_s: duration of ``slide`` [s].
@@ -87,7 +94,7 @@ class OperatorCfg:
         require_range("operator.arm_damping_n_s_per_m", self.arm_damping_n_s_per_m, 0.0, 1e3)
         require_positive("operator.approach_speed_m_per_s", self.approach_speed_m_per_s)
         require_positive("operator.press_speed_m_per_s", self.press_speed_m_per_s)
-        require_range("operator.press_force_n", self.press_force_n, CONTACT_FORCE_N, 1e3)
+        require_range("operator.press_force_n", self.press_force_n, MIN_PRESS_FORCE_N, 1e3)
         require_non_negative("operator.hold_s", self.hold_s)
         require_range("operator.slide_speed_m_per_s", self.slide_speed_m_per_s, -5.0, 5.0)
         require_non_negative("operator.slide_s", self.slide_s)
@@ -105,39 +112,50 @@ class ScriptedOperator:
       cfgs: one configuration per trial; all share ``phases``.
       normals: inward wall normal per trial, (nsim, 3).
       start: initial reference (the end-effector's start), (nsim, 3) [m].
+      wall_distance_m: distance from the start to the wall surface, (nsim,) [m].
+      wall_stiffness_n_per_m: Kve per trial, (nsim,) [N/m].
       seeds: one seed per trial, (nsim,).
     """
 
     def __init__(
-        self, cfgs: list[OperatorCfg], normals: np.ndarray, start: np.ndarray, seeds: np.ndarray
+        self,
+        cfgs: list[OperatorCfg],
+        normals: np.ndarray,
+        start: np.ndarray,
+        wall_distance_m: np.ndarray,
+        wall_stiffness_n_per_m: np.ndarray,
+        seeds: np.ndarray,
     ):
-        self.phases: tuple[str, ...] = (*tuple(cfgs[0].phases), DONE)
+        self.phases: tuple[str, ...] = (*cfgs[0].phases, DONE)
         nsim, nphase = len(cfgs), len(self.phases)
         tangents = np.stack([-normals[:, 1], normals[:, 0], np.zeros(nsim)], axis=1)
         self.velocity = np.zeros((nsim, nphase, 3))  # reference velocity per phase [m/s]
-        self.limit = np.full((nsim, nphase), np.inf)  # force [N] or duration [s] ending it
-        self.ends_on_force = np.array([p in ("approach", "press") for p in self.phases])
+        self.duration = np.full((nsim, nphase), np.inf)  # [s]; `done` lasts for ever
         for i, (cfg, seed) in enumerate(zip(cfgs, seeds, strict=True)):
             rng = np.random.default_rng([int(seed), 0])
-            jitter = 1.0 + cfg.variability * rng.uniform(-1.0, 1.0, size=len(PHASES) + 1)
+            jitter = dict(
+                zip(PHASES, 1.0 + cfg.variability * rng.uniform(-1, 1, len(PHASES)), strict=True)
+            )
+            force = cfg.press_force_n * (1.0 + cfg.variability * rng.uniform(-1, 1))
             walk = np.deg2rad(cfg.walk_direction_deg)
-            table = {
-                "approach": (cfg.approach_speed_m_per_s * normals[i], CONTACT_FORCE_N),
-                "press": (cfg.press_speed_m_per_s * normals[i], cfg.press_force_n),
-                "hold": (np.zeros(3), cfg.hold_s),
-                "slide": (cfg.slide_speed_m_per_s * tangents[i], cfg.slide_s),
-                "release": (-cfg.approach_speed_m_per_s * normals[i], cfg.release_s),
+            approach = cfg.approach_speed_m_per_s * jitter["approach"]
+            press = cfg.press_speed_m_per_s * jitter["press"]
+            depth = force * (1.0 / wall_stiffness_n_per_m[i] + 1.0 / cfg.arm_stiffness_n_per_m)
+            table = {  # phase: (velocity [m/s], duration [s])
+                "approach": (approach * normals[i], wall_distance_m[i] / approach),
+                "press": (press * normals[i], depth / press),
+                "hold": (np.zeros(3), cfg.hold_s * jitter["hold"]),
+                "slide": (cfg.slide_speed_m_per_s * jitter["slide"] * tangents[i], cfg.slide_s),
+                "release": (-approach * normals[i], cfg.release_s * jitter["release"]),
                 "walk": (
-                    cfg.walk_speed_m_per_s * np.array([np.cos(walk), np.sin(walk), 0.0]),
+                    cfg.walk_speed_m_per_s
+                    * jitter["walk"]
+                    * np.array([np.cos(walk), np.sin(walk), 0.0]),
                     cfg.walk_s,
                 ),
             }
             for k, phase in enumerate(self.phases[:-1]):
-                velocity, limit = table[phase]
-                scale = jitter[PHASES.index(phase)]
-                self.velocity[i, k] = velocity * scale
-                # The contact threshold is a perception, not a habit: not jittered.
-                self.limit[i, k] = limit if phase == "approach" else limit * jitter[-1]
+                self.velocity[i, k], self.duration[i, k] = table[phase]
         self._rows = np.arange(nsim)
         self._start = np.array(start, dtype=float)
         self.reset()
@@ -147,23 +165,26 @@ class ScriptedOperator:
         self._phase_start_s = np.zeros(len(self._rows))
         self._phase_origin = self._start.copy()
 
-    def update(self, time_s: float, felt_force_n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def update(self, time_s: float) -> tuple[np.ndarray, np.ndarray]:
         """Advance the script to ``time_s``; return the reference and its velocity.
 
         Args:
-          time_s: current time [s].
-          felt_force_n: magnitude of the force the hand feels, (nsim,) [N].
+          time_s: current time [s]; calls must come in increasing time.
 
         Returns:
           reference (nsim, 3) [m] and reference velocity (nsim, 3) [m/s].
         """
+        while True:
+            elapsed = time_s - self._phase_start_s
+            duration = self.duration[self._rows, self.phase]
+            finished = elapsed >= duration
+            if not finished.any():
+                break
+            # Close the finished phases at their exact end, then look at the next ones.
+            velocity = self.velocity[self._rows[finished], self.phase[finished]]
+            self._phase_origin[finished] += velocity * duration[finished, None]
+            self._phase_start_s[finished] += duration[finished]
+            self.phase[finished] += 1
         velocity = self.velocity[self._rows, self.phase]
-        elapsed = time_s - self._phase_start_s
         reference = self._phase_origin + velocity * elapsed[:, None]
-        limit = self.limit[self._rows, self.phase]
-        finished = np.where(self.ends_on_force[self.phase], felt_force_n >= limit, elapsed >= limit)
-        if finished.any():
-            self._phase_origin[finished] = reference[finished]
-            self._phase_start_s[finished] = time_s
-            self.phase[finished] = np.minimum(self.phase[finished] + 1, len(self.phases) - 1)
         return reference, velocity

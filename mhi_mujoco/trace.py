@@ -3,10 +3,41 @@
 from __future__ import annotations
 
 import dataclasses
+from pathlib import Path
 
 import numpy as np
 
 from mhi_mujoco.scenario import Scenario
+
+
+@dataclasses.dataclass(frozen=True)
+class Frames:
+    """Body poses at a display rate, for the 3D scene (F = frames, B = bodies).
+
+    Attributes:
+      tick: haptic tick of each frame, (F,).
+      time_s: instant of each frame, (F,) [s].
+      xpos: body positions, (n, F, B, 3) [m].
+      xquat: body orientations, MuJoCo's (w, x, y, z), (n, F, B, 4).
+      qpos: joint positions, (n, F, nq), to recompute the poses independently.
+      mocap_pos: mocap body positions, (n, F, nmocap, 3) [m].
+      mocap_quat: mocap body orientations (w, x, y, z), (n, F, nmocap, 4).
+    """
+
+    tick: np.ndarray
+    time_s: np.ndarray
+    xpos: np.ndarray
+    xquat: np.ndarray
+    qpos: np.ndarray
+    mocap_pos: np.ndarray
+    mocap_quat: np.ndarray
+
+
+def display_ticks(nticks: int, haptic_period_s: float, display_rate_hz: float) -> np.ndarray:
+    """Haptic ticks nearest to a regular display clock, without repeats, (F,)."""
+    frame_period_ticks = 1.0 / (display_rate_hz * haptic_period_s)
+    nframes = int(np.floor((nticks - 1) / frame_period_ticks)) + 1
+    return np.unique(np.round(np.arange(nframes) * frame_period_ticks).astype(np.int64))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -36,6 +67,8 @@ class Trace:
       wall_normal: each wall's inward normal, (n, 3).
       gain: the smoother gain K each trial used (NaN for ``raw``), (n,).
       wall_time_s: wall-clock time of the simulation loop [s].
+      model_path: the MJCF file the batch ran.
+      frames: body poses at the display rate, or None when not asked for.
     """
 
     scenarios: tuple[Scenario, ...]
@@ -57,6 +90,8 @@ class Trace:
     wall_normal: np.ndarray
     gain: np.ndarray
     wall_time_s: float
+    model_path: Path
+    frames: Frames | None = None
 
     @property
     def nsim(self) -> int:

@@ -50,7 +50,7 @@
 
     <!-- The virtual wall: its local x axis is the inward normal n, its surface the x = 0 plane. -->
     <body name="wall" mocap="true" pos="3 0 0.9">
-      <geom name="wall_panel" type="box" size="0.01 1.5 0.6" pos="0.01 0 0"
+      <geom name="wall_panel" type="box" size="0.005 0.8 0.35" pos="0.005 0 0"
             rgba="0.85 0.35 0.25 0.45"/>
     </body>
 

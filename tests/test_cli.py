@@ -124,7 +124,10 @@ def test_seed_and_estimator_options_reach_the_summary(tmp_path):
         (["--set", "estimator.gain=1.5"], "K must be in (0, 1]"),
         (["--set", "sensing.encoder_quantum_m=0.01"], "not below VM·TM"),
         (["--set", "model=missing.xml"], "model = 'missing.xml': no such file"),
-        (["--estimator", "kalman"], "estimator.name = 'kalman': must be one of raw, smoother"),
+        (["--estimator", "kalman"], "'kalman' is not an estimator; choose from raw, smoother"),
+        (["--estimator", "raw,kalman"], "'kalman' is not an estimator"),
+        (["--estimator", "raw,raw"], "each estimator may appear once"),
+        (["--display-rate", "0"], "display rate = 0.0 Hz: must be in (0, 10000]"),
         (["--set", "seed=x"], "seed = 'x': must be an integer"),
     ],
 )

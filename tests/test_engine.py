@@ -10,13 +10,17 @@ from mhi_mujoco.metrics import summarize
 from mhi_mujoco.model import MhiLayout, load_model, resolve_model_path
 from mhi_mujoco.scenario import load_scenario
 
-HEADLINE = (
+# Headline metrics that converge with the physics timestep. force_jump_max_n does not:
+# it is a maximum over discrete events (odometry quantum crossings on x and y that fall
+# into the same sample or not), so a tiny change of trajectory moves it between a few
+# discrete levels; it is checked against the size of one such level instead.
+CONVERGING = (
     "estimate_error_max_m",
     "estimate_error_rms_m",
     "penetration_max_m",
     "force_max_n",
-    "force_jump_max_n",
     "vibration_rms_n",
+    "vibration_above_100hz_rms_n",
 )
 
 
@@ -92,9 +96,11 @@ def test_halving_the_timestep_changes_wall_slide_metrics_by_less_than_5_percent(
     fine_smoother, fine_raw = summarize(
         simulate([fine.with_estimator("smoother"), fine.with_estimator("raw")])
     )
+    quantum_force = base.wall.stiffness_n_per_m * base.sensing.odometry_quantum_m
     for coarse, halved in ((smoother, fine_smoother), (raw, fine_raw)):
-        for key in HEADLINE:
+        for key in CONVERGING:
             assert halved[key] == pytest.approx(coarse[key], rel=0.05), key
+        assert abs(halved["force_jump_max_n"] - coarse["force_jump_max_n"]) < quantum_force
 
 
 def test_same_seed_gives_the_same_numbers_and_another_seed_does_not():

@@ -1,56 +1,80 @@
 import numpy as np
 import pytest
 
-from mhi_mujoco.operator import CONTACT_FORCE_N, OperatorCfg, ScriptedOperator
+from mhi_mujoco.operator import OperatorCfg, ScriptedOperator
 
 NORMAL = np.array([[1.0, 0.0, 0.0]])
 START = np.zeros((1, 3))
+DISTANCE = np.array([0.03])  # wall 3 cm ahead
+WALL_K = np.array([500.0])  # 0.5 N/mm
 
 
 def make(cfg: OperatorCfg, seed: int = 0) -> ScriptedOperator:
-    return ScriptedOperator([cfg], NORMAL, START, np.array([seed]))
+    return ScriptedOperator([cfg], NORMAL, START, DISTANCE, WALL_K, np.array([seed]))
 
 
-def test_approach_moves_along_the_normal_until_contact_is_felt():
+def phase(op: ScriptedOperator) -> str:
+    return op.phases[op.phase[0]]
+
+
+def test_approach_moves_along_the_normal_until_the_wall():
     op = make(OperatorCfg(variability=0.0, approach_speed_m_per_s=0.1))
-    reference, velocity = op.update(0.5, np.zeros(1))
-    np.testing.assert_allclose(reference, [[0.05, 0.0, 0.0]])
+    reference, velocity = op.update(0.2)
+    np.testing.assert_allclose(reference, [[0.02, 0.0, 0.0]])
     np.testing.assert_allclose(velocity, [[0.1, 0.0, 0.0]])
-    assert op.phases[op.phase[0]] == "approach"
-    op.update(0.6, np.array([CONTACT_FORCE_N]))
-    assert op.phases[op.phase[0]] == "press"
+    assert phase(op) == "approach"
+    reference, _ = op.update(0.31)  # 3 cm at 0.1 m/s: the wall is reached at 0.3 s
+    assert phase(op) == "press"
+    assert reference[0, 0] == pytest.approx(0.03 + 0.01 * 0.02)
 
 
-def test_phases_follow_force_then_time():
+def test_press_goes_to_the_static_depth_of_the_target_force():
+    cfg = OperatorCfg(
+        variability=0.0,
+        approach_speed_m_per_s=0.1,
+        press_speed_m_per_s=0.02,
+        press_force_n=4.0,
+        arm_stiffness_n_per_m=400.0,
+    )
+    op = make(cfg)
+    # Wall and arm springs in series: 4 N × (1/500 + 1/400) m/N = 18 mm beyond the wall.
+    depth = 4.0 * (1 / 500 + 1 / 400)
+    t_hold = 0.3 + depth / 0.02
+    op.update(t_hold - 1e-6)
+    assert phase(op) == "press"
+    reference, _ = op.update(t_hold + 1e-6)
+    assert phase(op) == "hold"
+    assert reference[0, 0] == pytest.approx(0.03 + depth, abs=1e-9)
+
+
+def test_phases_run_in_order_and_end_in_done():
     cfg = OperatorCfg(variability=0.0, hold_s=0.2, slide_s=0.3, release_s=0.1)
     op = make(cfg)
-    op.update(0.0, np.array([1.0]))  # contact felt: approach ends
-    op.update(0.1, np.array([cfg.press_force_n]))  # target force: press ends
-    assert op.phases[op.phase[0]] == "hold"
-    op.update(0.25, np.array([4.0]))
-    assert op.phases[op.phase[0]] == "hold"
-    op.update(0.31, np.array([4.0]))
-    assert op.phases[op.phase[0]] == "slide"
-    _, velocity = op.update(0.4, np.array([4.0]))
-    # The slide runs along the tangent, perpendicular to the normal.
-    assert velocity[0] @ NORMAL[0] == pytest.approx(0.0)
-    assert np.linalg.norm(velocity[0]) == pytest.approx(cfg.slide_speed_m_per_s)
-    for t in (0.62, 0.75, 0.9):
-        op.update(t, np.array([4.0]))
-    assert op.phases[op.phase[0]] == "done"
+    seen = []
+    for t in np.arange(0.0, 5.0, 0.001):
+        _, velocity = op.update(float(t))
+        if not seen or seen[-1] != phase(op):
+            seen.append(phase(op))
+        if phase(op) == "slide":
+            # The slide runs along the tangent, perpendicular to the normal.
+            assert velocity[0] @ NORMAL[0] == pytest.approx(0.0)
+            assert np.linalg.norm(velocity[0]) == pytest.approx(cfg.slide_speed_m_per_s)
+    assert seen == ["approach", "press", "hold", "slide", "release", "done"]
 
 
 def test_reference_is_continuous_across_phase_changes():
     op = make(OperatorCfg(variability=0.0))
-    before, _ = op.update(0.4, np.array([1.0]))
-    after, _ = op.update(0.4, np.array([1.0]))
-    np.testing.assert_allclose(after, before)
+    times = np.arange(0.0, 4.0, 0.001)
+    reference = np.array([op.update(float(t))[0][0] for t in times])
+    steps = np.linalg.norm(np.diff(reference, axis=0), axis=1)
+    assert steps.max() <= 0.15 * 0.001 + 1e-12  # never faster than the fastest phase
 
 
-def test_variability_is_seeded_and_bounded():
+def test_script_is_open_loop_and_seeded():
     cfg = OperatorCfg(variability=0.2)
     a, b, c = make(cfg, 1), make(cfg, 1), make(cfg, 2)
     np.testing.assert_array_equal(a.velocity, b.velocity)
+    np.testing.assert_array_equal(a.duration, b.duration)
     assert not np.array_equal(a.velocity, c.velocity)
     speeds = np.linalg.norm(a.velocity[0, :-1], axis=1)
     nominal = np.array(

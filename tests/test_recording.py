@@ -36,8 +36,13 @@ def test_logged_series_equal_the_trace(recorded, entity, field, column):
 
 def test_penetration_and_error_are_logged(recorded):
     trace, series, _ = recorded
+    contact = np.linalg.norm(trace.force[0], axis=1) > 0
     np.testing.assert_array_equal(
-        series["/smoother/wall/penetration/rendered"][1], trace.depth_estimate[0]
+        series["/smoother/wall/penetration/rendered"][1],
+        np.where(contact, trace.depth_estimate[0], 0.0),
+    )
+    np.testing.assert_array_equal(
+        series["/smoother/along_normal/end_effector/estimate"][1], trace.depth_estimate[0]
     )
     np.testing.assert_allclose(series["/smoother/estimate_error"][1], estimate_error(trace)[0])
 

@@ -1,0 +1,58 @@
+"""Events of a trial, found in its trace: what a user wants marked on the timeline.
+
+Pure functions: each returns ``(tick, level, text)`` tuples in time order.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+from mhi_mujoco.metrics import estimate_error, estimate_error_bound, quantization_error_bound
+from mhi_mujoco.trace import Trace
+
+
+class Event(NamedTuple):
+    tick: int
+    level: str  # Rerun's TextLog levels: INFO, WARN
+    text: str
+
+
+def edges(flag: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Ticks where a boolean series (T,) turns on, and where it turns off."""
+    padded = np.concatenate([[False], flag, [False]]).astype(np.int8)
+    change = np.diff(padded)
+    return np.flatnonzero(change == 1), np.flatnonzero(change == -1)
+
+
+def trial_events(trace: Trace, trial: int) -> list[Event]:
+    """Phase changes, contact make and break, force saturation, bound violations."""
+    scenario = trace.scenarios[trial]
+    events: list[Event] = []
+    phase = trace.phase[trial]
+    for tick in np.flatnonzero(np.diff(phase) != 0) + 1:
+        events.append(Event(int(tick), "INFO", f"phase: {trace.phase_names[phase[tick]]}"))
+    events.insert(0, Event(0, "INFO", f"phase: {trace.phase_names[phase[0]]}"))
+
+    force = np.linalg.norm(trace.force[trial], axis=1)
+    on, off = edges(force > 0.0)
+    events += [Event(int(t), "INFO", "contact start") for t in on]
+    events += [Event(int(t), "INFO", "contact end") for t in off if t < len(force)]
+
+    limit = scenario.wall.force_limit_n
+    on, off = edges(force >= limit * (1 - 1e-9))
+    events += [
+        Event(int(t), "WARN", f"force saturated at the device limit {limit:g} N") for t in on
+    ]
+    events += [
+        Event(int(t), "INFO", "force below the device limit again") for t in off if t < len(force)
+    ]
+
+    bound = estimate_error_bound(trace)[trial] + quantization_error_bound(trace)[trial]
+    on, _ = edges(estimate_error(trace)[trial] > bound)
+    events += [
+        Event(int(t), "WARN", f"estimate error above VM·TM + quantization ({bound * 1e3:.2f} mm)")
+        for t in on
+    ]
+    return sorted(events, key=lambda e: e.tick)
