@@ -40,3 +40,21 @@ def read_static_text(path: Path) -> dict[str, str]:
             value = batch.column(names.index("TextDocument:text")).to_pylist()[0]
             texts[chunk.entity_path] = value[0] if isinstance(value, list) else value
     return texts
+
+
+def read_columns(path: Path, entity: str) -> dict[str, list]:
+    """Every component column of one entity (static and temporal rows), as Python lists."""
+    columns: dict[str, list] = {}
+    for chunk in RrdReader(path).stream():
+        if chunk.entity_path != entity:
+            continue
+        batch = chunk.to_record_batch()
+        for name in batch.schema.names:
+            if ":" not in name:  # row ids and time columns
+                continue
+            columns.setdefault(name, []).extend(batch.column(name).to_pylist())
+    return columns
+
+
+def entity_paths(path: Path) -> set[str]:
+    return {chunk.entity_path for chunk in RrdReader(path).stream()}

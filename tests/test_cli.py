@@ -6,7 +6,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from rrd import read_series, read_static_text
+from rerun.chunk import RrdReader
+from rrd import read_columns, read_series, read_static_text
 
 from mhi_mujoco.cli import main
 
@@ -189,3 +190,103 @@ def test_console_script_reports_errors_without_traceback(tmp_path):
     )
     assert result.returncode == 1
     assert "Traceback" not in result.stderr and result.stderr.count("\n") == 1
+
+
+@pytest.fixture(scope="module")
+def comparison(tmp_path_factory):
+    out = tmp_path_factory.mktemp("compare") / "out"
+    assert (
+        main(["run", "scenarios/wall_slide.toml", "--estimator", "raw,smoother", "--out", str(out)])
+        == 0
+    )
+    return out
+
+
+def test_comparison_writes_one_recording_with_a_subtree_per_estimator(comparison):
+    series = read_series(comparison / "run.rrd")
+    for label in ("raw", "smoother"):
+        assert f"/{label}/wall/force/magnitude" in series
+        assert f"/{label}/along_normal/platform/estimate" in series
+    # Same operator and seed: the two trials follow the very same reference.
+    for axis in "xyz":
+        raw = series[f"/raw/operator/reference/{axis}"][1]
+        smoother = series[f"/smoother/operator/reference/{axis}"][1]
+        np.testing.assert_array_equal(raw, smoother)
+    # ... and differ in what they render.
+    assert not np.array_equal(
+        series["/raw/wall/force/magnitude"][1], series["/smoother/wall/force/magnitude"][1]
+    )
+
+
+def test_comparison_summary_lists_both_trials(comparison):
+    summary = json.loads((comparison / "summary.json").read_text())
+    trials = {t["estimator"]: t for t in summary["trials"]}
+    assert set(trials) == {"raw", "smoother"}
+    assert trials["raw"]["gain_K"] is None
+    assert trials["smoother"]["gain_K"] == pytest.approx(0.4507, abs=1e-4)
+    assert summary["estimator"] == "raw" and summary["metrics"] == trials["raw"]["metrics"]
+    # The paper's claim, in this run: smoothing lowers the force steps.
+    smoother, raw = trials["smoother"]["metrics"], trials["raw"]["metrics"]
+    assert smoother["force_jump_max_n"] < raw["force_jump_max_n"]
+
+
+def test_comparison_recording_has_the_layout_and_says_how_it_was_made(comparison):
+    reader = RrdReader(comparison / "run.rrd")
+    assert len(reader.blueprints()) == 1
+    names = set()
+    for chunk in reader.stream(store=reader.blueprints()[0]):
+        batch = chunk.to_record_batch()
+        if "ViewBlueprint:display_name" in batch.schema.names:
+            names.update(v[0] for v in batch.column("ViewBlueprint:display_name").to_pylist())
+    assert {"MHI", "events"} <= names
+    assert sum(name.startswith(("(a)", "(b)", "(c)", "(d)")) for name in names) == 4
+
+    properties = {}
+    for chunk in reader.stream():
+        if chunk.entity_path == "/__properties/mhi":
+            batch = chunk.to_record_batch()
+            properties = {n: batch.column(n).to_pylist()[0] for n in batch.schema.names[1:]}
+    assert properties["estimators"] == ["raw", "smoother"]
+    assert properties["seed"] == [0, 0]
+    assert properties["gain_K"][1] == pytest.approx(0.4507, abs=1e-4)
+    document = read_static_text(comparison / "run.rrd")["/scenario"]
+    assert "| smoother | smoother | 0.4507 | 0 |" in document and "[operator]" in document
+
+
+def test_events_are_text_logs_on_the_timeline(comparison):
+    columns = read_columns(comparison / "run.rrd", "/smoother/events")
+    texts = [row[0] for row in columns["TextLog:text"]]
+    for expected in (
+        "phase: approach",
+        "phase: press",
+        "contact start",
+        "phase: slide",
+        "contact end",
+    ):
+        assert any(expected in text for text in texts), expected
+    assert {row[0] for row in columns["TextLog:level"]} <= {"INFO", "WARN"}
+
+
+def test_spawn_without_a_display_is_an_error_before_anything_is_written(
+    tmp_path, capsys, monkeypatch
+):
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    monkeypatch.setattr(sys, "platform", "linux")
+    out = tmp_path / "out"
+    assert main(["run", "wall_slide", "--out", str(out), "--spawn"]) == 1
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "--spawn: no display" in err
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("where", ["a_file", "under_a_file"])
+def test_unwritable_output_folder_is_a_one_line_error(tmp_path, capsys, where):
+    blocker = tmp_path / "a_file"
+    blocker.write_text("not a folder")
+    out = blocker if where == "a_file" else blocker / "out"
+    assert main(["run", "wall_slide", "--out", str(out), "--set", "duration_s=0.1"]) == 1
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and f"--out {out}" in err
+    assert blocker.read_text() == "not a folder"
+    assert not list(tmp_path.glob("**/*.rrd"))

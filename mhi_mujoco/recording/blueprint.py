@@ -52,11 +52,14 @@ def default_blueprint(labels: Sequence[str]) -> rrb.Blueprint:
         name="MHI",
         origin="/",
         contents=scene,
-        # Behind and beside the operator's hand, looking at the arm and the wall.
+        # Looking along the wall, so that the hand is seen against its surface, and
+        # following the hand as it walks along the wall.
         eye_controls=rrb.EyeControls3D(
-            position=[-0.45, -0.95, 1.25],
-            look_target=[0.25, 0.05, 0.72],
+            kind=rrbc.Eye3DKind.Orbital,
+            position=[0.2, -0.8, 1.15],
+            look_target=[0.33, 0.0, 0.77],
             eye_up=[0, 0, 1],
+            tracking_entity=f"/{first}/scene/bodies/hand",
         ),
     )
     events = rrb.TextLogView(

@@ -27,4 +27,7 @@ def color(label: str) -> tuple[int, int, int]:
 
 
 def time_column(time_s: np.ndarray) -> rr.TimeColumn:
-    return rr.TimeColumn(TIMELINE, duration=np.asarray(time_s, dtype=np.float64))
+    """A ``sim_time`` column, rounded to whole nanoseconds so that instants computed as
+    tick × TH in floating point (0.001 × 1033 = 1.0329999…) line up across entities."""
+    nanoseconds = np.round(np.asarray(time_s, dtype=np.float64) * 1e9).astype(np.int64)
+    return rr.TimeColumn(TIMELINE, duration=nanoseconds.astype("timedelta64[ns]"))
