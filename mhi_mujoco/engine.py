@@ -11,7 +11,7 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import time
-from collections.abc import Sequence
+from collections.abc import Collection, Sequence
 
 import mujoco
 import mujoco.batch
@@ -26,7 +26,7 @@ from mhi_mujoco.pose import compose, rotate_z
 from mhi_mujoco.scenario import Scenario
 from mhi_mujoco.sensors import Odometry, encoder_reading
 from mhi_mujoco.smoother import smoother_gain
-from mhi_mujoco.trace import Frames, Trace, display_ticks
+from mhi_mujoco.trace import TRACE_FIELDS, Frames, Trace, display_ticks
 from mhi_mujoco.wall import penetration, wall_force
 
 # Fields every trial of one batch must share: they fix the model, the clock and the
@@ -86,6 +86,7 @@ def simulate(
     nthread: int = 0,
     progress: bool = False,
     display_rate_hz: float | None = None,
+    keep: Collection[str] | None = None,
 ) -> Trace:
     """Run every scenario as one trial of a single batch and record the trace.
 
@@ -95,6 +96,7 @@ def simulate(
       nthread: batch threads (0: all cores).
       progress: show a progress bar on stderr.
       display_rate_hz: also record every body's pose at this rate, for the 3D scene.
+      keep: the per-tick series to record (None: all of TRACE_FIELDS).
 
     Raises:
       ScenarioError: trials that cannot share a batch, or an invalid smoother gain.
@@ -102,7 +104,7 @@ def simulate(
       SimulationError: a trial diverged (NaN/Inf state or a MuJoCo warning).
     """
     loop = ClosedLoop(scenarios, nthread=nthread)
-    return loop.run(progress=progress, display_rate_hz=display_rate_hz)
+    return loop.run(progress=progress, display_rate_hz=display_rate_hz, keep=keep)
 
 
 class ClosedLoop:
@@ -187,13 +189,24 @@ class ClosedLoop:
             self.seeds,
         )
 
-    def run(self, progress: bool = False, display_rate_hz: float | None = None) -> Trace:
+    def run(
+        self,
+        progress: bool = False,
+        display_rate_hz: float | None = None,
+        keep: Collection[str] | None = None,
+    ) -> Trace:
         """Simulate from the initial state to the end; return the recorded trace.
 
         Args:
           progress: show a progress bar on stderr.
           display_rate_hz: also record body poses at this rate (None: don't).
+          keep: the per-tick series to record (see TRACE_FIELDS; None: all). The others
+            are None in the trace, which keeps large batches small.
         """
+        if keep is not None:
+            unknown = set(keep) - set(TRACE_FIELDS)
+            if unknown:
+                raise ValueError(f"keep: unknown series {sorted(unknown)}; valid: {TRACE_FIELDS}")
         if display_rate_hz is not None and not (0 < display_rate_hz <= 1e4):
             raise ScenarioError(f"display rate = {display_rate_hz!r} Hz: must be in (0, 10000]")
         self._reset()
@@ -205,20 +218,9 @@ class ClosedLoop:
         wall_point, normal = self.wall_point, self.normal
 
         rec = {
-            name: np.zeros((nsim, nticks, 3))
-            for name in (
-                "platform_true",
-                "odometry",
-                "estimate",
-                "arm_measured",
-                "ee_estimate",
-                "ee_true",
-                "force",
-                "reference",
-            )
+            name: np.zeros((nsim, nticks, *TRACE_FIELDS[name]), dtype=np.float64)
+            for name in (TRACE_FIELDS if keep is None else keep)
         }
-        depth_estimate = np.zeros((nsim, nticks))
-        phase = np.zeros((nsim, nticks), dtype=np.int8)
         time_s = np.arange(nticks) * dt
         odometry_update = np.arange(nticks) % m == 0
 
@@ -266,16 +268,20 @@ class ClosedLoop:
                 reference, reference_velocity = operator.update(t)
                 ctrl[:, layout.hand_actuators] = reference + self.feedforward_s * reference_velocity
 
-                rec["platform_true"][:, i] = pose_true
-                rec["odometry"][:, i] = odometry.held
-                rec["estimate"][:, i] = estimate
-                rec["arm_measured"][:, i] = arm
-                rec["ee_estimate"][:, i] = ee_estimate
-                rec["ee_true"][:, i] = sensordata[:, layout.ee_world]
-                rec["force"][:, i] = force
-                rec["reference"][:, i] = reference
-                depth_estimate[:, i] = depth
-                phase[:, i] = operator.phase
+                tick = {
+                    "platform_true": pose_true,
+                    "odometry": odometry.held,
+                    "estimate": estimate,
+                    "arm_measured": arm,
+                    "ee_estimate": ee_estimate,
+                    "ee_true": sensordata[:, layout.ee_world],
+                    "force": force,
+                    "reference": reference,
+                    "depth_estimate": depth,
+                    "phase": operator.phase,
+                }
+                for name, array in rec.items():
+                    array[:, i] = tick[name]
                 if frames is not None and frames.due(i):
                     frames.record()
                 self._step(t)
@@ -284,14 +290,16 @@ class ClosedLoop:
         if bar is not None:
             bar.close()
 
-        depth_true = np.einsum("ntj,nj->nt", rec["ee_true"] - wall_point[:, None], normal)
+        if "ee_true" in rec:
+            rec["depth_true"] = np.einsum(
+                "ntj,nj->nt", rec["ee_true"] - wall_point[:, None], normal
+            )
+        if "phase" in rec:
+            rec["phase"] = rec["phase"].astype(np.int8)
         return Trace(
             scenarios=self.scenarios,
             time_s=time_s,
             odometry_update=odometry_update,
-            depth_estimate=depth_estimate,
-            depth_true=depth_true,
-            phase=phase,
             phase_names=operator.phases,
             wall_point=wall_point,
             wall_normal=normal,

@@ -9,6 +9,20 @@ import numpy as np
 
 from mhi_mujoco.scenario import Scenario
 
+# The per-tick series the engine can record, with their shapes after (n, T).
+TRACE_FIELDS: dict[str, tuple[int, ...]] = {
+    "platform_true": (3,),
+    "odometry": (3,),
+    "estimate": (3,),
+    "arm_measured": (3,),
+    "ee_estimate": (3,),
+    "ee_true": (3,),
+    "force": (3,),
+    "reference": (3,),
+    "depth_estimate": (),
+    "phase": (),
+}
+
 
 @dataclasses.dataclass(frozen=True)
 class Frames:
@@ -45,7 +59,8 @@ class Trace:
     """What the engine recorded, at every haptic tick of every trial.
 
     Shapes use n = trials and T = haptic ticks. Positions are world-frame [m] unless
-    named ``arm_*`` (device frame); poses are (x [m], y [m], yaw [rad]).
+    named ``arm_*`` (device frame); poses are (x [m], y [m], yaw [rad]). A series the
+    engine was told not to keep is None (``depth_true`` comes with ``ee_true``).
 
     Attributes:
       scenarios: the trials' scenarios, (n,).
@@ -74,23 +89,23 @@ class Trace:
     scenarios: tuple[Scenario, ...]
     time_s: np.ndarray
     odometry_update: np.ndarray
-    platform_true: np.ndarray
-    odometry: np.ndarray
-    estimate: np.ndarray
-    arm_measured: np.ndarray
-    ee_estimate: np.ndarray
-    ee_true: np.ndarray
-    depth_estimate: np.ndarray
-    depth_true: np.ndarray
-    force: np.ndarray
-    reference: np.ndarray
-    phase: np.ndarray
     phase_names: tuple[str, ...]
     wall_point: np.ndarray
     wall_normal: np.ndarray
     gain: np.ndarray
     wall_time_s: float
     model_path: Path
+    platform_true: np.ndarray | None = None
+    odometry: np.ndarray | None = None
+    estimate: np.ndarray | None = None
+    arm_measured: np.ndarray | None = None
+    ee_estimate: np.ndarray | None = None
+    ee_true: np.ndarray | None = None
+    depth_estimate: np.ndarray | None = None
+    depth_true: np.ndarray | None = None
+    force: np.ndarray | None = None
+    reference: np.ndarray | None = None
+    phase: np.ndarray | None = None
     frames: Frames | None = None
 
     @property
