@@ -7,6 +7,7 @@ A user's mistake is one line on stderr and a non-zero exit, never a traceback.
 from __future__ import annotations
 
 import argparse
+import csv
 import sys
 import time
 from collections.abc import Sequence
@@ -24,7 +25,7 @@ from mhi_mujoco.metrics import summarize
 from mhi_mujoco.outputs import json_writer, prepare_folder, write_all
 from mhi_mujoco.recording import write_recording
 from mhi_mujoco.recording.scene import SceneCfg
-from mhi_mujoco.scenario import Scenario, load_scenario, scenario_dirs
+from mhi_mujoco.scenario import Scenario, load_scenario, read_toml, scenario_dirs
 from mhi_mujoco.smoother import smoother_gain
 from mhi_mujoco.trace import Trace
 from mhi_mujoco.viewer import check_can_spawn, serve, spawn, viewer_executable
@@ -83,7 +84,32 @@ def _parser() -> argparse.ArgumentParser:
     gain.add_argument("--vm", type=float, default=0.4, help="platform max speed VM [m/s]")
     gain.add_argument("--dh", type=float, default=1e-5, help="encoder quantum δH [m]")
 
-    sub.add_parser("list", help="list the bundled scenarios")
+    exp = sub.add_parser(
+        "experiment",
+        help="run an experiment protocol (e.g. the paper's Table 2); write results.json, "
+        "trials.csv, thresholds.png and experiment.rrd",
+    )
+    exp.add_argument("protocol", help="experiment file, or a bundled one's name")
+    exp.add_argument(
+        "--out", type=Path, default=None, help="output folder (default: out/<experiment name>)"
+    )
+    exp.add_argument(
+        "--set",
+        dest="overrides",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override a key, e.g. protocol.subjects=5",
+    )
+    exp.add_argument("--force", action="store_true", help="replace results already in --out")
+    exp.add_argument("--nthread", type=int, default=0, help="batch threads (0: all cores)")
+    exp.add_argument(
+        "--measure-floor",
+        action="store_true",
+        help="also time the same batches stepped without controllers (the bare-physics floor)",
+    )
+
+    sub.add_parser("list", help="list the bundled scenarios and experiments")
     return parser
 
 
@@ -268,6 +294,133 @@ def _run(args: argparse.Namespace) -> int:
     return 0
 
 
+EXPERIMENT_FILES = ("results.json", "trials.csv", "thresholds.png", "experiment.rrd")
+
+
+def _experiment(args: argparse.Namespace) -> int:
+    from mhi_mujoco.experiment import load_experiment
+
+    cfg = load_experiment(args.protocol, args.overrides)
+    out = args.out if args.out is not None else Path("out") / cfg.name
+    started = time.perf_counter()
+    summary = run_experiment_files(cfg, out, args.force, args.nthread, args.measure_floor)
+    print(format_experiment(summary))
+    print(
+        f"  wrote {', '.join(str(out / n) for n in EXPERIMENT_FILES)} "
+        f"in {time.perf_counter() - started:.1f} s"
+    )
+    return 0
+
+
+def run_experiment_files(
+    cfg, out: Path, force: bool, nthread: int = 0, measure_floor: bool = False
+) -> dict[str, Any]:
+    """Run an experiment and write its four files into ``out``, all or none."""
+    from mhi_mujoco.experiment import (
+        TRIAL_COLUMNS,
+        representative_subjects,
+        run_experiment,
+        summarize_experiment,
+        trial_rows,
+    )
+    from mhi_mujoco.figures import thresholds_figure
+    from mhi_mujoco.recording.experiment import write_experiment_recording
+
+    created = prepare_folder(out, EXPERIMENT_FILES, force)
+    tty = sys.stderr.isatty()
+
+    def on_chunk(done: int, total: int) -> None:
+        if not tty:
+            print(f"  {done} of {total} trials simulated", file=sys.stderr, flush=True)
+
+    try:
+        result = run_experiment(
+            cfg, nthread=nthread, progress=tty, measure_floor=measure_floor, on_chunk=on_chunk
+        )
+        summary = summarize_experiment(result)
+
+        def write_csv(path: Path) -> None:
+            with path.open("w", newline="", encoding="utf-8") as handle:
+                writer = csv.DictWriter(handle, fieldnames=TRIAL_COLUMNS)
+                writer.writeheader()
+                writer.writerows(trial_rows(result))
+
+        write_all(
+            {
+                out / "results.json": json_writer(summary),
+                out / "trials.csv": write_csv,
+                out / "thresholds.png": lambda path: thresholds_figure(result, summary, path),
+                out / "experiment.rrd": lambda path: write_experiment_recording(
+                    result, representative_subjects(result), path
+                ),
+            }
+        )
+    except BaseException:
+        if created and not any(out.iterdir()):
+            out.rmdir()
+        raise
+    return summary
+
+
+def format_experiment(summary: dict[str, Any]) -> str:
+    """The thresholds side by side with the paper's Table 2."""
+    ours, paper = summary["thresholds_n_per_mm"], summary["paper"]
+    names = {"raw": "without smoothing (raw)", "smoother": "with smoothing (smoother)"}
+
+    def cell(d: dict | None) -> str:
+        if not d or d.get("mean") is None:
+            return "n/a"
+        sem = d.get("sem")
+        return f"{d['mean']:.3f} ± {sem:.3f}" if sem is not None else f"{d['mean']:.3f}"
+
+    lines = [
+        f"{summary['experiment']}: {summary['trials']} trials",
+        f"  {'STIFFNESS THRESHOLDS [N/mm]':<30}{'this simulation':>18}{'paper (Table 2)':>18}",
+    ]
+    for condition, d in ours.items():
+        lines.append(
+            f"  {names.get(condition, condition):<30}{cell(d):>18}{cell(paper.get(condition)):>18}"
+        )
+    if summary["ratio"] is not None:
+        lines.append(
+            f"  {'ratio with / without':<30}{summary['ratio']:>18.2f}{paper['ratio']:>18.2f}"
+        )
+    paired = summary["paired"]
+    if paired:
+        lines.append(
+            f"  paired, {paired['subjects_compared']} subjects: smoother − raw = "
+            f"{paired['mean_difference']:.3f} ± {paired['sem_difference'] or 0:.3f} N/mm, "
+            f"{paired['subjects_smoother_at_least_raw']} at least as high; Wilcoxon "
+            f"signed-rank W+ = {paired['statistic_w_plus']:g} (n = {paired['n']}), "
+            f"p = {paired['p_value']:.2g}"
+        )
+    for condition, d in ours.items():
+        cases = ", ".join(f"{len(v)} {k.replace('_', ' ')}" for k, v in d["edge_cases"].items())
+        if cases:
+            lines.append(f"  edge cases, {condition}: {cases}")
+    cal = summary["calibration"]
+    lines.append(
+        f"  calibration: annoyance level {cal['value'] * 1e3:.2f} mN, "
+        + ("fitted on raw only" if cal["fitted"] else "given")
+    )
+    others = summary.get("other_detectors") or {}
+    if others:
+        lines.append(
+            "  ratio with other detector measures (each fitted on raw): "
+            + ", ".join(
+                f"{k} {v['ratio']:.2f}" for k, v in others.items() if v["ratio"] is not None
+            )
+        )
+    timing = f"  simulated in {summary['wall_time_s']:.1f} s"
+    if summary["floor_wall_time_s"]:
+        timing += (
+            f"; bare-physics floor {summary['floor_wall_time_s']:.1f} s, closed-loop "
+            f"overhead {100 * summary['overhead_vs_floor']:.0f}%"
+        )
+    lines.append(timing)
+    return "\n".join(lines)
+
+
 def _gain(args: argparse.Namespace) -> int:
     print(f"{smoother_gain(args.th, args.tm, args.vm, args.dh):.4f}")
     return 0
@@ -279,8 +432,12 @@ def _list(args: argparse.Namespace) -> int:
     for folder in scenario_dirs():
         for path in sorted(folder.glob("*.toml")):
             try:
-                scenario = load_scenario(str(path))
-                line = scenario.description
+                if "protocol" in read_toml(path):
+                    from mhi_mujoco.experiment import load_experiment
+
+                    line = "(experiment) " + load_experiment(str(path)).description
+                else:
+                    line = load_scenario(str(path)).description
             except MhiError as error:
                 line = f"(invalid: {error})"
             print(f"{path.stem:<14} {line}")
@@ -292,7 +449,7 @@ def _list(args: argparse.Namespace) -> int:
 
 def main(argv: Sequence[str] | None = None) -> int:
     args = _parser().parse_args(argv)
-    command = {"run": _run, "gain": _gain, "list": _list}[args.command]
+    command = {"run": _run, "experiment": _experiment, "gain": _gain, "list": _list}[args.command]
     try:
         return command(args)
     except MhiError as error:

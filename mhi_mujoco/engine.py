@@ -310,6 +310,22 @@ class ClosedLoop:
             **rec,
         )
 
+    def run_floor(self) -> float:
+        """Wall time [s] of the bare-physics floor: the same batch stepped, tick by tick,
+        with the same number of physics steps, and no sensing, estimation or control.
+
+        The controls stay at their initial values: no force, platform servos at rest,
+        the operator's servos holding the hand where it starts (a position servo's
+        "zero control"). The batch is reset afterwards by the next ``run``.
+        """
+        self._reset()
+        substeps, stage = self.timing.substeps_per_tick, mujoco.mjtStage.mjSTAGE_VEL
+        started = time.perf_counter()
+        with _mujoco_warnings_captured():
+            for _ in range(self.nticks):
+                self.batch.step(nstep=substeps, stage=stage)
+        return time.perf_counter() - started
+
     def _frame_recorder(self, display_rate_hz: float) -> _FrameRecorder:
         ticks = display_ticks(self.nticks, self.timing.haptic_period_s, display_rate_hz)
         return _FrameRecorder(self.batch, ticks, self.timing.haptic_period_s)

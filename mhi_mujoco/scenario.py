@@ -139,16 +139,40 @@ def load_scenario(name_or_path: str, overrides: typing.Sequence[str] = ()) -> Sc
       ScenarioError: on a syntax error, an unknown key, a wrong type or a bad value.
     """
     path = find_scenario(name_or_path)
+    data = read_toml(path)
+    if "protocol" in data:
+        raise ScenarioError(
+            f"{path} is an experiment protocol, not a scenario; "
+            f"run it with: mhi-mujoco experiment {path}"
+        )
+    data.setdefault("name", path.stem)
+    for override in overrides:
+        apply_override(data, override)
+    return scenario_from_dict(data, source_dir=path.resolve().parent)
+
+
+def build_config(cls: type, data: dict[str, Any], prefix: str = "") -> Any:
+    """Validate plain data into the configuration dataclass ``cls`` (keys, types, ranges).
+
+    Args:
+      cls: a frozen configuration dataclass.
+      data: parsed TOML.
+      prefix: dotted path of ``data`` in its file, for messages (``"protocol."``).
+    """
+    return _build(cls, data, prefix)
+
+
+def read_toml(path: Path, overrides: typing.Sequence[str] = ()) -> dict[str, Any]:
+    """Parse a TOML file and apply ``--set`` overrides, with one-line errors."""
     try:
         data = tomllib.loads(path.read_text(encoding="utf-8"))
     except tomllib.TOMLDecodeError as error:
         raise ScenarioError(f"{path}: not valid TOML: {error}") from None
     except (OSError, UnicodeDecodeError) as error:
         raise ScenarioError(f"{path}: cannot be read: {error}") from None
-    data.setdefault("name", path.stem)
     for override in overrides:
         apply_override(data, override)
-    return scenario_from_dict(data, source_dir=path.resolve().parent)
+    return data
 
 
 def scenario_from_dict(data: dict[str, Any], source_dir: Path | None = None) -> Scenario:

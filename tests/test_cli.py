@@ -91,7 +91,9 @@ def test_impossible_gain_is_a_one_line_error(capsys):
 def test_list_shows_every_scenario_with_one_line(capsys):
     assert run_cli("list") == 0
     lines = capsys.readouterr().out.strip().splitlines()
-    assert sorted(line.split()[0] for line in lines) == ["free_walk", "wall_press", "wall_slide"]
+    names = sorted(line.split()[0] for line in lines)
+    assert names == ["free_walk", "paper_table2", "wall_press", "wall_slide"]
+    assert "(experiment)" in next(line for line in lines if line.startswith("paper_table2"))
 
 
 def test_seed_and_estimator_options_reach_the_summary(tmp_path):

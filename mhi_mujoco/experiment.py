@@ -1,0 +1,563 @@
+"""The paper's perceptual experiment (its Table 2), as a batched simulation.
+
+Protocol (section 4 of the paper): 30 wall stiffnesses evenly spaced from 0.3 to
+1.5 N/mm, each shown for 3 s with and without smoothing, in random order, to 20 subjects
+who report any annoying effect; a subject's threshold is the largest stiffness that did
+not annoy. Here the subjects are a synthetic panel (``panel``), the report comes from a
+vibrotactile detector (``annoyance``) whose one constant is fitted on the raw condition,
+and all trials run as one ``mujoco.batch`` batch (or a few large chunks).
+
+Each trial: the subject's hand starts 1 cm from an oblique wall, touches it, presses to
+its own force and walks along the wall for the rest of the 3 s, so that the platform
+moves under the contact. A subject's raw and smoothed trials at one stiffness share the
+seed: the same touch, rendered two ways.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+from mhi_mujoco.annoyance import AnnoyanceCfg, annoyed, felt_vibration
+from mhi_mujoco.engine import ClosedLoop
+from mhi_mujoco.errors import ScenarioError
+from mhi_mujoco.estimators import ESTIMATORS, EstimatorName
+from mhi_mujoco.metrics import HIGH_BAND_HZ, force_jump_max, vibration_rms
+from mhi_mujoco.panel import PanelCfg, Subject, draw_panel
+from mhi_mujoco.scenario import (
+    Scenario,
+    build_config,
+    find_scenario,
+    read_toml,
+    scenario_from_dict,
+)
+from mhi_mujoco.thresholds import mean_sem, stiffness_threshold, wilcoxon_signed_rank
+from mhi_mujoco.validation import require_range
+
+# Table 2 of the paper: mean ± standard error over 20 subjects [N/mm].
+PAPER_TABLE_2 = {"raw": (0.525, 0.008), "smoother": (0.863, 0.010)}
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class ProtocolCfg:
+    """What is shown to whom.
+
+    Attributes:
+      stiffness_min_n_per_mm, stiffness_max_n_per_mm, stiffness_count: the evenly
+        spaced stiffness grid [N/mm].
+      trial_s: duration of one presentation [s].
+      conditions: the estimators compared.
+      subjects: size of the panel.
+      seed: seeds the panel, the presentation orders and every trial.
+      recorded_subjects: subjects whose trials go into the recording.
+      chunk_trials: trials per batch (the whole experiment in one batch by default).
+    """
+
+    stiffness_min_n_per_mm: float = 0.3
+    stiffness_max_n_per_mm: float = 1.5
+    stiffness_count: int = 30
+    trial_s: float = 3.0
+    conditions: tuple[EstimatorName, ...] = ("raw", "smoother")
+    subjects: int = 20
+    seed: int = 0
+    recorded_subjects: int = 2
+    chunk_trials: int = 1200
+
+    def __post_init__(self) -> None:
+        require_range("protocol.stiffness_min_n_per_mm", self.stiffness_min_n_per_mm, 1e-3, 100)
+        require_range(
+            "protocol.stiffness_max_n_per_mm",
+            self.stiffness_max_n_per_mm,
+            self.stiffness_min_n_per_mm,
+            100,
+        )
+        if self.stiffness_count < 1:
+            raise ScenarioError(
+                f"protocol.stiffness_count = {self.stiffness_count}: the stiffness grid is "
+                "empty; give at least 1 value"
+            )
+        if self.stiffness_count > 1 and self.stiffness_max_n_per_mm == self.stiffness_min_n_per_mm:
+            raise ScenarioError(
+                "protocol.stiffness_max_n_per_mm must exceed the minimum when stiffness_count > 1"
+            )
+        if not (math.isfinite(self.trial_s) and self.trial_s > 0):
+            raise ScenarioError(f"protocol.trial_s = {self.trial_s!r}: must be > 0")
+        require_range("protocol.trial_s", self.trial_s, 1e-3, 600.0)
+        if not self.conditions:
+            raise ScenarioError("protocol.conditions = []: give at least one estimator")
+        for name in self.conditions:
+            if name not in ESTIMATORS:
+                raise ScenarioError(
+                    f"protocol.conditions: {name!r} is not an estimator; "
+                    f"choose from {', '.join(ESTIMATORS)}"
+                )
+        if len(set(self.conditions)) != len(self.conditions):
+            raise ScenarioError("protocol.conditions: each estimator may appear once")
+        if self.subjects < 1:
+            raise ScenarioError(f"protocol.subjects = {self.subjects}: need at least 1 subject")
+        if not 0 <= self.seed < 2**63:
+            raise ScenarioError(f"protocol.seed = {self.seed}: must be in [0, 2**63)")
+        if not 0 <= self.recorded_subjects <= self.subjects:
+            raise ScenarioError(
+                f"protocol.recorded_subjects = {self.recorded_subjects}: "
+                f"must be in [0, {self.subjects}]"
+            )
+        if self.chunk_trials < 1:
+            raise ScenarioError(f"protocol.chunk_trials = {self.chunk_trials}: must be >= 1")
+
+    def stiffness_grid(self) -> np.ndarray:
+        """The stiffness values, ascending [N/mm]."""
+        return np.linspace(
+            self.stiffness_min_n_per_mm, self.stiffness_max_n_per_mm, self.stiffness_count
+        )
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class ExperimentCfg:
+    """An experiment file: its protocol, panel, detector and the trials' base scenario."""
+
+    name: str = "experiment"
+    description: str = ""
+    protocol: ProtocolCfg = dataclasses.field(default_factory=ProtocolCfg)
+    panel: PanelCfg = dataclasses.field(default_factory=PanelCfg)
+    annoyance: AnnoyanceCfg = dataclasses.field(default_factory=AnnoyanceCfg)
+    scenario: Scenario = dataclasses.field(default_factory=Scenario)
+
+
+def load_experiment(name_or_path: str, overrides: Sequence[str] = ()) -> ExperimentCfg:
+    """Read and validate an experiment file (``--set`` overrides as for scenarios)."""
+    path = find_scenario(name_or_path)
+    data = read_toml(path, overrides)
+    if "protocol" not in data:
+        raise ScenarioError(
+            f"{path} has no [protocol] table: it is a scenario, not an "
+            f"experiment; run it with: mhi-mujoco run {path}"
+        )
+    data.setdefault("name", path.stem)
+    scenario_data = data.pop("scenario", {})
+    if not isinstance(scenario_data, dict):
+        raise ScenarioError(f"scenario = {scenario_data!r}: must be a table")
+    scenario_data = {"name": data["name"], **scenario_data}
+    try:
+        scenario = scenario_from_dict(scenario_data, source_dir=path.resolve().parent)
+    except ScenarioError as error:
+        raise ScenarioError(f"in [scenario]: {error}") from None
+    cfg = build_config(ExperimentCfg, data)
+    return dataclasses.replace(cfg, scenario=scenario)
+
+
+@dataclasses.dataclass(frozen=True)
+class Trial:
+    """One presentation."""
+
+    subject: int
+    condition: str
+    stiffness_index: int
+    stiffness_n_per_mm: float
+    order: int  # 1-based position in the subject's presentation sequence
+    seed: int
+
+
+def plan_trials(cfg: ExperimentCfg) -> tuple[list[Subject], list[Trial]]:
+    """The panel and every trial, ordered by subject, then presentation order."""
+    protocol = cfg.protocol
+    subjects = draw_panel(cfg.panel, protocol.subjects, protocol.seed)
+    grid = protocol.stiffness_grid()
+    trials = []
+    for subject in subjects:
+        cells = [(c, j) for c in protocol.conditions for j in range(len(grid))]
+        rng = np.random.default_rng([protocol.seed, 11, subject.index])
+        for order, cell in enumerate(rng.permutation(len(cells)), start=1):
+            condition, j = cells[cell]
+            # One seed per (subject, stiffness): the same touch in every condition.
+            seed = int(
+                np.random.default_rng([protocol.seed, 13, subject.index, j]).integers(0, 2**62)
+            )
+            trials.append(Trial(subject.index, condition, j, float(grid[j]), order, seed))
+    return subjects, trials
+
+
+def trial_scenario(cfg: ExperimentCfg, subject: Subject, trial: Trial) -> Scenario:
+    """The scenario of one trial: the base scenario with the subject and the stimulus."""
+    base = cfg.scenario
+    operator = dataclasses.replace(
+        base.operator,
+        hand_mass_kg=subject.hand_mass_kg,
+        arm_stiffness_n_per_m=subject.arm_stiffness_n_per_m,
+        arm_damping_n_s_per_m=subject.arm_damping_n_s_per_m,
+        approach_speed_m_per_s=subject.approach_speed_m_per_s,
+        press_force_n=subject.press_force_n,
+        slide_speed_m_per_s=subject.slide_speed_m_per_s,
+        variability=cfg.panel.trial_variability,
+    )
+    return dataclasses.replace(
+        base,
+        name=f"s{subject.index:02d}_{trial.condition}_k{trial.stiffness_index:02d}",
+        duration_s=cfg.protocol.trial_s,
+        seed=trial.seed,
+        estimator=dataclasses.replace(base.estimator, name=trial.condition),
+        wall=dataclasses.replace(base.wall, stiffness_n_per_mm=trial.stiffness_n_per_mm),
+        operator=operator,
+    )
+
+
+@dataclasses.dataclass(frozen=True)
+class TrialMeasures:
+    """Per-trial measures of a whole experiment, (ntrials,) each."""
+
+    felt_vibration_n: np.ndarray
+    vibration_rms_n: np.ndarray
+    vibration_above_100hz_rms_n: np.ndarray
+    force_jump_max_n: np.ndarray
+    force_max_n: np.ndarray
+    force_n: np.ndarray  # |F| per tick, (ntrials, T), float32: kept for the recording
+    period_s: float
+    wall_time_s: float
+    floor_wall_time_s: float | None
+
+
+def measure_trials(
+    cfg: ExperimentCfg,
+    scenarios: Sequence[Scenario],
+    *,
+    nthread: int = 0,
+    progress: bool = False,
+    measure_floor: bool = False,
+    on_chunk=None,
+) -> TrialMeasures:
+    """Simulate every trial, in chunks, reducing each chunk to per-trial measures.
+
+    Args:
+      cfg: the experiment.
+      scenarios: one per trial.
+      nthread: batch threads (0: all cores).
+      progress: progress bars on stderr.
+      measure_floor: also time the same batches stepped with frozen controls.
+      on_chunk: called with (trials done, trials in all) after each chunk.
+    """
+    chunk = cfg.protocol.chunk_trials
+    period = cfg.scenario.timing.haptic_period_s
+    parts: dict[str, list[np.ndarray]] = {
+        k: [] for k in ("felt", "rms", "high", "jump", "max", "force")
+    }
+    wall, floor = 0.0, 0.0
+    for start in range(0, len(scenarios), chunk):
+        loop = ClosedLoop(scenarios[start : start + chunk], nthread=nthread)
+        started = time.perf_counter()
+        trace = loop.run(progress=progress, keep=("force",))
+        wall += time.perf_counter() - started
+        if measure_floor:
+            floor += loop.run_floor()
+        force_n = np.linalg.norm(trace.force, axis=2)
+        parts["felt"].append(felt_vibration(force_n, period, cfg.annoyance))
+        parts["rms"].append(vibration_rms(force_n, period))
+        parts["high"].append(vibration_rms(force_n, period, HIGH_BAND_HZ))
+        parts["jump"].append(force_jump_max(trace.force))
+        parts["max"].append(force_n.max(axis=1))
+        parts["force"].append(force_n.astype(np.float32))
+        del trace, loop
+        if on_chunk is not None:
+            on_chunk(min(start + chunk, len(scenarios)), len(scenarios))
+    joined = {k: np.concatenate(v) for k, v in parts.items()}
+    return TrialMeasures(
+        felt_vibration_n=joined["felt"],
+        vibration_rms_n=np.nan_to_num(joined["rms"]),
+        vibration_above_100hz_rms_n=np.nan_to_num(joined["high"]),
+        force_jump_max_n=joined["jump"],
+        force_max_n=joined["max"],
+        force_n=joined["force"],
+        period_s=period,
+        wall_time_s=wall,
+        floor_wall_time_s=floor if measure_floor else None,
+    )
+
+
+def subject_thresholds(
+    trials: Sequence[Trial], reports: np.ndarray, grid: np.ndarray, condition: str, nsubjects: int
+) -> list:
+    """Threshold of every subject in one condition, from the per-trial reports."""
+    table = np.zeros((nsubjects, len(grid)), dtype=bool)
+    for trial, report in zip(trials, reports, strict=True):
+        if trial.condition == condition:
+            table[trial.subject, trial.stiffness_index] = report
+    return [stiffness_threshold(grid, row) for row in table]
+
+
+def fit_level(
+    trials: Sequence[Trial],
+    measure: np.ndarray,
+    sensitivity: np.ndarray,
+    grid: np.ndarray,
+    nsubjects: int,
+    target_n_per_mm: float,
+) -> float:
+    """The annoyance level whose raw-condition mean threshold is nearest the target.
+
+    Only raw trials are looked at. Thresholds rise in steps with the level, so the
+    candidates are the levels at which some raw trial changes its report; among equally
+    near ones the smallest level is taken. Subjects annoyed already at the lowest
+    stiffness count as the rule enters them (one grid step below it), in the fit as in
+    the reported mean.
+    """
+    raw = np.array([t.condition == "raw" for t in trials])
+    if not raw.any():
+        raise ScenarioError(
+            "annoyance.level_n = 0 asks for a fit on the raw condition, "
+            "but protocol.conditions has no raw; give annoyance.level_n"
+        )
+    critical = np.unique(measure[raw] / sensitivity[raw])
+    candidates = np.concatenate([[critical[0] * 0.5], critical * (1 + 1e-9)])
+    best, best_gap = candidates[0], math.inf
+    for level in candidates:
+        reports = annoyed(measure, level, sensitivity)
+        values = [t.value for t in subject_thresholds(trials, reports, grid, "raw", nsubjects)]
+        mean = float(np.mean(values))
+        gap = abs(mean - target_n_per_mm)
+        if gap < best_gap - 1e-12:
+            best, best_gap = level, gap
+    return float(best)
+
+
+@dataclasses.dataclass(frozen=True)
+class ExperimentResult:
+    cfg: ExperimentCfg
+    subjects: list[Subject]
+    trials: list[Trial]
+    measures: TrialMeasures
+    level_n: float
+    level_fitted: bool
+    reports: np.ndarray
+    thresholds: dict[str, list]  # condition -> per-subject Threshold
+    other_detectors: dict[str, dict[str, Any]]  # the same fit with other measures
+
+
+# Other measures a detector could use, for the sensitivity of the prediction to that
+# choice: the flat-band ripple (every frequency of 20–500 Hz alike) and the largest
+# force step between two ticks.
+_OTHER_MEASURES = {
+    "flat_band_20_500hz": "vibration_rms_n",
+    "above_100hz": "vibration_above_100hz_rms_n",
+    "force_step": "force_jump_max_n",
+}
+
+
+def _other_detectors(
+    cfg: ExperimentCfg,
+    subjects,
+    trials,
+    measures: TrialMeasures,
+    sensitivity: np.ndarray,
+    grid: np.ndarray,
+) -> dict[str, dict[str, Any]]:
+    out: dict[str, dict[str, Any]] = {}
+    if "raw" not in cfg.protocol.conditions:
+        return out
+    for name, attribute in _OTHER_MEASURES.items():
+        measure = getattr(measures, attribute)
+        level = fit_level(
+            trials, measure, sensitivity, grid, len(subjects), cfg.annoyance.calibrate_to_n_per_mm
+        )
+        reports = annoyed(measure, level, sensitivity)
+        means = {}
+        for condition in cfg.protocol.conditions:
+            rows = subject_thresholds(trials, reports, grid, condition, len(subjects))
+            means[condition] = _json(mean_sem([r.value for r in rows])[0])
+        ratio = (
+            means["smoother"] / means["raw"]
+            if means.get("smoother") is not None and means["raw"]
+            else None
+        )
+        out[name] = {"level": level, "mean_n_per_mm": means, "ratio": _json(ratio)}
+    return out
+
+
+def run_experiment(
+    cfg: ExperimentCfg,
+    *,
+    nthread: int = 0,
+    progress: bool = False,
+    measure_floor: bool = False,
+    on_chunk=None,
+) -> ExperimentResult:
+    """Plan, simulate, detect and threshold: the whole experiment."""
+    subjects, trials = plan_trials(cfg)
+    by_index = {s.index: s for s in subjects}
+    scenarios = [trial_scenario(cfg, by_index[t.subject], t) for t in trials]
+    measures = measure_trials(
+        cfg,
+        scenarios,
+        nthread=nthread,
+        progress=progress,
+        measure_floor=measure_floor,
+        on_chunk=on_chunk,
+    )
+    sensitivity = np.array([by_index[t.subject].sensitivity for t in trials])
+    grid = cfg.protocol.stiffness_grid()
+    fitted = cfg.annoyance.level_n == 0.0
+    level = (
+        fit_level(
+            trials,
+            measures.felt_vibration_n,
+            sensitivity,
+            grid,
+            len(subjects),
+            cfg.annoyance.calibrate_to_n_per_mm,
+        )
+        if fitted
+        else cfg.annoyance.level_n
+    )
+    reports = annoyed(measures.felt_vibration_n, level, sensitivity)
+    thresholds = {
+        c: subject_thresholds(trials, reports, grid, c, len(subjects))
+        for c in cfg.protocol.conditions
+    }
+    others = _other_detectors(cfg, subjects, trials, measures, sensitivity, grid)
+    return ExperimentResult(
+        cfg, subjects, trials, measures, level, fitted, reports, thresholds, others
+    )
+
+
+def summarize_experiment(result: ExperimentResult) -> dict[str, Any]:
+    """``results.json``: thresholds, ratio, paired comparison, the paper's values, timing."""
+    cfg, thresholds = result.cfg, result.thresholds
+    summary: dict[str, Any] = {"experiment": cfg.name, "thresholds_n_per_mm": {}}
+    for condition, rows in thresholds.items():
+        values = [r.value for r in rows]
+        mean, sem, n = mean_sem(values)
+        cases: dict[str, list[int]] = {}
+        for subject, row in enumerate(rows):
+            for case in row.cases:
+                cases.setdefault(case, []).append(subject)
+        summary["thresholds_n_per_mm"][condition] = {
+            "mean": _json(mean),
+            "sem": _json(sem),
+            "n": n,
+            "per_subject": [_json(v) for v in values],
+            "edge_cases": cases,
+        }
+    conditions = list(thresholds)
+    summary["ratio"] = None
+    summary["paired"] = None
+    if {"raw", "smoother"} <= set(conditions):
+        raw = np.array([r.value for r in thresholds["raw"]])
+        smooth = np.array([r.value for r in thresholds["smoother"]])
+        both = np.isfinite(raw) & np.isfinite(smooth)
+        mean_raw = summary["thresholds_n_per_mm"]["raw"]["mean"]
+        mean_smooth = summary["thresholds_n_per_mm"]["smoother"]["mean"]
+        summary["ratio"] = (
+            _json(mean_smooth / mean_raw) if mean_raw and mean_smooth is not None else None
+        )
+        difference = smooth[both] - raw[both]
+        test = wilcoxon_signed_rank(difference)
+        d_mean, d_sem, _ = mean_sem(difference)
+        summary["paired"] = {
+            "test": "Wilcoxon signed-rank, exact, two-sided (zero differences dropped)",
+            "per_subject_difference": [_json(v) for v in smooth - raw],
+            "mean_difference": _json(d_mean),
+            "sem_difference": _json(d_sem),
+            "statistic_w_plus": test.statistic,
+            "p_value": test.p_value,
+            "n": test.n,
+            "zero_differences": test.zeros,
+            "subjects_smoother_at_least_raw": int(np.count_nonzero(difference >= 0)),
+            "subjects_compared": int(both.sum()),
+        }
+    summary["paper"] = {c: {"mean": m, "sem": s} for c, (m, s) in PAPER_TABLE_2.items()} | {
+        "ratio": PAPER_TABLE_2["smoother"][0] / PAPER_TABLE_2["raw"][0]
+    }
+    summary["calibration"] = {
+        "constant": "annoyance level [N of sensation-weighted force ripple]",
+        "value": result.level_n,
+        "fitted": result.level_fitted,
+        "how": (
+            f"fitted on the raw condition only, so that the raw mean threshold is the "
+            f"nearest achievable to {cfg.annoyance.calibrate_to_n_per_mm} N/mm "
+            f"(the paper's); the smoother condition is a prediction"
+        )
+        if result.level_fitted
+        else "given in the experiment file (annoyance.level_n)",
+    }
+    summary["other_detectors"] = result.other_detectors
+    measures = result.measures
+    summary["trials"] = len(result.trials)
+    summary["wall_time_s"] = measures.wall_time_s
+    summary["floor_wall_time_s"] = measures.floor_wall_time_s
+    summary["overhead_vs_floor"] = (
+        measures.wall_time_s / measures.floor_wall_time_s - 1
+        if measures.floor_wall_time_s
+        else None
+    )
+    summary["subjects"] = [dataclasses.asdict(s) for s in result.subjects]
+    summary["resolved"] = {
+        "protocol": dataclasses.asdict(cfg.protocol),
+        "panel": dataclasses.asdict(cfg.panel),
+        "annoyance": dataclasses.asdict(cfg.annoyance),
+        "scenario": cfg.scenario.to_dict(),
+    }
+    return summary
+
+
+def _json(value: float) -> float | None:
+    return None if value is None or not math.isfinite(value) else float(value)
+
+
+TRIAL_COLUMNS = (
+    "subject",
+    "condition",
+    "stiffness_n_per_mm",
+    "order",
+    "annoyed",
+    "vibration",
+    "vibration_rms_n",
+    "vibration_above_100hz_rms_n",
+    "force_jump_max_n",
+    "force_max_n",
+    "subject_level_n",
+    "stiffness_index",
+    "seed",
+)
+
+
+def trial_rows(result: ExperimentResult) -> list[dict[str, Any]]:
+    """One row per trial for ``trials.csv`` (``vibration`` is the detector's measure)."""
+    m = result.measures
+    sens = {s.index: s.sensitivity for s in result.subjects}
+    return [
+        {
+            "subject": t.subject,
+            "condition": t.condition,
+            "stiffness_n_per_mm": round(t.stiffness_n_per_mm, 6),
+            "order": t.order,
+            "annoyed": int(result.reports[i]),
+            "vibration": float(m.felt_vibration_n[i]),
+            "vibration_rms_n": float(m.vibration_rms_n[i]),
+            "vibration_above_100hz_rms_n": float(m.vibration_above_100hz_rms_n[i]),
+            "force_jump_max_n": float(m.force_jump_max_n[i]),
+            "force_max_n": float(m.force_max_n[i]),
+            "subject_level_n": result.level_n * sens[t.subject],
+            "stiffness_index": t.stiffness_index,
+            "seed": t.seed,
+        }
+        for i, t in enumerate(result.trials)
+    ]
+
+
+def representative_subjects(result: ExperimentResult) -> list[int]:
+    """Subjects to record: those whose raw thresholds sit at evenly spaced ranks."""
+    count = result.cfg.protocol.recorded_subjects
+    if count == 0:
+        return []
+    condition = "raw" if "raw" in result.thresholds else next(iter(result.thresholds))
+    values = np.array([r.value for r in result.thresholds[condition]])
+    order = np.argsort(np.nan_to_num(values, nan=-1.0), kind="stable")
+    picks = (
+        np.linspace(0, len(order) - 1, count + 2)[1:-1]
+        if count < len(order)
+        else np.arange(len(order))
+    )
+    return sorted({int(order[round(p)]) for p in picks})

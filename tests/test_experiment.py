@@ -1,0 +1,153 @@
+import csv
+import json
+from collections import Counter
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from mhi_mujoco import cli
+from mhi_mujoco.cli import main
+from mhi_mujoco.errors import ScenarioError
+from mhi_mujoco.experiment import (
+    load_experiment,
+    plan_trials,
+    run_experiment,
+    summarize_experiment,
+)
+
+PROTOCOL = str(Path(__file__).parents[1] / "scenarios" / "paper_table2.toml")
+SMALL = [
+    "protocol.subjects=3",
+    "protocol.stiffness_count=6",
+    "protocol.trial_s=1.5",
+    "protocol.recorded_subjects=1",
+    "protocol.stiffness_max_n_per_mm=1.3",
+]
+
+
+def test_paper_protocol_structure():
+    cfg = load_experiment(PROTOCOL)
+    grid = cfg.protocol.stiffness_grid()
+    assert len(grid) == 30 and grid[0] == 0.3 and grid[-1] == 1.5
+    np.testing.assert_allclose(np.diff(grid), 1.2 / 29)  # evenly spaced
+    assert cfg.protocol.trial_s == 3.0 and cfg.protocol.subjects == 20
+    subjects, trials = plan_trials(cfg)
+    assert len(subjects) == 20 and len(trials) == 1200
+    # Every subject sees every (condition, stiffness) once, in its own random order.
+    cells = Counter((t.subject, t.condition, t.stiffness_index) for t in trials)
+    assert set(cells.values()) == {1} and len(cells) == 1200
+    orders = {}
+    for t in trials:
+        orders.setdefault(t.subject, []).append((t.order, t.condition, t.stiffness_index))
+    sequences = [tuple((c, j) for _, c, j in sorted(o)) for o in orders.values()]
+    assert all(sorted(o)[0][0] == 1 and sorted(o)[-1][0] == 60 for o in orders.values())
+    assert len(set(sequences)) == 20  # no two subjects share an order
+    # A subject's raw and smoothed trials at one stiffness share the touch (seed).
+    seeds = {}
+    for t in trials:
+        seeds.setdefault((t.subject, t.stiffness_index), set()).add(t.seed)
+    assert all(len(s) == 1 for s in seeds.values())
+
+
+@pytest.fixture(scope="module")
+def small_result():
+    return run_experiment(load_experiment(PROTOCOL, SMALL))
+
+
+def test_small_panel_is_deterministic(small_result):
+    again = run_experiment(load_experiment(PROTOCOL, SMALL))
+    np.testing.assert_array_equal(
+        again.measures.felt_vibration_n, small_result.measures.felt_vibration_n
+    )
+    a, b = summarize_experiment(again), summarize_experiment(small_result)
+    for key in ("thresholds_n_per_mm", "ratio", "paired", "calibration"):
+        assert a[key] == b[key]
+
+
+def test_every_subject_tolerates_at_least_as_stiff_a_wall_with_smoothing(small_result):
+    raw = [t.value for t in small_result.thresholds["raw"]]
+    smoother = [t.value for t in small_result.thresholds["smoother"]]
+    assert all(s >= r for s, r in zip(smoother, raw, strict=True)), (raw, smoother)
+
+
+def test_calibration_uses_the_raw_condition_only(small_result):
+    summary = summarize_experiment(small_result)
+    assert summary["calibration"]["fitted"] is True
+    # Changing the smoother's measures cannot move the fitted level.
+    from mhi_mujoco.experiment import fit_level
+
+    trials, m = small_result.trials, small_result.measures.felt_vibration_n.copy()
+    sens = np.array([small_result.subjects[t.subject].sensitivity for t in trials])
+    grid = small_result.cfg.protocol.stiffness_grid()
+    smoother = np.array([t.condition == "smoother" for t in trials])
+    m[smoother] *= 10.0
+    assert fit_level(trials, m, sens, grid, 3, 0.525) == small_result.level_n
+
+
+def test_experiment_command_writes_its_files_and_table(tmp_path, capsys):
+    out = tmp_path / "exp"
+    args = ["experiment", PROTOCOL, "--out", str(out)]
+    for override in SMALL:
+        args += ["--set", override]
+    assert main(args) == 0
+    printed = capsys.readouterr().out
+    assert "paper (Table 2)" in printed and "0.525 ± 0.008" in printed
+    results = json.loads((out / "results.json").read_text())
+    for condition in ("raw", "smoother"):
+        entry = results["thresholds_n_per_mm"][condition]
+        assert {"mean", "sem", "per_subject"} <= set(entry) and len(entry["per_subject"]) == 3
+    assert results["paper"]["raw"] == {"mean": 0.525, "sem": 0.008}
+    assert results["trials"] == 36 and results["wall_time_s"] > 0 and "ratio" in results
+    with (out / "trials.csv").open() as handle:
+        rows = list(csv.DictReader(handle))
+    assert len(rows) == 36
+    assert {"subject", "condition", "stiffness_n_per_mm", "order", "annoyed", "vibration"} <= set(
+        rows[0]
+    )
+    assert {r["condition"] for r in rows} == {"raw", "smoother"}
+    assert (out / "thresholds.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert (out / "experiment.rrd").stat().st_size > 0
+
+
+@pytest.mark.parametrize(
+    ("override", "message"),
+    [
+        ("protocol.stiffness_count=0", "the stiffness grid is empty"),
+        ("protocol.trial_s=0", "protocol.trial_s = 0.0: must be > 0"),
+        ("protocol.trial_s=-3", "protocol.trial_s = -3.0: must be > 0"),
+        ("protocol.subjects=0", "need at least 1 subject"),
+        ('protocol.conditions=["raw", "kalman"]', "'kalman'"),
+        ("protocol.bogus=1", "unknown key 'protocol.bogus'"),
+    ],
+)
+def test_bad_protocols_are_one_line_errors_with_no_output(tmp_path, capsys, override, message):
+    out = tmp_path / "exp"
+    assert main(["experiment", PROTOCOL, "--out", str(out), "--set", override]) == 1
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and message in err
+    assert not out.exists()
+
+
+def test_scenario_and_experiment_files_are_not_confused():
+    with pytest.raises(ScenarioError, match="is an experiment protocol"):
+        cli.load_scenario(PROTOCOL)
+    with pytest.raises(ScenarioError, match="is a scenario, not an experiment"):
+        load_experiment("wall_slide")
+
+
+def test_an_interrupted_experiment_leaves_no_results(tmp_path, monkeypatch, capsys):
+    import mhi_mujoco.experiment as experiment
+
+    def interrupted(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(experiment, "summarize_experiment", interrupted)
+    out = tmp_path / "exp"
+    out.mkdir()
+    (out / "notes.txt").write_text("mine")
+    args = ["experiment", PROTOCOL, "--out", str(out)]
+    for override in SMALL:
+        args += ["--set", override]
+    assert main(args) == 130
+    assert sorted(p.name for p in out.iterdir()) == ["notes.txt"]
