@@ -48,6 +48,13 @@ def json_writer(data: Any) -> Callable[[Path], None]:
     return lambda path: path.write_text(text, encoding="utf-8")
 
 
+def _file_mode() -> int:
+    """The mode a new file gets from the user's umask (temporary files get 0600)."""
+    umask = os.umask(0o022)
+    os.umask(umask)
+    return 0o666 & ~umask
+
+
 def write_all(writers: dict[Path, Callable[[Path], None]]) -> None:
     """Write several files, each atomically; on a failure, none of the new ones stays.
 
@@ -65,5 +72,7 @@ def write_all(writers: dict[Path, Callable[[Path], None]]) -> None:
         for tmp, _ in staged:
             tmp.unlink(missing_ok=True)
         raise
+    mode = _file_mode()
     for tmp, path in staged:
+        os.chmod(tmp, mode)
         os.replace(tmp, path)
