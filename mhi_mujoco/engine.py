@@ -17,17 +17,15 @@ import mujoco
 import mujoco.batch
 import numpy as np
 
-from mhi_mujoco.errors import ScenarioError, SimulationError
+from mhi_mujoco.errors import ModelError, ScenarioError, SimulationError
 from mhi_mujoco.estimators import EstimatorBank
 from mhi_mujoco.model import MhiLayout, load_model, resolve_model_path
 from mhi_mujoco.operator import ScriptedOperator
 from mhi_mujoco.platform import platform_command
-from mhi_mujoco.pose import compose, rotate_z
 from mhi_mujoco.scenario import Scenario
-from mhi_mujoco.sensors import Odometry, encoder_reading
+from mhi_mujoco.sensors import Odometry
 from mhi_mujoco.smoother import smoother_gain
 from mhi_mujoco.trace import TRACE_FIELDS, Frames, Trace, display_ticks
-from mhi_mujoco.wall import penetration, wall_force
 
 # Fields every trial of one batch must share: they fix the model, the clock and the
 # sizes of the arrays.
@@ -211,34 +209,75 @@ class ClosedLoop:
             raise ScenarioError(f"display rate = {display_rate_hz!r} Hz: must be in (0, 10000]")
         self._reset()
         layout, timing, nsim, nticks = self.layout, self.timing, len(self.scenarios), self.nticks
-        qpos, ctrl, sensordata = self.qpos, self.ctrl, self.sensordata
+        qpos, sensordata = self.qpos, self.sensordata
         odometry, operator, warning = self.odometry, self.operator, self.batch.warning
         m, dt = timing.ticks_per_platform_tick, timing.haptic_period_s
-        arm_offset, height = layout.arm_base_in_platform, layout.platform_height_m
-        wall_point, normal = self.wall_point, self.normal
-
+        time_s = np.arange(nticks) * dt
+        odometry_update = np.arange(nticks) % m == 0
         rec = {
             name: np.zeros((nsim, nticks, *TRACE_FIELDS[name]), dtype=np.float64)
             for name in (TRACE_FIELDS if keep is None else keep)
         }
-        time_s = np.arange(nticks) * dt
-        odometry_update = np.arange(nticks) % m == 0
-
-        arm_now = arm_offset + sensordata[:, layout.ee_in_arm_base]
-        depth_prev = penetration(compose(odometry.held, height, arm_now), wall_point, normal)
         frames = None if display_rate_hz is None else self._frame_recorder(display_rate_hz)
         bar = _progress(nticks, self.scenarios[0].name) if progress else None
+
+        # The hot loop works in place on views and preallocated buffers: at small nsim
+        # the cost is the number of numpy calls, not their size. It computes what the pure
+        # functions (pose.compose, wall.penetration, wall.wall_force, pose.rotate_z) do,
+        # which the tests check against the trace.
+        ctrl = self.ctrl
+        platform_ctrl = ctrl[:, _span(layout.platform_actuators)]
+        arm_ctrl = ctrl[:, _span(layout.arm_actuators)]
+        hand_ctrl = ctrl[:, _span(layout.hand_actuators)]
+        ee_rel = sensordata[:, layout.ee_in_arm_base]
+        ee_world = sensordata[:, layout.ee_world]
+        pose_true = qpos[:, self._platform_q]
+        inverse_quantum = 1.0 / self.sensing.encoder_quantum_m
+        offset, height = layout.arm_base_in_platform, layout.platform_height_m
+        normal = self.normal
+        wall_offset = np.einsum("ij,ij->i", self.wall_point, normal)  # n·p_wall, (nsim,)
+        stiffness, damping, limit = self.stiffness, self.damping, self.force_limit
+        damped = bool(np.any(damping > 0))
+        arm, local, ee = np.empty((nsim, 3)), np.empty((nsim, 3)), np.empty((nsim, 3))
+        force, push, depth = np.empty((nsim, 3)), np.empty(nsim), np.empty(nsim)
+        depth_prev, tmp = np.empty(nsim), np.empty(nsim)
+
+        def estimate_ee(estimate: np.ndarray, cos: np.ndarray, sin: np.ndarray) -> None:
+            # ee = estimated pose ∘ (offset + arm): rotate by the estimated yaw, translate.
+            np.add(arm, offset, out=local)
+            np.multiply(cos, local[:, 0], out=ee[:, 0])
+            np.multiply(sin, local[:, 1], out=tmp)
+            ee[:, 0] -= tmp
+            ee[:, 0] += estimate[:, 0]
+            np.multiply(sin, local[:, 0], out=ee[:, 1])
+            np.multiply(cos, local[:, 1], out=tmp)
+            ee[:, 1] += tmp
+            ee[:, 1] += estimate[:, 1]
+            np.add(local[:, 2], height, out=ee[:, 2])
+            np.einsum("ij,ij->i", ee, normal, out=depth)
+            np.subtract(depth, wall_offset, out=depth)
+
+        np.multiply(ee_rel, inverse_quantum, out=arm)
+        np.round(arm, out=arm)
+        arm *= self.sensing.encoder_quantum_m
+        yaw = odometry.held[:, 2]
+        estimate_ee(odometry.held, np.cos(yaw), np.sin(yaw))
+        depth_prev[:] = depth
+
+        block = _OPERATOR_BLOCK_TICKS
         started = time.perf_counter()
         with _mujoco_warnings_captured():
             for i in range(nticks):
-                t = time_s[i]
-                pose_true = qpos[:, self._platform_q].copy()
-                arm = encoder_reading(
-                    sensordata[:, layout.ee_in_arm_base], self.sensing.encoder_quantum_m
-                )
+                k = i % block
+                if k == 0:  # the open-loop script, a block of ticks at a time
+                    reference, velocity, phase = operator.references(time_s[i : i + block])
+                    hand_block = reference + self.feedforward_s[:, None] * velocity
+                np.multiply(ee_rel, inverse_quantum, out=arm)  # encoders: quantize to δH
+                np.round(arm, out=arm)
+                arm *= self.sensing.encoder_quantum_m
                 if odometry_update[i]:
-                    held = odometry.sample(pose_true, t)
-                    ctrl[:, layout.platform_actuators] = platform_command(
+                    held = odometry.sample(pose_true, time_s[i])
+                    platform_ctrl[:] = platform_command(
                         arm,
                         layout.workspace_centre,
                         held[:, 2],
@@ -248,43 +287,52 @@ class ClosedLoop:
                         self.max_speed,
                         self.max_yaw_rate,
                     )
-                    _check_divergence(qpos, warning, t, self.scenarios)
+                    _check_divergence(qpos, warning, time_s[i], self.scenarios)
                     if bar is not None and i % (100 * m) == 0:
-                        bar.update(min(100 * m, nticks - i))
+                        bar.update(min(100 * m, nticks - bar.n))
                 estimate = self.estimators.update(odometry.held)
-                ee_estimate = compose(estimate, height, arm_offset + arm)
-                depth = penetration(ee_estimate, wall_point, normal)
-                force = wall_force(
-                    depth,
-                    (depth - depth_prev) / dt,
-                    normal,
-                    self.stiffness,
-                    self.damping,
-                    self.force_limit,
-                )
-                depth_prev = depth
-                # The device renders the force in its own frame, as it believes it is turned.
-                ctrl[:, layout.arm_actuators] = rotate_z(force, -estimate[:, 2])
-                reference, reference_velocity = operator.update(t)
-                ctrl[:, layout.hand_actuators] = reference + self.feedforward_s * reference_velocity
+                cos, sin = np.cos(estimate[:, 2]), np.sin(estimate[:, 2])
+                estimate_ee(estimate, cos, sin)
+                # The wall: F = −push·n with push = Kve Δ (+ Bve Δ̇) in [0, limit] inside.
+                np.multiply(stiffness, depth, out=push)
+                if damped:
+                    np.subtract(depth, depth_prev, out=tmp)
+                    tmp *= damping / dt
+                    push += tmp
+                    push[depth <= 0.0] = 0.0
+                    depth_prev[:] = depth
+                np.clip(push, 0.0, limit, out=push)
+                np.multiply(push[:, None], normal, out=force)
+                np.negative(force, out=force)
+                # The device renders the force in its own frame, as it believes it is
+                # turned: R(−ψ̂) F.
+                np.multiply(cos, force[:, 0], out=arm_ctrl[:, 0])
+                np.multiply(sin, force[:, 1], out=tmp)
+                arm_ctrl[:, 0] += tmp
+                np.multiply(cos, force[:, 1], out=arm_ctrl[:, 1])
+                np.multiply(sin, force[:, 0], out=tmp)
+                arm_ctrl[:, 1] -= tmp
+                arm_ctrl[:, 2] = force[:, 2]
+                hand_ctrl[:] = hand_block[:, k]
 
-                tick = {
-                    "platform_true": pose_true,
-                    "odometry": odometry.held,
-                    "estimate": estimate,
-                    "arm_measured": arm,
-                    "ee_estimate": ee_estimate,
-                    "ee_true": sensordata[:, layout.ee_world],
-                    "force": force,
-                    "reference": reference,
-                    "depth_estimate": depth,
-                    "phase": operator.phase,
-                }
-                for name, array in rec.items():
-                    array[:, i] = tick[name]
+                if rec:
+                    tick = {
+                        "platform_true": pose_true,
+                        "odometry": odometry.held,
+                        "estimate": estimate,
+                        "arm_measured": arm,
+                        "ee_estimate": ee,
+                        "ee_true": ee_world,
+                        "force": force,
+                        "reference": reference[:, k],
+                        "depth_estimate": depth,
+                        "phase": phase[:, k],
+                    }
+                    for name, array in rec.items():
+                        array[:, i] = tick[name]
                 if frames is not None and frames.due(i):
                     frames.record()
-                self._step(t)
+                self._step(time_s[i])
             _check_divergence(qpos, warning, nticks * dt, self.scenarios)
         wall_time = time.perf_counter() - started
         if bar is not None:
@@ -292,7 +340,7 @@ class ClosedLoop:
 
         if "ee_true" in rec:
             rec["depth_true"] = np.einsum(
-                "ntj,nj->nt", rec["ee_true"] - wall_point[:, None], normal
+                "ntj,nj->nt", rec["ee_true"] - self.wall_point[:, None], normal
             )
         if "phase" in rec:
             rec["phase"] = rec["phase"].astype(np.int8)
@@ -301,7 +349,7 @@ class ClosedLoop:
             time_s=time_s,
             odometry_update=odometry_update,
             phase_names=operator.phases,
-            wall_point=wall_point,
+            wall_point=self.wall_point,
             wall_normal=normal,
             gain=self.gain,
             wall_time_s=wall_time,
@@ -381,6 +429,19 @@ def _mujoco_warnings_captured():
         yield
     finally:
         mujoco.set_mju_user_warning(previous)
+
+
+# Ticks of the operator's open-loop script computed at once.
+_OPERATOR_BLOCK_TICKS = 250
+
+
+def _span(indices: np.ndarray) -> slice:
+    """The slice covering consecutive indices (actuators of one group are declared
+    together in the MJCF), so that writes go through views, not fancy indexing."""
+    start = int(indices[0])
+    if not np.array_equal(indices, np.arange(start, start + len(indices))):
+        raise ModelError(f"actuators {list(indices)} must be consecutive in the model")
+    return slice(start, start + len(indices))
 
 
 def _check_divergence(

@@ -158,33 +158,39 @@ class ScriptedOperator:
                 self.velocity[i, k], self.duration[i, k] = table[phase]
         self._rows = np.arange(nsim)
         self._start = np.array(start, dtype=float)
-        self.reset()
+        # Phase k runs from starts[:, k] to starts[:, k + 1], from origins[:, k] on.
+        ends = np.cumsum(self.duration, axis=1)  # (nsim, nphase); `done` ends at inf
+        self._starts = np.concatenate([np.zeros((nsim, 1)), ends[:, :-1]], axis=1)
+        travel = self.velocity[:, :-1] * self.duration[:, :-1, None]  # (nsim, nphase-1, 3)
+        self._origins = self._start[:, None] + np.concatenate(
+            [np.zeros((nsim, 1, 3)), np.cumsum(travel, axis=1)], axis=1
+        )
+        self.phase = np.zeros(nsim, dtype=np.int64)
 
-    def reset(self) -> None:
-        self.phase = np.zeros(len(self._rows), dtype=np.int64)  # index into self.phases
-        self._phase_start_s = np.zeros(len(self._rows))
-        self._phase_origin = self._start.copy()
-
-    def update(self, time_s: float) -> tuple[np.ndarray, np.ndarray]:
-        """Advance the script to ``time_s``; return the reference and its velocity.
+    def references(self, times_s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The script at many instants at once.
 
         Args:
-          time_s: current time [s]; calls must come in increasing time.
+          times_s: instants [s], (B,).
 
         Returns:
-          reference (nsim, 3) [m] and reference velocity (nsim, 3) [m/s].
+          reference (nsim, B, 3) [m], its velocity (nsim, B, 3) [m/s] and the phase
+          index (nsim, B).
         """
-        while True:
-            elapsed = time_s - self._phase_start_s
-            duration = self.duration[self._rows, self.phase]
-            finished = elapsed >= duration
-            if not finished.any():
-                break
-            # Close the finished phases at their exact end, then look at the next ones.
-            velocity = self.velocity[self._rows[finished], self.phase[finished]]
-            self._phase_origin[finished] += velocity * duration[finished, None]
-            self._phase_start_s[finished] += duration[finished]
-            self.phase[finished] += 1
-        velocity = self.velocity[self._rows, self.phase]
-        reference = self._phase_origin + velocity * elapsed[:, None]
-        return reference, velocity
+        t = np.asarray(times_s, dtype=float)
+        # Phase of each trial at each instant: the last phase started by then.
+        phase = (t[None, :, None] >= self._starts[:, None, 1:]).sum(axis=2)  # (nsim, B)
+        rows = self._rows[:, None]
+        velocity = self.velocity[rows, phase]
+        elapsed = t[None, :] - self._starts[rows, phase]
+        reference = self._origins[rows, phase] + velocity * elapsed[..., None]
+        return reference, velocity, phase
+
+    def update(self, time_s: float) -> tuple[np.ndarray, np.ndarray]:
+        """The script at one instant: reference (nsim, 3) [m] and velocity (nsim, 3) [m/s].
+
+        Also sets ``phase`` (nsim,), the index into ``phases`` at that instant.
+        """
+        reference, velocity, phase = self.references(np.array([time_s]))
+        self.phase = phase[:, 0]
+        return reference[:, 0], velocity[:, 0]

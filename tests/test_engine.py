@@ -172,3 +172,40 @@ def test_divergence_check_names_trial_time_and_cause():
     qpos[1, 0] = np.nan
     with pytest.raises(SimulationError, match=r"trial 1 .*NaN or Inf in the state"):
         _check_divergence(qpos, warning, 0.5, scenarios)
+
+
+def test_the_fused_hot_loop_computes_what_the_pure_functions_say(wall_slide_pair):
+    # The engine works in place for speed; its trace must match pose.compose and
+    # wall.wall_force applied to what it recorded.
+    from mhi_mujoco.model import MhiLayout
+    from mhi_mujoco.pose import compose
+    from mhi_mujoco.wall import penetration, wall_force
+
+    trace, _, _ = wall_slide_pair
+    layout = MhiLayout.of(load_model(trace.model_path))
+    for k in range(trace.nsim):
+        s = trace.scenarios[k]
+        estimate, arm = trace.estimate[k], trace.arm_measured[k]
+        ee = compose(estimate, layout.platform_height_m, layout.arm_base_in_platform + arm)
+        np.testing.assert_allclose(trace.ee_estimate[k], ee, atol=1e-12)
+        nticks = len(trace.time_s)
+        normal = np.tile(trace.wall_normal[k], (nticks, 1))
+        depth = penetration(ee, np.tile(trace.wall_point[k], (nticks, 1)), normal)
+        np.testing.assert_allclose(trace.depth_estimate[k], depth, atol=1e-12)
+        force = wall_force(
+            depth,
+            np.zeros(nticks),
+            normal,
+            np.full(nticks, s.wall.stiffness_n_per_m),
+            np.zeros(nticks),
+            np.full(nticks, s.wall.force_limit_n),
+        )
+        np.testing.assert_allclose(trace.force[k], force, atol=1e-12)
+
+
+def test_wall_damping_is_rendered_and_never_pulls():
+    damped = simulate([shortened("wall_slide", 2.0, "wall.damping_n_s_per_mm=0.002")])
+    plain = simulate([shortened("wall_slide", 2.0)])
+    assert not np.array_equal(damped.force, plain.force)
+    # The force always pushes out of the wall (−n), never in.
+    assert np.all(np.einsum("ntj,nj->nt", damped.force, damped.wall_normal) <= 1e-12)
