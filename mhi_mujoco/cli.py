@@ -318,7 +318,6 @@ def run_experiment_files(
     """Run an experiment and write its four files into ``out``, all or none."""
     from mhi_mujoco.experiment import (
         TRIAL_COLUMNS,
-        representative_subjects,
         run_experiment,
         summarize_experiment,
         trial_rows,
@@ -351,7 +350,7 @@ def run_experiment_files(
                 out / "trials.csv": write_csv,
                 out / "thresholds.png": lambda path: thresholds_figure(result, summary, path),
                 out / "experiment.rrd": lambda path: write_experiment_recording(
-                    result, representative_subjects(result), path
+                    result, result.recorded_subjects, path
                 ),
             }
         )

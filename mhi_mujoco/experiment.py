@@ -215,7 +215,7 @@ class TrialMeasures:
     vibration_above_100hz_rms_n: np.ndarray
     force_jump_max_n: np.ndarray
     force_max_n: np.ndarray
-    force_n: np.ndarray  # |F| per tick, (ntrials, T), float32: kept for the recording
+    force_n: dict[int, np.ndarray]  # |F| per tick (T,), float32, of the recorded trials only
     period_s: float
     wall_time_s: float
     floor_wall_time_s: float | None
@@ -229,8 +229,13 @@ def measure_trials(
     progress: bool = False,
     measure_floor: bool = False,
     on_chunk=None,
+    keep_force: Sequence[int] = (),
 ) -> TrialMeasures:
     """Simulate every trial, in chunks, reducing each chunk to per-trial measures.
+
+    Memory is bounded by the chunk, not the experiment: a chunk's traces are dropped once
+    reduced, and only the force series of the trials in ``keep_force`` are kept (for the
+    recording).
 
     Args:
       cfg: the experiment.
@@ -239,12 +244,13 @@ def measure_trials(
       progress: progress bars on stderr.
       measure_floor: also time the same batches stepped with frozen controls.
       on_chunk: called with (trials done, trials in all) after each chunk.
+      keep_force: trials whose force series are kept.
     """
     chunk = cfg.protocol.chunk_trials
     period = cfg.scenario.timing.haptic_period_s
-    parts: dict[str, list[np.ndarray]] = {
-        k: [] for k in ("felt", "rms", "high", "jump", "max", "force")
-    }
+    parts: dict[str, list[np.ndarray]] = {k: [] for k in ("felt", "rms", "high", "jump", "max")}
+    kept: dict[int, np.ndarray] = {}
+    keep = set(keep_force)
     wall, floor = 0.0, 0.0
     for start in range(0, len(scenarios), chunk):
         loop = ClosedLoop(scenarios[start : start + chunk], nthread=nthread)
@@ -259,7 +265,8 @@ def measure_trials(
         parts["high"].append(vibration_rms(force_n, period, HIGH_BAND_HZ))
         parts["jump"].append(force_jump_max(trace.force))
         parts["max"].append(force_n.max(axis=1))
-        parts["force"].append(force_n.astype(np.float32))
+        for trial in keep & set(range(start, start + len(force_n))):
+            kept[trial] = force_n[trial - start].astype(np.float32)
         del trace, loop
         if on_chunk is not None:
             on_chunk(min(start + chunk, len(scenarios)), len(scenarios))
@@ -270,7 +277,7 @@ def measure_trials(
         vibration_above_100hz_rms_n=np.nan_to_num(joined["high"]),
         force_jump_max_n=joined["jump"],
         force_max_n=joined["max"],
-        force_n=joined["force"],
+        force_n=kept,
         period_s=period,
         wall_time_s=wall,
         floor_wall_time_s=floor if measure_floor else None,
@@ -333,6 +340,7 @@ class ExperimentResult:
     level_fitted: bool
     reports: np.ndarray
     thresholds: dict[str, list]  # condition -> per-subject Threshold
+    recorded_subjects: list[int]
     other_detectors: dict[str, dict[str, Any]]  # the same fit with other measures
 
 
@@ -388,6 +396,7 @@ def run_experiment(
     subjects, trials = plan_trials(cfg)
     by_index = {s.index: s for s in subjects}
     scenarios = [trial_scenario(cfg, by_index[t.subject], t) for t in trials]
+    recorded = representative_subjects(subjects, cfg.protocol.recorded_subjects)
     measures = measure_trials(
         cfg,
         scenarios,
@@ -395,6 +404,7 @@ def run_experiment(
         progress=progress,
         measure_floor=measure_floor,
         on_chunk=on_chunk,
+        keep_force=[i for i, t in enumerate(trials) if t.subject in recorded],
     )
     sensitivity = np.array([by_index[t.subject].sensitivity for t in trials])
     grid = cfg.protocol.stiffness_grid()
@@ -418,7 +428,7 @@ def run_experiment(
     }
     others = _other_detectors(cfg, subjects, trials, measures, sensitivity, grid)
     return ExperimentResult(
-        cfg, subjects, trials, measures, level, fitted, reports, thresholds, others
+        cfg, subjects, trials, measures, level, fitted, reports, thresholds, recorded, others
     )
 
 
@@ -547,17 +557,13 @@ def trial_rows(result: ExperimentResult) -> list[dict[str, Any]]:
     ]
 
 
-def representative_subjects(result: ExperimentResult) -> list[int]:
-    """Subjects to record: those whose raw thresholds sit at evenly spaced ranks."""
-    count = result.cfg.protocol.recorded_subjects
-    if count == 0:
+def representative_subjects(subjects: Sequence[Subject], count: int) -> list[int]:
+    """Subjects to record, chosen before anything runs: those whose sensitivity sits at
+    evenly spaced ranks of the panel (for two: the first and second terciles)."""
+    if count <= 0:
         return []
-    condition = "raw" if "raw" in result.thresholds else next(iter(result.thresholds))
-    values = np.array([r.value for r in result.thresholds[condition]])
-    order = np.argsort(np.nan_to_num(values, nan=-1.0), kind="stable")
-    picks = (
-        np.linspace(0, len(order) - 1, count + 2)[1:-1]
-        if count < len(order)
-        else np.arange(len(order))
-    )
+    order = np.argsort([s.sensitivity for s in subjects], kind="stable")
+    if count >= len(order):
+        return sorted(int(i) for i in order)
+    picks = np.linspace(0, len(order) - 1, count + 2)[1:-1]
     return sorted({int(order[round(p)]) for p in picks})

@@ -26,7 +26,7 @@ STIFFNESS_TIMELINE = "stiffness_index"
 def write_experiment_recording(result, subjects: Sequence[int], path: Path) -> None:
     """Write the trials of ``subjects`` of an ``ExperimentResult`` to an ``.rrd``."""
     measures = result.measures
-    nticks = measures.force_n.shape[1]
+    nticks = len(next(iter(measures.force_n.values()))) if measures.force_n else 0
     trial_time = rr.TimeColumn(
         TRIAL_TIMELINE,
         duration=np.round(np.arange(nticks) * measures.period_s * 1e9).astype("timedelta64[ns]"),
