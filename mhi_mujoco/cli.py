@@ -109,6 +109,20 @@ def _parser() -> argparse.ArgumentParser:
         help="also time the same batches stepped without controllers (the bare-physics floor)",
     )
 
+    bench = sub.add_parser(
+        "bench", help="measure the closed loop against the bare-physics floor, and memory"
+    )
+    bench.add_argument("--sizes", default="1,16,256,1200", help="batch sizes (comma-separated)")
+    bench.add_argument(
+        "--threads", default="1,0", help="batch thread counts, 0 for all cores (comma-separated)"
+    )
+    bench.add_argument(
+        "--duration", default="2.0", help="simulated seconds per case (comma-separated for several)"
+    )
+    bench.add_argument(
+        "--json", type=Path, default=None, metavar="PATH", help="also write the report as JSON"
+    )
+
     sub.add_parser("list", help="list the bundled scenarios and experiments")
     return parser
 
@@ -420,6 +434,34 @@ def format_experiment(summary: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
+def _numbers(option: str, value: str, kind: type, minimum: float) -> tuple:
+    try:
+        numbers = tuple(kind(v) for v in value.split(","))
+    except ValueError:
+        raise ScenarioError(f"--{option} {value!r}: expected comma-separated numbers") from None
+    if not numbers or any(not (n >= minimum) for n in numbers):
+        raise ScenarioError(f"--{option} {value!r}: every value must be >= {minimum:g}")
+    return numbers
+
+
+def _bench(args: argparse.Namespace) -> int:
+    from mhi_mujoco.bench import BenchCfg, format_bench, run_bench
+
+    cfg = BenchCfg(
+        sizes=_numbers("sizes", args.sizes, int, 1),
+        threads=_numbers("threads", args.threads, int, 0),
+        durations_s=_numbers("duration", args.duration, float, 1e-3),
+    )
+    if args.json is not None:
+        prepare_folder(args.json.parent if str(args.json.parent) else Path("."), (), True)
+    report = run_bench(cfg, progress=lambda line: print(line, file=sys.stderr, flush=True))
+    print(format_bench(report))
+    if args.json is not None:
+        write_all({args.json: json_writer(report)})
+        print(f"wrote {args.json}")
+    return 0
+
+
 def _gain(args: argparse.Namespace) -> int:
     print(f"{smoother_gain(args.th, args.tm, args.vm, args.dh):.4f}")
     return 0
@@ -448,7 +490,13 @@ def _list(args: argparse.Namespace) -> int:
 
 def main(argv: Sequence[str] | None = None) -> int:
     args = _parser().parse_args(argv)
-    command = {"run": _run, "experiment": _experiment, "gain": _gain, "list": _list}[args.command]
+    command = {
+        "run": _run,
+        "experiment": _experiment,
+        "bench": _bench,
+        "gain": _gain,
+        "list": _list,
+    }[args.command]
     try:
         return command(args)
     except MhiError as error:

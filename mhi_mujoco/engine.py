@@ -19,6 +19,7 @@ import numpy as np
 
 from mhi_mujoco.errors import ModelError, ScenarioError, SimulationError
 from mhi_mujoco.estimators import EstimatorBank
+from mhi_mujoco.metrics import StreamingMetrics
 from mhi_mujoco.model import MhiLayout, load_model, resolve_model_path
 from mhi_mujoco.operator import ScriptedOperator
 from mhi_mujoco.platform import platform_command
@@ -85,6 +86,7 @@ def simulate(
     progress: bool = False,
     display_rate_hz: float | None = None,
     keep: Collection[str] | None = None,
+    metrics: bool = False,
 ) -> Trace:
     """Run every scenario as one trial of a single batch and record the trace.
 
@@ -95,6 +97,7 @@ def simulate(
       progress: show a progress bar on stderr.
       display_rate_hz: also record every body's pose at this rate, for the 3D scene.
       keep: the per-tick series to record (None: all of TRACE_FIELDS).
+      metrics: also reduce the metrics while running (``Trace.metrics``).
 
     Raises:
       ScenarioError: trials that cannot share a batch, or an invalid smoother gain.
@@ -102,7 +105,7 @@ def simulate(
       SimulationError: a trial diverged (NaN/Inf state or a MuJoCo warning).
     """
     loop = ClosedLoop(scenarios, nthread=nthread)
-    return loop.run(progress=progress, display_rate_hz=display_rate_hz, keep=keep)
+    return loop.run(progress=progress, display_rate_hz=display_rate_hz, keep=keep, metrics=metrics)
 
 
 class ClosedLoop:
@@ -192,6 +195,7 @@ class ClosedLoop:
         progress: bool = False,
         display_rate_hz: float | None = None,
         keep: Collection[str] | None = None,
+        metrics: bool = False,
     ) -> Trace:
         """Simulate from the initial state to the end; return the recorded trace.
 
@@ -200,6 +204,8 @@ class ClosedLoop:
           display_rate_hz: also record body poses at this rate (None: don't).
           keep: the per-tick series to record (see TRACE_FIELDS; None: all). The others
             are None in the trace, which keeps large batches small.
+          metrics: reduce the metrics while running (``Trace.metrics``), so that they
+            need no recorded series.
         """
         if keep is not None:
             unknown = set(keep) - set(TRACE_FIELDS)
@@ -214,8 +220,10 @@ class ClosedLoop:
         m, dt = timing.ticks_per_platform_tick, timing.haptic_period_s
         time_s = np.arange(nticks) * dt
         odometry_update = np.arange(nticks) % m == 0
+        # Recorded time-major, (T, nsim, ...), so that each tick writes one contiguous
+        # block; the trace gets (nsim, T, ...) views of them.
         rec = {
-            name: np.zeros((nsim, nticks, *TRACE_FIELDS[name]), dtype=np.float64)
+            name: np.zeros((nticks, nsim, *TRACE_FIELDS[name]), dtype=np.float64)
             for name in (TRACE_FIELDS if keep is None else keep)
         }
         frames = None if display_rate_hz is None else self._frame_recorder(display_rate_hz)
@@ -264,6 +272,9 @@ class ClosedLoop:
         estimate_ee(odometry.held, np.cos(yaw), np.sin(yaw))
         depth_prev[:] = depth
 
+        reducer = (
+            StreamingMetrics(self.scenarios, nticks, self.wall_point, normal) if metrics else None
+        )
         block = _OPERATOR_BLOCK_TICKS
         started = time.perf_counter()
         with _mujoco_warnings_captured():
@@ -329,7 +340,9 @@ class ClosedLoop:
                         "phase": phase[:, k],
                     }
                     for name, array in rec.items():
-                        array[:, i] = tick[name]
+                        array[i] = tick[name]
+                if reducer is not None:
+                    reducer.update(i, ee, ee_world, pose_true, depth, push)
                 if frames is not None and frames.due(i):
                     frames.record()
                 self._step(time_s[i])
@@ -338,6 +351,7 @@ class ClosedLoop:
         if bar is not None:
             bar.close()
 
+        rec = {name: array.swapaxes(0, 1) for name, array in rec.items()}
         if "ee_true" in rec:
             rec["depth_true"] = np.einsum(
                 "ntj,nj->nt", rec["ee_true"] - self.wall_point[:, None], normal
@@ -355,6 +369,7 @@ class ClosedLoop:
             wall_time_s=wall_time,
             model_path=self.model_path,
             frames=None if frames is None else frames.finish(),
+            metrics=None if reducer is None else reducer.finish(),
             **rec,
         )
 

@@ -27,7 +27,12 @@ from mhi_mujoco.annoyance import AnnoyanceCfg, annoyed, felt_vibration
 from mhi_mujoco.engine import ClosedLoop
 from mhi_mujoco.errors import ScenarioError
 from mhi_mujoco.estimators import ESTIMATORS, EstimatorName
-from mhi_mujoco.metrics import HIGH_BAND_HZ, force_jump_max, vibration_rms
+from mhi_mujoco.metrics import (
+    HIGH_BAND_HZ,
+    VIBRATION_BAND_HZ,
+    force_jump_max,
+    vibration_rms_bands,
+)
 from mhi_mujoco.panel import PanelCfg, Subject, draw_panel
 from mhi_mujoco.scenario import (
     Scenario,
@@ -261,8 +266,9 @@ def measure_trials(
             floor += loop.run_floor()
         force_n = np.linalg.norm(trace.force, axis=2)
         parts["felt"].append(felt_vibration(force_n, period, cfg.annoyance))
-        parts["rms"].append(vibration_rms(force_n, period))
-        parts["high"].append(vibration_rms(force_n, period, HIGH_BAND_HZ))
+        flat, high = vibration_rms_bands(force_n, period, (VIBRATION_BAND_HZ, HIGH_BAND_HZ))
+        parts["rms"].append(flat)
+        parts["high"].append(high)
         parts["jump"].append(force_jump_max(trace.force))
         parts["max"].append(force_n.max(axis=1))
         for trial in keep & set(range(start, start + len(force_n))):

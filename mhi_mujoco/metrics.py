@@ -121,11 +121,27 @@ def vibration_rms(
     Returns:
       Ripple RMS per trial; NaN for a trial without steady contact (nothing to feel).
     """
-    ripple = band_limited(force_n, period_s, band_hz)
+    return vibration_rms_bands(force_n, period_s, (band_hz,), edge_s)[0]
+
+
+def vibration_rms_bands(
+    force_n: np.ndarray,
+    period_s: float,
+    bands_hz: tuple[tuple[float, float], ...],
+    edge_s: float = CONTACT_EDGE_S,
+) -> list[np.ndarray]:
+    """:func:`vibration_rms` for several bands from one spectrum, one (n,) array each."""
+    spectrum = np.fft.rfft(force_n - force_n.mean(axis=1, keepdims=True), axis=1)
+    freq = np.fft.rfftfreq(force_n.shape[1], d=period_s)
     mask = steady_contact(force_n > 0.0, round(edge_s / period_s))
     count = mask.sum(axis=1)
-    power = np.where(mask, ripple**2, 0.0).sum(axis=1)
-    return np.where(count > 0, np.sqrt(power / np.maximum(count, 1)), np.nan)
+    out = []
+    for low, high in bands_hz:
+        kept = np.where((freq >= low) & (freq <= high), spectrum, 0.0)
+        ripple = np.fft.irfft(kept, n=force_n.shape[1], axis=1)
+        power = np.where(mask, ripple**2, 0.0).sum(axis=1)
+        out.append(np.where(count > 0, np.sqrt(power / np.maximum(count, 1)), np.nan))
+    return out
 
 
 def summarize(trace: Trace) -> list[dict[str, float | None]]:
@@ -133,6 +149,9 @@ def summarize(trace: Trace) -> list[dict[str, float | None]]:
     error = estimate_error(trace)
     period = trace.scenarios[0].timing.haptic_period_s
     force_n = force_magnitude(trace.force)
+    vibration, vibration_high = vibration_rms_bands(
+        force_n, period, (VIBRATION_BAND_HZ, HIGH_BAND_HZ)
+    )
     columns = {
         "estimate_error_max_m": error.max(axis=1),
         "estimate_error_rms_m": np.sqrt((error**2).mean(axis=1)),
@@ -142,11 +161,106 @@ def summarize(trace: Trace) -> list[dict[str, float | None]]:
         "rendered_penetration_max_m": np.maximum(trace.depth_estimate.max(axis=1), 0.0),
         "force_max_n": force_n.max(axis=1),
         "force_jump_max_n": force_jump_max(trace.force),
-        "vibration_rms_n": vibration_rms(force_n, period),
-        "vibration_above_100hz_rms_n": vibration_rms(force_n, period, HIGH_BAND_HZ),
+        "vibration_rms_n": vibration,
+        "vibration_above_100hz_rms_n": vibration_high,
         "contact_time_s": (force_n > 0.0).sum(axis=1) * period,
     }
+    return _rows(columns, trace.nsim)
+
+
+class StreamingMetrics:
+    """The metrics of :func:`summarize`, reduced tick by tick while a batch runs.
+
+    Nothing per tick is kept but the force magnitude (one float per trial), which the
+    vibration measures need whole; memory is that of the per-trial results plus
+    (nsim, T) floats, instead of the full trace.
+
+    Args:
+      scenarios: the trials' scenarios.
+      nticks: ticks the run will have.
+      wall_point: a point of each wall, (n, 3) [m].
+      normal: each wall's inward normal, (n, 3).
+    """
+
+    def __init__(self, scenarios, nticks: int, wall_point: np.ndarray, normal: np.ndarray):
+        n = len(scenarios)
+        self.scenarios = scenarios
+        self.normal = normal
+        self.wall_offset = np.einsum("ij,ij->i", wall_point, normal)
+        self.force_n = np.zeros((nticks, n))  # time-major: one contiguous row per tick
+        self.error_sq_sum = np.zeros(n)
+        self.error_sq_max = np.zeros(n)
+        self.depth_true_max = np.full(n, -np.inf)
+        self.depth_rendered_max = np.full(n, -np.inf)
+        self.lever_sq_max = np.zeros(n)
+        self._ticks = 0
+        self._scratch, self._error = np.empty(n), np.empty((n, 3))
+        self._lever = np.empty((n, 2))
+
+    def update(
+        self,
+        tick: int,
+        ee_estimate: np.ndarray,
+        ee_true: np.ndarray,
+        platform_pose: np.ndarray,
+        depth_rendered: np.ndarray,
+        force_magnitude: np.ndarray,
+    ) -> None:
+        """Fold in one tick (all arrays are the trials' current values).
+
+        What can wait for the whole force series (its maximum, steps, contact time) is
+        computed in ``finish``; per tick only the rest is folded in, in place.
+        """
+        s, e = self._scratch, self._error
+        np.subtract(ee_estimate, ee_true, out=e)
+        np.einsum("ij,ij->i", e, e, out=s)
+        self.error_sq_sum += s
+        np.maximum(self.error_sq_max, s, out=self.error_sq_max)
+        np.einsum("ij,ij->i", ee_true, self.normal, out=s)  # n·xE; the wall offset later
+        np.maximum(self.depth_true_max, s, out=self.depth_true_max)
+        np.maximum(self.depth_rendered_max, depth_rendered, out=self.depth_rendered_max)
+        self.force_n[tick] = force_magnitude
+        np.subtract(ee_true[:, :2], platform_pose[:, :2], out=self._lever)
+        np.einsum("ij,ij->i", self._lever, self._lever, out=s)
+        np.maximum(self.lever_sq_max, s, out=self.lever_sq_max)
+        self._ticks += 1
+
+    def finish(self) -> list[dict[str, float | None]]:
+        """The per-trial metrics, as :func:`summarize` gives them."""
+        period = self.scenarios[0].timing.haptic_period_s
+        force_n = self.force_n[: self._ticks].T
+        # The force keeps its direction (−n), so its change between ticks is that of |F|.
+        jump = np.abs(np.diff(force_n, axis=1)).max(axis=1, initial=0.0)
+        vibration, vibration_high = vibration_rms_bands(
+            force_n, period, (VIBRATION_BAND_HZ, HIGH_BAND_HZ)
+        )
+        lever = np.sqrt(self.lever_sq_max)
+        columns = {
+            "estimate_error_max_m": np.sqrt(self.error_sq_max),
+            "estimate_error_rms_m": np.sqrt(self.error_sq_sum / self._ticks),
+            "estimate_error_bound_m": np.array(
+                [s.platform.max_speed_m_per_s * s.timing.platform_period_s for s in self.scenarios]
+            ),
+            "estimate_error_quantization_m": np.array(
+                [
+                    s.sensing.odometry_quantum_m / np.sqrt(2)
+                    + s.sensing.encoder_quantum_m * np.sqrt(3) / 2
+                    + s.sensing.odometry_yaw_quantum_rad / 2 * lever[i]
+                    for i, s in enumerate(self.scenarios)
+                ]
+            ),
+            "penetration_max_m": np.maximum(self.depth_true_max - self.wall_offset, 0.0),
+            "rendered_penetration_max_m": np.maximum(self.depth_rendered_max, 0.0),
+            "force_max_n": force_n.max(axis=1),
+            "force_jump_max_n": jump,
+            "vibration_rms_n": vibration,
+            "vibration_above_100hz_rms_n": vibration_high,
+            "contact_time_s": (force_n > 0.0).sum(axis=1) * period,
+        }
+        return _rows(columns, len(self.scenarios))
+
+
+def _rows(columns: dict[str, np.ndarray], n: int) -> list[dict[str, float | None]]:
     return [
-        {k: (None if np.isnan(v[i]) else float(v[i])) for k, v in columns.items()}
-        for i in range(trace.nsim)
+        {k: (None if np.isnan(v[i]) else float(v[i])) for k, v in columns.items()} for i in range(n)
     ]

@@ -84,6 +84,7 @@ class Trace:
       wall_time_s: wall-clock time of the simulation loop [s].
       model_path: the MJCF file the batch ran.
       frames: body poses at the display rate, or None when not asked for.
+      metrics: the per-trial metrics reduced during the run, or None when not asked for.
     """
 
     scenarios: tuple[Scenario, ...]
@@ -107,6 +108,7 @@ class Trace:
     reference: np.ndarray | None = None
     phase: np.ndarray | None = None
     frames: Frames | None = None
+    metrics: list[dict[str, float | None]] | None = None  # reduced while running
 
     @property
     def nsim(self) -> int:

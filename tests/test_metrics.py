@@ -36,3 +36,27 @@ def test_constant_contact_force_has_no_vibration():
 
 def test_no_contact_means_no_vibration_value():
     assert np.isnan(vibration_rms(np.zeros((1, 1000)), PERIOD)[0])
+
+
+def test_streaming_metrics_equal_the_metrics_of_the_full_trace():
+    from mhi_mujoco.engine import simulate
+    from mhi_mujoco.metrics import summarize
+    from mhi_mujoco.scenario import load_scenario
+
+    base = load_scenario("wall_slide", ["duration_s=3.0"])
+    scenarios = [
+        base.with_estimator("raw"),
+        base.with_estimator("smoother"),
+        # a trial that never touches the wall (no vibration value)
+        load_scenario("wall_slide", ["duration_s=3.0", "wall.distance_m=2.0"]),
+    ]
+    trace = simulate(scenarios, metrics=True)
+    full = summarize(trace)
+    assert len(trace.metrics) == 3
+    for streamed, reference in zip(trace.metrics, full, strict=True):
+        assert streamed.keys() == reference.keys()
+        for key, value in reference.items():
+            if value is None:
+                assert streamed[key] is None, key
+            else:
+                assert streamed[key] == pytest.approx(value, rel=1e-9, abs=1e-12), key

@@ -1,0 +1,196 @@
+"""``mhi-mujoco bench``: how close the closed loop stays to MuJoCo's own speed.
+
+For the ``wall_slide`` model it measures, in one run on the user's machine:
+
+- per case (nsim × nthread × duration), in a fresh process of its own so that each peak
+  memory is its own: the bare-physics floor (the same batch stepped tick by tick with the
+  same number of physics steps and frozen controls, ``ClosedLoop.run_floor``), the full
+  closed loop (sensing, estimator, controllers, operator, and the reduction to metrics),
+  their ratio, and the process's peak resident memory;
+- a single trial's real-time factor with and without the Rerun recording.
+
+It reports; it does not pass or fail.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+import platform
+import resource
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+BENCH_SCENARIO = "wall_slide"
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class BenchCfg:
+    """Sizes of a benchmark run.
+
+    Attributes:
+      sizes: batch sizes nsim.
+      threads: batch thread counts (0: all cores).
+      durations_s: simulated time of each case [s].
+      scenario: scenario whose model and settings are benchmarked.
+    """
+
+    sizes: tuple[int, ...] = (1, 16, 256, 1200)
+    threads: tuple[int, ...] = (1, 0)
+    durations_s: tuple[float, ...] = (2.0,)
+    scenario: str = BENCH_SCENARIO
+
+
+def _peak_rss_mb() -> float:
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    return peak / 1024.0 if sys.platform != "darwin" else peak / 2**20
+
+
+def run_case(scenario_name: str, nsim: int, nthread: int, duration_s: float) -> dict[str, Any]:
+    """One case, in this process: floor and closed loop on the same batch."""
+    from mhi_mujoco.engine import ClosedLoop
+    from mhi_mujoco.scenario import load_scenario
+
+    base = load_scenario(scenario_name, [f"duration_s={duration_s}"])
+    scenarios = [dataclasses.replace(base, seed=i) for i in range(nsim)]
+    loop = ClosedLoop(scenarios, nthread=nthread)
+    floor_s = loop.run_floor()
+    started = time.perf_counter()
+    loop.run(keep=(), metrics=True)  # the metrics are reduced while the batch runs
+    closed_s = time.perf_counter() - started
+    return {
+        "nsim": nsim,
+        "nthread": nthread or os.cpu_count(),
+        "duration_s": duration_s,
+        "floor_s": floor_s,
+        "closed_loop_s": closed_s,
+        "ratio": closed_s / floor_s,
+        "peak_rss_mb": _peak_rss_mb(),
+    }
+
+
+def _case_in_child(scenario: str, nsim: int, nthread: int, duration_s: float) -> dict[str, Any]:
+    command = [
+        sys.executable,
+        "-m",
+        "mhi_mujoco.bench",
+        scenario,
+        str(nsim),
+        str(nthread),
+        repr(duration_s),
+    ]
+    result = subprocess.run(command, capture_output=True, text=True, check=False)
+    if result.returncode != 0:
+        tail = (result.stderr.strip().splitlines() or ["no output"])[-1]
+        raise RuntimeError(f"bench case nsim={nsim} nthread={nthread} failed: {tail}")
+    return json.loads(result.stdout.strip().splitlines()[-1])
+
+
+def realtime_factors(scenario_name: str, repeat: int = 3) -> dict[str, float]:
+    """Single-trial real-time factor of the full scenario, with and without recording."""
+    from mhi_mujoco.engine import simulate
+    from mhi_mujoco.metrics import summarize
+    from mhi_mujoco.recording import SceneCfg, write_recording
+    from mhi_mujoco.scenario import load_scenario
+
+    scenario = load_scenario(scenario_name)
+    scene = SceneCfg()
+    bare, recorded = [], []
+    with tempfile.TemporaryDirectory() as folder:
+        for _ in range(repeat):
+            started = time.perf_counter()
+            summarize(simulate([scenario]))
+            bare.append(time.perf_counter() - started)
+            started = time.perf_counter()
+            trace = simulate([scenario], display_rate_hz=scene.display_rate_hz)
+            summarize(trace)
+            write_recording(trace, Path(folder) / "run.rrd", scene=scene)
+            recorded.append(time.perf_counter() - started)
+    best_bare, best_recorded = min(bare), min(recorded)
+    return {
+        "duration_s": scenario.duration_s,
+        "without_recording": scenario.duration_s / best_bare,
+        "with_recording": scenario.duration_s / best_recorded,
+        "recording_overhead": best_recorded / best_bare - 1.0,
+    }
+
+
+def machine() -> dict[str, Any]:
+    import mujoco
+    import numpy
+    import rerun
+
+    from mhi_mujoco import __version__
+
+    return {
+        "cores": os.cpu_count(),
+        "platform": platform.platform(),
+        "python": platform.python_version(),
+        "versions": {
+            "mhi_mujoco": __version__,
+            "mujoco": mujoco.__version__,
+            "numpy": numpy.__version__,
+            "rerun_sdk": rerun.__version__,
+        },
+    }
+
+
+def run_bench(cfg: BenchCfg, progress=None) -> dict[str, Any]:
+    """Every case in its own process, then the real-time factors here."""
+    cases = []
+    for duration in cfg.durations_s:
+        for nthread in cfg.threads:
+            for nsim in cfg.sizes:
+                if progress is not None:
+                    progress(
+                        f"nsim {nsim:>5}, nthread {nthread or os.cpu_count()}, {duration:g} s ..."
+                    )
+                cases.append(_case_in_child(cfg.scenario, nsim, nthread, duration))
+    largest = max(cases, key=lambda c: (c["nsim"], c["duration_s"]))
+    return {
+        "scenario": cfg.scenario,
+        "cases": cases,
+        "realtime_factor": realtime_factors(cfg.scenario),
+        "peak_rss_mb": largest["peak_rss_mb"],
+        "peak_rss_case": {k: largest[k] for k in ("nsim", "nthread", "duration_s")},
+        "machine": machine(),
+    }
+
+
+def format_bench(report: dict[str, Any]) -> str:
+    lines = [
+        f"{'nsim':>6} {'nthread':>8} {'sim [s]':>8} {'floor [s]':>10} "
+        f"{'closed loop [s]':>16} {'ratio':>7} {'peak RSS [MB]':>14}"
+    ]
+    for c in report["cases"]:
+        lines.append(
+            f"{c['nsim']:>6} {c['nthread']:>8} {c['duration_s']:>8g} "
+            f"{c['floor_s']:>10.3f} {c['closed_loop_s']:>16.3f} {c['ratio']:>7.2f} "
+            f"{c['peak_rss_mb']:>14.0f}"
+        )
+    rtf = report["realtime_factor"]
+    lines.append(
+        f"single trial of {report['scenario']} ({rtf['duration_s']:g} s): real-time "
+        f"factor {rtf['without_recording']:.1f} without recording, "
+        f"{rtf['with_recording']:.1f} with (+{100 * rtf['recording_overhead']:.0f}%)"
+    )
+    m = report["machine"]
+    lines.append(
+        f"{m['cores']} cores, {m['platform']}, python {m['python']}, "
+        + ", ".join(f"{k} {v}" for k, v in m["versions"].items())
+    )
+    return "\n".join(lines)
+
+
+def _child_main(argv: list[str]) -> None:
+    scenario, nsim, nthread, duration = argv
+    print(json.dumps(run_case(scenario, int(nsim), int(nthread), float(duration))))
+
+
+if __name__ == "__main__":
+    _child_main(sys.argv[1:])
