@@ -26,7 +26,7 @@ import dataclasses
 import numpy as np
 
 from mhi_mujoco.metrics import CONTACT_EDGE_S, VIBRATION_BAND_HZ, steady_contact
-from mhi_mujoco.validation import require_non_negative, require_range
+from mhi_mujoco.validation import require_range
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
@@ -59,7 +59,7 @@ class AnnoyanceCfg:
             "annoyance.slope_above_db_per_octave", self.slope_above_db_per_octave, 0.0, 40.0
         )
         require_range("annoyance.floor_db", self.floor_db, 0.0, 100.0)
-        require_non_negative("annoyance.level_n", self.level_n)
+        require_range("annoyance.level_n", self.level_n, 0.0, 1e3)
         require_range("annoyance.calibrate_to_n_per_mm", self.calibrate_to_n_per_mm, 1e-3, 100.0)
 
 

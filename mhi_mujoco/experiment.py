@@ -103,8 +103,12 @@ class ProtocolCfg:
                 )
         if len(set(self.conditions)) != len(self.conditions):
             raise ScenarioError("protocol.conditions: each estimator may appear once")
-        if self.subjects < 1:
-            raise ScenarioError(f"protocol.subjects = {self.subjects}: need at least 1 subject")
+        if not 1 <= self.subjects <= 10_000:
+            raise ScenarioError(
+                f"protocol.subjects = {self.subjects}: need at least 1 subject (at most 10000)"
+            )
+        if self.stiffness_count > 10_000:
+            raise ScenarioError(f"protocol.stiffness_count = {self.stiffness_count}: at most 10000")
         if not 0 <= self.seed < 2**63:
             raise ScenarioError(f"protocol.seed = {self.seed}: must be in [0, 2**63)")
         if not 0 <= self.recorded_subjects <= self.subjects:
@@ -112,8 +116,10 @@ class ProtocolCfg:
                 f"protocol.recorded_subjects = {self.recorded_subjects}: "
                 f"must be in [0, {self.subjects}]"
             )
-        if self.chunk_trials < 1:
-            raise ScenarioError(f"protocol.chunk_trials = {self.chunk_trials}: must be >= 1")
+        if not 1 <= self.chunk_trials <= 100_000:
+            raise ScenarioError(
+                f"protocol.chunk_trials = {self.chunk_trials}: must be in [1, 100000]"
+            )
 
     def stiffness_grid(self) -> np.ndarray:
         """The stiffness values, ascending [N/mm]."""

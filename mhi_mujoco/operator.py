@@ -33,8 +33,6 @@ import numpy as np
 from mhi_mujoco.errors import ScenarioError
 from mhi_mujoco.validation import (
     require_choice,
-    require_non_negative,
-    require_positive,
     require_range,
 )
 
@@ -92,16 +90,16 @@ class OperatorCfg:
         require_range("operator.hand_mass_kg", self.hand_mass_kg, 0.01, 20.0)
         require_range("operator.arm_stiffness_n_per_m", self.arm_stiffness_n_per_m, 1.0, 1e5)
         require_range("operator.arm_damping_n_s_per_m", self.arm_damping_n_s_per_m, 0.0, 1e3)
-        require_positive("operator.approach_speed_m_per_s", self.approach_speed_m_per_s)
-        require_positive("operator.press_speed_m_per_s", self.press_speed_m_per_s)
+        require_range("operator.approach_speed_m_per_s", self.approach_speed_m_per_s, 1e-6, 5.0)
+        require_range("operator.press_speed_m_per_s", self.press_speed_m_per_s, 1e-6, 5.0)
         require_range("operator.press_force_n", self.press_force_n, MIN_PRESS_FORCE_N, 1e3)
-        require_non_negative("operator.hold_s", self.hold_s)
+        require_range("operator.hold_s", self.hold_s, 0.0, 3600.0)
         require_range("operator.slide_speed_m_per_s", self.slide_speed_m_per_s, -5.0, 5.0)
-        require_non_negative("operator.slide_s", self.slide_s)
-        require_non_negative("operator.release_s", self.release_s)
+        require_range("operator.slide_s", self.slide_s, 0.0, 3600.0)
+        require_range("operator.release_s", self.release_s, 0.0, 3600.0)
         require_range("operator.walk_speed_m_per_s", self.walk_speed_m_per_s, 0.0, 5.0)
         require_range("operator.walk_direction_deg", self.walk_direction_deg, -360.0, 360.0)
-        require_non_negative("operator.walk_s", self.walk_s)
+        require_range("operator.walk_s", self.walk_s, 0.0, 3600.0)
         require_range("operator.variability", self.variability, 0.0, 0.9)
 
 

@@ -27,7 +27,7 @@ import dataclasses
 import numpy as np
 
 from mhi_mujoco.errors import ScenarioError
-from mhi_mujoco.validation import require_non_negative, require_range
+from mhi_mujoco.validation import require_range
 
 
 def _require_interval(field: str, value: tuple[float, float], low: float, high: float) -> None:
@@ -70,7 +70,6 @@ class PanelCfg:
         _require_interval("panel.press_force_n", self.press_force_n, 0.1, 1e3)
         _require_interval("panel.slide_speed_m_per_s", self.slide_speed_m_per_s, -5.0, 5.0)
         require_range("panel.sensitivity_spread_db", self.sensitivity_spread_db, 0.0, 30.0)
-        require_non_negative("panel.trial_variability", self.trial_variability)
         require_range("panel.trial_variability", self.trial_variability, 0.0, 0.9)
 
 

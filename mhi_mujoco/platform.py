@@ -16,7 +16,7 @@ import dataclasses
 import numpy as np
 
 from mhi_mujoco.pose import rotate_z
-from mhi_mujoco.validation import require_finite, require_positive, require_range
+from mhi_mujoco.validation import require_positive, require_range
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
@@ -43,7 +43,8 @@ class PlatformCfg:
         require_range("platform.yaw_gain_per_s", self.yaw_gain_per_s, 0.0, 100.0)
         require_positive("platform.max_yaw_rate_rad_per_s", self.max_yaw_rate_rad_per_s)
         for i, value in enumerate(self.start_pose):
-            require_finite(f"platform.start_pose[{i}]", value)
+            limit = 1e3 if i < 2 else 100.0  # [m] for x and y, [rad] for the heading
+            require_range(f"platform.start_pose[{i}]", value, -limit, limit)
 
 
 def limit_speed(velocity: np.ndarray, max_speed: np.ndarray) -> np.ndarray:

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import re
 import tomllib
 import types
 import typing
@@ -29,6 +30,8 @@ from mhi_mujoco.wall import WallCfg
 
 _PACKAGE_DIR = Path(__file__).resolve().parent
 _SCENARIO_DIRS = (_PACKAGE_DIR / "scenarios", _PACKAGE_DIR.parent / "scenarios")
+
+_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]{0,63}")
 
 # Longest scenario accepted [s]: a guard against a typo'd duration filling the memory.
 MAX_DURATION_S = 600.0
@@ -62,6 +65,15 @@ class Scenario:
     source_dir: Path | None = dataclasses.field(default=None, compare=False)
 
     def __post_init__(self) -> None:
+        if not _NAME.fullmatch(self.name):
+            raise ScenarioError(
+                f"name = {self.name!r}: use 1 to 64 letters, digits, '_', '-' or '.', "
+                "starting with a letter or digit (it names the output folder)"
+            )
+        if len(self.description) > 500 or "\n" in self.description:
+            raise ScenarioError("description: one line of at most 500 characters")
+        if not self.model or len(self.model) > 4096 or "\x00" in self.model:
+            raise ScenarioError(f"model = {self.model!r}: must be a file name or path")
         require_range("duration_s", self.duration_s, 1e-6, MAX_DURATION_S)
         if not 0 <= self.seed < 2**63:
             raise ScenarioError(f"seed = {self.seed!r}: must be an integer in [0, 2**63)")
@@ -264,7 +276,10 @@ def _convert(hint: Any, value: Any, field: str) -> Any:
     if hint is float:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise ScenarioError(f"{field} = {value!r}: must be a number")
-        value = float(value)
+        try:
+            value = float(value)
+        except OverflowError:
+            raise ScenarioError(f"{field} = {value!r}: too large") from None
         if not math.isfinite(value):
             raise ScenarioError(f"{field} = {value!r}: must be a finite number")
         return value

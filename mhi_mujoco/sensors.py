@@ -11,7 +11,7 @@ import dataclasses
 
 import numpy as np
 
-from mhi_mujoco.validation import require_non_negative, require_positive
+from mhi_mujoco.validation import require_positive, require_range
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
@@ -42,9 +42,12 @@ class SensingCfg:
         require_positive("sensing.encoder_quantum_m", self.encoder_quantum_m)
         require_positive("sensing.odometry_quantum_m", self.odometry_quantum_m)
         require_positive("sensing.odometry_yaw_quantum_rad", self.odometry_yaw_quantum_rad)
-        require_non_negative("sensing.odometry_noise_m", self.odometry_noise_m)
-        require_non_negative("sensing.odometry_yaw_noise_rad", self.odometry_yaw_noise_rad)
-        require_non_negative("sensing.odometry_drift_m_per_s", self.odometry_drift_m_per_s)
+        require_range("sensing.encoder_quantum_m", self.encoder_quantum_m, 1e-12, 0.01)
+        require_range("sensing.odometry_quantum_m", self.odometry_quantum_m, 1e-12, 0.1)
+        require_range("sensing.odometry_yaw_quantum_rad", self.odometry_yaw_quantum_rad, 1e-12, 0.5)
+        require_range("sensing.odometry_noise_m", self.odometry_noise_m, 0.0, 0.1)
+        require_range("sensing.odometry_yaw_noise_rad", self.odometry_yaw_noise_rad, 0.0, 0.5)
+        require_range("sensing.odometry_drift_m_per_s", self.odometry_drift_m_per_s, 0.0, 1.0)
 
 
 def quantize(value: np.ndarray, quantum: np.ndarray | float) -> np.ndarray:

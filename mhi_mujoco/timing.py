@@ -11,7 +11,7 @@ from __future__ import annotations
 import dataclasses
 
 from mhi_mujoco.errors import ScenarioError
-from mhi_mujoco.validation import require_positive
+from mhi_mujoco.validation import require_positive, require_range
 
 # Relative tolerance on "is an integer multiple": periods typed in decimal seconds
 # (0.001, 0.0005) are not exact in binary floating point.
@@ -38,6 +38,9 @@ class TimingCfg:
         require_positive("timing.physics_timestep_s", self.physics_timestep_s)
         require_positive("timing.haptic_period_s", self.haptic_period_s)
         require_positive("timing.platform_period_s", self.platform_period_s)
+        require_range("timing.physics_timestep_s", self.physics_timestep_s, 1e-6, 0.01)
+        require_range("timing.haptic_period_s", self.haptic_period_s, 1e-5, 0.1)
+        require_range("timing.platform_period_s", self.platform_period_s, 1e-5, 1.0)
         integer_ratio(
             "timing.haptic_period_s",
             self.haptic_period_s,

@@ -45,9 +45,11 @@ class WallCfg:
     def __post_init__(self) -> None:
         require_range("wall.stiffness_n_per_mm", self.stiffness_n_per_mm, 1e-6, 100.0)
         require_non_negative("wall.damping_n_s_per_mm", self.damping_n_s_per_mm)
-        require_non_negative("wall.distance_m", self.distance_m)
+        require_range("wall.distance_m", self.distance_m, 0.0, 100.0)
         require_range("wall.normal_angle_deg", self.normal_angle_deg, -360.0, 360.0)
         require_positive("wall.force_limit_n", self.force_limit_n)
+        require_range("wall.force_limit_n", self.force_limit_n, 1e-6, 1e3)
+        require_range("wall.damping_n_s_per_mm", self.damping_n_s_per_mm, 0.0, 10.0)
 
     @property
     def stiffness_n_per_m(self) -> float:
