@@ -19,6 +19,7 @@ import numpy as np
 
 from mhi_mujoco.errors import ModelError, ScenarioError, SimulationError
 from mhi_mujoco.estimators import EstimatorBank
+from mhi_mujoco.failures import Failure, divergence_causes, warned
 from mhi_mujoco.metrics import StreamingMetrics
 from mhi_mujoco.model import MhiLayout, load_model, resolve_model_path
 from mhi_mujoco.operator import ScriptedOperator
@@ -31,15 +32,6 @@ from mhi_mujoco.trace import TRACE_FIELDS, Frames, Trace, display_ticks
 # Fields every trial of one batch must share: they fix the model, the clock and the
 # sizes of the arrays.
 _SHARED = ("model", "duration_s", "timing", "sensing", "source_dir")
-
-# MuJoCo's warning names by index (mjWARN_BADQACC -> BADQACC), for messages.
-# batch.warning is (nsim, mjNWARNING, 2): MjWarningStat's (lastinfo, number).
-_WARNING_COUNT = 1
-_WARNINGS = tuple(
-    name.removeprefix("mjWARN_")
-    for name, value in sorted(mujoco.mjtWarning.__members__.items(), key=lambda kv: int(kv[1]))
-    if name != "mjNWARNING"
-)
 
 
 def trial_gain(scenario: Scenario) -> float:
@@ -217,6 +209,10 @@ class ClosedLoop:
         layout, timing, nsim, nticks = self.layout, self.timing, len(self.scenarios), self.nticks
         qpos, sensordata = self.qpos, self.sensordata
         odometry, operator, warning = self.odometry, self.operator, self.batch.warning
+        qvel = self.batch.bind("qvel")
+        self._failures: list[Failure] = []
+        self._active = np.ones(nsim, dtype=bool)
+        self._active_ids: np.ndarray | None = None  # None: step every trial
         m, dt = timing.ticks_per_platform_tick, timing.haptic_period_s
         time_s = np.arange(nticks) * dt
         odometry_update = np.arange(nticks) % m == 0
@@ -298,7 +294,7 @@ class ClosedLoop:
                         self.max_speed,
                         self.max_yaw_rate,
                     )
-                    _check_divergence(qpos, warning, time_s[i], self.scenarios)
+                    self._fail(divergence_causes(qpos, qvel, warning), i, time_s[i])
                     if bar is not None and i % (100 * m) == 0:
                         bar.update(min(100 * m, nticks - bar.n))
                 estimate = self.estimators.update(odometry.held)
@@ -345,12 +341,18 @@ class ClosedLoop:
                     reducer.update(i, ee, ee_world, pose_true, depth, push)
                 if frames is not None and frames.due(i):
                     frames.record()
-                self._step(time_s[i])
-            _check_divergence(qpos, warning, nticks * dt, self.scenarios)
+                self._step(i + 1, time_s[i] + dt)
+                if warned(warning).any():  # MuJoCo resets a warned simulation: catch it now
+                    self._fail(divergence_causes(qpos, qvel, warning), i + 1, time_s[i] + dt)
+            self._fail(divergence_causes(qpos, qvel, warning), nticks, nticks * dt)
         wall_time = time.perf_counter() - started
         if bar is not None:
             bar.close()
 
+        for failure in self._failures:  # a failed trial's later data is not used
+            for name, array in rec.items():
+                # The phase (an index) becomes -1; every other series NaN.
+                array[failure.tick :, failure.trial] = -1 if name == "phase" else np.nan
         rec = {name: array.swapaxes(0, 1) for name, array in rec.items()}
         if "ee_true" in rec:
             rec["depth_true"] = np.einsum(
@@ -369,7 +371,8 @@ class ClosedLoop:
             wall_time_s=wall_time,
             model_path=self.model_path,
             frames=None if frames is None else frames.finish(),
-            metrics=None if reducer is None else reducer.finish(),
+            metrics=None if reducer is None else _without_failed(reducer.finish(), self._failures),
+            failures=tuple(self._failures),
             **rec,
         )
 
@@ -393,17 +396,34 @@ class ClosedLoop:
         ticks = display_ticks(self.nticks, self.timing.haptic_period_s, display_rate_hz)
         return _FrameRecorder(self.batch, ticks, self.timing.haptic_period_s)
 
-    def _step(self, t: float) -> None:
-        """One haptic tick of physics; sensors are current at the new state afterwards."""
+    def _step(self, tick: int, t: float) -> None:
+        """One haptic tick of physics for the trials still running; sensors are current at
+        the new state afterwards. ``tick`` and ``t`` are those of the new state."""
         try:
-            self.batch.step(nstep=self.timing.substeps_per_tick, stage=mujoco.mjtStage.mjSTAGE_VEL)
+            self.batch.step(
+                ids=self._active_ids,
+                nstep=self.timing.substeps_per_tick,
+                stage=mujoco.mjtStage.mjSTAGE_VEL,
+            )
         except mujoco.batch.SimulationError as error:
-            ids = getattr(error, "ids", ())
-            trial = int(ids[0]) if len(ids) else 0
-            raise SimulationError(
-                f"trial {trial} ({self.scenarios[trial].name}) failed at t = {t:.3f} s: "
-                f"{' '.join(str(error).split())}"
-            ) from None
+            # Those trials kept their previous state; the others completed the step.
+            message = " ".join(str(error).split())
+            self._fail({int(k): f"MuJoCo error: {message}" for k in error.ids}, tick, t)
+
+    def _fail(self, causes: dict[int, str], tick: int, t: float) -> None:
+        """Mark newly failed trials, park them (reset, zero controls, no more steps)."""
+        new = [k for k in sorted(causes) if self._active[k]]
+        if not new:
+            return
+        for k in new:
+            self._failures.append(Failure(k, tick, float(t), causes[k]))
+        self._active[new] = False
+        self.batch.reset(ids=np.array(new))  # a finite, quiet state that is never stepped
+        self.ctrl[new] = 0.0
+        if not self._active.any():
+            first = self._failures[0]
+            raise SimulationError(first.message(self.scenarios[first.trial].name))
+        self._active_ids = np.flatnonzero(self._active)
 
 
 class _FrameRecorder:
@@ -446,6 +466,12 @@ def _mujoco_warnings_captured():
         mujoco.set_mju_user_warning(previous)
 
 
+def _without_failed(metrics: list[dict], failures: Sequence[Failure]) -> list[dict]:
+    """Metrics with those of failed trials blanked (None): their data is not used."""
+    failed = {f.trial for f in failures}
+    return [{k: None for k in m} if i in failed else m for i, m in enumerate(metrics)]
+
+
 # Ticks of the operator's open-loop script computed at once.
 _OPERATOR_BLOCK_TICKS = 250
 
@@ -457,27 +483,6 @@ def _span(indices: np.ndarray) -> slice:
     if not np.array_equal(indices, np.arange(start, start + len(indices))):
         raise ModelError(f"actuators {list(indices)} must be consecutive in the model")
     return slice(start, start + len(indices))
-
-
-def _check_divergence(
-    qpos: np.ndarray, warning: np.ndarray, t: float, scenarios: Sequence[Scenario]
-) -> None:
-    """Raise SimulationError naming the first trial with a non-finite state or a warning."""
-    bad_state = ~np.isfinite(qpos).all(axis=1)
-    warned = warning[:, :, _WARNING_COUNT].any(axis=1)
-    if not (bad_state.any() or warned.any()):
-        return
-    trial = int(np.flatnonzero(bad_state | warned)[0])
-    if bad_state[trial]:
-        cause = "NaN or Inf in the state"
-    else:
-        cause = "MuJoCo warning " + ", ".join(
-            _WARNINGS[k] for k in np.flatnonzero(warning[trial, :, _WARNING_COUNT])
-        )
-    raise SimulationError(
-        f"trial {trial} ({scenarios[trial].name}) diverged by t = {t:.3f} s: {cause}; "
-        "try a smaller timing.physics_timestep_s or a softer wall"
-    )
 
 
 def _progress(total: int, label: str):

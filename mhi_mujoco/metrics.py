@@ -165,7 +165,9 @@ def summarize(trace: Trace) -> list[dict[str, float | None]]:
         "vibration_above_100hz_rms_n": vibration_high,
         "contact_time_s": (force_n > 0.0).sum(axis=1) * period,
     }
-    return _rows(columns, trace.nsim)
+    rows = _rows(columns, trace.nsim)
+    failed = {f.trial for f in trace.failures}  # their data from the failure on is NaN
+    return [{k: None for k in row} if i in failed else row for i, row in enumerate(rows)]
 
 
 class StreamingMetrics:

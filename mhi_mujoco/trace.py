@@ -85,6 +85,8 @@ class Trace:
       model_path: the MJCF file the batch ran.
       frames: body poses at the display rate, or None when not asked for.
       metrics: the per-trial metrics reduced during the run, or None when not asked for.
+      failures: the trials that diverged (``failures.Failure``); their data from the
+        failure on is NaN, and their metrics None.
     """
 
     scenarios: tuple[Scenario, ...]
@@ -109,6 +111,7 @@ class Trace:
     phase: np.ndarray | None = None
     frames: Frames | None = None
     metrics: list[dict[str, float | None]] | None = None  # reduced while running
+    failures: tuple = ()  # failures.Failure of the trials that diverged
 
     @property
     def nsim(self) -> int:

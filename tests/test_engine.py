@@ -4,8 +4,9 @@ import mujoco
 import numpy as np
 import pytest
 
-from mhi_mujoco.engine import _check_divergence, simulate
+from mhi_mujoco.engine import ClosedLoop, simulate
 from mhi_mujoco.errors import ModelError, ScenarioError, SimulationError
+from mhi_mujoco.failures import divergence_causes
 from mhi_mujoco.metrics import summarize
 from mhi_mujoco.model import MhiLayout, load_model, resolve_model_path
 from mhi_mujoco.scenario import load_scenario
@@ -161,17 +162,38 @@ def test_a_diverging_simulation_is_an_error(tmp_path):
         simulate([load_scenario(str(scenario_file))])
 
 
-def test_divergence_check_names_trial_time_and_cause():
-    qpos = np.zeros((3, 4))
-    warning = np.zeros((3, 7, 2), dtype=np.int32)
-    scenarios = [load_scenario("wall_slide")] * 3
-    _check_divergence(qpos, warning, 0.5, scenarios)  # all fine: no error
+def test_divergence_causes_name_each_failing_trial():
+    qpos, qvel = np.zeros((4, 4)), np.zeros((4, 4))
+    warning = np.zeros((4, 7, 2), dtype=np.int32)
+    assert divergence_causes(qpos, qvel, warning) == {}
     warning[2, mujoco.mjtWarning.mjWARN_BADQACC, 1] = 1  # (lastinfo, number)
-    with pytest.raises(SimulationError, match=r"trial 2 .* t = 0\.500 s: MuJoCo warning BADQACC"):
-        _check_divergence(qpos, warning, 0.5, scenarios)
     qpos[1, 0] = np.nan
-    with pytest.raises(SimulationError, match=r"trial 1 .*NaN or Inf in the state"):
-        _check_divergence(qpos, warning, 0.5, scenarios)
+    qvel[3, 2] = 1e4
+    causes = divergence_causes(qpos, qvel, warning)
+    assert causes[1] == "NaN or Inf in the state"
+    assert causes[2] == "MuJoCo warning BADQACC"
+    assert causes[3].startswith("speed blow-up")
+    assert 0 not in causes
+
+
+def test_a_diverging_trial_fails_alone_and_the_others_finish():
+    scenario = shortened("wall_slide", 1.5)
+    loop = ClosedLoop([scenario, scenario.with_estimator("raw"), scenario])
+    hand_x = loop.layout.hand_actuators[0]
+    loop.batch.expand("actuator_gear")[1, hand_x, 0] = 1e30  # trial 1 blows up
+    trace = loop.run(metrics=True)
+    assert [f.trial for f in trace.failures] == [1]
+    failure = trace.failures[0]
+    assert "BADQACC" in failure.cause and failure.time_s < 0.01
+    assert np.isnan(trace.force[1, failure.tick :]).all()  # its later data is not used
+    assert all(v is None for v in trace.metrics[1].values())
+    assert all(v is None for v in summarize(trace)[1].values())
+    # The other trials ran to the end, exactly as they would have alone.
+    alone = simulate([scenario])
+    np.testing.assert_array_equal(trace.force[0], alone.force[0])
+    np.testing.assert_array_equal(trace.force[2], alone.force[0])
+    # (metrics to rounding: a batched FFT's last bits depend on the batch's size)
+    assert summarize(trace)[0] == pytest.approx(summarize(alone)[0], rel=1e-12)
 
 
 def test_the_fused_hot_loop_computes_what_the_pure_functions_say(wall_slide_pair):
