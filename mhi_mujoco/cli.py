@@ -177,6 +177,10 @@ def run_summary(trace: Trace) -> dict[str, Any]:
         "wall_time_s": trace.wall_time_s,
         "realtime_factor": trace.realtime_factor,
         "trials": trials,
+        "failed_trials": [
+            {**f.to_dict(), "estimator": trace.scenarios[f.trial].estimator.name}
+            for f in trace.failures
+        ],
         "versions": {"mhi_mujoco": __version__, "mujoco": mujoco.__version__},
         "resolved_scenario": first.to_dict(),
     }
@@ -301,11 +305,12 @@ def _run(args: argparse.Namespace) -> int:
         f"  wrote {out / SUMMARY_FILE} and {recording} in {time.perf_counter() - started:.1f} s;"
         f" view with: rerun {recording}"
     )
+    failed = _report_failures(summary["failed_trials"], len(scenarios))
     if args.spawn:
         spawn(recording)
     elif args.serve:
-        return serve(recording)
-    return 0
+        return serve(recording) or failed
+    return failed
 
 
 EXPERIMENT_FILES = ("results.json", "trials.csv", "thresholds.png", "experiment.rrd")
@@ -319,11 +324,12 @@ def _experiment(args: argparse.Namespace) -> int:
     started = time.perf_counter()
     summary = run_experiment_files(cfg, out, args.force, args.nthread, args.measure_floor)
     print(format_experiment(summary))
+    failed = _report_failures(summary["failed_trials"], summary["trials"])
     print(
         f"  wrote {', '.join(str(out / n) for n in EXPERIMENT_FILES)} "
         f"in {time.perf_counter() - started:.1f} s"
     )
-    return 0
+    return failed
 
 
 def run_experiment_files(
@@ -424,6 +430,11 @@ def format_experiment(summary: dict[str, Any]) -> str:
                 f"{k} {v['ratio']:.2f}" for k, v in others.items() if v["ratio"] is not None
             )
         )
+    if summary["failed_trials"]:
+        lines.append(
+            f"  FAILED TRIALS: {len(summary['failed_trials'])} (their subjects have no "
+            "threshold in that condition; see failed_trials in results.json)"
+        )
     timing = f"  simulated in {summary['wall_time_s']:.1f} s"
     if summary["floor_wall_time_s"]:
         timing += (
@@ -460,6 +471,27 @@ def _bench(args: argparse.Namespace) -> int:
         write_all({args.json: json_writer(report)})
         print(f"wrote {args.json}")
     return 0
+
+
+# Exit status of a run or an experiment that completed, wrote its outputs, and lost some
+# trials to physics faults (listed in the outputs under failed_trials).
+EXIT_FAILED_TRIALS = 3
+
+
+def _report_failures(failures: list[dict], total: int) -> int:
+    """Print the failed trials to stderr; return the exit status they call for."""
+    if not failures:
+        return 0
+    print(
+        f"mhi-mujoco: warning: {len(failures)} of {total} trials failed and are listed "
+        "under failed_trials: "
+        + "; ".join(
+            f"trial {f['trial']} at t = {f['time_s']:.3f} s: {f['cause']}" for f in failures[:3]
+        )
+        + (" ..." if len(failures) > 3 else ""),
+        file=sys.stderr,
+    )
+    return EXIT_FAILED_TRIALS
 
 
 def _gain(args: argparse.Namespace) -> int:

@@ -15,7 +15,7 @@ from mhi_mujoco.trace import Trace
 
 class Event(NamedTuple):
     tick: int
-    level: str  # Rerun's TextLog levels: INFO, WARN
+    level: str  # Rerun's TextLog levels: INFO, WARN, ERROR
     text: str
 
 
@@ -55,4 +55,13 @@ def trial_events(trace: Trace, trial: int) -> list[Event]:
         Event(int(t), "WARN", f"estimate error above VM·TM + quantization ({bound * 1e3:.2f} mm)")
         for t in on
     ]
+    for failure in trace.failures:
+        if failure.trial == trial:
+            events.append(
+                Event(
+                    min(failure.tick, len(force) - 1),
+                    "ERROR",
+                    f"trial failed: {failure.cause}; later data not used",
+                )
+            )
     return sorted(events, key=lambda e: e.tick)

@@ -27,6 +27,7 @@ from mhi_mujoco.annoyance import AnnoyanceCfg, annoyed, felt_vibration
 from mhi_mujoco.engine import ClosedLoop
 from mhi_mujoco.errors import ScenarioError
 from mhi_mujoco.estimators import ESTIMATORS, EstimatorName
+from mhi_mujoco.failures import Failure
 from mhi_mujoco.metrics import (
     HIGH_BAND_HZ,
     VIBRATION_BAND_HZ,
@@ -41,7 +42,13 @@ from mhi_mujoco.scenario import (
     read_toml,
     scenario_from_dict,
 )
-from mhi_mujoco.thresholds import mean_sem, stiffness_threshold, wilcoxon_signed_rank
+from mhi_mujoco.thresholds import (
+    FAILED_TRIAL,
+    Threshold,
+    mean_sem,
+    stiffness_threshold,
+    wilcoxon_signed_rank,
+)
 from mhi_mujoco.validation import require_range
 
 # Table 2 of the paper: mean ± standard error over 20 subjects [N/mm].
@@ -230,6 +237,7 @@ class TrialMeasures:
     period_s: float
     wall_time_s: float
     floor_wall_time_s: float | None
+    failures: list[Failure]  # trials that diverged (their measures are NaN)
 
 
 def measure_trials(
@@ -263,11 +271,13 @@ def measure_trials(
     kept: dict[int, np.ndarray] = {}
     keep = set(keep_force)
     wall, floor = 0.0, 0.0
+    failures: list[Failure] = []
     for start in range(0, len(scenarios), chunk):
         loop = ClosedLoop(scenarios[start : start + chunk], nthread=nthread)
         started = time.perf_counter()
         trace = loop.run(progress=progress, keep=("force",))
         wall += time.perf_counter() - started
+        failures += [dataclasses.replace(f, trial=f.trial + start) for f in trace.failures]
         if measure_floor:
             floor += loop.run_floor()
         force_n = np.linalg.norm(trace.force, axis=2)
@@ -293,18 +303,38 @@ def measure_trials(
         period_s=period,
         wall_time_s=wall,
         floor_wall_time_s=floor if measure_floor else None,
+        failures=failures,
     )
 
 
 def subject_thresholds(
     trials: Sequence[Trial], reports: np.ndarray, grid: np.ndarray, condition: str, nsubjects: int
 ) -> list:
-    """Threshold of every subject in one condition, from the per-trial reports."""
-    table = np.zeros((nsubjects, len(grid)), dtype=bool)
+    """Threshold of every subject in one condition, from the per-trial reports.
+
+    ``reports`` holds 1 (annoyed), 0 (not) or -1 (the trial failed: no report). A subject
+    with a failed trial in the condition has no threshold there (NaN, case
+    ``failed_trial``): the failed stiffness might have been the first annoying one.
+    """
+    table = np.zeros((nsubjects, len(grid)), dtype=np.int8)
     for trial, report in zip(trials, reports, strict=True):
         if trial.condition == condition:
             table[trial.subject, trial.stiffness_index] = report
-    return [stiffness_threshold(grid, row) for row in table]
+    return [
+        Threshold(math.nan, (FAILED_TRIAL,))
+        if (row < 0).any()
+        else stiffness_threshold(grid, row > 0)
+        for row in table
+    ]
+
+
+def _reports(
+    measure: np.ndarray, level: float, sensitivity: np.ndarray, failures: Sequence[Failure]
+) -> np.ndarray:
+    """1 (annoyed) or 0 per trial, and -1 for the trials that failed."""
+    reports = annoyed(measure, level, sensitivity).astype(np.int8)
+    reports[[f.trial for f in failures]] = -1
+    return reports
 
 
 def fit_level(
@@ -314,6 +344,7 @@ def fit_level(
     grid: np.ndarray,
     nsubjects: int,
     target_n_per_mm: float,
+    failures: Sequence[Failure] = (),
 ) -> float:
     """The annoyance level whose raw-condition mean threshold is nearest the target.
 
@@ -324,6 +355,7 @@ def fit_level(
     the reported mean.
     """
     raw = np.array([t.condition == "raw" for t in trials])
+    raw &= np.isfinite(measure)  # failed trials have no measure
     if not raw.any():
         raise ScenarioError(
             "annoyance.level_n = 0 asks for a fit on the raw condition, "
@@ -333,9 +365,9 @@ def fit_level(
     candidates = np.concatenate([[critical[0] * 0.5], critical * (1 + 1e-9)])
     best, best_gap = candidates[0], math.inf
     for level in candidates:
-        reports = annoyed(measure, level, sensitivity)
+        reports = _reports(measure, level, sensitivity, failures)
         values = [t.value for t in subject_thresholds(trials, reports, grid, "raw", nsubjects)]
-        mean = float(np.mean(values))
+        mean = float(np.nanmean(values)) if np.isfinite(values).any() else math.inf
         gap = abs(mean - target_n_per_mm)
         if gap < best_gap - 1e-12:
             best, best_gap = level, gap
@@ -380,9 +412,15 @@ def _other_detectors(
     for name, attribute in _OTHER_MEASURES.items():
         measure = getattr(measures, attribute)
         level = fit_level(
-            trials, measure, sensitivity, grid, len(subjects), cfg.annoyance.calibrate_to_n_per_mm
+            trials,
+            measure,
+            sensitivity,
+            grid,
+            len(subjects),
+            cfg.annoyance.calibrate_to_n_per_mm,
+            measures.failures,
         )
-        reports = annoyed(measure, level, sensitivity)
+        reports = _reports(measure, level, sensitivity, measures.failures)
         means = {}
         for condition in cfg.protocol.conditions:
             rows = subject_thresholds(trials, reports, grid, condition, len(subjects))
@@ -429,11 +467,12 @@ def run_experiment(
             grid,
             len(subjects),
             cfg.annoyance.calibrate_to_n_per_mm,
+            measures.failures,
         )
         if fitted
         else cfg.annoyance.level_n
     )
-    reports = annoyed(measures.felt_vibration_n, level, sensitivity)
+    reports = _reports(measures.felt_vibration_n, level, sensitivity, measures.failures)
     thresholds = {
         c: subject_thresholds(trials, reports, grid, c, len(subjects))
         for c in cfg.protocol.conditions
@@ -505,6 +544,15 @@ def summarize_experiment(result: ExperimentResult) -> dict[str, Any]:
         else "given in the experiment file (annoyance.level_n)",
     }
     summary["other_detectors"] = result.other_detectors
+    summary["failed_trials"] = [
+        {
+            **f.to_dict(),
+            "subject": result.trials[f.trial].subject,
+            "condition": result.trials[f.trial].condition,
+            "stiffness_n_per_mm": result.trials[f.trial].stiffness_n_per_mm,
+        }
+        for f in result.measures.failures
+    ]
     measures = result.measures
     summary["trials"] = len(result.trials)
     summary["wall_time_s"] = measures.wall_time_s

@@ -10,7 +10,9 @@ stiffness below the first one reported annoying. Edge cases are reported, not hi
 - ``never_annoyed``: nothing was annoying: the threshold is censored at the top of the
   grid (the largest stiffness), flagged;
 - ``non_monotonic``: some stiffness above the first annoying one was not annoying; the
-  first one decides.
+  first one decides;
+- ``failed_trial`` (set by the experiment): one of the subject's trials in the condition
+  diverged, so there is no threshold (NaN, left out of the mean and the paired test).
 """
 
 from __future__ import annotations
@@ -24,6 +26,7 @@ import numpy as np
 ANNOYED_AT_LOWEST = "annoyed_at_lowest"
 NEVER_ANNOYED = "never_annoyed"
 NON_MONOTONIC = "non_monotonic"
+FAILED_TRIAL = "failed_trial"  # a trial of the subject failed: no threshold (NaN)
 
 
 class Threshold(NamedTuple):

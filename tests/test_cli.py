@@ -292,3 +292,47 @@ def test_unwritable_output_folder_is_a_one_line_error(tmp_path, capsys, where):
     assert err.count("\n") == 1 and f"--out {out}" in err
     assert blocker.read_text() == "not a folder"
     assert not list(tmp_path.glob("**/*.rrd"))
+
+
+def _one_trial_blows_up(monkeypatch, trial: int) -> None:
+    """Make one trial of every batch diverge (its hand servo gets an absurd gear)."""
+    from mhi_mujoco import engine
+
+    original = engine.ClosedLoop.__init__
+
+    def init(self, scenarios, nthread=0):
+        original(self, scenarios, nthread=nthread)
+        if len(scenarios) > trial:
+            self.batch.expand("actuator_gear")[trial, self.layout.hand_actuators[0], 0] = 1e30
+
+    monkeypatch.setattr(engine.ClosedLoop, "__init__", init)
+
+
+def test_a_comparison_with_a_failed_trial_says_so_and_keeps_the_other(
+    tmp_path, capsys, monkeypatch
+):
+    _one_trial_blows_up(monkeypatch, trial=0)
+    out = tmp_path / "out"
+    code = main(
+        [
+            "run",
+            "wall_slide",
+            "--estimator",
+            "raw,smoother",
+            "--out",
+            str(out),
+            "--set",
+            "duration_s=0.5",
+        ]
+    )
+    assert code == 3  # completed, with failed trials
+    err = capsys.readouterr().err
+    assert "1 of 2 trials failed" in err
+    summary = json.loads((out / "summary.json").read_text())
+    assert [f["trial"] for f in summary["failed_trials"]] == [0]
+    assert summary["failed_trials"][0]["estimator"] == "raw"
+    trials = {t["estimator"]: t for t in summary["trials"]}
+    assert all(v is None for v in trials["raw"]["metrics"].values())
+    assert trials["smoother"]["metrics"]["force_max_n"] is not None
+    texts = [row[0] for row in read_columns(out / "run.rrd", "/raw/events")["TextLog:text"]]
+    assert any("trial failed" in t for t in texts)

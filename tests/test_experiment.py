@@ -151,3 +151,31 @@ def test_an_interrupted_experiment_leaves_no_results(tmp_path, monkeypatch, caps
         args += ["--set", override]
     assert main(args) == 130
     assert sorted(p.name for p in out.iterdir()) == ["notes.txt"]
+
+
+def test_an_experiment_with_a_failed_trial_lists_it_and_exits_3(tmp_path, capsys, monkeypatch):
+    from mhi_mujoco import engine
+
+    original = engine.ClosedLoop.__init__
+
+    def init(self, scenarios, nthread=0):
+        original(self, scenarios, nthread=nthread)
+        self.batch.expand("actuator_gear")[4, self.layout.hand_actuators[0], 0] = 1e30
+
+    monkeypatch.setattr(engine.ClosedLoop, "__init__", init)
+    out = tmp_path / "exp"
+    args = ["experiment", PROTOCOL, "--out", str(out)]
+    for override in SMALL:
+        args += ["--set", override]
+    assert main(args) == 3
+    captured = capsys.readouterr()
+    assert "FAILED TRIALS: 1" in captured.out and "1 of 36 trials failed" in captured.err
+    results = json.loads((out / "results.json").read_text())
+    (failed,) = results["failed_trials"]
+    assert failed["trial"] == 4 and "MuJoCo warning" in failed["cause"]
+    condition = failed["condition"]
+    subject = failed["subject"]
+    entry = results["thresholds_n_per_mm"][condition]
+    assert entry["per_subject"][subject] is None
+    assert subject in entry["edge_cases"]["failed_trial"]
+    assert entry["n"] == 2
