@@ -19,7 +19,8 @@ import numpy as np
 
 from mhi_mujoco.errors import ModelError, ScenarioError, SimulationError
 from mhi_mujoco.estimators import EstimatorBank
-from mhi_mujoco.failures import Failure, divergence_causes, warned
+from mhi_mujoco.failures import WARNING_COUNT, Failure, divergence_causes
+from mhi_mujoco.faults import plan_faults, stale_gain
 from mhi_mujoco.metrics import StreamingMetrics
 from mhi_mujoco.model import MhiLayout, load_model, resolve_model_path
 from mhi_mujoco.operator import ScriptedOperator
@@ -31,7 +32,7 @@ from mhi_mujoco.trace import TRACE_FIELDS, Frames, Trace, display_ticks
 
 # Fields every trial of one batch must share: they fix the model, the clock and the
 # sizes of the arrays.
-_SHARED = ("model", "duration_s", "timing", "sensing", "source_dir")
+_SHARED = ("model", "duration_s", "timing", "sensing", "faults", "safety", "source_dir")
 
 
 def trial_gain(scenario: Scenario) -> float:
@@ -172,6 +173,12 @@ class ClosedLoop:
         batch.forward()
         m = self.timing.ticks_per_platform_tick
         self.odometry = Odometry(self.sensing, self.seeds, self.start_pose, -(-self.nticks // m))
+        faults = self.scenarios[0].faults
+        self.fault_plan = (
+            plan_faults(faults, self.seeds, self.nticks, m, self.timing.haptic_period_s)
+            if faults.odometry_faulty or faults.encoder_faulty
+            else None
+        )
         self.estimators.reset(self.odometry.held)
         self.operator = ScriptedOperator(
             [s.operator for s in self.scenarios],
@@ -271,6 +278,41 @@ class ClosedLoop:
         reducer = (
             StreamingMetrics(self.scenarios, nticks, self.wall_point, normal) if metrics else None
         )
+        # Faults and safety (faults.py). The stale-odometry fade is computed only when
+        # odometry can go stale; the slew limit always applies.
+        faults, safety = self.scenarios[0].faults, self.scenarios[0].safety
+        plan = self.fault_plan
+        max_step = safety.force_slew_n_per_s * dt
+        low, high = np.full(nsim, -max_step), np.full(nsim, max_step)  # the slew window
+        info_time = np.zeros(nsim)  # when the pose the held odometry reports was true
+        age, gain = np.zeros(nsim), np.ones(nsim)
+        # Healthy odometry is at most TM − TH old: it can only go stale with faults.
+        can_go_stale = faults.odometry_faulty or timing.platform_period_s > safety.stale_odometry_s
+        track_age = can_go_stale or "odometry_age" in rec
+        if plan is not None:
+            history_len = int(plan.age_ticks.max()) + 1
+            history = np.repeat(np.array(pose_true)[None], history_len, axis=0)
+            spikes, next_spike = plan.spikes, 0
+        rows = np.arange(nsim)
+        warning_counts = warning[:, :, WARNING_COUNT]
+
+        # The series whose source arrays stay the same objects from tick to tick (views
+        # and buffers updated in place) are copied through a fixed list of pairs.
+        sources = {
+            "platform_true": pose_true,
+            "odometry": odometry.held,
+            "arm_measured": arm,
+            "ee_estimate": ee,
+            "ee_true": ee_world,
+            "force": force,
+            "depth_estimate": depth,
+            "odometry_age": age,
+            "safety_gain": gain,
+            "estimate": self.estimators.output,
+        }
+        recorded = [(rec[name], source) for name, source in sources.items() if name in rec]
+        record_script = "reference" in rec or "phase" in rec
+
         block = _OPERATOR_BLOCK_TICKS
         started = time.perf_counter()
         with _mujoco_warnings_captured():
@@ -282,8 +324,25 @@ class ClosedLoop:
                 np.multiply(ee_rel, inverse_quantum, out=arm)  # encoders: quantize to δH
                 np.round(arm, out=arm)
                 arm *= self.sensing.encoder_quantum_m
-                if odometry_update[i]:
+                if plan is not None:
+                    history[i % history_len] = pose_true
+                    while next_spike < len(spikes) and spikes[next_spike][0] == i:
+                        arm[spikes[next_spike][1]] += spikes[next_spike][2]  # this tick only
+                        next_spike += 1
+                if odometry_update[i] and plan is not None:
+                    j = i // m
+                    source = np.maximum(i - plan.age_ticks[:, j], 0)
+                    missed = plan.dropped[:, j]
+                    held = odometry.sample(
+                        history[source % history_len, rows] + plan.slip[:, j],
+                        time_s[source],
+                        missed,
+                    )
+                    info_time = np.where(missed, info_time, time_s[source])
+                elif odometry_update[i]:
                     held = odometry.sample(pose_true, time_s[i])
+                    info_time[:] = time_s[i]
+                if odometry_update[i]:
                     platform_ctrl[:] = platform_command(
                         arm,
                         layout.workspace_centre,
@@ -308,7 +367,18 @@ class ClosedLoop:
                     push += tmp
                     push[depth <= 0.0] = 0.0
                     depth_prev[:] = depth
-                np.clip(push, 0.0, limit, out=push)
+                # (ufuncs rather than np.clip: its Python wrapper costs more than the work)
+                np.minimum(push, limit, out=push)
+                np.maximum(push, 0.0, out=push)
+                if track_age:
+                    np.subtract(time_s[i], info_time, out=age)
+                if can_go_stale:
+                    gain[:] = stale_gain(age, safety)  # in place: `gain` is recorded by identity
+                    push *= gain
+                np.minimum(push, high, out=push)  # slew limit around the last push
+                np.maximum(push, low, out=push)
+                np.subtract(push, max_step, out=low)
+                np.add(push, max_step, out=high)
                 np.multiply(push[:, None], normal, out=force)
                 np.negative(force, out=force)
                 # The device renders the force in its own frame, as it believes it is
@@ -322,27 +392,20 @@ class ClosedLoop:
                 arm_ctrl[:, 2] = force[:, 2]
                 hand_ctrl[:] = hand_block[:, k]
 
-                if rec:
-                    tick = {
-                        "platform_true": pose_true,
-                        "odometry": odometry.held,
-                        "estimate": estimate,
-                        "arm_measured": arm,
-                        "ee_estimate": ee,
-                        "ee_true": ee_world,
-                        "force": force,
-                        "reference": reference[:, k],
-                        "depth_estimate": depth,
-                        "phase": phase[:, k],
-                    }
-                    for name, array in rec.items():
-                        array[i] = tick[name]
+                for target, source in recorded:
+                    target[i] = source
+                if record_script:
+                    if "reference" in rec:
+                        rec["reference"][i] = reference[:, k]
+                    if "phase" in rec:
+                        rec["phase"][i] = phase[:, k]
                 if reducer is not None:
                     reducer.update(i, ee, ee_world, pose_true, depth, push)
                 if frames is not None and frames.due(i):
                     frames.record()
                 self._step(i + 1, time_s[i] + dt)
-                if warned(warning).any():  # MuJoCo resets a warned simulation: catch it now
+                if np.add.reduce(warning_counts, axis=None):  # MuJoCo resets a warned
+                    # simulation by itself: catch it at once
                     self._fail(divergence_causes(qpos, qvel, warning), i + 1, time_s[i] + dt)
             self._fail(divergence_causes(qpos, qvel, warning), nticks, nticks * dt)
         wall_time = time.perf_counter() - started
@@ -373,6 +436,7 @@ class ClosedLoop:
             frames=None if frames is None else frames.finish(),
             metrics=None if reducer is None else _without_failed(reducer.finish(), self._failures),
             failures=tuple(self._failures),
+            fault_plan=self.fault_plan,
             **rec,
         )
 

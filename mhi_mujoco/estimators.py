@@ -86,10 +86,16 @@ class EstimatorBank:
         for index, estimator in self._groups:
             estimator.reset(pose[index])
 
+    @property
+    def output(self) -> np.ndarray:
+        """The array ``update`` returns, the same object every tick, (nsim, 3)."""
+        return self._out
+
     def update(self, odometry: np.ndarray) -> np.ndarray:
-        """Estimated pose of every trial, (nsim, 3)."""
+        """Estimated pose of every trial, (nsim, 3), in ``output``."""
         if len(self._groups) == 1:
-            return self._groups[0][1].update(odometry)
+            self._out[:] = self._groups[0][1].update(odometry)
+            return self._out
         for index, estimator in self._groups:
             self._out[index] = estimator.update(odometry[index])
         return self._out

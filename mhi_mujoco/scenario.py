@@ -20,6 +20,7 @@ from typing import Any, Literal, get_args, get_origin
 
 from mhi_mujoco.errors import ScenarioError
 from mhi_mujoco.estimators import EstimatorCfg
+from mhi_mujoco.faults import FaultsCfg, SafetyCfg
 from mhi_mujoco.model import DEFAULT_MODEL
 from mhi_mujoco.operator import OperatorCfg
 from mhi_mujoco.platform import PlatformCfg
@@ -48,6 +49,7 @@ class Scenario:
       duration_s: simulated time [s].
       seed: seeds the operator's variability and the odometry noise.
       timing, sensing, estimator, platform, wall, operator: the sections.
+      faults, safety: injected sensor faults and the controller's safety behaviour.
       source_dir: folder of the scenario file (not a TOML key), for ``model``.
     """
 
@@ -62,6 +64,8 @@ class Scenario:
     platform: PlatformCfg = dataclasses.field(default_factory=PlatformCfg)
     wall: WallCfg = dataclasses.field(default_factory=WallCfg)
     operator: OperatorCfg = dataclasses.field(default_factory=OperatorCfg)
+    faults: FaultsCfg = dataclasses.field(default_factory=FaultsCfg)
+    safety: SafetyCfg = dataclasses.field(default_factory=SafetyCfg)
     source_dir: Path | None = dataclasses.field(default=None, compare=False)
 
     def __post_init__(self) -> None:

@@ -106,13 +106,24 @@ class Odometry:
         """The odometry the haptic loop sees, (nsim, 3)."""
         return self._hold.value
 
-    def sample(self, pose: np.ndarray, time_s: float) -> np.ndarray:
-        """Take a new sample of the true pose (nsim, 3) at ``time_s`` [s]."""
-        measured = pose + self._drift * time_s
+    def sample(
+        self, pose: np.ndarray, time_s: float | np.ndarray, missed: np.ndarray | None = None
+    ) -> np.ndarray:
+        """Take a new sample of the true pose (nsim, 3) at ``time_s`` [s].
+
+        Args:
+          pose: the pose the sample reports, (nsim, 3).
+          time_s: when that pose was true [s] (per trial, (nsim,), for delayed samples).
+          missed: trials whose sample is lost, (nsim,) bool; they keep the held one.
+        """
+        measured = pose + self._drift * np.reshape(time_s, (-1, 1))
         if self._noise is not None:
             measured = measured + self._noise[:, self._count % self._noise.shape[1]]
         self._count += 1
-        return self._hold.sample(quantize(measured, self.quantum))
+        value = quantize(measured, self.quantum)
+        if missed is not None:
+            value = np.where(missed[:, None], self._hold.value, value)
+        return self._hold.sample(value)
 
 
 def encoder_reading(position_m: np.ndarray, quantum_m: float) -> np.ndarray:

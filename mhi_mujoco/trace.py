@@ -21,6 +21,8 @@ TRACE_FIELDS: dict[str, tuple[int, ...]] = {
     "reference": (3,),
     "depth_estimate": (),
     "phase": (),
+    "odometry_age": (),  # how old the pose the held odometry reports is [s]
+    "safety_gain": (),  # the stale-odometry fade of the force, 1 when healthy
 }
 
 
@@ -77,6 +79,8 @@ class Trace:
       force: rendered force on the end-effector, world frame, (n, T, 3) [N].
       reference: the operator's reference, (n, T, 3).
       phase: index into ``phase_names`` per tick, (n, T).
+      odometry_age: how long ago the pose the held odometry reports was true, (n, T) [s].
+      safety_gain: the stale-odometry fade applied to the force, 1 when healthy, (n, T).
       phase_names: the operator's phases, then ``done``.
       wall_point: a point of each trial's wall surface, (n, 3).
       wall_normal: each wall's inward normal, (n, 3).
@@ -109,9 +113,12 @@ class Trace:
     force: np.ndarray | None = None
     reference: np.ndarray | None = None
     phase: np.ndarray | None = None
+    odometry_age: np.ndarray | None = None
+    safety_gain: np.ndarray | None = None
     frames: Frames | None = None
     metrics: list[dict[str, float | None]] | None = None  # reduced while running
     failures: tuple = ()  # failures.Failure of the trials that diverged
+    fault_plan: object = None  # faults.FaultPlan, when faults were injected
 
     @property
     def nsim(self) -> int:
