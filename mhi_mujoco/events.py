@@ -55,6 +55,7 @@ def trial_events(trace: Trace, trial: int) -> list[Event]:
         Event(int(t), "WARN", f"estimate error above VM·TM + quantization ({bound * 1e3:.2f} mm)")
         for t in on
     ]
+    events += fault_events(trace, trial)
     for failure in trace.failures:
         if failure.trial == trial:
             events.append(
@@ -65,3 +66,37 @@ def trial_events(trace: Trace, trial: int) -> list[Event]:
                 )
             )
     return sorted(events, key=lambda e: e.tick)
+
+
+def fault_events(trace: Trace, trial: int) -> list[Event]:
+    """Injected faults and the safety behaviour they set off, for one trial."""
+    events: list[Event] = []
+    plan = trace.fault_plan
+    if plan is not None:
+        m = trace.scenarios[trial].timing.ticks_per_platform_tick
+        on, off = edges(plan.dropped[trial])
+        for start, end in zip(on, off, strict=True):
+            count = end - start
+            events.append(
+                Event(
+                    int(start * m),
+                    "WARN",
+                    f"odometry missing ({count} sample{'s' if count > 1 else ''})",
+                )
+            )
+        jumps = np.flatnonzero(np.any(np.diff(plan.slip[trial], axis=0) != 0, axis=1)) + 1
+        events += [Event(int(j * m), "WARN", "wheel slip: odometry jumped") for j in jumps]
+        events += [
+            Event(tick, "WARN", f"encoder spike of {np.linalg.norm(v) * 1e3:.1f} mm")
+            for tick, k, v in plan.spikes
+            if k == trial
+        ]
+    if trace.safety_gain is not None:
+        on, off = edges(trace.safety_gain[trial] < 1.0)
+        events += [Event(int(t), "WARN", "odometry stale: force fading out") for t in on]
+        events += [
+            Event(int(t), "INFO", "odometry fresh again: force back")
+            for t in off
+            if t < trace.safety_gain.shape[1]
+        ]
+    return events

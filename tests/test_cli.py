@@ -92,7 +92,7 @@ def test_list_shows_every_scenario_with_one_line(capsys):
     assert run_cli("list") == 0
     lines = capsys.readouterr().out.strip().splitlines()
     names = sorted(line.split()[0] for line in lines)
-    assert names == ["free_walk", "paper_table2", "wall_press", "wall_slide"]
+    assert names == ["faults", "free_walk", "paper_table2", "wall_press", "wall_slide"]
     assert "(experiment)" in next(line for line in lines if line.startswith("paper_table2"))
 
 

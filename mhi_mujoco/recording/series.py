@@ -11,6 +11,7 @@ Per trial, under its label (the estimator's name):
     {label}/wall/force/odometry_updates                   |F| at every odometry sample
     {label}/estimate_error                                |x̂E − xE| [m]
     {label}/operator/reference/{x,y,z}, operator/phase    the script
+    {label}/odometry/age, wall/safety_gain                the safety behaviour (faults.py)
     bound/vm_tm, bound/vm_tm_plus_quantization            the paper's bound on the error
 """
 
@@ -222,6 +223,25 @@ def log_series(
             "phase",
             step=True,
         )
+        if trace.odometry_age is not None:
+            _line(
+                rec,
+                f"{label}/odometry/age",
+                t,
+                trace.odometry_age[k],
+                own,
+                f"odometry age {label} [s]",
+                step=True,
+            )
+        if trace.safety_gain is not None:
+            _line(
+                rec,
+                f"{label}/wall/safety_gain",
+                t,
+                trace.safety_gain[k],
+                own,
+                f"stale-odometry fade {label}",
+            )
         phases = ", ".join(f"{i} = {name}" for i, name in enumerate(trace.phase_names))
         rec.log(f"{label}/operator/phases", rr.TextDocument(phases), static=True)
 
