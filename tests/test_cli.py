@@ -18,7 +18,7 @@ def run_cli(*args: str) -> int:
     return main(list(args))
 
 
-@pytest.mark.parametrize("scenario", ["wall_press", "wall_slide", "free_walk"])
+@pytest.mark.parametrize("scenario", ["wall_press", "wall_slide", "free_walk", "faults"])
 def test_every_scenario_runs_and_its_recording_reads_back(tmp_path, capsys, scenario):
     out = tmp_path / "out"
     assert run_cli("run", scenario, "--out", str(out), *SHORT) == 0

@@ -11,7 +11,7 @@ from mhi_mujoco.scenario import (
     scenario_from_dict,
 )
 
-BUNDLED = ["wall_press", "wall_slide", "free_walk"]
+BUNDLED = ["wall_press", "wall_slide", "free_walk", "faults"]
 
 
 @pytest.mark.parametrize("name", BUNDLED)
