@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import argparse
 import csv
+import json
+import shutil
 import sys
 import time
 from collections.abc import Sequence
@@ -19,7 +21,7 @@ import numpy as np
 
 from mhi_mujoco import __version__
 from mhi_mujoco.engine import simulate, trial_gain
-from mhi_mujoco.errors import MhiError, ScenarioError
+from mhi_mujoco.errors import MhiError, OutputError, ScenarioError
 from mhi_mujoco.estimators import ESTIMATORS
 from mhi_mujoco.metrics import summarize
 from mhi_mujoco.outputs import json_writer, prepare_folder, write_all
@@ -101,7 +103,16 @@ def _parser() -> argparse.ArgumentParser:
         metavar="KEY=VALUE",
         help="override a key, e.g. protocol.subjects=5",
     )
-    exp.add_argument("--force", action="store_true", help="replace results already in --out")
+    exp.add_argument(
+        "--force",
+        action="store_true",
+        help="replace results (or an interrupted run) already in --out",
+    )
+    exp.add_argument(
+        "--resume",
+        action="store_true",
+        help="continue an interrupted run in --out from its finished chunks",
+    )
     exp.add_argument("--nthread", type=int, default=0, help="batch threads (0: all cores)")
     exp.add_argument(
         "--measure-floor",
@@ -322,7 +333,9 @@ def _experiment(args: argparse.Namespace) -> int:
     cfg = load_experiment(args.protocol, args.overrides)
     out = args.out if args.out is not None else Path("out") / cfg.name
     started = time.perf_counter()
-    summary = run_experiment_files(cfg, out, args.force, args.nthread, args.measure_floor)
+    summary = run_experiment_files(
+        cfg, out, args.force, args.nthread, args.measure_floor, args.resume
+    )
     print(format_experiment(summary))
     failed = _report_failures(summary["failed_trials"], summary["trials"])
     print(
@@ -332,10 +345,55 @@ def _experiment(args: argparse.Namespace) -> int:
     return failed
 
 
+PARTIAL = ".partial"  # finished chunks of an experiment still running or interrupted
+
+
+def _checkpoint(cfg, out: Path, force: bool, resume: bool) -> Path:
+    """The checkpoint folder of an experiment in ``out``, checked against ``cfg``."""
+    from mhi_mujoco.experiment import resolved_dict
+
+    partial = out / PARTIAL
+    identity = json.loads(json.dumps(resolved_dict(cfg)))
+    if partial.exists():
+        if resume:
+            try:
+                saved = json.loads((partial / "experiment.json").read_text())
+            except (OSError, ValueError):
+                raise OutputError(
+                    f"--resume: {partial} is not a readable checkpoint; pass --force to start over"
+                ) from None
+            if saved != identity:
+                raise OutputError(
+                    f"--resume: the run in {out} was made with another "
+                    "experiment configuration; pass --force to start over"
+                )
+            return partial
+        if not force:
+            raise OutputError(
+                f"--out {out}: holds an interrupted run; pass --resume to "
+                "continue it or --force to start over"
+            )
+        shutil.rmtree(partial)
+    elif resume:
+        raise OutputError(f"--resume: {out} holds no interrupted run to continue")
+    partial.mkdir(parents=True)
+    write_all({partial / "experiment.json": json_writer(identity)})
+    return partial
+
+
 def run_experiment_files(
-    cfg, out: Path, force: bool, nthread: int = 0, measure_floor: bool = False
+    cfg,
+    out: Path,
+    force: bool,
+    nthread: int = 0,
+    measure_floor: bool = False,
+    resume: bool = False,
 ) -> dict[str, Any]:
-    """Run an experiment and write its four files into ``out``, all or none."""
+    """Run an experiment and write its four files into ``out``, all or none.
+
+    Finished chunks are kept in ``out/.partial`` while it runs, so that an interrupted
+    run can be continued with ``resume``; the folder goes once the results are written.
+    """
     from mhi_mujoco.experiment import (
         TRIAL_COLUMNS,
         run_experiment,
@@ -345,7 +403,8 @@ def run_experiment_files(
     from mhi_mujoco.figures import thresholds_figure
     from mhi_mujoco.recording.experiment import write_experiment_recording
 
-    created = prepare_folder(out, EXPERIMENT_FILES, force)
+    created = prepare_folder(out, EXPERIMENT_FILES, force or resume)
+    checkpoint = _checkpoint(cfg, out, force, resume)
     tty = sys.stderr.isatty()
 
     def on_chunk(done: int, total: int) -> None:
@@ -354,7 +413,12 @@ def run_experiment_files(
 
     try:
         result = run_experiment(
-            cfg, nthread=nthread, progress=tty, measure_floor=measure_floor, on_chunk=on_chunk
+            cfg,
+            nthread=nthread,
+            progress=tty,
+            measure_floor=measure_floor,
+            on_chunk=on_chunk,
+            checkpoint=checkpoint,
         )
         summary = summarize_experiment(result)
 
@@ -374,6 +438,7 @@ def run_experiment_files(
                 ),
             }
         )
+        shutil.rmtree(checkpoint)
     except BaseException:
         if created and not any(out.iterdir()):
             out.rmdir()

@@ -16,9 +16,12 @@ seed: the same touch, rendered two ways.
 from __future__ import annotations
 
 import dataclasses
+import json
 import math
+import os
 import time
 from collections.abc import Sequence
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -224,6 +227,69 @@ def trial_scenario(cfg: ExperimentCfg, subject: Subject, trial: Trial) -> Scenar
     )
 
 
+_CHUNK_MEASURES = ("felt", "rms", "high", "jump", "max")
+
+
+def _run_chunk(
+    cfg: ExperimentCfg,
+    scenarios: Sequence[Scenario],
+    start: int,
+    keep: set[int],
+    period: float,
+    nthread: int,
+    progress: bool,
+    measure_floor: bool,
+) -> dict:
+    """Simulate one chunk and reduce it to its per-trial measures."""
+    loop = ClosedLoop(scenarios, nthread=nthread)
+    started = time.perf_counter()
+    trace = loop.run(progress=progress, keep=("force",))
+    wall = time.perf_counter() - started
+    floor = loop.run_floor() if measure_floor else 0.0
+    force_n = np.linalg.norm(trace.force, axis=2)
+    flat, high = vibration_rms_bands(force_n, period, (VIBRATION_BAND_HZ, HIGH_BAND_HZ))
+    return {
+        "felt": felt_vibration(force_n, period, cfg.annoyance),
+        "rms": flat,
+        "high": high,
+        "jump": force_jump_max(trace.force),
+        "max": force_n.max(axis=1),
+        "kept": {
+            t: force_n[t - start].astype(np.float32)
+            for t in keep & set(range(start, start + len(force_n)))
+        },
+        "failures": [dataclasses.replace(f, trial=f.trial + start) for f in trace.failures],
+        "wall_s": wall,
+        "floor_s": floor,
+    }
+
+
+def _save_chunk(path: Path, done: dict) -> None:
+    arrays = {k: done[k] for k in _CHUNK_MEASURES}
+    arrays |= {f"kept_{t}": v for t, v in done["kept"].items()}
+    meta = {
+        "failures": [f.to_dict() for f in done["failures"]],
+        "wall_s": done["wall_s"],
+        "floor_s": done["floor_s"],
+    }
+    tmp = path.with_name(f".{path.name}.tmp")
+    with tmp.open("wb") as handle:
+        np.savez(handle, meta=np.array(json.dumps(meta)), **arrays)
+    os.replace(tmp, path)
+
+
+def _load_chunk(path: Path) -> dict:
+    with np.load(path, allow_pickle=False) as data:
+        meta = json.loads(str(data["meta"]))
+        done = {k: data[k] for k in _CHUNK_MEASURES}
+        done["kept"] = {
+            int(k.removeprefix("kept_")): data[k] for k in data.files if k.startswith("kept_")
+        }
+    done["failures"] = [Failure(**f) for f in meta["failures"]]
+    done["wall_s"], done["floor_s"] = meta["wall_s"], meta["floor_s"]
+    return done
+
+
 @dataclasses.dataclass(frozen=True)
 class TrialMeasures:
     """Per-trial measures of a whole experiment, (ntrials,) each."""
@@ -249,12 +315,15 @@ def measure_trials(
     measure_floor: bool = False,
     on_chunk=None,
     keep_force: Sequence[int] = (),
+    checkpoint: Path | None = None,
 ) -> TrialMeasures:
     """Simulate every trial, in chunks, reducing each chunk to per-trial measures.
 
     Memory is bounded by the chunk, not the experiment: a chunk's traces are dropped once
     reduced, and only the force series of the trials in ``keep_force`` are kept (for the
-    recording).
+    recording). With a ``checkpoint`` folder, each finished chunk is saved there (an
+    ``.npz`` written atomically) and a chunk already saved is loaded instead of run, so
+    an interrupted experiment continues where it stopped, to the same numbers.
 
     Args:
       cfg: the experiment.
@@ -264,32 +333,38 @@ def measure_trials(
       measure_floor: also time the same batches stepped with frozen controls.
       on_chunk: called with (trials done, trials in all) after each chunk.
       keep_force: trials whose force series are kept.
+      checkpoint: folder for the finished chunks, or None.
     """
     chunk = cfg.protocol.chunk_trials
     period = cfg.scenario.timing.haptic_period_s
-    parts: dict[str, list[np.ndarray]] = {k: [] for k in ("felt", "rms", "high", "jump", "max")}
+    parts: dict[str, list[np.ndarray]] = {k: [] for k in _CHUNK_MEASURES}
     kept: dict[int, np.ndarray] = {}
     keep = set(keep_force)
     wall, floor = 0.0, 0.0
     failures: list[Failure] = []
-    for start in range(0, len(scenarios), chunk):
-        loop = ClosedLoop(scenarios[start : start + chunk], nthread=nthread)
-        started = time.perf_counter()
-        trace = loop.run(progress=progress, keep=("force",))
-        wall += time.perf_counter() - started
-        failures += [dataclasses.replace(f, trial=f.trial + start) for f in trace.failures]
-        if measure_floor:
-            floor += loop.run_floor()
-        force_n = np.linalg.norm(trace.force, axis=2)
-        parts["felt"].append(felt_vibration(force_n, period, cfg.annoyance))
-        flat, high = vibration_rms_bands(force_n, period, (VIBRATION_BAND_HZ, HIGH_BAND_HZ))
-        parts["rms"].append(flat)
-        parts["high"].append(high)
-        parts["jump"].append(force_jump_max(trace.force))
-        parts["max"].append(force_n.max(axis=1))
-        for trial in keep & set(range(start, start + len(force_n))):
-            kept[trial] = force_n[trial - start].astype(np.float32)
-        del trace, loop
+    for number, start in enumerate(range(0, len(scenarios), chunk)):
+        saved = None if checkpoint is None else checkpoint / f"chunk_{number:04d}.npz"
+        if saved is not None and saved.is_file():
+            done = _load_chunk(saved)
+        else:
+            done = _run_chunk(
+                cfg,
+                scenarios[start : start + chunk],
+                start,
+                keep,
+                period,
+                nthread,
+                progress,
+                measure_floor,
+            )
+            if saved is not None:
+                _save_chunk(saved, done)
+        for k in _CHUNK_MEASURES:
+            parts[k].append(done[k])
+        kept.update(done["kept"])
+        failures += done["failures"]
+        wall += done["wall_s"]
+        floor += done["floor_s"]
         if on_chunk is not None:
             on_chunk(min(start + chunk, len(scenarios)), len(scenarios))
     joined = {k: np.concatenate(v) for k, v in parts.items()}
@@ -441,8 +516,12 @@ def run_experiment(
     progress: bool = False,
     measure_floor: bool = False,
     on_chunk=None,
+    checkpoint: Path | None = None,
 ) -> ExperimentResult:
-    """Plan, simulate, detect and threshold: the whole experiment."""
+    """Plan, simulate, detect and threshold: the whole experiment.
+
+    ``checkpoint``: a folder where finished chunks are kept (see ``measure_trials``).
+    """
     subjects, trials = plan_trials(cfg)
     by_index = {s.index: s for s in subjects}
     scenarios = [trial_scenario(cfg, by_index[t.subject], t) for t in trials]
@@ -455,6 +534,7 @@ def run_experiment(
         measure_floor=measure_floor,
         on_chunk=on_chunk,
         keep_force=[i for i, t in enumerate(trials) if t.subject in recorded],
+        checkpoint=checkpoint,
     )
     sensitivity = np.array([by_index[t.subject].sensitivity for t in trials])
     grid = cfg.protocol.stiffness_grid()
@@ -563,13 +643,18 @@ def summarize_experiment(result: ExperimentResult) -> dict[str, Any]:
         else None
     )
     summary["subjects"] = [dataclasses.asdict(s) for s in result.subjects]
-    summary["resolved"] = {
+    summary["resolved"] = resolved_dict(cfg)
+    return summary
+
+
+def resolved_dict(cfg: ExperimentCfg) -> dict[str, Any]:
+    """The whole resolved experiment as plain data (what a checkpoint must match)."""
+    return {
         "protocol": dataclasses.asdict(cfg.protocol),
         "panel": dataclasses.asdict(cfg.panel),
         "annoyance": dataclasses.asdict(cfg.annoyance),
         "scenario": cfg.scenario.to_dict(),
     }
-    return summary
 
 
 def _json(value: float) -> float | None:

@@ -150,7 +150,77 @@ def test_an_interrupted_experiment_leaves_no_results(tmp_path, monkeypatch, caps
     for override in SMALL:
         args += ["--set", override]
     assert main(args) == 130
-    assert sorted(p.name for p in out.iterdir()) == ["notes.txt"]
+    # Nothing of the results; the user's file kept; the finished chunks kept for --resume.
+    assert sorted(p.name for p in out.iterdir()) == [".partial", "notes.txt"]
+
+
+def _experiment_args(out, *extra):
+    args = ["experiment", PROTOCOL, "--out", str(out), "--set", "protocol.chunk_trials=12"]
+    for override in SMALL:
+        args += ["--set", override]
+    return [*args, *extra]
+
+
+def test_resume_continues_an_interrupted_run_to_the_same_numbers(tmp_path, monkeypatch, capsys):
+    import mhi_mujoco.experiment as experiment
+
+    reference = tmp_path / "whole"
+    assert main(_experiment_args(reference)) == 0
+    expected = json.loads((reference / "results.json").read_text())
+    assert not (reference / ".partial").exists()
+
+    original, calls = experiment._run_chunk, []
+
+    def interrupt_second_chunk(*args, **kwargs):
+        calls.append(1)
+        if len(calls) == 2:
+            raise KeyboardInterrupt
+        return original(*args, **kwargs)
+
+    out = tmp_path / "interrupted"
+    monkeypatch.setattr(experiment, "_run_chunk", interrupt_second_chunk)
+    assert main(_experiment_args(out)) == 130
+    assert not (out / "results.json").exists()
+    assert sorted(p.name for p in (out / ".partial").iterdir()) == [
+        "chunk_0000.npz",
+        "experiment.json",
+    ]
+    # Without --resume the interrupted run is not overwritten.
+    assert main(_experiment_args(out)) == 1
+    assert "holds an interrupted run; pass --resume" in capsys.readouterr().err
+
+    monkeypatch.setattr(experiment, "_run_chunk", original)
+    calls.clear()
+    assert main(_experiment_args(out, "--resume")) == 0
+    resumed = json.loads((out / "results.json").read_text())
+    for key in (
+        "thresholds_n_per_mm",
+        "ratio",
+        "paired",
+        "calibration",
+        "other_detectors",
+        "failed_trials",
+        "trials",
+    ):
+        assert resumed[key] == expected[key], key
+    assert (out / "trials.csv").read_text() == (reference / "trials.csv").read_text()
+    assert not (out / ".partial").exists()
+
+
+def test_resume_refuses_another_configuration(tmp_path, monkeypatch, capsys):
+    import mhi_mujoco.experiment as experiment
+
+    def interrupted(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(experiment, "_run_chunk", interrupted)
+    out = tmp_path / "exp"
+    assert main(_experiment_args(out)) == 130
+    monkeypatch.undo()
+    assert main(_experiment_args(out, "--resume", "--set", "protocol.seed=5")) == 1
+    assert "made with another experiment configuration" in capsys.readouterr().err
+    assert main(["experiment", PROTOCOL, "--out", str(tmp_path / "none"), "--resume"]) == 1
+    assert "holds no interrupted run" in capsys.readouterr().err
 
 
 def test_an_experiment_with_a_failed_trial_lists_it_and_exits_3(tmp_path, capsys, monkeypatch):
