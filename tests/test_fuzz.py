@@ -120,3 +120,18 @@ def test_a_loaded_scenario_is_valid_through_and_through():
     scenario = load_scenario("wall_slide", ["wall.stiffness_n_per_mm=1.2"])
     assert dataclasses.replace(scenario) == scenario
     assert isinstance(load_experiment("paper_table2"), ExperimentCfg)
+
+
+def test_scenario_values_are_data_never_code(tmp_path, monkeypatch):
+    # A model "path" that reads like code is a file name that does not exist, nothing more.
+    from mhi_mujoco.engine import simulate
+    from mhi_mujoco.errors import ModelError
+
+    monkeypatch.chdir(tmp_path)
+    payload = "__import__('pathlib').Path('pwned').touch()"
+    scenario = scenario_from_dict({"name": "x", "model": payload, "duration_s": 0.01})
+    try:
+        simulate([scenario])
+    except ModelError as error:
+        assert "no such file" in str(error)
+    assert not (tmp_path / "pwned").exists()
