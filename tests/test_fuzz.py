@@ -7,6 +7,7 @@ import string
 import tempfile
 from pathlib import Path
 
+import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -130,8 +131,6 @@ def test_scenario_values_are_data_never_code(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     payload = "__import__('pathlib').Path('pwned').touch()"
     scenario = scenario_from_dict({"name": "x", "model": payload, "duration_s": 0.01})
-    try:
+    with pytest.raises(ModelError, match="no such file"):
         simulate([scenario])
-    except ModelError as error:
-        assert "no such file" in str(error)
     assert not (tmp_path / "pwned").exists()
