@@ -121,9 +121,10 @@ def realtime_factors(scenario_name: str, repeat: int = 3) -> dict[str, float]:
 
 
 def machine() -> dict[str, Any]:
+    from importlib.metadata import version
+
     import mujoco
     import numpy
-    import rerun
 
     from mhi_mujoco import __version__
 
@@ -135,7 +136,7 @@ def machine() -> dict[str, Any]:
             "mhi_mujoco": __version__,
             "mujoco": mujoco.__version__,
             "numpy": numpy.__version__,
-            "rerun_sdk": rerun.__version__,
+            "rerun_sdk": version("rerun-sdk"),  # without importing Rerun here
         },
     }
 

@@ -529,7 +529,7 @@ def _bench(args: argparse.Namespace) -> int:
         durations_s=_numbers("duration", args.duration, float, 1e-3),
     )
     if args.json is not None:
-        prepare_folder(args.json.parent if str(args.json.parent) else Path("."), (), True)
+        prepare_folder(args.json.parent, (), force=True)  # fail before the run, not after
     report = run_bench(cfg, progress=lambda line: print(line, file=sys.stderr, flush=True))
     print(format_bench(report))
     if args.json is not None:

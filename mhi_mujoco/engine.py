@@ -9,7 +9,6 @@ sampled and the platform controller runs. All of it is numpy over the trial axis
 from __future__ import annotations
 
 import contextlib
-import dataclasses
 import time
 from collections.abc import Collection, Sequence
 
@@ -553,8 +552,3 @@ def _progress(total: int, label: str):
     from tqdm import tqdm
 
     return tqdm(total=total, desc=label, unit="tick", unit_scale=True, leave=False)
-
-
-def replace_all(scenarios: Sequence[Scenario], **changes) -> list[Scenario]:
-    """``dataclasses.replace`` on every scenario (a small helper for building batches)."""
-    return [dataclasses.replace(s, **changes) for s in scenarios]

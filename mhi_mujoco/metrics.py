@@ -88,22 +88,6 @@ def steady_contact(contact: np.ndarray, edge_ticks: int) -> np.ndarray:
     return csum[:, 2 * w + 1 :] - csum[:, : -2 * w - 1] == 2 * w + 1
 
 
-def band_limited(
-    signal: np.ndarray, period_s: float, band_hz: tuple[float, float] = VIBRATION_BAND_HZ
-) -> np.ndarray:
-    """Zero-phase band-pass of each row of ``signal`` (n, T) by FFT masking.
-
-    Args:
-      signal: (n, T) samples.
-      period_s: sampling period [s].
-      band_hz: kept band (low, high) [Hz], edges included.
-    """
-    spectrum = np.fft.rfft(signal - signal.mean(axis=1, keepdims=True), axis=1)
-    freq = np.fft.rfftfreq(signal.shape[1], d=period_s)
-    spectrum[:, (freq < band_hz[0]) | (freq > band_hz[1])] = 0.0
-    return np.fft.irfft(spectrum, n=signal.shape[1], axis=1)
-
-
 def vibration_rms(
     force_n: np.ndarray,
     period_s: float,

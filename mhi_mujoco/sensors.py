@@ -124,8 +124,3 @@ class Odometry:
         if missed is not None:
             value = np.where(missed[:, None], self._hold.value, value)
         return self._hold.sample(value)
-
-
-def encoder_reading(position_m: np.ndarray, quantum_m: float) -> np.ndarray:
-    """The arm encoders' end-effector position in the device frame, quantized to δH."""
-    return quantize(position_m, quantum_m)

@@ -1,7 +1,12 @@
 import numpy as np
 import pytest
 
-from mhi_mujoco.metrics import band_limited, force_jump_max, steady_contact, vibration_rms
+from mhi_mujoco.metrics import (
+    force_jump_max,
+    steady_contact,
+    vibration_rms,
+    vibration_rms_bands,
+)
 
 PERIOD = 0.001  # 1 kHz haptic loop
 
@@ -17,10 +22,17 @@ def test_steady_contact_drops_the_edges():
     np.testing.assert_array_equal(steady_contact(contact, 2)[0], [0, 0, 0, 1, 1, 0, 0, 0])
 
 
-def test_band_limited_keeps_in_band_and_removes_out_of_band():
+def test_vibration_keeps_in_band_and_removes_out_of_band():
+    # A 2 Hz swell of the force is the operator's, not vibration; a 100 Hz ripple is.
     t = np.arange(2000) * PERIOD
-    in_band, slow = np.sin(2 * np.pi * 100 * t), np.sin(2 * np.pi * 2 * t)
-    np.testing.assert_allclose(band_limited((in_band + slow)[None], PERIOD)[0], in_band, atol=1e-9)
+    slow = 4.0 + np.sin(2 * np.pi * 2 * t)
+    fast = 4.0 + 0.1 * np.sin(2 * np.pi * 100 * t)
+    both = slow + 0.1 * np.sin(2 * np.pi * 100 * t)
+    flat, high = vibration_rms_bands(
+        np.stack([slow, fast, both]), PERIOD, ((20.0, 500.0), (150.0, 500.0))
+    )
+    np.testing.assert_allclose(flat, [0.0, 0.1 / np.sqrt(2), 0.1 / np.sqrt(2)], atol=2e-3)
+    np.testing.assert_allclose(high, 0.0, atol=2e-3)
 
 
 def test_vibration_of_a_sine_is_its_rms():

@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from mhi_mujoco.sensors import Odometry, SampleHold, SensingCfg, encoder_reading, quantize
+from mhi_mujoco.sensors import Odometry, SampleHold, SensingCfg, quantize
 
 
 def test_quantize_rounds_to_multiples_with_half_quantum_error():
@@ -19,7 +19,7 @@ def test_quantize_is_idempotent():
 
 
 def test_encoder_reading_quantizes_to_delta_h():
-    reading = encoder_reading(np.array([[0.123456789, -0.0000049, 0.0000051]]), 1e-5)
+    reading = quantize(np.array([[0.123456789, -0.0000049, 0.0000051]]), 1e-5)
     np.testing.assert_allclose(reading, [[0.12346, 0.0, 0.00001]], atol=1e-12)
 
 
