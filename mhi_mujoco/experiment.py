@@ -50,7 +50,6 @@ from mhi_mujoco.thresholds import (
     Threshold,
     mean_sem,
     stiffness_threshold,
-    wilcoxon_signed_rank,
 )
 from mhi_mujoco.validation import require_range
 
@@ -499,13 +498,13 @@ def _other_detectors(
         means = {}
         for condition in cfg.protocol.conditions:
             rows = subject_thresholds(trials, reports, grid, condition, len(subjects))
-            means[condition] = _json(mean_sem([r.value for r in rows])[0])
+            means[condition] = finite_or_none(mean_sem([r.value for r in rows])[0])
         ratio = (
             means["smoother"] / means["raw"]
             if means.get("smoother") is not None and means["raw"]
             else None
         )
-        out[name] = {"level": level, "mean_n_per_mm": means, "ratio": _json(ratio)}
+        out[name] = {"level": level, "mean_n_per_mm": means, "ratio": finite_or_none(ratio)}
     return out
 
 
@@ -563,143 +562,9 @@ def run_experiment(
     )
 
 
-def summarize_experiment(result: ExperimentResult) -> dict[str, Any]:
-    """``results.json``: thresholds, ratio, paired comparison, the paper's values, timing."""
-    cfg, thresholds = result.cfg, result.thresholds
-    summary: dict[str, Any] = {"experiment": cfg.name, "thresholds_n_per_mm": {}}
-    for condition, rows in thresholds.items():
-        values = [r.value for r in rows]
-        mean, sem, n = mean_sem(values)
-        cases: dict[str, list[int]] = {}
-        for subject, row in enumerate(rows):
-            for case in row.cases:
-                cases.setdefault(case, []).append(subject)
-        summary["thresholds_n_per_mm"][condition] = {
-            "mean": _json(mean),
-            "sem": _json(sem),
-            "n": n,
-            "per_subject": [_json(v) for v in values],
-            "edge_cases": cases,
-        }
-    conditions = list(thresholds)
-    summary["ratio"] = None
-    summary["paired"] = None
-    if {"raw", "smoother"} <= set(conditions):
-        raw = np.array([r.value for r in thresholds["raw"]])
-        smooth = np.array([r.value for r in thresholds["smoother"]])
-        both = np.isfinite(raw) & np.isfinite(smooth)
-        mean_raw = summary["thresholds_n_per_mm"]["raw"]["mean"]
-        mean_smooth = summary["thresholds_n_per_mm"]["smoother"]["mean"]
-        summary["ratio"] = (
-            _json(mean_smooth / mean_raw) if mean_raw and mean_smooth is not None else None
-        )
-        difference = smooth[both] - raw[both]
-        test = wilcoxon_signed_rank(difference)
-        d_mean, d_sem, _ = mean_sem(difference)
-        summary["paired"] = {
-            "test": "Wilcoxon signed-rank, exact, two-sided (zero differences dropped)",
-            "per_subject_difference": [_json(v) for v in smooth - raw],
-            "mean_difference": _json(d_mean),
-            "sem_difference": _json(d_sem),
-            "statistic_w_plus": test.statistic,
-            "p_value": test.p_value,
-            "n": test.n,
-            "zero_differences": test.zeros,
-            "subjects_smoother_at_least_raw": int(np.count_nonzero(difference >= 0)),
-            "subjects_compared": int(both.sum()),
-        }
-    summary["paper"] = {c: {"mean": m, "sem": s} for c, (m, s) in PAPER_TABLE_2.items()} | {
-        "ratio": PAPER_TABLE_2["smoother"][0] / PAPER_TABLE_2["raw"][0]
-    }
-    summary["calibration"] = {
-        "constant": "annoyance level [N of sensation-weighted force ripple]",
-        "value": result.level_n,
-        "fitted": result.level_fitted,
-        "how": (
-            f"fitted on the raw condition only, so that the raw mean threshold is the "
-            f"nearest achievable to {cfg.annoyance.calibrate_to_n_per_mm} N/mm "
-            f"(the paper's); the smoother condition is a prediction"
-        )
-        if result.level_fitted
-        else "given in the experiment file (annoyance.level_n)",
-    }
-    summary["other_detectors"] = result.other_detectors
-    summary["failed_trials"] = [
-        {
-            **f.to_dict(),
-            "subject": result.trials[f.trial].subject,
-            "condition": result.trials[f.trial].condition,
-            "stiffness_n_per_mm": result.trials[f.trial].stiffness_n_per_mm,
-        }
-        for f in result.measures.failures
-    ]
-    measures = result.measures
-    summary["trials"] = len(result.trials)
-    summary["wall_time_s"] = measures.wall_time_s
-    summary["floor_wall_time_s"] = measures.floor_wall_time_s
-    summary["overhead_vs_floor"] = (
-        measures.wall_time_s / measures.floor_wall_time_s - 1
-        if measures.floor_wall_time_s
-        else None
-    )
-    summary["subjects"] = [dataclasses.asdict(s) for s in result.subjects]
-    summary["resolved"] = resolved_dict(cfg)
-    return summary
-
-
-def resolved_dict(cfg: ExperimentCfg) -> dict[str, Any]:
-    """The whole resolved experiment as plain data (what a checkpoint must match)."""
-    return {
-        "protocol": dataclasses.asdict(cfg.protocol),
-        "panel": dataclasses.asdict(cfg.panel),
-        "annoyance": dataclasses.asdict(cfg.annoyance),
-        "scenario": cfg.scenario.to_dict(),
-    }
-
-
-def _json(value: float) -> float | None:
+def finite_or_none(value: float) -> float | None:
+    """``value`` as a float, or None when it is NaN or infinite (JSON has neither)."""
     return None if value is None or not math.isfinite(value) else float(value)
-
-
-TRIAL_COLUMNS = (
-    "subject",
-    "condition",
-    "stiffness_n_per_mm",
-    "order",
-    "annoyed",
-    "vibration",
-    "vibration_rms_n",
-    "vibration_above_100hz_rms_n",
-    "force_jump_max_n",
-    "force_max_n",
-    "subject_level_n",
-    "stiffness_index",
-    "seed",
-)
-
-
-def trial_rows(result: ExperimentResult) -> list[dict[str, Any]]:
-    """One row per trial for ``trials.csv`` (``vibration`` is the detector's measure)."""
-    m = result.measures
-    sens = {s.index: s.sensitivity for s in result.subjects}
-    return [
-        {
-            "subject": t.subject,
-            "condition": t.condition,
-            "stiffness_n_per_mm": round(t.stiffness_n_per_mm, 6),
-            "order": t.order,
-            "annoyed": int(result.reports[i]),
-            "vibration": float(m.felt_vibration_n[i]),
-            "vibration_rms_n": float(m.vibration_rms_n[i]),
-            "vibration_above_100hz_rms_n": float(m.vibration_above_100hz_rms_n[i]),
-            "force_jump_max_n": float(m.force_jump_max_n[i]),
-            "force_max_n": float(m.force_max_n[i]),
-            "subject_level_n": result.level_n * sens[t.subject],
-            "stiffness_index": t.stiffness_index,
-            "seed": t.seed,
-        }
-        for i, t in enumerate(result.trials)
-    ]
 
 
 def representative_subjects(subjects: Sequence[Subject], count: int) -> list[int]:

@@ -9,12 +9,8 @@ import pytest
 from mhi_mujoco import cli
 from mhi_mujoco.cli import main
 from mhi_mujoco.errors import ScenarioError
-from mhi_mujoco.experiment import (
-    load_experiment,
-    plan_trials,
-    run_experiment,
-    summarize_experiment,
-)
+from mhi_mujoco.experiment import load_experiment, plan_trials, run_experiment
+from mhi_mujoco.experiment_report import summarize_experiment
 
 PROTOCOL = str(Path(__file__).parents[1] / "scenarios" / "paper_table2.toml")
 SMALL = [
@@ -137,12 +133,12 @@ def test_scenario_and_experiment_files_are_not_confused():
 
 
 def test_an_interrupted_experiment_leaves_no_results(tmp_path, monkeypatch, capsys):
-    import mhi_mujoco.experiment as experiment
+    import mhi_mujoco.experiment_report as report
 
     def interrupted(*args, **kwargs):
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(experiment, "summarize_experiment", interrupted)
+    monkeypatch.setattr(report, "summarize_experiment", interrupted)
     out = tmp_path / "exp"
     out.mkdir()
     (out / "notes.txt").write_text("mine")

@@ -1,0 +1,324 @@
+"""What an experiment leaves behind: its results, trials, figure and recording.
+
+``results.json`` (``summarize_experiment``), ``trials.csv`` (``trial_rows``), the figure
+and the recording are written together, all or none. While the experiment runs, its
+finished chunks are kept in ``OUT/.partial`` (with the resolved configuration they belong
+to), so that an interrupted run can be continued with ``--resume`` to the same numbers.
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import json
+import shutil
+import sys
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from mhi_mujoco.errors import OutputError
+from mhi_mujoco.experiment import (
+    PAPER_TABLE_2,
+    ExperimentCfg,
+    ExperimentResult,
+    finite_or_none,
+    run_experiment,
+)
+from mhi_mujoco.figures import thresholds_figure
+from mhi_mujoco.outputs import json_writer, prepare_folder, write_all
+from mhi_mujoco.recording.experiment import write_experiment_recording
+from mhi_mujoco.thresholds import mean_sem, wilcoxon_signed_rank
+
+
+def summarize_experiment(result: ExperimentResult) -> dict[str, Any]:
+    """``results.json``: thresholds, ratio, paired comparison, the paper's values, timing."""
+    cfg, thresholds = result.cfg, result.thresholds
+    summary: dict[str, Any] = {"experiment": cfg.name, "thresholds_n_per_mm": {}}
+    for condition, rows in thresholds.items():
+        values = [r.value for r in rows]
+        mean, sem, n = mean_sem(values)
+        cases: dict[str, list[int]] = {}
+        for subject, row in enumerate(rows):
+            for case in row.cases:
+                cases.setdefault(case, []).append(subject)
+        summary["thresholds_n_per_mm"][condition] = {
+            "mean": finite_or_none(mean),
+            "sem": finite_or_none(sem),
+            "n": n,
+            "per_subject": [finite_or_none(v) for v in values],
+            "edge_cases": cases,
+        }
+    conditions = list(thresholds)
+    summary["ratio"] = None
+    summary["paired"] = None
+    if {"raw", "smoother"} <= set(conditions):
+        raw = np.array([r.value for r in thresholds["raw"]])
+        smooth = np.array([r.value for r in thresholds["smoother"]])
+        both = np.isfinite(raw) & np.isfinite(smooth)
+        mean_raw = summary["thresholds_n_per_mm"]["raw"]["mean"]
+        mean_smooth = summary["thresholds_n_per_mm"]["smoother"]["mean"]
+        summary["ratio"] = (
+            finite_or_none(mean_smooth / mean_raw) if mean_raw and mean_smooth is not None else None
+        )
+        difference = smooth[both] - raw[both]
+        test = wilcoxon_signed_rank(difference)
+        d_mean, d_sem, _ = mean_sem(difference)
+        summary["paired"] = {
+            "test": "Wilcoxon signed-rank, exact, two-sided (zero differences dropped)",
+            "per_subject_difference": [finite_or_none(v) for v in smooth - raw],
+            "mean_difference": finite_or_none(d_mean),
+            "sem_difference": finite_or_none(d_sem),
+            "statistic_w_plus": test.statistic,
+            "p_value": test.p_value,
+            "n": test.n,
+            "zero_differences": test.zeros,
+            "subjects_smoother_at_least_raw": int(np.count_nonzero(difference >= 0)),
+            "subjects_compared": int(both.sum()),
+        }
+    summary["paper"] = {c: {"mean": m, "sem": s} for c, (m, s) in PAPER_TABLE_2.items()} | {
+        "ratio": PAPER_TABLE_2["smoother"][0] / PAPER_TABLE_2["raw"][0]
+    }
+    summary["calibration"] = {
+        "constant": "annoyance level [N of sensation-weighted force ripple]",
+        "value": result.level_n,
+        "fitted": result.level_fitted,
+        "how": (
+            f"fitted on the raw condition only, so that the raw mean threshold is the "
+            f"nearest achievable to {cfg.annoyance.calibrate_to_n_per_mm} N/mm "
+            f"(the paper's); the smoother condition is a prediction"
+        )
+        if result.level_fitted
+        else "given in the experiment file (annoyance.level_n)",
+    }
+    summary["other_detectors"] = result.other_detectors
+    summary["failed_trials"] = [
+        {
+            **f.to_dict(),
+            "subject": result.trials[f.trial].subject,
+            "condition": result.trials[f.trial].condition,
+            "stiffness_n_per_mm": result.trials[f.trial].stiffness_n_per_mm,
+        }
+        for f in result.measures.failures
+    ]
+    measures = result.measures
+    summary["trials"] = len(result.trials)
+    summary["wall_time_s"] = measures.wall_time_s
+    summary["floor_wall_time_s"] = measures.floor_wall_time_s
+    summary["overhead_vs_floor"] = (
+        measures.wall_time_s / measures.floor_wall_time_s - 1
+        if measures.floor_wall_time_s
+        else None
+    )
+    summary["subjects"] = [dataclasses.asdict(s) for s in result.subjects]
+    summary["resolved"] = resolved_dict(cfg)
+    return summary
+
+
+def resolved_dict(cfg: ExperimentCfg) -> dict[str, Any]:
+    """The whole resolved experiment as plain data (what a checkpoint must match)."""
+    return {
+        "protocol": dataclasses.asdict(cfg.protocol),
+        "panel": dataclasses.asdict(cfg.panel),
+        "annoyance": dataclasses.asdict(cfg.annoyance),
+        "scenario": cfg.scenario.to_dict(),
+    }
+
+
+TRIAL_COLUMNS = (
+    "subject",
+    "condition",
+    "stiffness_n_per_mm",
+    "order",
+    "annoyed",
+    "vibration",
+    "vibration_rms_n",
+    "vibration_above_100hz_rms_n",
+    "force_jump_max_n",
+    "force_max_n",
+    "subject_level_n",
+    "stiffness_index",
+    "seed",
+)
+
+
+def trial_rows(result: ExperimentResult) -> list[dict[str, Any]]:
+    """One row per trial for ``trials.csv`` (``vibration`` is the detector's measure)."""
+    m = result.measures
+    sens = {s.index: s.sensitivity for s in result.subjects}
+    return [
+        {
+            "subject": t.subject,
+            "condition": t.condition,
+            "stiffness_n_per_mm": round(t.stiffness_n_per_mm, 6),
+            "order": t.order,
+            "annoyed": int(result.reports[i]),
+            "vibration": float(m.felt_vibration_n[i]),
+            "vibration_rms_n": float(m.vibration_rms_n[i]),
+            "vibration_above_100hz_rms_n": float(m.vibration_above_100hz_rms_n[i]),
+            "force_jump_max_n": float(m.force_jump_max_n[i]),
+            "force_max_n": float(m.force_max_n[i]),
+            "subject_level_n": result.level_n * sens[t.subject],
+            "stiffness_index": t.stiffness_index,
+            "seed": t.seed,
+        }
+        for i, t in enumerate(result.trials)
+    ]
+
+
+EXPERIMENT_FILES = ("results.json", "trials.csv", "thresholds.png", "experiment.rrd")
+
+
+PARTIAL = ".partial"  # finished chunks of an experiment still running or interrupted
+
+
+def checkpoint_folder(cfg, out: Path, force: bool, resume: bool) -> Path:
+    """The checkpoint folder of an experiment in ``out``, checked against ``cfg``."""
+    partial = out / PARTIAL
+    identity = json.loads(json.dumps(resolved_dict(cfg)))
+    if partial.exists():
+        if resume:
+            try:
+                saved = json.loads((partial / "experiment.json").read_text())
+            except (OSError, ValueError):
+                raise OutputError(
+                    f"--resume: {partial} is not a readable checkpoint; pass --force to start over"
+                ) from None
+            if saved != identity:
+                raise OutputError(
+                    f"--resume: the run in {out} was made with another "
+                    "experiment configuration; pass --force to start over"
+                )
+            return partial
+        if not force:
+            raise OutputError(
+                f"--out {out}: holds an interrupted run; pass --resume to "
+                "continue it or --force to start over"
+            )
+        shutil.rmtree(partial)
+    elif resume:
+        raise OutputError(f"--resume: {out} holds no interrupted run to continue")
+    partial.mkdir(parents=True)
+    write_all({partial / "experiment.json": json_writer(identity)})
+    return partial
+
+
+def run_experiment_files(
+    cfg,
+    out: Path,
+    force: bool,
+    nthread: int = 0,
+    measure_floor: bool = False,
+    resume: bool = False,
+) -> dict[str, Any]:
+    """Run an experiment and write its four files into ``out``, all or none.
+
+    Finished chunks are kept in ``out/.partial`` while it runs, so that an interrupted
+    run can be continued with ``resume``; the folder goes once the results are written.
+    """
+    created = prepare_folder(out, EXPERIMENT_FILES, force or resume)
+    checkpoint = checkpoint_folder(cfg, out, force, resume)
+    tty = sys.stderr.isatty()
+
+    def on_chunk(done: int, total: int) -> None:
+        if not tty:
+            print(f"  {done} of {total} trials simulated", file=sys.stderr, flush=True)
+
+    try:
+        result = run_experiment(
+            cfg,
+            nthread=nthread,
+            progress=tty,
+            measure_floor=measure_floor,
+            on_chunk=on_chunk,
+            checkpoint=checkpoint,
+        )
+        summary = summarize_experiment(result)
+
+        def write_csv(path: Path) -> None:
+            with path.open("w", newline="", encoding="utf-8") as handle:
+                writer = csv.DictWriter(handle, fieldnames=TRIAL_COLUMNS)
+                writer.writeheader()
+                writer.writerows(trial_rows(result))
+
+        write_all(
+            {
+                out / "results.json": json_writer(summary),
+                out / "trials.csv": write_csv,
+                out / "thresholds.png": lambda path: thresholds_figure(result, summary, path),
+                out / "experiment.rrd": lambda path: write_experiment_recording(
+                    result, result.recorded_subjects, path
+                ),
+            }
+        )
+        shutil.rmtree(checkpoint)
+    except BaseException:
+        if created and not any(out.iterdir()):
+            out.rmdir()
+        raise
+    return summary
+
+
+def format_experiment(summary: dict[str, Any]) -> str:
+    """The thresholds side by side with the paper's Table 2."""
+    ours, paper = summary["thresholds_n_per_mm"], summary["paper"]
+    names = {"raw": "without smoothing (raw)", "smoother": "with smoothing (smoother)"}
+
+    def cell(d: dict | None) -> str:
+        if not d or d.get("mean") is None:
+            return "n/a"
+        sem = d.get("sem")
+        return f"{d['mean']:.3f} ± {sem:.3f}" if sem is not None else f"{d['mean']:.3f}"
+
+    lines = [
+        f"{summary['experiment']}: {summary['trials']} trials",
+        f"  {'STIFFNESS THRESHOLDS [N/mm]':<30}{'this simulation':>18}{'paper (Table 2)':>18}",
+    ]
+    for condition, d in ours.items():
+        lines.append(
+            f"  {names.get(condition, condition):<30}{cell(d):>18}{cell(paper.get(condition)):>18}"
+        )
+    if summary["ratio"] is not None:
+        lines.append(
+            f"  {'ratio with / without':<30}{summary['ratio']:>18.2f}{paper['ratio']:>18.2f}"
+        )
+    paired = summary["paired"]
+    if paired:
+        lines.append(
+            f"  paired, {paired['subjects_compared']} subjects: smoother − raw = "
+            f"{paired['mean_difference']:.3f} ± {paired['sem_difference'] or 0:.3f} N/mm, "
+            f"{paired['subjects_smoother_at_least_raw']} at least as high; Wilcoxon "
+            f"signed-rank W+ = {paired['statistic_w_plus']:g} (n = {paired['n']}), "
+            f"p = {paired['p_value']:.2g}"
+        )
+    for condition, d in ours.items():
+        cases = ", ".join(f"{len(v)} {k.replace('_', ' ')}" for k, v in d["edge_cases"].items())
+        if cases:
+            lines.append(f"  edge cases, {condition}: {cases}")
+    cal = summary["calibration"]
+    lines.append(
+        f"  calibration: annoyance level {cal['value'] * 1e3:.2f} mN, "
+        + ("fitted on raw only" if cal["fitted"] else "given")
+    )
+    others = summary.get("other_detectors") or {}
+    if others:
+        lines.append(
+            "  ratio with other detector measures (each fitted on raw): "
+            + ", ".join(
+                f"{k} {v['ratio']:.2f}" for k, v in others.items() if v["ratio"] is not None
+            )
+        )
+    if summary["failed_trials"]:
+        lines.append(
+            f"  FAILED TRIALS: {len(summary['failed_trials'])} (their subjects have no "
+            "threshold in that condition; see failed_trials in results.json)"
+        )
+    timing = f"  simulated in {summary['wall_time_s']:.1f} s"
+    if summary["floor_wall_time_s"]:
+        timing += (
+            f"; bare-physics floor {summary['floor_wall_time_s']:.1f} s, closed-loop "
+            f"overhead {100 * summary['overhead_vs_floor']:.0f}%"
+        )
+    lines.append(timing)
+    return "\n".join(lines)

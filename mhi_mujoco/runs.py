@@ -1,0 +1,160 @@
+"""A run of one scenario (or of several estimators side by side): its summary and files.
+
+``run_scenarios`` simulates the trials as one batch and writes ``summary.json`` and
+``run.rrd`` together, all or none; ``format_summary`` is what the console shows.
+"""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import mujoco
+import numpy as np
+
+from mhi_mujoco import __version__
+from mhi_mujoco.engine import simulate
+from mhi_mujoco.metrics import summarize
+from mhi_mujoco.outputs import json_writer, prepare_folder, write_all
+from mhi_mujoco.recording import write_recording
+from mhi_mujoco.recording.scene import SceneCfg
+from mhi_mujoco.scenario import Scenario
+from mhi_mujoco.trace import Trace
+
+SUMMARY_FILE, RECORDING_FILE = "summary.json", "run.rrd"
+
+
+def run_summary(trace: Trace) -> dict[str, Any]:
+    """The contents of ``summary.json``.
+
+    The top-level ``estimator``, ``gain_K`` and ``metrics`` describe the first trial
+    (the only one of a plain run); ``trials`` lists every trial of a comparison.
+    """
+    metrics = summarize(trace)
+    trials = [
+        {
+            "estimator": s.estimator.name,
+            "gain_K": None if np.isnan(trace.gain[k]) else float(trace.gain[k]),
+            "metrics": metrics[k],
+        }
+        for k, s in enumerate(trace.scenarios)
+    ]
+    first = trace.scenarios[0]
+    return {
+        "scenario": first.name,
+        **trials[0],
+        "seed": first.seed,
+        "duration_s": trace.duration_s,
+        "wall_time_s": trace.wall_time_s,
+        "realtime_factor": trace.realtime_factor,
+        "trials": trials,
+        "failed_trials": [
+            {**f.to_dict(), "estimator": trace.scenarios[f.trial].estimator.name}
+            for f in trace.failures
+        ],
+        "versions": {"mhi_mujoco": __version__, "mujoco": mujoco.__version__},
+        "resolved_scenario": first.to_dict(),
+    }
+
+
+def _fmt(value: float | None, scale: float = 1.0, digits: int = 3) -> str:
+    return "n/a" if value is None else f"{value * scale:.{digits}f}"
+
+
+_COMPARED = (
+    ("force_jump_max_n", "largest force jump [N]", 1.0),
+    ("vibration_rms_n", "vibration 20-500 Hz [N rms]", 1.0),
+    ("vibration_above_100hz_rms_n", "vibration above 100 Hz [N rms]", 1.0),
+    ("force_max_n", "largest force [N]", 1.0),
+    ("penetration_max_m", "largest penetration [mm]", 1e3),
+    ("estimate_error_max_m", "estimate error max [mm]", 1e3),
+    ("estimate_error_rms_m", "estimate error rms [mm]", 1e3),
+)
+
+
+def format_comparison(summary: dict[str, Any]) -> str:
+    """The trials of a comparison side by side."""
+    trials = summary["trials"]
+    names = [t["estimator"] + (f" K={t['gain_K']:.4f}" if t["gain_K"] else "") for t in trials]
+    width = max(14, *(len(n) for n in names))
+    first = trials[0]["metrics"]
+    lines = [
+        f"{summary['scenario']}: {len(trials)} trials, seed {summary['seed']}, "
+        f"{summary['duration_s']:.2f} s simulated at {summary['realtime_factor']:.1f}x real time",
+        f"  {'':<32}" + "".join(f"{n:>{width + 2}}" for n in names),
+    ]
+    for key, title, scale in _COMPARED:
+        cells = "".join(f"{_fmt(t['metrics'][key], scale):>{width + 2}}" for t in trials)
+        lines.append(f"  {title:<32}{cells}")
+    lines.append(
+        f"  {'bound VM·TM (+ quantization) [mm]':<32}"
+        f"{_fmt(first['estimate_error_bound_m'], 1e3):>{width + 2}}"
+        f" (+ {_fmt(first['estimate_error_quantization_m'], 1e3)})"
+    )
+    return "\n".join(lines)
+
+
+def format_summary(summary: dict[str, Any]) -> str:
+    """A short, readable rendering of a run's summary."""
+    if len(summary["trials"]) > 1:
+        return format_comparison(summary)
+    m = summary["metrics"]
+    gain = summary["gain_K"]
+    lines = [
+        f"{summary['scenario']}: estimator {summary['estimator']}"
+        + (f" (K = {gain:.4f})" if gain is not None else "")
+        + f", seed {summary['seed']}, {summary['duration_s']:.2f} s simulated "
+        f"at {summary['realtime_factor']:.1f}x real time",
+        f"  estimate error   max {_fmt(m['estimate_error_max_m'], 1e3)} mm, "
+        f"rms {_fmt(m['estimate_error_rms_m'], 1e3)} mm "
+        f"(bound VM·TM {_fmt(m['estimate_error_bound_m'], 1e3)} mm "
+        f"+ quantization {_fmt(m['estimate_error_quantization_m'], 1e3)} mm)",
+        f"  penetration      max {_fmt(m['penetration_max_m'], 1e3)} mm "
+        f"(contact {m['contact_time_s']:.2f} s)",
+        f"  force            max {_fmt(m['force_max_n'])} N, "
+        f"largest jump between ticks {_fmt(m['force_jump_max_n'])} N",
+        f"  vibration        {_fmt(m['vibration_rms_n'])} N rms in 20-500 Hz during contact "
+        f"({_fmt(m['vibration_above_100hz_rms_n'])} N above 100 Hz)",
+    ]
+    return "\n".join(lines)
+
+
+def run_scenarios(
+    scenarios: Sequence[Scenario],
+    out: Path,
+    force: bool,
+    nthread: int = 0,
+    scene: SceneCfg | None = None,
+) -> dict[str, Any]:
+    """Simulate the trials as one batch; write ``summary.json`` and ``run.rrd`` into ``out``.
+
+    Args:
+      scenarios: one per trial (one for a plain run, one per estimator to compare).
+      out: output folder; created if missing, and removed again on failure if so.
+      force: replace results already in ``out``.
+      nthread: batch threads (0: all cores).
+      scene: how the recording's 3D scene is drawn.
+    """
+    scene = scene or SceneCfg()
+    created = prepare_folder(out, (SUMMARY_FILE, RECORDING_FILE), force)
+    try:
+        trace = simulate(
+            scenarios,
+            nthread=nthread,
+            progress=sys.stderr.isatty(),
+            display_rate_hz=scene.display_rate_hz,
+        )
+        summary = run_summary(trace)
+        write_all(
+            {
+                out / RECORDING_FILE: lambda path: write_recording(trace, path, scene=scene),
+                out / SUMMARY_FILE: json_writer(summary),
+            }
+        )
+    except BaseException:
+        if created and not any(out.iterdir()):
+            out.rmdir()
+        raise
+    return summary
