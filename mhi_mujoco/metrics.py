@@ -37,29 +37,41 @@ def estimate_error(trace: Trace) -> np.ndarray:
     return np.linalg.norm(trace.ee_estimate - trace.ee_true, axis=2)
 
 
-def estimate_error_bound(trace: Trace) -> np.ndarray:
+def vm_tm(scenarios) -> np.ndarray:
     """The paper's bound on the estimation error, VM·TM per trial, (n,) [m]."""
-    return np.array(
-        [s.platform.max_speed_m_per_s * s.timing.platform_period_s for s in trace.scenarios]
-    )
+    return np.array([s.platform.max_speed_m_per_s * s.timing.platform_period_s for s in scenarios])
 
 
-def quantization_error_bound(trace: Trace) -> np.ndarray:
+def quantization_terms(scenarios, lever_m: np.ndarray) -> np.ndarray:
     """The quantization terms the paper's VM·TM leaves out, per trial, (n,) [m].
 
     Rounding errs by at most half a quantum per axis: δM/2 on x and y of the odometry
     (δM/√2 in the plane), δH/2 on each of the three encoder axes (δH √3/2), and half
     the heading quantum times the lever from the platform origin to the end-effector.
+
+    Args:
+      scenarios: the trials' scenarios.
+      lever_m: largest horizontal distance from platform origin to end-effector, (n,) [m].
     """
-    lever = np.linalg.norm(trace.ee_true[..., :2] - trace.platform_true[..., :2], axis=2).max(1)
     return np.array(
         [
             s.sensing.odometry_quantum_m / np.sqrt(2)
             + s.sensing.encoder_quantum_m * np.sqrt(3) / 2
-            + s.sensing.odometry_yaw_quantum_rad / 2 * lever[i]
-            for i, s in enumerate(trace.scenarios)
+            + s.sensing.odometry_yaw_quantum_rad / 2 * lever_m[i]
+            for i, s in enumerate(scenarios)
         ]
     )
+
+
+def estimate_error_bound(trace: Trace) -> np.ndarray:
+    """:func:`vm_tm` of a trace's trials, (n,) [m]."""
+    return vm_tm(trace.scenarios)
+
+
+def quantization_error_bound(trace: Trace) -> np.ndarray:
+    """:func:`quantization_terms` of a trace's trials, (n,) [m]."""
+    lever = np.linalg.norm(trace.ee_true[..., :2] - trace.platform_true[..., :2], axis=2).max(1)
+    return quantization_terms(trace.scenarios, lever)
 
 
 def force_magnitude(force: np.ndarray) -> np.ndarray:
@@ -131,25 +143,16 @@ def vibration_rms_bands(
 def summarize(trace: Trace) -> list[dict[str, float | None]]:
     """The headline metrics of every trial, as JSON-ready dicts (NaN becomes None)."""
     error = estimate_error(trace)
-    period = trace.scenarios[0].timing.haptic_period_s
-    force_n = force_magnitude(trace.force)
-    vibration, vibration_high = vibration_rms_bands(
-        force_n, period, (VIBRATION_BAND_HZ, HIGH_BAND_HZ)
+    rows = _metric_rows(
+        trace.scenarios,
+        error_max=error.max(axis=1),
+        error_rms=np.sqrt((error**2).mean(axis=1)),
+        quantization=quantization_error_bound(trace),
+        depth_true_max=trace.depth_true.max(axis=1),
+        depth_rendered_max=trace.depth_estimate.max(axis=1),
+        force_n=force_magnitude(trace.force),
+        jump=force_jump_max(trace.force),
     )
-    columns = {
-        "estimate_error_max_m": error.max(axis=1),
-        "estimate_error_rms_m": np.sqrt((error**2).mean(axis=1)),
-        "estimate_error_bound_m": estimate_error_bound(trace),
-        "estimate_error_quantization_m": quantization_error_bound(trace),
-        "penetration_max_m": np.maximum(trace.depth_true.max(axis=1), 0.0),
-        "rendered_penetration_max_m": np.maximum(trace.depth_estimate.max(axis=1), 0.0),
-        "force_max_n": force_n.max(axis=1),
-        "force_jump_max_n": force_jump_max(trace.force),
-        "vibration_rms_n": vibration,
-        "vibration_above_100hz_rms_n": vibration_high,
-        "contact_time_s": (force_n > 0.0).sum(axis=1) * period,
-    }
-    rows = _rows(columns, trace.nsim)
     failed = {f.trial for f in trace.failures}  # their data from the failure on is NaN
     return [{k: None for k in row} if i in failed else row for i, row in enumerate(rows)]
 
@@ -213,37 +216,52 @@ class StreamingMetrics:
 
     def finish(self) -> list[dict[str, float | None]]:
         """The per-trial metrics, as :func:`summarize` gives them."""
-        period = self.scenarios[0].timing.haptic_period_s
         force_n = self.force_n[: self._ticks].T
         # The force keeps its direction (−n), so its change between ticks is that of |F|.
         jump = np.abs(np.diff(force_n, axis=1)).max(axis=1, initial=0.0)
-        vibration, vibration_high = vibration_rms_bands(
-            force_n, period, (VIBRATION_BAND_HZ, HIGH_BAND_HZ)
+        return _metric_rows(
+            self.scenarios,
+            error_max=np.sqrt(self.error_sq_max),
+            error_rms=np.sqrt(self.error_sq_sum / self._ticks),
+            quantization=quantization_terms(self.scenarios, np.sqrt(self.lever_sq_max)),
+            depth_true_max=self.depth_true_max - self.wall_offset,
+            depth_rendered_max=self.depth_rendered_max,
+            force_n=force_n,
+            jump=jump,
         )
-        lever = np.sqrt(self.lever_sq_max)
-        columns = {
-            "estimate_error_max_m": np.sqrt(self.error_sq_max),
-            "estimate_error_rms_m": np.sqrt(self.error_sq_sum / self._ticks),
-            "estimate_error_bound_m": np.array(
-                [s.platform.max_speed_m_per_s * s.timing.platform_period_s for s in self.scenarios]
-            ),
-            "estimate_error_quantization_m": np.array(
-                [
-                    s.sensing.odometry_quantum_m / np.sqrt(2)
-                    + s.sensing.encoder_quantum_m * np.sqrt(3) / 2
-                    + s.sensing.odometry_yaw_quantum_rad / 2 * lever[i]
-                    for i, s in enumerate(self.scenarios)
-                ]
-            ),
-            "penetration_max_m": np.maximum(self.depth_true_max - self.wall_offset, 0.0),
-            "rendered_penetration_max_m": np.maximum(self.depth_rendered_max, 0.0),
-            "force_max_n": force_n.max(axis=1),
-            "force_jump_max_n": jump,
-            "vibration_rms_n": vibration,
-            "vibration_above_100hz_rms_n": vibration_high,
-            "contact_time_s": (force_n > 0.0).sum(axis=1) * period,
-        }
-        return _rows(columns, len(self.scenarios))
+
+
+def _metric_rows(
+    scenarios,
+    *,
+    error_max,
+    error_rms,
+    quantization,
+    depth_true_max,
+    depth_rendered_max,
+    force_n,
+    jump,
+) -> list[dict[str, float | None]]:
+    """The metrics dicts from the per-trial reductions both paths compute, (n,) each
+    (``force_n``: the whole force magnitude series, (n, T))."""
+    period = scenarios[0].timing.haptic_period_s
+    vibration, vibration_high = vibration_rms_bands(
+        force_n, period, (VIBRATION_BAND_HZ, HIGH_BAND_HZ)
+    )
+    columns = {
+        "estimate_error_max_m": error_max,
+        "estimate_error_rms_m": error_rms,
+        "estimate_error_bound_m": vm_tm(scenarios),
+        "estimate_error_quantization_m": quantization,
+        "penetration_max_m": np.maximum(depth_true_max, 0.0),
+        "rendered_penetration_max_m": np.maximum(depth_rendered_max, 0.0),
+        "force_max_n": force_n.max(axis=1),
+        "force_jump_max_n": jump,
+        "vibration_rms_n": vibration,
+        "vibration_above_100hz_rms_n": vibration_high,
+        "contact_time_s": (force_n > 0.0).sum(axis=1) * period,
+    }
+    return _rows(columns, len(scenarios))
 
 
 def _rows(columns: dict[str, np.ndarray], n: int) -> list[dict[str, float | None]]:

@@ -20,10 +20,8 @@ from mhi_mujoco.model import load_model
 from mhi_mujoco.recording.blueprint import default_blueprint
 from mhi_mujoco.recording.scene import SceneCfg, log_body_poses, log_geometry, log_markers
 from mhi_mujoco.recording.series import log_series
-from mhi_mujoco.recording.style import time_column
+from mhi_mujoco.recording.style import APPLICATION_ID, time_column
 from mhi_mujoco.trace import Trace
-
-APPLICATION_ID = "mhi_mujoco"
 
 __all__ = ["APPLICATION_ID", "SceneCfg", "trial_labels", "write_recording"]
 

@@ -16,9 +16,8 @@ from pathlib import Path
 import numpy as np
 import rerun as rr
 
-from mhi_mujoco.recording.style import color
+from mhi_mujoco.recording.style import APPLICATION_ID, color, time_column
 
-APPLICATION_ID = "mhi_mujoco"
 TRIAL_TIMELINE = "trial_time"
 STIFFNESS_TIMELINE = "stiffness_index"
 
@@ -27,10 +26,7 @@ def write_experiment_recording(result, subjects: Sequence[int], path: Path) -> N
     """Write the trials of ``subjects`` of an ``ExperimentResult`` to an ``.rrd``."""
     measures = result.measures
     nticks = len(next(iter(measures.force_n.values()))) if measures.force_n else 0
-    trial_time = rr.TimeColumn(
-        TRIAL_TIMELINE,
-        duration=np.round(np.arange(nticks) * measures.period_s * 1e9).astype("timedelta64[ns]"),
-    )
+    trial_time = time_column(np.arange(nticks) * measures.period_s, TRIAL_TIMELINE)
     rec = rr.RecordingStream(APPLICATION_ID)
     rec.save(str(path))
     rec.send_recording_name(f"{result.cfg.name}: subjects {', '.join(map(str, subjects))}")

@@ -26,8 +26,11 @@ def color(label: str) -> tuple[int, int, int]:
     return _SPARE[0]
 
 
-def time_column(time_s: np.ndarray) -> rr.TimeColumn:
+APPLICATION_ID = "mhi_mujoco"
+
+
+def time_column(time_s: np.ndarray, timeline: str = TIMELINE) -> rr.TimeColumn:
     """A ``sim_time`` column, rounded to whole nanoseconds so that instants computed as
     tick × TH in floating point (0.001 × 1033 = 1.0329999…) line up across entities."""
     nanoseconds = np.round(np.asarray(time_s, dtype=np.float64) * 1e9).astype(np.int64)
-    return rr.TimeColumn(TIMELINE, duration=nanoseconds.astype("timedelta64[ns]"))
+    return rr.TimeColumn(timeline, duration=nanoseconds.astype("timedelta64[ns]"))
