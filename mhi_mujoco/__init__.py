@@ -1,3 +1,90 @@
-"""mhi-mujoco: a MuJoCo testbed for mobile haptic interfaces."""
+"""mhi-mujoco: a MuJoCo testbed for mobile haptic interfaces.
+
+The public API (a contract: these names and their signatures stay):
+
+- :func:`load_scenario` reads a scenario (a TOML file or a bundled name, ``--set``-style
+  overrides) into a frozen :class:`Scenario`;
+- :func:`simulate` runs scenarios as the trials of one ``mujoco.batch`` batch and returns
+  the :class:`Trace`; :func:`summarize` reduces a trace to each trial's metrics;
+- :func:`load_experiment` and :func:`run_experiment` run a perceptual experiment (the
+  paper's Table 2);
+- :class:`Estimator` is the contract of an estimator of the platform pose, fed an
+  :class:`EstimatorInput` every haptic tick; :func:`register_estimator` makes a class
+  selectable by name, :func:`registered_estimators` lists them (built-ins and plug-ins).
+
+Names are imported on first use, so that ``import mhi_mujoco`` stays cheap.
+"""
+
+from __future__ import annotations
+
+import importlib
+from typing import TYPE_CHECKING, Any
 
 __version__ = "0.1.0"
+
+_EXPORTS = {
+    "load_scenario": "mhi_mujoco.scenario",
+    "Scenario": "mhi_mujoco.scenario",
+    "simulate": "mhi_mujoco.engine",
+    "Trace": "mhi_mujoco.trace",
+    "summarize": "mhi_mujoco.metrics",
+    "load_experiment": "mhi_mujoco.experiment",
+    "run_experiment": "mhi_mujoco.experiment",
+    "Estimator": "mhi_mujoco.estimators",
+    "EstimatorBase": "mhi_mujoco.estimators",
+    "EstimatorContext": "mhi_mujoco.estimators",
+    "EstimatorInput": "mhi_mujoco.estimators",
+    "parse_params": "mhi_mujoco.estimators",
+    "register_estimator": "mhi_mujoco.estimators",
+    "registered_estimators": "mhi_mujoco.estimators",
+    "MhiError": "mhi_mujoco.errors",
+}
+
+__all__ = [  # noqa: RUF022 - in the order of the docstring
+    "__version__",
+    "load_scenario",
+    "Scenario",
+    "simulate",
+    "Trace",
+    "summarize",
+    "load_experiment",
+    "run_experiment",
+    "Estimator",
+    "EstimatorBase",
+    "EstimatorContext",
+    "EstimatorInput",
+    "parse_params",
+    "register_estimator",
+    "registered_estimators",
+    "MhiError",
+]
+
+if TYPE_CHECKING:
+    from mhi_mujoco.engine import simulate
+    from mhi_mujoco.errors import MhiError
+    from mhi_mujoco.estimators import (
+        Estimator,
+        EstimatorBase,
+        EstimatorContext,
+        EstimatorInput,
+        parse_params,
+        register_estimator,
+        registered_estimators,
+    )
+    from mhi_mujoco.experiment import load_experiment, run_experiment
+    from mhi_mujoco.metrics import summarize
+    from mhi_mujoco.scenario import Scenario, load_scenario
+    from mhi_mujoco.trace import Trace
+
+
+def __getattr__(name: str) -> Any:
+    module = _EXPORTS.get(name)
+    if module is None:
+        raise AttributeError(f"module 'mhi_mujoco' has no attribute {name!r}")
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(__all__)

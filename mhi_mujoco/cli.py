@@ -14,13 +14,14 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from mhi_mujoco import __version__
-from mhi_mujoco.engine import trial_gain
 from mhi_mujoco.errors import MhiError, ScenarioError
-from mhi_mujoco.estimators import ESTIMATORS
+from mhi_mujoco.estimators import builtin_estimators, registered_estimators
+from mhi_mujoco.estimators.bank import check_estimators
+from mhi_mujoco.estimators.registry import ignored_entry_points
 from mhi_mujoco.outputs import json_writer, prepare_folder, write_all
 from mhi_mujoco.recording.scene import SceneCfg
-from mhi_mujoco.runs import RECORDING_FILE, SUMMARY_FILE, format_summary, run_scenarios
-from mhi_mujoco.scenario import Scenario, load_scenario, read_toml, scenario_dirs
+from mhi_mujoco.runs import RECORDING_FILE, format_summary, run_files, run_scenarios
+from mhi_mujoco.scenario import Scenario, find_scenario, load_scenario, read_toml, scenario_dirs
 from mhi_mujoco.smoother import smoother_gain
 from mhi_mujoco.viewer import check_can_spawn, serve, spawn, viewer_executable
 
@@ -50,9 +51,11 @@ def _parser() -> argparse.ArgumentParser:
         "--estimator",
         default=None,
         metavar="NAME",
-        help="estimator between odometry and impedance controller: "
-        f"{' or '.join(ESTIMATORS)}, or a comma-separated list (raw,smoother) to run them "
-        "side by side as trials of one batch, with the same operator and seed",
+        help="estimator between odometry and impedance controller (any registered one: "
+        "the built-ins raw, smoother, interpolate, predict, smoother_predict, alpha_beta, "
+        "kalman, oracle, and installed plug-ins), a comma-separated list (raw,smoother), or "
+        "'all', to run them side by side as trials of one batch, with the same operator and "
+        "seed, and write a leaderboard",
     )
     run.add_argument("--seed", type=int, default=None, help="seed (overrides the scenario's)")
     run.add_argument("--force", action="store_true", help="replace results already in --out")
@@ -124,18 +127,22 @@ def _parser() -> argparse.ArgumentParser:
         "--json", type=Path, default=None, metavar="PATH", help="also write the report as JSON"
     )
 
-    sub.add_parser("list", help="list the bundled scenarios and experiments")
+    sub.add_parser("list", help="list the bundled scenarios, experiments and estimators")
     return parser
 
 
 def estimator_names(option: str) -> list[str]:
-    """Split ``--estimator raw,smoother`` into names, rejecting unknown and repeated ones."""
+    """Split ``--estimator raw,smoother`` (or ``all``) into names, rejecting unknown and
+    repeated ones."""
+    registered = registered_estimators()
+    if option.strip() == "all":
+        return list(registered)
     names = [name.strip() for name in option.split(",")]
     for name in names:
-        if name not in ESTIMATORS:
+        if name not in registered:
             raise ScenarioError(
-                f"--estimator {option!r}: {name!r} is not an estimator; "
-                f"choose from {', '.join(ESTIMATORS)} (comma-separated to compare)"
+                f"--estimator {option!r}: {name!r} is not an estimator; choose from "
+                f"{', '.join(registered)} (comma-separated to compare, or all)"
             )
     if len(set(names)) != len(names):
         raise ScenarioError(f"--estimator {option!r}: each estimator may appear once")
@@ -149,6 +156,13 @@ def resolve_run_scenarios(args: argparse.Namespace) -> list[Scenario]:
     if args.seed is not None:
         overrides.append(f"seed={args.seed}")
     scenario = load_scenario(args.scenario, overrides)
+    path = find_scenario(args.scenario)
+    if not read_toml(path):
+        print(
+            f"mhi-mujoco: note: {path} is empty: running the default scenario"
+            + (" with the --set/--seed overrides" if overrides else ""),
+            file=sys.stderr,
+        )
     if args.estimator is None:
         return [scenario]
     return [scenario.with_estimator(name) for name in estimator_names(args.estimator)]
@@ -156,8 +170,7 @@ def resolve_run_scenarios(args: argparse.Namespace) -> list[Scenario]:
 
 def _run(args: argparse.Namespace) -> int:
     scenarios = resolve_run_scenarios(args)
-    for scenario in scenarios:
-        trial_gain(scenario)  # an impossible K fails here, before any output is touched
+    check_estimators(scenarios)  # an impossible K fails here, before any output is touched
     scene = SceneCfg(display_rate_hz=args.display_rate)
     if args.spawn:
         check_can_spawn()
@@ -168,8 +181,9 @@ def _run(args: argparse.Namespace) -> int:
     summary = run_scenarios(scenarios, out, args.force, args.nthread, scene)
     recording = out / RECORDING_FILE
     print(format_summary(summary))
+    written = [out / name for name in run_files(len(scenarios))]
     print(
-        f"  wrote {out / SUMMARY_FILE} and {recording} in {time.perf_counter() - started:.1f} s;"
+        f"  wrote {', '.join(map(str, written))} in {time.perf_counter() - started:.1f} s;"
         f" view with: rerun {recording}"
     )
     failed = _report_failures(summary["failed_trials"], len(scenarios))
@@ -275,7 +289,34 @@ def _list(args: argparse.Namespace) -> int:
             found = True
     if not found:
         raise ScenarioError("no bundled scenarios found")
+    builtin = builtin_estimators()
+    plugins = [n for n in registered_estimators() if n not in builtin]
+    print(f"\nestimators: {', '.join(builtin)} (oracle: the true pose, a bound)")
+    print(f"plug-ins:   {', '.join(plugins) if plugins else '(none installed)'}")
+    for name, why in ignored_entry_points().items():
+        print(f"ignored:    {name} ({why})")
     return 0
+
+
+def _interrupted_message(args: argparse.Namespace) -> str:
+    """What an interruption left: nothing, or an experiment's finished chunks."""
+    if args.command == "experiment":
+        from mhi_mujoco.experiment import load_experiment
+        from mhi_mujoco.experiment_report import PARTIAL
+
+        try:
+            out = args.out or Path("out") / load_experiment(args.protocol, args.overrides).name
+        except MhiError:
+            out = None
+        partial = None if out is None else out / PARTIAL
+        if partial is not None and partial.is_dir() and any(partial.iterdir()):
+            chunks = len(list(partial.glob("chunk_*.npz")))
+            return (
+                f"mhi-mujoco: interrupted; no results were written, but {chunks} finished "
+                f"chunk(s) are kept in {partial}; continue with the same command and --resume "
+                "(or start over with --force)"
+            )
+    return "mhi-mujoco: interrupted; nothing was written"
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -293,7 +334,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"mhi-mujoco: error: {error}", file=sys.stderr)
         return 1
     except KeyboardInterrupt:
-        print("mhi-mujoco: interrupted; nothing was written", file=sys.stderr)
+        print(_interrupted_message(args), file=sys.stderr)
         return 130
 
 

@@ -1,9 +1,17 @@
 """The multirate closed loop, run for N trials at once on ``mujoco.batch.Batch``.
 
-One haptic tick (every TH) is: read the encoders, advance the estimator with the
-held odometry, compose x̂E, render the wall, command the arm, advance the operator's
-script, record, and one ``batch.step(nstep=TH/dt)``. Every TM the odometry is
-sampled and the platform controller runs. All of it is numpy over the trial axis.
+``ClosedLoop`` orchestrates components that each do one job over the trial axis. One
+haptic tick (every TH) reads as the list of their calls:
+
+    sense     encoders (x̂H), and every TM odometry (x̂M) and the platform command,
+              every wheel period the wheel velocity
+    estimate  the estimator bank: the platform pose each trial's estimator reports
+    compose   x̂E = pose ∘ (arm offset + x̂H)                     (pose.compose)
+    render    the wall's force from x̂E                          (wall.WallRenderer)
+    protect   stale-odometry fade and slew limit                 (faults.Safety)
+    command   the force in the device frame, R(−ψ̂) F; the operator's hand servos
+    record    the series asked for, the streaming metrics, the display frames
+    step      one ``batch.step(nstep=TH/dt)``
 """
 
 from __future__ import annotations
@@ -17,35 +25,23 @@ import mujoco.batch
 import numpy as np
 
 from mhi_mujoco.errors import ModelError, ScenarioError, SimulationError
-from mhi_mujoco.estimators import EstimatorBank
+from mhi_mujoco.estimators.bank import EstimatorBank, EstimatorSources
 from mhi_mujoco.failures import WARNING_COUNT, Failure, divergence_causes
-from mhi_mujoco.faults import plan_faults, stale_gain
+from mhi_mujoco.faults import FaultInjector, Safety, plan_faults
 from mhi_mujoco.metrics import StreamingMetrics
 from mhi_mujoco.model import MhiLayout, load_model, resolve_model_path
 from mhi_mujoco.operator import ScriptedOperator
 from mhi_mujoco.platform import platform_command
+from mhi_mujoco.pose import compose, rotate_cs
 from mhi_mujoco.scenario import Scenario
-from mhi_mujoco.sensors import Odometry
-from mhi_mujoco.smoother import smoother_gain
+from mhi_mujoco.sensors import Encoders, Odometry, WheelVelocity
+from mhi_mujoco.timing import integer_ratio
 from mhi_mujoco.trace import TRACE_FIELDS, Frames, Trace, display_ticks
+from mhi_mujoco.wall import WallRenderer
 
 # Fields every trial of one batch must share: they fix the model, the clock and the
 # sizes of the arrays.
 _SHARED = ("model", "duration_s", "timing", "sensing", "faults", "safety", "source_dir")
-
-
-def trial_gain(scenario: Scenario) -> float:
-    """The smoother gain K a scenario uses: its own, or equation 3's. NaN for ``raw``."""
-    if scenario.estimator.name == "raw":
-        return float("nan")
-    if scenario.estimator.gain:
-        return scenario.estimator.gain
-    return smoother_gain(
-        scenario.timing.haptic_period_s,
-        scenario.timing.platform_period_s,
-        scenario.platform.max_speed_m_per_s,
-        scenario.sensing.encoder_quantum_m,
-    )
 
 
 def _check_shared(scenarios: Sequence[Scenario]) -> None:
@@ -106,17 +102,24 @@ class ClosedLoop:
     Args:
       scenarios: one per trial, sharing model, duration, timing and sensing.
       nthread: batch threads (0: all cores).
+
+    Raises:
+      ScenarioError: trials that cannot share a batch, an unknown estimator, bad
+        estimator parameters or an impossible smoother gain.
+      EstimatorError: an estimator that does not follow the contract.
+      ModelError: a missing or incomplete model.
     """
 
     def __init__(self, scenarios: Sequence[Scenario], nthread: int = 0):
         self.scenarios = scenarios = tuple(scenarios)
         _check_shared(scenarios)
         first = scenarios[0]
-        self.timing, self.sensing = first.timing, first.sensing
+        self.timing, self.sensing = timing, sensing = first.timing, first.sensing
         self.model_path = resolve_model_path(first.model, first.source_dir)
         model = load_model(self.model_path)
         self.layout = layout = MhiLayout.of(model)
-        model.opt.timestep = self.timing.physics_timestep_s
+        model.opt.timestep = timing.physics_timestep_s
+        nsim = len(scenarios)
 
         def column(get) -> np.ndarray:  # one value per trial, (nsim,)
             return np.array([get(s) for s in scenarios], dtype=float)
@@ -124,10 +127,7 @@ class ClosedLoop:
         self.max_speed = column(lambda s: s.platform.max_speed_m_per_s)
         for k in layout.platform_actuators[:2]:
             model.actuator_ctrlrange[k] = (-self.max_speed.max(), self.max_speed.max())
-        self.gain = np.array([trial_gain(s) for s in scenarios])
-        self.estimators = EstimatorBank([s.estimator.name for s in scenarios], self.gain)
 
-        nsim = len(scenarios)
         self.batch = batch = mujoco.batch.Batch(model, nsim, nthread=nthread, persistent=True)
         arm_k = column(lambda s: s.operator.arm_stiffness_n_per_m)
         arm_b = column(lambda s: s.operator.arm_damping_n_s_per_m)
@@ -141,8 +141,13 @@ class ClosedLoop:
         # The hand follows r + (B_h / K_h) ṙ, so that K_h (r − x) + B_h (ṙ − ẋ) is rendered.
         self.feedforward_s = (arm_b / arm_k)[:, None]
 
-        self.qpos, self.ctrl = batch.bind("qpos"), batch.bind("ctrl")
+        self.qpos, self.qvel, self.ctrl = batch.bind("qpos"), batch.bind("qvel"), batch.bind("ctrl")
         self.sensordata = batch.bind("sensordata")
+        q0 = layout.platform_qpos[0]
+        self.pose_true = self.qpos[:, q0 : q0 + 3]  # a view: the simulator's platform pose
+        self.platform_ctrl = self.ctrl[:, _span(layout.platform_actuators)]
+        self.arm_ctrl = self.ctrl[:, _span(layout.arm_actuators)]
+        self.hand_ctrl = self.ctrl[:, _span(layout.hand_actuators)]
         self.start_pose = np.array([s.platform.start_pose for s in scenarios], dtype=float)
         self.normal = np.array([s.wall.normal for s in scenarios])
         self.stiffness = column(lambda s: s.wall.stiffness_n_per_m)
@@ -153,32 +158,66 @@ class ClosedLoop:
         self.max_yaw_rate = column(lambda s: s.platform.max_yaw_rate_rad_per_s)
         self.distance = column(lambda s: s.wall.distance_m)
         self.seeds = np.array([s.seed for s in scenarios])
-        self.nticks = self.timing.ticks(first.duration_s)
-        q0 = layout.platform_qpos[0]
-        self._platform_q = slice(q0, q0 + 3)
+        self.nticks = timing.ticks(first.duration_s)
+        self.wheel_ticks = integer_ratio(
+            "sensing.wheel_velocity_period_s",
+            sensing.wheel_period_s(timing),
+            "timing.haptic_period_s",
+            timing.haptic_period_s,
+        )
+
+        # The sensors (their held values are the arrays every estimator's inputs view).
+        self.encoders = Encoders(
+            self.sensordata[:, layout.ee_in_arm_base], sensing.encoder_quantum_m
+        )
+        m = timing.ticks_per_platform_tick
+        self.odometry = Odometry(sensing, self.seeds, self.start_pose, -(-self.nticks // m))
+        self.wheel = WheelVelocity(
+            sensing,
+            sensing.wheel_period_s(timing),
+            self.seeds,
+            self.start_pose,
+            -(-self.nticks // self.wheel_ticks),
+        )
+        self.estimators = EstimatorBank(
+            scenarios,
+            EstimatorSources(
+                odometry=self.odometry.held,
+                odometry_new=self.odometry.new,
+                odometry_time_s=self.odometry.time_s,
+                command=self.platform_ctrl,
+                wheel_velocity=self.wheel.value,
+                wheel_velocity_new=self.wheel.new,
+                arm=self.encoders.reading,
+                true_pose=self.pose_true,
+            ),
+        )
+        self.ground_truth = np.array([self.estimators.uses_ground_truth(k) for k in range(nsim)])
 
     def _reset(self) -> None:
-        """Initial state: platform at its start pose, arm at its workspace centre, wall placed."""
-        layout, batch = self.layout, self.batch
+        """Initial state: platform at its start pose, arm at its workspace centre, wall
+        placed, sensors, estimators and controllers at their start."""
+        layout, batch, timing = self.layout, self.batch, self.timing
         batch.reset()
-        self.qpos[:, self._platform_q] = self.start_pose
+        self.pose_true[:] = self.start_pose
         batch.forward()
         self.ee_start = self.sensordata[:, layout.ee_world].copy()
         self.wall_point = self.ee_start + self.distance[:, None] * self.normal
         batch.bind("mocap_pos")[:, layout.wall_mocap] = self.wall_point
         batch.bind("mocap_quat")[:, layout.wall_mocap] = _wall_quat(self.normal)
         self.ctrl[:] = 0.0
-        self.ctrl[:, layout.hand_actuators] = self.ee_start
+        self.hand_ctrl[:] = self.ee_start
         batch.forward()
-        m = self.timing.ticks_per_platform_tick
-        self.odometry = Odometry(self.sensing, self.seeds, self.start_pose, -(-self.nticks // m))
+        m = timing.ticks_per_platform_tick
+        # The sensors start again in place: the estimators' inputs are views of them.
+        self.odometry.reset(self.start_pose)
+        self.wheel.reset(self.start_pose)
         faults = self.scenarios[0].faults
         self.fault_plan = (
-            plan_faults(faults, self.seeds, self.nticks, m, self.timing.haptic_period_s)
+            plan_faults(faults, self.seeds, self.nticks, m, timing.haptic_period_s)
             if faults.odometry_faulty or faults.encoder_faulty
             else None
         )
-        self.estimators.reset(self.odometry.held)
         self.operator = ScriptedOperator(
             [s.operator for s in self.scenarios],
             self.normal,
@@ -186,6 +225,50 @@ class ClosedLoop:
             self.distance,
             self.stiffness,
             self.seeds,
+        )
+        self.renderer = WallRenderer(
+            self.wall_point,
+            self.normal,
+            self.stiffness,
+            self.damping,
+            self.force_limit,
+            timing.haptic_period_s,
+        )
+        safety = self.scenarios[0].safety
+        # Healthy odometry is at most TM − TH old: it can only go stale with faults.
+        self.can_go_stale = (
+            faults.odometry_faulty or timing.platform_period_s > safety.stale_odometry_s
+        )
+        self.safety = Safety(safety, len(self.scenarios), timing.haptic_period_s, self.can_go_stale)
+        # Before the first tick: the encoders read, the estimators start on the first
+        # odometry sample (the known start pose), the renderer on the x̂E they give.
+        self.encoders.read()
+        self.estimators.reset(0.0)
+        self._local = np.empty((len(self.scenarios), 3))
+        self.ee = np.empty((len(self.scenarios), 3))
+        self.renderer.reset(self._compose(self.odometry.held))
+
+    def _compose(self, pose: np.ndarray, cos_sin=None) -> np.ndarray:
+        """x̂E = pose ∘ (arm offset + x̂H), into ``self.ee``."""
+        np.add(self.encoders.reading, self.layout.arm_base_in_platform, out=self._local)
+        return compose(pose, self.layout.platform_height_m, self._local, self.ee, cos_sin)
+
+    def _sense_platform(self, tick: int, t: float, injector: FaultInjector | None) -> None:
+        """Every TM: an odometry sample (through the faults, if any) and the platform
+        command from it (the controller's loop closes on the arm and the odometry)."""
+        if injector is None:
+            held = self.odometry.sample(self.pose_true, t)
+        else:
+            held = self.odometry.sample(*injector.odometry_source(tick))
+        self.platform_ctrl[:] = platform_command(
+            self.encoders.reading,
+            self.layout.workspace_centre,
+            held[:, 2],
+            self.start_pose[:, 2],
+            self.tracking_gain,
+            self.yaw_gain,
+            self.max_speed,
+            self.max_yaw_rate,
         )
 
     def run(
@@ -204,6 +287,11 @@ class ClosedLoop:
             are None in the trace, which keeps large batches small.
           metrics: reduce the metrics while running (``Trace.metrics``), so that they
             need no recorded series.
+
+        Raises:
+          EstimatorError: an estimator broke its contract (wrong shape, NaN); nothing of
+            the run is returned.
+          SimulationError: every trial diverged.
         """
         if keep is not None:
             unknown = set(keep) - set(TRACE_FIELDS)
@@ -212,196 +300,62 @@ class ClosedLoop:
         if display_rate_hz is not None and not (0 < display_rate_hz <= 1e4):
             raise ScenarioError(f"display rate = {display_rate_hz!r} Hz: must be in (0, 10000]")
         self._reset()
-        layout, timing, nsim, nticks = self.layout, self.timing, len(self.scenarios), self.nticks
-        qpos, sensordata = self.qpos, self.sensordata
-        odometry, operator, warning = self.odometry, self.operator, self.batch.warning
-        qvel = self.batch.bind("qvel")
+        nsim, nticks = len(self.scenarios), self.nticks
+        qpos, qvel, warning = self.qpos, self.qvel, self.batch.warning
+        encoders, odometry, wheel = self.encoders, self.odometry, self.wheel
+        estimators, renderer, safety = self.estimators, self.renderer, self.safety
         self._failures: list[Failure] = []
         self._active = np.ones(nsim, dtype=bool)
         self._active_ids: np.ndarray | None = None  # None: step every trial
-        m, dt = timing.ticks_per_platform_tick, timing.haptic_period_s
+        m, dt = self.timing.ticks_per_platform_tick, self.timing.haptic_period_s
         time_s = np.arange(nticks) * dt
         odometry_update = np.arange(nticks) % m == 0
-        # Recorded time-major, (T, nsim, ...), so that each tick writes one contiguous
-        # block; the trace gets (nsim, T, ...) views of them.
-        rec = {
-            name: np.zeros((nticks, nsim, *TRACE_FIELDS[name]), dtype=np.float64)
-            for name in (TRACE_FIELDS if keep is None else keep)
-        }
-        frames = None if display_rate_hz is None else self._frame_recorder(display_rate_hz)
-        bar = _progress(nticks, self.scenarios[0].name) if progress else None
-
-        # The hot loop works in place on views and preallocated buffers: at small nsim
-        # the cost is the number of numpy calls, not their size. It computes what the pure
-        # functions (pose.compose, wall.penetration, wall.wall_force, pose.rotate_z) do,
-        # which the tests check against the trace.
-        ctrl = self.ctrl
-        platform_ctrl = ctrl[:, _span(layout.platform_actuators)]
-        arm_ctrl = ctrl[:, _span(layout.arm_actuators)]
-        hand_ctrl = ctrl[:, _span(layout.hand_actuators)]
-        ee_rel = sensordata[:, layout.ee_in_arm_base]
-        ee_world = sensordata[:, layout.ee_world]
-        pose_true = qpos[:, self._platform_q]
-        inverse_quantum = 1.0 / self.sensing.encoder_quantum_m
-        offset, height = layout.arm_base_in_platform, layout.platform_height_m
-        normal = self.normal
-        wall_offset = np.einsum("ij,ij->i", self.wall_point, normal)  # n·p_wall, (nsim,)
-        stiffness, damping, limit = self.stiffness, self.damping, self.force_limit
-        damped = bool(np.any(damping > 0))
-        arm, local, ee = np.empty((nsim, 3)), np.empty((nsim, 3)), np.empty((nsim, 3))
-        force, push, depth = np.empty((nsim, 3)), np.empty(nsim), np.empty(nsim)
-        depth_prev, tmp = np.empty(nsim), np.empty(nsim)
-
-        def estimate_ee(estimate: np.ndarray, cos: np.ndarray, sin: np.ndarray) -> None:
-            # ee = estimated pose ∘ (offset + arm): rotate by the estimated yaw, translate.
-            np.add(arm, offset, out=local)
-            np.multiply(cos, local[:, 0], out=ee[:, 0])
-            np.multiply(sin, local[:, 1], out=tmp)
-            ee[:, 0] -= tmp
-            ee[:, 0] += estimate[:, 0]
-            np.multiply(sin, local[:, 0], out=ee[:, 1])
-            np.multiply(cos, local[:, 1], out=tmp)
-            ee[:, 1] += tmp
-            ee[:, 1] += estimate[:, 1]
-            np.add(local[:, 2], height, out=ee[:, 2])
-            np.einsum("ij,ij->i", ee, normal, out=depth)
-            np.subtract(depth, wall_offset, out=depth)
-
-        np.multiply(ee_rel, inverse_quantum, out=arm)
-        np.round(arm, out=arm)
-        arm *= self.sensing.encoder_quantum_m
-        yaw = odometry.held[:, 2]
-        estimate_ee(odometry.held, np.cos(yaw), np.sin(yaw))
-        depth_prev[:] = depth
-
-        reducer = (
-            StreamingMetrics(self.scenarios, nticks, self.wall_point, normal) if metrics else None
+        wheel_update = np.arange(nticks) % self.wheel_ticks == 0
+        injector = (
+            None
+            if self.fault_plan is None
+            else FaultInjector(self.fault_plan, self.pose_true, time_s, m)
         )
-        # Faults and safety (faults.py). The stale-odometry fade is computed only when
-        # odometry can go stale; the slew limit always applies.
-        faults, safety = self.scenarios[0].faults, self.scenarios[0].safety
-        plan = self.fault_plan
-        max_step = safety.force_slew_n_per_s * dt
-        low, high = np.full(nsim, -max_step), np.full(nsim, max_step)  # the slew window
-        info_time = np.zeros(nsim)  # when the pose the held odometry reports was true
-        age, gain = np.zeros(nsim), np.ones(nsim)
-        # Healthy odometry is at most TM − TH old: it can only go stale with faults.
-        can_go_stale = faults.odometry_faulty or timing.platform_period_s > safety.stale_odometry_s
-        track_age = can_go_stale or "odometry_age" in rec
-        if plan is not None:
-            history_len = int(plan.age_ticks.max()) + 1
-            history = np.repeat(np.array(pose_true)[None], history_len, axis=0)
-            spikes, next_spike = plan.spikes, 0
-        rows = np.arange(nsim)
+        recorder = _Recorder(self, keep, display_rate_hz, metrics)
+        bar = _progress(nticks, self.scenarios[0].name) if progress else None
+        ee, age, minus_sin = self.ee, recorder.age, np.empty(nsim)
+        track_age = self.can_go_stale or "odometry_age" in recorder.rec
         warning_counts = warning[:, :, WARNING_COUNT]
+        script = _ScriptBlocks(self.operator, time_s, self.feedforward_s)
 
-        # The series whose source arrays stay the same objects from tick to tick (views
-        # and buffers updated in place) are copied through a fixed list of pairs.
-        sources = {
-            "platform_true": pose_true,
-            "odometry": odometry.held,
-            "arm_measured": arm,
-            "ee_estimate": ee,
-            "ee_true": ee_world,
-            "force": force,
-            "depth_estimate": depth,
-            "odometry_age": age,
-            "safety_gain": gain,
-            "estimate": self.estimators.output,
-        }
-        recorded = [(rec[name], source) for name, source in sources.items() if name in rec]
-        record_script = "reference" in rec or "phase" in rec
-
-        block = _OPERATOR_BLOCK_TICKS
         started = time.perf_counter()
         with _mujoco_warnings_captured():
             for i in range(nticks):
-                k = i % block
-                if k == 0:  # the open-loop script, a block of ticks at a time
-                    reference, velocity, phase = operator.references(time_s[i : i + block])
-                    hand_block = reference + self.feedforward_s[:, None] * velocity
-                np.multiply(ee_rel, inverse_quantum, out=arm)  # encoders: quantize to δH
-                np.round(arm, out=arm)
-                arm *= self.sensing.encoder_quantum_m
-                if plan is not None:
-                    history[i % history_len] = pose_true
-                    while next_spike < len(spikes) and spikes[next_spike][0] == i:
-                        arm[spikes[next_spike][1]] += spikes[next_spike][2]  # this tick only
-                        next_spike += 1
-                if odometry_update[i] and plan is not None:
-                    j = i // m
-                    source = np.maximum(i - plan.age_ticks[:, j], 0)
-                    missed = plan.dropped[:, j]
-                    held = odometry.sample(
-                        history[source % history_len, rows] + plan.slip[:, j],
-                        time_s[source],
-                        missed,
-                    )
-                    info_time = np.where(missed, info_time, time_s[source])
-                elif odometry_update[i]:
-                    held = odometry.sample(pose_true, time_s[i])
-                    info_time[:] = time_s[i]
+                # sense
+                arm = encoders.read()
+                if injector is not None:
+                    injector.remember(i)
+                    injector.spike(i, arm)
                 if odometry_update[i]:
-                    platform_ctrl[:] = platform_command(
-                        arm,
-                        layout.workspace_centre,
-                        held[:, 2],
-                        self.start_pose[:, 2],
-                        self.tracking_gain,
-                        self.yaw_gain,
-                        self.max_speed,
-                        self.max_yaw_rate,
-                    )
+                    self._sense_platform(i, time_s[i], injector)
                     self._fail(divergence_causes(qpos, qvel, warning), i, time_s[i])
                     if bar is not None and i % (100 * m) == 0:
                         bar.update(min(100 * m, nticks - bar.n))
-                estimate = self.estimators.update(odometry.held)
+                elif odometry_update[i - 1]:
+                    odometry.new[:] = False
+                if wheel_update[i]:
+                    wheel.sample(self.pose_true)
+                elif wheel_update[i - 1]:
+                    wheel.new[:] = False
+                # estimate, compose, render, protect
+                estimate = estimators.update(time_s[i])
                 cos, sin = np.cos(estimate[:, 2]), np.sin(estimate[:, 2])
-                estimate_ee(estimate, cos, sin)
-                # The wall: F = −push·n with push = Kve Δ (+ Bve Δ̇) in [0, limit] inside.
-                np.multiply(stiffness, depth, out=push)
-                if damped:
-                    np.subtract(depth, depth_prev, out=tmp)
-                    tmp *= damping / dt
-                    push += tmp
-                    push[depth <= 0.0] = 0.0
-                    depth_prev[:] = depth
-                # (ufuncs rather than np.clip: its Python wrapper costs more than the work)
-                np.minimum(push, limit, out=push)
-                np.maximum(push, 0.0, out=push)
+                self._compose(estimate, (cos, sin))
+                force = renderer.render(ee)
                 if track_age:
-                    np.subtract(time_s[i], info_time, out=age)
-                if can_go_stale:
-                    gain[:] = stale_gain(age, safety)  # in place: `gain` is recorded by identity
-                    push *= gain
-                np.minimum(push, high, out=push)  # slew limit around the last push
-                np.maximum(push, low, out=push)
-                np.subtract(push, max_step, out=low)
-                np.add(push, max_step, out=high)
-                np.multiply(push[:, None], normal, out=force)
-                np.negative(force, out=force)
-                # The device renders the force in its own frame, as it believes it is
-                # turned: R(−ψ̂) F.
-                np.multiply(cos, force[:, 0], out=arm_ctrl[:, 0])
-                np.multiply(sin, force[:, 1], out=tmp)
-                arm_ctrl[:, 0] += tmp
-                np.multiply(cos, force[:, 1], out=arm_ctrl[:, 1])
-                np.multiply(sin, force[:, 0], out=tmp)
-                arm_ctrl[:, 1] -= tmp
-                arm_ctrl[:, 2] = force[:, 2]
-                hand_ctrl[:] = hand_block[:, k]
-
-                for target, source in recorded:
-                    target[i] = source
-                if record_script:
-                    if "reference" in rec:
-                        rec["reference"][i] = reference[:, k]
-                    if "phase" in rec:
-                        rec["phase"][i] = phase[:, k]
-                if reducer is not None:
-                    reducer.update(i, ee, ee_world, pose_true, depth, push)
-                if frames is not None and frames.due(i):
-                    frames.record()
+                    np.subtract(time_s[i], odometry.time_s, out=age)
+                safety.protect(force, age)
+                # command: the device renders the force in its own frame, as it believes
+                # it is turned, R(−ψ̂) F; the hand follows the operator's script.
+                rotate_cs(force, cos, np.negative(sin, out=minus_sin), out=self.arm_ctrl)
+                self.hand_ctrl[:] = script.hand_target(i)
+                # record, step
+                recorder.record(i, script)
                 self._step(i + 1, time_s[i] + dt)
                 if np.add.reduce(warning_counts, axis=None):  # MuJoCo resets a warned
                     # simulation by itself: catch it at once
@@ -410,7 +364,11 @@ class ClosedLoop:
         wall_time = time.perf_counter() - started
         if bar is not None:
             bar.close()
+        return self._trace(recorder, time_s, odometry_update, wall_time)
 
+    def _trace(self, recorder: _Recorder, time_s, odometry_update, wall_time: float) -> Trace:
+        """The trace of a finished run (failed trials' later data blanked)."""
+        rec = recorder.rec
         for failure in self._failures:  # a failed trial's later data is not used
             for name, array in rec.items():
                 # The phase (an index) becomes -1; every other series NaN.
@@ -418,18 +376,20 @@ class ClosedLoop:
         rec = {name: array.swapaxes(0, 1) for name, array in rec.items()}
         if "ee_true" in rec:
             rec["depth_true"] = np.einsum(
-                "ntj,nj->nt", rec["ee_true"] - self.wall_point[:, None], normal
+                "ntj,nj->nt", rec["ee_true"] - self.wall_point[:, None], self.normal
             )
         if "phase" in rec:
             rec["phase"] = rec["phase"].astype(np.int8)
+        frames, reducer = recorder.frames, recorder.reducer
         return Trace(
             scenarios=self.scenarios,
             time_s=time_s,
             odometry_update=odometry_update,
-            phase_names=operator.phases,
+            phase_names=self.operator.phases,
             wall_point=self.wall_point,
-            wall_normal=normal,
-            gain=self.gain,
+            wall_normal=self.normal,
+            gain=self.estimators.gain.copy(),
+            ground_truth=self.ground_truth.copy(),
             wall_time_s=wall_time,
             model_path=self.model_path,
             frames=None if frames is None else frames.finish(),
@@ -487,6 +447,85 @@ class ClosedLoop:
             first = self._failures[0]
             raise SimulationError(first.message(self.scenarios[first.trial].name))
         self._active_ids = np.flatnonzero(self._active)
+
+
+class _ScriptBlocks:
+    """The operator's open-loop script, computed a block of ticks at a time.
+
+    Attributes:
+      reference, velocity, phase: the current block's script, (nsim, B, ...).
+    """
+
+    def __init__(self, operator: ScriptedOperator, time_s: np.ndarray, feedforward_s):
+        self._operator, self._time_s, self._feedforward = operator, time_s, feedforward_s
+        self._block = _OPERATOR_BLOCK_TICKS
+
+    def hand_target(self, tick: int) -> np.ndarray:
+        """Where the hand's servos pull at ``tick`` (computing a new block when due)."""
+        k = tick % self._block
+        if k == 0:
+            times = self._time_s[tick : tick + self._block]
+            self.reference, self.velocity, self.phase = self._operator.references(times)
+            # The hand follows r + (B_h / K_h) ṙ: see ClosedLoop.feedforward_s.
+            self._hand = self.reference + self._feedforward[:, None] * self.velocity
+        self.k = k
+        return self._hand[:, k]
+
+
+class _Recorder:
+    """What a run keeps: the per-tick series asked for, the streaming metrics and the
+    display frames.
+
+    Series are recorded time-major, (T, nsim, ...), so that each tick writes one
+    contiguous block; the trace gets (nsim, T, ...) views of them. The series whose
+    source arrays stay the same objects from tick to tick (views and buffers updated in
+    place) are copied through a fixed list of pairs.
+    """
+
+    def __init__(self, loop: ClosedLoop, keep, display_rate_hz: float | None, metrics: bool):
+        nsim, nticks = len(loop.scenarios), loop.nticks
+        names = TRACE_FIELDS if keep is None else keep
+        self.rec = {n: np.zeros((nticks, nsim, *TRACE_FIELDS[n])) for n in names}
+        self.age = np.zeros(nsim)  # the odometry's age, filled by the loop when tracked
+        self._ee, self._ee_true = loop.ee, loop.sensordata[:, loop.layout.ee_world]
+        self._pose_true, self._renderer = loop.pose_true, loop.renderer
+        sources = {
+            "platform_true": loop.pose_true,
+            "odometry": loop.odometry.held,
+            "arm_measured": loop.encoders.reading,
+            "ee_estimate": loop.ee,
+            "ee_true": self._ee_true,
+            "force": loop.renderer.force,
+            "depth_estimate": loop.renderer.depth,
+            "odometry_age": self.age,
+            "safety_gain": loop.safety.gain,
+            "estimate": loop.estimators.output,
+        }
+        self._pairs = [(self.rec[n], source) for n, source in sources.items() if n in self.rec]
+        self._script = [n for n in ("reference", "phase") if n in self.rec]
+        self.frames = None if display_rate_hz is None else loop._frame_recorder(display_rate_hz)
+        self.reducer = (
+            StreamingMetrics(loop.scenarios, nticks, loop.wall_point, loop.normal)
+            if metrics
+            else None
+        )
+        self._magnitude = np.empty(nsim)
+
+    def record(self, tick: int, script: _ScriptBlocks) -> None:
+        for target, source in self._pairs:
+            target[tick] = source
+        for name in self._script:
+            self.rec[name][tick] = getattr(script, name)[:, script.k]
+        if self.reducer is not None:
+            force = self._renderer.force  # after the safety, in place
+            np.einsum("ij,ij->i", force, force, out=self._magnitude)
+            np.sqrt(self._magnitude, out=self._magnitude)
+            self.reducer.update(
+                tick, self._ee, self._ee_true, self._pose_true, self._renderer.depth,
+                self._magnitude,
+            )  # fmt: skip
+        if self.frames is not None and self.frames.due(tick):
+            self.frames.record()
 
 
 class _FrameRecorder:

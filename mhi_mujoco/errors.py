@@ -23,3 +23,7 @@ class SimulationError(MhiError):
 
 class OutputError(MhiError):
     """An output folder or file cannot be written."""
+
+
+class EstimatorError(MhiError):
+    """An estimator is unknown, badly configured, or broke its contract while running."""

@@ -29,7 +29,7 @@ import numpy as np
 from mhi_mujoco.annoyance import AnnoyanceCfg, annoyed, felt_vibration
 from mhi_mujoco.engine import ClosedLoop
 from mhi_mujoco.errors import ScenarioError
-from mhi_mujoco.estimators import ESTIMATORS, EstimatorName
+from mhi_mujoco.estimators.registry import require_registered
 from mhi_mujoco.failures import Failure
 from mhi_mujoco.metrics import (
     HIGH_BAND_HZ,
@@ -65,7 +65,8 @@ class ProtocolCfg:
       stiffness_min_n_per_mm, stiffness_max_n_per_mm, stiffness_count: the evenly
         spaced stiffness grid [N/mm].
       trial_s: duration of one presentation [s].
-      conditions: the estimators compared.
+      conditions: the estimators compared (any registered ones; the detector is fitted
+        on ``raw`` only).
       subjects: size of the panel.
       seed: seeds the panel, the presentation orders and every trial.
       recorded_subjects: subjects whose trials go into the recording.
@@ -76,7 +77,7 @@ class ProtocolCfg:
     stiffness_max_n_per_mm: float = 1.5
     stiffness_count: int = 30
     trial_s: float = 3.0
-    conditions: tuple[EstimatorName, ...] = ("raw", "smoother")
+    conditions: tuple[str, ...] = ("raw", "smoother")
     subjects: int = 20
     seed: int = 0
     recorded_subjects: int = 2
@@ -105,11 +106,7 @@ class ProtocolCfg:
         if not self.conditions:
             raise ScenarioError("protocol.conditions = []: give at least one estimator")
         for name in self.conditions:
-            if name not in ESTIMATORS:
-                raise ScenarioError(
-                    f"protocol.conditions: {name!r} is not an estimator; "
-                    f"choose from {', '.join(ESTIMATORS)}"
-                )
+            require_registered("protocol.conditions", name)
         if len(set(self.conditions)) != len(self.conditions):
             raise ScenarioError("protocol.conditions: each estimator may appear once")
         if not 1 <= self.subjects <= 10_000:
@@ -239,25 +236,38 @@ def _run_chunk(
     progress: bool,
     measure_floor: bool,
 ) -> dict:
-    """Simulate one chunk and reduce it to its per-trial measures."""
-    loop = ClosedLoop(scenarios, nthread=nthread)
+    """Simulate one chunk and reduce it to its per-trial measures.
+
+    The batch holds the chunk's trials grouped by condition (so that each estimator
+    sees a consecutive slice of the batch, with no per-tick gathering); the measures come
+    back in the chunk's own order.
+    """
+    key = {c: i for i, c in enumerate(cfg.protocol.conditions)}
+    order = np.argsort([key[s.estimator.name] for s in scenarios], kind="stable")
+    loop = ClosedLoop([scenarios[i] for i in order], nthread=nthread)
     started = time.perf_counter()
     trace = loop.run(progress=progress, keep=("force",))
     wall = time.perf_counter() - started
     floor = loop.run_floor() if measure_floor else 0.0
-    force_n = np.linalg.norm(trace.force, axis=2)
+    inverse = np.argsort(order)
+    force_n = np.linalg.norm(trace.force, axis=2)[inverse]
+    force = trace.force[inverse]
+    failures = [
+        dataclasses.replace(f, trial=int(order[f.trial]) + start)
+        for f in sorted(trace.failures, key=lambda f: order[f.trial])
+    ]
     flat, high = vibration_rms_bands(force_n, period, (VIBRATION_BAND_HZ, HIGH_BAND_HZ))
     return {
         "felt": felt_vibration(force_n, period, cfg.annoyance),
         "rms": flat,
         "high": high,
-        "jump": force_jump_max(trace.force),
+        "jump": force_jump_max(force),
         "max": force_n.max(axis=1),
         "kept": {
             t: force_n[t - start].astype(np.float32)
             for t in keep & set(range(start, start + len(force_n)))
         },
-        "failures": [dataclasses.replace(f, trial=f.trial + start) for f in trace.failures],
+        "failures": failures,
         "wall_s": wall,
         "floor_s": floor,
     }

@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 
 from mhi_mujoco.errors import OutputError
+from mhi_mujoco.estimators.registry import get_estimator
 from mhi_mujoco.experiment import (
     PAPER_TABLE_2,
     ExperimentCfg,
@@ -49,7 +50,16 @@ def summarize_experiment(result: ExperimentResult) -> dict[str, Any]:
             "n": n,
             "per_subject": [finite_or_none(v) for v in values],
             "edge_cases": cases,
+            "oracle": bool(getattr(get_estimator(condition), "uses_ground_truth", False)),
         }
+    means = {c: d["mean"] for c, d in summary["thresholds_n_per_mm"].items()}
+    for entry in summary["thresholds_n_per_mm"].values():
+        raw_mean = means.get("raw")
+        entry["ratio_to_raw"] = (
+            finite_or_none(entry["mean"] / raw_mean)
+            if raw_mean and entry["mean"] is not None
+            else None
+        )
     conditions = list(thresholds)
     summary["ratio"] = None
     summary["paired"] = None

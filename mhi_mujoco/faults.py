@@ -168,3 +168,96 @@ def plan_faults(
                 spikes.append((int(tick), i, cfg.encoder_spike_m * direction))
     spikes.sort(key=lambda s: s[0])
     return FaultPlan(dropped, age, slip, spikes)
+
+
+class FaultInjector:
+    """Applies a :class:`FaultPlan` in the loop: delayed, dropped and slipped odometry
+    samples, and encoder spikes.
+
+    Args:
+      plan: every trial's faults.
+      pose: the true platform pose, (nsim, 3), a view that stays current.
+      time_s: every tick's instant, (T,) [s].
+      ticks_per_sample: haptic ticks per odometry sample (m).
+    """
+
+    def __init__(
+        self, plan: FaultPlan, pose: np.ndarray, time_s: np.ndarray, ticks_per_sample: int
+    ):
+        self.plan = plan
+        self._pose = pose
+        self._time_s = time_s
+        self._m = ticks_per_sample
+        self._history_len = int(plan.age_ticks.max()) + 1
+        # The true pose of the last ticks, for delayed samples: (history, nsim, 3).
+        self._history = np.repeat(np.array(pose)[None], self._history_len, axis=0)
+        self._rows = np.arange(pose.shape[0])
+        self._next_spike = 0
+
+    def remember(self, tick: int) -> None:
+        """Keep this tick's true pose (call every tick, before any sample)."""
+        self._history[tick % self._history_len] = self._pose
+
+    def spike(self, tick: int, arm: np.ndarray) -> None:
+        """Add this tick's encoder spikes to the reading ``arm`` (nsim, 3), in place."""
+        spikes = self.plan.spikes
+        while self._next_spike < len(spikes) and spikes[self._next_spike][0] == tick:
+            _, trial, offset = spikes[self._next_spike]
+            arm[trial] += offset  # this tick only: the next read overwrites it
+            self._next_spike += 1
+
+    def odometry_source(self, tick: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """What the odometry sample at ``tick`` reports: the pose (nsim, 3), when it was
+        true (nsim,) [s], and which trials miss it (nsim,) bool."""
+        j = tick // self._m
+        source = np.maximum(tick - self.plan.age_ticks[:, j], 0)
+        pose = self._history[source % self._history_len, self._rows] + self.plan.slip[:, j]
+        return pose, self._time_s[source], self.plan.dropped[:, j]
+
+
+class Safety:
+    """The controller's protection of the hand, on the rendered force (see the module doc):
+    the stale-odometry fade, then the slew limit around the last force sent.
+
+    The slew limit bounds the change of the force vector, |F(i) − F(i−1)| ≤ slew·TH.
+
+    Args:
+      cfg: the safety configuration.
+      nsim: trials.
+      haptic_period_s: TH [s].
+      can_go_stale: whether the odometry can ever be older than ``stale_odometry_s``
+        (without faults, and with TM below it, the fade never acts and is skipped).
+
+    Attributes:
+      gain: the last stale-odometry fade, 1 when fresh, (nsim,); the same array always.
+    """
+
+    def __init__(self, cfg: SafetyCfg, nsim: int, haptic_period_s: float, can_go_stale: bool):
+        self.cfg = cfg
+        self.max_step = cfg.force_slew_n_per_s * haptic_period_s
+        self.can_go_stale = can_go_stale
+        self.gain = np.ones(nsim)
+        self._last = np.zeros((nsim, 3))
+        self._change = np.empty((nsim, 3))
+        self._size = np.empty(nsim)
+
+    def reset(self) -> None:
+        self.gain[:] = 1.0
+        self._last[:] = 0.0
+
+    def protect(self, force: np.ndarray, odometry_age_s: np.ndarray) -> np.ndarray:
+        """Apply the fade and the slew limit to ``force`` (nsim, 3) [N], in place."""
+        if self.can_go_stale:
+            self.gain[:] = stale_gain(odometry_age_s, self.cfg)  # in place: recorded by identity
+            force *= self.gain[:, None]
+        change, size = self._change, self._size
+        np.subtract(force, self._last, out=change)
+        np.einsum("ij,ij->i", change, change, out=size)
+        if np.maximum.reduce(size) > self.max_step * self.max_step:
+            np.sqrt(size, out=size)
+            np.maximum(size, self.max_step, out=size)
+            np.divide(self.max_step, size, out=size)  # ≤ 1: the scale of each change
+            change *= size[:, None]
+            np.add(self._last, change, out=force)
+        self._last[:] = force
+        return force

@@ -4,7 +4,7 @@ Every TM the platform is commanded a velocity that carries the device base towar
 the end-effector (the paper's tracking idea: xH, the end-effector in the device
 frame, is the platform's tracking error), limited to VM:
 
-    v = sat_VM( k · R(ψ̂) (x̂H − c) ),   ψ̇ = −kψ (ψ̂ − ψ0),
+    v = sat_VM( k · R(ψ̂) (x̂H − c) ),   ψ̇ = −kψ wrap(ψ̂ − ψ0),
 
 with c the workspace centre and ψ̂ the odometry heading.
 """
@@ -15,7 +15,7 @@ import dataclasses
 
 import numpy as np
 
-from mhi_mujoco.pose import rotate_z
+from mhi_mujoco.pose import rotate_z, wrap_angle
 from mhi_mujoco.validation import require_positive, require_range
 
 
@@ -78,5 +78,7 @@ def platform_command(
     """
     offset_world = rotate_z(arm_position - workspace_centre, yaw_estimate)
     velocity = limit_speed(tracking_gain[:, None] * offset_world[:, :2], max_speed)
-    yaw_rate = np.clip(-yaw_gain * (yaw_estimate - yaw_reference), -max_yaw_rate, max_yaw_rate)
+    # The heading error the short way round: odometry may report the heading wrapped.
+    yaw_error = wrap_angle(yaw_estimate - yaw_reference)
+    yaw_rate = np.clip(-yaw_gain * yaw_error, -max_yaw_rate, max_yaw_rate)
     return np.column_stack([velocity, yaw_rate])

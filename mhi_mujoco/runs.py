@@ -1,7 +1,9 @@
 """A run of one scenario (or of several estimators side by side): its summary and files.
 
 ``run_scenarios`` simulates the trials as one batch and writes ``summary.json`` and
-``run.rrd`` together, all or none; ``format_summary`` is what the console shows.
+``run.rrd`` together, all or none; with several estimators also the leaderboard
+(``leaderboard.json``, ``leaderboard.csv``) and its Pareto figure (``pareto.png``).
+``format_summary`` is what the console shows.
 """
 
 from __future__ import annotations
@@ -24,6 +26,12 @@ from mhi_mujoco.scenario import Scenario
 from mhi_mujoco.trace import Trace
 
 SUMMARY_FILE, RECORDING_FILE = "summary.json", "run.rrd"
+LEADERBOARD_FILES = ("leaderboard.json", "leaderboard.csv", "pareto.png")
+
+
+def run_files(ntrials: int) -> tuple[str, ...]:
+    """The files a run of ``ntrials`` estimators writes."""
+    return (SUMMARY_FILE, RECORDING_FILE, *(LEADERBOARD_FILES if ntrials > 1 else ()))
 
 
 def run_summary(trace: Trace) -> dict[str, Any]:
@@ -37,6 +45,7 @@ def run_summary(trace: Trace) -> dict[str, Any]:
         {
             "estimator": s.estimator.name,
             "gain_K": None if np.isnan(trace.gain[k]) else float(trace.gain[k]),
+            "oracle": bool(trace.ground_truth[k]),
             "metrics": metrics[k],
         }
         for k, s in enumerate(trace.scenarios)
@@ -96,8 +105,28 @@ def format_comparison(summary: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
+def format_leaderboard_summary(summary: dict[str, Any]) -> str:
+    """The leaderboard of a run with several estimators, one line per estimator."""
+    from mhi_mujoco.leaderboard import format_leaderboard
+
+    first = summary["trials"][0]["metrics"]
+    return "\n".join(
+        [
+            f"{summary['scenario']}: {len(summary['trials'])} estimators, seed {summary['seed']}, "
+            f"{summary['duration_s']:.2f} s simulated at {summary['realtime_factor']:.1f}x real "
+            "time (one batch, the same operator)",
+            format_leaderboard(summary["leaderboard"]),
+            f"  bound VM·TM {_fmt(first['estimate_error_bound_m'], 1e3)} mm "
+            f"(+ quantization {_fmt(first['estimate_error_quantization_m'], 1e3)} mm); "
+            "felt vibration: the Table-2 experiment's Pacinian-weighted detector",
+        ]
+    )
+
+
 def format_summary(summary: dict[str, Any]) -> str:
     """A short, readable rendering of a run's summary."""
+    if "leaderboard" in summary:
+        return format_leaderboard_summary(summary)
     if len(summary["trials"]) > 1:
         return format_comparison(summary)
     m = summary["metrics"]
@@ -121,6 +150,24 @@ def format_summary(summary: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
+def leaderboard(trace: Trace, summary: dict[str, Any]) -> dict[str, Any]:
+    """The contents of ``leaderboard.json``: one row per estimator."""
+    from mhi_mujoco.annoyance import AnnoyanceCfg
+    from mhi_mujoco.leaderboard import leaderboard_rows, pareto_front
+
+    rows = leaderboard_rows(trace, [t["metrics"] for t in summary["trials"]], AnnoyanceCfg())
+    return {
+        "scenario": summary["scenario"],
+        "seed": summary["seed"],
+        "duration_s": summary["duration_s"],
+        "felt_vibration_detector": "annoyance.felt_vibration with the default AnnoyanceCfg "
+        "(the Table-2 experiment's detector)",
+        "pareto_front": [rows[i]["estimator"] for i in pareto_front(rows)],
+        "estimators": rows,
+        "versions": summary["versions"],
+    }
+
+
 def run_scenarios(
     scenarios: Sequence[Scenario],
     out: Path,
@@ -128,7 +175,8 @@ def run_scenarios(
     nthread: int = 0,
     scene: SceneCfg | None = None,
 ) -> dict[str, Any]:
-    """Simulate the trials as one batch; write ``summary.json`` and ``run.rrd`` into ``out``.
+    """Simulate the trials as one batch; write ``summary.json`` and ``run.rrd`` into
+    ``out`` (and the leaderboard files for several estimators), all or none.
 
     Args:
       scenarios: one per trial (one for a plain run, one per estimator to compare).
@@ -138,7 +186,7 @@ def run_scenarios(
       scene: how the recording's 3D scene is drawn.
     """
     scene = scene or SceneCfg()
-    created = prepare_folder(out, (SUMMARY_FILE, RECORDING_FILE), force)
+    created = prepare_folder(out, run_files(len(scenarios)), force)
     try:
         trace = simulate(
             scenarios,
@@ -147,12 +195,25 @@ def run_scenarios(
             display_rate_hz=scene.display_rate_hz,
         )
         summary = run_summary(trace)
-        write_all(
-            {
-                out / RECORDING_FILE: lambda path: write_recording(trace, path, scene=scene),
-                out / SUMMARY_FILE: json_writer(summary),
+        writers = {
+            out / RECORDING_FILE: lambda path: write_recording(trace, path, scene=scene),
+            out / SUMMARY_FILE: json_writer(summary),
+        }
+        if len(scenarios) > 1:
+            from mhi_mujoco.figures import pareto_figure
+            from mhi_mujoco.leaderboard import leaderboard_csv
+
+            board = leaderboard(trace, summary)
+            rows = board["estimators"]
+            title = f"{summary['scenario']}, seed {summary['seed']}: every estimator, one batch"
+            csv_text = leaderboard_csv(rows)
+            writers |= {
+                out / "leaderboard.json": json_writer(board),
+                out / "leaderboard.csv": lambda path: path.write_text(csv_text, encoding="utf-8"),
+                out / "pareto.png": lambda path: pareto_figure(rows, path, title),
             }
-        )
+            summary = {**summary, "leaderboard": rows}
+        write_all(writers)
     except BaseException:
         if created and not any(out.iterdir()):
             out.rmdir()

@@ -10,14 +10,15 @@ they are checked the same way.
 from __future__ import annotations
 
 import dataclasses
-import math
 import re
 import tomllib
-import types
 import typing
 from pathlib import Path
-from typing import Any, Literal, get_args, get_origin
+from typing import Any
 
+import tomli_w
+
+from mhi_mujoco.config import build_config, unknown_key
 from mhi_mujoco.errors import ScenarioError
 from mhi_mujoco.estimators import EstimatorCfg
 from mhi_mujoco.faults import FaultsCfg, SafetyCfg
@@ -25,7 +26,7 @@ from mhi_mujoco.model import DEFAULT_MODEL
 from mhi_mujoco.operator import OperatorCfg
 from mhi_mujoco.platform import PlatformCfg
 from mhi_mujoco.sensors import SensingCfg
-from mhi_mujoco.timing import TimingCfg
+from mhi_mujoco.timing import TimingCfg, integer_ratio
 from mhi_mujoco.validation import require_range
 from mhi_mujoco.wall import WallCfg
 
@@ -81,6 +82,13 @@ class Scenario:
         require_range("duration_s", self.duration_s, 1e-6, MAX_DURATION_S)
         if not 0 <= self.seed < 2**63:
             raise ScenarioError(f"seed = {self.seed!r}: must be an integer in [0, 2**63)")
+        if self.sensing.wheel_velocity_period_s:
+            integer_ratio(
+                "sensing.wheel_velocity_period_s",
+                self.sensing.wheel_velocity_period_s,
+                "timing.haptic_period_s",
+                self.timing.haptic_period_s,
+            )
 
     def with_estimator(self, name: str) -> Scenario:
         """The same scenario with another estimator (its gain setting kept)."""
@@ -88,8 +96,15 @@ class Scenario:
 
     def to_dict(self) -> dict[str, Any]:
         """The scenario as plain data (TOML/JSON-ready), without ``source_dir``."""
-        data = dataclasses.asdict(self)
-        data.pop("source_dir")
+        data = {
+            f.name: getattr(self, f.name)
+            for f in dataclasses.fields(self)
+            if f.name != "source_dir"
+        }
+        data = {
+            k: dataclasses.asdict(v) if dataclasses.is_dataclass(v) else v for k, v in data.items()
+        }
+        data["estimator"] = self.estimator.to_data()
         return _plain(data)
 
     def to_toml(self) -> str:
@@ -106,22 +121,8 @@ def _plain(value: Any) -> Any:
 
 
 def dump_toml(data: dict[str, Any]) -> str:
-    """Write a two-level dict (scalars, lists, one level of tables) as TOML."""
-
-    def scalar(v: Any) -> str:
-        if isinstance(v, bool):
-            return "true" if v else "false"
-        if isinstance(v, str):
-            return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
-        if isinstance(v, list):
-            return "[" + ", ".join(scalar(x) for x in v) + "]"
-        return repr(v)
-
-    lines = [f"{k} = {scalar(v)}" for k, v in data.items() if not isinstance(v, dict)]
-    for key, table in data.items():
-        if isinstance(table, dict):
-            lines += ["", f"[{key}]"] + [f"{k} = {scalar(v)}" for k, v in table.items()]
-    return "\n".join(lines) + "\n"
+    """Write plain data (scalars, lists, nested tables) as a TOML document (``tomli-w``)."""
+    return tomli_w.dumps(data)
 
 
 def scenario_dirs() -> tuple[Path, ...]:
@@ -167,17 +168,6 @@ def load_scenario(name_or_path: str, overrides: typing.Sequence[str] = ()) -> Sc
     return scenario_from_dict(data, source_dir=path.resolve().parent)
 
 
-def build_config(cls: type, data: dict[str, Any], prefix: str = "") -> Any:
-    """Validate plain data into the configuration dataclass ``cls`` (keys, types, ranges).
-
-    Args:
-      cls: a frozen configuration dataclass.
-      data: parsed TOML.
-      prefix: dotted path of ``data`` in its file, for messages (``"protocol."``).
-    """
-    return _build(cls, data, prefix)
-
-
 def read_toml(path: Path, overrides: typing.Sequence[str] = ()) -> dict[str, Any]:
     """Parse a TOML file and apply ``--set`` overrides, with one-line errors."""
     try:
@@ -194,8 +184,8 @@ def read_toml(path: Path, overrides: typing.Sequence[str] = ()) -> dict[str, Any
 def scenario_from_dict(data: dict[str, Any], source_dir: Path | None = None) -> Scenario:
     """Validate plain data (as parsed from TOML) into a :class:`Scenario`."""
     if "source_dir" in data:
-        raise ScenarioError(_unknown_key("", "source_dir", Scenario))
-    scenario = _build(Scenario, data, "")
+        raise ScenarioError(unknown_key("", "source_dir", Scenario))
+    scenario = build_config(Scenario, data, "")
     return dataclasses.replace(scenario, source_dir=source_dir)
 
 
@@ -226,73 +216,3 @@ def apply_override(data: dict[str, Any], override: str) -> None:
             )
         node = child
     node[keys[-1]] = value
-
-
-def _unknown_key(prefix: str, key: str, cls: type) -> str:
-    valid = ", ".join(f.name for f in dataclasses.fields(cls) if f.name != "source_dir")
-    where = f"[{prefix.rstrip('.')}]" if prefix else "the top level"
-    return f"unknown key '{prefix}{key}' in {where}; valid keys: {valid}"
-
-
-def _build(cls: type, data: Any, prefix: str) -> Any:
-    if not isinstance(data, dict):
-        raise ScenarioError(f"{prefix.rstrip('.') or 'scenario'} = {data!r}: must be a table")
-    hints = typing.get_type_hints(cls)
-    names = {f.name for f in dataclasses.fields(cls)}
-    kwargs = {}
-    for key, value in data.items():
-        if key not in names or key == "source_dir":
-            raise ScenarioError(_unknown_key(prefix, key, cls))
-        kwargs[key] = _convert(hints[key], value, f"{prefix}{key}")
-    return cls(**kwargs)
-
-
-def _type_name(hint: Any) -> str:
-    origin = get_origin(hint)
-    if origin is Literal:
-        return "one of " + ", ".join(map(str, get_args(hint)))
-    if origin is tuple:
-        return "a list"
-    return {float: "a number", int: "an integer", str: "a string"}.get(hint, str(hint))
-
-
-def _convert(hint: Any, value: Any, field: str) -> Any:
-    origin = get_origin(hint)
-    if dataclasses.is_dataclass(hint):
-        return _build(hint, value, field + ".")
-    if origin in (typing.Union, types.UnionType):
-        options = [a for a in get_args(hint) if a is not type(None)]
-        return _convert(options[0], value, field)
-    if origin is Literal:
-        if value not in get_args(hint):
-            raise ScenarioError(f"{field} = {value!r}: must be {_type_name(hint)}")
-        return value
-    if origin is tuple:
-        args = get_args(hint)
-        if not isinstance(value, list):
-            raise ScenarioError(f"{field} = {value!r}: must be a list")
-        if len(args) == 2 and args[1] is Ellipsis:
-            return tuple(_convert(args[0], v, f"{field}[{i}]") for i, v in enumerate(value))
-        if len(value) != len(args):
-            raise ScenarioError(f"{field} = {value!r}: must be a list of {len(args)} values")
-        pairs = enumerate(zip(args, value, strict=True))
-        return tuple(_convert(a, v, f"{field}[{i}]") for i, (a, v) in pairs)
-    if hint is float:
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise ScenarioError(f"{field} = {value!r}: must be a number")
-        try:
-            value = float(value)
-        except OverflowError:
-            raise ScenarioError(f"{field} = {value!r}: too large") from None
-        if not math.isfinite(value):
-            raise ScenarioError(f"{field} = {value!r}: must be a finite number")
-        return value
-    if hint is int:
-        if isinstance(value, bool) or not isinstance(value, int):
-            raise ScenarioError(f"{field} = {value!r}: must be an integer")
-        return value
-    if hint is str:
-        if not isinstance(value, str):
-            raise ScenarioError(f"{field} = {value!r}: must be a string")
-        return value
-    raise ScenarioError(f"{field}: unsupported type {hint}")  # pragma: no cover

@@ -11,6 +11,7 @@ import dataclasses
 
 import numpy as np
 
+from mhi_mujoco.pose import wrap_angle
 from mhi_mujoco.validation import require_positive, require_range
 
 
@@ -29,6 +30,20 @@ class SensingCfg:
       odometry_yaw_noise_rad: same for the heading [rad].
       odometry_drift_m_per_s: speed of a slow odometry drift in a per-trial random
         horizontal direction [m/s] (0: none).
+      odometry_yaw_wrap: report the heading wrapped to (−π, π], as robots do.
+      wheel_velocity_period_s: period of the wheel-velocity sensor [s]; 0 (the
+        default) means the odometry's TM. A multiple of TH.
+      wheel_encoder_quantum_m: platform travel per wheel-encoder count [m]. The sensor
+        reports the counts accumulated over its period, so its velocity quantum is this
+        divided by the period. Default 0.01 mm: a 2,000-line encoder read in quadrature
+        (8,000 counts per turn) on a 100 mm wheel behind a 4:1 gearbox moves the platform
+        0.0098 mm per count, typical of research platforms' drive encoders; at TM = 10 ms
+        it resolves 1 mm/s. It is much finer than δM because odometry is reported in
+        coarse units while the drive counts every encoder edge.
+      wheel_encoder_yaw_quantum_rad: heading change per count [rad]; default 3e-5 rad,
+        the travel quantum over a 0.33 m wheel lever.
+      wheel_velocity_noise_m_per_s, wheel_yaw_rate_noise_rad_per_s: white noise on each
+        sample [m/s], [rad/s] (0: none).
     """
 
     encoder_quantum_m: float = 1e-5
@@ -37,6 +52,12 @@ class SensingCfg:
     odometry_noise_m: float = 0.0
     odometry_yaw_noise_rad: float = 0.0
     odometry_drift_m_per_s: float = 0.0
+    odometry_yaw_wrap: bool = True
+    wheel_velocity_period_s: float = 0.0
+    wheel_encoder_quantum_m: float = 1e-5
+    wheel_encoder_yaw_quantum_rad: float = 3e-5
+    wheel_velocity_noise_m_per_s: float = 0.0
+    wheel_yaw_rate_noise_rad_per_s: float = 0.0
 
     def __post_init__(self) -> None:
         require_positive("sensing.encoder_quantum_m", self.encoder_quantum_m)
@@ -48,11 +69,55 @@ class SensingCfg:
         require_range("sensing.odometry_noise_m", self.odometry_noise_m, 0.0, 0.1)
         require_range("sensing.odometry_yaw_noise_rad", self.odometry_yaw_noise_rad, 0.0, 0.5)
         require_range("sensing.odometry_drift_m_per_s", self.odometry_drift_m_per_s, 0.0, 1.0)
+        require_range("sensing.wheel_velocity_period_s", self.wheel_velocity_period_s, 0.0, 1.0)
+        require_range("sensing.wheel_encoder_quantum_m", self.wheel_encoder_quantum_m, 1e-12, 0.01)
+        require_range(
+            "sensing.wheel_encoder_yaw_quantum_rad", self.wheel_encoder_yaw_quantum_rad, 1e-12, 0.1
+        )
+        require_range(
+            "sensing.wheel_velocity_noise_m_per_s", self.wheel_velocity_noise_m_per_s, 0.0, 1.0
+        )
+        require_range(
+            "sensing.wheel_yaw_rate_noise_rad_per_s", self.wheel_yaw_rate_noise_rad_per_s, 0.0, 1.0
+        )
+
+    def wheel_period_s(self, timing) -> float:
+        """The wheel-velocity sensor's period [s]: its own, or TM."""
+        return self.wheel_velocity_period_s or timing.platform_period_s
 
 
-def quantize(value: np.ndarray, quantum: np.ndarray | float) -> np.ndarray:
-    """Round to the nearest multiple of ``quantum`` (mid-tread quantizer, error ≤ q/2)."""
-    return np.round(value / quantum) * quantum
+def quantize(
+    value: np.ndarray, quantum: np.ndarray | float, out: np.ndarray | None = None
+) -> np.ndarray:
+    """Round to the nearest multiple of ``quantum`` (mid-tread quantizer, error ≤ q/2).
+
+    Args:
+      value: any shape.
+      quantum: broadcastable against ``value``.
+      out: optional buffer (may be ``value`` itself).
+    """
+    out = np.divide(value, quantum, out=out)
+    np.round(out, out=out)
+    return np.multiply(out, quantum, out=out)
+
+
+class Encoders:
+    """The arm's encoders: the end-effector in the device frame, quantized to δH every TH.
+
+    Args:
+      source: the simulator's arm-relative end-effector position, (nsim, 3) [m], a view
+        that stays current.
+      quantum_m: δH [m].
+    """
+
+    def __init__(self, source: np.ndarray, quantum_m: float):
+        self.source = source
+        self.quantum = quantum_m
+        self.reading = np.empty(source.shape)  # x̂H, (nsim, 3) [m], the same object always
+
+    def read(self) -> np.ndarray:
+        """Sample now; return x̂H (``reading``)."""
+        return quantize(self.source, self.quantum, out=self.reading)
 
 
 class SampleHold:
@@ -78,6 +143,11 @@ class Odometry:
         trial's odometry does not depend on which other trials share its batch.
       pose: initial true pose, (nsim, 3); odometry starts from it.
       nsamples: number of samples the run will take (noise is drawn up front).
+
+    Attributes:
+      held: the odometry the haptic loop sees, (nsim, 3); the same array always.
+      new: whether the last call to ``sample`` brought a new value, per trial, (nsim,).
+      time_s: when the pose the held sample reports was true, (nsim,) [s].
     """
 
     def __init__(self, cfg: SensingCfg, seeds: np.ndarray, pose: np.ndarray, nsamples: int):
@@ -99,12 +169,28 @@ class Odometry:
         self._drift = np.zeros((len(seeds), 3))
         self._drift[:, 0] = cfg.odometry_drift_m_per_s * np.cos(angle)
         self._drift[:, 1] = cfg.odometry_drift_m_per_s * np.sin(angle)
-        self._hold = SampleHold(quantize(pose, self.quantum))
+        self._hold = SampleHold(self._report(pose))
+        self.new = np.ones(len(seeds), dtype=bool)
+        self.time_s = np.zeros(len(seeds))
 
     @property
     def held(self) -> np.ndarray:
         """The odometry the haptic loop sees, (nsim, 3)."""
         return self._hold.value
+
+    def reset(self, pose: np.ndarray) -> None:
+        """Start again from the true pose ``pose`` (nsim, 3), with the same noise draws;
+        every array keeps its identity."""
+        self._count = 0
+        self._hold.reset(self._report(pose))
+        self.new[:] = True
+        self.time_s[:] = 0.0
+
+    def _report(self, measured: np.ndarray) -> np.ndarray:
+        value = quantize(measured, self.quantum)
+        if self.cfg.odometry_yaw_wrap:
+            wrap_angle(value[:, 2], out=value[:, 2])
+        return value
 
     def sample(
         self, pose: np.ndarray, time_s: float | np.ndarray, missed: np.ndarray | None = None
@@ -120,7 +206,79 @@ class Odometry:
         if self._noise is not None:
             measured = measured + self._noise[:, self._count % self._noise.shape[1]]
         self._count += 1
-        value = quantize(measured, self.quantum)
-        if missed is not None:
+        value = self._report(measured)
+        if missed is None:
+            self.new[:] = True
+            self.time_s[:] = time_s
+        else:
             value = np.where(missed[:, None], self._hold.value, value)
+            np.logical_not(missed, out=self.new)
+            self.time_s[:] = np.where(missed, self.time_s, time_s)
         return self._hold.sample(value)
+
+
+class WheelVelocity:
+    """The platform's velocity as its wheel encoders measure it: the counts accumulated
+    over each period, times the travel per count, over the period; held in between.
+
+    The counts are those of the platform's true travel (x, y and heading, world frame),
+    so the error is the quantization of the count (the velocity quantum is the travel
+    per count over the period), plus optional white noise; drift and wheel-slip faults
+    corrupt the integrated odometry only.
+
+    Args:
+      cfg: the sensing configuration (``wheel_*`` fields).
+      period_s: the sensor's period [s].
+      seeds: one per trial, (nsim,).
+      pose: the true pose at the start, (nsim, 3).
+      nsamples: samples the run will take (noise is drawn up front).
+
+    Attributes:
+      value: the held velocity (vx, vy, yaw rate), (nsim, 3) [m/s, m/s, rad/s].
+      new: whether the last tick brought a sample, (nsim,).
+    """
+
+    def __init__(
+        self, cfg: SensingCfg, period_s: float, seeds: np.ndarray, pose: np.ndarray, nsamples: int
+    ):
+        self.quantum = np.array(
+            [
+                cfg.wheel_encoder_quantum_m,
+                cfg.wheel_encoder_quantum_m,
+                cfg.wheel_encoder_yaw_quantum_rad,
+            ]
+        )
+        self.period_s = period_s
+        self._counts = np.round(np.asarray(pose, dtype=float) / self.quantum)
+        self.value = np.zeros((len(seeds), 3))
+        self.new = np.zeros(len(seeds), dtype=bool)
+        std = np.array(
+            [
+                cfg.wheel_velocity_noise_m_per_s,
+                cfg.wheel_velocity_noise_m_per_s,
+                cfg.wheel_yaw_rate_noise_rad_per_s,
+            ]
+        )
+        self._noise = None
+        if std.any():
+            rngs = [np.random.default_rng([int(s), 3]) for s in seeds]
+            self._noise = np.stack([rng.standard_normal((nsamples, 3)) for rng in rngs]) * std
+        self._count = 0
+
+    def reset(self, pose: np.ndarray) -> None:
+        """Start again at the true pose ``pose`` (nsim, 3), at rest; arrays keep their identity."""
+        self._counts = np.round(np.asarray(pose, dtype=float) / self.quantum)
+        self.value[:] = 0.0
+        self.new[:] = False
+        self._count = 0
+
+    def sample(self, pose: np.ndarray) -> np.ndarray:
+        """A new sample from the true pose now, (nsim, 3); returns ``value``."""
+        counts = np.round(pose / self.quantum)
+        np.multiply(counts - self._counts, self.quantum / self.period_s, out=self.value)
+        self._counts = counts
+        if self._noise is not None:
+            self.value += self._noise[:, self._count % self._noise.shape[1]]
+        self._count += 1
+        self.new[:] = True
+        return self.value

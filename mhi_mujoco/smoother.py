@@ -18,6 +18,7 @@ import math
 import numpy as np
 
 from mhi_mujoco.errors import ScenarioError
+from mhi_mujoco.pose import wrap_angle
 
 
 def smoother_gain(
@@ -74,18 +75,36 @@ def validate_gain(gain: float, field: str = "estimator.gain") -> float:
     return gain
 
 
-def smoother_step(y: np.ndarray, odometry: np.ndarray, gain: np.ndarray | float) -> np.ndarray:
+def smoother_step(
+    y: np.ndarray,
+    odometry: np.ndarray,
+    gain: np.ndarray | float,
+    out: np.ndarray | None = None,
+    *,
+    heading_axis: int | None = None,
+) -> np.ndarray:
     """One step of equation 2: ``y + K (odometry − y)``.
 
     Args:
       y: yM(i), (..., d).
       odometry: x̂M(i), the held odometry, same shape.
       gain: K, a scalar or broadcastable against ``y`` (per trial: (nsim, 1)).
+      out: optional buffer for the result (``y`` itself for an in-place step).
+      heading_axis: the component that is a heading (2 for a pose (x, y, yaw)): its
+        innovation is wrapped to (−π, π] before the gain, ``y += K·wrap(ψ̂ − y)``, and the
+        result too, so that a heading reported near ±π is smoothed the short way round.
 
     Returns:
       yM(i + 1).
     """
-    return y + gain * (odometry - y)
+    innovation = np.subtract(odometry, y)
+    if heading_axis is not None:
+        wrap_angle(innovation[..., heading_axis], out=innovation[..., heading_axis])
+    innovation *= gain
+    out = np.add(y, innovation, out=out)
+    if heading_axis is not None:
+        wrap_angle(out[..., heading_axis], out=out[..., heading_axis])
+    return out
 
 
 class Smoother:
@@ -108,5 +127,4 @@ class Smoother:
         if self._y is None:
             raise RuntimeError("Smoother.update called before reset")
         # In place: this runs every haptic tick.
-        self._y += self.gain * (odometry - self._y)
-        return self._y
+        return smoother_step(self._y, odometry, self.gain, out=self._y, heading_axis=2)

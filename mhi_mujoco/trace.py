@@ -84,7 +84,9 @@ class Trace:
       phase_names: the operator's phases, then ``done``.
       wall_point: a point of each trial's wall surface, (n, 3).
       wall_normal: each wall's inward normal, (n, 3).
-      gain: the smoother gain K each trial used (NaN for ``raw``), (n,).
+      gain: the smoother gain K each trial used (NaN where none applies), (n,).
+      ground_truth: whether each trial's estimator read the true pose (``oracle``: an
+        unreachable bound, not an estimator), (n,) bool.
       wall_time_s: wall-clock time of the simulation loop [s].
       model_path: the MJCF file the batch ran.
       frames: body poses at the display rate, or None when not asked for.
@@ -100,6 +102,7 @@ class Trace:
     wall_point: np.ndarray
     wall_normal: np.ndarray
     gain: np.ndarray
+    ground_truth: np.ndarray
     wall_time_s: float
     model_path: Path
     platform_true: np.ndarray | None = None

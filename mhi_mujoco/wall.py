@@ -66,18 +66,57 @@ class WallCfg:
         return np.array([np.cos(a), np.sin(a), 0.0])
 
 
-def penetration(position: np.ndarray, wall_point: np.ndarray, normal: np.ndarray) -> np.ndarray:
-    """Δ = n·(x − p_wall) [m], positive inside the wall.
+def penetration(
+    position: np.ndarray,
+    wall_point: np.ndarray,
+    normal: np.ndarray,
+    out: np.ndarray | None = None,
+    wall_offset: np.ndarray | None = None,
+) -> np.ndarray:
+    """Δ = n·(x − p_wall) = n·x − n·p_wall [m], positive inside the wall.
 
     Args:
       position: (n, 3) [m].
       wall_point: a point of the wall surface, (n, 3) [m].
       normal: inward unit normal, (n, 3).
+      out: optional (n,) buffer for Δ.
+      wall_offset: n·p_wall, (n,), when already computed.
 
     Returns:
       (n,) penetration [m].
     """
-    return np.einsum("ij,ij->i", position - wall_point, normal)
+    if wall_offset is None:
+        wall_offset = np.einsum("ij,ij->i", wall_point, normal)
+    depth = np.einsum("ij,ij->i", position, normal, out=out)
+    return np.subtract(depth, wall_offset, out=depth)
+
+
+def wall_push(
+    depth_m: np.ndarray,
+    depth_rate_m_per_s: np.ndarray | None,
+    stiffness_n_per_m: np.ndarray,
+    damping_n_s_per_m: np.ndarray | None,
+    force_limit_n: np.ndarray,
+    out: np.ndarray | None = None,
+) -> np.ndarray:
+    """The wall's push |F| = Kve Δ + Bve Δ̇ while Δ > 0, in [0, limit], (n,) [N].
+
+    Args:
+      depth_m: Δ, (n,) [m].
+      depth_rate_m_per_s: Δ̇, (n,) [m/s]; None for an undamped wall.
+      stiffness_n_per_m: Kve, (n,) [N/m].
+      damping_n_s_per_m: Bve, (n,) [N·s/m]; None for an undamped wall.
+      force_limit_n: device limit, (n,) [N].
+      out: optional (n,) buffer.
+    """
+    push = np.multiply(stiffness_n_per_m, depth_m, out=out)
+    if damping_n_s_per_m is not None and depth_rate_m_per_s is not None:
+        push += damping_n_s_per_m * depth_rate_m_per_s
+        push[depth_m <= 0.0] = 0.0  # outside the wall nothing, however fast it is left
+    # A wall pushes and never pulls; the device saturates. (ufuncs rather than np.clip:
+    # its Python wrapper costs more than the work at small n.)
+    np.minimum(push, force_limit_n, out=push)
+    return np.maximum(push, 0.0, out=push)
 
 
 def wall_force(
@@ -101,7 +140,59 @@ def wall_force(
     Returns:
       (n, 3) force on the end-effector [N].
     """
-    push = stiffness_n_per_m * depth_m + damping_n_s_per_m * depth_rate_m_per_s
-    # Outside the wall nothing; inside, a wall pushes and never pulls.
-    push = np.where(depth_m > 0.0, np.clip(push, 0.0, force_limit_n), 0.0)
+    push = wall_push(
+        depth_m, depth_rate_m_per_s, stiffness_n_per_m, damping_n_s_per_m, force_limit_n
+    )
     return -push[:, None] * normal
+
+
+class WallRenderer:
+    """Renders the flat wall from the estimated end-effector position, every TH.
+
+    The renderer contract (which a proxy or god-object renderer follows too):
+    ``reset(ee_estimate)`` at the start and ``render(ee_estimate) -> force`` every tick,
+    the force (n, 3) [N] on the end-effector in the world frame, the same buffer each
+    tick; ``depth`` holds the rendered penetration (n,) [m].
+
+    Args:
+      wall_point: a point of each wall's surface, (n, 3) [m].
+      normal: each wall's inward unit normal, (n, 3).
+      stiffness_n_per_m, damping_n_s_per_m, force_limit_n: per trial, (n,).
+      haptic_period_s: TH [s], for the rate of the penetration.
+    """
+
+    def __init__(
+        self,
+        wall_point: np.ndarray,
+        normal: np.ndarray,
+        stiffness_n_per_m: np.ndarray,
+        damping_n_s_per_m: np.ndarray,
+        force_limit_n: np.ndarray,
+        haptic_period_s: float,
+    ):
+        n = len(normal)
+        self.wall_point, self.normal = wall_point, normal
+        self.stiffness, self.limit = stiffness_n_per_m, force_limit_n
+        damped = bool(np.any(damping_n_s_per_m > 0))
+        self.damping = damping_n_s_per_m if damped else None
+        self.period = haptic_period_s
+        self.depth = np.zeros(n)
+        self.force = np.zeros((n, 3))
+        self.push = np.zeros(n)
+        self._last_depth, self._rate = np.zeros(n), np.zeros(n)
+        self._offset = np.einsum("ij,ij->i", wall_point, normal)  # n·p_wall, (n,)
+
+    def reset(self, ee_estimate: np.ndarray) -> None:
+        penetration(ee_estimate, self.wall_point, self.normal, self._last_depth, self._offset)
+
+    def render(self, ee_estimate: np.ndarray) -> np.ndarray:
+        """The force for the estimated end-effector x̂E (n, 3), (n, 3) [N]."""
+        depth = penetration(ee_estimate, self.wall_point, self.normal, self.depth, self._offset)
+        rate = None
+        if self.damping is not None:
+            rate = np.subtract(depth, self._last_depth, out=self._rate)
+            rate /= self.period
+            self._last_depth[:] = depth
+        push = wall_push(depth, rate, self.stiffness, self.damping, self.limit, out=self.push)
+        np.multiply(push[:, None], self.normal, out=self.force)
+        return np.negative(self.force, out=self.force)

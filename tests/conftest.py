@@ -1,8 +1,26 @@
+from pathlib import Path
+
 import pytest
 
 from mhi_mujoco.engine import simulate
 from mhi_mujoco.metrics import summarize
 from mhi_mujoco.scenario import load_scenario
+
+ROOT = Path(__file__).parent.parent
+
+
+@pytest.fixture(scope="session", autouse=True)
+def no_mujoco_log_in_the_working_tree():
+    """MuJoCo writes MUJOCO_LOG.TXT into the current folder when it warns with no handler
+    set; the engine keeps its warnings for the failure report, so no test leaves one."""
+    log = ROOT / "MUJOCO_LOG.TXT"
+
+    def size() -> int | None:
+        return log.stat().st_size if log.exists() else None
+
+    before = size()
+    yield
+    assert size() == before, f"a test wrote MuJoCo's log into {log}"
 
 
 @pytest.fixture(scope="session")

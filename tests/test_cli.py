@@ -88,10 +88,12 @@ def test_impossible_gain_is_a_one_line_error(capsys):
     assert err.count("\n") == 1 and "TM = 0.001 s is shorter than TH" in err
 
 
-def test_list_shows_every_scenario_with_one_line(capsys):
+def test_list_shows_every_scenario_with_one_line_then_the_estimators(capsys):
     assert run_cli("list") == 0
-    lines = capsys.readouterr().out.strip().splitlines()
+    scenarios, estimators = capsys.readouterr().out.strip().split("\n\n")
+    lines = scenarios.splitlines()
     names = sorted(line.split()[0] for line in lines)
+    assert estimators.splitlines()[0].startswith("estimators: raw, smoother, interpolate,")
     assert names == ["faults", "free_walk", "paper_table2", "wall_press", "wall_slide"]
     assert "(experiment)" in next(line for line in lines if line.startswith("paper_table2"))
 
@@ -127,8 +129,11 @@ def test_seed_and_estimator_options_reach_the_summary(tmp_path):
         (["--set", "estimator.gain=1.5"], "K must be in (0, 1]"),
         (["--set", "sensing.encoder_quantum_m=0.01"], "not below VM·TM"),
         (["--set", "model=missing.xml"], "model = 'missing.xml': no such file"),
-        (["--estimator", "kalman"], "'kalman' is not an estimator; choose from raw, smoother"),
-        (["--estimator", "raw,kalman"], "'kalman' is not an estimator"),
+        (["--estimator", "kalmn"], "'kalmn' is not an estimator; choose from raw, smoother"),
+        (["--estimator", "raw,kalmn"], "'kalmn' is not an estimator"),
+        (["--set", "estimator.name=kalmn"], "not a registered estimator; registered: raw"),
+        (["--set", "estimator.smoother.gian=0.3"], "unknown key 'estimator.smoother.gian'"),
+        (["--set", "estimator.smoother.gain=2"], "estimator.smoother.gain = 2.0"),
         (["--estimator", "raw,raw"], "each estimator may appear once"),
         (["--display-rate", "0"], "display rate = 0.0 Hz: must be in (0, 10000]"),
         (["--set", "seed=x"], "seed = 'x': must be an integer"),
@@ -336,3 +341,13 @@ def test_a_comparison_with_a_failed_trial_says_so_and_keeps_the_other(
     assert trials["smoother"]["metrics"]["force_max_n"] is not None
     texts = [row[0] for row in read_columns(out / "run.rrd", "/raw/events")["TextLog:text"]]
     assert any("trial failed" in t for t in texts)
+
+
+def test_an_empty_scenario_file_runs_the_defaults_and_says_so(tmp_path, capsys):
+    empty = tmp_path / "empty.toml"
+    empty.write_text("")
+    out = tmp_path / "out"
+    assert run_cli("run", str(empty), "--out", str(out), "--set", "duration_s=0.1") == 0
+    err = capsys.readouterr().err
+    assert f"{empty} is empty: running the default scenario" in err
+    assert (out / "summary.json").is_file()

@@ -196,9 +196,10 @@ def test_a_diverging_trial_fails_alone_and_the_others_finish():
     assert summarize(trace)[0] == pytest.approx(summarize(alone)[0], rel=1e-12)
 
 
-def test_the_fused_hot_loop_computes_what_the_pure_functions_say(wall_slide_pair):
-    # The engine works in place for speed; its trace must match pose.compose and
-    # wall.wall_force applied to what it recorded.
+def test_the_trace_is_what_the_pure_functions_say_of_its_own_series(wall_slide_pair):
+    # The engine's components call pose.compose and the wall law in place, on buffers;
+    # the same functions applied afresh to the recorded series must give the recorded
+    # x̂E, penetration and force.
     from mhi_mujoco.model import MhiLayout
     from mhi_mujoco.pose import compose
     from mhi_mujoco.wall import penetration, wall_force

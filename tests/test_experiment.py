@@ -113,7 +113,10 @@ def test_experiment_command_writes_its_files_and_table(tmp_path, capsys):
         ("protocol.trial_s=0", "protocol.trial_s = 0.0: must be > 0"),
         ("protocol.trial_s=-3", "protocol.trial_s = -3.0: must be > 0"),
         ("protocol.subjects=0", "need at least 1 subject"),
-        ('protocol.conditions=["raw", "kalman"]', "'kalman'"),
+        (
+            'protocol.conditions=["raw", "kalmn"]',
+            "protocol.conditions = 'kalmn': not a registered estimator",
+        ),
         ("protocol.bogus=1", "unknown key 'protocol.bogus'"),
     ],
 )
@@ -148,6 +151,10 @@ def test_an_interrupted_experiment_leaves_no_results(tmp_path, monkeypatch, caps
     assert main(args) == 130
     # Nothing of the results; the user's file kept; the finished chunks kept for --resume.
     assert sorted(p.name for p in out.iterdir()) == [".partial", "notes.txt"]
+    # ... and the message says so, and how to go on.
+    last = capsys.readouterr().err.strip().splitlines()[-1]
+    assert "no results were written, but 1 finished chunk(s) are kept in" in last
+    assert "--resume" in last and "--force" in last
 
 
 def _experiment_args(out, *extra):
@@ -238,10 +245,44 @@ def test_an_experiment_with_a_failed_trial_lists_it_and_exits_3(tmp_path, capsys
     assert "FAILED TRIALS: 1" in captured.out and "1 of 36 trials failed" in captured.err
     results = json.loads((out / "results.json").read_text())
     (failed,) = results["failed_trials"]
-    assert failed["trial"] == 4 and "MuJoCo warning" in failed["cause"]
+    # The batch holds the trials grouped by condition: its trial 4 is the experiment's
+    # fifth trial of the first condition.
+    _, trials = plan_trials(load_experiment(PROTOCOL, SMALL))
+    first = [i for i, t in enumerate(trials) if t.condition == "raw"]
+    assert failed["trial"] == first[4] and "MuJoCo warning" in failed["cause"]
     condition = failed["condition"]
     subject = failed["subject"]
     entry = results["thresholds_n_per_mm"][condition]
     assert entry["per_subject"][subject] is None
     assert subject in entry["edge_cases"]["failed_trial"]
     assert entry["n"] == 2
+
+
+def test_any_registered_estimator_can_be_a_condition(tmp_path, capsys):
+    # Conditions beyond the paper's: the detector is still fitted on raw alone, and the
+    # thresholds of raw and smoother keep their keys.
+    out = tmp_path / "out"
+    conditions = 'protocol.conditions=["raw", "smoother", "kalman", "oracle"]'
+    assert main(["experiment", PROTOCOL, "--out", str(out), "--set", conditions, *_sets()]) == 0
+    results = json.loads((out / "results.json").read_text())
+    thresholds = results["thresholds_n_per_mm"]
+    assert list(thresholds) == ["raw", "smoother", "kalman", "oracle"]
+    assert thresholds["oracle"]["oracle"] and not thresholds["kalman"]["oracle"]
+    assert thresholds["raw"]["ratio_to_raw"] == 1.0
+    assert thresholds["smoother"]["ratio_to_raw"] == pytest.approx(results["ratio"], rel=1e-12)
+    rows = list(csv.DictReader((out / "trials.csv").read_text().splitlines()))
+    assert {r["condition"] for r in rows} == {"raw", "smoother", "kalman", "oracle"}
+    # Grouping the batch by condition gives every trial exactly what it gets in the
+    # paper's two-condition batch: the same seed, the same touch, the same measure.
+    two = tmp_path / "two"
+    assert main(["experiment", PROTOCOL, "--out", str(two), *_sets()]) == 0
+    measure = {
+        (r["subject"], r["condition"], r["stiffness_n_per_mm"]): r["vibration"] for r in rows
+    }
+    for row in csv.DictReader((two / "trials.csv").read_text().splitlines()):
+        key = (row["subject"], row["condition"], row["stiffness_n_per_mm"])
+        assert float(measure[key]) == pytest.approx(float(row["vibration"]), rel=1e-9)
+
+
+def _sets() -> list[str]:
+    return [arg for pair in (("--set", s) for s in SMALL) for arg in pair]

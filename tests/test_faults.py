@@ -136,3 +136,26 @@ def test_faults_are_seeded():
 def test_bad_fault_values_are_errors(cfg, match):
     with pytest.raises(ScenarioError, match=match):
         FaultsCfg(**cfg)
+
+
+def test_the_slew_limit_bounds_the_change_of_the_force_vector():
+    from mhi_mujoco.faults import Safety
+
+    safety = Safety(SafetyCfg(force_slew_n_per_s=1000.0), 2, 0.001, can_go_stale=False)
+    # At most 1000 N/s × 1 ms = 1 N per tick. Trial 0 asks for a 3-4-0 N step (5 N):
+    # it gets 1 N along that direction, (0.6, 0.8, 0); trial 1's 0.5 N passes untouched.
+    force = np.array([[3.0, 4.0, 0.0], [0.0, 0.0, 0.5]])
+    np.testing.assert_allclose(safety.protect(force, np.zeros(2)), [[0.6, 0.8, 0], [0, 0, 0.5]])
+    force = np.array([[3.0, 4.0, 0.0], [0.0, 0.0, 0.5]])
+    np.testing.assert_allclose(safety.protect(force, np.zeros(2)), [[1.2, 1.6, 0], [0, 0, 0.5]])
+
+
+def test_the_stale_fade_scales_the_force():
+    from mhi_mujoco.faults import Safety
+
+    cfg = SafetyCfg(stale_odometry_s=0.05, stale_ramp_s=0.05, force_slew_n_per_s=1e7)
+    safety = Safety(cfg, 1, 0.001, can_go_stale=True)
+    # 75 ms old: halfway down the 50 ms ramp that starts at 50 ms.
+    out = safety.protect(np.array([[0.0, 2.0, 0.0]]), np.array([0.075]))
+    np.testing.assert_allclose(out, [[0.0, 1.0, 0.0]], rtol=1e-12)
+    assert safety.gain[0] == pytest.approx(0.5)

@@ -47,6 +47,16 @@ KEYS = sorted(
         "start_pose",
         "protocol",
         "bogus",
+        # estimator tables and their parameters
+        "smoother",
+        "kalman",
+        "alpha_beta",
+        "predict",
+        "params",
+        "velocity",
+        "alpha",
+        "wheel_encoder_quantum_m",
+        "odometry_yaw_wrap",
     }
 )
 
@@ -55,7 +65,20 @@ scalars = st.one_of(
     st.floats(allow_nan=True, allow_infinity=True),
     st.booleans(),
     st.text(max_size=20),
-    st.sampled_from(["raw", "smoother", "approach", "slide", "mhi.xml", "kalman", ""]),
+    st.sampled_from(
+        [
+            "raw",
+            "smoother",
+            "approach",
+            "slide",
+            "mhi.xml",
+            "kalmn",
+            "oracle",
+            "wheel",
+            "command",
+            "",
+        ]
+    ),
     st.datetimes(min_value=datetime.datetime(1970, 1, 1)),
 )
 values = st.recursive(

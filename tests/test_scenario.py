@@ -85,8 +85,8 @@ def write(tmp_path: Path, text: str) -> str:
             r"not an integer multiple of timing\.physics_timestep_s",
         ),
         (
-            '[estimator]\nname = "kalman"',
-            r"estimator\.name = 'kalman': must be one of raw, smoother",
+            '[estimator]\nname = "kalmn"',
+            r"estimator\.name = 'kalmn': not a registered estimator; registered: raw, smoother",
         ),
         ("[estimator]\ngain = 1.5", r"estimator\.gain = 1\.5: K must be in \(0, 1\]"),
         ('[operator]\nphases = ["approach", "jump"]', r"operator\.phases\[1\] = 'jump'"),

@@ -56,3 +56,58 @@ def test_odometry_drift_grows_linearly():
     odometry = Odometry(cfg, np.array([1]), np.zeros((1, 3)), nsamples=2)
     drifted = odometry.sample(np.zeros((1, 3)), 2.0)
     assert np.hypot(*drifted[0, :2]) == pytest.approx(0.02, abs=1e-8)
+
+
+def test_encoders_quantize_the_current_arm_position_into_the_same_buffer():
+    from mhi_mujoco.sensors import Encoders
+
+    source = np.array([[0.0123456, -0.0000049, 0.0000051]])
+    encoders = Encoders(source, 1e-5)
+    reading = encoders.read()
+    # 0.0123456 → 1235 quanta; −0.0000049 → −0 (under half a quantum); 0.0000051 → 1.
+    np.testing.assert_allclose(reading, [[0.01235, 0.0, 0.00001]], atol=1e-15)
+    source[0, 0] = 0.02
+    assert encoders.read() is reading and reading[0, 0] == pytest.approx(0.02, abs=1e-15)
+
+
+def test_odometry_reports_the_heading_wrapped_and_says_when_samples_are_new():
+    cfg = SensingCfg()
+    odometry = Odometry(cfg, np.array([0]), np.array([[0.0, 0.0, np.pi - 1e-4]]), 4)
+    # π − 1e-4 rounds to 1800 heading quanta of 0.1°, i.e. exactly π: inside (−π, π].
+    assert odometry.held[0, 2] == pytest.approx(np.pi, abs=1e-12)
+    odometry.sample(np.array([[0.0, 0.0, np.pi + 0.002]]), 0.01)
+    # π + 0.002 rounds to 1801 quanta = 180.1°, reported as −179.9°.
+    assert odometry.held[0, 2] == pytest.approx(-np.pi + np.deg2rad(0.1), abs=1e-12)
+    assert odometry.new[0] and odometry.time_s[0] == 0.01
+    odometry.sample(np.array([[1.0, 0.0, 0.0]]), 0.02, missed=np.array([True]))
+    assert not odometry.new[0] and odometry.time_s[0] == 0.01  # the held one stays
+    assert odometry.held[0, 0] == 0.0
+
+
+def test_odometry_without_wrap_reports_the_heading_as_it_is():
+    cfg = SensingCfg(odometry_yaw_wrap=False)
+    odometry = Odometry(cfg, np.array([0]), np.array([[0.0, 0.0, 4.0]]), 2)
+    assert odometry.held[0, 2] == pytest.approx(4.0, abs=np.deg2rad(0.05))
+
+
+def test_wheel_velocity_is_the_counted_travel_over_the_period():
+    from mhi_mujoco.sensors import WheelVelocity
+
+    cfg = SensingCfg(wheel_encoder_quantum_m=1e-5, wheel_encoder_yaw_quantum_rad=1e-4)
+    start = np.array([[0.0, 0.0, 0.0]])
+    wheel = WheelVelocity(cfg, 0.01, np.array([0]), start, 4)
+    # 1.234 mm in 10 ms is 123 whole counts of 0.01 mm (the 0.004 mm rest is not yet
+    # counted): 1.23 mm / 10 ms = 0.123 m/s; the heading 0.00123 rad is 12 counts.
+    v = wheel.sample(np.array([[0.001234, -0.0005, 0.00123]]))
+    np.testing.assert_allclose(v, [[0.123, -0.05, 0.12]], rtol=1e-9)
+    assert wheel.new[0]
+    # The rest is counted with the next period: 2.000 mm in all is 200 counts, 77 more.
+    v = wheel.sample(np.array([[0.002, -0.0005, 0.00123]]))
+    np.testing.assert_allclose(v, [[0.077, 0.0, 0.0]], atol=1e-12)
+
+
+def test_wheel_period_defaults_to_the_odometry_period():
+    from mhi_mujoco.timing import TimingCfg
+
+    assert SensingCfg().wheel_period_s(TimingCfg()) == 0.01
+    assert SensingCfg(wheel_velocity_period_s=0.002).wheel_period_s(TimingCfg()) == 0.002

@@ -61,3 +61,32 @@ def test_paper_units_convert_to_si():
 def test_bad_wall_values_name_the_field(field, value):
     with pytest.raises(ScenarioError, match=rf"wall\.{field} = "):
         WallCfg(**{field: value})
+
+
+def test_the_renderer_applies_the_wall_law_to_the_estimate():
+    from mhi_mujoco.wall import WallRenderer
+
+    normal = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
+    renderer = WallRenderer(
+        np.zeros((2, 3)), normal, np.array([500.0, 500.0]), np.array([0.0, 0.0]),
+        np.array([12.0, 1.0]), 0.001,
+    )  # fmt: skip
+    renderer.reset(np.zeros((2, 3)))
+    # 2 mm inside at 500 N/m: 1 N against the normal; the second is 4 mm in, 2 N, but
+    # saturates at its 1 N limit.
+    force = renderer.render(np.array([[0.002, 5.0, 0.0], [0.0, 0.004, 0.0]]))
+    np.testing.assert_allclose(force, [[-1.0, 0, 0], [0, -1.0, 0]], atol=1e-12)
+    np.testing.assert_allclose(renderer.depth, [0.002, 0.004], atol=1e-15)
+
+
+def test_the_renderer_damps_with_the_penetration_rate():
+    from mhi_mujoco.wall import WallRenderer
+
+    renderer = WallRenderer(
+        np.zeros((1, 3)), np.array([[1.0, 0.0, 0.0]]), np.array([500.0]), np.array([100.0]),
+        np.array([12.0]), 0.001,
+    )  # fmt: skip
+    renderer.reset(np.array([[0.001, 0.0, 0.0]]))
+    # From 1 mm to 1.1 mm in 1 ms: 0.1 m/s × 100 N·s/m = 10 N, plus 500 × 0.0011 = 0.55 N.
+    force = renderer.render(np.array([[0.0011, 0.0, 0.0]]))
+    np.testing.assert_allclose(force, [[-10.55, 0, 0]], rtol=1e-9)

@@ -57,8 +57,9 @@ def _metadata(trace: Trace, trials: Sequence[int], labels: Sequence[str]) -> str
     lines = [f"# `{first.name}`", "", "| trial | estimator | K | seed |", "|---|---|---|---|"]
     for k in trials:
         gain = trace.gain[k]
+        bound = " (oracle: the true pose, an unreachable bound)" if trace.ground_truth[k] else ""
         lines.append(
-            f"| {labels[k]} | {trace.scenarios[k].estimator.name} | "
+            f"| {labels[k]} | {trace.scenarios[k].estimator.name}{bound} | "
             f"{'—' if np.isnan(gain) else f'{gain:.4f}'} | {trace.scenarios[k].seed} |"
         )
     lines += ["", "Resolved scenario (first trial):", "", "```toml", first.to_toml(), "```"]
@@ -90,6 +91,7 @@ def write_recording(
             scenario=first.name,
             estimators=chosen,
             gain_K=[float(trace.gain[k]) for k in trials],
+            oracle=[bool(trace.ground_truth[k]) for k in trials],
             seed=[trace.scenarios[k].seed for k in trials],
         ),
     )

@@ -175,7 +175,7 @@ def log_series(
             t,
             along(trace.estimate[k]),
             own,
-            "x̂M (raw)" if label == "raw" else f"yM ({label})",
+            {"raw": "x̂M (raw)", "smoother": "yM (smoother)"}.get(label, f"estimate ({label})"),
             step=label == "raw",
         )
         _line(

@@ -1,0 +1,201 @@
+"""The estimator bank: every trial's estimator, one object per group of trials.
+
+Trials that select the same estimator with the same parameters form a group and share
+one estimator object, vectorised over the group. A group whose trials are consecutive in
+the batch sees views of the engine's arrays (no copies per tick); any other group sees
+buffers gathered each tick. Built-ins and plug-ins go through exactly this path, and
+every output is checked against the contract: shape (n, 3), finite.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Sequence
+
+import numpy as np
+
+from mhi_mujoco.errors import EstimatorError
+from mhi_mujoco.estimators.base import (
+    EstimatorContext,
+    EstimatorInput,
+    check_output,
+    non_finite_error,
+)
+from mhi_mujoco.estimators.registry import get_estimator
+
+# The engine's arrays an estimator may read, each (nsim, ...) and updated in place.
+_FIELDS = (
+    "odometry",
+    "odometry_new",
+    "odometry_time_s",
+    "command",
+    "wheel_velocity",
+    "wheel_velocity_new",
+    "arm",
+)
+
+
+@dataclasses.dataclass(frozen=True)
+class EstimatorSources:
+    """The batch-wide arrays behind every group's :class:`EstimatorInput`."""
+
+    odometry: np.ndarray  # (nsim, 3)
+    odometry_new: np.ndarray  # (nsim,) bool
+    odometry_time_s: np.ndarray  # (nsim,)
+    command: np.ndarray  # (nsim, 3)
+    wheel_velocity: np.ndarray  # (nsim, 3)
+    wheel_velocity_new: np.ndarray  # (nsim,) bool
+    arm: np.ndarray  # (nsim, 3)
+    true_pose: np.ndarray  # (nsim, 3)
+
+
+@dataclasses.dataclass
+class _Group:
+    name: str
+    trials: np.ndarray  # (n,) batch indices
+    index: slice | np.ndarray  # a slice when the trials are consecutive
+    estimator: object
+    inputs: EstimatorInput
+    buffers: dict[str, np.ndarray]  # gathered copies, for a non-consecutive group
+    truth: bool
+
+
+class EstimatorBank:
+    """Builds, resets and updates the estimators of a batch.
+
+    Args:
+      scenarios: one per trial (they share timing and sensing).
+      sources: the engine's arrays the inputs are views of.
+
+    Raises:
+      ScenarioError: an unknown estimator or bad parameters.
+      EstimatorError: an estimator that does not follow the contract.
+    """
+
+    def __init__(self, scenarios: Sequence, sources: EstimatorSources):
+        self.nsim = len(scenarios)
+        self.sources = sources
+        first = scenarios[0]
+        keys = [s.estimator.group_key() for s in scenarios]
+        self.names = [s.estimator.name for s in scenarios]
+        self.gain = np.full(self.nsim, np.nan)
+        self.groups: list[_Group] = []
+        for key in dict.fromkeys(keys):
+            trials = np.array([k for k, other in enumerate(keys) if other == key])
+            name = key[0]
+            cls = get_estimator(name)
+            members = [scenarios[k] for k in trials]
+            context = EstimatorContext(
+                name=name,
+                nsim=len(trials),
+                timing=first.timing,
+                sensing=first.sensing,
+                max_speed_m_per_s=np.array([s.platform.max_speed_m_per_s for s in members]),
+                max_yaw_rate_rad_per_s=np.array(
+                    [s.platform.max_yaw_rate_rad_per_s for s in members]
+                ),
+                params=members[0].estimator.params_for(),
+                seeds=np.array([s.seed for s in members]),
+                trials=trials,
+            )
+            try:
+                estimator = cls(context)
+            except (EstimatorError, ValueError, TypeError) as error:
+                if isinstance(error, EstimatorError):
+                    raise
+                message = " ".join(str(error).split())
+                raise EstimatorError(
+                    f"estimator {name!r}: cannot be constructed: {type(error).__name__}: {message}"
+                ) from None
+            consecutive = bool(np.array_equal(trials, np.arange(trials[0], trials[-1] + 1)))
+            index = slice(int(trials[0]), int(trials[-1]) + 1) if consecutive else trials
+            truth = bool(getattr(cls, "uses_ground_truth", False))
+            buffers = {}
+            if not consecutive:
+                buffers = {
+                    f: np.empty(
+                        (len(trials), *getattr(sources, f).shape[1:]), getattr(sources, f).dtype
+                    )
+                    for f in (*_FIELDS, "true_pose")
+                }
+            views = buffers if buffers else {f: getattr(sources, f)[index] for f in _FIELDS}
+            if not buffers:
+                views["true_pose"] = sources.true_pose[index]
+            inputs = EstimatorInput(
+                **{f: views[f] for f in _FIELDS},
+                time_s=0.0,
+                dt=first.timing.haptic_period_s,
+                true_pose=views["true_pose"] if truth else None,
+            )
+            self.groups.append(_Group(name, trials, index, estimator, inputs, buffers, truth))
+        self._out = np.zeros((self.nsim, 3))
+        self._whole = len(self.groups) == 1
+
+    @property
+    def output(self) -> np.ndarray:
+        """The array ``update`` returns, the same object every tick, (nsim, 3)."""
+        return self._out
+
+    def reset(self, time_s: float = 0.0) -> None:
+        """Start every estimator on the current inputs (the first odometry sample)."""
+        for group in self.groups:
+            self._gather(group, time_s)
+            group.estimator.reset(group.inputs)
+            gain = getattr(group.estimator, "gain_K", None)
+            if gain is not None:
+                self.gain[group.trials] = np.broadcast_to(
+                    np.asarray(gain, float), len(group.trials)
+                )
+
+    def update(self, time_s: float) -> np.ndarray:
+        """Every trial's estimated pose at this tick, (nsim, 3), in ``output``."""
+        out = self._out
+        for group in self.groups:
+            self._gather(group, time_s)
+            pose = check_output(
+                group.name, group.estimator.update(group.inputs), len(group.trials), time_s
+            )
+            if self._whole:
+                out[:] = pose
+            else:
+                out[group.index] = pose
+        # One reduction finds a NaN or Inf anywhere (a finite pose cannot sum to either).
+        if not math.isfinite(np.add.reduce(out, axis=None)):
+            self._non_finite(time_s)
+        return out
+
+    def _gather(self, group: _Group, time_s: float) -> None:
+        group.inputs.time_s = time_s
+        if group.buffers:
+            for field, buffer in group.buffers.items():
+                if field != "true_pose" or group.truth:
+                    np.take(getattr(self.sources, field), group.trials, axis=0, out=buffer)
+
+    def _non_finite(self, time_s: float) -> None:
+        for group in self.groups:
+            pose = self._out[group.index]
+            if not np.isfinite(pose).all():
+                raise EstimatorError(non_finite_error(group.name, pose, time_s, group.trials))
+
+    def uses_ground_truth(self, trial: int) -> bool:
+        """Whether trial ``trial``'s estimator reads the true pose (a bound)."""
+        return any(g.truth and trial in g.trials for g in self.groups)
+
+
+def check_estimators(scenarios: Sequence) -> np.ndarray:
+    """Build the estimators of a batch without running it: an unknown name, bad
+    parameters or an impossible gain fail here, before anything is written.
+
+    Returns:
+      The smoother gain K per trial, (nsim,) (NaN where none applies).
+    """
+    n = len(scenarios)
+    zeros3, flags, zeros = np.zeros((n, 3)), np.zeros(n, dtype=bool), np.zeros(n)
+    sources = EstimatorSources(zeros3, flags, zeros, zeros3, zeros3, flags, zeros3, zeros3)
+    bank = EstimatorBank(scenarios, sources)
+    for group in bank.groups:
+        gain = getattr(group.estimator, "gain_K", None)
+        if gain is not None:
+            bank.gain[group.trials] = np.broadcast_to(np.asarray(gain, float), len(group.trials))
+    return bank.gain

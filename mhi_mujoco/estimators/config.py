@@ -1,0 +1,115 @@
+"""The ``[estimator]`` section of a scenario: which estimator, and each one's parameters.
+
+```toml
+[estimator]
+name = "kalman"            # any registered estimator (built-in or plug-in)
+
+[estimator.kalman]         # the parameters of one estimator, in a table named after it
+velocity = "wheel"
+
+[estimator.smoother]       # tables for other estimators may stay: `--estimator all`
+gain = 0.3                 # runs each with its own
+```
+
+``gain`` directly under ``[estimator]`` is the older spelling of the smoother gain K: it
+applies to every estimator whose parameters have a ``gain`` (``smoother``,
+``smoother_predict``) unless its own table sets one.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from collections.abc import Mapping
+from typing import Any
+
+from mhi_mujoco.config import build_config, convert, unknown_key
+from mhi_mujoco.errors import ScenarioError
+from mhi_mujoco.estimators.base import validate_params
+from mhi_mujoco.estimators.registry import get_estimator, require_registered
+from mhi_mujoco.smoother import validate_gain
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class EstimatorCfg:
+    """Which estimator feeds the impedance controller, and the estimators' parameters.
+
+    Attributes:
+      name: a registered estimator (``mhi-mujoco list`` shows them).
+      gain: the smoother gain K in (0, 1] of the estimators that take one; 0 (the
+        default) means "from equation 3" (or the estimator's own table).
+      params: each estimator's own table, by estimator name.
+    """
+
+    name: str = "smoother"
+    gain: float = 0.0
+    params: Mapping[str, Mapping[str, Any]] = dataclasses.field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        require_registered("estimator.name", self.name)
+        if self.gain != 0.0:
+            validate_gain(self.gain, "estimator.gain")
+        for name, table in self.params.items():
+            require_registered(f"estimator.{name}", name)
+            if not isinstance(table, Mapping):
+                raise ScenarioError(f"estimator.{name} = {table!r}: must be a table")
+            params_type = getattr(get_estimator(name), "Params", None)
+            if params_type is not None:
+                validate_params(params_type, name, table)
+            elif table:
+                raise ScenarioError(
+                    f"estimator.{name}: takes no parameters, got {', '.join(sorted(table))}"
+                )
+        # Frozen copies: the configuration cannot change behind the scenario's back.
+        object.__setattr__(self, "params", {k: dict(v) for k, v in self.params.items()})
+
+    @classmethod
+    def from_table(cls, data: dict[str, Any], prefix: str = "estimator.") -> EstimatorCfg:
+        """Build from the parsed ``[estimator]`` table (see the module doc)."""
+        kwargs: dict[str, Any] = {}
+        params: dict[str, dict[str, Any]] = {}
+        for key, value in data.items():
+            if key in ("name", "gain"):
+                kwargs[key] = convert(str if key == "name" else float, value, f"{prefix}{key}")
+            elif key == "params" and isinstance(value, dict):
+                raise ScenarioError(
+                    f"{prefix}params: give an estimator's parameters in a table named after "
+                    f"it, e.g. [estimator.{data.get('name', 'smoother')}]"
+                )
+            elif isinstance(value, dict):
+                require_registered(f"{prefix}{key}", key)
+                params[key] = dict(value)
+            else:
+                raise ScenarioError(
+                    unknown_key(prefix, key, cls, extra=", and a table per estimator")
+                )
+        return cls(**kwargs, params=params)
+
+    def params_for(self, name: str | None = None) -> dict[str, Any]:
+        """The parameters estimator ``name`` (default: the selected one) runs with."""
+        name = self.name if name is None else name
+        table = dict(self.params.get(name, {}))
+        params_type = getattr(get_estimator(name), "Params", None)
+        takes_gain = params_type is not None and any(
+            f.name == "gain" for f in dataclasses.fields(params_type)
+        )
+        if self.gain and takes_gain and not table.get("gain"):
+            table["gain"] = self.gain
+        return table
+
+    def group_key(self) -> tuple[str, str]:
+        """Trials with equal keys share one estimator object."""
+        return self.name, json.dumps(self.params_for(), sort_keys=True, default=str)
+
+    def to_data(self) -> dict[str, Any]:
+        """As a TOML table (``from_table`` reads it back)."""
+        return {
+            "name": self.name,
+            "gain": self.gain,
+            **{k: dict(v) for k, v in self.params.items()},
+        }
+
+
+def estimator_cfg(data: Any, prefix: str = "estimator.") -> EstimatorCfg:
+    """:meth:`EstimatorCfg.from_table` through the common checks of ``build_config``."""
+    return build_config(EstimatorCfg, data, prefix)

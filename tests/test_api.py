@@ -1,0 +1,45 @@
+"""The public API: what ``import mhi_mujoco`` offers, and the README's example."""
+
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import mhi_mujoco
+
+README = Path(__file__).parent.parent / "README.md"
+
+CONTRACT = (
+    "load_scenario",
+    "simulate",
+    "summarize",
+    "run_experiment",
+    "Estimator",
+    "EstimatorInput",
+    "register_estimator",
+    "registered_estimators",
+)
+
+
+def test_the_package_exports_the_contract():
+    for name in CONTRACT:
+        assert name in mhi_mujoco.__all__, name
+        assert getattr(mhi_mujoco, name) is not None
+    assert set(mhi_mujoco.__all__) <= set(dir(mhi_mujoco))
+
+
+def test_exports_are_the_implementations_themselves():
+    from mhi_mujoco.engine import simulate
+    from mhi_mujoco.estimators import register_estimator
+
+    assert mhi_mujoco.simulate is simulate
+    assert mhi_mujoco.register_estimator is register_estimator
+
+
+def test_the_readme_python_api_example_runs_as_written():
+    section = README.read_text().split("## Python API", 1)[1]
+    code = re.search(r"```python\n(.*?)```", section, re.S).group(1)
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    lines = done.stdout.strip().splitlines()
+    assert [line.split(":")[0].strip() for line in lines] == ["raw", "smoother", "midpoint"]

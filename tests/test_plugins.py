@@ -1,0 +1,161 @@
+"""Third-party estimators installed as packages: the ``mhi_mujoco.estimators`` entry points.
+
+Each test lays out a throwaway distribution (a module and its ``*.dist-info`` with an
+``entry_points.txt``) on ``sys.path`` of a fresh process, as ``pip install`` would, and
+runs the real command line there: no edit to mhi-mujoco makes the plug-in known.
+"""
+
+import json
+import os
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import pytest
+
+PLUGIN = '''
+import dataclasses
+
+import numpy as np
+
+
+class Throwaway:
+    """Hands the held odometry on: raw under another name."""
+
+    def __init__(self, context):
+        self.n = context.nsim
+
+    def reset(self, inputs):
+        pass
+
+    def update(self, inputs):
+        return inputs.odometry
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class ScaledParams:
+    scale: float = 1.0
+
+    def __post_init__(self):
+        if not 0.0 < self.scale <= 2.0:
+            from mhi_mujoco.errors import ScenarioError
+
+            raise ScenarioError(
+                f"estimator.scaled.scale = {self.scale!r}: must be in (0, 2]"
+            )
+
+
+class Scaled(Throwaway):
+    Params = ScaledParams
+
+
+class NoUpdate:
+    def __init__(self, context):
+        pass
+
+    def reset(self, inputs):
+        pass
+'''
+
+
+def install_plugin(folder: Path, entry_points: dict[str, str]) -> dict[str, str]:
+    """Lay out the throwaway distribution in ``folder``; return the environment that
+    puts it on a fresh interpreter's path."""
+    (folder / "throwaway_estimator.py").write_text(textwrap.dedent(PLUGIN))
+    info = folder / "throwaway_estimator-0.1.dist-info"
+    info.mkdir()
+    (info / "METADATA").write_text(
+        "Metadata-Version: 2.1\nName: throwaway-estimator\nVersion: 0.1\n"
+    )
+    lines = "\n".join(f"{name} = {target}" for name, target in entry_points.items())
+    (info / "entry_points.txt").write_text(f"[mhi_mujoco.estimators]\n{lines}\n")
+    return {**os.environ, "PYTHONPATH": str(folder)}
+
+
+def cli(env: dict[str, str], *args: str) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, "-m", "mhi_mujoco.cli", *args],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+
+
+@pytest.fixture(scope="module")
+def plugin_env(tmp_path_factory):
+    return install_plugin(
+        tmp_path_factory.mktemp("site"),
+        {
+            "throwaway": "throwaway_estimator:Throwaway",
+            "scaled": "throwaway_estimator:Scaled",
+            "broken": "throwaway_estimator_missing:Nothing",
+            "no_update": "throwaway_estimator:NoUpdate",
+            "raw": "throwaway_estimator:Throwaway",
+        },
+    )
+
+
+def test_an_installed_plugin_runs_from_the_cli_and_equals_raw(plugin_env, tmp_path):
+    out = tmp_path / "run"
+    done = cli(
+        plugin_env,
+        "run", "wall_slide", "--estimator", "raw,throwaway", "--set", "duration_s=1.5",
+        "--out", str(out),
+    )  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    summary = json.loads((out / "summary.json").read_text())
+    raw, plugin = (t["metrics"] for t in summary["trials"])
+    assert plugin == raw  # the same odometry, the same batch: identical to the bit
+    board = json.loads((out / "leaderboard.json").read_text())
+    assert [row["estimator"] for row in board["estimators"]] == ["raw", "throwaway"]
+    assert (out / "pareto.png").stat().st_size > 0
+
+
+def test_an_unknown_name_lists_the_installed_plugins_too(plugin_env, tmp_path):
+    out = tmp_path / "unused"
+    done = cli(plugin_env, "run", "wall_slide", "--estimator", "kalmn", "--out", str(out))
+    assert done.returncode == 1
+    assert "throwaway" in done.stderr and "scaled" in done.stderr  # listed by name
+    assert not out.exists()
+
+
+def test_a_plugins_parameters_are_validated_by_its_own_dataclass(plugin_env, tmp_path):
+    done = cli(
+        plugin_env,
+        "run", "wall_slide", "--set", "estimator.name=scaled", "--set",
+        "estimator.scaled.scale=5", "--out", str(tmp_path / "x"),
+    )  # fmt: skip
+    assert done.returncode == 1
+    assert done.stderr.strip() == (
+        "mhi-mujoco: error: estimator.scaled.scale = 5.0: must be in (0, 2]"
+    )
+    assert not (tmp_path / "x").exists()
+
+
+@pytest.mark.parametrize(
+    ("name", "message"),
+    [
+        ("broken", "estimator 'broken': its entry point 'throwaway_estimator_missing:Nothing'"),
+        ("no_update", r"has no update(inputs) method"),
+    ],
+)
+def test_a_broken_plugin_is_one_line_naming_it_and_writes_nothing(
+    plugin_env, tmp_path, name, message
+):
+    out = tmp_path / "out"
+    done = cli(plugin_env, "run", "wall_slide", "--estimator", name, "--out", str(out))
+    assert done.returncode == 1
+    assert done.stderr.count("\n") == 1 and message in done.stderr, done.stderr
+    assert not out.exists()
+
+
+def test_list_shows_the_plugins_and_the_entry_points_it_ignores(plugin_env):
+    done = cli(plugin_env, "list")
+    assert done.returncode == 0
+    assert "plug-ins:   broken, no_update, scaled, throwaway" in done.stdout
+    # A plug-in cannot take a built-in's name: raw stays the built-in, and list says so.
+    assert "ignored:    raw (throwaway_estimator:Throwaway: the name is already taken)" in (
+        done.stdout
+    )
