@@ -193,9 +193,4 @@ def check_estimators(scenarios: Sequence) -> np.ndarray:
     n = len(scenarios)
     zeros3, flags, zeros = np.zeros((n, 3)), np.zeros(n, dtype=bool), np.zeros(n)
     sources = EstimatorSources(zeros3, flags, zeros, zeros3, zeros3, flags, zeros3, zeros3)
-    bank = EstimatorBank(scenarios, sources)
-    for group in bank.groups:
-        gain = getattr(group.estimator, "gain_K", None)
-        if gain is not None:
-            bank.gain[group.trials] = np.broadcast_to(np.asarray(gain, float), len(group.trials))
-    return bank.gain
+    return EstimatorBank(scenarios, sources).collect_gains()

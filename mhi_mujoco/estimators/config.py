@@ -43,7 +43,9 @@ class EstimatorCfg:
 
     name: str = "smoother"
     gain: float = 0.0
-    params: Mapping[str, Mapping[str, Any]] = dataclasses.field(default_factory=dict)
+    # Compared, but not hashed (a dict is not hashable): equal configurations still hash
+    # equal, since they share name and gain.
+    params: Mapping[str, Mapping[str, Any]] = dataclasses.field(default_factory=dict, hash=False)
 
     def __post_init__(self) -> None:
         require_registered("estimator.name", self.name)
