@@ -142,11 +142,17 @@ class EstimatorBank:
         for group in self.groups:
             self._gather(group, time_s)
             group.estimator.reset(group.inputs)
+        self.collect_gains()
+
+    def collect_gains(self) -> np.ndarray:
+        """The smoother gain K each trial's estimator reports (``gain_K``), into ``gain``."""
+        for group in self.groups:
             gain = getattr(group.estimator, "gain_K", None)
             if gain is not None:
                 self.gain[group.trials] = np.broadcast_to(
                     np.asarray(gain, float), len(group.trials)
                 )
+        return self.gain
 
     def update(self, time_s: float) -> np.ndarray:
         """Every trial's estimated pose at this tick, (nsim, 3), in ``output``."""
