@@ -1,7 +1,8 @@
-"""The ``mhi-mujoco`` command line: ``run``, ``experiment``, ``bench``, ``gain``, ``list``.
+"""The ``mhi-mujoco`` command line: ``run``, ``experiment``, ``sweep``, ``bench``, ``gain``,
+``list``.
 
 ``main()`` parses and reports; the work is in functions that take configurations
-(``runs``, ``experiment_report``, ``bench``).
+(``runs``, ``experiment_report``, ``sweep_report``, ``bench``).
 A user's mistake is one line on stderr and a non-zero exit, never a traceback.
 """
 
@@ -107,11 +108,14 @@ def _parser() -> argparse.ArgumentParser:
         help="continue an interrupted run in --out from its finished chunks",
     )
     exp.add_argument("--nthread", type=int, default=0, help="batch threads (0: all cores)")
+    _executor_arguments(exp)
     exp.add_argument(
         "--measure-floor",
         action="store_true",
         help="also time the same batches stepped without controllers (the bare-physics floor)",
     )
+
+    _sweep_parser(sub)
 
     bench = sub.add_parser(
         "bench", help="measure the closed loop against the bare-physics floor, and memory"
@@ -127,8 +131,88 @@ def _parser() -> argparse.ArgumentParser:
         "--json", type=Path, default=None, metavar="PATH", help="also write the report as JSON"
     )
 
-    sub.add_parser("list", help="list the bundled scenarios, experiments and estimators")
+    sub.add_parser("list", help="list the bundled scenarios, experiments, estimators and sweeps")
     return parser
+
+
+def _executor_arguments(parser: argparse.ArgumentParser) -> None:
+    """``--executor``, ``--address`` and ``--cpus-per-task``, as sweep and experiment take them."""
+    parser.add_argument(
+        "--executor",
+        choices=("local", "ray"),
+        default="local",
+        help="where the chunks run: here, one after the other, or as Ray tasks",
+    )
+    parser.add_argument(
+        "--address",
+        default=None,
+        metavar="ADDR",
+        help="Ray cluster to join (auto or HOST:PORT; default: start a local Ray instance)",
+    )
+    parser.add_argument(
+        "--cpus-per-task",
+        type=int,
+        default=1,
+        metavar="N",
+        help="--executor ray: CPUs of each task, and the threads of its batch (default 1)",
+    )
+
+
+def _sweep_parser(sub) -> None:
+    sweep = sub.add_parser(
+        "sweep",
+        help="run a scenario over a grid of its keys and seeds; write results.parquet, "
+        "results.csv, sweep.json and sweep.png",
+    )
+    sweep.add_argument("file", metavar="FILE", help="sweep file, or a bundled sweep's name")
+    sweep.add_argument(
+        "--out",
+        type=Path,
+        default=None,
+        metavar="DIR",
+        help="output folder (default: out/<sweep name>)",
+    )
+    _executor_arguments(sweep)
+    sweep.add_argument(
+        "--chunk-trials",
+        type=int,
+        default=DEFAULT_CHUNK_TRIALS,
+        metavar="N",
+        help=f"trials per chunk, one batch each (default {DEFAULT_CHUNK_TRIALS})",
+    )
+    sweep.add_argument(
+        "--nthread",
+        type=int,
+        default=0,
+        metavar="N",
+        help="--executor local: batch threads (0: all cores)",
+    )
+    sweep.add_argument(
+        "--set",
+        dest="overrides",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override a key of the sweep file, e.g. set.duration_s=1 or seeds=2",
+    )
+    sweep.add_argument(
+        "--max-trials",
+        type=int,
+        default=DEFAULT_MAX_TRIALS,
+        metavar="N",
+        help=f"refuse a sweep of more trials without --yes (default {DEFAULT_MAX_TRIALS})",
+    )
+    sweep.add_argument("--yes", action="store_true", help="run a sweep over --max-trials")
+    sweep.add_argument(
+        "--resume",
+        action="store_true",
+        help="continue an interrupted sweep in --out from its finished chunks",
+    )
+    sweep.add_argument(
+        "--force",
+        action="store_true",
+        help="replace results (or an interrupted sweep) already in --out",
+    )
 
 
 def estimator_names(option: str) -> list[str]:
@@ -205,8 +289,27 @@ def _experiment(args: argparse.Namespace) -> int:
     cfg = load_experiment(args.protocol, args.overrides)
     out = args.out if args.out is not None else Path("out") / cfg.name
     started = time.perf_counter()
+
+    def start_executor():
+        from mhi_mujoco.executors import make_executor
+
+        return make_executor(
+            args.executor,
+            nthread=args.nthread,
+            address=args.address,
+            cpus_per_task=args.cpus_per_task,
+        )
+
+    if args.executor == "local" and args.address is not None:
+        raise ScenarioError("--address is for --executor ray; the local executor has none")
     summary = run_experiment_files(
-        cfg, out, args.force, args.nthread, args.measure_floor, args.resume
+        cfg,
+        out,
+        args.force,
+        args.nthread,
+        args.measure_floor,
+        args.resume,
+        start_executor=start_executor,
     )
     print(format_experiment(summary))
     failed = _report_failures(summary["failed_trials"], summary["trials"])
@@ -243,6 +346,64 @@ def _bench(args: argparse.Namespace) -> int:
         write_all({args.json: json_writer(report)})
         print(f"wrote {args.json}")
     return 0
+
+
+# A sweep's trials per chunk, and the size above which it asks for --yes.
+DEFAULT_CHUNK_TRIALS = 400
+DEFAULT_MAX_TRIALS = 100_000
+
+
+def _sweep(args: argparse.Namespace) -> int:
+    from mhi_mujoco.executors import make_executor
+    from mhi_mujoco.sweep import load_sweep, plan_sweep
+    from mhi_mujoco.sweep_report import (
+        SWEEP_FILES,
+        format_count,
+        format_plan,
+        format_sweep,
+        run_sweep_files,
+    )
+
+    cfg = load_sweep(args.file, args.overrides)
+    print(format_count(cfg), file=sys.stderr, flush=True)
+    if cfg.ntrials > args.max_trials and not args.yes:
+        raise ScenarioError(
+            f"the sweep has {cfg.ntrials} trials, more than --max-trials {args.max_trials}; "
+            "pass --yes to run it (or raise --max-trials)"
+        )
+    if args.executor == "local" and args.address is not None:
+        raise ScenarioError("--address is for --executor ray; the local executor has none")
+    plan = plan_sweep(cfg, args.chunk_trials)
+    print(format_plan(plan, args.executor), file=sys.stderr, flush=True)
+    out = args.out if args.out is not None else Path("out") / cfg.name
+    started = time.perf_counter()
+    summary = run_sweep_files(
+        plan,
+        out,
+        lambda: make_executor(
+            args.executor,
+            nthread=args.nthread,
+            address=args.address,
+            cpus_per_task=args.cpus_per_task,
+        ),
+        force=args.force,
+        resume=args.resume,
+    )
+    print(format_sweep(summary))
+    print(
+        f"  wrote {', '.join(str(out / n) for n in SWEEP_FILES)} "
+        f"in {time.perf_counter() - started:.1f} s"
+    )
+    failed = summary["failed_trials"]
+    if not failed:
+        return 0
+    first = summary["first_failures"][0]
+    print(
+        f"mhi-mujoco: warning: {failed} of {summary['trials']} trials failed (failed and "
+        f"failure_cause in results.csv); the first, trial {first['trial']}: {first['cause']}",
+        file=sys.stderr,
+    )
+    return EXIT_FAILED_TRIALS
 
 
 # Exit status of a run or an experiment that completed, wrote its outputs, and lost some
@@ -295,28 +456,56 @@ def _list(args: argparse.Namespace) -> int:
     print(f"plug-ins:   {', '.join(plugins) if plugins else '(none installed)'}")
     for name, why in ignored_entry_points().items():
         print(f"ignored:    {name} ({why})")
+    _list_sweeps()
     return 0
 
 
-def _interrupted_message(args: argparse.Namespace) -> str:
-    """What an interruption left: nothing, or an experiment's finished chunks."""
-    if args.command == "experiment":
-        from mhi_mujoco.experiment import load_experiment
-        from mhi_mujoco.experiment_report import PARTIAL
+def _list_sweeps() -> None:
+    """The bundled sweeps, after a blank line: ``sweeps:`` and one line each."""
+    from mhi_mujoco.sweep import bundled_sweeps, load_sweep
 
+    names = bundled_sweeps()
+    if not names:
+        return
+    print("\nsweeps (mhi-mujoco sweep NAME):")
+    for name in names:
         try:
-            out = args.out or Path("out") / load_experiment(args.protocol, args.overrides).name
-        except MhiError:
-            out = None
-        partial = None if out is None else out / PARTIAL
-        if partial is not None and partial.is_dir() and any(partial.iterdir()):
-            chunks = len(list(partial.glob("chunk_*.npz")))
-            return (
-                f"mhi-mujoco: interrupted; no results were written, but {chunks} finished "
-                f"chunk(s) are kept in {partial}; continue with the same command and --resume "
-                "(or start over with --force)"
-            )
+            line = load_sweep(name).description
+        except MhiError as error:
+            line = f"(invalid: {error})"
+        print(f"{name:<14} {line}")
+
+
+def _interrupted_message(args: argparse.Namespace) -> str:
+    """What an interruption left: nothing, or an experiment's or a sweep's finished
+    chunks."""
+    from mhi_mujoco.checkpoint import PARTIAL, finished_chunks
+
+    out = _checkpointed_out(args)
+    partial = None if out is None else out / PARTIAL
+    if partial is not None and partial.is_dir() and any(partial.iterdir()):
+        return (
+            f"mhi-mujoco: interrupted; no results were written, but {finished_chunks(out)} "
+            f"finished chunk(s) are kept in {partial}; continue with the same command and "
+            "--resume (or start over with --force)"
+        )
     return "mhi-mujoco: interrupted; nothing was written"
+
+
+def _checkpointed_out(args: argparse.Namespace) -> Path | None:
+    """The output folder of a command that keeps finished chunks (None for the others)."""
+    try:
+        if args.command == "experiment":
+            from mhi_mujoco.experiment import load_experiment
+
+            return args.out or Path("out") / load_experiment(args.protocol, args.overrides).name
+        if args.command == "sweep":
+            from mhi_mujoco.sweep import load_sweep
+
+            return args.out or Path("out") / load_sweep(args.file, args.overrides).name
+    except MhiError:
+        return None
+    return None
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -324,6 +513,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     command = {
         "run": _run,
         "experiment": _experiment,
+        "sweep": _sweep,
         "bench": _bench,
         "gain": _gain,
         "list": _list,

@@ -10,6 +10,7 @@ a table per estimator) parses itself through a ``from_table(data, prefix)`` clas
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import types
 import typing
@@ -34,7 +35,7 @@ def build_config(cls: type, data: Any, prefix: str = "") -> Any:
     custom = getattr(cls, "from_table", None)
     if custom is not None:
         return custom(data, prefix)
-    hints = typing.get_type_hints(cls)
+    hints = _type_hints(cls)
     names = {f.name for f in dataclasses.fields(cls) if f.init}
     kwargs = {}
     for key, value in data.items():
@@ -42,6 +43,13 @@ def build_config(cls: type, data: Any, prefix: str = "") -> Any:
             raise ScenarioError(unknown_key(prefix, key, cls))
         kwargs[key] = convert(hints[key], value, f"{prefix}{key}")
     return cls(**kwargs)
+
+
+@functools.cache
+def _type_hints(cls: type) -> dict[str, Any]:
+    """``typing.get_type_hints`` of a configuration class, evaluated once per class (a sweep
+    builds thousands of scenarios)."""
+    return typing.get_type_hints(cls)
 
 
 def unknown_key(prefix: str, key: str, cls: type, extra: str = "") -> str:

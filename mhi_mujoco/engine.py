@@ -17,6 +17,7 @@ haptic tick (every TH) reads as the list of their calls:
 from __future__ import annotations
 
 import contextlib
+import copy
 import time
 from collections.abc import Collection, Sequence
 
@@ -42,6 +43,13 @@ from mhi_mujoco.wall import WallRenderer
 # Fields every trial of one batch must share: they fix the model, the clock and the
 # sizes of the arrays.
 _SHARED = ("model", "duration_s", "timing", "sensing", "faults", "safety", "source_dir")
+
+
+def batch_key(scenario: Scenario) -> tuple:
+    """What ``scenario`` must share with every other trial of its batch: the fields of
+    ``_SHARED`` and the operator's phases. Trials with equal keys can run as one batch
+    (the key is hashable)."""
+    return (*(getattr(scenario, name) for name in _SHARED), scenario.operator.phases)
 
 
 def _check_shared(scenarios: Sequence[Scenario]) -> None:
@@ -102,6 +110,8 @@ class ClosedLoop:
     Args:
       scenarios: one per trial, sharing model, duration, timing and sensing.
       nthread: batch threads (0: all cores).
+      model: the compiled model of ``scenarios[0].model``, when the caller has it (None:
+        load it from its file).
 
     Raises:
       ScenarioError: trials that cannot share a batch, an unknown estimator, bad
@@ -110,13 +120,20 @@ class ClosedLoop:
       ModelError: a missing or incomplete model.
     """
 
-    def __init__(self, scenarios: Sequence[Scenario], nthread: int = 0):
+    def __init__(
+        self,
+        scenarios: Sequence[Scenario],
+        nthread: int = 0,
+        model: mujoco.MjModel | None = None,
+    ):
         self.scenarios = scenarios = tuple(scenarios)
         _check_shared(scenarios)
         first = scenarios[0]
         self.timing, self.sensing = timing, sensing = first.timing, first.sensing
         self.model_path = resolve_model_path(first.model, first.source_dir)
-        model = load_model(self.model_path)
+        # A compiled model handed over (a Ray task gets it from the object store) is
+        # copied: the batch's timestep and limits are set on it.
+        model = load_model(self.model_path) if model is None else copy.copy(model)
         self.layout = layout = MhiLayout.of(model)
         model.opt.timestep = timing.physics_timestep_s
         nsim = len(scenarios)

@@ -30,6 +30,7 @@ from mhi_mujoco.annoyance import AnnoyanceCfg, annoyed, felt_vibration
 from mhi_mujoco.engine import ClosedLoop
 from mhi_mujoco.errors import ScenarioError
 from mhi_mujoco.estimators.registry import require_registered
+from mhi_mujoco.executors import Executor, LocalExecutor
 from mhi_mujoco.failures import Failure
 from mhi_mujoco.metrics import (
     HIGH_BAND_HZ,
@@ -37,6 +38,7 @@ from mhi_mujoco.metrics import (
     force_jump_max,
     vibration_rms_bands,
 )
+from mhi_mujoco.model import load_model, resolve_model_path
 from mhi_mujoco.panel import PanelCfg, Subject, draw_panel
 from mhi_mujoco.scenario import (
     Scenario,
@@ -226,6 +228,30 @@ def trial_scenario(cfg: ExperimentCfg, subject: Subject, trial: Trial) -> Scenar
 _CHUNK_MEASURES = ("felt", "rms", "high", "jump", "max")
 
 
+@dataclasses.dataclass(frozen=True)
+class ChunkPayload:
+    """One chunk of an experiment, as a chunk function receives it (picklable)."""
+
+    cfg: ExperimentCfg
+    scenarios: tuple[Scenario, ...]
+    start: int  # index of the chunk's first trial in the experiment
+    keep: frozenset[int]  # trials whose force series are kept
+    period: float
+    progress: bool
+    measure_floor: bool
+
+
+def experiment_chunk(payload: ChunkPayload, nthread: int, shared: dict | None = None) -> dict:
+    """The chunk function of an experiment (see ``executors``): simulate one chunk and
+    reduce it to its per-trial measures."""
+    p = payload
+    model = None if shared is None else shared.get("model")
+    return _run_chunk(
+        p.cfg, p.scenarios, p.start, set(p.keep), p.period, nthread, p.progress,
+        p.measure_floor, model,
+    )  # fmt: skip
+
+
 def _run_chunk(
     cfg: ExperimentCfg,
     scenarios: Sequence[Scenario],
@@ -235,6 +261,7 @@ def _run_chunk(
     nthread: int,
     progress: bool,
     measure_floor: bool,
+    model=None,
 ) -> dict:
     """Simulate one chunk and reduce it to its per-trial measures.
 
@@ -244,7 +271,7 @@ def _run_chunk(
     """
     key = {c: i for i, c in enumerate(cfg.protocol.conditions)}
     order = np.argsort([key[s.estimator.name] for s in scenarios], kind="stable")
-    loop = ClosedLoop([scenarios[i] for i in order], nthread=nthread)
+    loop = ClosedLoop([scenarios[i] for i in order], nthread=nthread, model=model)
     started = time.perf_counter()
     trace = loop.run(progress=progress, keep=("force",))
     wall = time.perf_counter() - started
@@ -325,58 +352,80 @@ def measure_trials(
     on_chunk=None,
     keep_force: Sequence[int] = (),
     checkpoint: Path | None = None,
+    executor: Executor | None = None,
 ) -> TrialMeasures:
     """Simulate every trial, in chunks, reducing each chunk to per-trial measures.
 
     Memory is bounded by the chunk, not the experiment: a chunk's traces are dropped once
     reduced, and only the force series of the trials in ``keep_force`` are kept (for the
     recording). With a ``checkpoint`` folder, each finished chunk is saved there (an
-    ``.npz`` written atomically) and a chunk already saved is loaded instead of run, so
-    an interrupted experiment continues where it stopped, to the same numbers.
+    ``.npz`` written atomically) as it arrives, and a chunk already saved is loaded
+    instead of run, so an interrupted experiment continues where it stopped, to the
+    same numbers.
 
     Args:
       cfg: the experiment.
       scenarios: one per trial.
-      nthread: batch threads (0: all cores).
-      progress: progress bars on stderr.
+      nthread: batch threads of the local executor (0: all cores).
+      progress: progress bars on stderr (local executor only).
       measure_floor: also time the same batches stepped with frozen controls.
       on_chunk: called with (trials done, trials in all) after each chunk.
       keep_force: trials whose force series are kept.
       checkpoint: folder for the finished chunks, or None.
+      executor: where the chunks run (None: here, with ``nthread`` threads); the numbers
+        do not depend on it.
     """
+    executor = executor if executor is not None else LocalExecutor(nthread=nthread)
     chunk = cfg.protocol.chunk_trials
     period = cfg.scenario.timing.haptic_period_s
-    parts: dict[str, list[np.ndarray]] = {k: [] for k in _CHUNK_MEASURES}
-    kept: dict[int, np.ndarray] = {}
     keep = set(keep_force)
-    wall, floor = 0.0, 0.0
-    failures: list[Failure] = []
-    for number, start in enumerate(range(0, len(scenarios), chunk)):
-        saved = None if checkpoint is None else checkpoint / f"chunk_{number:04d}.npz"
-        if saved is not None and saved.is_file():
-            done = _load_chunk(saved)
+    starts = list(range(0, len(scenarios), chunk))
+    done: dict[int, dict] = {}
+
+    def saved(number: int) -> Path | None:
+        return None if checkpoint is None else checkpoint / f"chunk_{number:04d}.npz"
+
+    todo = []
+    for number in range(len(starts)):
+        path = saved(number)
+        if path is not None and path.is_file():
+            done[number] = _load_chunk(path)
         else:
-            done = _run_chunk(
-                cfg,
-                scenarios[start : start + chunk],
-                start,
-                keep,
-                period,
-                nthread,
-                progress,
-                measure_floor,
-            )
-            if saved is not None:
-                _save_chunk(saved, done)
-        for k in _CHUNK_MEASURES:
-            parts[k].append(done[k])
-        kept.update(done["kept"])
-        failures += done["failures"]
-        wall += done["wall_s"]
-        floor += done["floor_s"]
+            todo.append(number)
+    payloads = [
+        ChunkPayload(
+            cfg=cfg,
+            scenarios=tuple(scenarios[starts[n] : starts[n] + chunk]),
+            start=starts[n],
+            keep=frozenset(keep & set(range(starts[n], starts[n] + chunk))),
+            period=period,
+            progress=progress and executor.name == "local",
+            measure_floor=measure_floor,
+        )
+        for n in todo
+    ]
+
+    def finished(index: int, result: dict) -> None:
+        number = todo[index]
+        path = saved(number)
+        if path is not None:
+            _save_chunk(path, result)
+        done[number] = result
         if on_chunk is not None:
-            on_chunk(min(start + chunk, len(scenarios)), len(scenarios))
-    joined = {k: np.concatenate(v) for k, v in parts.items()}
+            count = sum(len(done[n]["felt"]) for n in done)
+            on_chunk(count, len(scenarios))
+
+    if done and on_chunk is not None:
+        on_chunk(sum(len(d["felt"]) for d in done.values()), len(scenarios))
+    model = load_model(resolve_model_path(cfg.scenario.model, cfg.scenario.source_dir))
+    executor.run(experiment_chunk, payloads, finished, shared={"model": model})
+
+    ordered = [done[n] for n in range(len(starts))]
+    joined = {k: np.concatenate([d[k] for d in ordered]) for k in _CHUNK_MEASURES}
+    kept: dict[int, np.ndarray] = {}
+    for d in ordered:
+        kept.update(d["kept"])
+    failures = [f for d in ordered for f in d["failures"]]
     return TrialMeasures(
         felt_vibration_n=joined["felt"],
         vibration_rms_n=np.nan_to_num(joined["rms"]),
@@ -385,8 +434,8 @@ def measure_trials(
         force_max_n=joined["max"],
         force_n=kept,
         period_s=period,
-        wall_time_s=wall,
-        floor_wall_time_s=floor if measure_floor else None,
+        wall_time_s=sum(d["wall_s"] for d in ordered),
+        floor_wall_time_s=sum(d["floor_s"] for d in ordered) if measure_floor else None,
         failures=failures,
     )
 
@@ -526,10 +575,12 @@ def run_experiment(
     measure_floor: bool = False,
     on_chunk=None,
     checkpoint: Path | None = None,
+    executor: Executor | None = None,
 ) -> ExperimentResult:
     """Plan, simulate, detect and threshold: the whole experiment.
 
-    ``checkpoint``: a folder where finished chunks are kept (see ``measure_trials``).
+    ``checkpoint``: a folder where finished chunks are kept (see ``measure_trials``);
+    ``executor``: where the chunks run (None: here; see ``executors``).
     """
     subjects, trials = plan_trials(cfg)
     by_index = {s.index: s for s in subjects}
@@ -544,6 +595,7 @@ def run_experiment(
         on_chunk=on_chunk,
         keep_force=[i for i, t in enumerate(trials) if t.subject in recorded],
         checkpoint=checkpoint,
+        executor=executor,
     )
     sensitivity = np.array([by_index[t.subject].sensitivity for t in trials])
     grid = cfg.protocol.stiffness_grid()

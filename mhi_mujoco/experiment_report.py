@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import csv
 import dataclasses
-import json
 import shutil
 import sys
 from pathlib import Path
@@ -18,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from mhi_mujoco.errors import OutputError
+from mhi_mujoco.checkpoint import checkpoint_folder
 from mhi_mujoco.estimators.registry import get_estimator
 from mhi_mujoco.experiment import (
     PAPER_TABLE_2,
@@ -180,40 +179,6 @@ def trial_rows(result: ExperimentResult) -> list[dict[str, Any]]:
 EXPERIMENT_FILES = ("results.json", "trials.csv", "thresholds.png", "experiment.rrd")
 
 
-PARTIAL = ".partial"  # finished chunks of an experiment still running or interrupted
-
-
-def checkpoint_folder(cfg, out: Path, force: bool, resume: bool) -> Path:
-    """The checkpoint folder of an experiment in ``out``, checked against ``cfg``."""
-    partial = out / PARTIAL
-    identity = json.loads(json.dumps(resolved_dict(cfg)))
-    if partial.exists():
-        if resume:
-            try:
-                saved = json.loads((partial / "experiment.json").read_text())
-            except (OSError, ValueError):
-                raise OutputError(
-                    f"--resume: {partial} is not a readable checkpoint; pass --force to start over"
-                ) from None
-            if saved != identity:
-                raise OutputError(
-                    f"--resume: the run in {out} was made with another "
-                    "experiment configuration; pass --force to start over"
-                )
-            return partial
-        if not force:
-            raise OutputError(
-                f"--out {out}: holds an interrupted run; pass --resume to "
-                "continue it or --force to start over"
-            )
-        shutil.rmtree(partial)
-    elif resume:
-        raise OutputError(f"--resume: {out} holds no interrupted run to continue")
-    partial.mkdir(parents=True)
-    write_all({partial / "experiment.json": json_writer(identity)})
-    return partial
-
-
 def run_experiment_files(
     cfg,
     out: Path,
@@ -221,14 +186,20 @@ def run_experiment_files(
     nthread: int = 0,
     measure_floor: bool = False,
     resume: bool = False,
+    start_executor=None,
 ) -> dict[str, Any]:
     """Run an experiment and write its four files into ``out``, all or none.
 
     Finished chunks are kept in ``out/.partial`` while it runs, so that an interrupted
     run can be continued with ``resume``; the folder goes once the results are written.
+    ``start_executor`` makes the executor the chunks run on (None: here, with
+    ``nthread`` threads); it is called once the output folder has been checked and shut
+    down at the end.
     """
     created = prepare_folder(out, EXPERIMENT_FILES, force or resume)
-    checkpoint = checkpoint_folder(cfg, out, force, resume)
+    checkpoint = checkpoint_folder(
+        out, resolved_dict(cfg), kind="experiment", force=force, resume=resume
+    )
     tty = sys.stderr.isatty()
 
     def on_chunk(done: int, total: int) -> None:
@@ -236,14 +207,20 @@ def run_experiment_files(
             print(f"  {done} of {total} trials simulated", file=sys.stderr, flush=True)
 
     try:
-        result = run_experiment(
-            cfg,
-            nthread=nthread,
-            progress=tty,
-            measure_floor=measure_floor,
-            on_chunk=on_chunk,
-            checkpoint=checkpoint,
-        )
+        executor = None if start_executor is None else start_executor()
+        try:
+            result = run_experiment(
+                cfg,
+                nthread=nthread,
+                progress=tty,
+                measure_floor=measure_floor,
+                on_chunk=on_chunk,
+                checkpoint=checkpoint,
+                executor=executor,
+            )
+        finally:
+            if executor is not None:
+                executor.shutdown()
         summary = summarize_experiment(result)
 
         def write_csv(path: Path) -> None:

@@ -31,6 +31,21 @@ HIGH_BAND_HZ = (100.0, 500.0)
 # deliberate force changes whose broadband edges are not vibration.
 CONTACT_EDGE_S = 0.05
 
+# The per-trial metrics of ``summarize`` (and ``summary.json``), in their order.
+METRIC_NAMES = (
+    "estimate_error_max_m",
+    "estimate_error_rms_m",
+    "estimate_error_bound_m",
+    "estimate_error_quantization_m",
+    "penetration_max_m",
+    "rendered_penetration_max_m",
+    "force_max_n",
+    "force_jump_max_n",
+    "vibration_rms_n",
+    "vibration_above_100hz_rms_n",
+    "contact_time_s",
+)
+
 
 def estimate_error(trace: Trace) -> np.ndarray:
     """|x̂E − xE| per tick, (n, T) [m]."""
@@ -265,6 +280,5 @@ def _metric_rows(
 
 
 def _rows(columns: dict[str, np.ndarray], n: int) -> list[dict[str, float | None]]:
-    return [
-        {k: (None if np.isnan(v[i]) else float(v[i])) for k, v in columns.items()} for i in range(n)
-    ]
+    values = [(k, columns[k]) for k in METRIC_NAMES]  # every metric, in the documented order
+    return [{k: (None if np.isnan(v[i]) else float(v[i])) for k, v in values} for i in range(n)]

@@ -10,7 +10,6 @@ they are checked the same way.
 from __future__ import annotations
 
 import dataclasses
-import re
 import tomllib
 import typing
 from pathlib import Path
@@ -27,13 +26,12 @@ from mhi_mujoco.operator import OperatorCfg
 from mhi_mujoco.platform import PlatformCfg
 from mhi_mujoco.sensors import SensingCfg
 from mhi_mujoco.timing import TimingCfg, integer_ratio
-from mhi_mujoco.validation import require_range
+from mhi_mujoco.validation import require_name, require_one_line, require_range
 from mhi_mujoco.wall import WallCfg
 
 _PACKAGE_DIR = Path(__file__).resolve().parent
 _SCENARIO_DIRS = (_PACKAGE_DIR / "scenarios", _PACKAGE_DIR.parent / "scenarios")
 
-_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]{0,63}")
 
 # Longest scenario accepted [s]: a guard against a typo'd duration filling the memory.
 MAX_DURATION_S = 600.0
@@ -70,13 +68,8 @@ class Scenario:
     source_dir: Path | None = dataclasses.field(default=None, compare=False)
 
     def __post_init__(self) -> None:
-        if not _NAME.fullmatch(self.name):
-            raise ScenarioError(
-                f"name = {self.name!r}: use 1 to 64 letters, digits, '_', '-' or '.', "
-                "starting with a letter or digit (it names the output folder)"
-            )
-        if len(self.description) > 500 or "\n" in self.description:
-            raise ScenarioError("description: one line of at most 500 characters")
+        require_name("name", self.name)
+        require_one_line("description", self.description)
         if not self.model or len(self.model) > 4096 or "\x00" in self.model:
             raise ScenarioError(f"model = {self.model!r}: must be a file name or path")
         require_range("duration_s", self.duration_s, 1e-6, MAX_DURATION_S)
@@ -207,12 +200,25 @@ def parse_override(override: str) -> tuple[list[str], Any]:
 def apply_override(data: dict[str, Any], override: str) -> None:
     """Apply one ``--set`` override to parsed scenario data, in place."""
     keys, value = parse_override(override)
+    set_key(data, keys, value, f"--set {override!r}")
+
+
+def set_key(data: dict[str, Any], keys: typing.Sequence[str], value: Any, where: str) -> None:
+    """Set the dotted key ``keys`` of parsed scenario data to ``value``, in place.
+
+    Args:
+      data: parsed TOML; missing sections are created.
+      keys: the key's parts (``["wall", "stiffness_n_per_mm"]``).
+      value: its new value (plain data, as parsed from TOML).
+      where: what set it, for the message (``--set 'a.b=1'``, ``[grid]``).
+
+    Raises:
+      ScenarioError: a part of the key that is a value, not a section.
+    """
     node = data
     for depth, key in enumerate(keys[:-1]):
         child = node.setdefault(key, {})
         if not isinstance(child, dict):
-            raise ScenarioError(
-                f"--set {override!r}: {'.'.join(keys[: depth + 1])} is a value, not a section"
-            )
+            raise ScenarioError(f"{where}: {'.'.join(keys[: depth + 1])} is a value, not a section")
         node = child
     node[keys[-1]] = value

@@ -7,6 +7,7 @@ is allowed, so that a typo in a scenario file is a one-line message.
 from __future__ import annotations
 
 import math
+import re
 
 from mhi_mujoco.errors import ScenarioError
 
@@ -38,3 +39,22 @@ def require_range(field: str, value: float, low: float, high: float) -> None:
 def require_choice(field: str, value: str, choices: tuple[str, ...]) -> None:
     if value not in choices:
         raise ScenarioError(f"{field} = {value!r}: must be one of {', '.join(choices)}")
+
+
+# A name that also names an output folder.
+_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]{0,63}")
+
+
+def require_name(field: str, value: str) -> None:
+    """Require 1 to 64 letters, digits, '_', '-' or '.', starting with a letter or digit."""
+    if not _NAME.fullmatch(value):
+        raise ScenarioError(
+            f"{field} = {value!r}: use 1 to 64 letters, digits, '_', '-' or '.', "
+            "starting with a letter or digit (it names the output folder)"
+        )
+
+
+def require_one_line(field: str, value: str) -> None:
+    """Require one line of at most 500 characters."""
+    if len(value) > 500 or "\n" in value:
+        raise ScenarioError(f"{field}: one line of at most 500 characters")

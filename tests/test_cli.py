@@ -88,14 +88,18 @@ def test_impossible_gain_is_a_one_line_error(capsys):
     assert err.count("\n") == 1 and "TM = 0.001 s is shorter than TH" in err
 
 
-def test_list_shows_every_scenario_with_one_line_then_the_estimators(capsys):
+def test_list_shows_every_scenario_with_one_line_then_the_estimators_and_sweeps(capsys):
     assert run_cli("list") == 0
-    scenarios, estimators = capsys.readouterr().out.strip().split("\n\n")
+    scenarios, estimators, sweeps = capsys.readouterr().out.strip().split("\n\n")
     lines = scenarios.splitlines()
     names = sorted(line.split()[0] for line in lines)
     assert estimators.splitlines()[0].startswith("estimators: raw, smoother, interpolate,")
     assert names == ["faults", "free_walk", "paper_table2", "wall_press", "wall_slide"]
     assert "(experiment)" in next(line for line in lines if line.startswith("paper_table2"))
+    title, *sweep_lines = sweeps.splitlines()
+    assert title.startswith("sweeps")
+    assert [line.split()[0] for line in sweep_lines] == ["gain", "rates"]
+    assert all("invalid" not in line for line in sweep_lines)
 
 
 def test_seed_and_estimator_options_reach_the_summary(tmp_path):
