@@ -355,3 +355,26 @@ def test_an_empty_scenario_file_runs_the_defaults_and_says_so(tmp_path, capsys):
     err = capsys.readouterr().err
     assert f"{empty} is empty: running the default scenario" in err
     assert (out / "summary.json").is_file()
+
+
+def test_estimator_all_writes_the_leaderboard_with_every_estimator(tmp_path, capsys):
+    from mhi_mujoco.estimators import registered_estimators
+
+    out = tmp_path / "board"
+    assert run_cli("run", "wall_slide", "--estimator", "all", "--out", str(out), *SHORT) == 0
+    for name in ("summary.json", "run.rrd", "leaderboard.json", "leaderboard.csv", "pareto.png"):
+        assert (out / name).stat().st_size > 0, name
+    board = json.loads((out / "leaderboard.json").read_text())
+    rows = {row["estimator"]: row for row in board["estimators"]}
+    assert list(rows) == list(registered_estimators())
+    assert [name for name, row in rows.items() if row["oracle"]] == ["oracle"]
+    assert "oracle" not in board["pareto_front"]  # a bound is not a contender
+    # The oracle's error is the encoders' quantization alone: at most δH·√3/2 = 8.7 µm.
+    assert rows["oracle"]["estimate_error_max_m"] <= 1e-5 * np.sqrt(3) / 2 * (1 + 1e-6)
+    assert rows["raw"]["estimate_error_max_m"] > 100 * rows["oracle"]["estimate_error_max_m"]
+    header = (out / "leaderboard.csv").read_text().splitlines()[0].split(",")
+    assert header[:3] == ["estimator", "oracle", "gain_K"] and header[-2:] == [
+        "felt_vibration_n",
+        "lag_s",
+    ]
+    assert "oracle (bound)" in capsys.readouterr().out
