@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import dataclasses
 import os
+import socket
 from collections.abc import Callable, Sequence
 from typing import Any, Literal, Protocol
 
@@ -136,6 +137,8 @@ class RayExecutor:
         self.cpus_per_task = cpus_per_task
         self._started = False
         if not ray.is_initialized():
+            if address not in (None, "auto"):
+                _probe(address)  # Ray itself waits minutes for a cluster that is not there
             where = {} if node_ip_address is None else {"_node_ip_address": node_ip_address}
             try:
                 if address is None:
@@ -219,6 +222,24 @@ def _get(ray, ref) -> Any:
     except ray.exceptions.WorkerCrashedError:
         raise ExecutorError(
             f"a Ray task's worker died {MAX_RETRIES + 1} times; the chunk was given up"
+        ) from None
+
+
+# How long a cluster's address may take to answer [s].
+_PROBE_TIMEOUT_S = 10.0
+
+
+def _probe(address: str) -> None:
+    """Raise ExecutorError unless something listens at ``HOST:PORT``."""
+    host, sep, port = address.rpartition(":")
+    if not sep or not host or not port.isdigit():
+        raise ScenarioError(f"--address {address!r}: expected auto or HOST:PORT")
+    try:
+        socket.create_connection((host.strip("[]"), int(port)), _PROBE_TIMEOUT_S).close()
+    except OSError as error:
+        raise ExecutorError(
+            f"--address {address}: no Ray cluster answers there ({error.strerror or error}); "
+            "start one with ray start --head, or leave --address out for a local instance"
         ) from None
 
 

@@ -235,3 +235,18 @@ def test_the_experiment_command_takes_the_ray_executor(cluster, tmp_path):
     assert (tmp_path / "r" / "trials.csv").read_bytes() == (
         tmp_path / "l" / "trials.csv"
     ).read_bytes()
+
+
+@pytest.mark.parametrize(
+    ("address", "error", "message"),
+    [
+        ("127.0.0.9:6399", ExecutorError, r"no Ray cluster answers there"),  # refused at once
+        ("nonsense", ScenarioError, r"expected auto or HOST:PORT"),
+    ],
+)
+def test_an_address_where_no_cluster_answers_fails_at_once(address, error, message):
+    # Ray itself would wait minutes for the cluster; the executor asks first.
+    from mhi_mujoco.executors import _probe
+
+    with pytest.raises(error, match=message):
+        _probe(address)
