@@ -158,6 +158,22 @@ def _executor_arguments(parser: argparse.ArgumentParser) -> None:
     )
 
 
+def check_executor_options(args: argparse.Namespace) -> None:
+    """Refuse an option the chosen executor would ignore."""
+    if args.executor == "local" and args.address is not None:
+        raise ScenarioError("--address is for --executor ray; the local executor has none")
+    if args.executor == "local" and args.cpus_per_task != 1:
+        raise ScenarioError(
+            f"--cpus-per-task {args.cpus_per_task} is for --executor ray; "
+            "the local executor's batches take --nthread"
+        )
+    if args.executor == "ray" and args.nthread != 0:
+        raise ScenarioError(
+            f"--nthread {args.nthread} is for the local executor; a Ray task's batch runs "
+            "with its --cpus-per-task threads"
+        )
+
+
 def _sweep_parser(sub) -> None:
     sweep = sub.add_parser(
         "sweep",
@@ -300,8 +316,7 @@ def _experiment(args: argparse.Namespace) -> int:
             cpus_per_task=args.cpus_per_task,
         )
 
-    if args.executor == "local" and args.address is not None:
-        raise ScenarioError("--address is for --executor ray; the local executor has none")
+    check_executor_options(args)
     summary = run_experiment_files(
         cfg,
         out,
@@ -371,8 +386,7 @@ def _sweep(args: argparse.Namespace) -> int:
             f"the sweep has {cfg.ntrials} trials, more than --max-trials {args.max_trials}; "
             "pass --yes to run it (or raise --max-trials)"
         )
-    if args.executor == "local" and args.address is not None:
-        raise ScenarioError("--address is for --executor ray; the local executor has none")
+    check_executor_options(args)
     plan = plan_sweep(cfg, args.chunk_trials)
     print(format_plan(plan, args.executor), file=sys.stderr, flush=True)
     out = args.out if args.out is not None else Path("out") / cfg.name

@@ -20,6 +20,7 @@ import contextlib
 import copy
 import time
 from collections.abc import Collection, Sequence
+from pathlib import Path
 
 import mujoco
 import mujoco.batch
@@ -130,10 +131,15 @@ class ClosedLoop:
         _check_shared(scenarios)
         first = scenarios[0]
         self.timing, self.sensing = timing, sensing = first.timing, first.sensing
-        self.model_path = resolve_model_path(first.model, first.source_dir)
-        # A compiled model handed over (a Ray task gets it from the object store) is
-        # copied: the batch's timestep and limits are set on it.
-        model = load_model(self.model_path) if model is None else copy.copy(model)
+        if model is None:
+            self.model_path = resolve_model_path(first.model, first.source_dir)
+            model = load_model(self.model_path)
+        else:
+            # A compiled model handed over (a Ray task gets it from the object store,
+            # perhaps on a node without the file) is copied: the batch's timestep and
+            # limits are set on it. Its path is then only the scenario's name for it.
+            self.model_path = Path(first.model)
+            model = copy.copy(model)
         self.layout = layout = MhiLayout.of(model)
         model.opt.timestep = timing.physics_timestep_s
         nsim = len(scenarios)

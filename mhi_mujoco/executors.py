@@ -22,6 +22,7 @@ order they finish, so that the caller can checkpoint every chunk as it arrives.
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import os
 import socket
 from collections.abc import Callable, Sequence
@@ -170,16 +171,25 @@ class RayExecutor:
         ray = self._ray
         work_ref = ray.put(work)
         shared_ref = None if shared is None else ray.put(shared)  # once, for every task
-        pending = {
-            self._remote.remote(work_ref, p, self.cpus_per_task, shared_ref): i
-            for i, p in enumerate(payloads)
-        }
+        # A bounded window of tasks in flight, the next submitted as one finishes: the
+        # driver builds (and the object store holds) only that many chunks at a time.
+        window = max(2, 2 * self.workers)
+        upcoming = iter(range(len(payloads)))
+        pending: dict[Any, int] = {}
+
+        def submit(count: int) -> None:
+            for index in itertools.islice(upcoming, count):
+                ref = self._remote.remote(work_ref, payloads[index], self.cpus_per_task, shared_ref)
+                pending[ref] = index
+
+        submit(window)
         try:
             while pending:
                 done, _ = ray.wait(list(pending), num_returns=1)
                 for ref in done:
                     index = pending.pop(ref)
                     on_done(index, _get(ray, ref))
+                submit(len(done))
         except BaseException:
             for ref in pending:
                 ray.cancel(ref, force=True)

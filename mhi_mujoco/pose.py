@@ -21,8 +21,14 @@ def wrap_angle(angle: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
       angle: any shape [rad].
       out: optional buffer of the same shape.
     """
-    wrapped = np.subtract(angle, 2 * np.pi * np.ceil((angle - np.pi) / (2 * np.pi)), out=out)
-    return wrapped
+    if np.maximum.reduce(np.abs(angle), axis=None, initial=0.0) < np.pi:
+        # Inside already (the usual case, every tick): returned as it is, two calls.
+        if out is None:
+            return np.array(angle, dtype=float)
+        if out is not angle:
+            np.copyto(out, angle)
+        return out
+    return np.subtract(angle, 2 * np.pi * np.ceil((angle - np.pi) / (2 * np.pi)), out=out)
 
 
 def rotate_cs(

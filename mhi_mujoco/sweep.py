@@ -83,6 +83,7 @@ class SweepChunk:
     index: int
     trials: tuple[int, ...]
     scenarios: tuple[Scenario, ...]
+    model_key: str = ""  # the compiled model's key in the chunk function's ``shared``
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -140,7 +141,9 @@ class SweepPlan:
             if point not in built:
                 built = {point: self.point_scenario(point)}  # a point's seeds are adjacent
             scenarios.append(dataclasses.replace(built[point], seed=self.seed(trial)))
-        return SweepChunk(index, trials, tuple(scenarios))
+        first = scenarios[0]
+        key = str(resolve_model_path(first.model, first.source_dir))  # on the driver
+        return SweepChunk(index, trials, tuple(scenarios), key)
 
     def payloads(self, indices: Sequence[int]) -> _Payloads:
         """The chunks ``indices``, each built only when an executor takes it."""
@@ -222,6 +225,7 @@ def plan_sweep(cfg: SweepCfg, chunk_trials: int = 400) -> SweepPlan:
     """
     if not 1 <= chunk_trials <= 100_000:
         raise ScenarioError(f"--chunk-trials = {chunk_trials}: must be in [1, 100000]")
+    resolved_plot(cfg)  # a figure that cannot be drawn fails now, not after the run
     base, base_data = base_scenario(cfg)
     tables = {k: t for t, k in cfg.swept()}
     ranges = {k: (low, high) for k, low, high in cfg.sample.ranges}
@@ -336,8 +340,9 @@ def run_chunk(chunk: SweepChunk, nthread: int, shared: dict | None = None) -> di
     columns: dict[str, list] = {name: [None] * n for name in RESULT_METRICS}
     failed, causes = [False] * n, [None] * n
     try:
-        first = chunk.scenarios[0]
-        model = (shared or {}).get(str(resolve_model_path(first.model, first.source_dir)))
+        # A task on another node may have no model file where the driver has it: the
+        # model comes compiled, by the key the driver gave the chunk.
+        model = (shared or {}).get(chunk.model_key)
         loop = ClosedLoop(chunk.scenarios, nthread=nthread, model=model)
         trace = loop.run(metrics=True, keep=("force",))
     except SimulationError as error:  # every trial of the batch diverged
@@ -400,7 +405,12 @@ def resolved_plot(cfg: SweepCfg) -> PlotCfg:
         hue = plot.hue or next((k for k in few if k not in (x, y)), "")
         return PlotCfg(x=x, y=(y,), z=plot.z or DEFAULT_METRICS, hue=hue)
     taken = (*plot.y, plot.hue) if heatmap else (plot.hue,)
-    x = plot.x or next(k for k in (*numeric, *keys) if k not in taken)
+    x = plot.x or next((k for k in (*numeric, *keys) if k not in taken), "")
+    if not x:
+        raise ScenarioError(
+            f"[plot]: y = {list(plot.y)!r} and hue = {plot.hue!r} leave no swept key for x "
+            f"(swept: {', '.join(keys)}); give plot.x or drop hue"
+        )
     if heatmap:
         return PlotCfg(x=x, y=plot.y, z=plot.z or DEFAULT_METRICS, hue=plot.hue)
     hue = plot.hue or next((k for k in few if k != x), "")

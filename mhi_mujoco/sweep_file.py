@@ -490,10 +490,11 @@ def _plot(table: dict[str, Any]) -> PlotCfg:
 
 def latin_hypercube(n: int, d: int, seed: int) -> np.ndarray:
     """``n`` points in [0, 1)^d, exactly one in each of the ``n`` equal strata of every
-    axis (McKay, Beckman and Conover, Technometrics 21, 1979), (n, d)."""
-    rng = np.random.default_rng([seed, 29])
-    strata = rng.permuted(np.tile(np.arange(n), (d, 1)), axis=1).T  # (n, d)
-    return (strata + rng.random((n, d))) / n
+    axis (McKay, Beckman and Conover, Technometrics 21, 1979), (n, d): SciPy's
+    ``qmc.LatinHypercube``, seeded (the SciPy version is in ``sweep.json``)."""
+    from scipy.stats import qmc
+
+    return qmc.LatinHypercube(d=d, rng=np.random.default_rng([seed, 29])).random(n)
 
 
 def is_number(value: Any) -> bool:

@@ -229,12 +229,11 @@ def versions() -> dict[str, str]:
         "numpy": np.__version__,
         "python": platform.python_version(),
     }
-    try:
-        import pyarrow
+    import pyarrow
+    import scipy
 
-        found["pyarrow"] = pyarrow.__version__
-    except ImportError:  # pragma: no cover - a dependency
-        pass
+    found["pyarrow"] = pyarrow.__version__
+    found["scipy"] = scipy.__version__  # the Latin hypercube of [sample]
     return found
 
 

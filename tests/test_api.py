@@ -41,5 +41,8 @@ def test_the_readme_python_api_example_runs_as_written():
     code = re.search(r"```python\n(.*?)```", section, re.S).group(1)
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, done.stderr
-    lines = done.stdout.strip().splitlines()
+    lines = done.stdout.rstrip("\n").splitlines()
     assert [line.split(":")[0].strip() for line in lines] == ["raw", "smoother", "midpoint"]
+    # ... and prints what the README says it prints (deterministic, to its digits).
+    printed = re.search(r"It prints, for the 2 s run:\n\n```\n(.*?)```", section, re.S).group(1)
+    assert lines == printed.rstrip("\n").splitlines()

@@ -1,6 +1,7 @@
 """The estimator bank, the registry and the ``[estimator]`` section."""
 
 import dataclasses
+import re
 
 import numpy as np
 import pytest
@@ -82,8 +83,8 @@ def test_inputs_are_read_only():
     try:
         bank = EstimatorBank([_scenario("test_writer")], _sources(1))
         bank.reset()
-        with pytest.raises(ValueError, match="read-only"):
-            bank.update(0.0)
+        with pytest.raises(EstimatorError, match=r"'test_writer': update\(\) raised ValueError"):
+            bank.update(0.0)  # the engine's own array is read-only: one line naming it
     finally:
         _registered.pop("test_writer")
 
@@ -261,3 +262,60 @@ def test_the_builtins_are_registered_in_their_documented_order():
         "kalman",
         "oracle",
     )
+
+
+class _Raising:
+    """A plug-in with a bug of its own, in the method ``where``."""
+
+    where = "update"
+
+    def __init__(self, context):
+        if self.where == "init":
+            context.params["missing"]  # a KeyError, as a careless plug-in would raise
+
+    def reset(self, inputs):
+        pass
+
+    def update(self, inputs):
+        if self.where == "update" and inputs.time_s >= 0.01:
+            raise ZeroDivisionError("division by zero")
+        return inputs.odometry
+
+
+@pytest.mark.parametrize(
+    ("where", "message"),
+    [
+        ("init", r"estimator 'test_raising': construction raised KeyError: 'missing'"),
+        ("update", r"'test_raising': update\(\) raised ZeroDivisionError at t = 0\.0100 s"),
+    ],
+)
+def test_a_plugin_raising_is_one_line_naming_it_and_writes_nothing(
+    tmp_path, capsys, where, message
+):
+    from mhi_mujoco.cli import main
+
+    register_estimator("test_raising", type("R", (_Raising,), {"where": where}), replace=True)
+    try:
+        out = tmp_path / "out"
+        args = ["run", "wall_press", "--set", "duration_s=0.2", "--estimator", "test_raising"]
+        assert main([*args, "--out", str(out)]) == 1
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and re.search(message, err), err
+        assert not out.exists()
+    finally:
+        _registered.pop("test_raising")
+
+
+def test_a_plugin_returning_nan_stops_the_cli_run_in_one_line(tmp_path, capsys):
+    from mhi_mujoco.cli import main
+
+    register_estimator("test_broken", type("N", (_Shaped,), {"mode": "nan"}), replace=True)
+    try:
+        out = tmp_path / "out"
+        args = ["run", "wall_press", "--set", "duration_s=0.2", "--estimator", "test_broken"]
+        assert main([*args, "--out", str(out)]) == 1
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and "returned a non-finite pose" in err
+        assert not out.exists()
+    finally:
+        _registered.pop("test_broken")

@@ -1,5 +1,6 @@
 """Executors: the local one, and Ray on a small real cluster (one per test session)."""
 
+import json
 import os
 import sys
 from pathlib import Path
@@ -199,9 +200,15 @@ def test_a_sweep_on_ray_writes_the_local_results_bit_for_bit(cluster, tmp_path):
     common = ["sweep", str(path), "--chunk-trials", "5"]
     assert main([*common, "--out", str(tmp_path / "local"), "--nthread", "1"]) == 0
     assert main([*common, "--out", str(tmp_path / "ray"), "--executor", "ray"]) == 0
-    local, remote = tmp_path / "local" / "results.csv", tmp_path / "ray" / "results.csv"
-    assert local.read_bytes() == remote.read_bytes()
-    assert len(local.read_text().splitlines()) == 1 + 12  # header + every trial once
+    local, remote = tmp_path / "local", tmp_path / "ray"
+    for name in ("results.csv", "results.parquet", "sweep.png"):
+        assert (local / name).read_bytes() == (remote / name).read_bytes(), name
+    assert len((local / "results.csv").read_text().splitlines()) == 1 + 12  # every trial once
+    # sweep.json differs only where it describes the run: executor, workers, timing.
+    a, b = (json.loads((d / "sweep.json").read_text()) for d in (local, remote))
+    timing = {"executor", "workers", "wall_time_s", "chunk_wall_time_s"}
+    timing.add("trial_seconds_per_wall_second")
+    assert {k for k in a if a[k] != b[k]} <= timing and a["executor"]["executor"] == "local"
 
 
 def test_a_sweep_whose_workers_die_finishes_with_every_row_once(cluster, tmp_path):

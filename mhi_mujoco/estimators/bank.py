@@ -9,13 +9,14 @@ every output is checked against the contract: shape (n, 3), finite.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import math
 from collections.abc import Sequence
 
 import numpy as np
 
-from mhi_mujoco.errors import EstimatorError
+from mhi_mujoco.errors import EstimatorError, MhiError
 from mhi_mujoco.estimators.base import (
     EstimatorContext,
     EstimatorInput,
@@ -99,15 +100,8 @@ class EstimatorBank:
                 seeds=np.array([s.seed for s in members]),
                 trials=trials,
             )
-            try:
+            with _contract(name, "construction"):
                 estimator = cls(context)
-            except (EstimatorError, ValueError, TypeError) as error:
-                if isinstance(error, EstimatorError):
-                    raise
-                message = " ".join(str(error).split())
-                raise EstimatorError(
-                    f"estimator {name!r}: cannot be constructed: {type(error).__name__}: {message}"
-                ) from None
             consecutive = bool(np.array_equal(trials, np.arange(trials[0], trials[-1] + 1)))
             index = slice(int(trials[0]), int(trials[-1]) + 1) if consecutive else trials
             truth = bool(getattr(cls, "uses_ground_truth", False))
@@ -141,7 +135,8 @@ class EstimatorBank:
         """Start every estimator on the current inputs (the first odometry sample)."""
         for group in self.groups:
             self._gather(group, time_s)
-            group.estimator.reset(group.inputs)
+            with _contract(group.name, "reset()"):
+                group.estimator.reset(group.inputs)
         self.collect_gains()
 
     def collect_gains(self) -> np.ndarray:
@@ -159,9 +154,11 @@ class EstimatorBank:
         out = self._out
         for group in self.groups:
             self._gather(group, time_s)
-            pose = check_output(
-                group.name, group.estimator.update(group.inputs), len(group.trials), time_s
-            )
+            try:
+                pose = group.estimator.update(group.inputs)
+            except Exception as error:  # a plug-in's own bug: one line, naming it
+                raise _broken(group.name, "update()", error, time_s) from None
+            pose = check_output(group.name, pose, len(group.trials), time_s)
             if self._whole:
                 out[:] = pose
             else:
@@ -187,6 +184,28 @@ class EstimatorBank:
     def uses_ground_truth(self, trial: int) -> bool:
         """Whether trial ``trial``'s estimator reads the true pose (a bound)."""
         return any(g.truth and trial in g.trials for g in self.groups)
+
+
+@contextlib.contextmanager
+def _contract(name: str, what: str):
+    """Turn an exception an estimator raises into a one-line EstimatorError naming it
+    (the project's own errors, such as a bad parameter's, pass as they are)."""
+    try:
+        yield
+    except MhiError:
+        raise
+    except Exception as error:
+        raise _broken(name, what, error) from None
+
+
+def _broken(name: str, what: str, error: Exception, time_s: float | None = None) -> MhiError:
+    if isinstance(error, MhiError):
+        return error
+    when = "" if time_s is None else f" at t = {time_s:.4f} s"
+    message = " ".join(str(error).split())[:300]
+    return EstimatorError(
+        f"estimator {name!r}: {what} raised {type(error).__name__}{when}: {message}"
+    )
 
 
 def check_estimators(scenarios: Sequence) -> np.ndarray:

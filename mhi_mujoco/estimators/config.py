@@ -62,7 +62,8 @@ class EstimatorCfg:
                 raise ScenarioError(
                     f"estimator.{name}: takes no parameters, got {', '.join(sorted(table))}"
                 )
-        # Frozen copies: the configuration cannot change behind the scenario's back.
+        # Copies: a table the caller keeps editing does not change this configuration
+        # (the dicts themselves stay plain, so that scenarios pickle for Ray tasks).
         object.__setattr__(self, "params", {k: dict(v) for k, v in self.params.items()})
 
     @classmethod
