@@ -26,6 +26,8 @@ import time
 from pathlib import Path
 from typing import Any
 
+from mhi_mujoco.outputs import versions
+
 BENCH_SCENARIO = "wall_slide"
 
 
@@ -121,23 +123,12 @@ def realtime_factors(scenario_name: str, repeat: int = 3) -> dict[str, float]:
 
 
 def machine() -> dict[str, Any]:
-    from importlib.metadata import version
-
-    import mujoco
-    import numpy
-
-    from mhi_mujoco import __version__
-
+    """The machine and the versions a bench's numbers belong to."""
     return {
         "cores": os.cpu_count(),
         "platform": platform.platform(),
         "python": platform.python_version(),
-        "versions": {
-            "mhi_mujoco": __version__,
-            "mujoco": mujoco.__version__,
-            "numpy": numpy.__version__,
-            "rerun_sdk": version("rerun-sdk"),  # without importing Rerun here
-        },
+        "versions": versions("rerun-sdk"),  # without importing Rerun here
     }
 
 

@@ -40,14 +40,7 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument(
         "--out", type=Path, default=None, help="output folder (default: out/<scenario name>)"
     )
-    run.add_argument(
-        "--set",
-        dest="overrides",
-        action="append",
-        default=[],
-        metavar="KEY=VALUE",
-        help="override a scenario key, e.g. wall.stiffness_n_per_mm=0.8",
-    )
+    _set_argument(run, "override a scenario key, e.g. wall.stiffness_n_per_mm=0.8")
     run.add_argument(
         "--estimator",
         default=None,
@@ -89,14 +82,7 @@ def _parser() -> argparse.ArgumentParser:
     exp.add_argument(
         "--out", type=Path, default=None, help="output folder (default: out/<experiment name>)"
     )
-    exp.add_argument(
-        "--set",
-        dest="overrides",
-        action="append",
-        default=[],
-        metavar="KEY=VALUE",
-        help="override a key, e.g. protocol.subjects=5",
-    )
+    _set_argument(exp, "override a key, e.g. protocol.subjects=5")
     exp.add_argument(
         "--force",
         action="store_true",
@@ -135,6 +121,18 @@ def _parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _set_argument(parser: argparse.ArgumentParser, help_text: str) -> None:
+    """``--set KEY=VALUE``, repeatable, into ``args.overrides``."""
+    parser.add_argument(
+        "--set",
+        dest="overrides",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help=help_text,
+    )
+
+
 def _executor_arguments(parser: argparse.ArgumentParser) -> None:
     """``--executor``, ``--address`` and ``--cpus-per-task``, as sweep and experiment take them."""
     parser.add_argument(
@@ -156,6 +154,22 @@ def _executor_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="N",
         help="--executor ray: CPUs of each task, and the threads of its batch (default 1)",
     )
+
+
+def executor_factory(args: argparse.Namespace):
+    """What makes the executor the options ask for, once the outputs are checked."""
+
+    def start():
+        from mhi_mujoco.executors import make_executor
+
+        return make_executor(
+            args.executor,
+            nthread=args.nthread,
+            address=args.address,
+            cpus_per_task=args.cpus_per_task,
+        )
+
+    return start
 
 
 def check_executor_options(args: argparse.Namespace) -> None:
@@ -203,14 +217,7 @@ def _sweep_parser(sub) -> None:
         metavar="N",
         help="--executor local: batch threads (0: all cores)",
     )
-    sweep.add_argument(
-        "--set",
-        dest="overrides",
-        action="append",
-        default=[],
-        metavar="KEY=VALUE",
-        help="override a key of the sweep file, e.g. set.duration_s=1 or seeds=2",
-    )
+    _set_argument(sweep, "override a key of the sweep file, e.g. set.duration_s=1 or seeds=2")
     sweep.add_argument(
         "--max-trials",
         type=int,
@@ -303,19 +310,9 @@ def _experiment(args: argparse.Namespace) -> int:
     )
 
     cfg = load_experiment(args.protocol, args.overrides)
-    out = args.out if args.out is not None else Path("out") / cfg.name
+    # Recorded in args: an interruption's message names what this folder kept.
+    out = args.out = args.out if args.out is not None else Path("out") / cfg.name
     started = time.perf_counter()
-
-    def start_executor():
-        from mhi_mujoco.executors import make_executor
-
-        return make_executor(
-            args.executor,
-            nthread=args.nthread,
-            address=args.address,
-            cpus_per_task=args.cpus_per_task,
-        )
-
     check_executor_options(args)
     summary = run_experiment_files(
         cfg,
@@ -324,7 +321,7 @@ def _experiment(args: argparse.Namespace) -> int:
         args.nthread,
         args.measure_floor,
         args.resume,
-        start_executor=start_executor,
+        start_executor=executor_factory(args),
     )
     print(format_experiment(summary))
     failed = _report_failures(summary["failed_trials"], summary["trials"])
@@ -369,7 +366,6 @@ DEFAULT_MAX_TRIALS = 100_000
 
 
 def _sweep(args: argparse.Namespace) -> int:
-    from mhi_mujoco.executors import make_executor
     from mhi_mujoco.sweep import load_sweep, plan_sweep
     from mhi_mujoco.sweep_report import (
         SWEEP_FILES,
@@ -389,17 +385,12 @@ def _sweep(args: argparse.Namespace) -> int:
     check_executor_options(args)
     plan = plan_sweep(cfg, args.chunk_trials)
     print(format_plan(plan, args.executor), file=sys.stderr, flush=True)
-    out = args.out if args.out is not None else Path("out") / cfg.name
+    out = args.out = args.out if args.out is not None else Path("out") / cfg.name
     started = time.perf_counter()
     summary = run_sweep_files(
         plan,
         out,
-        lambda: make_executor(
-            args.executor,
-            nthread=args.nthread,
-            address=args.address,
-            cpus_per_task=args.cpus_per_task,
-        ),
+        executor_factory(args),
         force=args.force,
         resume=args.resume,
     )
@@ -507,18 +498,10 @@ def _interrupted_message(args: argparse.Namespace) -> str:
 
 
 def _checkpointed_out(args: argparse.Namespace) -> Path | None:
-    """The output folder of a command that keeps finished chunks (None for the others)."""
-    try:
-        if args.command == "experiment":
-            from mhi_mujoco.experiment import load_experiment
-
-            return args.out or Path("out") / load_experiment(args.protocol, args.overrides).name
-        if args.command == "sweep":
-            from mhi_mujoco.sweep import load_sweep
-
-            return args.out or Path("out") / load_sweep(args.file, args.overrides).name
-    except MhiError:
-        return None
+    """The output folder of a command that keeps finished chunks (None for the others, and
+    before the command has resolved it: then nothing was written)."""
+    if args.command in ("experiment", "sweep"):
+        return args.out
     return None
 
 

@@ -216,6 +216,8 @@ class ClosedLoop:
             ),
         )
         self.ground_truth = np.array([self.estimators.uses_ground_truth(k) for k in range(nsim)])
+        self._local = np.empty((nsim, 3))  # arm offset + x̂H, the point x̂E composes
+        self.ee = np.empty((nsim, 3))  # x̂E, (nsim, 3), the same array every tick
 
     def _reset(self) -> None:
         """Initial state: platform at its start pose, arm at its workspace centre, wall
@@ -267,8 +269,6 @@ class ClosedLoop:
         # odometry sample (the known start pose), the renderer on the x̂E they give.
         self.encoders.read()
         self.estimators.reset(0.0)
-        self._local = np.empty((len(self.scenarios), 3))
-        self.ee = np.empty((len(self.scenarios), 3))
         self.renderer.reset(self._compose(self.odometry.held))
 
     def _compose(self, pose: np.ndarray, cos_sin=None) -> np.ndarray:

@@ -42,6 +42,23 @@ def prepare_folder(folder: Path, names: tuple[str, ...], force: bool) -> bool:
     return created
 
 
+def versions(*distributions: str) -> dict[str, str]:
+    """The versions a result depends on, for its file: mhi-mujoco's, MuJoCo's and NumPy's,
+    and those of ``distributions`` (package names, read from their metadata so
+    that nothing has to be imported). Keys are the names with ``-`` as ``_``."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    from mhi_mujoco import __version__
+
+    found = {"mhi_mujoco": __version__}
+    for name in ("mujoco", "numpy", *distributions):
+        try:
+            found[name.replace("-", "_")] = version(name)
+        except PackageNotFoundError:  # pragma: no cover - a dependency
+            found[name.replace("-", "_")] = "not installed"
+    return found
+
+
 def json_writer(data: Any) -> Callable[[Path], None]:
     """A writer for :func:`write_all` putting ``data`` as indented JSON (NaN refused)."""
     text = json.dumps(data, indent=2, allow_nan=False) + "\n"

@@ -13,13 +13,11 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-import mujoco
 import numpy as np
 
-from mhi_mujoco import __version__
 from mhi_mujoco.engine import simulate
 from mhi_mujoco.metrics import summarize
-from mhi_mujoco.outputs import json_writer, prepare_folder, write_all
+from mhi_mujoco.outputs import json_writer, prepare_folder, versions, write_all
 from mhi_mujoco.recording import write_recording
 from mhi_mujoco.recording.scene import SceneCfg
 from mhi_mujoco.scenario import Scenario
@@ -63,7 +61,7 @@ def run_summary(trace: Trace) -> dict[str, Any]:
             {**f.to_dict(), "estimator": trace.scenarios[f.trial].estimator.name}
             for f in trace.failures
         ],
-        "versions": {"mhi_mujoco": __version__, "mujoco": mujoco.__version__},
+        "versions": versions(),
         "resolved_scenario": first.to_dict(),
     }
 

@@ -19,10 +19,9 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-import mujoco
 import numpy as np
 
-from mhi_mujoco import __version__
+from mhi_mujoco import outputs
 from mhi_mujoco.checkpoint import checkpoint_folder, read_chunk, write_chunk
 from mhi_mujoco.errors import OutputError
 from mhi_mujoco.executors import Executor
@@ -222,19 +221,8 @@ def _shared_values(plan: SweepPlan, members: np.ndarray) -> dict[str, Any]:
 
 
 def versions() -> dict[str, str]:
-    """The versions a sweep's numbers depend on."""
-    found = {
-        "mhi_mujoco": __version__,
-        "mujoco": mujoco.__version__,
-        "numpy": np.__version__,
-        "python": platform.python_version(),
-    }
-    import pyarrow
-    import scipy
-
-    found["pyarrow"] = pyarrow.__version__
-    found["scipy"] = scipy.__version__  # the Latin hypercube of [sample]
-    return found
+    """The versions a sweep's numbers depend on (SciPy: the Latin hypercube of [sample])."""
+    return {**outputs.versions("pyarrow", "scipy"), "python": platform.python_version()}
 
 
 def run_sweep_files(

@@ -159,3 +159,17 @@ def test_list_shows_the_plugins_and_the_entry_points_it_ignores(plugin_env):
     assert "ignored:    raw (throwaway_estimator:Throwaway: the name is already taken)" in (
         done.stdout
     )
+
+
+def test_a_plugin_installed_while_python_runs_joins_after_refresh(tmp_path, monkeypatch):
+    from mhi_mujoco.estimators import refresh_plugins, registered_estimators
+
+    install_plugin(tmp_path, {"late_comer": "throwaway_estimator:Throwaway"})
+    monkeypatch.syspath_prepend(str(tmp_path))
+    try:
+        refresh_plugins()  # entry points are scanned once; a new install needs a rescan
+        assert "late_comer" in registered_estimators()
+    finally:
+        monkeypatch.undo()
+        refresh_plugins()
+    assert "late_comer" not in registered_estimators()

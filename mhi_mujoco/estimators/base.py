@@ -164,11 +164,6 @@ class EstimatorBase:
     gain_K: np.ndarray | float | None = None
 
 
-@dataclasses.dataclass(frozen=True, kw_only=True)
-class NoParams:
-    """The parameters of an estimator that has none."""
-
-
 def parse_params(params_type: type, context: EstimatorContext) -> Any:
     """Build an estimator's ``Params`` dataclass from ``context.params``.
 

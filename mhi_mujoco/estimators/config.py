@@ -23,7 +23,7 @@ import json
 from collections.abc import Mapping
 from typing import Any
 
-from mhi_mujoco.config import build_config, convert, unknown_key
+from mhi_mujoco.config import convert, unknown_key
 from mhi_mujoco.errors import ScenarioError
 from mhi_mujoco.estimators.base import validate_params
 from mhi_mujoco.estimators.registry import get_estimator, require_registered
@@ -111,8 +111,3 @@ class EstimatorCfg:
             "gain": self.gain,
             **{k: dict(v) for k, v in self.params.items()},
         }
-
-
-def estimator_cfg(data: Any, prefix: str = "estimator.") -> EstimatorCfg:
-    """:meth:`EstimatorCfg.from_table` through the common checks of ``build_config``."""
-    return build_config(EstimatorCfg, data, prefix)
