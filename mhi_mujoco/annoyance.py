@@ -15,17 +15,24 @@ contact: newtons of ripple as felt at 250 Hz. The ripple is filtered as the flat
 vibration metrics filter it, each contact on its own (``metrics.contact_ripple``), so
 that the make of contact is not felt as vibration.
 
-The decision. A subject reports a trial as annoying when the measure exceeds the
-panel's annoyance level times the subject's sensitivity factor (see ``panel``). The
-level is the one free constant of the detector, fitted on the ``raw`` condition only
-(``fit_level``); the ``smoother`` condition is then a prediction.
+The decision. A subject reports a trial as annoying with a probability that rises with
+the measure along the panel's psychometric function (``report_probability``), 50 % where
+the measure equals the panel's annoyance level times the subject's sensitivity factor
+(see ``panel``); with the ``step`` function, exactly when it exceeds it. Each report is
+one seeded uniform draw u: reported when u < p. Since p rises with the measure, that is
+the measure exceeding the subject's level times ``report_quantile(u)``, which is how the
+level's fit sees it. The level is the one free constant of the detector, fitted on the
+``raw`` condition only (``experiment.fit_level``); the ``smoother`` condition is then a
+prediction.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import numpy as np
+from scipy import special
 
 from mhi_mujoco.metrics import (
     CONTACT_EDGE_S,
@@ -34,7 +41,18 @@ from mhi_mujoco.metrics import (
     band_weight,
     steady_ripple_rms,
 )
-from mhi_mujoco.validation import require_range
+from mhi_mujoco.validation import require_choice, require_range
+
+# The measures a detector can use: the felt (sensation-weighted) ripple, the flat-band
+# ripple (every frequency of 20–500 Hz alike), the ripple above 100 Hz, and the largest
+# force step between two ticks.
+MEASURES = ("felt", "flat_band_20_500hz", "above_100hz", "force_step")
+# Estimators of the raw condition's mean threshold that the level can be fitted to.
+CALIBRATION_ESTIMATORS = ("mle", "rule")
+# ln 4 / ln(4/3): the Weibull's x^β from 25 % to 75 %, so that β = 20·log10(this) / width.
+_WEIBULL_QUARTILE_RATIO = math.log(4.0) / math.log(4.0 / 3.0)
+# The standard normal's 75 % point: a cumulative normal rises from 25 % to 75 % over 2·this σ.
+_NORMAL_QUARTILE = float(special.ndtri(0.75))
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
@@ -49,6 +67,11 @@ class AnnoyanceCfg:
       level_n: the annoyance level [N of 250 Hz-equivalent ripple]; 0 means "fit it on
         the raw condition so that the raw mean threshold is ``calibrate_to_n_per_mm``".
       calibrate_to_n_per_mm: the raw mean threshold the fit aims at (Table 2: 0.525).
+      calibrate_estimator: which estimate of the raw mean threshold the fit aims with:
+        ``"mle"`` (the interval-censored maximum-likelihood mean, the one reported as
+        ``mle``) or ``"rule"`` (the mean of the paper's rule, edges imputed).
+      measure: what the detector feels: ``"felt"`` (the sensation-weighted ripple, the
+        default), ``"flat_band_20_500hz"``, ``"above_100hz"`` or ``"force_step"``.
     """
 
     best_frequency_hz: float = 250.0
@@ -57,6 +80,8 @@ class AnnoyanceCfg:
     floor_db: float = 40.0
     level_n: float = 0.0
     calibrate_to_n_per_mm: float = 0.525
+    calibrate_estimator: str = "mle"
+    measure: str = "felt"
 
     def __post_init__(self) -> None:
         require_range("annoyance.best_frequency_hz", self.best_frequency_hz, 20.0, 500.0)
@@ -69,6 +94,10 @@ class AnnoyanceCfg:
         require_range("annoyance.floor_db", self.floor_db, 0.0, 100.0)
         require_range("annoyance.level_n", self.level_n, 0.0, 1e3)
         require_range("annoyance.calibrate_to_n_per_mm", self.calibrate_to_n_per_mm, 1e-3, 100.0)
+        require_choice(
+            "annoyance.calibrate_estimator", self.calibrate_estimator, CALIBRATION_ESTIMATORS
+        )
+        require_choice("annoyance.measure", self.measure, MEASURES)
 
 
 def threshold_db(freq_hz: np.ndarray, cfg: AnnoyanceCfg) -> np.ndarray:
@@ -121,5 +150,53 @@ def felt_vibration(
 
 
 def annoyed(measure_n: np.ndarray, level_n: float, sensitivity: np.ndarray) -> np.ndarray:
-    """Whether each trial is reported: its measure above the subject's own level."""
+    """Whether each trial is reported under the ``step`` function: its measure above the
+    subject's own level."""
     return measure_n > level_n * sensitivity
+
+
+def report_probability(
+    measure_n: np.ndarray,
+    level_n: np.ndarray | float,
+    shape: str,
+    width_db: float,
+) -> np.ndarray:
+    """The psychometric function: the probability of a report at each measure (see
+    ``panel``), 0.5 where the measure equals ``level_n``.
+
+    Args:
+      measure_n: the felt measure per trial [N].
+      level_n: the subject's own level per trial (the panel's level times its
+        sensitivity) [N].
+      shape: ``"normal"`` (cumulative normal in dB), ``"weibull"`` or ``"step"``.
+      width_db: the rise from 25 % to 75 % [dB].
+    """
+    m = np.asarray(measure_n, dtype=float)
+    x = m / np.asarray(level_n, dtype=float)
+    if shape == "step":
+        return (x > 1.0).astype(float)
+    with np.errstate(divide="ignore"):
+        decibels = 20.0 * np.log10(x)  # -inf for no measure: never reported
+    if shape == "normal":
+        return special.ndtr(decibels / (width_db / (2.0 * _NORMAL_QUARTILE)))
+    if shape == "weibull":
+        beta = 20.0 * math.log10(_WEIBULL_QUARTILE_RATIO) / width_db
+        return -np.expm1(-math.log(2.0) * x**beta)
+    raise ValueError(f"shape = {shape!r}: not one of normal, weibull, step")
+
+
+def report_quantile(u: np.ndarray, shape: str, width_db: float) -> np.ndarray:
+    """The measure, relative to the subject's level, at which the report probability is
+    ``u``: a trial with draw u is reported exactly when its measure exceeds the subject's
+    level times this (the inverse of ``report_probability``)."""
+    u = np.asarray(u, dtype=float)
+    if shape == "step":
+        return np.ones_like(u)
+    if shape == "normal":
+        sigma_db = width_db / (2.0 * _NORMAL_QUARTILE)
+        with np.errstate(divide="ignore"):
+            return 10.0 ** (sigma_db * special.ndtri(u) / 20.0)
+    if shape == "weibull":
+        beta = 20.0 * math.log10(_WEIBULL_QUARTILE_RATIO) / width_db
+        return (-np.log1p(-u) / math.log(2.0)) ** (1.0 / beta)
+    raise ValueError(f"shape = {shape!r}: not one of normal, weibull, step")

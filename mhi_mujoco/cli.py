@@ -100,6 +100,14 @@ def _parser() -> argparse.ArgumentParser:
         action="store_true",
         help="also time the same batches stepped without controllers (the bare-physics floor)",
     )
+    exp.add_argument(
+        "--sensitivity",
+        default=None,
+        metavar="STUDY",
+        help="also run a sensitivity study around this experiment (a study file or a bundled "
+        "one's name, e.g. sensitivity): results.json gains its prediction_interval, and "
+        "sensitivity.csv, sensitivity.json and sensitivity.png are written beside it",
+    )
 
     _sweep_parser(sub)
 
@@ -310,6 +318,15 @@ def _experiment(args: argparse.Namespace) -> int:
     )
 
     cfg = load_experiment(args.protocol, args.overrides)
+    study = None
+    if args.sensitivity is not None:
+        from mhi_mujoco.sensitivity import load_study
+
+        study = load_study(args.sensitivity)
+        if args.resume or args.measure_floor:
+            raise ScenarioError(
+                "--sensitivity: a study runs whole; it takes neither --resume nor --measure-floor"
+            )
     # Recorded in args: an interruption's message names what this folder kept.
     out = args.out = args.out if args.out is not None else Path("out") / cfg.name
     started = time.perf_counter()
@@ -322,13 +339,19 @@ def _experiment(args: argparse.Namespace) -> int:
         args.measure_floor,
         args.resume,
         start_executor=executor_factory(args),
+        study=study,
+        overrides=args.overrides,
     )
     print(format_experiment(summary))
+    names = list(EXPERIMENT_FILES)
+    if study is not None:
+        from mhi_mujoco.sensitivity_report import SENSITIVITY_FILES, format_study
+
+        print(format_study(summary["sensitivity"]))
+        names += SENSITIVITY_FILES
     failed = _report_failures(summary["failed_trials"], summary["trials"])
-    print(
-        f"  wrote {', '.join(str(out / n) for n in EXPERIMENT_FILES)} "
-        f"in {time.perf_counter() - started:.1f} s"
-    )
+    wrote = ", ".join(str(out / n) for n in names)
+    print(f"  wrote {wrote} in {time.perf_counter() - started:.1f} s")
     return failed
 
 
@@ -366,6 +389,7 @@ DEFAULT_MAX_TRIALS = 100_000
 
 
 def _sweep(args: argparse.Namespace) -> int:
+    from mhi_mujoco.sensitivity import is_study
     from mhi_mujoco.sweep import load_sweep, plan_sweep
     from mhi_mujoco.sweep_report import (
         format_count,
@@ -375,6 +399,8 @@ def _sweep(args: argparse.Namespace) -> int:
         sweep_files,
     )
 
+    if is_study(args.file):
+        return _study(args)
     cfg = load_sweep(args.file, args.overrides)
     print(format_count(cfg), file=sys.stderr, flush=True)
     if cfg.ntrials > args.max_trials and not args.yes:
@@ -413,6 +439,60 @@ def _sweep(args: argparse.Namespace) -> int:
         file=sys.stderr,
     )
     return EXIT_FAILED_TRIALS
+
+
+def _study(args: argparse.Namespace) -> int:
+    """``sweep`` on a sensitivity study: its experiments, the tornado and the interval.
+    ``--set`` overrides apply to every experiment of the study."""
+    from mhi_mujoco.sensitivity import load_study, plan_study
+    from mhi_mujoco.sensitivity_report import SENSITIVITY_FILES, format_study, run_study_files
+
+    study = load_study(args.file)
+    if args.resume:
+        raise ScenarioError(f"--resume: {args.file} is a sensitivity study, which runs whole")
+    check_executor_options(args)
+    planned = plan_study(study, args.overrides)
+    trials = (
+        len(planned)
+        * planned[0].cfg.protocol.subjects
+        * 2
+        * (planned[0].cfg.protocol.stiffness_count)
+    )
+    print(
+        f"{study.name}: {len(planned)} experiments around {planned[0].cfg.name} "
+        f"(up to {trials} trials; variants that change only the analysis share a simulation)",
+        file=sys.stderr,
+        flush=True,
+    )
+    if trials > args.max_trials and not args.yes:
+        raise ScenarioError(
+            f"the study has up to {trials} trials, more than --max-trials {args.max_trials}; "
+            "pass --yes to run it (or raise --max-trials)"
+        )
+    out = args.out = args.out if args.out is not None else Path("out") / study.name
+    started = time.perf_counter()
+    summary = run_study_files(
+        study,
+        out,
+        args.overrides,
+        force=args.force,
+        nthread=args.nthread,
+        start_executor=executor_factory(args),
+    )
+    print(format_study(summary))
+    print(
+        f"  wrote {', '.join(str(out / n) for n in SENSITIVITY_FILES)} "
+        f"in {time.perf_counter() - started:.1f} s"
+    )
+    failed = sum(r["failed_trials"] for r in summary["variants"])
+    if failed:
+        print(
+            f"mhi-mujoco: warning: {failed} trials of the study failed (failed_trials in "
+            "sensitivity.csv); their subjects have no threshold in that condition",
+            file=sys.stderr,
+        )
+        return EXIT_FAILED_TRIALS
+    return 0
 
 
 # Exit status of a run or an experiment that completed, wrote its outputs, and lost some
@@ -477,9 +557,14 @@ def _list_sweeps() -> None:
     if not names:
         return
     print("\nsweeps (mhi-mujoco sweep NAME):")
+    from mhi_mujoco.sensitivity import is_study, load_study
+
     for name in names:
         try:
-            line = load_sweep(name).description
+            if is_study(name):
+                line = "(sensitivity study) " + load_study(name).description
+            else:
+                line = load_sweep(name).description
         except MhiError as error:
             line = f"(invalid: {error})"
         print(f"{name:<14} {line}")

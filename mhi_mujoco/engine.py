@@ -53,7 +53,7 @@ def batch_key(scenario: Scenario) -> tuple:
     hashable)."""
     return (
         *(getattr(scenario, name) for name in _SHARED),
-        scenario.operator.phases,
+        scenario.operator.script(),
         scenario.device.model_mount_kg,
     )
 
@@ -69,9 +69,10 @@ def _check_shared(scenarios: Sequence[Scenario]) -> None:
                     f"trial {i}: {name} = {getattr(other, name)!r} differs from trial 0's "
                     f"{getattr(first, name)!r}; trials of one batch share {', '.join(_SHARED)}"
                 )
-        if other.operator.phases != first.operator.phases:
+        if other.operator.script() != first.operator.script():
             raise ScenarioError(
-                f"trial {i}: operator.phases differ from trial 0's; trials of one batch share them"
+                f"trial {i}: operator.phases (or tap_count) differ from trial 0's; trials of "
+                "one batch share them"
             )
         if other.device.model_mount_kg != first.device.model_mount_kg:
             raise ScenarioError(

@@ -15,18 +15,26 @@ seed: the same touch, rendered two ways.
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import json
 import math
 import os
 import time
+import zlib
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from mhi_mujoco.annoyance import AnnoyanceCfg, annoyed, felt_vibration
+from mhi_mujoco.annoyance import (
+    MEASURES,
+    AnnoyanceCfg,
+    felt_vibration,
+    report_probability,
+    report_quantile,
+)
 from mhi_mujoco.engine import ClosedLoop
 from mhi_mujoco.errors import ScenarioError
 from mhi_mujoco.estimators.registry import require_registered
@@ -46,12 +54,16 @@ from mhi_mujoco.scenario import (
     find_scenario,
     read_toml,
     scenario_from_dict,
+    set_key,
 )
 from mhi_mujoco.thresholds import (
     FAILED_TRIAL,
+    PRIMARY_DISTRIBUTION,
     Threshold,
+    fit_tolerances,
     mean_sem,
     stiffness_threshold,
+    threshold_interval,
 )
 from mhi_mujoco.validation import require_range
 
@@ -148,10 +160,24 @@ class ExperimentCfg:
     scenario: Scenario = dataclasses.field(default_factory=Scenario)
 
 
-def load_experiment(name_or_path: str, overrides: Sequence[str] = ()) -> ExperimentCfg:
-    """Read and validate an experiment file (``--set`` overrides as for scenarios)."""
+def load_experiment(
+    name_or_path: str,
+    overrides: Sequence[str] = (),
+    pairs: Sequence[tuple[str, Any]] = (),
+    where: str = "",
+) -> ExperimentCfg:
+    """Read and validate an experiment file.
+
+    Args:
+      name_or_path: a bundled experiment's name or a file.
+      overrides: ``--set`` strings, as for scenarios (``protocol.subjects=3``).
+      pairs: more overrides as (dotted key, plain value), applied after them.
+      where: what gave ``pairs``, for the messages.
+    """
     path = find_scenario(name_or_path)
     data = read_toml(path, overrides)
+    for key, value in pairs:
+        set_key(data, key.split("."), copy.deepcopy(value), f"{where}{key}")
     if "protocol" not in data:
         raise ScenarioError(
             f"{path} has no [protocol] table: it is a scenario, not an "
@@ -180,6 +206,15 @@ class Trial:
     stiffness_n_per_mm: float
     order: int  # 1-based position in the subject's presentation sequence
     seed: int
+    report_draw: float = 0.5  # the uniform draw u of the report: reported when u < p
+
+
+def report_draw(seed: int, subject: int, condition: str, stiffness_index: int) -> float:
+    """The report's uniform draw for one (subject, condition, stiffness): independent
+    across conditions (the subject decides afresh), and the same whichever other
+    conditions the protocol has."""
+    key = [int(seed), 19, subject, zlib.crc32(condition.encode()), stiffness_index]
+    return float(np.random.default_rng(key).random())
 
 
 def plan_trials(cfg: ExperimentCfg) -> tuple[list[Subject], list[Trial]]:
@@ -197,7 +232,8 @@ def plan_trials(cfg: ExperimentCfg) -> tuple[list[Subject], list[Trial]]:
             seed = int(
                 np.random.default_rng([protocol.seed, 13, subject.index, j]).integers(0, 2**62)
             )
-            trials.append(Trial(subject.index, condition, j, float(grid[j]), order, seed))
+            draw = report_draw(protocol.seed, subject.index, condition, j)
+            trials.append(Trial(subject.index, condition, j, float(grid[j]), order, seed, draw))
     return subjects, trials
 
 
@@ -461,13 +497,55 @@ def subject_thresholds(
     ]
 
 
+def report_quantiles(cfg: ExperimentCfg, trials: Sequence[Trial]) -> np.ndarray:
+    """Per trial, the measure relative to the subject's level above which its draw makes a
+    report (``annoyance.report_quantile``; 1 for every trial under the ``step`` function)."""
+    draws = np.array([t.report_draw for t in trials])
+    return report_quantile(draws, cfg.panel.psychometric, cfg.panel.psychometric_width_db)
+
+
 def _reports(
-    measure: np.ndarray, level: float, sensitivity: np.ndarray, failures: Sequence[Failure]
+    measure: np.ndarray,
+    level: float,
+    sensitivity: np.ndarray,
+    failures: Sequence[Failure],
+    quantile: np.ndarray | None = None,
 ) -> np.ndarray:
-    """1 (annoyed) or 0 per trial, and -1 for the trials that failed."""
-    reports = annoyed(measure, level, sensitivity).astype(np.int8)
+    """1 (annoyed) or 0 per trial, and -1 for the trials that failed.
+
+    A trial is reported when its measure exceeds the subject's level (``level`` times its
+    ``sensitivity``) times its ``quantile`` (see ``report_quantiles``; None: the step
+    function, 1 everywhere).
+    """
+    q = 1.0 if quantile is None else quantile
+    reports = (measure > level * sensitivity * q).astype(np.int8)
     reports[[f.trial for f in failures]] = -1
     return reports
+
+
+def raw_mean_threshold(
+    trials: Sequence[Trial],
+    reports: np.ndarray,
+    grid: np.ndarray,
+    nsubjects: int,
+    estimator: str,
+) -> float:
+    """The raw condition's mean threshold by ``estimator``: ``"rule"`` (the mean of the
+    paper's rule, the edges imputed) or ``"mle"`` (the interval-censored maximum
+    likelihood mean, ``PRIMARY_DISTRIBUTION``; where its likelihood has no maximum, the
+    rule's mean stands in). NaN (``rule``) where no subject has a threshold."""
+    rows = subject_thresholds(trials, reports, grid, "raw", nsubjects)
+    return _mean_threshold(rows, grid, estimator)
+
+
+def _mean_threshold(rows: Sequence[Threshold], grid: np.ndarray, estimator: str) -> float:
+    values = [r.value for r in rows]
+    rule = float(np.nanmean(values)) if np.isfinite(values).any() else math.nan
+    if estimator == "rule" or not math.isfinite(rule):
+        return rule
+    intervals = [threshold_interval(r, grid) for r in rows]
+    fit = fit_tolerances(intervals, PRIMARY_DISTRIBUTION, standard_error=False)
+    return fit.mean if math.isfinite(fit.mean) else rule
 
 
 def fit_level(
@@ -478,14 +556,21 @@ def fit_level(
     nsubjects: int,
     target_n_per_mm: float,
     failures: Sequence[Failure] = (),
+    *,
+    quantile: np.ndarray | None = None,
+    estimator: str = "rule",
 ) -> float:
     """The annoyance level whose raw-condition mean threshold is nearest the target.
 
     Only raw trials are looked at. Thresholds rise in steps with the level, so the
-    candidates are the levels at which some raw trial changes its report; among equally
-    near ones the smallest level is taken. Subjects annoyed already at the lowest
-    stiffness count as the rule enters them (one grid step below it), in the fit as in
-    the reported mean.
+    candidates are the levels at which some raw trial changes its report (its measure
+    over its subject's sensitivity and report quantile); among equally near ones the
+    smallest level is taken. The mean is ``raw_mean_threshold``'s by ``estimator``. For
+    ``"rule"`` every candidate is tried (subjects annoyed already at the lowest stiffness
+    count as the rule enters them, one grid step below it). For ``"mle"``, whose every
+    evaluation is a fit, the mean is taken to rise with the level (each subject's
+    interval can only move up as the level rises): a bisection finds where it crosses the
+    target, and the nearest of the candidates around the crossing is taken.
     """
     raw = np.array([t.condition == "raw" for t in trials])
     raw &= np.isfinite(measure)  # failed trials have no measure
@@ -494,17 +579,60 @@ def fit_level(
             "annoyance.level_n = 0 asks for a fit on the raw condition, "
             "but protocol.conditions has no raw; give annoyance.level_n"
         )
-    critical = np.unique(measure[raw] / sensitivity[raw])
+    q = np.ones(len(trials)) if quantile is None else np.asarray(quantile, dtype=float)
+    critical = np.unique(measure[raw] / (sensitivity[raw] * q[raw]))
+    critical = critical[np.isfinite(critical) & (critical > 0)]
+    if critical.size == 0:
+        raise ScenarioError(
+            "annoyance.level_n = 0 asks for a fit on the raw condition, but no raw trial "
+            "had anything to feel (no steady contact); give annoyance.level_n"
+        )
     candidates = np.concatenate([[critical[0] * 0.5], critical * (1 + 1e-9)])
-    best, best_gap = candidates[0], math.inf
-    for level in candidates:
-        reports = _reports(measure, level, sensitivity, failures)
-        values = [t.value for t in subject_thresholds(trials, reports, grid, "raw", nsubjects)]
-        mean = float(np.nanmean(values)) if np.isfinite(values).any() else math.inf
-        gap = abs(mean - target_n_per_mm)
+
+    known: dict[tuple, float] = {}  # the mean by the subjects' thresholds: a fit is slow
+
+    def mean(level: float) -> float:
+        reports = _reports(measure, level, sensitivity, failures, q)
+        rows = subject_thresholds(trials, reports, grid, "raw", nsubjects)
+        key = tuple(rows)
+        if key not in known:
+            value = _mean_threshold(rows, grid, estimator)
+            known[key] = value if math.isfinite(value) else math.inf
+        return known[key]
+
+    if estimator == "rule":
+        indices = range(len(candidates))
+    else:
+        low, high = 0, len(candidates) - 1  # first candidate whose mean reaches the target
+        if mean(candidates[high]) < target_n_per_mm:
+            low = high
+        while low < high:
+            middle = (low + high) // 2
+            if mean(candidates[middle]) >= target_n_per_mm:
+                high = middle
+            else:
+                low = middle + 1
+        indices = range(max(low - 3, 0), min(low + 4, len(candidates)))
+    best, best_gap = candidates[indices[0]], math.inf
+    for index in indices:
+        gap = abs(mean(candidates[index]) - target_n_per_mm)
         if gap < best_gap - 1e-12:
-            best, best_gap = level, gap
+            best, best_gap = candidates[index], gap
     return float(best)
+
+
+def detector_measure(measures: TrialMeasures, name: str) -> np.ndarray:
+    """The per-trial measure a detector of ``annoyance.measure`` = ``name`` feels."""
+    return getattr(measures, _MEASURE_ATTRIBUTES[name])
+
+
+# annoyance.measure -> TrialMeasures attribute.
+_MEASURE_ATTRIBUTES = {
+    "felt": "felt_vibration_n",
+    "flat_band_20_500hz": "vibration_rms_n",
+    "above_100hz": "vibration_above_100hz_rms_n",
+    "force_step": "force_jump_max_n",
+}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -519,52 +647,117 @@ class ExperimentResult:
     thresholds: dict[str, list]  # condition -> per-subject Threshold
     recorded_subjects: list[int]
     other_detectors: dict[str, dict[str, Any]]  # the same fit with other measures
+    report_probability: np.ndarray | None = None  # p of each trial's report (NaN: failed)
 
 
-# Other measures a detector could use, for the sensitivity of the prediction to that
-# choice: the flat-band ripple (every frequency of 20–500 Hz alike) and the largest
-# force step between two ticks.
-_OTHER_MEASURES = {
-    "flat_band_20_500hz": "vibration_rms_n",
-    "above_100hz": "vibration_above_100hz_rms_n",
-    "force_step": "force_jump_max_n",
-}
-
-
-def _other_detectors(
+def _detect(
     cfg: ExperimentCfg,
-    subjects,
-    trials,
-    measures: TrialMeasures,
+    trials: Sequence[Trial],
+    measure: np.ndarray,
     sensitivity: np.ndarray,
-    grid: np.ndarray,
-) -> dict[str, dict[str, Any]]:
-    out: dict[str, dict[str, Any]] = {}
-    if "raw" not in cfg.protocol.conditions:
-        return out
-    for name, attribute in _OTHER_MEASURES.items():
-        measure = getattr(measures, attribute)
-        level = fit_level(
+    quantile: np.ndarray,
+    failures: Sequence[Failure],
+    nsubjects: int,
+) -> tuple[float, bool, np.ndarray, dict[str, list]]:
+    """Level (fitted or given), reports and per-subject thresholds for one measure."""
+    grid = cfg.protocol.stiffness_grid()
+    fitted = cfg.annoyance.level_n == 0.0
+    level = (
+        fit_level(
             trials,
             measure,
             sensitivity,
             grid,
-            len(subjects),
+            nsubjects,
             cfg.annoyance.calibrate_to_n_per_mm,
-            measures.failures,
+            failures,
+            quantile=quantile,
+            estimator=cfg.annoyance.calibrate_estimator,
         )
-        reports = _reports(measure, level, sensitivity, measures.failures)
-        means = {}
-        for condition in cfg.protocol.conditions:
-            rows = subject_thresholds(trials, reports, grid, condition, len(subjects))
+        if fitted
+        else cfg.annoyance.level_n
+    )
+    reports = _reports(measure, level, sensitivity, failures, quantile)
+    thresholds = {
+        c: subject_thresholds(trials, reports, grid, c, nsubjects) for c in cfg.protocol.conditions
+    }
+    return level, fitted, reports, thresholds
+
+
+def _other_detectors(
+    cfg: ExperimentCfg,
+    trials: Sequence[Trial],
+    measures: TrialMeasures,
+    sensitivity: np.ndarray,
+    quantile: np.ndarray,
+    nsubjects: int,
+) -> dict[str, dict[str, Any]]:
+    """The same panel, reports and fit with each of the other measures (``MEASURES``
+    other than ``annoyance.measure``), each fitted on raw: the rule's mean per condition
+    and the ratio, and the interval-censored ratio."""
+    out: dict[str, dict[str, Any]] = {}
+    if "raw" not in cfg.protocol.conditions or cfg.annoyance.level_n != 0.0:
+        return out
+    grid = cfg.protocol.stiffness_grid()
+    for name in MEASURES:
+        if name == cfg.annoyance.measure:
+            continue
+        level, _, _, thresholds = _detect(
+            cfg, trials, detector_measure(measures, name), sensitivity, quantile,
+            measures.failures, nsubjects,
+        )  # fmt: skip
+        means, mles = {}, {}
+        for condition, rows in thresholds.items():
             means[condition] = finite_or_none(mean_sem([r.value for r in rows])[0])
-        ratio = (
-            means["smoother"] / means["raw"]
-            if means.get("smoother") is not None and means["raw"]
-            else None
-        )
-        out[name] = {"level": level, "mean_n_per_mm": means, "ratio": finite_or_none(ratio)}
+            intervals = [threshold_interval(r, grid) for r in rows]
+            fit = fit_tolerances(intervals, PRIMARY_DISTRIBUTION, standard_error=False)
+            mles[condition] = finite_or_none(fit.mean)
+        out[name] = {
+            "level": level,
+            "mean_n_per_mm": means,
+            "ratio": _ratio(means),
+            "mle_mean_n_per_mm": mles,
+            "ratio_mle": _ratio(mles),
+        }
     return out
+
+
+def _ratio(means: dict[str, float | None]) -> float | None:
+    smoother, raw = means.get("smoother"), means.get("raw")
+    return finite_or_none(smoother / raw) if smoother is not None and raw else None
+
+
+def analyse(
+    cfg: ExperimentCfg,
+    trials: Sequence[Trial],
+    measures: TrialMeasures,
+    recorded: Sequence[int] = (),
+) -> ExperimentResult:
+    """Detect, calibrate and threshold an experiment's simulated trials.
+
+    Only the panel's sensitivities, the psychometric function and the detector are
+    used here, so the same ``measures`` can be analysed under other values of them
+    (``panel.sensitivity_spread_db``, ``panel.psychometric*``, ``annoyance.*``: the
+    panel draws each subject's sensitivity after its touch, so those leave the touch, and
+    the simulation, as they were).
+    """
+    subjects = draw_panel(cfg.panel, cfg.protocol.subjects, cfg.protocol.seed)
+    by_index = {s.index: s for s in subjects}
+    sensitivity = np.array([by_index[t.subject].sensitivity for t in trials])
+    quantile = report_quantiles(cfg, trials)
+    measure = detector_measure(measures, cfg.annoyance.measure)
+    level, fitted, reports, thresholds = _detect(
+        cfg, trials, measure, sensitivity, quantile, measures.failures, len(subjects)
+    )
+    probability = report_probability(
+        measure, level * sensitivity, cfg.panel.psychometric, cfg.panel.psychometric_width_db
+    )
+    probability[[f.trial for f in measures.failures]] = np.nan
+    others = _other_detectors(cfg, trials, measures, sensitivity, quantile, len(subjects))
+    return ExperimentResult(
+        cfg, subjects, list(trials), measures, level, fitted, reports, thresholds,
+        list(recorded), others, probability,
+    )  # fmt: skip
 
 
 def run_experiment(
@@ -597,31 +790,7 @@ def run_experiment(
         checkpoint=checkpoint,
         executor=executor,
     )
-    sensitivity = np.array([by_index[t.subject].sensitivity for t in trials])
-    grid = cfg.protocol.stiffness_grid()
-    fitted = cfg.annoyance.level_n == 0.0
-    level = (
-        fit_level(
-            trials,
-            measures.felt_vibration_n,
-            sensitivity,
-            grid,
-            len(subjects),
-            cfg.annoyance.calibrate_to_n_per_mm,
-            measures.failures,
-        )
-        if fitted
-        else cfg.annoyance.level_n
-    )
-    reports = _reports(measures.felt_vibration_n, level, sensitivity, measures.failures)
-    thresholds = {
-        c: subject_thresholds(trials, reports, grid, c, len(subjects))
-        for c in cfg.protocol.conditions
-    }
-    others = _other_detectors(cfg, subjects, trials, measures, sensitivity, grid)
-    return ExperimentResult(
-        cfg, subjects, trials, measures, level, fitted, reports, thresholds, recorded, others
-    )
+    return analyse(cfg, trials, measures, recorded)
 
 
 def finite_or_none(value: float) -> float | None:

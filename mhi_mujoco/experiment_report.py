@@ -12,6 +12,7 @@ import csv
 import dataclasses
 import shutil
 import sys
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -32,6 +33,8 @@ from mhi_mujoco.recording.experiment import write_experiment_recording
 from mhi_mujoco.thresholds import (
     ANNOYED_AT_LOWEST,
     NEVER_ANNOYED,
+    OTHER_DISTRIBUTION,
+    PRIMARY_DISTRIBUTION,
     IntervalFit,
     difference_interval,
     fit_interval_censored,
@@ -42,14 +45,10 @@ from mhi_mujoco.thresholds import (
     wilcoxon_signed_rank,
 )
 
-# The interval-censored fit reported as ``mle``; the other one is reported beside it as
-# ``mle_normal``. The log-normal is primary: a tolerance is a positive stiffness (the
-# normal fitted to the raw condition puts about a tenth of the panel below 0 N/mm), and
-# the panel's spread is multiplicative (a vibrotactile sensitivity spread in dB, see
-# panel.py), which a log-normal threshold is. The normal stays beside it because the
-# paper's mean ± s.e.m. and the paired difference are on that footing.
-PRIMARY_DISTRIBUTION = "lognormal"
-OTHER_DISTRIBUTION = "normal"
+_ESTIMATORS = {
+    "mle": f"the interval-censored maximum-likelihood mean, {PRIMARY_DISTRIBUTION}",
+    "rule": "the mean of the paper's rule, the edges imputed",
+}
 
 
 def fit_dict(fit: IntervalFit) -> dict[str, Any]:
@@ -172,14 +171,28 @@ def summarize_experiment(result: ExperimentResult) -> dict[str, Any]:
         "value": result.level_n,
         "fitted": result.level_fitted,
         "how": (
-            f"fitted on the raw condition only, so that the raw mean threshold is the "
-            f"nearest achievable to {cfg.annoyance.calibrate_to_n_per_mm} N/mm "
-            f"(the paper's); the smoother condition is a prediction"
+            f"fitted on the raw condition only, so that the raw mean threshold "
+            f"({_ESTIMATORS[cfg.annoyance.calibrate_estimator]}) is the nearest "
+            f"achievable to {cfg.annoyance.calibrate_to_n_per_mm} N/mm (the paper's); "
+            f"the smoother condition is a prediction"
         )
         if result.level_fitted
         else "given in the experiment file (annoyance.level_n)",
+        "estimator": cfg.annoyance.calibrate_estimator if result.level_fitted else None,
+        "measure": cfg.annoyance.measure,
+    }
+    summary["psychometric"] = {
+        "shape": cfg.panel.psychometric,
+        "width_db": None if cfg.panel.psychometric == "step" else cfg.panel.psychometric_width_db,
+        "how": (
+            "each report a seeded random event, reported when its uniform draw is below "
+            "p_report (trials.csv), the psychometric function of the felt measure"
+        ),
     }
     summary["other_detectors"] = result.other_detectors
+    # The ratio's interval over the unknowns: filled by a sensitivity study
+    # (``--sensitivity``, see ``sensitivity``); None when none was run.
+    summary["prediction_interval"] = None
     summary["failed_trials"] = [
         {
             **f.to_dict(),
@@ -227,6 +240,7 @@ TRIAL_COLUMNS = (
     "subject_level_n",
     "stiffness_index",
     "seed",
+    "p_report",
 )
 
 
@@ -249,9 +263,18 @@ def trial_rows(result: ExperimentResult) -> list[dict[str, Any]]:
             "subject_level_n": result.level_n * sens[t.subject],
             "stiffness_index": t.stiffness_index,
             "seed": t.seed,
+            "p_report": _probability(result, i),
         }
         for i, t in enumerate(result.trials)
     ]
+
+
+def _probability(result: ExperimentResult, trial: int) -> float | str:
+    """The report's probability of one trial, or "" for a failed trial."""
+    p = result.report_probability
+    if p is None:
+        return float(result.reports[trial] > 0)
+    return "" if np.isnan(p[trial]) else float(p[trial])
 
 
 EXPERIMENT_FILES = ("results.json", "trials.csv", "thresholds.png", "experiment.rrd")
@@ -265,6 +288,8 @@ def run_experiment_files(
     measure_floor: bool = False,
     resume: bool = False,
     start_executor=None,
+    study=None,
+    overrides: Sequence[str] = (),
 ) -> dict[str, Any]:
     """Run an experiment and write its four files into ``out``, all or none.
 
@@ -272,9 +297,18 @@ def run_experiment_files(
     run can be continued with ``resume``; the folder goes once the results are written.
     ``start_executor`` makes the executor the chunks run on (None: here, with
     ``nthread`` threads); it is called once the output folder has been checked and shut
-    down at the end.
+    down at the end. With a sensitivity ``study`` (``sensitivity.StudyCfg``), the study
+    runs around ``cfg`` (its baseline is this experiment; ``overrides``, the ``--set``
+    strings ``cfg`` was loaded with, apply to every variant): ``results.json`` gains the
+    study's ``prediction_interval`` and ``sensitivity``, and its three files are written
+    beside the experiment's.
     """
-    created = prepare_folder(out, EXPERIMENT_FILES, force or resume)
+    names = EXPERIMENT_FILES
+    if study is not None:
+        from mhi_mujoco.sensitivity_report import SENSITIVITY_FILES
+
+        names = (*EXPERIMENT_FILES, *SENSITIVITY_FILES)
+    created = prepare_folder(out, names, force or resume)
     checkpoint = checkpoint_folder(
         out, resolved_dict(cfg), kind="experiment", force=force, resume=resume
     )
@@ -286,20 +320,44 @@ def run_experiment_files(
 
     try:
         executor = None if start_executor is None else start_executor()
+        extra: dict[Path, Any] = {}
         try:
-            result = run_experiment(
-                cfg,
-                nthread=nthread,
-                progress=tty,
-                measure_floor=measure_floor,
-                on_chunk=on_chunk,
-                checkpoint=checkpoint,
-                executor=executor,
-            )
+            if study is None:
+                result = run_experiment(
+                    cfg,
+                    nthread=nthread,
+                    progress=tty,
+                    measure_floor=measure_floor,
+                    on_chunk=on_chunk,
+                    checkpoint=checkpoint,
+                    executor=executor,
+                )
+            else:
+                from mhi_mujoco.sensitivity import run_study
+                from mhi_mujoco.sensitivity_report import (
+                    print_variant,
+                    study_summary,
+                    study_writers,
+                )
+
+                studied = run_study(
+                    study,
+                    overrides,
+                    baseline=cfg,
+                    nthread=nthread,
+                    progress=tty,
+                    on_variant=print_variant,
+                    executor=executor,
+                )
+                result = studied.baseline
+                extra = study_writers(studied, out)
         finally:
             if executor is not None:
                 executor.shutdown()
         summary = summarize_experiment(result)
+        if study is not None:
+            summary["prediction_interval"] = studied.interval
+            summary["sensitivity"] = study_summary(studied)
 
         def write_csv(path: Path) -> None:
             with path.open("w", newline="", encoding="utf-8") as handle:
@@ -315,6 +373,7 @@ def run_experiment_files(
                 out / "experiment.rrd": lambda path: write_experiment_recording(
                     result, result.recorded_subjects, path
                 ),
+                **extra,
             }
         )
         shutil.rmtree(checkpoint)
@@ -374,7 +433,17 @@ def format_experiment(summary: dict[str, Any]) -> str:
     cal = summary["calibration"]
     lines.append(
         f"  calibration: annoyance level {cal['value'] * 1e3:.2f} mN, "
-        + ("fitted on raw only" if cal["fitted"] else "given")
+        + (f"fitted on raw only ({cal['estimator']} mean)" if cal["fitted"] else "given")
+    )
+    psychometric = summary["psychometric"]
+    lines.append(
+        "  reports: "
+        + (
+            "a hard threshold"
+            if psychometric["shape"] == "step"
+            else f"seeded, {psychometric['shape']} psychometric function "
+            f"{psychometric['width_db']:g} dB wide (25-75 %)"
+        )
     )
     others = summary.get("other_detectors") or {}
     if others:

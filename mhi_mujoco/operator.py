@@ -12,7 +12,13 @@ r(t) that a small state machine moves through phases:
 - ``slide``: along the wall's tangent while keeping the pressing depth, so that the
   platform re-centres under the pressing hand (the case odometry steps hurt);
 - ``release``: back out of the wall;
-- ``walk``: through free space in a given direction.
+- ``walk``: through free space in a given direction;
+- ``tap``: repeated taps from the surface, ``tap_count`` of them: in to the pressing
+  depth at the approach speed (``tap_in``), a dwell of ``tap_dwell_s`` (``tap_dwell``),
+  out to ``tap_gap_m`` off the surface (``tap_out``) and back to the surface
+  (``tap_back``), so that the platform re-centres along the wall's normal at every tap
+  (the motion of the paper's one-dimensional model, its Fig. 2 and 3). The script names
+  the four segments of each tap as its phases.
 
 All trials of a batch share the phase sequence; speeds, forces and durations are
 per trial, each scaled by a seeded factor in [1 − v, 1 + v] (``variability`` v).
@@ -36,8 +42,10 @@ from mhi_mujoco.validation import (
     require_range,
 )
 
-Phase = Literal["approach", "press", "hold", "slide", "release", "walk"]
-PHASES: tuple[str, ...] = ("approach", "press", "hold", "slide", "release", "walk")
+Phase = Literal["approach", "press", "hold", "slide", "release", "walk", "tap"]
+PHASES: tuple[str, ...] = ("approach", "press", "hold", "slide", "release", "walk", "tap")
+# The segments one ``tap`` expands into, in order.
+TAP_SEGMENTS: tuple[str, ...] = ("tap_in", "tap_dwell", "tap_out", "tap_back")
 DONE = "done"  # the phase after the last one: the reference stays where it is
 
 # Smallest press force [N]: below it there is no contact to speak of.
@@ -63,6 +71,9 @@ class OperatorCfg:
       walk_speed_m_per_s: reference speed in ``walk``.
       walk_direction_deg: direction of ``walk`` from the world x axis [deg].
       walk_s: duration of ``walk`` [s].
+      tap_count: taps of a ``tap`` phase (the same for every trial of a batch).
+      tap_dwell_s: time held at the pressing depth in each tap [s].
+      tap_gap_m: how far off the surface the reference goes between taps [m].
       variability: relative spread of the speeds, force and durations across seeds.
     """
 
@@ -80,6 +91,9 @@ class OperatorCfg:
     walk_speed_m_per_s: float = 0.3
     walk_direction_deg: float = 0.0
     walk_s: float = 3.0
+    tap_count: int = 3
+    tap_dwell_s: float = 0.1
+    tap_gap_m: float = 0.01
     variability: float = 0.1
 
     def __post_init__(self) -> None:
@@ -100,7 +114,18 @@ class OperatorCfg:
         require_range("operator.walk_speed_m_per_s", self.walk_speed_m_per_s, 0.0, 5.0)
         require_range("operator.walk_direction_deg", self.walk_direction_deg, -360.0, 360.0)
         require_range("operator.walk_s", self.walk_s, 0.0, 3600.0)
+        if not 1 <= self.tap_count <= 10_000:
+            raise ScenarioError(f"operator.tap_count = {self.tap_count}: must be in [1, 10000]")
+        require_range("operator.tap_dwell_s", self.tap_dwell_s, 0.0, 3600.0)
+        require_range("operator.tap_gap_m", self.tap_gap_m, 0.0, 1.0)
         require_range("operator.variability", self.variability, 0.0, 0.9)
+
+    def script(self) -> tuple[str, ...]:
+        """The phases as the script runs them: each ``tap`` as its segments."""
+        out: list[str] = []
+        for phase in self.phases:
+            out.extend(TAP_SEGMENTS * self.tap_count if phase == "tap" else (phase,))
+        return tuple(out)
 
 
 class ScriptedOperator:
@@ -124,17 +149,27 @@ class ScriptedOperator:
         wall_stiffness_n_per_m: np.ndarray,
         seeds: np.ndarray,
     ):
-        self.phases: tuple[str, ...] = (*cfgs[0].phases, DONE)
+        script = cfgs[0].script()
+        for i, cfg in enumerate(cfgs):
+            if cfg.script() != script:
+                raise ScenarioError(
+                    f"trial {i}: operator.phases or operator.tap_count differ from trial 0's; "
+                    "trials of one batch share the script"
+                )
+        self.phases: tuple[str, ...] = (*script, DONE)
         nsim, nphase = len(cfgs), len(self.phases)
         tangents = np.stack([-normals[:, 1], normals[:, 0], np.zeros(nsim)], axis=1)
         self.velocity = np.zeros((nsim, nphase, 3))  # reference velocity per phase [m/s]
         self.duration = np.full((nsim, nphase), np.inf)  # [s]; `done` lasts for ever
         for i, (cfg, seed) in enumerate(zip(cfgs, seeds, strict=True)):
             rng = np.random.default_rng([int(seed), 0])
+            # Drawn in this order, so that adding a phase leaves the others' draws as
+            # they were: the first six phases, the force, then ``tap``.
             jitter = dict(
-                zip(PHASES, 1.0 + cfg.variability * rng.uniform(-1, 1, len(PHASES)), strict=True)
+                zip(PHASES[:6], 1.0 + cfg.variability * rng.uniform(-1, 1, 6), strict=True)
             )
             force = cfg.press_force_n * (1.0 + cfg.variability * rng.uniform(-1, 1))
+            jitter["tap"] = 1.0 + cfg.variability * rng.uniform(-1, 1)
             walk = np.deg2rad(cfg.walk_direction_deg)
             approach = cfg.approach_speed_m_per_s * jitter["approach"]
             press = cfg.press_speed_m_per_s * jitter["press"]
@@ -151,6 +186,11 @@ class ScriptedOperator:
                     * np.array([np.cos(walk), np.sin(walk), 0.0]),
                     cfg.walk_s,
                 ),
+                # One tap: in to the pressing depth, dwell, out past the surface, back.
+                "tap_in": (approach * normals[i], depth / approach),
+                "tap_dwell": (np.zeros(3), cfg.tap_dwell_s * jitter["tap"]),
+                "tap_out": (-approach * normals[i], (depth + cfg.tap_gap_m) / approach),
+                "tap_back": (approach * normals[i], cfg.tap_gap_m / approach),
             }
             for k, phase in enumerate(self.phases[:-1]):
                 self.velocity[i, k], self.duration[i, k] = table[phase]

@@ -18,6 +18,21 @@ Each subject is drawn once, from a seed, from documented ranges:
   1994); the default 4 dB standard deviation is an assumption of that order. Each
   subject's annoyance level is the panel's level times 10^(z·σ/20), z standard normal,
   σ = ``sensitivity_spread_db``.
+- The report. A report is a seeded random event (``annoyance.report_probability``): its
+  probability rises with the felt measure along a psychometric function of the measure's
+  level in dB above the subject's own, 50 % at the subject's level. ``psychometric``
+  picks its shape: ``"normal"`` (a cumulative normal in log felt vibration, the
+  yes–no observer of signal-detection theory), ``"weibull"`` (1 − exp(−ln 2·x^β) of the
+  linear measure x relative to the subject's level, the usual fit to detection data) or
+  ``"step"`` (the hard threshold: reported exactly when the measure exceeds the level).
+  ``psychometric_width_db`` is its slope, given as the rise from 25 % to 75 % in dB: for
+  the Weibull β = 20·log10(ln 4 / ln(4/3)) / width = 13.7 dB / width. Detection
+  psychometric functions have Weibull slopes β of about 2 to 5 (Wichmann and Hill,
+  Percept. Psychophys. 63, 2001, on the fits of such data; Gescheider, *Psychophysics:
+  The Fundamentals*, 3rd ed., 1997, ch. 3, for yes–no vibrotactile detection); the
+  default 4 dB (β ≈ 3.4) is an assumption in that range, varied by the sensitivity study
+  from 1 to 8 dB. An annoyance report is a judgement above detection, so its function may
+  well be shallower.
 """
 
 from __future__ import annotations
@@ -27,7 +42,9 @@ import dataclasses
 import numpy as np
 
 from mhi_mujoco.errors import ScenarioError
-from mhi_mujoco.validation import require_range
+from mhi_mujoco.validation import require_choice, require_range
+
+PSYCHOMETRIC_SHAPES = ("normal", "weibull", "step")
 
 
 def _require_interval(field: str, value: tuple[float, float], low: float, high: float) -> None:
@@ -51,6 +68,10 @@ class PanelCfg:
       slide_speed_m_per_s: uniform range of the walk along the wall [m/s].
       sensitivity_spread_db: standard deviation of the subjects' thresholds [dB].
       trial_variability: seeded spread of each touch around the subject's own (relative).
+      psychometric: shape of the report probability, ``"normal"``, ``"weibull"`` or
+        ``"step"`` (see the module docstring).
+      psychometric_width_db: its rise from 25 % to 75 % report probability [dB of the
+        felt measure]; unused by ``"step"``.
     """
 
     hand_mass_kg: tuple[float, float] = (0.3, 0.8)
@@ -61,6 +82,8 @@ class PanelCfg:
     slide_speed_m_per_s: tuple[float, float] = (0.1, 0.3)
     sensitivity_spread_db: float = 4.0
     trial_variability: float = 0.05
+    psychometric: str = "normal"
+    psychometric_width_db: float = 4.0
 
     def __post_init__(self) -> None:
         _require_interval("panel.hand_mass_kg", self.hand_mass_kg, 0.01, 20.0)
@@ -71,6 +94,8 @@ class PanelCfg:
         _require_interval("panel.slide_speed_m_per_s", self.slide_speed_m_per_s, -5.0, 5.0)
         require_range("panel.sensitivity_spread_db", self.sensitivity_spread_db, 0.0, 30.0)
         require_range("panel.trial_variability", self.trial_variability, 0.0, 0.9)
+        require_choice("panel.psychometric", self.psychometric, PSYCHOMETRIC_SHAPES)
+        require_range("panel.psychometric_width_db", self.psychometric_width_db, 0.01, 60.0)
 
 
 @dataclasses.dataclass(frozen=True)

@@ -42,6 +42,16 @@ FAILED_TRIAL = "failed_trial"  # a trial of the subject failed: no threshold (Na
 Distribution = Literal["normal", "lognormal"]
 _DISTRIBUTIONS = ("normal", "lognormal")
 
+# The interval-censored fit reported as ``mle`` (and aimed at by the calibration); the
+# other one is reported beside it as ``mle_normal``. The log-normal is primary: a
+# tolerance is a positive stiffness (the normal fitted to the raw condition puts about a
+# tenth of the panel below 0 N/mm), and the panel's spread is multiplicative (a
+# vibrotactile sensitivity spread in dB, see panel.py), which a log-normal threshold is.
+# The normal stays beside it because the paper's mean ± s.e.m. and the paired difference
+# are on that footing.
+PRIMARY_DISTRIBUTION: Distribution = "lognormal"
+OTHER_DISTRIBUTION: Distribution = "normal"
+
 
 class Threshold(NamedTuple):
     value: float  # [N/mm]
@@ -150,13 +160,18 @@ class IntervalFit:
 
 
 def fit_interval_censored(
-    lower: Sequence[float], upper: Sequence[float], distribution: Distribution = "normal"
+    lower: Sequence[float],
+    upper: Sequence[float],
+    distribution: Distribution = "normal",
+    *,
+    standard_error: bool = True,
 ) -> IntervalFit:
     """Maximum-likelihood fit of a normal or log-normal to values known to lie in intervals.
 
     Each value lies in ``[lower, upper)``; ``lower = -inf`` (or, for the log-normal, ``0``:
     its support's edge) is left-censoring, ``upper = inf`` right-censoring. Pairs with a NaN
-    bound are left out. The fit is ``scipy.stats.norm.fit`` on
+    bound are left out, and so are pairs (−inf, inf), which say nothing (a subject never
+    annoyed in either condition has such a difference). The fit is ``scipy.stats.norm.fit`` on
     ``scipy.stats.CensoredData.interval_censored`` (the log-normal: the same on the
     logarithms of the bounds, which has the same likelihood since the logarithm is monotone;
     its scale is e^μ, its location 0). The standard error of the mean comes from the
@@ -172,13 +187,17 @@ def fit_interval_censored(
     Args:
       lower, upper: the bounds of each value's interval, of equal length [any unit].
       distribution: ``"normal"`` or ``"lognormal"`` (which needs ``lower >= 0``).
+      standard_error: compute ``se_mean`` (NaN without it: the Hessian is most of the
+        cost, and a calibration that only needs the mean skips it).
     """
     if distribution not in _DISTRIBUTIONS:
         raise ValueError(f"distribution = {distribution!r}: not one of {sorted(_DISTRIBUTIONS)}")
     lo, hi = np.asarray(lower, dtype=float), np.asarray(upper, dtype=float)
     if lo.shape != hi.shape or np.any(lo >= hi):
         raise ValueError("lower and upper must be of equal length, with lower < upper")
-    keep = ~(np.isnan(lo) | np.isnan(hi))
+    # A NaN bound: no value; (-inf, inf): a value about which nothing is known, whose
+    # likelihood is 1 whatever the parameters. Neither counts.
+    keep = ~(np.isnan(lo) | np.isnan(hi) | (np.isneginf(lo) & np.isposinf(hi)))
     lo, hi = lo[keep], hi[keep]
     if distribution == "lognormal":
         if np.any(lo < 0):
@@ -198,7 +217,11 @@ def fit_interval_censored(
         )
     mu, sigma = stats.norm.fit(stats.CensoredData.interval_censored(lo, hi))
     optimum = np.array([mu, math.log(sigma)])
-    covariance = _covariance(lambda t: _negative_log_likelihood(t, lo, hi), optimum)
+    covariance = (
+        _covariance(lambda t: _negative_log_likelihood(t, lo, hi), optimum)
+        if standard_error
+        else np.full((2, 2), np.nan)
+    )
     log_likelihood = -float(_negative_log_likelihood(optimum, lo, hi))
     if distribution == "normal":
         mean, sd, median = mu, sigma, mu
@@ -219,7 +242,10 @@ def fit_interval_censored(
 
 
 def fit_tolerances(
-    intervals: Sequence[tuple[float, float]], distribution: Distribution = "normal"
+    intervals: Sequence[tuple[float, float]],
+    distribution: Distribution = "normal",
+    *,
+    standard_error: bool = True,
 ) -> IntervalFit:
     """The panel's tolerance distribution from its subjects' ``threshold_interval`` s [N/mm].
 
@@ -232,7 +258,7 @@ def fit_tolerances(
     lower, upper = (np.array([iv[i] for iv in intervals], dtype=float) for i in (0, 1))
     if distribution == "normal":
         lower = np.where(lower == 0.0, -np.inf, lower)
-    return fit_interval_censored(lower, upper, distribution)
+    return fit_interval_censored(lower, upper, distribution, standard_error=standard_error)
 
 
 def _negative_log_likelihood(theta: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:

@@ -94,11 +94,17 @@ def test_list_shows_every_scenario_with_one_line_then_the_estimators_and_sweeps(
     lines = scenarios.splitlines()
     names = sorted(line.split()[0] for line in lines)
     assert estimators.splitlines()[0].startswith("estimators: raw, smoother, interpolate,")
-    assert names == ["faults", "free_walk", "paper_table2", "wall_press", "wall_slide", "wall_tap"]
-    assert "(experiment)" in next(line for line in lines if line.startswith("paper_table2"))
+    assert names == [
+        "faults", "free_walk", "paper_table2", "paper_table2_taps", "wall_press", "wall_slide",
+        "wall_tap",
+    ]  # fmt: skip
+    for experiment in ("paper_table2 ", "paper_table2_taps"):
+        assert "(experiment)" in next(line for line in lines if line.startswith(experiment))
     title, *sweep_lines = sweeps.splitlines()
     assert title.startswith("sweeps")
-    assert [line.split()[0] for line in sweep_lines] == ["gain", "rates", "zwidth", "zwidth_onset"]
+    assert [line.split()[0] for line in sweep_lines] == [
+        "gain", "rates", "sensitivity", "zwidth", "zwidth_onset",
+    ]  # fmt: skip
     assert all("invalid" not in line for line in sweep_lines)
 
 

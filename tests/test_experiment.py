@@ -1,10 +1,10 @@
 import csv
 import json
 from collections import Counter
-from pathlib import Path
 
 import numpy as np
 import pytest
+from small_panel import PAPER_PROTOCOL, SMALL_PANEL
 
 from mhi_mujoco import cli
 from mhi_mujoco.cli import main
@@ -12,14 +12,7 @@ from mhi_mujoco.errors import ScenarioError
 from mhi_mujoco.experiment import load_experiment, plan_trials, run_experiment
 from mhi_mujoco.experiment_report import summarize_experiment
 
-PROTOCOL = str(Path(__file__).parents[1] / "scenarios" / "paper_table2.toml")
-SMALL = [
-    "protocol.subjects=3",
-    "protocol.stiffness_count=6",
-    "protocol.trial_s=1.5",
-    "protocol.recorded_subjects=1",
-    "protocol.stiffness_max_n_per_mm=1.3",
-]
+PROTOCOL, SMALL = PAPER_PROTOCOL, SMALL_PANEL
 
 
 def test_paper_protocol_structure():
@@ -62,8 +55,14 @@ def test_small_panel_is_deterministic(small_result):
 
 
 def test_every_subject_tolerates_at_least_as_stiff_a_wall_with_smoothing(small_result):
-    raw = [t.value for t in small_result.thresholds["raw"]]
-    smoother = [t.value for t in small_result.thresholds["smoother"]]
+    # With the hard threshold (a report exactly when the measure exceeds the level), on
+    # the same simulated trials: the smoother's ripple is smaller at every touch.
+    from mhi_mujoco.experiment import analyse
+
+    cfg = load_experiment(PROTOCOL, [*SMALL, 'panel.psychometric="step"'])
+    step = analyse(cfg, small_result.trials, small_result.measures)
+    raw = [t.value for t in step.thresholds["raw"]]
+    smoother = [t.value for t in step.thresholds["smoother"]]
     assert all(s >= r for s, r in zip(smoother, raw, strict=True)), (raw, smoother)
 
 
@@ -96,14 +95,16 @@ def test_calibration_uses_the_raw_condition_only(small_result):
     summary = summarize_experiment(small_result)
     assert summary["calibration"]["fitted"] is True
     # Changing the smoother's measures cannot move the fitted level.
-    from mhi_mujoco.experiment import fit_level
+    from mhi_mujoco.experiment import fit_level, report_quantiles
 
     trials, m = small_result.trials, small_result.measures.felt_vibration_n.copy()
     sens = np.array([small_result.subjects[t.subject].sensitivity for t in trials])
     grid = small_result.cfg.protocol.stiffness_grid()
     smoother = np.array([t.condition == "smoother" for t in trials])
     m[smoother] *= 10.0
-    assert fit_level(trials, m, sens, grid, 3, 0.525) == small_result.level_n
+    quantile = report_quantiles(small_result.cfg, trials)
+    level = fit_level(trials, m, sens, grid, 3, 0.525, quantile=quantile, estimator="mle")
+    assert level == small_result.level_n
 
 
 def test_experiment_command_writes_its_files_and_table(tmp_path, capsys):
@@ -311,3 +312,32 @@ def test_any_registered_estimator_can_be_a_condition(tmp_path, capsys):
 
 def _sets() -> list[str]:
     return [arg for pair in (("--set", s) for s in SMALL) for arg in pair]
+
+
+def _platform_travel_in_contact(name: str) -> tuple[float, float]:
+    """Platform travel along the wall's normal and along the wall, during contact, summed
+    over one subject's raw trials [m]."""
+    from mhi_mujoco.engine import ClosedLoop
+    from mhi_mujoco.experiment import trial_scenario
+
+    cfg = load_experiment(name, SMALL)
+    subjects, trials = plan_trials(cfg)
+    picked = [t for t in trials if t.subject == 0 and t.condition == "raw"]
+    trace = ClosedLoop([trial_scenario(cfg, subjects[0], t) for t in picked]).run()
+    along = across = 0.0
+    for k in range(len(picked)):
+        normal = trace.wall_normal[k][:2]
+        step = np.diff(trace.platform_true[k][:, :2], axis=0)
+        contact = np.linalg.norm(trace.force[k], axis=1)[1:] > 0
+        along += np.abs(step[contact] @ normal).sum()
+        across += np.abs(step[contact] @ np.array([-normal[1], normal[0]])).sum()
+    return along, across
+
+
+def test_taps_move_the_platform_along_the_normal_and_the_walk_along_the_wall():
+    # The paper's geometry (its Fig. 2): the platform re-centres along the wall's normal
+    # at every tap; in the oblique protocol it walks along the wall instead.
+    along, across = _platform_travel_in_contact("paper_table2_taps")
+    assert along > 0.03 and across < 1e-3 * along
+    along, across = _platform_travel_in_contact("paper_table2")
+    assert across > 10 * along

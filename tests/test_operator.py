@@ -1,6 +1,7 @@
 import numpy as np
 import pytest
 
+from mhi_mujoco.errors import ScenarioError
 from mhi_mujoco.operator import OperatorCfg, ScriptedOperator
 
 NORMAL = np.array([[1.0, 0.0, 0.0]])
@@ -87,3 +88,52 @@ def test_script_is_open_loop_and_seeded():
         ]
     )
     assert np.all(np.abs(speeds - nominal) <= 0.2 * nominal + 1e-12)
+
+
+def test_taps_go_in_dwell_out_past_the_gap_and_back():
+    cfg = OperatorCfg(
+        phases=("approach", "tap"),
+        variability=0.0,
+        approach_speed_m_per_s=0.1,
+        press_force_n=4.0,
+        arm_stiffness_n_per_m=400.0,
+        tap_count=2,
+        tap_dwell_s=0.1,
+        tap_gap_m=0.01,
+    )
+    op = make(cfg)
+    assert op.phases == ("approach", *("tap_in", "tap_dwell", "tap_out", "tap_back") * 2, "done")
+    depth = 4.0 * (1 / 500 + 1 / 400)  # 18 mm, as for press
+    t_in = 0.3 + depth / 0.1  # the surface at 0.3 s, then in at the approach speed
+    reference, _ = op.update(t_in + 0.05)
+    assert phase(op) == "tap_dwell"
+    assert reference[0, 0] == pytest.approx(0.03 + depth, abs=1e-9)
+    t_out = t_in + 0.1 + (depth + 0.01) / 0.1
+    reference, velocity = op.update(t_out - 1e-6)
+    assert phase(op) == "tap_out" and velocity[0, 0] == pytest.approx(-0.1)
+    assert reference[0, 0] == pytest.approx(0.03 - 0.01, abs=1e-6)  # the gap off the wall
+    reference, _ = op.update(t_out + 0.01 / 0.1 + 1e-6)
+    assert phase(op) == "tap_in"  # the second tap starts at the surface
+    assert reference[0, 0] == pytest.approx(0.03, abs=1e-6)
+    end = 0.3 + 2 * (2 * depth / 0.1 + 0.1 + 2 * 0.01 / 0.1)
+    reference, velocity = op.update(end + 0.5)
+    assert phase(op) == "done" and reference[0, 0] == pytest.approx(0.03, abs=1e-6)
+
+
+def test_tap_jitter_leaves_the_other_phases_draws_alone():
+    # Adding ``tap`` to the phases drew its jitter after the others, so the first six
+    # phases' speeds and the force are what they were before taps existed.
+    cfg = OperatorCfg(variability=0.3)
+    op = make(cfg, 5)
+    rng = np.random.default_rng([5, 0])
+    jitter = 1.0 + 0.3 * rng.uniform(-1, 1, 6)
+    assert np.linalg.norm(op.velocity[0, 0]) == pytest.approx(0.05 * jitter[0])
+
+
+def test_trials_of_one_batch_share_the_tap_count():
+    cfgs = [OperatorCfg(phases=("tap",), tap_count=2), OperatorCfg(phases=("tap",), tap_count=3)]
+    with pytest.raises(ScenarioError, match="tap_count"):
+        ScriptedOperator(
+            cfgs, np.repeat(NORMAL, 2, 0), np.zeros((2, 3)), np.repeat(DISTANCE, 2),
+            np.repeat(WALL_K, 2), np.array([0, 1]),
+        )  # fmt: skip

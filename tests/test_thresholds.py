@@ -219,3 +219,11 @@ def test_mle_without_a_maximum_is_nan(lower, upper):
 def test_mle_rejects_bad_input(lower, upper, distribution, message):
     with pytest.raises(ValueError, match=message):
         fit_interval_censored(lower, upper, distribution)
+
+
+def test_an_interval_that_says_nothing_is_left_out():
+    # A subject never annoyed in either condition: its difference lies in (-inf, inf).
+    lower, upper = [0.0, 0.1, 0.2, -np.inf], [0.1, 0.3, 0.4, np.inf]
+    with_it = fit_interval_censored(lower, upper)
+    without = fit_interval_censored(lower[:3], upper[:3])
+    assert with_it.n == 3 and with_it.mean == pytest.approx(without.mean, rel=1e-12)
