@@ -349,6 +349,13 @@ def _experiment(args: argparse.Namespace) -> int:
 
         print(format_study(summary["sensitivity"]))
         names += SENSITIVITY_FILES
+        lost = sum(r["failed_trials"] for r in summary["sensitivity"]["variants"][1:])
+        if lost:
+            print(
+                f"mhi-mujoco: warning: {lost} trials of the study's variants failed "
+                "(failed_trials in sensitivity.csv)",
+                file=sys.stderr,
+            )
     failed = _report_failures(summary["failed_trials"], summary["trials"])
     wrote = ", ".join(str(out / n) for n in names)
     print(f"  wrote {wrote} in {time.perf_counter() - started:.1f} s")
@@ -444,7 +451,7 @@ def _sweep(args: argparse.Namespace) -> int:
 def _study(args: argparse.Namespace) -> int:
     """``sweep`` on a sensitivity study: its experiments, the tornado and the interval.
     ``--set`` overrides apply to every experiment of the study."""
-    from mhi_mujoco.sensitivity import load_study, plan_study
+    from mhi_mujoco.sensitivity import load_study, plan_study, simulated_trials
     from mhi_mujoco.sensitivity_report import SENSITIVITY_FILES, format_study, run_study_files
 
     study = load_study(args.file)
@@ -452,21 +459,16 @@ def _study(args: argparse.Namespace) -> int:
         raise ScenarioError(f"--resume: {args.file} is a sensitivity study, which runs whole")
     check_executor_options(args)
     planned = plan_study(study, args.overrides)
-    trials = (
-        len(planned)
-        * planned[0].cfg.protocol.subjects
-        * 2
-        * (planned[0].cfg.protocol.stiffness_count)
-    )
+    trials = simulated_trials(planned)
     print(
-        f"{study.name}: {len(planned)} experiments around {planned[0].cfg.name} "
-        f"(up to {trials} trials; variants that change only the analysis share a simulation)",
+        f"{study.name}: {len(planned)} experiments around {planned[0].cfg.name}, "
+        f"{trials} trials (variants that change only the analysis share a simulation)",
         file=sys.stderr,
         flush=True,
     )
     if trials > args.max_trials and not args.yes:
         raise ScenarioError(
-            f"the study has up to {trials} trials, more than --max-trials {args.max_trials}; "
+            f"the study has {trials} trials, more than --max-trials {args.max_trials}; "
             "pass --yes to run it (or raise --max-trials)"
         )
     out = args.out = args.out if args.out is not None else Path("out") / study.name
@@ -535,7 +537,7 @@ def _list(args: argparse.Namespace) -> int:
                     line = load_scenario(str(path)).description
             except MhiError as error:
                 line = f"(invalid: {error})"
-            print(f"{path.stem:<14} {line}")
+            print(f"{path.stem:<18} {line}")
             found = True
     if not found:
         raise ScenarioError("no bundled scenarios found")
@@ -567,7 +569,7 @@ def _list_sweeps() -> None:
                 line = load_sweep(name).description
         except MhiError as error:
             line = f"(invalid: {error})"
-        print(f"{name:<14} {line}")
+        print(f"{name:<18} {line}")
 
 
 def _interrupted_message(args: argparse.Namespace) -> str:

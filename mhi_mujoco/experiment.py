@@ -150,7 +150,8 @@ class ProtocolCfg:
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
 class ExperimentCfg:
-    """An experiment file: its protocol, panel, detector and the trials' base scenario."""
+    """An experiment file: its protocol, panel, detector and the trials' base scenario
+    (``source``: the file it was read from, not a TOML key)."""
 
     name: str = "experiment"
     description: str = ""
@@ -158,6 +159,7 @@ class ExperimentCfg:
     panel: PanelCfg = dataclasses.field(default_factory=PanelCfg)
     annoyance: AnnoyanceCfg = dataclasses.field(default_factory=AnnoyanceCfg)
     scenario: Scenario = dataclasses.field(default_factory=Scenario)
+    source: Path | None = dataclasses.field(default=None, compare=False)
 
 
 def load_experiment(
@@ -183,6 +185,8 @@ def load_experiment(
             f"{path} has no [protocol] table: it is a scenario, not an "
             f"experiment; run it with: mhi-mujoco run {path}"
         )
+    if "source" in data:
+        raise ScenarioError(f"{path}: unknown key 'source' (it is not an experiment key)")
     data.setdefault("name", path.stem)
     scenario_data = data.pop("scenario", {})
     if not isinstance(scenario_data, dict):
@@ -193,7 +197,7 @@ def load_experiment(
     except ScenarioError as error:
         raise ScenarioError(f"in [scenario]: {error}") from None
     cfg = build_config(ExperimentCfg, data)
-    return dataclasses.replace(cfg, scenario=scenario)
+    return dataclasses.replace(cfg, scenario=scenario, source=path.resolve())
 
 
 @dataclasses.dataclass(frozen=True)
@@ -568,9 +572,12 @@ def fit_level(
     smallest level is taken. The mean is ``raw_mean_threshold``'s by ``estimator``. For
     ``"rule"`` every candidate is tried (subjects annoyed already at the lowest stiffness
     count as the rule enters them, one grid step below it). For ``"mle"``, whose every
-    evaluation is a fit, the mean is taken to rise with the level (each subject's
-    interval can only move up as the level rises): a bisection finds where it crosses the
-    target, and the nearest of the candidates around the crossing is taken.
+    evaluation is a fit, a bisection finds where the mean crosses the target, and the
+    nearest of the three candidates either side of the crossing is taken (the smallest
+    level of its plateau). Each subject's interval can only move up as the level rises,
+    but the fitted mean need not follow everywhere (a log-normal's mean exp(μ + σ²/2)
+    can fall when a low interval moves up and narrows the spread), so another crossing
+    elsewhere may be as near: the fit is near the target, not necessarily the nearest.
     """
     raw = np.array([t.condition == "raw" for t in trials])
     raw &= np.isfinite(measure)  # failed trials have no measure
@@ -613,12 +620,15 @@ def fit_level(
             else:
                 low = middle + 1
         indices = range(max(low - 3, 0), min(low + 4, len(candidates)))
-    best, best_gap = candidates[indices[0]], math.inf
+    best, best_gap = indices[0], math.inf
     for index in indices:
         gap = abs(mean(candidates[index]) - target_n_per_mm)
         if gap < best_gap - 1e-12:
-            best, best_gap = candidates[index], gap
-    return float(best)
+            best, best_gap = index, gap
+    # Along a plateau (levels that give the same thresholds), the smallest level.
+    while best > 0 and mean(candidates[best - 1]) == mean(candidates[best]):
+        best -= 1
+    return float(candidates[best])
 
 
 def detector_measure(measures: TrialMeasures, name: str) -> np.ndarray:
@@ -696,8 +706,11 @@ def _other_detectors(
     other than ``annoyance.measure``), each fitted on raw: the rule's mean per condition
     and the ratio, and the interval-censored ratio."""
     out: dict[str, dict[str, Any]] = {}
-    if "raw" not in cfg.protocol.conditions or cfg.annoyance.level_n != 0.0:
+    if "raw" not in cfg.protocol.conditions:
         return out
+    # Each measure's level is fitted, even where the experiment gives its own (which is
+    # in the units of its own measure).
+    cfg = dataclasses.replace(cfg, annoyance=dataclasses.replace(cfg.annoyance, level_n=0.0))
     grid = cfg.protocol.stiffness_grid()
     for name in MEASURES:
         if name == cfg.annoyance.measure:
@@ -735,11 +748,13 @@ def analyse(
 ) -> ExperimentResult:
     """Detect, calibrate and threshold an experiment's simulated trials.
 
-    Only the panel's sensitivities, the psychometric function and the detector are
-    used here, so the same ``measures`` can be analysed under other values of them
-    (``panel.sensitivity_spread_db``, ``panel.psychometric*``, ``annoyance.*``: the
-    panel draws each subject's sensitivity after its touch, so those leave the touch, and
-    the simulation, as they were).
+    Only the panel's sensitivities, the psychometric function and the detector's
+    decision are used here, so the same ``measures`` can be analysed under other values
+    of them (``panel.sensitivity_spread_db``, ``panel.psychometric*``,
+    ``annoyance.level_n``, ``calibrate_*`` and ``measure``: the panel draws each subject's
+    sensitivity after its touch, so those leave the touch, and the simulation, as they
+    were). The felt measure's weighting curve (the other ``annoyance`` keys) is applied
+    while simulating.
     """
     subjects = draw_panel(cfg.panel, cfg.protocol.subjects, cfg.protocol.seed)
     by_index = {s.index: s for s in subjects}

@@ -78,6 +78,7 @@ PAPER_RATIO = PAPER_TABLE_2["smoother"][0] / PAPER_TABLE_2["raw"][0]
 _ANALYSIS_KEYS = {
     "panel": ("sensitivity_spread_db", "psychometric", "psychometric_width_db"),
     "protocol": ("recorded_subjects",),
+    "annoyance": ("level_n", "calibrate_to_n_per_mm", "calibrate_estimator", "measure"),
 }
 _STUDY_KEYS = ("name", "description", "experiment", "unknown", "bootstrap", "seed")
 _UNKNOWN_KEYS = ("name", "key", "values", "variants", "labels", "source", "in_interval")
@@ -113,6 +114,9 @@ class Unknown:
                 f"unknown {self.name!r}: {len(self.labels)} labels for "
                 f"{len(self.variants)} variants; give one label per variant"
             )
+        if len(set(self.labels)) != len(self.labels):
+            raise ScenarioError(f"unknown {self.name!r}: labels = {list(self.labels)!r}: "
+                                "each label may appear once")  # fmt: skip
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
@@ -149,6 +153,8 @@ class StudyCfg:
             raise ScenarioError("unknown.name: each unknown may appear once")
         if not 0 <= self.bootstrap <= 100_000:
             raise ScenarioError(f"bootstrap = {self.bootstrap}: must be in [0, 100000]")
+        if not 0 <= self.seed < 2**63:
+            raise ScenarioError(f"seed = {self.seed}: must be in [0, 2**63)")
 
     @property
     def nvariants(self) -> int:
@@ -256,7 +262,9 @@ def plan_study(
         smaller panel), before each variant's own.
       baseline: the baseline experiment, already loaded (None: the study's).
     """
-    source = study.experiment if baseline is None else baseline.name
+    source = study.experiment
+    if baseline is not None:  # its own file, wherever it is
+        source = str(baseline.source) if baseline.source is not None else baseline.name
     if baseline is None:
         baseline = load_experiment(study.experiment, overrides)
     planned = [Variant(None, "baseline", (), baseline)]
@@ -274,11 +282,11 @@ def plan_study(
 
 def simulation_key(cfg: ExperimentCfg) -> str:
     """What decides an experiment's simulated trials: its resolved configuration less
-    the keys only the analysis reads (``_ANALYSIS_KEYS``, and the detector)."""
+    the keys only the analysis reads (``_ANALYSIS_KEYS``; the felt measure's weighting
+    curve is applied while simulating, so it stays)."""
     from mhi_mujoco.experiment_report import resolved_dict
 
     data = copy.deepcopy(resolved_dict(cfg))
-    data.pop("annoyance")
     for table, keys in _ANALYSIS_KEYS.items():
         for key in keys:
             data[table].pop(key)
@@ -464,11 +472,24 @@ def prediction_interval(
         envelope=[min(everything), max(everything)],
         contains_paper=bool(low <= PAPER_RATIO <= high),
         assumed={s["unknown"]: list(s["variants"]) for s in counted},
-        most_influential=max(counted, key=lambda s: s["high"] - s["low"])["unknown"]
+        most_influential=max(counted, key=lambda s: swing_size(s, base))["unknown"]
         if counted
         else None,
     )
     return out
+
+
+def swing_size(swing: dict[str, Any], base: float | None) -> float:
+    """How far an unknown moves the ratio: the span of its variants and the baseline."""
+    if swing["low"] is None or base is None:
+        return -1.0
+    return max(swing["high"], base) - min(swing["low"], base)
+
+
+def simulated_trials(planned: Sequence[Variant]) -> int:
+    """Trials the study simulates: those of each distinct simulation once."""
+    distinct = {simulation_key(v.cfg): v.cfg.protocol for v in planned}
+    return sum(p.subjects * p.stiffness_count * len(p.conditions) for p in distinct.values())
 
 
 def paper_spread_variants(rows: Sequence[dict[str, Any]], sem: float = 0.02) -> list[dict]:

@@ -19,6 +19,7 @@ from mhi_mujoco.sensitivity import (
     StudyResult,
     paper_spread_variants,
     run_study,
+    swing_size,
 )
 
 SENSITIVITY_FILES = ("sensitivity.csv", "sensitivity.json", "sensitivity.png")
@@ -103,7 +104,7 @@ def format_study(summary: dict[str, Any]) -> str:
         return "\n".join([*lines, "  no ratio: the baseline lacks raw or smoother"])
     lines.append(f"  ratio smoother / raw (the paper's rule): baseline {iv['baseline']:.2f}, "
                  f"paper {iv['paper']:.2f}")  # fmt: skip
-    for swing in sorted(iv["swings"], key=_swing_size, reverse=True):
+    for swing in sorted(iv["swings"], key=lambda w: _order(w, iv["baseline"]), reverse=True):
         if swing["low"] is None:
             continue
         probe = "" if swing["in_interval"] else " (probe, not in the interval)"
@@ -135,10 +136,9 @@ def format_study(summary: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
-def _swing_size(swing: dict[str, Any]) -> float:
-    if swing["low"] is None:
-        return -1.0
-    return (swing["high"] - swing["low"]) + (0 if swing["in_interval"] else -100)
+def _order(swing: dict[str, Any], base: float | None) -> float:
+    """Sort key: the largest swing first, the probes after the rest."""
+    return swing_size(swing, base) + (0 if swing["in_interval"] else -100)
 
 
 def tornado_figure(result: StudyResult, path: Path) -> None:
@@ -153,7 +153,7 @@ def tornado_figure(result: StudyResult, path: Path) -> None:
     iv = result.interval
     base = iv["baseline"]
     swings = [s for s in iv["swings"] if s["low"] is not None]
-    swings.sort(key=_swing_size)  # the largest at the top
+    swings.sort(key=lambda w: _order(w, base))  # the largest at the top
     rows_by_unknown: dict[str, list[dict]] = {}
     for row in result.rows[1:]:
         rows_by_unknown.setdefault(row["unknown"], []).append(row)
@@ -194,9 +194,14 @@ def tornado_figure(result: StudyResult, path: Path) -> None:
     left.set_yticks(np.arange(len(swings)), names, fontsize=8)
     left.set_ylim(-0.6, len(swings) - 0.1)
     left.set_xlabel("threshold ratio, smoother / raw (the paper's rule)")
+    interval = (
+        f"interval {iv['low']:.2f}-{iv['high']:.2f}"
+        if iv.get("low") is not None
+        else "no interval (the baseline has no ratio)"
+    )
     left.set_title(
         f"How sure the prediction is: {iv['experiment']}, one unknown at a time\n"
-        f"interval {iv['low']:.2f}-{iv['high']:.2f}; * a probe, not in the interval",
+        f"{interval}; * a probe, not in the interval",
         fontsize=10,
     )
     left.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.09), ncol=4)

@@ -123,8 +123,11 @@ def test_the_mle_calibration_is_the_nearest_of_every_candidate(small):
         reports = _reports(measure, level, sens, [], q)
         return abs(raw_mean_threshold(trials, reports, grid, 3, "mle") - 0.525)
 
-    best = min(gap(c) for c in candidates)
+    gaps = [gap(c) for c in candidates]
+    best = min(gaps)
     assert gap(small.level_n) == pytest.approx(best, abs=1e-12)
+    # ... and of the equally near ones, the smallest level.
+    assert small.level_n == candidates[np.flatnonzero(np.isclose(gaps, best, atol=1e-12))[0]]
     assert fit_level(trials, measure, sens, grid, 3, 0.525, quantile=q, estimator="mle") == (
         small.level_n
     )

@@ -175,3 +175,47 @@ def test_bundled_study_plans(capsys):
     assert any(v.cfg.name == "paper_table2_taps" for v in planned)
     assert main(["list"]) == 0
     assert "(sensitivity study)" in capsys.readouterr().out
+
+
+def test_a_custom_baseline_file_is_the_one_every_variant_varies(tmp_path):
+    # The baseline is this experiment's own file, not the bundled one of the same name.
+    custom = tmp_path / "paper_table2.toml"
+    text = (ROOT / "scenarios" / "paper_table2.toml").read_text()
+    custom.write_text(text.replace("sensitivity_spread_db = 4.0", "sensitivity_spread_db = 9.0"))
+    study = tmp_path / "study.toml"
+    study.write_text(
+        'experiment = "paper_table2"\n[[unknown]]\nname = "q"\n'
+        'key = "scenario.sensing.odometry_yaw_quantum_rad"\nvalues = [0.0035]\n'
+    )
+    from mhi_mujoco.experiment import load_experiment
+
+    baseline = load_experiment(str(custom), SMALL)
+    planned = plan_study(load_study(str(study)), SMALL, baseline)
+    assert [v.cfg.panel.sensitivity_spread_db for v in planned] == [9.0, 9.0]
+
+
+def test_the_felt_weighting_curve_is_part_of_the_simulation():
+    from mhi_mujoco.experiment import load_experiment
+
+    base = load_experiment("paper_table2", SMALL)
+    curve = load_experiment("paper_table2", [*SMALL, "annoyance.best_frequency_hz=150.0"])
+    decision = load_experiment("paper_table2", [*SMALL, 'annoyance.measure="above_100hz"'])
+    assert simulation_key(curve) != simulation_key(base)
+    assert simulation_key(decision) == simulation_key(base)
+
+
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [
+        ("seed = -1\n", r"seed = -1: must be in \[0, 2\*\*63\)"),
+        ('[[unknown]]\nname = "x"\nkey = "a.b"\nvalues = [1, 2]\nlabels = ["a", "a"]\n',
+         "each label may appear once"),
+    ],
+)  # fmt: skip
+def test_bad_study_settings_are_caught_before_anything_runs(tmp_path, text, message):
+    path = tmp_path / "bad.toml"
+    path.write_text(f'experiment = "paper_table2"\n{text}')
+    if "unknown" not in text:
+        path.write_text(path.read_text() + '[[unknown]]\nname = "x"\nkey = "a.b"\nvalues = [1]\n')
+    with pytest.raises(ScenarioError, match=message):
+        load_study(str(path))
