@@ -49,6 +49,8 @@ from mhi_mujoco.validation import require_choice, require_range
 MEASURES = ("felt", "flat_band_20_500hz", "above_100hz", "force_step")
 # Estimators of the raw condition's mean threshold that the level can be fitted to.
 CALIBRATION_ESTIMATORS = ("mle", "rule")
+# Which level of the fit's plateau is taken (see ``experiment.plateau_level``).
+CALIBRATION_TIES = ("middle", "lowest", "highest")
 # ln 4 / ln(4/3): the Weibull's x^β from 25 % to 75 %, so that β = 20·log10(this) / width.
 _WEIBULL_QUARTILE_RATIO = math.log(4.0) / math.log(4.0 / 3.0)
 # The standard normal's 75 % point: a cumulative normal rises from 25 % to 75 % over 2·this σ.
@@ -70,6 +72,9 @@ class AnnoyanceCfg:
       calibrate_estimator: which estimate of the raw mean threshold the fit aims with:
         ``"mle"`` (the interval-censored maximum-likelihood mean, the one reported as
         ``mle``) or ``"rule"`` (the mean of the paper's rule, edges imputed).
+      calibrate_tie: which of the levels that give the raw condition the same mean
+        threshold (a plateau: the raw reports cannot tell them apart) is taken:
+        ``"middle"`` (their geometric middle), ``"lowest"`` or ``"highest"``.
       measure: what the detector feels: ``"felt"`` (the sensation-weighted ripple, the
         default), ``"flat_band_20_500hz"``, ``"above_100hz"`` or ``"force_step"``.
     """
@@ -81,6 +86,7 @@ class AnnoyanceCfg:
     level_n: float = 0.0
     calibrate_to_n_per_mm: float = 0.525
     calibrate_estimator: str = "mle"
+    calibrate_tie: str = "middle"
     measure: str = "felt"
 
     def __post_init__(self) -> None:
@@ -97,6 +103,7 @@ class AnnoyanceCfg:
         require_choice(
             "annoyance.calibrate_estimator", self.calibrate_estimator, CALIBRATION_ESTIMATORS
         )
+        require_choice("annoyance.calibrate_tie", self.calibrate_tie, CALIBRATION_TIES)
         require_choice("annoyance.measure", self.measure, MEASURES)
 
 

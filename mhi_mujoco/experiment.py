@@ -563,20 +563,24 @@ def fit_level(
     *,
     quantile: np.ndarray | None = None,
     estimator: str = "rule",
+    tie: str = "lowest",
 ) -> float:
     """The annoyance level whose raw-condition mean threshold is nearest the target.
 
     Only raw trials are looked at. Thresholds rise in steps with the level, so the
     candidates are the levels at which some raw trial changes its report (its measure
     over its subject's sensitivity and report quantile); among equally near ones the
-    smallest level is taken. The mean is ``raw_mean_threshold``'s by ``estimator``. For
-    ``"rule"`` every candidate is tried (subjects annoyed already at the lowest stiffness
-    count as the rule enters them, one grid step below it). For ``"mle"``, whose every
-    evaluation is a fit, a bisection finds where the mean crosses the target, and the
-    nearest of the three candidates either side of the crossing is taken (the smallest
-    level of its plateau). Each subject's interval can only move up as the level rises,
-    but the fitted mean need not follow everywhere (a log-normal's mean exp(μ + σ²/2)
-    can fall when a low interval moves up and narrows the spread), so another crossing
+    smallest is kept, and of the plateau of levels that give its raw mean (they differ in
+    raw reports that do not move it) ``tie`` picks one (``plateau_level``): the raw
+    condition cannot tell them apart, but the prediction for the others depends on it.
+    The mean is ``raw_mean_threshold``'s by ``estimator``. For ``"rule"`` every candidate
+    is tried (subjects annoyed already at the lowest stiffness count as the rule enters
+    them, one grid step below it). For ``"mle"``, whose every evaluation is a fit, a
+    bisection finds where the mean crosses the target, and the nearest of the three
+    candidates either side of the crossing is taken. Each subject's interval can only
+    move up as the level rises, but the fitted mean need not follow everywhere (a
+    log-normal's mean exp(μ + σ²/2) can fall when a low interval moves up and narrows
+    the spread), so another crossing
     elsewhere may be as near: the fit is near the target, not necessarily the nearest.
     """
     raw = np.array([t.condition == "raw" for t in trials])
@@ -625,10 +629,35 @@ def fit_level(
         gap = abs(mean(candidates[index]) - target_n_per_mm)
         if gap < best_gap - 1e-12:
             best, best_gap = index, gap
-    # Along a plateau (levels that give the same thresholds), the smallest level.
-    while best > 0 and mean(candidates[best - 1]) == mean(candidates[best]):
-        best -= 1
-    return float(candidates[best])
+    # The plateau: the levels whose raw mean is the same (the raw reports cannot tell
+    # them apart), from candidate ``first`` to ``last``; which of them is taken is ``tie``.
+    first, last = best, best
+    while first > 0 and mean(candidates[first - 1]) == mean(candidates[best]):
+        first -= 1
+    while last + 1 < len(candidates) and mean(candidates[last + 1]) == mean(candidates[best]):
+        last += 1
+    return plateau_level(critical, first, last, tie)
+
+
+def plateau_level(critical: np.ndarray, first: int, last: int, tie: str) -> float:
+    """A level on the plateau of candidates ``first`` to ``last`` (see ``fit_level``).
+
+    Candidate i > 0 stands for the levels [critical[i − 1], critical[i]) (a trial is
+    reported when its critical value exceeds the level), candidate 0 for [0, critical[0]),
+    the last one for [critical[-1], ∞). ``tie``: ``"lowest"`` the plateau's lowest level,
+    ``"highest"`` its highest, ``"middle"`` the geometric middle of the two (the lowest
+    where the plateau is unbounded).
+    """
+    lower = critical[first - 1] if first > 0 else 0.0
+    upper = critical[last] if last < len(critical) else math.inf
+    lowest = lower * (1 + 1e-9) if first > 0 else critical[0] * 0.5
+    if tie == "lowest" or not math.isfinite(upper) or lower == 0.0:
+        if tie == "highest" and math.isfinite(upper):
+            return float(upper * (1 - 1e-9))
+        return float(lowest)
+    if tie == "highest":
+        return float(upper * (1 - 1e-9))
+    return float(math.sqrt(lower * upper))
 
 
 def detector_measure(measures: TrialMeasures, name: str) -> np.ndarray:
@@ -683,6 +712,7 @@ def _detect(
             failures,
             quantile=quantile,
             estimator=cfg.annoyance.calibrate_estimator,
+            tie=cfg.annoyance.calibrate_tie,
         )
         if fitted
         else cfg.annoyance.level_n

@@ -179,6 +179,7 @@ def summarize_experiment(result: ExperimentResult) -> dict[str, Any]:
         if result.level_fitted
         else "given in the experiment file (annoyance.level_n)",
         "estimator": cfg.annoyance.calibrate_estimator if result.level_fitted else None,
+        "tie": cfg.annoyance.calibrate_tie if result.level_fitted else None,
         "measure": cfg.annoyance.measure,
     }
     summary["psychometric"] = {

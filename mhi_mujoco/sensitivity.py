@@ -74,11 +74,12 @@ from mhi_mujoco.validation import require_name, require_one_line
 
 # The paper's ratio of the two Table-2 means.
 PAPER_RATIO = PAPER_TABLE_2["smoother"][0] / PAPER_TABLE_2["raw"][0]
+_CALIBRATION_KEYS = ("level_n", "calibrate_to_n_per_mm", "calibrate_estimator", "calibrate_tie")
 # Keys of an experiment that only the analysis reads (see ``experiment.analyse``).
 _ANALYSIS_KEYS = {
     "panel": ("sensitivity_spread_db", "psychometric", "psychometric_width_db"),
     "protocol": ("recorded_subjects",),
-    "annoyance": ("level_n", "calibrate_to_n_per_mm", "calibrate_estimator", "measure"),
+    "annoyance": (*_CALIBRATION_KEYS, "measure"),
 }
 _STUDY_KEYS = ("name", "description", "experiment", "unknown", "bootstrap", "seed")
 _UNKNOWN_KEYS = ("name", "key", "values", "variants", "labels", "source", "in_interval")

@@ -103,7 +103,9 @@ def test_calibration_uses_the_raw_condition_only(small_result):
     smoother = np.array([t.condition == "smoother" for t in trials])
     m[smoother] *= 10.0
     quantile = report_quantiles(small_result.cfg, trials)
-    level = fit_level(trials, m, sens, grid, 3, 0.525, quantile=quantile, estimator="mle")
+    level = fit_level(
+        trials, m, sens, grid, 3, 0.525, quantile=quantile, estimator="mle", tie="middle"
+    )
     assert level == small_result.level_n
 
 

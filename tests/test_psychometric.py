@@ -126,11 +126,21 @@ def test_the_mle_calibration_is_the_nearest_of_every_candidate(small):
     gaps = [gap(c) for c in candidates]
     best = min(gaps)
     assert gap(small.level_n) == pytest.approx(best, abs=1e-12)
-    # ... and of the equally near ones, the smallest level.
-    assert small.level_n == candidates[np.flatnonzero(np.isclose(gaps, best, atol=1e-12))[0]]
-    assert fit_level(trials, measure, sens, grid, 3, 0.525, quantile=q, estimator="mle") == (
-        small.level_n
-    )
+
+    def fit(tie):
+        return fit_level(
+            trials, measure, sens, grid, 3, 0.525, quantile=q, estimator="mle", tie=tie
+        )
+
+    # Of the equally near levels, "lowest" is the smallest; the plateau's levels all give
+    # the same raw reports, the middle one between its ends.
+    low, middle, high = fit("lowest"), fit("middle"), fit("highest")
+    assert low == candidates[np.flatnonzero(np.isclose(gaps, best, atol=1e-12))[0]]
+    assert middle == small.level_n and low <= middle <= high
+    if high > low:
+        assert middle == pytest.approx(np.sqrt(low * high), rel=1e-6)
+    raw_reports = [_reports(measure, level, sens, [], q)[raw] for level in (low, middle, high)]
+    assert all(np.array_equal(raw_reports[0], r) for r in raw_reports)
 
 
 def test_the_step_function_gives_the_hard_threshold(small):
