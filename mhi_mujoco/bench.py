@@ -9,7 +9,11 @@ For the ``wall_slide`` model it measures, in one run on the user's machine:
   their ratio, and the process's peak resident memory;
 - a single trial's real-time factor with and without the Rerun recording.
 
-It reports; it does not pass or fail.
+With ``repeat`` N, every case runs N times (each in a fresh process) and the report
+gives the median of each time and ratio with their spread (lowest and highest): a shared
+machine is noisy, and a single run can even show a closed loop "faster" than its floor.
+A load average above the machine's cores, before or after the run, is reported as a
+warning. It reports; it does not pass or fail.
 """
 
 from __future__ import annotations
@@ -19,6 +23,7 @@ import json
 import os
 import platform
 import resource
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -40,12 +45,18 @@ class BenchCfg:
       threads: batch thread counts (0: all cores).
       durations_s: simulated time of each case [s].
       scenario: scenario whose model and settings are benchmarked.
+      repeat: runs of every case (and of the real-time factors); medians are reported.
     """
 
     sizes: tuple[int, ...] = (1, 16, 256, 1200)
     threads: tuple[int, ...] = (1, 0)
     durations_s: tuple[float, ...] = (2.0,)
     scenario: str = BENCH_SCENARIO
+    repeat: int = 1
+
+    def __post_init__(self) -> None:
+        if not 1 <= self.repeat <= 100:
+            raise ValueError(f"repeat = {self.repeat}: must be in [1, 100]")
 
 
 def _peak_rss_mb() -> float:
@@ -93,8 +104,46 @@ def _case_in_child(scenario: str, nsim: int, nthread: int, duration_s: float) ->
     return json.loads(result.stdout.strip().splitlines()[-1])
 
 
+def repeated_case(scenario: str, nsim: int, nthread: int, duration_s: float, repeat: int):
+    """A case run ``repeat`` times, each in a fresh process: the medians of its times and
+    ratio (``floor_s``, ``closed_loop_s``, ``ratio``), each run's ratio (``ratios``), the
+    spread (``ratio_min``, ``ratio_max``) and the largest peak memory."""
+    runs = [_case_in_child(scenario, nsim, nthread, duration_s) for _ in range(repeat)]
+    ratios = [r["ratio"] for r in runs]
+    return {
+        "nsim": nsim,
+        "nthread": runs[0]["nthread"],
+        "duration_s": duration_s,
+        "floor_s": statistics.median(r["floor_s"] for r in runs),
+        "closed_loop_s": statistics.median(r["closed_loop_s"] for r in runs),
+        "ratio": statistics.median(ratios),
+        "ratio_min": min(ratios),
+        "ratio_max": max(ratios),
+        "ratios": ratios,
+        "repeat": repeat,
+        "peak_rss_mb": max(r["peak_rss_mb"] for r in runs),
+    }
+
+
+def load_warning() -> str | None:
+    """A line when the 1-minute load average exceeds the cores (the timings are then
+    shared with other work), else None."""
+    try:
+        load = os.getloadavg()[0]
+    except OSError:  # not available here
+        return None
+    cores = os.cpu_count() or 1
+    if load <= cores:
+        return None
+    return (
+        f"the load average ({load:.1f}) exceeds the {cores} cores: other work shares the "
+        "machine, so these timings are slower and noisier than the code"
+    )
+
+
 def realtime_factors(scenario_name: str, repeat: int = 3) -> dict[str, float]:
-    """Single-trial real-time factor of the full scenario, with and without recording."""
+    """Single-trial real-time factor of the full scenario, with and without recording:
+    the best of ``repeat`` runs of each, and the median of the paired overheads."""
     from mhi_mujoco.engine import simulate
     from mhi_mujoco.metrics import summarize
     from mhi_mujoco.recording import SceneCfg, write_recording
@@ -114,11 +163,15 @@ def realtime_factors(scenario_name: str, repeat: int = 3) -> dict[str, float]:
             write_recording(trace, Path(folder) / "run.rrd", scene=scene)
             recorded.append(time.perf_counter() - started)
     best_bare, best_recorded = min(bare), min(recorded)
+    overheads = [r / b - 1.0 for r, b in zip(recorded, bare, strict=True)]
     return {
         "duration_s": scenario.duration_s,
         "without_recording": scenario.duration_s / best_bare,
         "with_recording": scenario.duration_s / best_recorded,
         "recording_overhead": best_recorded / best_bare - 1.0,
+        "recording_overhead_median": statistics.median(overheads),
+        "recording_overhead_spread": [min(overheads), max(overheads)],
+        "repeat": repeat,
     }
 
 
@@ -134,43 +187,58 @@ def machine() -> dict[str, Any]:
 
 def run_bench(cfg: BenchCfg, progress=None) -> dict[str, Any]:
     """Every case in its own process, then the real-time factors here."""
+    warnings = [w for w in (load_warning(),) if w]
     cases = []
     for duration in cfg.durations_s:
         for nthread in cfg.threads:
             for nsim in cfg.sizes:
                 if progress is not None:
                     progress(
-                        f"nsim {nsim:>5}, nthread {nthread or os.cpu_count()}, {duration:g} s ..."
+                        f"nsim {nsim:>5}, nthread {nthread or os.cpu_count()}, {duration:g} s"
+                        + (f", {cfg.repeat} runs" if cfg.repeat > 1 else "")
+                        + " ..."
                     )
-                cases.append(_case_in_child(cfg.scenario, nsim, nthread, duration))
+                cases.append(repeated_case(cfg.scenario, nsim, nthread, duration, cfg.repeat))
     largest = max(cases, key=lambda c: (c["nsim"], c["duration_s"]))
+    realtime = realtime_factors(cfg.scenario, max(cfg.repeat, 3))
+    after = load_warning()
+    if after and after not in warnings:
+        warnings.append(after)
     return {
         "scenario": cfg.scenario,
+        "repeat": cfg.repeat,
         "cases": cases,
-        "realtime_factor": realtime_factors(cfg.scenario),
+        "realtime_factor": realtime,
         "peak_rss_mb": largest["peak_rss_mb"],
         "peak_rss_case": {k: largest[k] for k in ("nsim", "nthread", "duration_s")},
         "machine": machine(),
+        "warnings": warnings,
     }
 
 
 def format_bench(report: dict[str, Any]) -> str:
+    repeat = report.get("repeat", 1)
+    median = " (medians)" if repeat > 1 else ""
     lines = [
         f"{'nsim':>6} {'nthread':>8} {'sim [s]':>8} {'floor [s]':>10} "
-        f"{'closed loop [s]':>16} {'ratio':>7} {'peak RSS [MB]':>14}"
+        f"{'closed loop [s]':>16} {'ratio':>7} {'spread':>12} {'peak RSS [MB]':>14}{median}"
     ]
     for c in report["cases"]:
+        spread = f"{c['ratio_min']:.2f}-{c['ratio_max']:.2f}" if repeat > 1 else ""
         lines.append(
             f"{c['nsim']:>6} {c['nthread']:>8} {c['duration_s']:>8g} "
             f"{c['floor_s']:>10.3f} {c['closed_loop_s']:>16.3f} {c['ratio']:>7.2f} "
-            f"{c['peak_rss_mb']:>14.0f}"
+            f"{spread:>12} {c['peak_rss_mb']:>14.0f}"
         )
     rtf = report["realtime_factor"]
     lines.append(
         f"single trial of {report['scenario']} ({rtf['duration_s']:g} s): real-time "
         f"factor {rtf['without_recording']:.1f} without recording, "
-        f"{rtf['with_recording']:.1f} with (+{100 * rtf['recording_overhead']:.0f}%)"
+        f"{rtf['with_recording']:.1f} with (+{100 * rtf['recording_overhead']:.0f}%; median "
+        f"of {rtf['repeat']} paired runs +{100 * rtf['recording_overhead_median']:.0f}%)"
     )
+    for warning in report.get("warnings", []):
+        lines.append(f"warning: {warning}")
     m = report["machine"]
     lines.append(
         f"{m['cores']} cores, {m['platform']}, python {m['python']}, "

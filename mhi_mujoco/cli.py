@@ -124,6 +124,14 @@ def _parser() -> argparse.ArgumentParser:
     bench.add_argument(
         "--json", type=Path, default=None, metavar="PATH", help="also write the report as JSON"
     )
+    bench.add_argument(
+        "--repeat",
+        type=int,
+        default=1,
+        metavar="N",
+        help="run every case N times, each in a fresh process, and report the medians and "
+        "the spread (default 1)",
+    )
 
     sub.add_parser("list", help="list the bundled scenarios, experiments, estimators and sweeps")
     return parser
@@ -379,6 +387,7 @@ def _bench(args: argparse.Namespace) -> int:
         sizes=_numbers("sizes", args.sizes, int, 1),
         threads=_numbers("threads", args.threads, int, 0),
         durations_s=_numbers("duration", args.duration, float, 1e-3),
+        repeat=_numbers("repeat", str(args.repeat), int, 1)[0],
     )
     if args.json is not None:
         prepare_folder(args.json.parent, (), force=True)  # fail before the run, not after

@@ -30,7 +30,7 @@ from mhi_mujoco.errors import ModelError, ScenarioError, SimulationError
 from mhi_mujoco.estimators.bank import EstimatorBank, EstimatorSources
 from mhi_mujoco.failures import WARNING_COUNT, Failure, divergence_causes
 from mhi_mujoco.faults import FaultInjector, Safety, plan_faults
-from mhi_mujoco.metrics import StreamingMetrics, hold_phases
+from mhi_mujoco.metrics import StreamingMetrics, hold_phases, magnitude_rows
 from mhi_mujoco.model import MhiLayout, resolve_model_path, scenario_model
 from mhi_mujoco.operator import ScriptedOperator
 from mhi_mujoco.platform import centring_error, position_servo, velocity_command
@@ -612,9 +612,8 @@ class _Recorder:
         for name in self._script:
             self.rec[name][tick] = getattr(script, name)[:, script.k]
         if self.reducer is not None:
-            force = self._renderer.force  # after the safety, in place
-            np.einsum("ij,ij->i", force, force, out=self._magnitude)
-            np.sqrt(self._magnitude, out=self._magnitude)
+            # |F| after the safety (applied in place)
+            magnitude_rows(self._renderer.force, self._magnitude)
             self.reducer.update(
                 tick, self._ee, self._ee_true, self._pose_true, self._renderer.depth,
                 self._magnitude, device_force=self._device_force,

@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import dataclasses
 
+import numba
 import numpy as np
 
 from mhi_mujoco.errors import ScenarioError
@@ -238,8 +239,6 @@ class Safety:
         self.can_go_stale = can_go_stale
         self.gain = np.ones(nsim)
         self._last = np.zeros((nsim, 3))
-        self._change = np.empty((nsim, 3))
-        self._size = np.empty(nsim)
 
     def reset(self) -> None:
         self.gain[:] = 1.0
@@ -250,14 +249,20 @@ class Safety:
         if self.can_go_stale:
             self.gain[:] = stale_gain(odometry_age_s, self.cfg)  # in place: recorded by identity
             force *= self.gain[:, None]
-        change, size = self._change, self._size
-        np.subtract(force, self._last, out=change)
-        np.einsum("ij,ij->i", change, change, out=size)
-        if np.maximum.reduce(size) > self.max_step * self.max_step:
-            np.sqrt(size, out=size)
-            np.maximum(size, self.max_step, out=size)
-            np.divide(self.max_step, size, out=size)  # ≤ 1: the scale of each change
-            change *= size[:, None]
-            np.add(self._last, change, out=force)
-        self._last[:] = force
+        _slew_rows(force, self._last, self.max_step)
         return force
+
+
+@numba.njit(cache=True)
+def _slew_rows(force, last, max_step):
+    """|F(i) − F(i−1)| ≤ max_step for every trial: a larger change is scaled down to it
+    (along its own direction); ``last`` becomes the force sent, in place."""
+    for i in range(force.shape[0]):
+        c0, c1, c2 = force[i, 0] - last[i, 0], force[i, 1] - last[i, 1], force[i, 2] - last[i, 2]
+        size = c0 * c0 + c1 * c1 + c2 * c2
+        if size > max_step * max_step:
+            scale = max_step / max(np.sqrt(size), max_step)  # ≤ 1: the scale of the change
+            force[i, 0] = last[i, 0] + c0 * scale
+            force[i, 1] = last[i, 1] + c1 * scale
+            force[i, 2] = last[i, 2] + c2 * scale
+        last[i, 0], last[i, 1], last[i, 2] = force[i, 0], force[i, 1], force[i, 2]

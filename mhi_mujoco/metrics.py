@@ -67,9 +67,10 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 
+import numba
 import numpy as np
 
-from mhi_mujoco.pose import rotate_cs
+from mhi_mujoco.pose import rotate_cs, rotate_xy
 from mhi_mujoco.trace import Trace
 
 VIBRATION_BAND_HZ = (20.0, 500.0)
@@ -584,6 +585,56 @@ def summarize(trace: Trace) -> list[dict[str, float | bool | None]]:
     return [{k: None for k in row} if i in failed else row for i, row in enumerate(rows)]
 
 
+@numba.njit(cache=True)
+def magnitude_rows(vectors, out):
+    """|v| of each row of ``vectors`` (n, 3), into ``out`` (n,)."""
+    for i in range(vectors.shape[0]):
+        out[i] = np.sqrt(vectors[i, 0] ** 2 + vectors[i, 1] ** 2 + vectors[i, 2] ** 2)
+
+
+@numba.njit(cache=True)
+def _fold_tick(
+    ee_estimate, ee_true, pose, depth_rendered, normal, wall_offset,
+    error_sq_sum, error_sq_max, depth_true_max, depth_rendered_max, lever_sq_max, inside,
+):  # fmt: skip
+    """One tick of the running sums and maxima of ``StreamingMetrics``, in place: the
+    estimation error |x̂E − xE|², the true n·xE (the wall offset is taken off at the end)
+    and whether the hand is in the wall, the rendered Δ, the lever |xE − platform|²."""
+    for i in range(ee_true.shape[0]):
+        e0 = ee_estimate[i, 0] - ee_true[i, 0]
+        e1 = ee_estimate[i, 1] - ee_true[i, 1]
+        e2 = ee_estimate[i, 2] - ee_true[i, 2]
+        error = e0 * e0 + e1 * e1 + e2 * e2
+        error_sq_sum[i] += error
+        error_sq_max[i] = max(error_sq_max[i], error)
+        along = ee_true[i, 0] * normal[i, 0] + ee_true[i, 1] * normal[i, 1]
+        along += ee_true[i, 2] * normal[i, 2]
+        depth_true_max[i] = max(depth_true_max[i], along)
+        inside[i] = along > wall_offset[i]
+        depth_rendered_max[i] = max(depth_rendered_max[i], depth_rendered[i])
+        l0, l1 = ee_true[i, 0] - pose[i, 0], ee_true[i, 1] - pose[i, 1]
+        lever_sq_max[i] = max(lever_sq_max[i], l0 * l0 + l1 * l1)
+
+
+@numba.njit(cache=True)
+def _fold_energy(started, ee_true, pose, device_force, ee_prev, force_prev, energy, energy_max):
+    """The passivity observer's tick, in place: E += F(previous tick)·(xE − xE(previous
+    tick)), the held force's work; then the force applied to the hand, R(ψ)·F_dev (as
+    ``applied_force``), and the hand's position are kept for the next tick."""
+    for i in range(ee_true.shape[0]):
+        if started:
+            work = force_prev[i, 0] * (ee_true[i, 0] - ee_prev[i, 0])
+            work += force_prev[i, 1] * (ee_true[i, 1] - ee_prev[i, 1])
+            work += force_prev[i, 2] * (ee_true[i, 2] - ee_prev[i, 2])
+            energy[i] += work
+            energy_max[i] = max(energy_max[i], energy[i])
+        x, y = rotate_xy(np.cos(pose[i, 2]), np.sin(pose[i, 2]), device_force[i, 0],
+                         device_force[i, 1])  # fmt: skip
+        force_prev[i, 0], force_prev[i, 1], force_prev[i, 2] = x, y, device_force[i, 2]
+        for j in range(3):
+            ee_prev[i, j] = ee_true[i, j]
+
+
 class StreamingMetrics:
     """The metrics of :func:`summarize`, reduced tick by tick while a batch runs.
 
@@ -617,11 +668,8 @@ class StreamingMetrics:
         self.energy = np.zeros(n)
         self.energy_max = np.zeros(n)
         self._force_prev, self._ee_prev = np.zeros((n, 3)), np.zeros((n, 3))
-        self._cos, self._sin = np.empty(n), np.empty(n)
         self._observed = True
         self._ticks = 0
-        self._scratch, self._error = np.empty(n), np.empty((n, 3))
-        self._lever = np.empty((n, 2))
 
     def update(
         self,
@@ -654,35 +702,21 @@ class StreamingMetrics:
           holding: whether the operator's script holds still at this tick, (n,) bool
             (None: it does not).
         """
-        s, e = self._scratch, self._error
-        np.subtract(ee_estimate, ee_true, out=e)
-        np.einsum("ij,ij->i", e, e, out=s)
-        self.error_sq_sum += s
-        np.maximum(self.error_sq_max, s, out=self.error_sq_max)
-        np.einsum("ij,ij->i", ee_true, self.normal, out=s)  # n·xE; the wall offset later
-        np.maximum(self.depth_true_max, s, out=self.depth_true_max)
-        np.greater(s, self.wall_offset, out=self.inside[tick])
+        _fold_tick(
+            ee_estimate, ee_true, platform_pose, depth_rendered, self.normal, self.wall_offset,
+            self.error_sq_sum, self.error_sq_max, self.depth_true_max, self.depth_rendered_max,
+            self.lever_sq_max, self.inside[tick],
+        )  # fmt: skip
         if holding is not None:
             self.holding[tick] = holding
-        np.maximum(self.depth_rendered_max, depth_rendered, out=self.depth_rendered_max)
         self.force_n[tick] = force_magnitude
-        np.subtract(ee_true[:, :2], platform_pose[:, :2], out=self._lever)
-        np.einsum("ij,ij->i", self._lever, self._lever, out=s)
-        np.maximum(self.lever_sq_max, s, out=self.lever_sq_max)
         if device_force is None:
             self._observed = False
         else:
-            # E += F(previous tick)·(xE − xE(previous tick)): the held force's work.
-            if self._ticks > 0:
-                np.subtract(ee_true, self._ee_prev, out=e)
-                np.einsum("ij,ij->i", self._force_prev, e, out=s)
-                self.energy += s
-                np.maximum(self.energy_max, self.energy, out=self.energy_max)
-            # The force applied to the hand, R(ψ)·F_dev (as ``applied_force``).
-            np.cos(platform_pose[:, 2], out=self._cos)
-            np.sin(platform_pose[:, 2], out=self._sin)
-            rotate_cs(device_force, self._cos, self._sin, out=self._force_prev)
-            np.copyto(self._ee_prev, ee_true)
+            _fold_energy(
+                self._ticks > 0, ee_true, platform_pose, device_force, self._ee_prev,
+                self._force_prev, self.energy, self.energy_max,
+            )  # fmt: skip
         self._ticks += 1
 
     def finish(self) -> list[dict[str, float | bool | None]]:

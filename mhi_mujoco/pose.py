@@ -6,11 +6,13 @@ position: a rotation by the estimated yaw, then a translation. The paper writes 
 odometry's heading quantum moves x̂E by the lever arm times the heading error.
 
 Each function takes optional ``out`` buffers, so that the engine's per-tick loop uses
-these very functions without allocating.
+these very functions without allocating. The rotation and the composition are compiled
+(numba) loops over the trials: one implementation, as cheap for one trial as for many.
 """
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 
 
@@ -21,14 +23,16 @@ def wrap_angle(angle: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
       angle: any shape [rad].
       out: optional buffer of the same shape.
     """
-    if np.maximum.reduce(np.abs(angle), axis=None, initial=0.0) < np.pi:
-        # Inside already (the usual case, every tick): returned as it is, two calls.
-        if out is None:
-            return np.array(angle, dtype=float)
-        if out is not angle:
-            np.copyto(out, angle)
-        return out
-    return np.subtract(angle, 2 * np.pi * np.ceil((angle - np.pi) / (2 * np.pi)), out=out)
+    if out is None:
+        return np.asarray(wrap_scalar(angle), dtype=float)
+    return wrap_scalar(angle, out=out)
+
+
+@numba.vectorize(["float64(float64)"], cache=True)
+def wrap_scalar(angle):
+    if abs(angle) < np.pi:  # inside already (the usual case, every tick)
+        return angle
+    return angle - 2 * np.pi * np.ceil((angle - np.pi) / (2 * np.pi))
 
 
 def rotate_cs(
@@ -44,15 +48,32 @@ def rotate_cs(
     Returns:
       (n, 3) rotated vectors (``out`` when given).
     """
+    vector = np.asarray(vector, dtype=float)
     if out is None:
-        out = np.empty(np.shape(vector))
-    x, y = vector[:, 0], vector[:, 1]
-    np.multiply(cos, x, out=out[:, 0])
-    out[:, 0] -= sin * y
-    np.multiply(sin, x, out=out[:, 1])
-    out[:, 1] += cos * y
-    out[:, 2] = vector[:, 2]
+        out = np.empty(vector.shape)
+    _rotate_rows(vector, np.asarray(cos, dtype=float), np.asarray(sin, dtype=float), out)
     return out
+
+
+@numba.njit(cache=True)
+def rotate_xy(cos: float, sin: float, x: float, y: float) -> tuple[float, float]:
+    """The rotation of (x, y) by the angle of (cos, sin): the one law of this module."""
+    return cos * x - sin * y, sin * x + cos * y
+
+
+@numba.njit(cache=True)
+def _rotate_rows(vector, cos, sin, out):
+    for i in range(vector.shape[0]):
+        x, y = rotate_xy(cos[i], sin[i], vector[i, 0], vector[i, 1])
+        out[i, 0], out[i, 1], out[i, 2] = x, y, vector[i, 2]
+
+
+@numba.njit(cache=True)
+def _compose_rows(pose, base_height_m, local, cos, sin, out):
+    for i in range(pose.shape[0]):
+        x, y = rotate_xy(cos[i], sin[i], local[i, 0], local[i, 1])
+        out[i, 0], out[i, 1] = x + pose[i, 0], y + pose[i, 1]
+        out[i, 2] = local[i, 2] + base_height_m
 
 
 def rotate_z(vector: np.ndarray, yaw: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
@@ -89,8 +110,8 @@ def compose(
       (n, 3) world positions [m].
     """
     cos, sin = cos_sin if cos_sin is not None else (np.cos(pose[:, 2]), np.sin(pose[:, 2]))
-    world = rotate_cs(local, cos, sin, out)
-    world[:, 0] += pose[:, 0]
-    world[:, 1] += pose[:, 1]
-    world[:, 2] += base_height_m
-    return world
+    local = np.asarray(local, dtype=float)
+    if out is None:
+        out = np.empty(local.shape)
+    _compose_rows(np.asarray(pose, dtype=float), float(base_height_m), local, cos, sin, out)
+    return out

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 
+import numba
 import numpy as np
 
 from mhi_mujoco.pose import wrap_angle
@@ -96,9 +97,27 @@ def quantize(
       quantum: broadcastable against ``value``.
       out: optional buffer (may be ``value`` itself).
     """
-    out = np.divide(value, quantum, out=out)
-    np.round(out, out=out)
-    return np.multiply(out, quantum, out=out)
+    if out is None:
+        return np.asarray(_quantize(value, quantum), dtype=float)
+    return _quantize(value, quantum, out=out)
+
+
+@numba.njit(cache=True)
+def quantize_one(value: float, quantum: float) -> float:
+    """The quantizer's law: the nearest multiple of ``quantum`` (halves to even)."""
+    return np.rint(value / quantum) * quantum
+
+
+@numba.vectorize(["float64(float64, float64)"], cache=True)
+def _quantize(value, quantum):
+    return quantize_one(value, quantum)
+
+
+@numba.njit(cache=True)
+def _quantize_rows(value, quantum, out):
+    for i in range(value.shape[0]):
+        for j in range(value.shape[1]):
+            out[i, j] = quantize_one(value[i, j], quantum)
 
 
 class Encoders:
@@ -117,7 +136,8 @@ class Encoders:
 
     def read(self) -> np.ndarray:
         """Sample now; return x̂H (``reading``)."""
-        return quantize(self.source, self.quantum, out=self.reading)
+        _quantize_rows(self.source, self.quantum, self.reading)  # every tick: no ufunc layer
+        return self.reading
 
 
 class SampleHold:

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import dataclasses
 
+import numba
 import numpy as np
 
 from mhi_mujoco.validation import require_non_negative, require_positive, require_range
@@ -87,8 +88,40 @@ def penetration(
     """
     if wall_offset is None:
         wall_offset = np.einsum("ij,ij->i", wall_point, normal)
-    depth = np.einsum("ij,ij->i", position, normal, out=out)
-    return np.subtract(depth, wall_offset, out=depth)
+    out = np.empty(len(position)) if out is None else out
+    _depth_rows(np.asarray(position, dtype=float), normal, wall_offset, out)
+    return out
+
+
+@numba.njit(cache=True)
+def depth_one(x: float, y: float, z: float, normal, wall_offset: float) -> float:
+    """Δ of one position: n·x − n·p_wall (the law of ``penetration``)."""
+    return (x * normal[0] + y * normal[1] + z * normal[2]) - wall_offset
+
+
+@numba.njit(cache=True)
+def _depth_rows(position, normal, wall_offset, out):
+    for i in range(position.shape[0]):
+        out[i] = depth_one(position[i, 0], position[i, 1], position[i, 2], normal[i],
+                           wall_offset[i])  # fmt: skip
+
+
+@numba.njit(cache=True)
+def push_one(depth: float, rate: float, stiffness: float, damping: float, limit: float) -> float:
+    """|F| = Kve Δ + Bve Δ̇ while Δ > 0, in [0, limit] (the law of ``wall_push``): a wall
+    pushes and never pulls, and outside it nothing, however fast it is left."""
+    push = stiffness * depth
+    if damping != 0.0:
+        push += damping * rate
+        if depth <= 0.0:
+            push = 0.0
+    return max(min(push, limit), 0.0)
+
+
+@numba.njit(cache=True)
+def _push_rows(depth, rate, stiffness, damping, limit, out):
+    for i in range(depth.shape[0]):
+        out[i] = push_one(depth[i], rate[i], stiffness[i], damping[i], limit[i])
 
 
 def wall_push(
@@ -109,14 +142,21 @@ def wall_push(
       force_limit_n: device limit, (n,) [N].
       out: optional (n,) buffer.
     """
-    push = np.multiply(stiffness_n_per_m, depth_m, out=out)
-    if damping_n_s_per_m is not None and depth_rate_m_per_s is not None:
-        push += damping_n_s_per_m * depth_rate_m_per_s
-        push[depth_m <= 0.0] = 0.0  # outside the wall nothing, however fast it is left
-    # A wall pushes and never pulls; the device saturates. (ufuncs rather than np.clip:
-    # its Python wrapper costs more than the work at small n.)
-    np.minimum(push, force_limit_n, out=push)
-    return np.maximum(push, 0.0, out=push)
+    depth = np.asarray(depth_m, dtype=float)
+    n = depth.shape[0]
+    undamped = damping_n_s_per_m is None or depth_rate_m_per_s is None
+    damping = np.zeros(n) if undamped else np.broadcast_to(damping_n_s_per_m, (n,))
+    rate = np.zeros(n) if undamped else np.broadcast_to(depth_rate_m_per_s, (n,))
+    out = np.empty(n) if out is None else out
+    _push_rows(
+        depth,
+        np.asarray(rate, dtype=float),
+        np.broadcast_to(np.asarray(stiffness_n_per_m, dtype=float), (n,)),
+        np.asarray(damping, dtype=float),
+        np.broadcast_to(np.asarray(force_limit_n, dtype=float), (n,)),
+        out,
+    )
+    return out
 
 
 def wall_force(
@@ -175,6 +215,7 @@ class WallRenderer:
         self.stiffness, self.limit = stiffness_n_per_m, force_limit_n
         damped = bool(np.any(damping_n_s_per_m > 0))
         self.damping = damping_n_s_per_m if damped else None
+        self._damping = np.asarray(damping_n_s_per_m, dtype=float) * damped
         self.period = haptic_period_s
         self.depth = np.zeros(n)
         self.force = np.zeros((n, 3))
@@ -187,12 +228,24 @@ class WallRenderer:
 
     def render(self, ee_estimate: np.ndarray) -> np.ndarray:
         """The force for the estimated end-effector x̂E (n, 3), (n, 3) [N]."""
-        depth = penetration(ee_estimate, self.wall_point, self.normal, self.depth, self._offset)
-        rate = None
-        if self.damping is not None:
-            rate = np.subtract(depth, self._last_depth, out=self._rate)
-            rate /= self.period
-            self._last_depth[:] = depth
-        push = wall_push(depth, rate, self.stiffness, self.damping, self.limit, out=self.push)
-        np.multiply(push[:, None], self.normal, out=self.force)
-        return np.negative(self.force, out=self.force)
+        _render_rows(
+            ee_estimate, self.normal, self._offset, self.stiffness, self._damping, self.limit,
+            self.period, self._last_depth, self.depth, self.push, self.force,
+        )  # fmt: skip
+        return self.force
+
+
+@numba.njit(cache=True)
+def _render_rows(ee, normal, offset, stiffness, damping, limit, period, last, depth, push, force):
+    """One tick of the wall for every trial: Δ, Δ̇ (from the last tick's Δ, when damped),
+    the push and F = −push·n, in place."""
+    for i in range(ee.shape[0]):
+        d = depth_one(ee[i, 0], ee[i, 1], ee[i, 2], normal[i], offset[i])
+        rate = 0.0
+        if damping[i] != 0.0:
+            rate = (d - last[i]) / period
+            last[i] = d
+        depth[i] = d
+        push[i] = push_one(d, rate, stiffness[i], damping[i], limit[i])
+        for j in range(3):
+            force[i, j] = -(push[i] * normal[i, j])

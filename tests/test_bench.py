@@ -24,3 +24,31 @@ def test_bench_runs_with_tiny_sizes_and_writes_its_json(tmp_path, capsys):
 def test_bench_rejects_bad_sizes(capsys):
     assert main(["bench", "--sizes", "0"]) == 1
     assert "--sizes '0': every value must be >= 1" in capsys.readouterr().err
+
+
+def test_bench_repeat_reports_the_median_and_spread(tmp_path, capsys):
+    import statistics
+
+    path = tmp_path / "bench.json"
+    args = ["bench", "--sizes", "1", "--threads", "1", "--duration", "0.05", "--repeat", "3"]
+    assert main([*args, "--json", str(path)]) == 0
+    assert "(medians)" in capsys.readouterr().out
+    (case,) = json.loads(path.read_text())["cases"]
+    assert case["repeat"] == 3 and len(case["ratios"]) == 3
+    assert case["ratio"] == statistics.median(case["ratios"])
+    assert case["ratio_min"] == min(case["ratios"]) <= case["ratio"] <= case["ratio_max"]
+
+
+def test_a_loaded_machine_is_warned_about(monkeypatch):
+    from mhi_mujoco import bench
+
+    monkeypatch.setattr(bench.os, "getloadavg", lambda: (64.0, 1.0, 1.0))
+    monkeypatch.setattr(bench.os, "cpu_count", lambda: 2)
+    assert "exceeds the 2 cores" in bench.load_warning()
+    monkeypatch.setattr(bench.os, "getloadavg", lambda: (1.0, 1.0, 1.0))
+    assert bench.load_warning() is None
+
+
+def test_bench_rejects_a_zero_repeat(capsys):
+    assert main(["bench", "--repeat", "0"]) == 1
+    assert "--repeat '0': every value must be >= 1" in capsys.readouterr().err

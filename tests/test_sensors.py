@@ -111,3 +111,26 @@ def test_wheel_period_defaults_to_the_odometry_period():
 
     assert SensingCfg().wheel_period_s(TimingCfg()) == 0.01
     assert SensingCfg(wheel_velocity_period_s=0.002).wheel_period_s(TimingCfg()) == 0.002
+
+
+def test_quantize_rounds_to_the_nearest_multiple_halves_to_even():
+    from mhi_mujoco.sensors import quantize
+
+    q = 0.5
+    values = np.array([[0.24, 0.25, 0.26], [0.75, -0.25, -0.76]])
+    # 0.25 / 0.5 = 0.5 and -0.25 / 0.5 = -0.5 round to 0 (even); 0.75 / 0.5 = 1.5 to 2.
+    expected = np.array([[0.0, 0.0, 0.5], [1.0, -0.0, -1.0]])
+    np.testing.assert_array_equal(quantize(values, q), expected)
+    out = np.empty_like(values)
+    assert quantize(values, q, out=out) is out
+    np.testing.assert_array_equal(out, expected)
+
+
+def test_the_encoders_read_what_quantize_gives_from_a_strided_view():
+    from mhi_mujoco.sensors import Encoders, quantize
+
+    data = np.random.default_rng(0).normal(size=(4, 7)) * 1e-2
+    source = data[:, 2:5]  # a view into the simulator's sensor data, not contiguous
+    reading = Encoders(source, 1e-5).read()
+    np.testing.assert_array_equal(reading, quantize(source, 1e-5))
+    assert np.abs(reading - source).max() <= 0.5e-5 + 1e-15

@@ -40,7 +40,7 @@ _POSE = ("x", "y", "yaw")
 def _line(
     rec: rr.RecordingStream,
     path: str,
-    time_s: np.ndarray,
+    time_s: np.ndarray | rr.TimeColumn,
     values: np.ndarray,
     rgb: Sequence[int],
     name: str,
@@ -56,7 +56,7 @@ def _line(
     rec.log(path, style, static=True)
     rec.send_columns(
         path,
-        indexes=[time_column(time_s)],
+        indexes=[time_s if isinstance(time_s, rr.TimeColumn) else time_column(time_s)],
         columns=rr.Scalars.columns(scalars=np.ascontiguousarray(values, np.float64)),
     )
 
@@ -64,7 +64,7 @@ def _line(
 def _points(
     rec: rr.RecordingStream,
     path: str,
-    time_s: np.ndarray,
+    time_s: np.ndarray | rr.TimeColumn,
     values: np.ndarray,
     rgb: Sequence[int],
     name: str,
@@ -76,7 +76,7 @@ def _points(
     )
     rec.send_columns(
         path,
-        indexes=[time_column(time_s)],
+        indexes=[time_s if isinstance(time_s, rr.TimeColumn) else time_column(time_s)],
         columns=rr.Scalars.columns(scalars=np.ascontiguousarray(values, np.float64)),
     )
 
@@ -85,7 +85,7 @@ def log_series(
     rec: rr.RecordingStream, trace: Trace, labels: Sequence[str], trials: Sequence[int]
 ) -> None:
     """Log the haptic-rate series of ``trials``, each under ``labels[trial]``."""
-    t = trace.time_s
+    t = time_column(trace.time_s)  # one column for every series on the trace's time axis
     error = estimate_error(trace)
     force_n = force_magnitude(trace.force)
     energy = trace_wall_energy(trace)
@@ -212,7 +212,7 @@ def log_series(
         _points(
             rec,
             f"{label}/wall/force/odometry_updates",
-            t[updates],
+            trace.time_s[updates],
             force_n[k, updates],
             own,
             f"odometry update ({label})",
@@ -250,7 +250,7 @@ def log_series(
         rec.log(f"{label}/operator/phases", rr.TextDocument(phases), static=True)
 
     first = trials[0]
-    ends = np.array([t[0], t[-1]])
+    ends = trace.time_s[[0, -1]]
     vm_tm = estimate_error_bound(trace)[first]
     quantization = quantization_error_bound(trace)[first]
     _line(rec, "bound/vm_tm", ends, np.full(2, vm_tm), BOUND, "VM·TM", width=2.0)
