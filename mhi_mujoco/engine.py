@@ -34,7 +34,7 @@ from mhi_mujoco.metrics import StreamingMetrics, hold_phases, magnitude_rows
 from mhi_mujoco.model import MhiLayout, resolve_model_path, scenario_model
 from mhi_mujoco.operator import ScriptedOperator
 from mhi_mujoco.platform import centring_error, position_servo, velocity_command
-from mhi_mujoco.pose import compose, rotate_cs, wrap_angle
+from mhi_mujoco.pose import compose, compose_rows, rotate_back_rows, wrap_angle
 from mhi_mujoco.scenario import Scenario
 from mhi_mujoco.sensors import Encoders, Odometry, WheelVelocity
 from mhi_mujoco.timing import integer_ratio
@@ -411,7 +411,9 @@ class ClosedLoop:
         )
         recorder = _Recorder(self, keep, display_rate_hz, metrics)
         bar = _progress(nticks, self.scenarios[0].name) if progress else None
-        ee, age, minus_sin = self.ee, recorder.age, np.empty(nsim)
+        ee, age, cos, sin = self.ee, recorder.age, np.empty(nsim), np.empty(nsim)
+        height = float(self.layout.platform_height_m)
+        arm_base = np.asarray(self.layout.arm_base_in_platform, dtype=float)
         track_age = self.can_go_stale or "odometry_age" in recorder.rec
         warning_counts = warning[:, :, WARNING_COUNT]
         script = _ScriptBlocks(self.operator, time_s, self.feedforward_s)
@@ -437,15 +439,16 @@ class ClosedLoop:
                     wheel.new[:] = False
                 # estimate, compose, render, protect
                 estimate = estimators.update(time_s[i])
-                cos, sin = np.cos(estimate[:, 2]), np.sin(estimate[:, 2])
-                self._compose(estimate, (cos, sin))
+                compose_rows(
+                    estimate, height, encoders.reading, arm_base, cos, sin, ee
+                )  # x̂E = pose ∘ (arm offset + x̂H), and the heading's cos, sin
                 force = renderer.render(ee)
                 if track_age:
                     np.subtract(time_s[i], odometry.time_s, out=age)
                 safety.protect(force, age)
                 # command: the device renders the force in its own frame, as it believes
                 # it is turned, R(−ψ̂) F; the hand follows the operator's script.
-                rotate_cs(force, cos, np.negative(sin, out=minus_sin), out=self.arm_ctrl)
+                rotate_back_rows(force, cos, sin, self.arm_ctrl)
                 self.hand_ctrl[:] = script.hand_target(i)
                 # record, step
                 recorder.record(i, script)

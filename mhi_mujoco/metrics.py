@@ -596,10 +596,18 @@ def magnitude_rows(vectors, out):
 def _fold_tick(
     ee_estimate, ee_true, pose, depth_rendered, normal, wall_offset,
     error_sq_sum, error_sq_max, depth_true_max, depth_rendered_max, lever_sq_max, inside,
+    force_magnitude, force_row, started, observed, device_force, ee_prev, force_prev,
+    energy, energy_max,
 ):  # fmt: skip
-    """One tick of the running sums and maxima of ``StreamingMetrics``, in place: the
-    estimation error |x̂E − xE|², the true n·xE (the wall offset is taken off at the end)
-    and whether the hand is in the wall, the rendered Δ, the lever |xE − platform|²."""
+    """One tick of ``StreamingMetrics``, in place.
+
+    The running sums and maxima: the estimation error |x̂E − xE|², the true n·xE (the wall
+    offset is taken off at the end) and whether the hand is in the wall, the rendered Δ,
+    the lever |xE − platform|², and |F| into this tick's row. When ``observed``, the
+    passivity observer: E += F(previous tick)·(xE − xE(previous tick)), the held force's
+    work (from the second tick on, ``started``); then the force applied to the hand,
+    R(ψ)·F_dev (as ``applied_force``), and the hand's position are kept for the next tick.
+    """
     for i in range(ee_true.shape[0]):
         e0 = ee_estimate[i, 0] - ee_true[i, 0]
         e1 = ee_estimate[i, 1] - ee_true[i, 1]
@@ -614,14 +622,9 @@ def _fold_tick(
         depth_rendered_max[i] = max(depth_rendered_max[i], depth_rendered[i])
         l0, l1 = ee_true[i, 0] - pose[i, 0], ee_true[i, 1] - pose[i, 1]
         lever_sq_max[i] = max(lever_sq_max[i], l0 * l0 + l1 * l1)
-
-
-@numba.njit(cache=True)
-def _fold_energy(started, ee_true, pose, device_force, ee_prev, force_prev, energy, energy_max):
-    """The passivity observer's tick, in place: E += F(previous tick)·(xE − xE(previous
-    tick)), the held force's work; then the force applied to the hand, R(ψ)·F_dev (as
-    ``applied_force``), and the hand's position are kept for the next tick."""
-    for i in range(ee_true.shape[0]):
+        force_row[i] = force_magnitude[i]
+        if not observed:
+            continue
         if started:
             work = force_prev[i, 0] * (ee_true[i, 0] - ee_prev[i, 0])
             work += force_prev[i, 1] * (ee_true[i, 1] - ee_prev[i, 1])
@@ -668,6 +671,7 @@ class StreamingMetrics:
         self.energy = np.zeros(n)
         self.energy_max = np.zeros(n)
         self._force_prev, self._ee_prev = np.zeros((n, 3)), np.zeros((n, 3))
+        self._no_force = np.zeros((n, 3))  # stands for a device force not given
         self._observed = True
         self._ticks = 0
 
@@ -702,21 +706,18 @@ class StreamingMetrics:
           holding: whether the operator's script holds still at this tick, (n,) bool
             (None: it does not).
         """
+        if device_force is None:
+            self._observed = False
         _fold_tick(
             ee_estimate, ee_true, platform_pose, depth_rendered, self.normal, self.wall_offset,
             self.error_sq_sum, self.error_sq_max, self.depth_true_max, self.depth_rendered_max,
-            self.lever_sq_max, self.inside[tick],
+            self.lever_sq_max, self.inside[tick], force_magnitude, self.force_n[tick],
+            self._ticks > 0, device_force is not None,
+            self._no_force if device_force is None else device_force,
+            self._ee_prev, self._force_prev, self.energy, self.energy_max,
         )  # fmt: skip
         if holding is not None:
             self.holding[tick] = holding
-        self.force_n[tick] = force_magnitude
-        if device_force is None:
-            self._observed = False
-        else:
-            _fold_energy(
-                self._ticks > 0, ee_true, platform_pose, device_force, self._ee_prev,
-                self._force_prev, self.energy, self.energy_max,
-            )  # fmt: skip
         self._ticks += 1
 
     def finish(self) -> list[dict[str, float | bool | None]]:

@@ -69,6 +69,27 @@ def _rotate_rows(vector, cos, sin, out):
 
 
 @numba.njit(cache=True)
+def compose_rows(pose, base_height_m, local, offset, cos, sin, out):
+    """The engine's tick: ``out`` = pose ∘ (``local`` + ``offset``), with the pose's
+    heading cosine and sine written into ``cos`` and ``sin`` for the rest of the tick
+    (the same law as ``compose``, in one call)."""
+    for i in range(pose.shape[0]):
+        cos[i], sin[i] = np.cos(pose[i, 2]), np.sin(pose[i, 2])
+        x, y = rotate_xy(cos[i], sin[i], local[i, 0] + offset[0], local[i, 1] + offset[1])
+        out[i, 0], out[i, 1] = x + pose[i, 0], y + pose[i, 1]
+        out[i, 2] = (local[i, 2] + offset[2]) + base_height_m
+
+
+@numba.njit(cache=True)
+def rotate_back_rows(vector, cos, sin, out):
+    """``out`` = R(−ψ)·``vector`` for the heading of (cos, sin): ``rotate_cs`` with the
+    negated sine, in one call."""
+    for i in range(vector.shape[0]):
+        x, y = rotate_xy(cos[i], -sin[i], vector[i, 0], vector[i, 1])
+        out[i, 0], out[i, 1], out[i, 2] = x, y, vector[i, 2]
+
+
+@numba.njit(cache=True)
 def _compose_rows(pose, base_height_m, local, cos, sin, out):
     for i in range(pose.shape[0]):
         x, y = rotate_xy(cos[i], sin[i], local[i, 0], local[i, 1])
