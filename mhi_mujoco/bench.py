@@ -3,10 +3,12 @@
 For the ``wall_slide`` model it measures, in one run on the user's machine:
 
 - per case (nsim × nthread × duration), in a fresh process of its own so that each peak
-  memory is its own: the bare-physics floor (the same batch stepped tick by tick with the
-  same number of physics steps and frozen controls, ``ClosedLoop.run_floor``), the full
-  closed loop (sensing, estimator, controllers, operator, and the reduction to metrics),
-  their ratio, and the process's peak resident memory;
+  memory is its own: the first call's cost of the compiled kernels (``warmup_s``: loading
+  them from their cache, or compiling them after an install), then the bare-physics
+  floor (the same batch stepped tick by tick with the same number of physics steps and
+  frozen controls, ``ClosedLoop.run_floor``), the full closed loop (sensing, estimator,
+  controllers, operator, and the reduction to metrics), their ratio, and the process's
+  peak resident memory;
 - a single trial's real-time factor with and without the Rerun recording.
 
 With ``repeat`` N, every case runs N times (each in a fresh process) and the report
@@ -69,6 +71,13 @@ def run_case(scenario_name: str, nsim: int, nthread: int, duration_s: float) -> 
     from mhi_mujoco.engine import ClosedLoop
     from mhi_mujoco.scenario import load_scenario
 
+    # The compiled kernels load (or, after an install, compile) on their first call in a
+    # process: a one-off cost, timed apart on a 10 ms run of one trial.
+    started = time.perf_counter()
+    ClosedLoop([load_scenario(scenario_name, ["duration_s=0.01"])], nthread=1).run(
+        keep=(), metrics=True
+    )
+    warmup_s = time.perf_counter() - started
     base = load_scenario(scenario_name, [f"duration_s={duration_s}"])
     scenarios = [dataclasses.replace(base, seed=i) for i in range(nsim)]
     loop = ClosedLoop(scenarios, nthread=nthread)
@@ -84,6 +93,7 @@ def run_case(scenario_name: str, nsim: int, nthread: int, duration_s: float) -> 
         "closed_loop_s": closed_s,
         "ratio": closed_s / floor_s,
         "peak_rss_mb": _peak_rss_mb(),
+        "warmup_s": warmup_s,
     }
 
 
@@ -122,6 +132,7 @@ def repeated_case(scenario: str, nsim: int, nthread: int, duration_s: float, rep
         "ratios": ratios,
         "repeat": repeat,
         "peak_rss_mb": max(r["peak_rss_mb"] for r in runs),
+        "warmup_s": statistics.median(r["warmup_s"] for r in runs),
     }
 
 
@@ -229,6 +240,12 @@ def format_bench(report: dict[str, Any]) -> str:
             f"{c['nsim']:>6} {c['nthread']:>8} {c['duration_s']:>8g} "
             f"{c['floor_s']:>10.3f} {c['closed_loop_s']:>16.3f} {c['ratio']:>7.2f} "
             f"{spread:>12} {c['peak_rss_mb']:>14.0f}"
+        )
+    warmups = [c["warmup_s"] for c in report["cases"] if "warmup_s" in c]
+    if warmups:
+        lines.append(
+            f"first call of the compiled kernels in a fresh process (not in the times above): "
+            f"{min(warmups):.2f}-{max(warmups):.2f} s"
         )
     rtf = report["realtime_factor"]
     lines.append(

@@ -37,6 +37,7 @@ def test_bench_repeat_reports_the_median_and_spread(tmp_path, capsys):
     assert case["repeat"] == 3 and len(case["ratios"]) == 3
     assert case["ratio"] == statistics.median(case["ratios"])
     assert case["ratio_min"] == min(case["ratios"]) <= case["ratio"] <= case["ratio_max"]
+    assert case["warmup_s"] > 0  # the kernels' first call, timed apart
 
 
 def test_a_loaded_machine_is_warned_about(monkeypatch):
