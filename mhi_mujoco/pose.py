@@ -51,7 +51,11 @@ def rotate_cs(
     vector = np.asarray(vector, dtype=float)
     if out is None:
         out = np.empty(vector.shape)
-    _rotate_rows(vector, np.asarray(cos, dtype=float), np.asarray(sin, dtype=float), out)
+    n = vector.shape[0]
+    cos, sin = np.asarray(cos, dtype=float), np.asarray(sin, dtype=float)
+    if cos.shape != (n,) or sin.shape != (n,):  # one angle for all, say
+        cos, sin = np.broadcast_to(cos, (n,)), np.broadcast_to(sin, (n,))
+    _rotate_rows(vector, cos, sin, out)
     return out
 
 
@@ -130,9 +134,15 @@ def compose(
     Returns:
       (n, 3) world positions [m].
     """
+    pose, local = np.asarray(pose, dtype=float), np.asarray(local, dtype=float)
     cos, sin = cos_sin if cos_sin is not None else (np.cos(pose[:, 2]), np.sin(pose[:, 2]))
-    local = np.asarray(local, dtype=float)
+    n = local.shape[0]
+    if pose.shape[0] != n:  # one pose for every point
+        pose = np.broadcast_to(pose, (n, 3))
+    cos, sin = np.asarray(cos, dtype=float), np.asarray(sin, dtype=float)
+    if cos.shape != (n,) or sin.shape != (n,):
+        cos, sin = np.broadcast_to(cos, (n,)), np.broadcast_to(sin, (n,))
     if out is None:
         out = np.empty(local.shape)
-    _compose_rows(np.asarray(pose, dtype=float), float(base_height_m), local, cos, sin, out)
+    _compose_rows(pose, float(base_height_m), local, cos, sin, out)
     return out

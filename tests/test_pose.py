@@ -49,3 +49,15 @@ def test_rotate_cs_with_the_negated_sine_is_the_inverse_rotation():
     turned = rotate_z(vector, yaw)
     back = rotate_cs(turned, np.cos(yaw), -np.sin(yaw))
     np.testing.assert_allclose(back, vector, atol=1e-12)
+
+
+def test_rotate_cs_takes_one_angle_for_every_vector():
+    vectors = np.array([[1.0, 0.0, 3.0], [0.0, 2.0, -1.0]])
+    turned = rotate_cs(vectors, np.cos(np.pi / 2), np.sin(np.pi / 2))
+    np.testing.assert_allclose(turned, [[0.0, 1.0, 3.0], [-2.0, 0.0, -1.0]], atol=1e-15)
+
+
+def test_compose_takes_one_pose_for_every_point():
+    local = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.5]])
+    world = compose(np.array([[1.0, 2.0, np.pi / 2]]), 0.1, local)
+    np.testing.assert_allclose(world, [[1.0, 3.0, 0.1], [0.0, 2.0, 0.6]], atol=1e-15)
