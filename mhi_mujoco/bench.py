@@ -14,8 +14,9 @@ For the ``wall_slide`` model it measures, in one run on the user's machine:
 With ``repeat`` N, every case runs N times (each in a fresh process) and the report
 gives the median of each time and ratio with their spread (lowest and highest): a shared
 machine is noisy, and a single run can even show a closed loop "faster" than its floor.
-A load average above the machine's cores, before or after the run, is reported as a
-warning. It reports; it does not pass or fail.
+A load average above the machine's cores before the run (other work sharing the machine)
+is reported as a warning. ``ratio`` is then the median of the runs' ratios, which is not in
+general the ratio of the median times. It reports; it does not pass or fail.
 """
 
 from __future__ import annotations
@@ -72,11 +73,13 @@ def run_case(scenario_name: str, nsim: int, nthread: int, duration_s: float) -> 
     from mhi_mujoco.scenario import load_scenario
 
     # The compiled kernels load (or, after an install, compile) on their first call in a
-    # process: a one-off cost, timed apart on a 10 ms run of one trial.
+    # process: a one-off cost, timed apart on 10 ms runs of one and of two trials (their
+    # arrays are laid out differently, and each layout is a kernel of its own).
     started = time.perf_counter()
-    ClosedLoop([load_scenario(scenario_name, ["duration_s=0.01"])], nthread=1).run(
-        keep=(), metrics=True
-    )
+    short = load_scenario(scenario_name, ["duration_s=0.01"])
+    for count in (1, 2):
+        warm = [dataclasses.replace(short, seed=i) for i in range(count)]
+        ClosedLoop(warm, nthread=1).run(keep=(), metrics=True)
     warmup_s = time.perf_counter() - started
     base = load_scenario(scenario_name, [f"duration_s={duration_s}"])
     scenarios = [dataclasses.replace(base, seed=i) for i in range(nsim)]
@@ -212,9 +215,6 @@ def run_bench(cfg: BenchCfg, progress=None) -> dict[str, Any]:
                 cases.append(repeated_case(cfg.scenario, nsim, nthread, duration, cfg.repeat))
     largest = max(cases, key=lambda c: (c["nsim"], c["duration_s"]))
     realtime = realtime_factors(cfg.scenario, max(cfg.repeat, 3))
-    after = load_warning()
-    if after and after not in warnings:
-        warnings.append(after)
     return {
         "scenario": cfg.scenario,
         "repeat": cfg.repeat,

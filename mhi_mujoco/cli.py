@@ -380,6 +380,12 @@ def _numbers(option: str, value: str, kind: type, minimum: float) -> tuple:
     return numbers
 
 
+def _repeat(value: int) -> int:
+    if not 1 <= value <= 100:
+        raise ScenarioError(f"--repeat {value}: must be in [1, 100]")
+    return value
+
+
 def _bench(args: argparse.Namespace) -> int:
     from mhi_mujoco.bench import BenchCfg, format_bench, run_bench
 
@@ -387,7 +393,7 @@ def _bench(args: argparse.Namespace) -> int:
         sizes=_numbers("sizes", args.sizes, int, 1),
         threads=_numbers("threads", args.threads, int, 0),
         durations_s=_numbers("duration", args.duration, float, 1e-3),
-        repeat=_numbers("repeat", str(args.repeat), int, 1)[0],
+        repeat=_repeat(args.repeat),
     )
     if args.json is not None:
         prepare_folder(args.json.parent, (), force=True)  # fail before the run, not after

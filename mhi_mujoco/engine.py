@@ -30,11 +30,12 @@ from mhi_mujoco.errors import ModelError, ScenarioError, SimulationError
 from mhi_mujoco.estimators.bank import EstimatorBank, EstimatorSources
 from mhi_mujoco.failures import WARNING_COUNT, Failure, divergence_causes
 from mhi_mujoco.faults import FaultInjector, Safety, plan_faults
-from mhi_mujoco.metrics import StreamingMetrics, hold_phases, magnitude_rows
+from mhi_mujoco.kernels import compose_rows, magnitude_rows, rotate_back_rows
+from mhi_mujoco.metrics import StreamingMetrics, hold_phases
 from mhi_mujoco.model import MhiLayout, resolve_model_path, scenario_model
 from mhi_mujoco.operator import ScriptedOperator
 from mhi_mujoco.platform import centring_error, position_servo, velocity_command
-from mhi_mujoco.pose import compose, compose_rows, rotate_back_rows, wrap_angle
+from mhi_mujoco.pose import compose, wrap_angle
 from mhi_mujoco.scenario import Scenario
 from mhi_mujoco.sensors import Encoders, Odometry, WheelVelocity
 from mhi_mujoco.timing import integer_ratio
@@ -440,7 +441,7 @@ class ClosedLoop:
                 # estimate, compose, render, protect
                 estimate = estimators.update(time_s[i])
                 compose_rows(
-                    estimate, height, encoders.reading, arm_base, cos, sin, ee
+                    estimate, height, encoders.reading, arm_base, cos, sin, ee, False
                 )  # x̂E = pose ∘ (arm offset + x̂H), and the heading's cos, sin
                 force = renderer.render(ee)
                 if track_age:

@@ -26,10 +26,10 @@ from __future__ import annotations
 
 import dataclasses
 
-import numba
 import numpy as np
 
 from mhi_mujoco.errors import ScenarioError
+from mhi_mujoco.kernels import slew_rows
 from mhi_mujoco.validation import require_range
 
 
@@ -249,20 +249,5 @@ class Safety:
         if self.can_go_stale:
             self.gain[:] = stale_gain(odometry_age_s, self.cfg)  # in place: recorded by identity
             force *= self.gain[:, None]
-        _slew_rows(force, self._last, self.max_step)
+        slew_rows(force, self._last, self.max_step)
         return force
-
-
-@numba.njit(cache=True)
-def _slew_rows(force, last, max_step):
-    """|F(i) − F(i−1)| ≤ max_step for every trial: a larger change is scaled down to it
-    (along its own direction); ``last`` becomes the force sent, in place."""
-    for i in range(force.shape[0]):
-        c0, c1, c2 = force[i, 0] - last[i, 0], force[i, 1] - last[i, 1], force[i, 2] - last[i, 2]
-        size = c0 * c0 + c1 * c1 + c2 * c2
-        if size > max_step * max_step:
-            scale = max_step / max(np.sqrt(size), max_step)  # ≤ 1: the scale of the change
-            force[i, 0] = last[i, 0] + c0 * scale
-            force[i, 1] = last[i, 1] + c1 * scale
-            force[i, 2] = last[i, 2] + c2 * scale
-        last[i, 0], last[i, 1], last[i, 2] = force[i, 0], force[i, 1], force[i, 2]

@@ -67,10 +67,10 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 
-import numba
 import numpy as np
 
-from mhi_mujoco.pose import rotate_cs, rotate_xy
+from mhi_mujoco.kernels import fold_tick, magnitude_rows
+from mhi_mujoco.pose import rotate_cs
 from mhi_mujoco.trace import Trace
 
 VIBRATION_BAND_HZ = (20.0, 500.0)
@@ -180,7 +180,10 @@ def quantization_error_bound(trace: Trace) -> np.ndarray:
 
 def force_magnitude(force: np.ndarray) -> np.ndarray:
     """|F| per tick, (n, T) [N], of forces (n, T, 3)."""
-    return np.linalg.norm(force, axis=2)
+    rows = np.ascontiguousarray(force, dtype=float).reshape(-1, 3)
+    out = np.empty(len(rows))
+    magnitude_rows(rows, out)  # the law the streaming metrics fold every tick
+    return out.reshape(np.shape(force)[:-1])
 
 
 def force_jump_max(force: np.ndarray) -> np.ndarray:
@@ -585,59 +588,6 @@ def summarize(trace: Trace) -> list[dict[str, float | bool | None]]:
     return [{k: None for k in row} if i in failed else row for i, row in enumerate(rows)]
 
 
-@numba.njit(cache=True)
-def magnitude_rows(vectors, out):
-    """|v| of each row of ``vectors`` (n, 3), into ``out`` (n,)."""
-    for i in range(vectors.shape[0]):
-        out[i] = np.sqrt(vectors[i, 0] ** 2 + vectors[i, 1] ** 2 + vectors[i, 2] ** 2)
-
-
-@numba.njit(cache=True)
-def _fold_tick(
-    ee_estimate, ee_true, pose, depth_rendered, normal, wall_offset,
-    error_sq_sum, error_sq_max, depth_true_max, depth_rendered_max, lever_sq_max, inside,
-    force_magnitude, force_row, started, observed, device_force, ee_prev, force_prev,
-    energy, energy_max,
-):  # fmt: skip
-    """One tick of ``StreamingMetrics``, in place.
-
-    The running sums and maxima: the estimation error |x̂E − xE|², the true n·xE (the wall
-    offset is taken off at the end) and whether the hand is in the wall, the rendered Δ,
-    the lever |xE − platform|², and |F| into this tick's row. When ``observed``, the
-    passivity observer: E += F(previous tick)·(xE − xE(previous tick)), the held force's
-    work (from the second tick on, ``started``); then the force applied to the hand,
-    R(ψ)·F_dev (as ``applied_force``), and the hand's position are kept for the next tick.
-    """
-    for i in range(ee_true.shape[0]):
-        e0 = ee_estimate[i, 0] - ee_true[i, 0]
-        e1 = ee_estimate[i, 1] - ee_true[i, 1]
-        e2 = ee_estimate[i, 2] - ee_true[i, 2]
-        error = e0 * e0 + e1 * e1 + e2 * e2
-        error_sq_sum[i] += error
-        error_sq_max[i] = max(error_sq_max[i], error)
-        along = ee_true[i, 0] * normal[i, 0] + ee_true[i, 1] * normal[i, 1]
-        along += ee_true[i, 2] * normal[i, 2]
-        depth_true_max[i] = max(depth_true_max[i], along)
-        inside[i] = along > wall_offset[i]
-        depth_rendered_max[i] = max(depth_rendered_max[i], depth_rendered[i])
-        l0, l1 = ee_true[i, 0] - pose[i, 0], ee_true[i, 1] - pose[i, 1]
-        lever_sq_max[i] = max(lever_sq_max[i], l0 * l0 + l1 * l1)
-        force_row[i] = force_magnitude[i]
-        if not observed:
-            continue
-        if started:
-            work = force_prev[i, 0] * (ee_true[i, 0] - ee_prev[i, 0])
-            work += force_prev[i, 1] * (ee_true[i, 1] - ee_prev[i, 1])
-            work += force_prev[i, 2] * (ee_true[i, 2] - ee_prev[i, 2])
-            energy[i] += work
-            energy_max[i] = max(energy_max[i], energy[i])
-        x, y = rotate_xy(np.cos(pose[i, 2]), np.sin(pose[i, 2]), device_force[i, 0],
-                         device_force[i, 1])  # fmt: skip
-        force_prev[i, 0], force_prev[i, 1], force_prev[i, 2] = x, y, device_force[i, 2]
-        for j in range(3):
-            ee_prev[i, j] = ee_true[i, j]
-
-
 class StreamingMetrics:
     """The metrics of :func:`summarize`, reduced tick by tick while a batch runs.
 
@@ -708,7 +658,7 @@ class StreamingMetrics:
         """
         if device_force is None:
             self._observed = False
-        _fold_tick(
+        fold_tick(
             ee_estimate, ee_true, platform_pose, depth_rendered, self.normal, self.wall_offset,
             self.error_sq_sum, self.error_sq_max, self.depth_true_max, self.depth_rendered_max,
             self.lever_sq_max, self.inside[tick], force_magnitude, self.force_n[tick],

@@ -12,8 +12,9 @@ these very functions without allocating. The rotation and the composition are co
 
 from __future__ import annotations
 
-import numba
 import numpy as np
+
+from mhi_mujoco.kernels import compose_rows, rotate_rows, wrap
 
 
 def wrap_angle(angle: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
@@ -24,15 +25,10 @@ def wrap_angle(angle: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
       out: optional buffer of the same shape.
     """
     if out is None:
-        return np.asarray(wrap_scalar(angle), dtype=float)
-    return wrap_scalar(angle, out=out)
-
-
-@numba.vectorize(["float64(float64)"], cache=True)
-def wrap_scalar(angle):
-    if abs(angle) < np.pi:  # inside already (the usual case, every tick)
-        return angle
-    return angle - 2 * np.pi * np.ceil((angle - np.pi) / (2 * np.pi))
+        if np.ndim(angle) == 0:
+            return float(wrap(angle))
+        return np.asarray(wrap(angle), dtype=float)
+    return wrap(angle, out=out)
 
 
 def rotate_cs(
@@ -49,56 +45,18 @@ def rotate_cs(
       (n, 3) rotated vectors (``out`` when given).
     """
     vector = np.asarray(vector, dtype=float)
+    if vector.ndim != 2 or vector.shape[1] != 3:
+        raise ValueError(f"vector: shape {vector.shape}, expected (n, 3)")
     if out is None:
         out = np.empty(vector.shape)
+    elif out.shape != vector.shape:
+        raise ValueError(f"out: shape {out.shape}, expected {vector.shape}")
     n = vector.shape[0]
     cos, sin = np.asarray(cos, dtype=float), np.asarray(sin, dtype=float)
     if cos.shape != (n,) or sin.shape != (n,):  # one angle for all, say
         cos, sin = np.broadcast_to(cos, (n,)), np.broadcast_to(sin, (n,))
-    _rotate_rows(vector, cos, sin, out)
+    rotate_rows(vector, cos, sin, out)
     return out
-
-
-@numba.njit(cache=True)
-def rotate_xy(cos: float, sin: float, x: float, y: float) -> tuple[float, float]:
-    """The rotation of (x, y) by the angle of (cos, sin): the one law of this module."""
-    return cos * x - sin * y, sin * x + cos * y
-
-
-@numba.njit(cache=True)
-def _rotate_rows(vector, cos, sin, out):
-    for i in range(vector.shape[0]):
-        x, y = rotate_xy(cos[i], sin[i], vector[i, 0], vector[i, 1])
-        out[i, 0], out[i, 1], out[i, 2] = x, y, vector[i, 2]
-
-
-@numba.njit(cache=True)
-def compose_rows(pose, base_height_m, local, offset, cos, sin, out):
-    """The engine's tick: ``out`` = pose ∘ (``local`` + ``offset``), with the pose's
-    heading cosine and sine written into ``cos`` and ``sin`` for the rest of the tick
-    (the same law as ``compose``, in one call)."""
-    for i in range(pose.shape[0]):
-        cos[i], sin[i] = np.cos(pose[i, 2]), np.sin(pose[i, 2])
-        x, y = rotate_xy(cos[i], sin[i], local[i, 0] + offset[0], local[i, 1] + offset[1])
-        out[i, 0], out[i, 1] = x + pose[i, 0], y + pose[i, 1]
-        out[i, 2] = (local[i, 2] + offset[2]) + base_height_m
-
-
-@numba.njit(cache=True)
-def rotate_back_rows(vector, cos, sin, out):
-    """``out`` = R(−ψ)·``vector`` for the heading of (cos, sin): ``rotate_cs`` with the
-    negated sine, in one call."""
-    for i in range(vector.shape[0]):
-        x, y = rotate_xy(cos[i], -sin[i], vector[i, 0], vector[i, 1])
-        out[i, 0], out[i, 1], out[i, 2] = x, y, vector[i, 2]
-
-
-@numba.njit(cache=True)
-def _compose_rows(pose, base_height_m, local, cos, sin, out):
-    for i in range(pose.shape[0]):
-        x, y = rotate_xy(cos[i], sin[i], local[i, 0], local[i, 1])
-        out[i, 0], out[i, 1] = x + pose[i, 0], y + pose[i, 1]
-        out[i, 2] = local[i, 2] + base_height_m
 
 
 def rotate_z(vector: np.ndarray, yaw: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
@@ -140,9 +98,12 @@ def compose(
     if pose.shape[0] != n:  # one pose for every point
         pose = np.broadcast_to(pose, (n, 3))
     cos, sin = np.asarray(cos, dtype=float), np.asarray(sin, dtype=float)
-    if cos.shape != (n,) or sin.shape != (n,):
-        cos, sin = np.broadcast_to(cos, (n,)), np.broadcast_to(sin, (n,))
+    if cos.shape != (n,) or sin.shape != (n,) or not (cos.flags.writeable and sin.flags.writeable):
+        cos, sin = np.broadcast_to(cos, (n,)).copy(), np.broadcast_to(sin, (n,)).copy()
     if out is None:
         out = np.empty(local.shape)
-    _compose_rows(pose, float(base_height_m), local, cos, sin, out)
+    compose_rows(pose, float(base_height_m), local, _NO_OFFSET, cos, sin, out, True)
     return out
+
+
+_NO_OFFSET = np.zeros(3)

@@ -9,9 +9,10 @@ from __future__ import annotations
 
 import dataclasses
 
-import numba
 import numpy as np
 
+from mhi_mujoco.kernels import quantize as quantize_ufunc
+from mhi_mujoco.kernels import quantize_rows
 from mhi_mujoco.pose import wrap_angle
 from mhi_mujoco.validation import require_positive, require_range
 
@@ -98,26 +99,8 @@ def quantize(
       out: optional buffer (may be ``value`` itself).
     """
     if out is None:
-        return np.asarray(_quantize(value, quantum), dtype=float)
-    return _quantize(value, quantum, out=out)
-
-
-@numba.njit(cache=True)
-def quantize_one(value: float, quantum: float) -> float:
-    """The quantizer's law: the nearest multiple of ``quantum`` (halves to even)."""
-    return np.rint(value / quantum) * quantum
-
-
-@numba.vectorize(["float64(float64, float64)"], cache=True)
-def _quantize(value, quantum):
-    return quantize_one(value, quantum)
-
-
-@numba.njit(cache=True)
-def _quantize_rows(value, quantum, out):
-    for i in range(value.shape[0]):
-        for j in range(value.shape[1]):
-            out[i, j] = quantize_one(value[i, j], quantum)
+        return np.asarray(quantize_ufunc(value, quantum), dtype=float)
+    return quantize_ufunc(value, quantum, out=out)
 
 
 class Encoders:
@@ -136,7 +119,7 @@ class Encoders:
 
     def read(self) -> np.ndarray:
         """Sample now; return x̂H (``reading``)."""
-        _quantize_rows(self.source, self.quantum, self.reading)  # every tick: no ufunc layer
+        quantize_rows(self.source, self.quantum, self.reading)  # every tick: no ufunc layer
         return self.reading
 
 

@@ -15,11 +15,10 @@ from __future__ import annotations
 
 import math
 
-import numba
 import numpy as np
 
 from mhi_mujoco.errors import ScenarioError
-from mhi_mujoco.pose import wrap_scalar
+from mhi_mujoco.kernels import equation_2_rows
 
 
 def smoother_gain(
@@ -105,7 +104,7 @@ def smoother_step(
     ):  # fmt: skip
         # Every tick of the Smoother: straight to the loop.
         heading = -1 if heading_axis is None else heading_axis % y.shape[1]
-        _equation_2_rows(y, odometry, gain, heading, out)
+        equation_2_rows(y, odometry, gain, heading, out)
         return out
     y = np.asarray(y, dtype=float)
     if out is None:
@@ -121,7 +120,7 @@ def smoother_step(
     gain_rows = gain.reshape(-1, 1) if gain.ndim == 0 or gain.shape[-1] == 1 else gain
     if gain_rows.shape[0] not in (1, result.shape[0]):
         gain_rows = np.broadcast_to(gain, y.shape).reshape(rows)
-    _equation_2_rows(
+    equation_2_rows(
         y.reshape(rows),
         odometry.reshape(rows),
         gain_rows.reshape(-1, gain_rows.shape[-1]),
@@ -131,25 +130,6 @@ def smoother_step(
     if not np.may_share_memory(result, out):  # reshape had to copy
         out[...] = result.reshape(out.shape)
     return out
-
-
-@numba.njit(cache=True)
-def equation_2(y: float, odometry: float, gain: float) -> float:
-    """yM(i + 1) = yM(i) + K·(x̂M(i) − yM(i)): the paper's equation 2, one component."""
-    return y + gain * (odometry - y)
-
-
-@numba.njit(cache=True)
-def _equation_2_rows(y, odometry, gain, heading, out):
-    for i in range(y.shape[0]):
-        gi = i if gain.shape[0] > 1 else 0
-        for j in range(y.shape[1]):
-            k = gain[gi, j if gain.shape[1] > 1 else 0]
-            if j == heading:  # the innovation and the result wrapped, the short way round
-                innovation = wrap_scalar(odometry[i, j] - y[i, j])
-                out[i, j] = wrap_scalar(y[i, j] + k * innovation)
-            else:
-                out[i, j] = equation_2(y[i, j], odometry[i, j], k)
 
 
 class Smoother:

@@ -13,9 +13,9 @@ from __future__ import annotations
 
 import dataclasses
 
-import numba
 import numpy as np
 
+from mhi_mujoco.kernels import depth_rows, push_rows, render_rows, wall_force_rows
 from mhi_mujoco.validation import require_non_negative, require_positive, require_range
 
 N_PER_MM = 1e3  # [N/m] in one N/mm
@@ -86,42 +86,17 @@ def penetration(
     Returns:
       (n,) penetration [m].
     """
+    position = np.asarray(position, dtype=float)
+    n = len(position)
+    normal = np.broadcast_to(np.asarray(normal, dtype=float), (n, 3))
     if wall_offset is None:
-        wall_offset = np.einsum("ij,ij->i", wall_point, normal)
-    out = np.empty(len(position)) if out is None else out
-    _depth_rows(np.asarray(position, dtype=float), normal, wall_offset, out)
+        wall_offset = np.einsum("ij,ij->i", np.broadcast_to(wall_point, (n, 3)), normal)
+    wall_offset = np.broadcast_to(np.asarray(wall_offset, dtype=float), (n,))
+    out = np.empty(n) if out is None else out
+    if out.shape != (n,):
+        raise ValueError(f"out: shape {out.shape}, expected ({n},)")
+    depth_rows(position, normal, wall_offset, out)
     return out
-
-
-@numba.njit(cache=True)
-def depth_one(x: float, y: float, z: float, normal, wall_offset: float) -> float:
-    """Δ of one position: n·x − n·p_wall (the law of ``penetration``)."""
-    return (x * normal[0] + y * normal[1] + z * normal[2]) - wall_offset
-
-
-@numba.njit(cache=True)
-def _depth_rows(position, normal, wall_offset, out):
-    for i in range(position.shape[0]):
-        out[i] = depth_one(position[i, 0], position[i, 1], position[i, 2], normal[i],
-                           wall_offset[i])  # fmt: skip
-
-
-@numba.njit(cache=True)
-def push_one(depth: float, rate: float, stiffness: float, damping: float, limit: float) -> float:
-    """|F| = Kve Δ + Bve Δ̇ while Δ > 0, in [0, limit] (the law of ``wall_push``): a wall
-    pushes and never pulls, and outside it nothing, however fast it is left."""
-    push = stiffness * depth
-    if damping != 0.0:
-        push += damping * rate
-        if depth <= 0.0:
-            push = 0.0
-    return max(min(push, limit), 0.0)
-
-
-@numba.njit(cache=True)
-def _push_rows(depth, rate, stiffness, damping, limit, out):
-    for i in range(depth.shape[0]):
-        out[i] = push_one(depth[i], rate[i], stiffness[i], damping[i], limit[i])
 
 
 def wall_push(
@@ -148,7 +123,9 @@ def wall_push(
     damping = np.zeros(n) if undamped else np.broadcast_to(damping_n_s_per_m, (n,))
     rate = np.zeros(n) if undamped else np.broadcast_to(depth_rate_m_per_s, (n,))
     out = np.empty(n) if out is None else out
-    _push_rows(
+    if out.shape != (n,):
+        raise ValueError(f"out: shape {out.shape}, expected ({n},)")
+    push_rows(
         depth,
         np.asarray(rate, dtype=float),
         np.broadcast_to(np.asarray(stiffness_n_per_m, dtype=float), (n,)),
@@ -183,7 +160,9 @@ def wall_force(
     push = wall_push(
         depth_m, depth_rate_m_per_s, stiffness_n_per_m, damping_n_s_per_m, force_limit_n
     )
-    return -push[:, None] * normal
+    force = np.empty((len(push), 3))
+    wall_force_rows(push, np.asarray(normal, dtype=float), force)
+    return force
 
 
 class WallRenderer:
@@ -228,24 +207,8 @@ class WallRenderer:
 
     def render(self, ee_estimate: np.ndarray) -> np.ndarray:
         """The force for the estimated end-effector x̂E (n, 3), (n, 3) [N]."""
-        _render_rows(
+        render_rows(
             ee_estimate, self.normal, self._offset, self.stiffness, self._damping, self.limit,
             self.period, self._last_depth, self.depth, self.push, self.force,
         )  # fmt: skip
         return self.force
-
-
-@numba.njit(cache=True)
-def _render_rows(ee, normal, offset, stiffness, damping, limit, period, last, depth, push, force):
-    """One tick of the wall for every trial: Δ, Δ̇ (from the last tick's Δ, when damped),
-    the push and F = −push·n, in place."""
-    for i in range(ee.shape[0]):
-        d = depth_one(ee[i, 0], ee[i, 1], ee[i, 2], normal[i], offset[i])
-        rate = 0.0
-        if damping[i] != 0.0:
-            rate = (d - last[i]) / period
-            last[i] = d
-        depth[i] = d
-        push[i] = push_one(d, rate, stiffness[i], damping[i], limit[i])
-        for j in range(3):
-            force[i, j] = -(push[i] * normal[i, j])

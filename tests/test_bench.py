@@ -52,4 +52,5 @@ def test_a_loaded_machine_is_warned_about(monkeypatch):
 
 def test_bench_rejects_a_zero_repeat(capsys):
     assert main(["bench", "--repeat", "0"]) == 1
-    assert "--repeat '0': every value must be >= 1" in capsys.readouterr().err
+    assert "--repeat 0: must be in [1, 100]" in capsys.readouterr().err
+    assert main(["bench", "--repeat", "101"]) == 1
