@@ -686,7 +686,7 @@ class ExperimentResult:
     thresholds: dict[str, list]  # condition -> per-subject Threshold
     recorded_subjects: list[int]
     other_detectors: dict[str, dict[str, Any]]  # the same fit with other measures
-    report_probability: np.ndarray | None = None  # p of each trial's report (NaN: failed)
+    report_probability: np.ndarray  # p of each trial's report (NaN: failed)
 
 
 def _detect(

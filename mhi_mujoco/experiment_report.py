@@ -272,10 +272,8 @@ def trial_rows(result: ExperimentResult) -> list[dict[str, Any]]:
 
 def _probability(result: ExperimentResult, trial: int) -> float | str:
     """The report's probability of one trial, or "" for a failed trial."""
-    p = result.report_probability
-    if p is None:
-        return float(result.reports[trial] > 0)
-    return "" if np.isnan(p[trial]) else float(p[trial])
+    p = result.report_probability[trial]
+    return "" if np.isnan(p) else float(p)
 
 
 EXPERIMENT_FILES = ("results.json", "trials.csv", "thresholds.png", "experiment.rrd")

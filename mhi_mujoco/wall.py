@@ -192,14 +192,12 @@ class WallRenderer:
         n = len(normal)
         self.wall_point, self.normal = wall_point, normal
         self.stiffness, self.limit = stiffness_n_per_m, force_limit_n
-        damped = bool(np.any(damping_n_s_per_m > 0))
-        self.damping = damping_n_s_per_m if damped else None
-        self._damping = np.asarray(damping_n_s_per_m, dtype=float) * damped
+        self.damping = np.asarray(damping_n_s_per_m, dtype=float)  # 0: no rate needed
         self.period = haptic_period_s
         self.depth = np.zeros(n)
         self.force = np.zeros((n, 3))
         self.push = np.zeros(n)
-        self._last_depth, self._rate = np.zeros(n), np.zeros(n)
+        self._last_depth = np.zeros(n)
         self._offset = np.einsum("ij,ij->i", wall_point, normal)  # n·p_wall, (n,)
 
     def reset(self, ee_estimate: np.ndarray) -> None:
@@ -208,7 +206,7 @@ class WallRenderer:
     def render(self, ee_estimate: np.ndarray) -> np.ndarray:
         """The force for the estimated end-effector x̂E (n, 3), (n, 3) [N]."""
         render_rows(
-            ee_estimate, self.normal, self._offset, self.stiffness, self._damping, self.limit,
+            ee_estimate, self.normal, self._offset, self.stiffness, self.damping, self.limit,
             self.period, self._last_depth, self.depth, self.push, self.force,
         )  # fmt: skip
         return self.force
