@@ -10,7 +10,10 @@ The public API (a contract: these names and their signatures stay):
   paper's Table 2);
 - :class:`Estimator` is the contract of an estimator of the platform pose, fed an
   :class:`EstimatorInput` every haptic tick; :func:`register_estimator` makes a class
-  selectable by name, :func:`registered_estimators` lists them (built-ins and plug-ins).
+  selectable by name, :func:`registered_estimators` lists them (built-ins and plug-ins);
+- :func:`load_environment` reads a virtual environment's haptic primitives from MJCF,
+  :class:`ProxyRenderer` renders them (the god-object), and :func:`tour_metrics` reduces
+  the trace of a tour.
 
 Names are imported on first use, so that ``import mhi_mujoco`` stays cheap.
 """
@@ -37,6 +40,9 @@ _EXPORTS = {
     "parse_params": "mhi_mujoco.estimators",
     "register_estimator": "mhi_mujoco.estimators",
     "registered_estimators": "mhi_mujoco.estimators",
+    "load_environment": "mhi_mujoco.environment",
+    "ProxyRenderer": "mhi_mujoco.proxy",
+    "tour_metrics": "mhi_mujoco.tour_metrics",
     "MhiError": "mhi_mujoco.errors",
 }
 
@@ -56,11 +62,15 @@ __all__ = [  # noqa: RUF022 - in the order of the docstring
     "parse_params",
     "register_estimator",
     "registered_estimators",
+    "load_environment",
+    "ProxyRenderer",
+    "tour_metrics",
     "MhiError",
 ]
 
 if TYPE_CHECKING:
     from mhi_mujoco.engine import simulate
+    from mhi_mujoco.environment import load_environment
     from mhi_mujoco.errors import MhiError
     from mhi_mujoco.estimators import (
         Estimator,
@@ -73,7 +83,9 @@ if TYPE_CHECKING:
     )
     from mhi_mujoco.experiment import load_experiment, run_experiment
     from mhi_mujoco.metrics import summarize
+    from mhi_mujoco.proxy import ProxyRenderer
     from mhi_mujoco.scenario import Scenario, load_scenario
+    from mhi_mujoco.tour_metrics import tour_metrics
     from mhi_mujoco.trace import Trace
 
 

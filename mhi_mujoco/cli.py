@@ -304,7 +304,9 @@ def _run(args: argparse.Namespace) -> int:
     summary = run_scenarios(scenarios, out, args.force, args.nthread, scene)
     recording = out / RECORDING_FILE
     print(format_summary(summary))
-    written = [out / name for name in run_files(len(scenarios))]
+    written = [
+        out / name for name in run_files(len(scenarios), bool(scenarios[0].environment.file))
+    ]
     print(
         f"  wrote {', '.join(map(str, written))} in {time.perf_counter() - started:.1f} s;"
         f" view with: rerun {recording}"

@@ -7,7 +7,8 @@ haptic tick (every TH) reads as the list of their calls:
               every wheel period the wheel velocity
     estimate  the estimator bank: the platform pose each trial's estimator reports
     compose   x̂E = pose ∘ (arm offset + x̂H)                     (pose.compose)
-    render    the wall's force from x̂E                          (wall.WallRenderer)
+    render    the force from x̂E: the wall's law (wall.WallRenderer) or the proxy
+              on the environment's primitives (proxy.ProxyRenderer)
     protect   stale-odometry fade and slew limit                 (faults.Safety)
     command   the force in the device frame, R(−ψ̂) F; the operator's hand servos
     record    the series asked for, the streaming metrics, the display frames
@@ -26,6 +27,7 @@ import mujoco
 import mujoco.batch
 import numpy as np
 
+from mhi_mujoco.environment import Environment, load_environment, wall_plane
 from mhi_mujoco.errors import ModelError, ScenarioError, SimulationError
 from mhi_mujoco.estimators.bank import EstimatorBank, EstimatorSources
 from mhi_mujoco.failures import WARNING_COUNT, Failure, divergence_causes
@@ -36,15 +38,21 @@ from mhi_mujoco.model import MhiLayout, resolve_model_path, scenario_model
 from mhi_mujoco.operator import ScriptedOperator
 from mhi_mujoco.platform import centring_error, position_servo, velocity_command
 from mhi_mujoco.pose import compose, wrap_angle
+from mhi_mujoco.proxy import ProxyRenderer
 from mhi_mujoco.scenario import Scenario
 from mhi_mujoco.sensors import Encoders, Odometry, WheelVelocity
 from mhi_mujoco.timing import integer_ratio
+from mhi_mujoco.tour import TourOperator
 from mhi_mujoco.trace import TRACE_FIELDS, Frames, Trace, display_ticks
+from mhi_mujoco.tracker import Tracker
 from mhi_mujoco.wall import WallRenderer
 
 # Fields every trial of one batch must share: they fix the model, the clock and the
 # sizes of the arrays.
-_SHARED = ("model", "duration_s", "timing", "sensing", "faults", "safety", "source_dir")
+_SHARED = (
+    "model", "duration_s", "timing", "sensing", "faults", "safety", "source_dir",
+    "environment", "tour",
+)  # fmt: skip
 
 
 def batch_key(scenario: Scenario) -> tuple:
@@ -226,6 +234,13 @@ class ClosedLoop:
             self.start_pose,
             -(-self.nticks // self.wheel_ticks),
         )
+        self.tracker = Tracker(
+            sensing.tracker, timing.haptic_period_s, self.nticks, self.seeds, self.start_pose
+        )
+        cfg = first.environment
+        self.environment: Environment | None = (
+            load_environment(cfg.file, first.source_dir) if cfg.file else None
+        )
         self.estimators = EstimatorBank(
             scenarios,
             EstimatorSources(
@@ -237,6 +252,9 @@ class ClosedLoop:
                 wheel_velocity_new=self.wheel.new,
                 arm=self.encoders.reading,
                 true_pose=self.pose_true,
+                tracker=self.tracker.held,
+                tracker_new=self.tracker.new,
+                tracker_time_s=self.tracker.time_s,
             ),
         )
         self.ground_truth = np.array([self.estimators.uses_ground_truth(k) for k in range(nsim)])
@@ -288,6 +306,8 @@ class ClosedLoop:
         self.ee_start = self.sensordata[:, layout.ee_world].copy()
         self.wall_point = self.ee_start + self.distance[:, None] * self.normal
         batch.bind("mocap_pos")[:, layout.wall_mocap] = self.wall_point
+        if self.environment is not None:  # the flat wall is not part of it: out of sight
+            batch.bind("mocap_pos")[:, layout.wall_mocap] = _PARKED_WALL
         batch.bind("mocap_quat")[:, layout.wall_mocap] = _wall_quat(self.normal)
         self.ctrl[:] = 0.0
         self.hand_ctrl[:] = self.ee_start
@@ -303,33 +323,68 @@ class ClosedLoop:
             if faults.odometry_faulty or faults.encoder_faulty
             else None
         )
-        self.operator = ScriptedOperator(
-            [s.operator for s in self.scenarios],
-            self.normal,
-            self.ee_start,
-            self.distance,
-            self.stiffness,
-            self.seeds,
-        )
-        self.renderer = WallRenderer(
-            self.wall_point,
-            self.normal,
-            self.stiffness,
-            self.damping,
-            self.force_limit,
-            timing.haptic_period_s,
-        )
+        first = self.scenarios[0]
+        if first.tour.enabled:
+            self.operator = TourOperator(
+                first.tour,
+                [s.operator for s in self.scenarios],
+                self.ee_start,
+                self.start_pose[:, 2],
+                self.environment.primitives,
+                self.stiffness,
+                self.max_yaw_rate,
+                self.seeds,
+            )
+        else:
+            self.operator = ScriptedOperator(
+                [s.operator for s in self.scenarios],
+                self.normal,
+                self.ee_start,
+                self.distance,
+                self.stiffness,
+                self.seeds,
+            )
+        self.renderer = self._renderer()
+        # The proxy also renders the true end-effector: the force a perfect localization
+        # would give (the tour's force error), the true penetration and the true proxy.
+        self.true_renderer = self._renderer() if isinstance(self.renderer, ProxyRenderer) else None
+        self.tracker.reset()
         safety = self.scenarios[0].safety
         # Healthy odometry is at most TM − TH old: it can only go stale with faults.
         self.can_go_stale = (
             faults.odometry_faulty or timing.platform_period_s > safety.stale_odometry_s
         )
         self.safety = Safety(safety, len(self.scenarios), timing.haptic_period_s, self.can_go_stale)
+        # The true xE's force gets the same slew limit (its odometry never goes stale).
+        self.true_safety = Safety(safety, len(self.scenarios), timing.haptic_period_s, False)
         # Before the first tick: the encoders read, the estimators start on the first
         # odometry sample (the known start pose), the renderer on the x̂E they give.
         self.encoders.read()
         self.estimators.reset(0.0)
         self.renderer.reset(self._compose(self.odometry.held))
+        if self.true_renderer is not None:
+            self.true_renderer.reset(self.sensordata[:, layout.ee_world])
+
+    def _renderer(self) -> WallRenderer | ProxyRenderer:
+        """The renderer the scenarios ask for: the wall's law, or the proxy on the
+        environment (or on the flat wall as one plane)."""
+        cfg, period = self.scenarios[0].environment, self.timing.haptic_period_s
+        if not cfg.uses_proxy:
+            return WallRenderer(
+                self.wall_point, self.normal, self.stiffness, self.damping, self.force_limit,
+                period,
+            )  # fmt: skip
+        nsim = len(self.scenarios)
+        primitives = (
+            [self.environment.primitives] * nsim
+            if self.environment is not None
+            else [wall_plane(p, n) for p, n in zip(self.wall_point, self.normal, strict=True)]
+        )
+        return ProxyRenderer(
+            primitives, self.stiffness, self.damping, self.force_limit, period,
+            np.array([s.environment.friction_static for s in self.scenarios]),
+            np.array([s.environment.friction_kinetic for s in self.scenarios]),
+        )  # fmt: skip
 
     def _compose(self, pose: np.ndarray, cos_sin=None) -> np.ndarray:
         """x̂E = pose ∘ (arm offset + x̂H), into ``self.ee``."""
@@ -344,7 +399,7 @@ class ClosedLoop:
         else:
             held = self.odometry.sample(*injector.odometry_source(tick))
         error = centring_error(
-            self.encoders.reading, self.layout.workspace_centre, held[:, 2], self.start_pose[:, 2]
+            self.encoders.reading, self.layout.workspace_centre, held[:, 2], self.yaw_reference
         )
         command = velocity_command(
             error, self.tracking_gain, self.yaw_gain, self.max_speed, self.max_yaw_rate
@@ -418,6 +473,10 @@ class ClosedLoop:
         track_age = self.can_go_stale or "odometry_age" in recorder.rec
         warning_counts = warning[:, :, WARNING_COUNT]
         script = _ScriptBlocks(self.operator, time_s, self.feedforward_s)
+        tracker, true_renderer, true_safety = self.tracker, self.true_renderer, self.true_safety
+        ee_true = self.sensordata[:, self.layout.ee_world]
+        self.yaw_reference = self.start_pose[:, 2].copy()
+        tracked = tracker.cfg.enabled
 
         started = time.perf_counter()
         with _mujoco_warnings_captured():
@@ -438,12 +497,16 @@ class ClosedLoop:
                     wheel.sample(self.pose_true)
                 elif wheel_update[i - 1]:
                     wheel.new[:] = False
+                if tracked:
+                    tracker.update(i, self.pose_true)
                 # estimate, compose, render, protect
                 estimate = estimators.update(time_s[i])
                 compose_rows(
                     estimate, height, encoders.reading, arm_base, cos, sin, ee, False
                 )  # x̂E = pose ∘ (arm offset + x̂H), and the heading's cos, sin
                 force = renderer.render(ee)
+                if true_renderer is not None:
+                    true_safety.protect(true_renderer.render(ee_true), age)
                 if track_age:
                     np.subtract(time_s[i], odometry.time_s, out=age)
                 safety.protect(force, age)
@@ -451,6 +514,9 @@ class ClosedLoop:
                 # it is turned, R(−ψ̂) F; the hand follows the operator's script.
                 rotate_back_rows(force, cos, sin, self.arm_ctrl)
                 self.hand_ctrl[:] = script.hand_target(i)
+                heading = script.heading_target()
+                if heading is not None:
+                    self.yaw_reference = heading
                 # record, step
                 recorder.record(i, script)
                 self._step(i + 1, time_s[i] + dt)
@@ -471,7 +537,7 @@ class ClosedLoop:
                 # The phase (an index) becomes -1; every other series NaN.
                 array[failure.tick :, failure.trial] = -1 if name == "phase" else np.nan
         rec = {name: array.swapaxes(0, 1) for name, array in rec.items()}
-        if "ee_true" in rec:
+        if "ee_true" in rec and "depth_true" not in rec:  # the flat wall's, from xE
             rec["depth_true"] = np.einsum(
                 "ntj,nj->nt", rec["ee_true"] - self.wall_point[:, None], self.normal
             )
@@ -493,6 +559,7 @@ class ClosedLoop:
             metrics=None if reducer is None else _without_failed(reducer.finish(), self._failures),
             failures=tuple(self._failures),
             fault_plan=self.fault_plan,
+            environment=self.environment,
             **rec,
         )
 
@@ -565,8 +632,14 @@ class _ScriptBlocks:
             self.reference, self.velocity, self.phase = self._operator.references(times)
             # The hand follows r + (B_h / K_h) ṙ: see ClosedLoop.feedforward_s.
             self._hand = self.reference + self._feedforward[:, None] * self.velocity
+            headings = getattr(self._operator, "headings", None)
+            self._heading = None if headings is None else headings(times)
         self.k = k
         return self._hand[:, k]
+
+    def heading_target(self) -> np.ndarray | None:
+        """The platform's heading reference at the current tick (None: the start's)."""
+        return None if self._heading is None else self._heading[:, self.k]
 
 
 class _Recorder:
@@ -582,6 +655,8 @@ class _Recorder:
     def __init__(self, loop: ClosedLoop, keep, display_rate_hz: float | None, metrics: bool):
         nsim, nticks = len(loop.scenarios), loop.nticks
         names = TRACE_FIELDS if keep is None else keep
+        if loop.true_renderer is not None and "ee_true" in names:
+            names = (*dict.fromkeys((*names, "depth_true")),)  # the proxy's, not the plane's
         self.rec = {n: np.zeros((nticks, nsim, *TRACE_FIELDS[n])) for n in names}
         self.age = np.zeros(nsim)  # the odometry's age, filled by the loop when tracked
         self._ee, self._ee_true = loop.ee, loop.sensordata[:, loop.layout.ee_world]
@@ -599,7 +674,14 @@ class _Recorder:
             "odometry_age": self.age,
             "safety_gain": loop.safety.gain,
             "estimate": loop.estimators.output,
+            "proxy": getattr(loop.renderer, "proxy", None),
+            "contacts": getattr(loop.renderer, "contacts", None),
+            "proxy_true": getattr(loop.true_renderer, "proxy", None),
+            "force_true": getattr(loop.true_renderer, "force", None),
+            "depth_true": getattr(loop.true_renderer, "depth", None),
         }
+        for name in [n for n, source in sources.items() if source is None and n in self.rec]:
+            del self.rec[name]  # what this renderer does not have
         self._pairs = [(self.rec[n], source) for n, source in sources.items() if n in self.rec]
         self._script = [n for n in ("reference", "phase") if n in self.rec]
         self.frames = None if display_rate_hz is None else loop._frame_recorder(display_rate_hz)
@@ -609,6 +691,7 @@ class _Recorder:
             else None
         )
         self._magnitude = np.empty(nsim)
+        self._true_depth = getattr(loop.true_renderer, "depth", None)  # an environment's
 
     def record(self, tick: int, script: _ScriptBlocks) -> None:
         for target, source in self._pairs:
@@ -621,7 +704,7 @@ class _Recorder:
             self.reducer.update(
                 tick, self._ee, self._ee_true, self._pose_true, self._renderer.depth,
                 self._magnitude, device_force=self._device_force,
-                holding=self._holds[script.phase[:, script.k]],
+                holding=self._holds[script.phase[:, script.k]], depth_true=self._true_depth,
             )  # fmt: skip
         if self.frames is not None and self.frames.due(tick):
             self.frames.record()
@@ -672,6 +755,9 @@ def _without_failed(metrics: list[dict], failures: Sequence[Failure]) -> list[di
     failed = {f.trial for f in failures}
     return [{k: None for k in m} if i in failed else m for i, m in enumerate(metrics)]
 
+
+# Where the flat wall's body goes when an environment replaces it [m].
+_PARKED_WALL = np.array([0.0, 0.0, -50.0])
 
 # Ticks of the operator's open-loop script computed at once.
 _OPERATOR_BLOCK_TICKS = 250

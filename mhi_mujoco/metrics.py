@@ -624,6 +624,7 @@ class StreamingMetrics:
         self._no_force = np.zeros((n, 3))  # stands for a device force not given
         self._observed = True
         self._ticks = 0
+        self._depth_true = np.full(n, -np.inf)  # its maximum, when given
 
     def update(
         self,
@@ -636,6 +637,7 @@ class StreamingMetrics:
         *,
         device_force: np.ndarray | None = None,
         holding: np.ndarray | None = None,
+        depth_true: np.ndarray | None = None,
     ) -> None:
         """Fold in one tick (all arrays are the trials' current values).
 
@@ -655,6 +657,9 @@ class StreamingMetrics:
             observer's metrics are None).
           holding: whether the operator's script holds still at this tick, (n,) bool
             (None: it does not).
+          depth_true: the true penetration, (n,) [m], where it is not the flat wall's
+            (an environment's, from the proxy on the true xE); given at every tick or
+            at none.
         """
         if device_force is None:
             self._observed = False
@@ -668,6 +673,9 @@ class StreamingMetrics:
         )  # fmt: skip
         if holding is not None:
             self.holding[tick] = holding
+        if depth_true is not None:  # the environment's, not the wall's plane
+            np.greater(depth_true, 0.0, out=self.inside[tick])
+            np.maximum(self._depth_true, depth_true, out=self._depth_true)
         self._ticks += 1
 
     def finish(self) -> list[dict[str, float | bool | None]]:
@@ -680,7 +688,11 @@ class StreamingMetrics:
             error_max=np.sqrt(self.error_sq_max),
             error_rms=np.sqrt(self.error_sq_sum / self._ticks),
             quantization=quantization_terms(self.scenarios, np.sqrt(self.lever_sq_max)),
-            depth_true_max=self.depth_true_max - self.wall_offset,
+            depth_true_max=(
+                self.depth_true_max - self.wall_offset
+                if np.isneginf(self._depth_true).all()
+                else self._depth_true
+            ),
             depth_rendered_max=self.depth_rendered_max,
             force_n=force_n,
             jump=jump,

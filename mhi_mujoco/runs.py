@@ -21,30 +21,41 @@ from mhi_mujoco.outputs import json_writer, prepare_folder, versions, write_all
 from mhi_mujoco.recording import write_recording
 from mhi_mujoco.recording.scene import SceneCfg
 from mhi_mujoco.scenario import Scenario
+from mhi_mujoco.tour_metrics import tour_metrics
 from mhi_mujoco.trace import Trace
 
 SUMMARY_FILE, RECORDING_FILE = "summary.json", "run.rrd"
 LEADERBOARD_FILES = ("leaderboard.json", "leaderboard.csv", "pareto.png")
+TOUR_FILES = ("tour.png", "tour.csv")
 
 
-def run_files(ntrials: int) -> tuple[str, ...]:
-    """The files a run of ``ntrials`` estimators writes."""
-    return (SUMMARY_FILE, RECORDING_FILE, *(LEADERBOARD_FILES if ntrials > 1 else ()))
+def run_files(ntrials: int, environment: bool = False) -> tuple[str, ...]:
+    """The files a run of ``ntrials`` estimators writes (with an environment, the
+    tour's figure and its error against distance walked too)."""
+    return (
+        SUMMARY_FILE,
+        RECORDING_FILE,
+        *(LEADERBOARD_FILES if ntrials > 1 else ()),
+        *(TOUR_FILES if environment else ()),
+    )
 
 
 def run_summary(trace: Trace) -> dict[str, Any]:
     """The contents of ``summary.json``.
 
     The top-level ``estimator``, ``gain_K`` and ``metrics`` describe the first trial
-    (the only one of a plain run); ``trials`` lists every trial of a comparison.
+    (the only one of a plain run); ``trials`` lists every trial of a comparison. With
+    an environment each trial also has ``tour`` (:mod:`mhi_mujoco.tour_metrics`).
     """
     metrics = summarize(trace)
+    tours = tour_metrics(trace) if trace.environment is not None else None
     trials = [
         {
             "estimator": s.estimator.name,
             "gain_K": None if np.isnan(trace.gain[k]) else float(trace.gain[k]),
             "oracle": bool(trace.ground_truth[k]),
             "metrics": metrics[k],
+            **({} if tours is None else {"tour": tours[k]}),
         }
         for k, s in enumerate(trace.scenarios)
     ]
@@ -123,8 +134,46 @@ def format_leaderboard_summary(summary: dict[str, Any]) -> str:
     )
 
 
+def format_tour(summary: dict[str, Any]) -> str:
+    """The tour's numbers, one column per estimator."""
+    trials = summary["trials"]
+    names = [t["estimator"] for t in trials]
+    width = max(12, *(len(n) for n in names))
+    first = trials[0]["tour"]
+    rows = (  # title, key, scale, digits
+        ("estimate error mean [mm]", "estimate_error_mean_m", 1e3, 2),
+        ("estimate error max [mm]", "estimate_error_max_m", 1e3, 2),
+        ("estimate error at the end [mm]", "estimate_error_end_m", 1e3, 2),
+        ("error growth [mm per m walked]", "estimate_error_growth_m_per_m", 1e3, 2),
+        ("touches (true contact, per leg)", "touch_count", 1.0, 0),
+        ("force error in touch [N rms]", "force_error_rms_n", 1.0, 3),
+        ("pop-throughs of the proxy", "pop_through_count", 1.0, 0),
+        ("touches a penalty renderer pops", "penalty_pop_count", 1.0, 0),
+        ("proxy-surface distance max [mm]", "proxy_surface_distance_max_m", 1e3, 4),
+        ("most constraints at once", "constraints_max", 1.0, 0),
+    )
+    lines = [
+        f"  tour: {first['distance_walked_m']:.1f} m walked; odometry drift at the end "
+        f"{first['odometry_drift_end_m'] * 1e3:.0f} mm "
+        f"({first['odometry_drift_percent_of_distance']:.2f} % of the distance), heading "
+        f"{first['odometry_heading_drift_end_deg']:.2f} deg",
+        f"  {'':<34}" + "".join(f"{n:>{width + 2}}" for n in names),
+    ]
+    for title, key, scale, digits in rows:
+        cells = "".join(f"{_fmt(t['tour'][key], scale, digits):>{width + 2}}" for t in trials)
+        lines.append(f"  {title:<34}{cells}")
+    return "\n".join(lines)
+
+
 def format_summary(summary: dict[str, Any]) -> str:
-    """A short, readable rendering of a run's summary."""
+    """A short, readable rendering of a run's summary (with a tour's numbers)."""
+    text = _format_run(summary)
+    if "tour" in summary["trials"][0]:
+        text += "\n" + format_tour(summary)
+    return text
+
+
+def _format_run(summary: dict[str, Any]) -> str:
     if "leaderboard" in summary:
         return format_leaderboard_summary(summary)
     if len(summary["trials"]) > 1:
@@ -202,7 +251,8 @@ def run_scenarios(
       scene: how the recording's 3D scene is drawn.
     """
     scene = scene or SceneCfg()
-    created = prepare_folder(out, run_files(len(scenarios)), force)
+    environment = bool(scenarios[0].environment.file)
+    created = prepare_folder(out, run_files(len(scenarios), environment), force)
     try:
         trace = simulate(
             scenarios,
@@ -229,9 +279,31 @@ def run_scenarios(
                 out / "pareto.png": lambda path: pareto_figure(rows, path, title),
             }
             summary = {**summary, "leaderboard": rows}
+        if environment:
+            writers |= _tour_writers(trace, summary, out)
         write_all(writers)
     except BaseException:
         if created and not any(out.iterdir()):
             out.rmdir()
         raise
     return summary
+
+
+def _tour_writers(trace: Trace, summary: dict[str, Any], out: Path) -> dict:
+    """``tour.png`` and ``tour.csv`` (the mean error per bin of distance walked)."""
+    from mhi_mujoco.recording import trial_labels
+    from mhi_mujoco.tour_figure import tour_figure
+
+    tours = [t["tour"] for t in summary["trials"]]
+    labels = trial_labels(trace)
+    lines = ["estimator,distance_walked_m,estimate_error_mean_mm"]
+    for label, tour in zip(labels, tours, strict=True):
+        by = tour["estimate_error_by_distance"]
+        for start, mean in zip(by["start_m"], by["mean_m"], strict=True):
+            cell = "" if mean is None else f"{mean * 1e3:.4f}"
+            lines.append(f"{label},{start + by['bin_m'] / 2:.3f},{cell}")
+    text = "\n".join(lines) + "\n"
+    return {
+        out / "tour.png": lambda path: tour_figure(trace, tours, labels, path),
+        out / "tour.csv": lambda path: path.write_text(text, encoding="utf-8"),
+    }

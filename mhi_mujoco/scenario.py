@@ -19,6 +19,7 @@ import tomli_w
 
 from mhi_mujoco.config import build_config, unknown_key
 from mhi_mujoco.device import DeviceCfg
+from mhi_mujoco.environment import EnvironmentCfg
 from mhi_mujoco.errors import ScenarioError
 from mhi_mujoco.estimators import EstimatorCfg
 from mhi_mujoco.faults import FaultsCfg, SafetyCfg
@@ -27,6 +28,7 @@ from mhi_mujoco.operator import OperatorCfg
 from mhi_mujoco.platform import PlatformCfg
 from mhi_mujoco.sensors import SensingCfg
 from mhi_mujoco.timing import TimingCfg, integer_ratio
+from mhi_mujoco.tour import TourCfg
 from mhi_mujoco.validation import require_name, require_one_line, require_range
 from mhi_mujoco.wall import WallCfg
 
@@ -51,6 +53,9 @@ class Scenario:
       timing, sensing, estimator, platform, wall, operator: the sections.
       faults, safety: injected sensor faults and the controller's safety behaviour.
       device: the haptic device's imperfections (friction, damping, a compliant mount).
+      environment: the virtual environment (an MJCF room) and its renderer.
+      tour: a tour of the environment (``[[tour.leg]]``), replacing the operator's
+        ``phases`` script when it has legs.
       source_dir: folder of the scenario file (not a TOML key), for ``model``.
     """
 
@@ -68,6 +73,8 @@ class Scenario:
     faults: FaultsCfg = dataclasses.field(default_factory=FaultsCfg)
     safety: SafetyCfg = dataclasses.field(default_factory=SafetyCfg)
     device: DeviceCfg = dataclasses.field(default_factory=DeviceCfg)
+    environment: EnvironmentCfg = dataclasses.field(default_factory=EnvironmentCfg)
+    tour: TourCfg = dataclasses.field(default_factory=TourCfg)
     source_dir: Path | None = dataclasses.field(default=None, compare=False)
 
     def __post_init__(self) -> None:
@@ -79,6 +86,12 @@ class Scenario:
         if not 0 <= self.seed < 2**63:
             raise ScenarioError(f"seed = {self.seed!r}: must be an integer in [0, 2**63)")
         self.device.check_timestep(self.timing.physics_timestep_s)
+        self.sensing.tracker.check_timing(self.timing.haptic_period_s)
+        if self.tour.enabled and not self.environment.file:
+            raise ScenarioError(
+                "tour.leg: a tour needs an environment to touch; set environment.file "
+                "(a file, or room, corridor or table)"
+            )
         if self.sensing.wheel_velocity_period_s:
             integer_ratio(
                 "sensing.wheel_velocity_period_s",
@@ -110,8 +123,8 @@ class Scenario:
 
 
 def _plain(value: Any) -> Any:
-    if isinstance(value, dict):
-        return {k: _plain(v) for k, v in value.items()}
+    if isinstance(value, dict):  # an unset optional value (None) has no TOML spelling
+        return {k: _plain(v) for k, v in value.items() if v is not None}
     if isinstance(value, (list, tuple)):
         return [_plain(v) for v in value]
     return value

@@ -14,6 +14,7 @@ import numpy as np
 from mhi_mujoco.kernels import quantize as quantize_ufunc
 from mhi_mujoco.kernels import quantize_rows
 from mhi_mujoco.pose import wrap_angle
+from mhi_mujoco.tracker import TrackerCfg
 from mhi_mujoco.validation import require_positive, require_range
 
 
@@ -46,6 +47,15 @@ class SensingCfg:
         the travel quantum over a 0.33 m wheel lever.
       wheel_velocity_noise_m_per_s, wheel_yaw_rate_noise_rad_per_s: white noise on each
         sample [m/s], [rad/s] (0: none).
+      odometry_scale_error: relative error of the distance the odometry integrates
+        (a wheel radius off by this fraction; 0: none). With it, or with
+        ``odometry_yaw_drift_rad_per_m``, the odometry dead-reckons the platform's travel
+        between its samples, so that the errors grow with the distance walked
+        (Borenstein & Feng 1996's systematic odometry errors).
+      odometry_yaw_drift_rad_per_m: heading error the odometry gains per metre travelled
+        [rad/m]; the heading error turns every later step, so the position error grows
+        with the square of the distance.
+      tracker: the absolute localization sensor, ``[sensing.tracker]`` (off by default).
     """
 
     encoder_quantum_m: float = 1e-5
@@ -60,8 +70,15 @@ class SensingCfg:
     wheel_encoder_yaw_quantum_rad: float = 3e-5
     wheel_velocity_noise_m_per_s: float = 0.0
     wheel_yaw_rate_noise_rad_per_s: float = 0.0
+    odometry_scale_error: float = 0.0
+    odometry_yaw_drift_rad_per_m: float = 0.0
+    tracker: TrackerCfg = dataclasses.field(default_factory=TrackerCfg)
 
     def __post_init__(self) -> None:
+        require_range("sensing.odometry_scale_error", self.odometry_scale_error, -0.5, 0.5)
+        require_range(
+            "sensing.odometry_yaw_drift_rad_per_m", self.odometry_yaw_drift_rad_per_m, -0.5, 0.5
+        )
         require_positive("sensing.encoder_quantum_m", self.encoder_quantum_m)
         require_positive("sensing.odometry_quantum_m", self.odometry_quantum_m)
         require_positive("sensing.odometry_yaw_quantum_rad", self.odometry_yaw_quantum_rad)
@@ -172,6 +189,9 @@ class Odometry:
         self._drift = np.zeros((len(seeds), 3))
         self._drift[:, 0] = cfg.odometry_drift_m_per_s * np.cos(angle)
         self._drift[:, 1] = cfg.odometry_drift_m_per_s * np.sin(angle)
+        self._dead_reckoned = bool(cfg.odometry_scale_error or cfg.odometry_yaw_drift_rad_per_m)
+        self._integrated = np.array(pose, dtype=float)  # the odometry's own pose
+        self._last_true = np.array(pose, dtype=float)
         self._hold = SampleHold(self._report(pose))
         self.new = np.ones(len(seeds), dtype=bool)
         self.time_s = np.zeros(len(seeds))
@@ -185,6 +205,8 @@ class Odometry:
         """Start again from the true pose ``pose`` (nsim, 3), with the same noise draws;
         every array keeps its identity."""
         self._count = 0
+        self._integrated[:] = pose
+        self._last_true[:] = pose
         self._hold.reset(self._report(pose))
         self.new[:] = True
         self.time_s[:] = 0.0
@@ -205,6 +227,8 @@ class Odometry:
           time_s: when that pose was true [s] (per trial, (nsim,), for delayed samples).
           missed: trials whose sample is lost, (nsim,) bool; they keep the held one.
         """
+        if self._dead_reckoned:
+            pose = self._integrate(pose)
         measured = pose + self._drift * np.reshape(time_s, (-1, 1))
         if self._noise is not None:
             measured = measured + self._noise[:, self._count % self._noise.shape[1]]
@@ -218,6 +242,29 @@ class Odometry:
             np.logical_not(missed, out=self.new)
             self.time_s[:] = np.where(missed, self.time_s, time_s)
         return self._hold.sample(value)
+
+    def _integrate(self, pose: np.ndarray) -> np.ndarray:
+        """The odometry's dead-reckoned pose after the platform moved to ``pose``: each
+        step in the platform's frame, scaled by 1 + the scale error, turned by the heading
+        error gained so far (which grows by the yaw drift per metre of the step)."""
+        cfg = self.cfg
+        step = pose - self._last_true
+        step[:, 2] = wrap_angle(step[:, 2])
+        heading = self._last_true[:, 2]
+        c, s = np.cos(heading), np.sin(heading)
+        forward = c * step[:, 0] + s * step[:, 1]  # the step in the platform's frame
+        left = -s * step[:, 0] + c * step[:, 1]
+        distance = np.hypot(forward, left)
+        error = self._integrated[:, 2] - heading  # the heading error so far
+        error = error + cfg.odometry_yaw_drift_rad_per_m * distance
+        believed = heading + error
+        scale = 1.0 + cfg.odometry_scale_error
+        cb, sb = np.cos(believed), np.sin(believed)
+        self._integrated[:, 0] += scale * (cb * forward - sb * left)
+        self._integrated[:, 1] += scale * (sb * forward + cb * left)
+        self._integrated[:, 2] = pose[:, 2] + error
+        self._last_true[:] = pose
+        return self._integrated.copy()
 
 
 class WheelVelocity:

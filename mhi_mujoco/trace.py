@@ -23,6 +23,12 @@ TRACE_FIELDS: dict[str, tuple[int, ...]] = {
     "phase": (),
     "odometry_age": (),  # how old the pose the held odometry reports is [s]
     "safety_gain": (),  # the stale-odometry fade of the force, 1 when healthy
+    # The proxy renderer's (absent with the wall's law):
+    "proxy": (3,),  # the proxy on x̂E
+    "contacts": (),  # its active constraints
+    "proxy_true": (3,),  # the proxy on the true xE
+    "force_true": (3,),  # the force on the true xE: what perfect localization renders
+    "depth_true": (),  # the true penetration |proxy_true − xE| (outside: −distance)
 }
 
 
@@ -81,6 +87,12 @@ class Trace:
       phase: index into ``phase_names`` per tick, (n, T).
       odometry_age: how long ago the pose the held odometry reports was true, (n, T) [s].
       safety_gain: the stale-odometry fade applied to the force, 1 when healthy, (n, T).
+      proxy: the proxy renderer's proxy on x̂E, (n, T, 3) (None with the wall's law).
+      contacts: its active constraints (0–3), (n, T).
+      proxy_true: the proxy the true xE would have, (n, T, 3).
+      force_true: the force the true xE would be rendered (perfect localization), before
+        the safety, (n, T, 3) [N].
+      environment: the environment the trials touched (None: the flat wall).
       phase_names: the operator's phases, then ``done``.
       wall_point: a point of each trial's wall surface, (n, 3).
       wall_normal: each wall's inward normal, (n, 3).
@@ -118,6 +130,11 @@ class Trace:
     phase: np.ndarray | None = None
     odometry_age: np.ndarray | None = None
     safety_gain: np.ndarray | None = None
+    proxy: np.ndarray | None = None
+    contacts: np.ndarray | None = None
+    proxy_true: np.ndarray | None = None
+    force_true: np.ndarray | None = None
+    environment: object = None  # environment.Environment, or None for the flat wall
     frames: Frames | None = None
     metrics: list[dict[str, float | None]] | None = None  # reduced while running
     failures: tuple = ()  # failures.Failure of the trials that diverged

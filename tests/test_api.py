@@ -46,3 +46,14 @@ def test_the_readme_python_api_example_runs_as_written():
     # ... and prints what the README says it prints (deterministic, to its digits).
     printed = re.search(r"It prints, for the 2 s run:\n\n```\n(.*?)```", section, re.S).group(1)
     assert lines == printed.rstrip("\n").splitlines()
+
+
+def test_the_readme_proxy_example_prints_what_its_comment_says():
+    section = README.read_text().split("## Python API", 1)[1]
+    code = re.findall(r"```python\n(.*?)```", section, re.S)[1]
+    assert "ProxyRenderer" in code
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    said = re.search(r"print\(proxy.*# (.*)$", code, re.M).group(1)
+    assert done.stdout.strip() == said.strip()
+    assert {"load_environment", "ProxyRenderer", "tour_metrics"} <= set(mhi_mujoco.__all__)

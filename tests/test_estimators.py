@@ -260,6 +260,7 @@ def test_the_builtins_are_registered_in_their_documented_order():
         "smoother_predict",
         "alpha_beta",
         "kalman",
+        "fusion",
         "oracle",
     )
 

@@ -14,6 +14,8 @@ Built-ins, in the order ``--estimator all`` runs them:
 - ``smoother_predict``: the paper's smoother on the dead-reckoned estimate's innovation.
 - ``alpha_beta``: an α–β tracker per axis (Kalata 1984).
 - ``kalman``: a constant-velocity Kalman filter per axis.
+- ``fusion``: odometry corrected by the delayed absolute tracker (``[sensing.tracker]``),
+  the delay compensated, then the paper's smoother.
 - ``oracle``: the true pose, an unreachable bound.
 """
 
@@ -26,6 +28,7 @@ from mhi_mujoco.estimators.base import (
     parse_params,
 )
 from mhi_mujoco.estimators.config import EstimatorCfg
+from mhi_mujoco.estimators.fusion import TrackerFusion
 from mhi_mujoco.estimators.interpolate import LinearInterpolation
 from mhi_mujoco.estimators.kalman import ConstantVelocityKalman
 from mhi_mujoco.estimators.oracle import Oracle
@@ -51,6 +54,7 @@ _register_builtin("predict", DeadReckoningPredictor)
 _register_builtin("smoother_predict", PredictiveSmoother)
 _register_builtin("alpha_beta", AlphaBetaTracker)
 _register_builtin("kalman", ConstantVelocityKalman)
+_register_builtin("fusion", TrackerFusion)
 _register_builtin("oracle", Oracle)
 # --- end of built-ins ---
 

@@ -34,6 +34,9 @@ _FIELDS = (
     "wheel_velocity",
     "wheel_velocity_new",
     "arm",
+    "tracker",
+    "tracker_new",
+    "tracker_time_s",
 )
 
 
@@ -49,6 +52,21 @@ class EstimatorSources:
     wheel_velocity_new: np.ndarray  # (nsim,) bool
     arm: np.ndarray  # (nsim, 3)
     true_pose: np.ndarray  # (nsim, 3)
+    # The tracker's arrays; None (no tracker): the start pose, never new.
+    tracker: np.ndarray | None = None  # (nsim, 3)
+    tracker_new: np.ndarray | None = None  # (nsim,) bool
+    tracker_time_s: np.ndarray | None = None  # (nsim,)
+
+    def __post_init__(self) -> None:
+        n = len(self.odometry)
+        defaults = {
+            "tracker": np.array(self.odometry, dtype=float),
+            "tracker_new": np.zeros(n, dtype=bool),
+            "tracker_time_s": np.zeros(n),
+        }
+        for name, value in defaults.items():
+            if getattr(self, name) is None:
+                object.__setattr__(self, name, value)
 
 
 @dataclasses.dataclass
@@ -217,5 +235,7 @@ def check_estimators(scenarios: Sequence) -> np.ndarray:
     """
     n = len(scenarios)
     zeros3, flags, zeros = np.zeros((n, 3)), np.zeros(n, dtype=bool), np.zeros(n)
-    sources = EstimatorSources(zeros3, flags, zeros, zeros3, zeros3, flags, zeros3, zeros3)
+    sources = EstimatorSources(
+        zeros3, flags, zeros, zeros3, zeros3, flags, zeros3, zeros3, zeros3, flags, zeros
+    )
     return EstimatorBank(scenarios, sources).collect_gains()

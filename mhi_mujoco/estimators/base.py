@@ -81,6 +81,12 @@ class EstimatorInput:
         samples, world frame, (n, 3) [m/s, m/s, rad/s].
       wheel_velocity_new: a new wheel-velocity sample arrived at this tick, (n,) bool.
       arm: the quantized end-effector position in the device frame x̂H, (n, 3) [m].
+      tracker: the absolute localization sensor's last pose (``[sensing.tracker]``),
+        held, (n, 3) [m, m, rad]; the start pose until the first one arrives.
+      tracker_new: a tracker measurement arrived at this tick, (n,) bool (never without
+        a tracker).
+      tracker_time_s: when the held tracker pose was true (its time stamp: it arrives
+        a latency later), (n,) [s].
       time_s: the tick's instant [s].
       dt: the haptic period TH [s].
       true_pose: the simulator's true platform pose, (n, 3), only for an estimator
@@ -95,6 +101,9 @@ class EstimatorInput:
         "odometry_new",
         "odometry_time_s",
         "time_s",
+        "tracker",
+        "tracker_new",
+        "tracker_time_s",
         "true_pose",
         "wheel_velocity",
         "wheel_velocity_new",
@@ -113,7 +122,11 @@ class EstimatorInput:
         time_s: float,
         dt: float,
         true_pose: np.ndarray | None = None,
+        tracker: np.ndarray | None = None,
+        tracker_new: np.ndarray | None = None,
+        tracker_time_s: np.ndarray | None = None,
     ):
+        n = len(odometry)
         self.odometry = read_only(odometry)
         self.odometry_new = read_only(odometry_new)
         self.odometry_time_s = read_only(odometry_time_s)
@@ -124,6 +137,12 @@ class EstimatorInput:
         self.time_s = float(time_s)
         self.dt = float(dt)
         self.true_pose = None if true_pose is None else read_only(true_pose)
+        # Without a tracker: the start pose (the odometry's first sample), never new.
+        self.tracker = read_only(np.array(odometry, dtype=float) if tracker is None else tracker)
+        self.tracker_new = read_only(
+            np.zeros(n, dtype=bool) if tracker_new is None else tracker_new
+        )
+        self.tracker_time_s = read_only(np.zeros(n) if tracker_time_s is None else tracker_time_s)
 
     def __repr__(self) -> str:
         return f"EstimatorInput(n={len(self.odometry)}, time_s={self.time_s:.4f})"

@@ -17,10 +17,11 @@ import rerun as rr
 
 from mhi_mujoco.events import trial_events
 from mhi_mujoco.model import scenario_model
-from mhi_mujoco.recording.blueprint import default_blueprint
+from mhi_mujoco.recording.blueprint import default_blueprint, tour_blueprint
 from mhi_mujoco.recording.scene import SceneCfg, log_body_poses, log_geometry, log_markers
 from mhi_mujoco.recording.series import log_series
 from mhi_mujoco.recording.style import APPLICATION_ID, time_column
+from mhi_mujoco.recording.tour import log_environment, log_tour
 from mhi_mujoco.trace import Trace
 
 __all__ = ["APPLICATION_ID", "SceneCfg", "trial_labels", "write_recording"]
@@ -83,7 +84,8 @@ def write_recording(
     chosen = [labels[k] for k in trials]
     first = trace.scenarios[trials[0]]
     rec = rr.RecordingStream(APPLICATION_ID)
-    rec.save(str(path), default_blueprint=default_blueprint(chosen))
+    blueprint = tour_blueprint if trace.environment is not None else default_blueprint
+    rec.save(str(path), default_blueprint=blueprint(chosen))
     rec.send_recording_name(f"{first.name}: {', '.join(chosen)}")
     rec.send_property(
         "mhi",
@@ -109,6 +111,12 @@ def write_recording(
             log_geometry(rec, model, root)
             log_body_poses(rec, model, trace, k, root)
             log_markers(rec, trace, k, labels[k], root, scene)
+    if trace.environment is not None:
+        for k in trials:
+            root = f"{labels[k]}/scene"
+            if k == trials[0]:
+                log_environment(rec, trace.environment, root)
+            log_tour(rec, trace, k, labels[k], root, first=k == trials[0])
     for k in trials:
         _log_events(rec, trace, k, labels[k])
     rec.flush()

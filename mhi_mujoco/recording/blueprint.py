@@ -88,3 +88,48 @@ def default_blueprint(labels: Sequence[str]) -> rrb.Blueprint:
         rrb.TimePanel(timeline=TIMELINE, state="collapsed"),
         collapse_panels=True,
     )
+
+
+def tour_blueprint(labels: Sequence[str]) -> rrb.Blueprint:
+    """Layout for a tour of an environment: the events and (c) the distance walked, the
+    room from above with the paths and where the proxy touched, and (a) the estimation
+    error and (b) the force against the force perfect localization would render."""
+    first = labels[0]
+    scene = [f"+ /{first}/scene/**"] + [f"+ /{label}/scene/markers/**" for label in labels[1:]]
+    view_3d = rrb.Spatial3DView(
+        name="the tour (the proxy: the large dot on the surfaces)",
+        origin="/",
+        contents=scene,
+        eye_controls=rrb.EyeControls3D(
+            kind=rrbc.Eye3DKind.Orbital,
+            position=[2.0, -0.4, 6.4],
+            look_target=[2.0, 1.5, 0.4],
+            eye_up=[0, 0, 1],
+        ),
+    )
+    plot_a = rrb.TimeSeriesView(
+        name="(a) estimation error |x̂E − xE| [m]",
+        contents=[f"+ /{label}/tour/estimate_error" for label in labels],
+        plot_legend=rrbc.Corner2D.LeftTop,
+    )
+    plot_b = rrb.TimeSeriesView(
+        name="(b) rendered force |F| and the force on the true xE [N]",
+        contents=[f"+ /{label}/tour/force" for label in labels] + [f"+ /{first}/tour/force_true"],
+        plot_legend=rrbc.Corner2D.LeftTop,
+    )
+    plot_c = rrb.TimeSeriesView(
+        name="(c) distance walked [m]",
+        contents=[f"+ /{first}/tour/distance_walked"],
+        plot_legend=rrbc.Corner2D.LeftTop,
+    )
+    events = rrb.TextLogView(name="events", contents=[f"+ /{label}/events" for label in labels])
+    return rrb.Blueprint(
+        rrb.Horizontal(
+            rrb.Vertical(events, plot_c),
+            view_3d,
+            rrb.Vertical(plot_a, plot_b),
+            column_shares=[1.2, 1.6, 1.2],
+        ),
+        rrb.TimePanel(timeline=TIMELINE, state="collapsed"),
+        collapse_panels=True,
+    )

@@ -22,6 +22,7 @@ ESTIMATOR_COLORS = {
     "alpha_beta": (200, 160, 40),  # ochre
     "kalman": (215, 60, 150),  # magenta
     "oracle": (150, 95, 40),  # brown
+    "fusion": (25, 25, 25),  # near black
 }
 # Colours for estimators without one of their own, picked by a checksum of the name;
 # apart from each other and from the colours above.
