@@ -226,7 +226,13 @@ class ClosedLoop:
             self.sensordata[:, layout.ee_in_arm_base], sensing.encoder_quantum_m
         )
         m = timing.ticks_per_platform_tick
-        self.odometry = Odometry(sensing, self.seeds, self.start_pose, -(-self.nticks // m))
+        faults = first.faults
+        delayed = -(
+            -(faults.odometry_delay_s + faults.odometry_jitter_s) // timing.platform_period_s
+        )
+        self.odometry = Odometry(
+            sensing, self.seeds, self.start_pose, -(-self.nticks // m), int(delayed) + 2
+        )
         self.wheel = WheelVelocity(
             sensing,
             sensing.wheel_period_s(timing),
@@ -394,6 +400,7 @@ class ClosedLoop:
     def _sense_platform(self, tick: int, t: float, injector: FaultInjector | None) -> None:
         """Every TM: an odometry sample (through the faults, if any) and the platform
         command from it (the controller's loop closes on the arm and the odometry)."""
+        self.odometry.advance(self.pose_true, t)  # the dead reckoning's errors, if any
         if injector is None:
             held = self.odometry.sample(self.pose_true, t)
         else:

@@ -627,6 +627,8 @@ def _refresh(kinds, pos, rot, size, m, cprim, cface, cn, cq, p):
             d = signed_distance_local(kinds[j], size[j], l0, l1, l2)
             if d > _CURVED_KEEP_M:
                 continue
+            if kinds[j] == CYLINDER and abs(l2) > size[j, 1] + _FACE_MARGIN_M:
+                continue  # past the rim: the side no longer holds it (a cap may)
             n0, n1, n2 = face_normal_local(kinds[j], size[j], face, l0, l1, l2)
             w0, w1, w2 = to_world_vector(rot[j], n0, n1, n2)
             cn[c, 0], cn[c, 1], cn[c, 2] = w0, w1, w2
@@ -659,6 +661,8 @@ def _friction(cn, cq, p, goal, x, mu_static, mu_kinetic):
             goal[j] += r[j] * scale
 
 
+# A pass on a curved surface that moves the proxy less than this has settled [m²].
+_SETTLED_M2 = 1e-24
 # Passes of one tick's proxy update: each either meets a surface or reaches the goal.
 _PASSES = 12
 
@@ -682,15 +686,16 @@ def proxy_one(kinds, pos, rot, size, count, x, p, m, cprim, cface, cn, cq, mu_s,
         held = False
         s, j, face = _first_entry(kinds, pos, rot, size, count, cprim, m, p, goal)
         if j < 0:
+            moved = (p[0] - goal[0]) ** 2 + (p[1] - goal[1]) ** 2 + (p[2] - goal[2]) ** 2
             p[:] = goal
             before = m
             m = _refresh(kinds, pos, rot, size, m, cprim, cface, cn, cq, p)
             curved = False
             for c in range(m):
                 curved = curved or cface[c] == SIDE
-            if m == before and (not curved or rubbed):
+            if m == before and (not curved or rubbed or moved < _SETTLED_M2):
                 break  # every constraint still holds where the proxy is (a curved
-                # one held by friction stays on its tangent plane this tick)
+                # one once its tangent plane has settled, or when friction holds it)
             continue
         for k in range(3):
             p[k] += s * (goal[k] - p[k])

@@ -139,7 +139,9 @@ def format_tour(summary: dict[str, Any]) -> str:
     trials = summary["trials"]
     names = [t["estimator"] for t in trials]
     width = max(12, *(len(n) for n in names))
-    first = trials[0]["tour"]
+    first = next((t["tour"] for t in trials if t["tour"] is not None), None)
+    if first is None:
+        return "  tour: every trial failed"
     rows = (  # title, key, scale, digits
         ("estimate error mean [mm]", "estimate_error_mean_m", 1e3, 2),
         ("estimate error max [mm]", "estimate_error_max_m", 1e3, 2),
@@ -160,7 +162,10 @@ def format_tour(summary: dict[str, Any]) -> str:
         f"  {'':<34}" + "".join(f"{n:>{width + 2}}" for n in names),
     ]
     for title, key, scale, digits in rows:
-        cells = "".join(f"{_fmt(t['tour'][key], scale, digits):>{width + 2}}" for t in trials)
+        cells = "".join(
+            f"{_fmt(t['tour'][key] if t['tour'] else None, scale, digits):>{width + 2}}"
+            for t in trials
+        )
         lines.append(f"  {title:<34}{cells}")
     return "\n".join(lines)
 
@@ -298,6 +303,8 @@ def _tour_writers(trace: Trace, summary: dict[str, Any], out: Path) -> dict:
     labels = trial_labels(trace)
     lines = ["estimator,distance_walked_m,estimate_error_mean_mm"]
     for label, tour in zip(labels, tours, strict=True):
+        if tour is None:  # a failed trial
+            continue
         by = tour["estimate_error_by_distance"]
         for start, mean in zip(by["start_m"], by["mean_m"], strict=True):
             cell = "" if mean is None else f"{mean * 1e3:.4f}"

@@ -48,7 +48,8 @@ class SensingCfg:
       wheel_velocity_noise_m_per_s, wheel_yaw_rate_noise_rad_per_s: white noise on each
         sample [m/s], [rad/s] (0: none).
       odometry_scale_error: relative error of the distance the odometry integrates
-        (a wheel radius off by this fraction; 0: none). With it, or with
+        (its translation, not its rotation, integrated this fraction too long; 0: none;
+        the wheel-velocity sensor counts the true travel). With it, or with
         ``odometry_yaw_drift_rad_per_m``, the odometry dead-reckons the platform's travel
         between its samples, so that the errors grow with the distance walked
         (Borenstein & Feng 1996's systematic odometry errors).
@@ -170,7 +171,14 @@ class Odometry:
       time_s: when the pose the held sample reports was true, (nsim,) [s].
     """
 
-    def __init__(self, cfg: SensingCfg, seeds: np.ndarray, pose: np.ndarray, nsamples: int):
+    def __init__(
+        self,
+        cfg: SensingCfg,
+        seeds: np.ndarray,
+        pose: np.ndarray,
+        nsamples: int,
+        history_samples: int = 2,
+    ):
         self.cfg = cfg
         self.quantum = np.array(
             [cfg.odometry_quantum_m, cfg.odometry_quantum_m, cfg.odometry_yaw_quantum_rad]
@@ -192,6 +200,11 @@ class Odometry:
         self._dead_reckoned = bool(cfg.odometry_scale_error or cfg.odometry_yaw_drift_rad_per_m)
         self._integrated = np.array(pose, dtype=float)  # the odometry's own pose
         self._last_true = np.array(pose, dtype=float)
+        # The dead-reckoning error (odometry − truth) at the last ``history_samples``
+        # advances, for samples that report an older pose (delayed odometry).
+        self._error_time = np.full(max(history_samples, 2), -np.inf)
+        self._error = np.zeros((len(self._error_time), len(seeds), 3))
+        self._advances = 0
         self._hold = SampleHold(self._report(pose))
         self.new = np.ones(len(seeds), dtype=bool)
         self.time_s = np.zeros(len(seeds))
@@ -207,6 +220,10 @@ class Odometry:
         self._count = 0
         self._integrated[:] = pose
         self._last_true[:] = pose
+        self._error_time[:] = -np.inf
+        self._error_time[0] = 0.0
+        self._error[:] = 0.0
+        self._advances = 1
         self._hold.reset(self._report(pose))
         self.new[:] = True
         self.time_s[:] = 0.0
@@ -227,8 +244,8 @@ class Odometry:
           time_s: when that pose was true [s] (per trial, (nsim,), for delayed samples).
           missed: trials whose sample is lost, (nsim,) bool; they keep the held one.
         """
-        if self._dead_reckoned:
-            pose = self._integrate(pose)
+        if self._dead_reckoned:  # the error the odometry had when the pose was true
+            pose = pose + self._error_at(np.broadcast_to(time_s, (len(pose),)))
         measured = pose + self._drift * np.reshape(time_s, (-1, 1))
         if self._noise is not None:
             measured = measured + self._noise[:, self._count % self._noise.shape[1]]
@@ -242,6 +259,29 @@ class Odometry:
             np.logical_not(missed, out=self.new)
             self.time_s[:] = np.where(missed, self.time_s, time_s)
         return self._hold.sample(value)
+
+    def advance(self, true_pose: np.ndarray, time_s: float) -> None:
+        """Dead-reckon the platform's travel up to now (call every TM, before ``sample``,
+        with the true pose now): the errors grow with the distance walked, whatever
+        delay the samples report with (faults apply to the reported pose after it)."""
+        if not self._dead_reckoned:
+            return
+        self._integrate(true_pose)
+        slot = self._advances % len(self._error_time)
+        self._error_time[slot] = time_s
+        np.subtract(self._integrated, true_pose, out=self._error[slot])
+        self._error[slot, :, 2] = wrap_angle(self._error[slot, :, 2])
+        self._advances += 1
+
+    def _error_at(self, time_s: np.ndarray) -> np.ndarray:
+        """The dead-reckoning error at the latest advance no later than ``time_s``, per
+        trial, (nsim, 3) (the oldest kept one for older times)."""
+        known = self._error_time[None, :] <= time_s[:, None] + 1e-12
+        times = np.where(known, self._error_time[None, :], -np.inf)
+        latest = np.argmax(times, axis=1)
+        oldest = int(np.argmin(np.where(np.isfinite(self._error_time), self._error_time, np.inf)))
+        latest = np.where(known.any(axis=1), latest, oldest)
+        return self._error[latest, np.arange(len(time_s))]
 
     def _integrate(self, pose: np.ndarray) -> np.ndarray:
         """The odometry's dead-reckoned pose after the platform moved to ``pose``: each

@@ -16,7 +16,9 @@ controller, under VM) and turns to the leg's ``heading_deg`` under its yaw-rate 
   of a corner, the edge of a table);
 - ``turn``: the hand stays while the platform turns to ``heading_deg``.
 
-The surfaces a pressed leg pushes into are found in the environment at ``to``. Speeds,
+The surfaces a pressed leg (``touch``, ``slide``, ``corner``) pushes into are those
+within 1 cm of its ``to`` in the environment: one for a point in the middle of a face,
+two at a corner (``corner`` names the intent; a ``touch`` there presses both too). Speeds,
 the force and the holds are scaled per trial by a seeded factor in [1 − v, 1 + v]
 (``operator.variability``). The script is open loop, like the operator's, so that trials
 with different estimators follow the same path.
@@ -33,6 +35,7 @@ from mhi_mujoco.environment import Primitives
 from mhi_mujoco.errors import ScenarioError
 from mhi_mujoco.kernels import face_normal_local, signed_distance_local, to_local
 from mhi_mujoco.operator import DONE, OperatorCfg
+from mhi_mujoco.pose import wrap_angle
 from mhi_mujoco.validation import require_range
 
 Action = Literal["walk", "approach", "touch", "slide", "corner", "leave", "turn"]
@@ -209,7 +212,9 @@ class TourOperator:
                     heading = np.deg2rad(leg.heading_deg)
                 if leg.action == "turn":
                     target = here
-                    duration = abs(heading - before) / max_yaw_rate[i] + TURN_MARGIN_S
+                    # The platform turns the short way (its heading error is wrapped).
+                    turn = abs(float(wrap_angle(heading - before)))
+                    duration = turn / max_yaw_rate[i] + TURN_MARGIN_S
                     velocity = np.zeros(3)
                 else:
                     travel = target - here

@@ -45,7 +45,10 @@ def draw_plan(ax, primitives: Primitives, height_m: float) -> None:
 
 def tour_figure(trace: Trace, tours: list[dict[str, Any]], labels: list[str], path: Path) -> None:
     """Three panels: the plan with the true and estimated hand paths, the estimation
-    error against the distance walked, and the force error of each touch."""
+    error against the distance walked, and the force error of each touch (a failed
+    trial, whose tour is None, is left out)."""
+    kept = [k for k, tour in enumerate(tours) if tour is not None]
+    labels, tours = [labels[k] for k in kept], [tours[k] for k in kept]
     import matplotlib
 
     matplotlib.use("Agg")
@@ -57,7 +60,7 @@ def tour_figure(trace: Trace, tours: list[dict[str, Any]], labels: list[str], pa
     draw_plan(plan, trace.environment.primitives, float(trace.ee_true[0, 0, 2]))
     plan.plot(*trace.ee_true[0, :, :2].T, color="0.35", lw=2.5, label="hand (true)")
     plan.plot(*trace.platform_true[0, :, :2].T, color="0.6", lw=1, ls="--", label="platform (true)")
-    for k, label in enumerate(labels):
+    for k, label in zip(kept, labels, strict=True):
         plan.plot(*trace.ee_estimate[k, :, :2].T, color=_rgb(label), lw=1, label=f"x̂E {label}")
     plan.set_aspect("equal")
     plan.set_xlabel("x [m]")

@@ -60,7 +60,9 @@ def half_thickness(primitives: Primitives, index: int) -> float:
     kind, size = int(primitives.kinds[index]), primitives.size[index]
     if kind == BOX:
         return float(size.min())
-    if kind in (CYLINDER, CAPSULE):
+    if kind == CYLINDER:
+        return float(min(size[0], size[1]))
+    if kind == CAPSULE:
         return float(size[0])
     return float("inf")
 
@@ -88,8 +90,9 @@ def surfaces_at(primitives: Primitives, point: np.ndarray, within_m: float) -> l
     return out
 
 
-def tour_metrics(trace: Trace, bin_m: float = BIN_M) -> list[dict[str, Any]]:
-    """The tour's metrics per trial, JSON-ready (see the module docstring)."""
+def tour_metrics(trace: Trace, bin_m: float = BIN_M) -> list[dict[str, Any] | None]:
+    """The tour's metrics per trial, JSON-ready (see the module docstring); None for a
+    trial that failed (its data is not used)."""
     if trace.environment is None or trace.proxy is None:
         raise ValueError("tour metrics need a trace of an environment, rendered by the proxy")
     primitives = trace.environment.primitives
@@ -104,7 +107,11 @@ def tour_metrics(trace: Trace, bin_m: float = BIN_M) -> list[dict[str, Any]]:
     force_true = np.linalg.norm(trace.force_true, axis=-1)
     rendered_contact = trace.contacts > 0
     out = []
+    failed = {f.trial for f in trace.failures}  # their data from the failure on is NaN
     for k in range(trace.nsim):
+        if k in failed:
+            out.append(None)
+            continue
         starts, means = error_by_distance(walked[k], error[k], bin_m)
         odometry = trace.odometry[k, -1] - trace.platform_true[k, -1]
         total = float(walked[k, -1])

@@ -90,8 +90,8 @@ class Trace:
       proxy: the proxy renderer's proxy on x̂E, (n, T, 3) (None with the wall's law).
       contacts: its active constraints (0–3), (n, T).
       proxy_true: the proxy the true xE would have, (n, T, 3).
-      force_true: the force the true xE would be rendered (perfect localization), before
-        the safety, (n, T, 3) [N].
+      force_true: the force the true xE would be rendered (perfect localization), after
+        the same slew limit as ``force``, (n, T, 3) [N].
       environment: the environment the trials touched (None: the flat wall).
       phase_names: the operator's phases, then ``done``.
       wall_point: a point of each trial's wall surface, (n, 3).

@@ -103,9 +103,12 @@ class Tracker:
         std = np.array([cfg.noise_m, cfg.noise_m, cfg.yaw_noise_rad])
         self._noise = np.stack([rng.standard_normal((len(taken), 3)) for rng in rngs]) * std
         delay_ticks = np.ceil((cfg.latency_s + jitter) / haptic_period_s - 1e-9).astype(np.int64)
-        # In the order taken: a measurement waits for the one before it.
-        arrive = np.maximum.accumulate(taken[None, :] + delay_ticks, axis=1)
-        arrive[lost] = -1
+        # In the order taken: a measurement waits for the one before it (a lost one
+        # holds nothing back).
+        arrive = np.full(delay_ticks.shape, -1, dtype=np.int64)
+        for i in range(nsim):
+            kept = ~lost[i]
+            arrive[i, kept] = np.maximum.accumulate(taken[kept] + delay_ticks[i, kept])
         self._taken, self._arrive = taken, arrive
         # The true pose of the last ticks, as far back as the longest delay reaches.
         self._ring = int(delay_ticks.max(initial=0)) + 2

@@ -182,3 +182,33 @@ def test_streamed_metrics_of_a_tour_are_those_of_its_trace():
                 assert streamed[key] == pytest.approx(value, rel=1e-9, abs=1e-12), key
             else:
                 assert streamed[key] == value, key
+
+
+def test_a_failed_trial_has_no_tour_and_the_others_keep_theirs():
+    import dataclasses
+
+    from mhi_mujoco.failures import Failure
+    from mhi_mujoco.runs import format_summary, run_summary
+    from mhi_mujoco.tour_metrics import tour_metrics
+
+    scenario = load_scenario("room_tour", ["duration_s=3.0"])
+    trace = simulate([scenario.with_estimator("raw"), scenario])
+    tick = 1500
+    blanked = {}
+    for name in ("platform_true", "odometry", "estimate", "ee_estimate", "ee_true", "force",
+                 "proxy", "proxy_true", "force_true", "depth_true", "depth_estimate",
+                 "contacts"):  # fmt: skip
+        array = getattr(trace, name).copy()
+        array[1, tick:] = np.nan  # what the engine does to a trial that diverged
+        blanked[name] = array
+    phase = trace.phase.copy()
+    phase[1, tick:] = -1
+    failed = dataclasses.replace(
+        trace, failures=(Failure(1, tick, 1.5, "a test"),), phase=phase, **blanked
+    )
+    tours = tour_metrics(failed)
+    assert tours[1] is None
+    assert tours[0] == tour_metrics(trace)[0]
+    summary = run_summary(failed)
+    assert summary["trials"][1]["tour"] is None
+    assert "n/a" in format_summary(summary)

@@ -227,3 +227,21 @@ def test_the_proxy_slides_across_the_seam_of_two_panels():
         renderer.render(np.array([[x, -0.0105, 0.0]]))
         assert renderer.proxy[0, 1] == pytest.approx(0.0, abs=1e-12)
         assert renderer.proxy[0, 0] == pytest.approx(x, abs=1e-12)
+
+
+def test_past_a_cylinders_rim_its_side_lets_go_and_its_top_holds():
+    # A wide, low cylinder (a round table top: radius 0.4 m, 4 cm thick): pressed on its
+    # side, then the hand rises above the rim and presses down on the top.
+    top = _primitives((CYLINDER, [0, 0, 0], [0.4, 0.02, 0]))
+    renderer = _renderer(top)
+    _walk(renderer, [0.45, 0.0, 0.01], [0.398, 0.0, 0.01], 30)
+    np.testing.assert_allclose(renderer.proxy[0], [0.4, 0.0, 0.01], atol=1e-9)
+    # Above the rim (free space, 0.5 mm over the top): no force.
+    force = _walk(renderer, [0.398, 0.0, 0.01], [0.398, 0.0, 0.0205], 30)
+    np.testing.assert_allclose(force, 0.0, atol=1e-12)
+    assert renderer.contacts[0] == 0
+    # Down onto the top, 3 mm deep: the top pushes up.
+    for z in np.linspace(0.0205, 0.017, 30):
+        force = renderer.render(np.array([[0.398, 0.0, z]])).copy()[0]
+    np.testing.assert_allclose(renderer.proxy[0], [0.398, 0.0, 0.02], atol=1e-12)
+    np.testing.assert_allclose(force, [0.0, 0.0, K * 0.003], atol=1e-9)

@@ -134,3 +134,28 @@ def test_the_encoders_read_what_quantize_gives_from_a_strided_view():
     reading = Encoders(source, 1e-5).read()
     np.testing.assert_array_equal(reading, quantize(source, 1e-5))
     assert np.abs(reading - source).max() <= 0.5e-5 + 1e-15
+
+
+def test_dead_reckoned_odometry_errors_grow_with_distance_whatever_the_delay():
+    # Straight along x at 1 m/s for 10 m, 0.01 rad of heading error per metre: the heading
+    # is 0.1 rad off at the end and the position κL²/2 = 0.5 m to the side, whether the
+    # samples report the pose now or a jittered 0–30 ms earlier.
+    from mhi_mujoco.sensors import Odometry, SensingCfg
+
+    cfg = SensingCfg(odometry_yaw_drift_rad_per_m=0.01, odometry_quantum_m=1e-6)
+    rng = np.random.default_rng(1)
+    ends = []
+    for jitter in (0.0, 0.03):
+        odometry = Odometry(cfg, np.array([0]), np.zeros((1, 3)), 1001, history_samples=6)
+        odometry.reset(np.zeros((1, 3)))
+        for i in range(1, 1001):
+            t = i * 0.01
+            odometry.advance(np.array([[t, 0.0, 0.0]]), t)
+            age = rng.uniform(0, jitter)
+            source = max(round((t - age) / 0.01), 0) * 0.01
+            held = odometry.sample(np.array([[source, 0.0, 0.0]]), np.array([source]))
+        ends.append(held[0].copy())
+    for end in ends:
+        assert end[2] == pytest.approx(0.1, abs=2e-3)
+        assert end[1] == pytest.approx(0.5, rel=0.02)
+        assert end[0] == pytest.approx(10.0 * np.sinc(0.1 / np.pi), abs=0.05)

@@ -147,3 +147,40 @@ def test_the_tracker_reaches_the_estimators_in_a_run():
     assert error[0].mean() > 0.03
     assert error[1].mean() < 0.005
     assert dataclasses.replace(scenario.sensing.tracker, rate_hz=0.0).enabled is False
+
+
+def test_a_lost_measurement_holds_no_later_one_back():
+    def mean_latency(dropouts: float) -> float:
+        cfg = TrackerCfg(
+            rate_hz=100.0, latency_s=0.02, latency_jitter_s=0.2, dropout_probability=dropouts
+        )
+        tracker = Tracker(cfg, TH, 20_000, np.array([4]), np.zeros((1, 3)))
+        tracker.reset()
+        late = []
+        for tick in range(20_000):
+            tracker.update(tick, np.zeros((1, 3)))
+            if tracker.new[0]:
+                late.append(tick * TH - tracker.time_s[0])
+        return float(np.mean(late))
+
+    # Kept in order, a measurement waits for every one taken before it and kept; with
+    # nine in ten lost it waits for far fewer (were the lost ones still waited for, the
+    # latency would not change: 0.175 s).
+    assert mean_latency(0.0) == pytest.approx(0.175, abs=0.01)
+    assert mean_latency(0.9) < mean_latency(0.0) - 0.03
+
+
+def test_a_tracker_faster_than_the_odometry_is_not_compared_with_stale_odometry():
+    # No latency: each measurement is newer than the newest odometry sample (up to TM).
+    lag = _drive(OdometrySmoother(_context()), latency_s=10.0, offset=(0.0, 0.0))
+    fused = _drive(TrackerFusion(_context()), latency_s=0.0)
+    np.testing.assert_allclose(fused[:2], lag[:2], atol=3e-4)
+
+
+def test_the_fusion_buffer_must_reach_back_past_the_tracker_delay():
+    context = dataclasses.replace(
+        _context({"history_s": 0.05}),
+        sensing=SensingCfg(tracker=TrackerCfg(rate_hz=60.0, latency_s=0.05)),
+    )
+    with pytest.raises(ScenarioError, match=r"estimator\.fusion\.history_s = 0\.05"):
+        TrackerFusion(context)

@@ -28,6 +28,7 @@ from typing import Literal
 
 import numpy as np
 
+from mhi_mujoco.errors import ScenarioError
 from mhi_mujoco.estimators.base import (
     EstimatorBase,
     EstimatorContext,
@@ -93,6 +94,13 @@ class TrackerFusion(EstimatorBase):
 
     def __init__(self, context: EstimatorContext):
         params = parse_params(FusionParams, context)
+        tracker = context.sensing.tracker
+        oldest = tracker.latency_s + tracker.latency_jitter_s
+        if tracker.enabled and params.history_s < oldest + context.timing.platform_period_s:
+            raise ScenarioError(
+                f"estimator.fusion.history_s = {params.history_s!r}: must reach back past "
+                f"the tracker's latency and jitter ({oldest:g} s) and one TM"
+            )
         self.params = params
         self.gain_K = resolve_gain(params.gain, context)
         self._smoother = Smoother(self.gain_K)
@@ -120,7 +128,8 @@ class TrackerFusion(EstimatorBase):
 
     def odometry_at(self, trial: int, time_s: float) -> np.ndarray:
         """The odometry of ``trial`` at ``time_s``, interpolated between the buffered
-        samples (the oldest or the newest beyond them), (3,)."""
+        samples (the oldest before them; after the newest, its last step extrapolated:
+        a tracker faster than the odometry's period), (3,)."""
         times, poses = self._times[trial], self._poses[trial]
         order = np.argsort(times)
         times, poses = times[order], poses[order]
@@ -130,7 +139,9 @@ class TrackerFusion(EstimatorBase):
         if k <= 0:
             return poses[0].copy()
         if k >= len(times):
-            return poses[-1].copy()
+            if len(times) < 2:
+                return poses[-1].copy()
+            k = len(times) - 1  # newer than the newest sample: extrapolate its last step
         t0, t1 = times[k - 1], times[k]
         w = 0.0 if t1 <= t0 else (time_s - t0) / (t1 - t0)
         pose = poses[k - 1] + w * (poses[k] - poses[k - 1])
