@@ -32,8 +32,12 @@ from mhi_mujoco.environment import Primitives
 from mhi_mujoco.kernels import (
     MAX_CONSTRAINTS,
     environment_distance_rows,
+    face_normal_local,
+    nearest_face,
     proxy_force_rows,
     proxy_rows,
+    signed_distance_local,
+    to_local,
 )
 
 
@@ -106,10 +110,25 @@ class ProxyRenderer:
         )  # fmt: skip
         return self.force
 
-    @property
-    def touched(self) -> np.ndarray:
-        """The primitive each trial's first active constraint is on (−1: none), (n,)."""
-        return np.where(self.contacts > 0, self._prim[:, 0], -1)
+
+def primitives_near(primitives: Primitives, point: np.ndarray, radius_m: float) -> list[int]:
+    """The primitives whose surface lies within ``radius_m`` of ``point`` (3,)."""
+    near = []
+    for j in range(len(primitives)):
+        local = to_local(primitives.pos[j], primitives.rot[j], *point)
+        distance = signed_distance_local(int(primitives.kinds[j]), primitives.size[j], *local)
+        if abs(distance) <= radius_m:
+            near.append(j)
+    return near
+
+
+def outward_normal(primitives: Primitives, index: int, point: np.ndarray) -> np.ndarray:
+    """The outward unit normal of primitive ``index`` at its surface point nearest
+    ``point`` (3,), in the world (the face the point is nearest, as the proxy takes it)."""
+    kind, size = int(primitives.kinds[index]), primitives.size[index]
+    local = to_local(primitives.pos[index], primitives.rot[index], *point)
+    face = nearest_face(kind, size, *local, 0.0, 0.0, 0.0)
+    return primitives.rot[index] @ np.array(face_normal_local(kind, size, face, *local))
 
 
 def signed_distance(primitives: Primitives, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -283,8 +283,8 @@ class Odometry:
         latest = np.where(known.any(axis=1), latest, oldest)
         return self._error[latest, np.arange(len(time_s))]
 
-    def _integrate(self, pose: np.ndarray) -> np.ndarray:
-        """The odometry's dead-reckoned pose after the platform moved to ``pose``: each
+    def _integrate(self, pose: np.ndarray) -> None:
+        """Move the odometry's dead-reckoned pose as the platform moved to ``pose``: each
         step in the platform's frame, scaled by 1 + the scale error, turned by the heading
         error gained so far (which grows by the yaw drift per metre of the step)."""
         cfg = self.cfg
@@ -304,7 +304,6 @@ class Odometry:
         self._integrated[:, 1] += scale * (sb * forward + cb * left)
         self._integrated[:, 2] = pose[:, 2] + error
         self._last_true[:] = pose
-        return self._integrated.copy()
 
 
 class WheelVelocity:

@@ -33,9 +33,9 @@ import numpy as np
 
 from mhi_mujoco.environment import Primitives
 from mhi_mujoco.errors import ScenarioError
-from mhi_mujoco.kernels import face_normal_local, signed_distance_local, to_local
 from mhi_mujoco.operator import DONE, OperatorCfg
 from mhi_mujoco.pose import wrap_angle
+from mhi_mujoco.proxy import outward_normal, primitives_near
 from mhi_mujoco.validation import require_range
 
 Action = Literal["walk", "approach", "touch", "slide", "corner", "leave", "turn"]
@@ -123,34 +123,8 @@ class TourCfg:
 def inward_normals(primitives: Primitives, point: np.ndarray, radius: float) -> np.ndarray:
     """The inward unit normals, (k, 3), of the primitives whose surface lies within
     ``radius`` of ``point`` (3,): the directions a hand at ``point`` presses into."""
-    normals = []
-    for j in range(len(primitives)):
-        kind, size = int(primitives.kinds[j]), primitives.size[j]
-        local = to_local(primitives.pos[j], primitives.rot[j], *point)
-        distance = signed_distance_local(kind, size, *local)
-        if abs(distance) > radius:
-            continue
-        n = np.array(_outward(kind, size, np.array(local)))
-        normals.append(-(primitives.rot[j] @ n))
-    return np.array(normals).reshape(-1, 3)
-
-
-def _outward(kind: int, size: np.ndarray, local: np.ndarray) -> tuple[float, float, float]:
-    """The outward normal at the surface point nearest ``local`` (by the distance's
-    gradient; for a curved surface by its own formula)."""
-    h = 1e-6
-    grad = np.zeros(3)
-    for k in range(3):
-        step = np.zeros(3)
-        step[k] = h
-        grad[k] = (
-            signed_distance_local(kind, size, *(local + step))
-            - signed_distance_local(kind, size, *(local - step))
-        ) / (2 * h)
-    norm = np.linalg.norm(grad)
-    if norm < 1e-9:  # on an edge where the gradient vanishes: the curved formula
-        return face_normal_local(kind, size, 6, *local)
-    return tuple(grad / norm)
+    near = primitives_near(primitives, point, radius)
+    return np.array([-outward_normal(primitives, j, point) for j in near]).reshape(-1, 3)
 
 
 class TourOperator:

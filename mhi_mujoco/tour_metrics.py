@@ -21,10 +21,10 @@ from typing import Any
 import numpy as np
 
 from mhi_mujoco.environment import KIND_NAMES, Primitives
-from mhi_mujoco.kernels import BOX, CAPSULE, CYLINDER, signed_distance_local, to_local
+from mhi_mujoco.kernels import BOX, CAPSULE, CYLINDER
 from mhi_mujoco.metrics import contact_episodes, contact_stretches
 from mhi_mujoco.pose import wrap_angle
-from mhi_mujoco.proxy import signed_distance
+from mhi_mujoco.proxy import primitives_near, signed_distance
 from mhi_mujoco.trace import Trace
 
 # A proxy this deep inside a solid has got through its surface [m].
@@ -77,19 +77,6 @@ def leg_of_phase(phase_names) -> np.ndarray:
     return np.array(legs)
 
 
-def surfaces_at(primitives: Primitives, point: np.ndarray, within_m: float) -> list[int]:
-    """The primitives whose surface lies within ``within_m`` of ``point`` (3,)."""
-    out = []
-    for j in range(len(primitives)):
-        local = to_local(primitives.pos[j], primitives.rot[j], *point)
-        if (
-            abs(signed_distance_local(int(primitives.kinds[j]), primitives.size[j], *local))
-            <= within_m
-        ):
-            out.append(j)
-    return out
-
-
 def tour_metrics(trace: Trace, bin_m: float = BIN_M) -> list[dict[str, Any] | None]:
     """The tour's metrics per trial, JSON-ready (see the module docstring); None for a
     trial that failed (its data is not used)."""
@@ -129,7 +116,7 @@ def tour_metrics(trace: Trace, bin_m: float = BIN_M) -> list[dict[str, Any] | No
                 {
                     j
                     for tick in np.linspace(begin, end - 1, 20).astype(np.int64)
-                    for j in surfaces_at(primitives, trace.proxy_true[k, tick], TOUCHING_M)
+                    for j in primitives_near(primitives, trace.proxy_true[k, tick], TOUCHING_M)
                 }
             ) or [which]
             depth = float(

@@ -103,19 +103,23 @@ class Tracker:
         std = np.array([cfg.noise_m, cfg.noise_m, cfg.yaw_noise_rad])
         self._noise = np.stack([rng.standard_normal((len(taken), 3)) for rng in rngs]) * std
         delay_ticks = np.ceil((cfg.latency_s + jitter) / haptic_period_s - 1e-9).astype(np.int64)
-        # In the order taken: a measurement waits for the one before it (a lost one
-        # holds nothing back).
-        arrive = np.full(delay_ticks.shape, -1, dtype=np.int64)
-        for i in range(nsim):
-            kept = ~lost[i]
-            arrive[i, kept] = np.maximum.accumulate(taken[kept] + delay_ticks[i, kept])
-        self._taken, self._arrive = taken, arrive
+        # Each trial's kept measurements in the order taken, padded with a tick that
+        # never comes: a measurement waits for the kept one before it (a lost one holds
+        # nothing back).
+        never = np.iinfo(np.int64).max
+        self._order = np.zeros((nsim, len(taken)), dtype=np.int64)  # into ``taken``
+        self._arrive = np.full((nsim, len(taken) + 1), never, dtype=np.int64)
+        for i in range(nsim):  # once, before the run
+            kept = np.flatnonzero(~lost[i])
+            self._order[i, : len(kept)] = kept
+            self._arrive[i, : len(kept)] = np.maximum.accumulate(taken[kept] + delay_ticks[i, kept])
+        self._taken = taken
         # The true pose of the last ticks, as far back as the longest delay reaches.
         self._ring = int(delay_ticks.max(initial=0)) + 2
         self._history = np.zeros((self._ring, nsim, 3))
-        self._next = np.zeros(nsim, dtype=np.int64)  # next measurement to arrive
-        self._due = 0  # the earliest tick a measurement may arrive
-        self._skip_lost()
+        self._rows = np.arange(nsim)
+        self._next = np.zeros(nsim, dtype=np.int64)  # each trial's next kept measurement
+        self._due = int(self._arrive[:, 0].min())  # the earliest tick one arrives
 
     def reset(self) -> None:
         self.held[:] = self._start
@@ -123,7 +127,7 @@ class Tracker:
         self.time_s[:] = 0.0
         if self.cfg.enabled:
             self._next[:] = 0
-            self._skip_lost()
+            self._due = int(self._arrive[:, 0].min())
 
     def update(self, tick: int, true_pose: np.ndarray) -> None:
         """At ``tick``: remember the true pose; deliver what arrives now (one measurement
@@ -135,25 +139,15 @@ class Tracker:
             self.new[:] = False
         if tick < self._due:
             return
-        for i in range(len(self.held)):
-            k = self._next[i]
-            if k < len(self._taken) and self._arrive[i, k] <= tick:
-                taken = self._taken[k]
-                self.held[i] = self._history[taken % self._ring, i] + self._noise[i, k]
-                self.held[i, 2] = wrap_angle(self.held[i, 2])
-                self.time_s[i] = taken * self.period
-                self.new[i] = True
-                self._next[i] = k + 1
-        self._skip_lost()
-
-    def _skip_lost(self) -> None:
-        """Pass over lost measurements; set when the next one is due."""
-        due = np.iinfo(np.int64).max
-        for i in range(len(self.held)):
-            k = self._next[i]
-            while k < len(self._taken) and self._arrive[i, k] < 0:
-                k += 1
-            self._next[i] = k
-            if k < len(self._taken):
-                due = min(due, int(self._arrive[i, k]))
-        self._due = due
+        rows, k = self._rows, self._next
+        arriving = rows[self._arrive[rows, k] <= tick]
+        measurement = self._order[arriving, k[arriving]]
+        taken = self._taken[measurement]
+        self.held[arriving] = (
+            self._history[taken % self._ring, arriving] + self._noise[arriving, measurement]
+        )
+        self.held[arriving, 2] = wrap_angle(self.held[arriving, 2])
+        self.time_s[arriving] = taken * self.period
+        self.new[arriving] = True
+        k[arriving] += 1
+        self._due = int(self._arrive[rows, k].min())

@@ -110,7 +110,6 @@ class TrackerFusion(EstimatorBase):
         self._poses = np.zeros((n, length, 3))
         self._count = np.zeros(n, dtype=np.int64)
         self.correction = np.zeros((n, 3))
-        self._rows = np.arange(n)
 
     def reset(self, inputs: EstimatorInput) -> None:
         self._times[:] = -np.inf
@@ -126,41 +125,45 @@ class TrackerFusion(EstimatorBase):
         self._poses[rows, slot] = inputs.odometry[rows]
         self._count[rows] += 1
 
-    def odometry_at(self, trial: int, time_s: float) -> np.ndarray:
-        """The odometry of ``trial`` at ``time_s``, interpolated between the buffered
-        samples (the oldest before them; after the newest, its last step extrapolated:
-        a tracker faster than the odometry's period), (3,)."""
-        times, poses = self._times[trial], self._poses[trial]
-        order = np.argsort(times)
-        times, poses = times[order], poses[order]
-        known = np.isfinite(times)
-        times, poses = times[known], poses[known]
-        k = int(np.searchsorted(times, time_s))
-        if k <= 0:
-            return poses[0].copy()
-        if k >= len(times):
-            if len(times) < 2:
-                return poses[-1].copy()
-            k = len(times) - 1  # newer than the newest sample: extrapolate its last step
-        t0, t1 = times[k - 1], times[k]
-        w = 0.0 if t1 <= t0 else (time_s - t0) / (t1 - t0)
-        pose = poses[k - 1] + w * (poses[k] - poses[k - 1])
-        pose[2] = poses[k - 1, 2] + w * wrap_angle(poses[k, 2] - poses[k - 1, 2])
+    def odometry_at(self, trials: np.ndarray, times_s: np.ndarray) -> np.ndarray:
+        """The odometry of ``trials`` (r,) at ``times_s`` (r,), interpolated between the
+        buffered samples that bracket each instant (the oldest before them; after the
+        newest, its last step extrapolated: a tracker faster than the odometry's period),
+        (r, 3)."""
+        times, poses = self._times[trials], self._poses[trials]  # (r, L): a ring
+        t = np.asarray(times_s, dtype=float)[:, None]
+        rows = np.arange(len(trials))
+        newest = times.max(axis=1, keepdims=True)
+        later = np.where(times > t, times, np.inf)
+        beyond = ~np.isfinite(later.min(axis=1))  # no sample after t
+        # The bracketing pair: the last sample at or before t and the first after it;
+        # beyond the newest, the newest and the one before it.
+        first = np.where(beyond, np.argmax(times, axis=1), np.argmin(later, axis=1))
+        before = np.where(beyond[:, None], times < newest, times <= t)
+        start = np.where(before, times, -np.inf)
+        known = np.isfinite(start.max(axis=1))  # none: t is older than every sample
+        second = np.where(known, np.argmax(start, axis=1), first)
+        t0, t1 = times[rows, second], times[rows, first]
+        with np.errstate(invalid="ignore", divide="ignore"):
+            w = np.where(t1 > t0, (t[:, 0] - t0) / (t1 - t0), 0.0)[:, None]
+        p0, p1 = poses[rows, second], poses[rows, first]
+        pose = p0 + w * (p1 - p0)
+        pose[:, 2] = p0[:, 2] + w[:, 0] * wrap_angle(p1[:, 2] - p0[:, 2])
         return pose
 
     def update(self, inputs: EstimatorInput) -> np.ndarray:
         if inputs.odometry_new.any():
             self._remember(inputs, inputs.odometry_new)
-        if inputs.tracker_new.any():
-            for i in np.flatnonzero(inputs.tracker_new):
-                if self.params.latency == "replay":
-                    past = self.odometry_at(i, float(inputs.tracker_time_s[i]))
-                else:
-                    past = np.array(inputs.odometry[i], dtype=float)
-                measured = correction_between(inputs.tracker[i : i + 1], past[None])[0]
-                innovation = measured - self.correction[i]
-                innovation[2] = wrap_angle(innovation[2])
-                self.correction[i] += self.params.tracker_gain * innovation
-                self.correction[i, 2] = wrap_angle(self.correction[i, 2])
+        new = np.flatnonzero(inputs.tracker_new)
+        if new.size:
+            if self.params.latency == "replay":
+                past = self.odometry_at(new, inputs.tracker_time_s[new])
+            else:
+                past = np.array(inputs.odometry[new], dtype=float)
+            innovation = correction_between(inputs.tracker[new], past) - self.correction[new]
+            innovation[:, 2] = wrap_angle(innovation[:, 2])
+            corrected = self.correction[new] + self.params.tracker_gain * innovation
+            corrected[:, 2] = wrap_angle(corrected[:, 2])
+            self.correction[new] = corrected
         corrected = compose_correction(self.correction, np.asarray(inputs.odometry, dtype=float))
         return self._smoother.update(corrected)
