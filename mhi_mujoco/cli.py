@@ -9,13 +9,15 @@ A user's mistake is one line on stderr and a non-zero exit, never a traceback.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import sys
 import time
+import warnings
 from collections.abc import Sequence
 from pathlib import Path
 
 from mhi_mujoco import __version__
-from mhi_mujoco.errors import MhiError, ScenarioError
+from mhi_mujoco.errors import MhiError, PhysicsWarning, ScenarioError
 from mhi_mujoco.estimators import builtin_estimators, registered_estimators
 from mhi_mujoco.estimators.bank import check_estimators
 from mhi_mujoco.estimators.registry import ignored_entry_points
@@ -613,6 +615,26 @@ def _checkpointed_out(args: argparse.Namespace) -> Path | None:
     return None
 
 
+@contextlib.contextmanager
+def _warnings_in_one_line():
+    """Print the project's warnings (a biased physics step) once each, in one line."""
+    seen: set[str] = set()
+
+    def show(message, category, filename, lineno, file=None, line=None):
+        text = str(message)
+        if text not in seen:
+            seen.add(text)
+            print(f"mhi-mujoco: warning: {text}", file=sys.stderr)
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("always", PhysicsWarning)
+        previous, warnings.showwarning = warnings.showwarning, show
+        try:
+            yield
+        finally:
+            warnings.showwarning = previous
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     command = {
@@ -624,7 +646,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         "list": _list,
     }[args.command]
     try:
-        return command(args)
+        with _warnings_in_one_line():
+            return command(args)
     except MhiError as error:
         print(f"mhi-mujoco: error: {error}", file=sys.stderr)
         return 1

@@ -17,7 +17,6 @@ haptic tick (every TH) reads as the list of their calls:
 
 from __future__ import annotations
 
-import contextlib
 import copy
 import time
 from collections.abc import Collection, Sequence
@@ -30,7 +29,12 @@ import numpy as np
 from mhi_mujoco.environment import Environment, load_environment, wall_plane
 from mhi_mujoco.errors import ModelError, ScenarioError, SimulationError
 from mhi_mujoco.estimators.bank import EstimatorBank, EstimatorSources
-from mhi_mujoco.failures import WARNING_COUNT, Failure, divergence_causes
+from mhi_mujoco.failures import (
+    WARNING_COUNT,
+    Failure,
+    divergence_causes,
+    mujoco_warnings_captured,
+)
 from mhi_mujoco.faults import FaultInjector, Safety, plan_faults
 from mhi_mujoco.kernels import compose_rows, magnitude_rows, rotate_back_rows
 from mhi_mujoco.metrics import StreamingMetrics, hold_phases
@@ -170,6 +174,7 @@ class ClosedLoop:
                 + ("does not ask for" if layout.mount_joints is not None else "asks for")
             )
         model.opt.timestep = timing.physics_timestep_s
+        model.opt.integrator = _INTEGRATORS[timing.physics_integrator]
         nsim = len(scenarios)
 
         def column(get) -> np.ndarray:  # one value per trial, (nsim,)
@@ -486,7 +491,7 @@ class ClosedLoop:
         tracked = tracker.cfg.enabled
 
         started = time.perf_counter()
-        with _mujoco_warnings_captured():
+        with mujoco_warnings_captured():
             for i in range(nticks):
                 # sense
                 arm = encoders.read()
@@ -581,7 +586,7 @@ class ClosedLoop:
         self._reset()
         substeps, stage = self.timing.substeps_per_tick, mujoco.mjtStage.mjSTAGE_VEL
         started = time.perf_counter()
-        with _mujoco_warnings_captured():
+        with mujoco_warnings_captured():
             for _ in range(self.nticks):
                 self.batch.step(nstep=substeps, stage=stage)
         return time.perf_counter() - started
@@ -746,22 +751,19 @@ class _FrameRecorder:
         return Frames(tick=self.ticks, time_s=self.ticks * self._period, **self._frames)
 
 
-@contextlib.contextmanager
-def _mujoco_warnings_captured():
-    """Keep MuJoCo's warnings off stderr: the warning counters report them instead."""
-    previous = mujoco.get_mju_user_warning()
-    mujoco.set_mju_user_warning(lambda message: None)
-    try:
-        yield
-    finally:
-        mujoco.set_mju_user_warning(previous)
-
-
 def _without_failed(metrics: list[dict], failures: Sequence[Failure]) -> list[dict]:
     """Metrics with those of failed trials blanked (None): their data is not used."""
     failed = {f.trial for f in failures}
     return [{k: None for k in m} if i in failed else m for i, m in enumerate(metrics)]
 
+
+# The scenario's integrator names, as MuJoCo's enum.
+_INTEGRATORS = {
+    "rk4": mujoco.mjtIntegrator.mjINT_RK4,
+    "implicitfast": mujoco.mjtIntegrator.mjINT_IMPLICITFAST,
+    "implicit": mujoco.mjtIntegrator.mjINT_IMPLICIT,
+    "euler": mujoco.mjtIntegrator.mjINT_EULER,
+}
 
 # Where the flat wall's body goes when an environment replaces it [m].
 _PARKED_WALL = np.array([0.0, 0.0, -50.0])

@@ -27,3 +27,9 @@ class OutputError(MhiError):
 
 class EstimatorError(MhiError):
     """An estimator is unknown, badly configured, or broke its contract while running."""
+
+
+class PhysicsWarning(UserWarning):
+    """A scenario's physics (step and integrator) biases what it measures: a sampled
+    wall's stability boundary moves by more than the tolerance (see
+    :func:`mhi_mujoco.timing.boundary_bias`). The CLI prints it in one line."""

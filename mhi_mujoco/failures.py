@@ -9,6 +9,7 @@ its later data, and lets the other trials of the batch finish.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 
 import mujoco
@@ -66,3 +67,14 @@ def divergence_causes(qpos: np.ndarray, qvel: np.ndarray, warning: np.ndarray) -
             int(trial), f"speed blow-up (|qvel| = {speed[trial]:.3g} > {MAX_SPEED:g})"
         )
     return causes
+
+
+@contextlib.contextmanager
+def mujoco_warnings_captured():
+    """Keep MuJoCo's warnings off stderr: the warning counters report them instead."""
+    previous = mujoco.get_mju_user_warning()
+    mujoco.set_mju_user_warning(lambda message: None)
+    try:
+        yield
+    finally:
+        mujoco.set_mju_user_warning(previous)

@@ -12,6 +12,7 @@ from __future__ import annotations
 import dataclasses
 import tomllib
 import typing
+import warnings
 from pathlib import Path
 from typing import Any
 
@@ -20,7 +21,7 @@ import tomli_w
 from mhi_mujoco.config import build_config, unknown_key
 from mhi_mujoco.device import DeviceCfg
 from mhi_mujoco.environment import EnvironmentCfg
-from mhi_mujoco.errors import ScenarioError
+from mhi_mujoco.errors import PhysicsWarning, ScenarioError
 from mhi_mujoco.estimators import EstimatorCfg
 from mhi_mujoco.faults import FaultsCfg, SafetyCfg
 from mhi_mujoco.model import DEFAULT_MODEL
@@ -196,6 +197,9 @@ def scenario_from_dict(data: dict[str, Any], source_dir: Path | None = None) -> 
     if "source_dir" in data:
         raise ScenarioError(unknown_key("", "source_dir", Scenario))
     scenario = build_config(Scenario, data, "")
+    warning = scenario.timing.physics_warning()
+    if warning is not None:
+        warnings.warn(f"scenario {scenario.name!r}: {warning}", PhysicsWarning, stacklevel=2)
     return dataclasses.replace(scenario, source_dir=source_dir)
 
 

@@ -23,7 +23,10 @@
 -->
 <mujoco model="mhi">
   <compiler angle="radian" autolimits="true"/>
-  <option timestep="0.0005" integrator="implicitfast" gravity="0 0 -9.81">
+  <!-- The scenario's timing section sets the step and the integrator (default: RK4 at
+       TH = 1 ms, one physics step per haptic tick: a semi-implicit step would lead the
+       held force by dt/2 and move every stability boundary; see mhi_mujoco/timing.py). -->
+  <option timestep="0.001" integrator="RK4" gravity="0 0 -9.81">
     <flag contact="disable"/>
   </option>
 
