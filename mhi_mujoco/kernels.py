@@ -221,17 +221,17 @@ def magnitude_rows(vectors, out):
 @numba.njit(cache=True)
 def fold_tick(
     ee_estimate, ee_true, pose, depth_rendered, normal, wall_offset,
-    error_sq_sum, error_sq_max, depth_true_max, depth_rendered_max, lever_sq_max, inside,
+    error_sq_sum, error_sq_max, depth_true_max, depth_rendered_max, lever_sq_max, depth_row,
     force_magnitude, force_row, started, observed, device_force, ee_prev, force_prev,
     energy, energy_max,
 ):  # fmt: skip
     """One tick of ``metrics.StreamingMetrics``, in place.
 
     The running sums and maxima: the estimation error |x̂E − xE|², the true n·xE (the
-    wall offset is taken off at the end) and whether the hand is in the wall, the
-    rendered Δ, the lever |xE − platform|², and |F| into this tick's row. When
-    ``observed``, the passivity observer: E += F(previous tick)·(xE − xE(previous tick)),
-    the held force's work (from the second tick on, ``started``); then the force applied
+    wall offset is taken off at the end), the rendered Δ, the lever |xE − platform|²;
+    the true penetration n·xE − offset and |F| into this tick's rows. When ``observed``,
+    the passivity observer: E += F(previous tick)·(xE − xE(previous tick)), the held
+    force's work (from the second tick on, ``started``); then the force applied
     to the hand, R(ψ)·F_dev, and the hand's position are kept for the next tick. A NaN
     anywhere makes its maximum NaN, as ``np.maximum`` would.
     """
@@ -244,7 +244,7 @@ def fold_tick(
         error_sq_max[i] = maximum(error_sq_max[i], error)
         along = depth_one(ee_true[i, 0], ee_true[i, 1], ee_true[i, 2], normal[i], 0.0)
         depth_true_max[i] = maximum(depth_true_max[i], along)
-        inside[i] = along > wall_offset[i]
+        depth_row[i] = along - wall_offset[i]
         depth_rendered_max[i] = maximum(depth_rendered_max[i], depth_rendered[i])
         l0, l1 = ee_true[i, 0] - pose[i, 0], ee_true[i, 1] - pose[i, 1]
         lever_sq_max[i] = maximum(lever_sq_max[i], l0 * l0 + l1 * l1)
@@ -639,12 +639,29 @@ def _refresh(kinds, pos, rot, size, m, cprim, cface, cn, cq, p):
     return _keep(mask, m, cprim, cface, cn, cq)
 
 
+# A sliding proxy whose slip is slower than this sticks again [m/s]: well below the
+# centimetres to decimetres per second at which a hand slides along a surface, so that
+# steady sliding stays at the kinetic cone, and far above rounding (1e-16 m of a
+# coordinate of metres over TH = 1 ms is 1e-13 m/s), so that a stopped hand does stick.
+STICK_SPEED_M_PER_S = 1e-3
+
+
 @numba.njit(cache=True)
-def _friction(cn, cq, p, goal, x, mu_static, mu_kinetic):
-    """Stick–slip on one constraint (Salisbury et al. 1995): the proxy stays put while
-    the tangential pull is inside the static cone, |r| ≤ μs·d, and is dragged behind
-    the goal at the kinetic cone, |r| = μk·d, once it is not (r: the proxy's offset
-    from the frictionless goal in the plane, d: the depth of x below it)."""
+def _friction(cn, cq, p, goal, x, mu_static, mu_kinetic, sliding, period):
+    """Two-state friction on one constraint, the friction-cone proxy of Salisbury et al.
+    1995 with Hayward & Armstrong 2000's memory of stick or slip: ``goal`` (the
+    frictionless goal on the plane) is moved, in place, to where friction holds the
+    proxy; returns the new state (True: sliding).
+
+    r is the proxy's offset from the frictionless goal in the plane and d the depth of
+    x below it [m]. Sticking, the proxy stays while |r| ≤ μs·d; past the static cone it
+    breaks away: it slides, dragged to the kinetic cone |r| = μk·d behind the goal.
+    Sliding, it is dragged to |r| = μk·d each tick while |r| > μk·d, and sticks again
+    when its slip, the distance it moved in the plane over the haptic period
+    ``period`` [s], is slower than ``STICK_SPEED_M_PER_S``, or when the goal is back
+    inside the kinetic cone (|r| ≤ μk·d: the motion stopped or reversed), where it
+    does not move. A stateless rule, re-testing the static cone every tick, sticks and
+    slips in turn during steady sliding: a sawtooth between μk and μs."""
     n = cn[0]
     depth = n[0] * (goal[0] - x[0]) + n[1] * (goal[1] - x[1]) + n[2] * (goal[2] - x[2])
     side = n[0] * (p[0] - cq[0, 0]) + n[1] * (p[1] - cq[0, 1]) + n[2] * (p[2] - cq[0, 2])
@@ -652,13 +669,16 @@ def _friction(cn, cq, p, goal, x, mu_static, mu_kinetic):
     for j in range(3):
         r[j] = (p[j] - side * n[j]) - goal[j]
     size = np.sqrt(r[0] ** 2 + r[1] ** 2 + r[2] ** 2)
-    if size <= mu_static * depth:
+    cone = (mu_kinetic if sliding else mu_static) * depth
+    if size <= cone or size == 0.0:
         for j in range(3):
-            goal[j] += r[j]
-    elif size > 0.0:
-        scale = mu_kinetic * depth / size
-        for j in range(3):
-            goal[j] += r[j] * scale
+            goal[j] += r[j]  # it stays
+        return False
+    scale = mu_kinetic * depth / size
+    for j in range(3):
+        goal[j] += r[j] * scale
+    # This tick's slip is (|r| − μk·d) towards the goal; a breakaway always slides.
+    return not sliding or size - mu_kinetic * depth >= STICK_SPEED_M_PER_S * period
 
 
 # A pass on a curved surface that moves the proxy less than this has settled [m²].
@@ -668,21 +688,27 @@ _PASSES = 12
 
 
 @numba.njit(cache=True)
-def proxy_one(kinds, pos, rot, size, count, x, p, m, cprim, cface, cn, cq, mu_s, mu_k):
+def proxy_one(
+    kinds, pos, rot, size, count, x, p, m, cprim, cface, cn, cq, mu_s, mu_k, sliding, period
+):  # fmt: skip
     """One tick of the god-object (Zilles & Salisbury 1995) for one trial, in place: the
     proxy p moves towards the device point x as far as the surfaces let it, sliding on
     up to three constraint planes (Ruspini et al. 1997's active set): a segment that
     would enter a primitive stops at its surface, whose tangent plane joins the
-    constraints; a constraint the goal pulls away from is released. Returns the count
-    of constraints left."""
+    constraints; a constraint the goal pulls away from is released. On a single
+    constraint held from the tick before, friction (``_friction``) moves the goal
+    first, given the state ``sliding`` and the haptic period ``period`` [s]. Returns
+    the count of constraints left and the new state (False unless friction ran and one
+    constraint is left: a contact lost, new or at an edge starts sticking)."""
     m = _refresh(kinds, pos, rot, size, m, cprim, cface, cn, cq, p)
     held = m == 1  # a contact that goes on: friction applies to it
+    slides = False
     for _ in range(_PASSES):
         goal, mask = constrained_goal(cn, cq, m, x)
         m = _keep(mask, m, cprim, cface, cn, cq)
         rubbed = held and m == 1 and mu_s > 0.0
         if rubbed:
-            _friction(cn, cq, p, goal, x, mu_s, mu_k)
+            slides = _friction(cn, cq, p, goal, x, mu_s, mu_k, sliding, period)
         held = False
         s, j, face = _first_entry(kinds, pos, rot, size, count, cprim, m, p, goal)
         if j < 0:
@@ -708,19 +734,21 @@ def proxy_one(kinds, pos, rot, size, count, x, p, m, cprim, cface, cn, cq, mu_s,
         cn[m, 0], cn[m, 1], cn[m, 2] = w0, w1, w2
         cq[m, 0], cq[m, 1], cq[m, 2] = p[0], p[1], p[2]
         m += 1
-    return m
+    return m, slides and m == 1
 
 
 @numba.njit(cache=True)
 def proxy_rows(
     ee, kinds, pos, rot, size, count, proxy, ncon, cprim, cface, cn, cq,
-    mu_static, mu_kinetic,
+    mu_static, mu_kinetic, sliding, period,
 ):  # fmt: skip
-    """``proxy_one`` for every trial (each with its own primitives, (n, P, ...))."""
+    """``proxy_one`` for every trial (each with its own primitives, (n, P, ...)), its
+    friction state ``sliding`` (n,) bool updated in place; ``period``: TH [s]."""
     for i in range(ee.shape[0]):
-        ncon[i] = proxy_one(
+        ncon[i], sliding[i] = proxy_one(
             kinds[i], pos[i], rot[i], size[i], count[i], ee[i], proxy[i], ncon[i],
-            cprim[i], cface[i], cn[i], cq[i], mu_static[i], mu_kinetic[i],
+            cprim[i], cface[i], cn[i], cq[i], mu_static[i], mu_kinetic[i], sliding[i],
+            period,
         )  # fmt: skip
 
 

@@ -39,33 +39,33 @@ frame, over the hand's true motion.
 Two flags, for two different things. ``non_passive``: the wall gave out more energy
 than sampling explains (NON_PASSIVE_ENERGY_J): what the passivity bounds of
 :mod:`mhi_mujoco.zwidth` are about. ``unstable``: the contact's oscillation does not
-die out. A tap rings the hand–wall contact, and a non-passive wall may bounce the hand
-a few times; a stable one damps that out within a few periods of the contact's mode
-(5 to 20 Hz for a 0.5 kg hand on 0.3–8 N/mm walls), an unstable one keeps it up, or
-grows it until contact is lost, for as long as the hand stays. A trial is unstable
-when either shows:
+die out, derived from a continuous stability measure (:func:`stability`), read while
+the operator holds still (the script's holds; release and approach excluded; without a
+hold, each contact episode SETTLE_S in from its make and its break):
 
-- late chatter (:func:`late_chatter`): the hand still leaves the wall (its true
-  penetration ≤ 0) and is back within CHATTER_GAP_S, SETTLE_S or more after the
-  contact was made, and keeps doing so until SETTLE_S before it lets go;
-- a held oscillation (:func:`held_oscillation`): while the operator holds still in
-  contact (the script's ``hold``), the force's oscillation over the last
-  HOLD_WINDOW of the hold is at least DECAY_RATIO of that over its first, and at
-  least RIPPLE_FRACTION of the held force. The fraction sits between the odometry's
-  forced ripple at the paper's stiffness (about 5 % of the force on ``wall_tap``) and
-  chatter (100 %); the ratio lets a light grip's slow ring-down pass (its damping
-  ratio of about 0.03 leaves 50–79 % of the ring after the hold's 0.6 s) and catches
-  a limit cycle (90–130 %).
+- ``growth_rate_per_s``: the slope of the log envelope of the hand's penetration over
+  the hold's settled part (its last SETTLED_SHARE) [1/s]: < 0 the ring dies out (a
+  linear contact's −(b − K·T/2)/2m), ≈ 0 a limit cycle, > 0 it grows;
+- ``cycle_amplitude_n``, ``cycle_amplitude_m``: the oscillation's envelope at the end of
+  the hold, of the force [N] and of the penetration [m];
+- ``cycle_frequency_hz``: its spectral peak over the settled part [Hz];
+- ``airtime_share``: the share of the settled part with the hand off the wall.
 
-Both tests are finite-time ones, of what a user meets (a wall that still bounces or
-buzzes half a second after the touch), not the mathematical asymptotic stability
-that the passivity bounds guarantee: a lightly damped contact that would die out
-after seconds counts as unstable when it still chatters after SETTLE_S.
+A trial is unstable when the oscillation does not die out and is not negligible: a
+cycle (growth ≥ GROWTH_RATE_MIN_PER_S, amplitude ≥ CYCLE_FRACTION of the mean force)
+or a bounce (airtime ≥ AIRTIME_SHARE_MIN, growth ≥ BOUNCE_GROWTH_MIN_PER_S). The
+cases built to fool a stability test (a release bounce, bouncing with long airtime, a
+sustained cycle after a larger ring, a slow stable decay, an isolated odometry step)
+are tests/test_stability.py's; the rule they fooled is kept there as
+``old_stability_rule``. The measure is a finite-time one, of what a user meets over
+a hold: the stability scenarios hold for at least 3 s so that its settled part comes
+after a lightly damped ring (2m/b ≈ 1.1 s with a light grip).
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -98,17 +98,50 @@ CHATTER_GAP_S = 0.1
 # lies inside that spread, so there ``non_passive`` is a coin toss per seed, and its
 # share over seeds, or the energy itself, is what to read.
 NON_PASSIVE_ENERGY_J = 1e-3
-# How long after a contact is made its bounces must have died out [s] (see above).
-SETTLE_S = 0.5
-# The held-oscillation test (see above): the share of the hold at its start and at its
-# end that is compared, the least decay that counts as dying out, the ripple (about a
-# straight line, over the mean held force) below which a hold is steady anyway, and
-# the shortest hold tested [s].
-HOLD_WINDOW = 0.4
-DECAY_RATIO = 0.8
-RIPPLE_FRACTION = 0.1
-MIN_HOLD_S = 0.4
 
+# The stability measure (see the module docstring). The oscillation is what passes a
+# high-pass at HIGH_PASS_HZ: the contact's modes lie at 5–50 Hz (a 0.5–0.6 kg hand on
+# 0.25–50 N/mm walls), the operator's deliberate force changes under 1 Hz during a hold.
+HIGH_PASS_HZ = 2.0
+# The envelope is the Hilbert amplitude of that oscillation averaged over bins of
+# ENVELOPE_BIN_S; its growth rate is the Theil–Sen slope (robust to the few bins an
+# isolated odometry step kicks) of its logarithm over the assessed stretch's
+# SETTLED_SHARE (its later part: a tap's ring decays first, and a limit cycle that
+# follows a larger ring must not be read as a decay).
+ENVELOPE_BIN_S = 0.05
+SETTLED_SHARE = 0.5
+# The verdict: a contact is unstable when its oscillation does not die out and is not
+# negligible. A cycle: growth rate ≥ GROWTH_RATE_MIN_PER_S (it would take over 10 s to
+# decay by e, far beyond any hold) with an amplitude at the end of at least
+# CYCLE_FRACTION of the mean force (about the force JND: 7 %, Jones 1989; 5–10 %, Pang,
+# Tan & Durlach 1991). A bounce: the hand off the wall for AIRTIME_SHARE_MIN or more of
+# the settled part, unless its envelope clearly decays (growth below
+# BOUNCE_GROWTH_MIN_PER_S): a bouncing limit cycle, saturated by the force limit, has an
+# envelope that wanders by ±0.2 /s (measured on wall_tap at 8 N/mm), so the cycle's
+# threshold would split such trials by chance, while a light grip's ring decays at
+# b/2m ≈ 0.9 /s.
+GROWTH_RATE_MIN_PER_S = -0.1
+BOUNCE_GROWTH_MIN_PER_S = -0.5
+CYCLE_FRACTION = 0.1
+AIRTIME_SHARE_MIN = 0.02
+# An oscillation of the penetration below this has no growth rate: a tenth of the
+# encoders' quantum, nothing a hand or a sensor could feel [m].
+OSCILLATION_FLOOR_M = 1e-6
+# The share of an assessed stretch at its end over which the cycle's amplitude is read.
+CYCLE_END_SHARE = 0.2
+# The shortest stretch assessed [s] (shorter holds have no verdict).
+MIN_HOLD_S = 0.4
+# Without a hold in the script, each contact episode is assessed from SETTLE_S after its
+# make to SETTLE_S before its break (a touch and a release are deliberate transients).
+SETTLE_S = 0.5
+# The stability measures, in their order in METRIC_NAMES.
+STABILITY_MEASURES = (
+    "growth_rate_per_s",
+    "cycle_amplitude_n",
+    "cycle_amplitude_m",
+    "cycle_frequency_hz",
+    "airtime_share",
+)
 # The per-trial metrics of ``summarize`` (and ``summary.json``), in their order.
 METRIC_NAMES = (
     "estimate_error_max_m",
@@ -127,6 +160,7 @@ METRIC_NAMES = (
     "vibration_contact_rms_n",
     "wall_energy_max_j",
     "non_passive",
+    *STABILITY_MEASURES,
     "unstable",
 )
 # The metrics that are flags: a bool per trial (None where undefined), not a float.
@@ -470,87 +504,201 @@ def non_passive(
     return np.asarray(wall_energy_max_j) > threshold_j
 
 
-def late_chatter(
-    contact: np.ndarray,
-    period_s: float,
-    gap_s: float = CHATTER_GAP_S,
-    settle_s: float = SETTLE_S,
-) -> np.ndarray:
-    """Contact that keeps chattering: the first test of ``unstable``, (n,) bool.
+def oscillation(values: np.ndarray, period_s: float, cutoff_hz: float = HIGH_PASS_HZ) -> np.ndarray:
+    """What of ``values`` (L,) oscillates: a zero-phase 4th-order Butterworth high-pass
+    at ``cutoff_hz`` (scipy.signal.sosfiltfilt), (L,); its gain is 0.999 at 5 Hz and
+    0.12 at 1 Hz. A stretch too short to filter is returned less its mean."""
+    from scipy.signal import butter, sosfiltfilt
 
-    A break is chatter when contact is made again within ``gap_s``. An episode (a run of
-    contact merged across chatter, :func:`contact_episodes`) chatters late when it
-    chatters ``settle_s`` or more after its first make and has not stopped chattering
-    ``settle_s`` before its end: a few bounces after a disturbance that then die out
-    (a sensor fault, say) are not flagged; a limit cycle, which chatters until the
-    hand lets go, is.
+    sos = butter(4, cutoff_hz, btype="highpass", fs=1.0 / period_s, output="sos")
+    centred = values - values.mean()  # the held level is large against what oscillates
+    if len(values) <= 3 * (2 * len(sos) + 1):
+        return centred
+    return sosfiltfilt(sos, centred)
+
+
+def envelope(values: np.ndarray) -> np.ndarray:
+    """The amplitude of an oscillation (L,): the modulus of its analytic signal (the
+    Hilbert transform, scipy.signal.hilbert), the stretch point-reflected at both ends
+    (2·x(end) − x mirrored, continuing its value and slope) so that its edges do not
+    ring, (L,). A sine's envelope is its amplitude."""
+    from scipy.signal import hilbert
+
+    n = len(values)
+    if n < 4:
+        return np.abs(values)
+    pad = n // 4
+    head = -values[pad:0:-1]
+    tail = -values[-2 : -pad - 2 : -1]
+    analytic = hilbert(np.concatenate([head, values, tail]))
+    return np.abs(analytic[len(head) : len(head) + n])
+
+
+def assessed_stretches(
+    holding: np.ndarray,
+    inside: np.ndarray,
+    period_s: float,
+    min_hold_s: float = MIN_HOLD_S,
+    settle_s: float = SETTLE_S,
+) -> list[list[tuple[int, int]]]:
+    """The stretches whose stability each trial's verdict reads, (start, stop) ticks.
+
+    A trial whose script holds still is assessed over each of its holds (release and
+    approach excluded) that lasts at least ``min_hold_s`` and in which the hand touches
+    the wall. Without a hold, each contact episode (:func:`contact_episodes`) from
+    ``settle_s`` after its make to ``settle_s`` before its end, if that leaves
+    ``min_hold_s``.
 
     Args:
-      contact: ticks with the hand in the wall, (n, T) bool.
+      holding: ticks of the script's holds, (n, T) bool.
+      inside: ticks with the hand truly in the wall, (n, T) bool.
       period_s: haptic period [s].
-      gap_s: the longest gap that is chatter [s].
-      settle_s: how long a stable contact may bounce [s].
     """
-    gap, settle = round(gap_s / period_s), round(settle_s / period_s)
-    trial, start, stop = contact_stretches(contact)
-    flagged = np.zeros(contact.shape[0], dtype=bool)
-    first = 0  # the index of the current episode's first stretch
-    for i in range(len(trial)):
-        if i > 0 and (trial[i] != trial[i - 1] or start[i] - stop[i - 1] >= gap):
-            first = i  # a new episode
-        ends = i + 1 == len(trial) or trial[i + 1] != trial[i] or start[i + 1] - stop[i] >= gap
-        if not ends or i == first:
-            continue
-        # The episode's stretches first..i; its chatter breaks end stretches first..i-1.
-        breaks = stop[first:i]
-        late = breaks[breaks - start[first] >= settle]
-        if late.size and late.max() >= stop[i] - settle:
-            flagged[trial[i]] = True
-    return flagged
+    shortest, settle = round(min_hold_s / period_s), round(settle_s / period_s)
+    out: list[list[tuple[int, int]]] = [[] for _ in range(holding.shape[0])]
+    trial, start, stop = contact_stretches(holding)
+    held = set(trial.tolist())
+    for k, a, b in zip(trial, start, stop, strict=True):
+        if b - a >= shortest and inside[k, a:b].any():
+            out[k].append((int(a), int(b)))
+    rest = np.array([k for k in range(holding.shape[0]) if k not in held], dtype=int)
+    if rest.size:
+        episodes = contact_episodes(inside[rest], round(CHATTER_GAP_S / period_s))
+        trial, start, stop = contact_stretches(episodes)
+        for k, a, b in zip(rest[trial], start + settle, stop - settle, strict=True):
+            if b - a >= shortest:
+                out[k].append((int(a), int(b)))
+    return out
 
 
-def held_oscillation(
+def stretch_stability(
+    force_n: np.ndarray, depth_m: np.ndarray, period_s: float
+) -> dict[str, float]:
+    """The stability measure of one assessed stretch (the force and the hand's true
+    penetration over it, (L,) each).
+
+    Returns:
+      ``growth_rate_per_s``: the slope of the log envelope over the stretch's settled
+      part (SETTLED_SHARE at its end) [1/s]: < 0 dies out, 0 a limit cycle, > 0 grows;
+      ``cycle_amplitude_n``, ``cycle_amplitude_m``: the envelope of the force [N] and of
+      the penetration [m] over the last CYCLE_END_SHARE; ``cycle_frequency_hz``: the
+      force oscillation's spectral peak over the settled part; ``airtime_share``: the
+      share of the settled part with the hand off the wall; ``mean_force_n``.
+    """
+    from scipy.stats import theilslopes
+
+    length = len(force_n)
+    settled = length - max(int(SETTLED_SHARE * length), 2)
+    wobble = oscillation(force_n, period_s)
+    per_bin = max(1, round(ENVELOPE_BIN_S / period_s))
+    force_bins = _bins(envelope(wobble)[settled:], per_bin)
+    all_depth_bins = _bins(envelope(oscillation(depth_m, period_s)), per_bin)
+    times = (np.arange(len(all_depth_bins)) + 0.5) * per_bin * period_s
+    first_settled = int(np.searchsorted(times, settled * period_s))
+    depth_bins = all_depth_bins[first_settled:]
+    mean_force = float(force_n[settled:].mean())
+    # The growth is read on the penetration, which stays smooth where the force is
+    # clipped (the hand off the wall, the force limit), over the settled part's bins
+    # above OSCILLATION_FLOOR_M; where the oscillation has gone below it there, over the
+    # whole stretch's (how fast it died out); NaN if it never rose above it.
+    live = all_depth_bins > OSCILLATION_FLOOR_M
+    live[:first_settled] = live[:first_settled] & (live[first_settled:].sum() < 3)
+    if live.sum() >= 3:
+        growth = float(theilslopes(np.log(all_depth_bins[live]), times[live])[0])
+    else:
+        growth = float("nan")
+    end = max(round(CYCLE_END_SHARE * length / per_bin), 1)  # bins
+    part = wobble[settled:] * np.hanning(length - settled)
+    spectrum = np.abs(np.fft.rfft(part))
+    freq = np.fft.rfftfreq(len(part), d=period_s)
+    return {
+        "growth_rate_per_s": growth,
+        "cycle_amplitude_n": float(np.median(force_bins[-end:])),
+        "cycle_amplitude_m": float(np.median(depth_bins[-end:])),
+        "cycle_frequency_hz": float(freq[1 + int(np.argmax(spectrum[1:]))])
+        if len(freq) > 1
+        else float("nan"),
+        "airtime_share": float((depth_m[settled:] <= 0.0).mean()),
+        "mean_force_n": mean_force,
+    }
+
+
+def _bins(values: np.ndarray, per_bin: int) -> np.ndarray:
+    """Means of ``values`` over consecutive bins of ``per_bin`` (a short tail joins the
+    last bin; fewer values than a bin make one bin)."""
+    nbins = max(len(values) // per_bin, 1)
+    edges = np.linspace(0, len(values), nbins + 1).round().astype(int)
+    return np.add.reduceat(values, edges[:-1]) / np.diff(edges)
+
+
+def unstable_from(
+    growth_rate_per_s: Any,
+    cycle_amplitude_n: Any,
+    airtime_share: Any,
+    mean_force_n: Any,
+) -> np.ndarray:
+    """The verdict ``unstable`` from the stability measure, with its stated thresholds.
+
+    Unstable: a cycle (growth rate ≥ GROWTH_RATE_MIN_PER_S and an amplitude of at least
+    CYCLE_FRACTION of the mean force) or a bounce (the hand off the wall for
+    AIRTIME_SHARE_MIN or more of the settled part, its growth rate ≥
+    BOUNCE_GROWTH_MIN_PER_S). All arguments broadcast; NaN (nothing assessed) gives
+    False.
+    """
+    growth = np.nan_to_num(np.asarray(growth_rate_per_s, dtype=float), nan=-np.inf)
+    large = np.asarray(cycle_amplitude_n) >= CYCLE_FRACTION * np.asarray(mean_force_n)
+    bouncing = np.nan_to_num(np.asarray(airtime_share, dtype=float)) >= AIRTIME_SHARE_MIN
+    cycle = (growth >= GROWTH_RATE_MIN_PER_S) & large
+    return cycle | ((growth >= BOUNCE_GROWTH_MIN_PER_S) & bouncing)
+
+
+def stability(
     force_n: np.ndarray,
+    depth_m: np.ndarray,
     holding: np.ndarray,
     period_s: float,
-    window: float = HOLD_WINDOW,
-    decay_ratio: float = DECAY_RATIO,
-    ripple_fraction: float = RIPPLE_FRACTION,
-    min_hold_s: float = MIN_HOLD_S,
-) -> np.ndarray:
-    """Whether a hold's force oscillation does not die out, per trial, (n,) bool.
+) -> dict[str, np.ndarray]:
+    """The stability measure and the verdict of every trial, (n,) each.
 
-    For every stretch of ``holding`` in contact at least ``min_hold_s`` long: the force's
-    oscillation about a straight line fitted to it (its median absolute deviation: the
-    RMS of a sine, deaf to spikes), over the stretch's first and last ``window`` (a
-    share of its length). Flagged when the last is at least
-    ``decay_ratio`` of the first and at least ``ripple_fraction`` of the mean force.
+    Each trial's assessed stretches (:func:`assessed_stretches`) are measured
+    (:func:`stretch_stability`); the trial reports its first unstable stretch, or, if
+    none is, the one whose cycle is largest against its force. NaN (and ``unstable``
+    NaN: no verdict) where nothing is assessed.
 
     Args:
       force_n: rendered force magnitude, (n, T) [N].
-      holding: ticks where the operator holds still, (n, T) bool.
+      depth_m: the hand's true penetration, (n, T) [m] (> 0: in the wall).
+      holding: ticks of the script's holds, (n, T) bool.
       period_s: haptic period [s].
+
+    Returns:
+      Each of STABILITY_MEASURES and ``unstable`` (1.0, 0.0 or NaN), (n,) float.
     """
-    trial, start, stop = contact_stretches(holding & (force_n > 0.0))
-    flagged = np.zeros(force_n.shape[0], dtype=bool)
-    for k, a, b in zip(trial, start, stop, strict=True):
-        if (b - a) * period_s < min_hold_s:
-            continue
-        width = max(int(window * (b - a)), 3)
-        first = _ripple(force_n[k, a : a + width])
-        last = _ripple(force_n[k, b - width : b])
-        if last >= decay_ratio * first and last >= ripple_fraction * force_n[k, a:b].mean():
-            flagged[k] = True
-    return flagged
+    n = force_n.shape[0]
+    out = {name: np.full(n, np.nan) for name in (*STABILITY_MEASURES, "unstable")}
+    finite = np.isfinite(depth_m)
+    for k, stretches in enumerate(assessed_stretches(holding, finite & (depth_m > 0), period_s)):
+        best, best_score = None, -np.inf
+        for a, b in stretches:
+            if not np.isfinite(force_n[k, a:b]).all() or not finite[k, a:b].all():
+                continue  # a failed trial's blanked data
+            measure = stretch_stability(force_n[k, a:b], depth_m[k, a:b], period_s)
+            verdict = bool(unstable_from(**{m: measure[m] for m in _VERDICT_INPUTS}))
+            share = measure["cycle_amplitude_n"] / max(measure["mean_force_n"], 1e-12)
+            score = np.inf if verdict else share
+            if score > best_score:
+                best, best_score = (measure, verdict), score
+            if verdict:
+                break
+        if best is not None:
+            measure, verdict = best
+            for name in STABILITY_MEASURES:
+                out[name][k] = measure[name]
+            out["unstable"][k] = float(verdict)
+    return out
 
 
-def _ripple(values: np.ndarray) -> float:
-    """The oscillation of ``values`` about their least-squares straight line: the median
-    of its absolute deviation, which equals the RMS for a sine (the median of |sin| is
-    sin(π/4) = 1/√2) and ignores isolated spikes (a sensor fault is not an oscillation)."""
-    x = np.arange(len(values), dtype=float)
-    fit = np.polyval(np.polyfit(x, values, 1), x)
-    return float(np.median(np.abs(values - fit)))
+_VERDICT_INPUTS = ("growth_rate_per_s", "cycle_amplitude_n", "airtime_share", "mean_force_n")
 
 
 def summarize(trace: Trace) -> list[dict[str, float | bool | None]]:
@@ -581,7 +729,7 @@ def summarize(trace: Trace) -> list[dict[str, float | bool | None]]:
         force_n=force_magnitude(trace.force),
         jump=force_jump_max(trace.force),
         energy_max=energy_max,
-        inside=trace.depth_true > 0.0,
+        depth_true=trace.depth_true,
         holding=held,
     )
     failed = {f.trial for f in trace.failures}  # their data from the failure on is NaN
@@ -608,7 +756,7 @@ class StreamingMetrics:
         self.normal = normal
         self.wall_offset = np.einsum("ij,ij->i", wall_point, normal)
         self.force_n = np.zeros((nticks, n))  # time-major: one contiguous row per tick
-        self.inside = np.zeros((nticks, n), dtype=bool)  # the hand truly in the wall
+        self.depth_true = np.zeros((nticks, n))  # the hand's true penetration [m]
         self.holding = np.zeros((nticks, n), dtype=bool)  # the script's hold
         self.error_sq_sum = np.zeros(n)
         self.error_sq_max = np.zeros(n)
@@ -666,7 +814,7 @@ class StreamingMetrics:
         fold_tick(
             ee_estimate, ee_true, platform_pose, depth_rendered, self.normal, self.wall_offset,
             self.error_sq_sum, self.error_sq_max, self.depth_true_max, self.depth_rendered_max,
-            self.lever_sq_max, self.inside[tick], force_magnitude, self.force_n[tick],
+            self.lever_sq_max, self.depth_true[tick], force_magnitude, self.force_n[tick],
             self._ticks > 0, device_force is not None,
             self._no_force if device_force is None else device_force,
             self._ee_prev, self._force_prev, self.energy, self.energy_max,
@@ -674,7 +822,7 @@ class StreamingMetrics:
         if holding is not None:
             self.holding[tick] = holding
         if depth_true is not None:  # the environment's, not the wall's plane
-            np.greater(depth_true, 0.0, out=self.inside[tick])
+            self.depth_true[tick] = depth_true
             np.maximum(self._depth_true, depth_true, out=self._depth_true)
         self._ticks += 1
 
@@ -697,7 +845,7 @@ class StreamingMetrics:
             force_n=force_n,
             jump=jump,
             energy_max=self.energy_max if self._observed else np.full(len(self.scenarios), np.nan),
-            inside=self.inside[: self._ticks].T,
+            depth_true=self.depth_true[: self._ticks].T,
             holding=self.holding[: self._ticks].T,
         )
 
@@ -727,13 +875,13 @@ def _metric_rows(
     force_n,
     jump,
     energy_max,
-    inside,
+    depth_true,
     holding,
 ) -> list[dict[str, float | bool | None]]:
     """The metrics dicts from the per-trial reductions both paths compute, (n,) each
     (``force_n``: the whole force magnitude series, (n, T); ``energy_max``: the
-    passivity observer's maximum, NaN where unknown; ``inside``: ticks with the hand
-    truly in the wall, ``holding``: ticks of the script's hold, both (n, T) bool)."""
+    passivity observer's maximum, NaN where unknown; ``depth_true``: the hand's true
+    penetration, (n, T) [m]; ``holding``: ticks of the script's hold, (n, T) bool)."""
     period = scenarios[0].timing.haptic_period_s
     vibration, vibration_high = vibration_rms_bands(
         force_n, period, (VIBRATION_BAND_HZ, HIGH_BAND_HZ)
@@ -758,7 +906,7 @@ def _metric_rows(
         "vibration_contact_rms_n": vibration_contact_rms(force_n, period),
         "wall_energy_max_j": energy_max,
         "non_passive": np.where(np.isnan(energy_max), np.nan, non_passive(energy_max)),
-        "unstable": late_chatter(inside, period) | held_oscillation(force_n, holding, period),
+        **stability(force_n, depth_true, holding, period),
     }
     return _rows(columns, len(scenarios))
 

@@ -12,14 +12,25 @@ however fast x̂E crosses it. The force is
 
     F = K (p − x̂E) − B P ẋE,     P: projection on the constraints' normals,
 
-pushing only, saturated at the device's force limit, with optional stick–slip friction
-on the proxy (Salisbury et al. 1995, "Haptic rendering: programming touch interaction
-with force-feedback devices"). On one plane it is the wall's law (:mod:`mhi_mujoco.wall`)
-to rounding. The geometry itself is in :mod:`mhi_mujoco.kernels`.
+pushing only, saturated at the device's force limit, with optional friction on the
+proxy: the friction cone of Salisbury et al. 1995 ("Haptic rendering: programming touch
+interaction with force-feedback devices") with two states kept from tick to tick, as
+Hayward & Armstrong 2000 ("A new computational model of friction applied to haptic
+rendering") keep the contact's state rather than re-deciding it every tick. Sticking,
+the proxy stays while its tangential offset r from the frictionless goal is inside the
+static cone, |r| ≤ μs·d (d: the depth of x̂E); past it the proxy breaks away and slides,
+dragged at the kinetic cone |r| = μk·d behind the goal, until its slip is slower than
+``kernels.STICK_SPEED_M_PER_S`` or the goal comes back inside the kinetic cone (the hand
+stopped or reversed). So steady sliding holds μk, where re-testing the static cone every
+tick would stick and slip in turn, a sawtooth between μk and μs. The state is per trial
+(``sliding``) and starts sticking on every new contact. On one plane the renderer is the
+wall's law (:mod:`mhi_mujoco.wall`) to rounding. The geometry itself is in
+:mod:`mhi_mujoco.kernels`.
 
 It follows the renderer contract of :class:`~mhi_mujoco.wall.WallRenderer`:
 ``reset(ee_estimate)``, ``render(ee_estimate) -> force`` (n, 3), ``depth`` (n,); and
-adds ``proxy`` (n, 3) and ``contacts`` (n,), the active constraints per trial.
+adds ``proxy`` (n, 3), ``contacts`` (n,), the active constraints per trial, and
+``sliding`` (n,) bool, the friction state.
 """
 
 from __future__ import annotations
@@ -82,6 +93,7 @@ class ProxyRenderer:
         self.period = float(haptic_period_s)
         self.proxy = np.zeros((n, 3))
         self.contacts = np.zeros(n, dtype=np.int64)
+        self.sliding = np.zeros(n, dtype=np.bool_)  # friction: sliding (else sticking)
         self.depth = np.zeros(n)
         self.force = np.zeros((n, 3))
         self._prim = np.zeros((n, MAX_CONSTRAINTS), dtype=np.int64)
@@ -95,13 +107,14 @@ class ProxyRenderer:
         self.proxy[:] = ee_estimate
         self._last[:] = ee_estimate
         self.contacts[:] = 0
+        self.sliding[:] = False
 
     def render(self, ee_estimate: np.ndarray) -> np.ndarray:
         """The force for the estimated end-effector x̂E (n, 3), (n, 3) [N]."""
         proxy_rows(
             ee_estimate, self.kinds, self.pos, self.rot, self.size, self.count, self.proxy,
             self.contacts, self._prim, self._face, self._normal, self._point,
-            self.mu_static, self.mu_kinetic,
+            self.mu_static, self.mu_kinetic, self.sliding, self.period,
         )  # fmt: skip
         proxy_force_rows(
             ee_estimate, self._last, self.proxy, self.contacts, self._normal, self.kinds,

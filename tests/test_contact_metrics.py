@@ -15,8 +15,6 @@ from mhi_mujoco.metrics import (
     contact_episodes,
     contact_ripple,
     device_force,
-    held_oscillation,
-    late_chatter,
     non_passive,
     steady_contact,
     vibration_contact_rms,
@@ -262,36 +260,7 @@ def test_without_the_device_force_the_observer_has_no_value():
     assert row["contact_breaks"] == 0.0
 
 
-# --- the unstable flag: chatter that does not die out ---
-
-
-def contact_with_gaps(gaps_at_s, gap_s=0.01, start_s=0.2, end_s=2.0) -> np.ndarray:
-    """Contact from ``start_s`` to ``end_s`` with short gaps at ``gaps_at_s``, (1, T)."""
-    t = np.arange(2500) * PERIOD
-    contact = (t >= start_s) & (t < end_s)
-    for at in gaps_at_s:
-        contact[(t >= at) & (t < at + gap_s)] = False
-    return contact[None]
-
-
-def test_bounces_that_die_out_are_stable_and_chatter_that_persists_is_not():
-    # A tap's bounces within the first 0.3 s: stable, though they are breaks.
-    assert not late_chatter(contact_with_gaps([0.25, 0.3, 0.4]), PERIOD)[0]
-    # Still chattering 0.6 s after the make, and on until the hand lets go: unstable.
-    assert late_chatter(contact_with_gaps([0.25, 0.8, 1.2, 1.6]), PERIOD)[0]
-    # A release and a touch 0.3 s later is not chatter, however late.
-    assert not late_chatter(contact_with_gaps([1.2], gap_s=0.3), PERIOD)[0]
-    # The settle time counts from the episode's first make, across its chatter.
-    chain = [0.2 + 0.05 * k for k in range(1, 36)]  # bouncing from 0.25 to 1.95 s
-    assert late_chatter(contact_with_gaps(chain), PERIOD)[0]
-    assert not late_chatter(contact_with_gaps(chain), PERIOD, settle_s=2.0)[0]
-    # Bounces late in a contact that then die out for good (a disturbance): stable.
-    assert not late_chatter(contact_with_gaps([1.0, 1.05, 1.1]), PERIOD)[0]
-    # ... but chattering until the hand lets go: unstable.
-    assert late_chatter(contact_with_gaps([1.0, 1.3, 1.6, 1.8]), PERIOD)[0]
-    # No contact, or contact without a break: nothing to flag.
-    assert not late_chatter(np.zeros((1, 100), bool), PERIOD)[0]
-    assert not late_chatter(contact_with_gaps([]), PERIOD)[0]
+# --- the unstable flag on MuJoCo runs (the measure itself: tests/test_stability.py) ---
 
 
 @pytest.mark.parametrize(
@@ -299,7 +268,7 @@ def test_bounces_that_die_out_are_stable_and_chatter_that_persists_is_not():
     [
         # 16 N/mm held by a light grip (1 N·s/m): 2b/TH = 2 N/mm, eight times over.
         (["wall.stiffness_n_per_mm=16", "operator.arm_damping_n_s_per_m=1"], True),
-        # 0.5 N/mm held firmly (10 N·s/m): well inside every bound but the odometry's.
+        # 0.5 N/mm held firmly (10 N·s/m): well inside the exact boundary (20 N/mm).
         (["wall.stiffness_n_per_mm=0.5"], False),
     ],
 )
@@ -307,40 +276,11 @@ def test_the_tap_is_unstable_on_a_wall_too_stiff_for_the_grip(overrides, expecte
     from mhi_mujoco.engine import simulate
     from mhi_mujoco.metrics import summarize
 
-    (row,) = summarize(simulate([load_scenario("wall_tap", overrides)]))
+    # The oracle: the platform's odometry and its quantization limit cycle left out.
+    (row,) = summarize(simulate([load_scenario("wall_tap", ["estimator.name=oracle", *overrides])]))
     assert row["unstable"] is expected
+    assert (row["growth_rate_per_s"] >= -0.1) is expected
     assert (row["contact_breaks"] > 3) is expected
-
-
-def held_force(amplitude_n, decay_per_s, ripple_hz=8.0) -> tuple[np.ndarray, np.ndarray]:
-    """A 1 s hold at 3 N (from 0.5 s, on a slow 1 N/s drift) with an oscillation of the
-    given amplitude and decay rate: (force (1, T), holding (1, T))."""
-    t = np.arange(2000) * PERIOD
-    hold = (t >= 0.5) & (t < 1.5)
-    ring = amplitude_n * np.exp(-decay_per_s * (t - 0.5)) * np.sin(2 * np.pi * ripple_hz * t)
-    force = np.where(t >= 0.2, 3.0 + 1.0 * (t - 0.5) + np.where(hold, ring, 0.0), 0.0)
-    return force[None], hold[None]
-
-
-@pytest.mark.parametrize(
-    "amplitude, decay, expected",
-    [
-        (1.0, 0.0, True),  # a sustained 1 N oscillation on 3 N: does not die out
-        (0.3, -1.0, True),  # a growing one
-        (1.5, 5.0, False),  # rings down by e^-5 over the hold
-        (1.0, 1.0, False),  # a light grip's slow ring-down: e^-0.6 = 55 % after 0.6 s
-        (0.2, 0.0, False),  # sustained but small: 5 % of the force, a forced ripple
-    ],
-)
-def test_a_held_oscillation_is_unstable_when_it_does_not_die_out(amplitude, decay, expected):
-    force, hold = held_force(amplitude, decay)
-    assert held_oscillation(force, hold, PERIOD)[0] is np.bool_(expected)
-
-
-def test_a_short_hold_or_none_is_not_tested():
-    force, hold = held_force(1.0, 0.0)
-    assert not held_oscillation(force, np.zeros_like(hold), PERIOD)[0]
-    assert not held_oscillation(force, hold, PERIOD, min_hold_s=2.0)[0]
 
 
 def test_every_hold_of_the_script_holds():

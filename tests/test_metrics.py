@@ -96,7 +96,7 @@ def test_streaming_metrics_of_taps_equal_those_of_the_full_trace(overrides):
     from mhi_mujoco.scenario import load_scenario
 
     scenarios = [
-        load_scenario("wall_tap", [*overrides, f"wall.stiffness_n_per_mm={k}"]) for k in (0.5, 8)
+        load_scenario("wall_tap", [*overrides, f"wall.stiffness_n_per_mm={k}"]) for k in (0.35, 8)
     ]
     trace = simulate(scenarios, metrics=True)
     full = summarize(trace)

@@ -1,7 +1,8 @@
 """The proxy (god-object) renderer against cases computed by hand: a plane (where it is
 the wall's law), a box's face and its convex edge, the concave edge and the corner where
 two and three surfaces meet, a thin wall crossed at speed, curved surfaces, friction
-and the force limit."""
+(sticking, breakaway, steady sliding at the kinetic cone, sticking again) and the force
+limit."""
 
 from __future__ import annotations
 
@@ -9,7 +10,7 @@ import numpy as np
 import pytest
 
 from mhi_mujoco.environment import Primitives, wall_plane
-from mhi_mujoco.kernels import BOX, CAPSULE, CYLINDER, PLANE
+from mhi_mujoco.kernels import BOX, CAPSULE, CYLINDER, PLANE, STICK_SPEED_M_PER_S
 from mhi_mujoco.proxy import ProxyRenderer, signed_distance
 from mhi_mujoco.wall import WallRenderer
 
@@ -30,8 +31,8 @@ def _primitives(*solids) -> Primitives:
     )
 
 
-def _renderer(primitives, limit=100.0, damping=0.0, mu_s=0.0, mu_k=0.0) -> ProxyRenderer:
-    return ProxyRenderer([primitives], [K], [damping], [limit], TH, [mu_s], [mu_k])
+def _renderer(primitives, limit=100.0, damping=0.0) -> ProxyRenderer:
+    return ProxyRenderer([primitives], [K], [damping], [limit], TH)
 
 
 def _walk(renderer, start, end, steps):
@@ -161,31 +162,209 @@ def test_on_a_curved_surface_the_proxy_is_the_nearest_surface_point(kind):
     np.testing.assert_allclose(renderer.proxy[0], x / 0.9, atol=1e-6)
 
 
-def test_friction_sticks_within_the_static_cone_then_slips_at_the_kinetic_one():
+MU_S, MU_K = 0.5, 0.3
+DEPTH = 0.01  # [m]
+
+
+def _floor_pressed(stiffness=K, depth=DEPTH, trials=1) -> ProxyRenderer:
+    """A floor (solid below z = 0) with μs = 0.5, μk = 0.3, x̂E pressed ``depth`` into it."""
     floor = _primitives((PLANE, [0, 0, 0], [0, 0, 0]))
-    renderer = _renderer(floor, mu_s=0.5, mu_k=0.3)
-    _walk(renderer, [0.0, 0.0, 0.01], [0.0, 0.0, -0.01], 20)  # 10 mm deep
+    renderer = ProxyRenderer(
+        [floor] * trials, [stiffness] * trials, [0.0] * trials, [100.0] * trials, TH,
+        [MU_S] * trials, [MU_K] * trials,
+    )  # fmt: skip
+    renderer.reset(np.tile([0.0, 0.0, 0.01], (trials, 1)))
+    for z in np.linspace(0.01, -depth, 20):
+        renderer.render(np.tile([0.0, 0.0, z], (trials, 1)))
+    return renderer
+
+
+def _slide(renderer, ys, depth=DEPTH):
+    """Move x̂E along y at ``depth`` through ``ys``; per tick: the tangential force
+    pulling back (−F_y) and the normal one (F_z) [N], the proxy's y [m] and the state."""
+    tangential, normal, proxy, sliding = [], [], [], []
+    for y in ys:
+        force = renderer.render(np.array([[0.0, y, -depth]]))[0]
+        tangential.append(-force[1])
+        normal.append(force[2])
+        proxy.append(renderer.proxy[0, 1])
+        sliding.append(bool(renderer.sliding[0]))
+    return np.array(tangential), np.array(normal), np.array(proxy), np.array(sliding)
+
+
+def test_friction_sticks_within_the_static_cone_then_slides_at_the_kinetic_one():
+    renderer = _floor_pressed()
     np.testing.assert_allclose(renderer.proxy[0], [0.0, 0.0, 0.0], atol=1e-12)
     # 4 mm sideways: inside the static cone (0.5 × 10 mm): the proxy stays, the force
     # pulls back along the surface.
-    for y in np.linspace(0.0, 0.004, 10):
-        force = renderer.render(np.array([[0.0, y, -0.01]])).copy()[0]
-    np.testing.assert_allclose(renderer.proxy[0], [0.0, 0.0, 0.0], atol=1e-12)
-    np.testing.assert_allclose(force, [0.0, -K * 0.004, K * 0.01], atol=1e-9)
-    # On to 40 mm: stick–slip. The proxy sticks until the offset reaches the static cone
-    # (5 mm), then slips to the kinetic one (3 mm) behind, and sticks again.
-    offsets, moved = [], []
-    for y in np.linspace(0.004, 0.04, 90)[1:]:
-        before = renderer.proxy[0, 1]
-        force = renderer.render(np.array([[0.0, y, -0.01]])).copy()[0]
-        offsets.append(y - renderer.proxy[0, 1])
-        moved.append(renderer.proxy[0, 1] != before)
-        assert force[2] == pytest.approx(K * 0.01)
-        assert -force[1] == pytest.approx(K * offsets[-1])
-    offsets, moved = np.array(offsets), np.array(moved)
-    assert offsets.max() <= 0.005 + 1e-12
-    np.testing.assert_allclose(offsets[moved], 0.003, atol=1e-12)  # every slip ends at μk
-    assert moved.sum() >= 5 and (~moved).sum() >= 20  # slips between sticks
+    tangential, normal, proxy, sliding = _slide(renderer, np.linspace(0.0, 0.004, 10))
+    np.testing.assert_allclose(proxy, 0.0, atol=1e-12)
+    np.testing.assert_allclose([tangential[-1], normal[-1]], [K * 0.004, K * DEPTH], atol=1e-9)
+    assert not sliding.any()
+    # On to 40 mm at 0.4 mm a tick: the proxy sticks until the offset passes the static
+    # cone (5 mm), then breaks away and slides at the kinetic one (3 mm) behind, every
+    # tick after (the stateless rule stuck again after every slip).
+    ys = np.linspace(0.004, 0.04, 91)[1:]
+    tangential, normal, proxy, sliding = _slide(renderer, ys)
+    offsets = ys - proxy
+    breakaway = int(np.argmax(sliding))
+    assert 0 < breakaway < len(ys) - 20  # it stuck first, then slid for 20 ticks or more
+    np.testing.assert_allclose(proxy[:breakaway], 0.0, atol=1e-12)
+    assert offsets[:breakaway].max() <= MU_S * DEPTH + 1e-12
+    assert ys[breakaway] > MU_S * DEPTH
+    assert sliding[breakaway:].all()
+    np.testing.assert_allclose(offsets[breakaway:], MU_K * DEPTH, atol=1e-12)
+    np.testing.assert_allclose(tangential, K * offsets, atol=1e-9)  # F_t = K·|r|
+    np.testing.assert_allclose(normal, K * DEPTH, atol=1e-9)
+
+
+def test_steady_sliding_holds_the_kinetic_cone_every_tick_within_2_percent():
+    # 10 mm deep, K = 600 N/m, then sideways at 0.1 m/s for 2 s (2000 ticks).
+    renderer = _floor_pressed(stiffness=600.0)
+    tangential, normal, _, sliding = _slide(renderer, 0.1 * TH * np.arange(1, 2001))
+    breakaway = int(np.argmax(sliding))
+    assert 0 < breakaway < 100  # 5 mm at 0.1 mm a tick: after 50 ticks
+    ratio = tangential[breakaway:] / normal[breakaway:]
+    # Every tick μk within 2 % (the law gives it to rounding; the stateless rule swept
+    # 0.30 to 0.50, a sawtooth that broke this at 19 ticks in 20).
+    np.testing.assert_allclose(ratio, MU_K, rtol=0.02)
+    # No buzz: the tangential force's peak-to-peak under 2 % of μk·F_n (the stateless
+    # rule's was (μs − μk)·K·d = 1.2 N at 50 Hz, 67 % of μk·F_n = 1.8 N).
+    assert np.ptp(tangential[breakaway:]) < 0.02 * MU_K * 600.0 * DEPTH
+    assert sliding[breakaway:].all()
+
+
+@pytest.mark.parametrize(
+    ("speed", "depth"),  # [m/s], [m]; the stateless rule's mean ratios: 0.40, 0.40, 0.39, 0.38
+    [(0.02, 0.01), (0.1, 0.01), (0.1, 0.004), (0.5, 0.01)],
+)
+def test_steady_sliding_mean_ratio_is_mu_k_not_the_stateless_sawtooths(speed, depth):
+    renderer = _floor_pressed(depth=depth)
+    ticks = round(0.1 / (speed * TH))  # 10 cm of travel
+    tangential, normal, _, _ = _slide(renderer, speed * TH * np.arange(1, ticks + 1), depth)
+    steady = slice(ticks // 2, None)  # well after breakaway (μs·d = 5 mm at most)
+    ratio = tangential[steady] / normal[steady]
+    # μk within 2 % (the stateless rule's mean, 0.38 to 0.40, is 27 % off or more).
+    assert ratio.mean() == pytest.approx(MU_K, rel=0.02)
+    assert ratio.max() == pytest.approx(MU_K, rel=0.02)
+
+
+def test_breakaway_comes_at_the_static_cone_on_a_tilted_wall():
+    # A tilted wall, x̂E pressed 10 mm in, then pulled along a diagonal of the wall at
+    # 10 µm a tick (0.01 m/s): the largest pull before the first slip is μs·K·d less one
+    # step's K·10 µm at most (0.2 %), and the pull right after it is μk·K·d.
+    normal = np.array([0.3, -0.5, 0.8]) / np.linalg.norm([0.3, -0.5, 0.8])  # into the wall
+    along = np.cross(normal, [1.0, 0.0, 0.0])
+    along /= np.linalg.norm(along)
+    point, step = np.array([0.2, -0.1, 0.4]), 1e-5  # [m]
+    renderer = ProxyRenderer([wall_plane(point, normal)], [K], [0.0], [100.0], TH, [MU_S], [MU_K])
+    _walk(renderer, point - 0.01 * normal, point + DEPTH * normal, 20)
+    pulls, pushes, sliding = [], [], []
+    for s in step * np.arange(1, 801):  # 8 mm
+        force = renderer.render((point + DEPTH * normal + s * along)[None])[0]
+        pulls.append(-force @ along)
+        pushes.append(-force @ normal)
+        sliding.append(bool(renderer.sliding[0]))
+    pulls, sliding = np.array(pulls), np.array(sliding)
+    breakaway = int(np.argmax(sliding))
+    assert breakaway > 0
+    before = pulls[:breakaway].max()
+    top = MU_S * K * DEPTH
+    assert top - K * step - 1e-9 <= before <= top + 1e-9  # 1e-9 N: rounding
+    assert pulls[breakaway] == pytest.approx(MU_K * K * DEPTH, rel=1e-9)  # rounding
+    np.testing.assert_allclose(pushes, K * DEPTH, rtol=1e-9)  # the normal force, K·d
+    assert sliding[breakaway:].all()
+
+
+def test_after_sliding_the_proxy_sticks_again_and_needs_the_static_cone_to_slip():
+    renderer = _floor_pressed()
+    # Slide to y = 20 mm at 0.1 m/s: the proxy 3 mm behind (the kinetic cone).
+    _, _, proxy, sliding = _slide(renderer, np.linspace(0.0, 0.02, 201)[1:])
+    assert sliding[-1]
+    held = proxy[-1]
+    assert held == pytest.approx(0.02 - MU_K * DEPTH, abs=1e-12)
+    # Stop (x̂E held for 0.1 s): it sticks at once and does not move; the pull stays μk·K·d.
+    tangential, _, proxy, sliding = _slide(renderer, np.full(100, 0.02))
+    assert not sliding.any()
+    np.testing.assert_allclose(proxy, held, atol=1e-15)
+    np.testing.assert_allclose(tangential, MU_K * K * DEPTH, rtol=1e-9)
+    # On again at 10 µm a tick: it stays until the offset passes the static cone, 2 mm
+    # further (not at once, at the kinetic cone), then slides.
+    ys = 0.02 + 1e-5 * np.arange(1, 401)
+    _, _, proxy, sliding = _slide(renderer, ys)
+    breakaway = int(np.argmax(sliding))
+    np.testing.assert_allclose(proxy[:breakaway], held, atol=1e-15)
+    assert ys[breakaway] - held > MU_S * DEPTH >= ys[breakaway - 1] - held - 1e-12
+    np.testing.assert_allclose(ys[breakaway:] - proxy[breakaway:], MU_K * DEPTH, atol=1e-12)
+    # Reversed at 10 µm a tick: it sticks at once and stays while the offset, now
+    # shrinking and then the other way, is inside the static cone (8 mm of travel),
+    # then slides with the proxy 3 mm ahead.
+    held, start = proxy[-1], ys[-1]
+    ys = start - 1e-5 * np.arange(1, 1001)
+    _, _, proxy, sliding = _slide(renderer, ys)
+    breakaway = int(np.argmax(sliding))
+    assert not sliding[:breakaway].any()
+    np.testing.assert_allclose(proxy[:breakaway], held, atol=1e-15)
+    assert held - ys[breakaway] > MU_S * DEPTH >= held - ys[breakaway - 1] - 1e-12
+    np.testing.assert_allclose(proxy[breakaway:] - ys[breakaway:], MU_K * DEPTH, atol=1e-12)
+
+
+@pytest.mark.parametrize("factor", [0.5, 2.0])
+def test_a_slip_slower_than_the_stick_speed_sticks_again(factor):
+    # Sliding at 0.1 m/s, then creeping at half (or twice) STICK_SPEED_M_PER_S: below
+    # it the proxy sticks after the first slow tick and stays (the offset then grows by
+    # 25 µm at most in 50 ticks, far inside the static cone); above it it slides on.
+    renderer = _floor_pressed()
+    _slide(renderer, np.linspace(0.0, 0.01, 101)[1:])
+    assert renderer.sliding[0]
+    speed = factor * STICK_SPEED_M_PER_S
+    ys = 0.01 + speed * TH * np.arange(1, 51)
+    _, _, proxy, sliding = _slide(renderer, ys)
+    if factor < 1.0:
+        assert not sliding.any()
+        np.testing.assert_allclose(proxy[1:], proxy[0], atol=1e-15)
+    else:
+        assert sliding.all()
+        np.testing.assert_allclose(ys - proxy, MU_K * DEPTH, atol=1e-12)
+
+
+def test_the_friction_state_is_per_trial_and_a_new_contact_starts_sticking():
+    renderer = _floor_pressed(trials=2)
+    # Trial 0 slides at 0.1 m/s, trial 1 stays: only trial 0 slides.
+    for y in np.linspace(0.0, 0.01, 101)[1:]:
+        renderer.render(np.array([[0.0, y, -DEPTH], [0.0, 0.0, -DEPTH]]))
+    np.testing.assert_array_equal(renderer.sliding, [True, False])
+    # Out of contact and back: sticking again, so the next slip needs the static cone.
+    renderer.render(np.array([[0.0, 0.01, 0.001], [0.0, 0.0, -DEPTH]]))
+    np.testing.assert_array_equal(renderer.contacts, [0, 1])
+    np.testing.assert_array_equal(renderer.sliding, [False, False])
+    # reset clears it too.
+    for y in np.linspace(0.0, 0.01, 101)[1:]:
+        renderer.render(np.array([[0.0, y, -DEPTH], [0.0, 0.0, -DEPTH]]))
+    assert renderer.sliding[0]
+    renderer.reset(np.array([[0.0, 0.0, 0.01], [0.0, 0.0, 0.01]]))
+    np.testing.assert_array_equal(renderer.sliding, [False, False])
+
+
+def test_sliding_into_a_wall_lets_friction_go_at_the_edge():
+    # A floor and a wall (solid for y > 0.03): sliding along the floor 10 mm deep into
+    # the wall, the proxy meets it; on two constraints friction does not apply and the
+    # state is sticking (a later single contact starts sticking).
+    room = _primitives((PLANE, [0, 0, 0], [0, 0, 0]), (BOX, [0, 0.53, 0], [1, 0.5, 1]))
+    renderer = ProxyRenderer([room], [K], [0.0], [100.0], TH, [MU_S], [MU_K])
+    _walk(renderer, [0.0, 0.0, 0.01], [0.0, 0.0, -DEPTH], 20)
+    for y in np.linspace(0.0, 0.02, 201)[1:]:
+        renderer.render(np.array([[0.0, y, -DEPTH]]))
+    assert renderer.sliding[0] and renderer.contacts[0] == 1
+    contacts, sliding = [], []
+    for y in np.linspace(0.02, 0.04, 201)[1:]:
+        renderer.render(np.array([[0.0, y, -DEPTH]]))
+        contacts.append(renderer.contacts[0])
+        sliding.append(bool(renderer.sliding[0]))
+    contacts, sliding = np.array(contacts), np.array(sliding)
+    assert contacts[0] == 1 and contacts[-1] == 2  # it met the wall on the way
+    assert not sliding[contacts == 2].any()  # from the very tick it met it
+    np.testing.assert_allclose(renderer.proxy[0], [0.0, 0.03, 0.0], atol=1e-12)
 
 
 def test_the_force_is_saturated_and_never_pulls():
