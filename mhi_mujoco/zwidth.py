@@ -1,29 +1,47 @@
-"""Z-width: the analytic stiffness bounds of a sampled virtual wall, and the stability
-boundary a sweep over stiffness and damping finds.
+"""Z-width: the stiffness bounds of a sampled virtual wall, the exact boundary of its
+1-DoF model, and the stability boundary a sweep over stiffness and damping finds.
 
-The bounds are for the 1-DoF model of the haptics literature: a mass with physical
-viscous damping b (and Coulomb friction f_c) whose position is sampled every T, with
-quantum Δ, by a controller that renders a spring K and a backward-difference damper B
-through a zero-order hold. Each returns the largest stiffness K_max [N/m] the condition
-allows; all take and return numpy arrays and broadcast.
+The model is the haptics literature's 1-DoF one: a mass m with viscous damping b whose
+position is sampled every T, with quantum Δ, by a controller that renders a spring K
+and a backward-difference damper B through a zero-order hold. Two questions are kept
+apart, because they take different b:
 
-- Colgate & Schenkel, "Passivity of a class of sampled-data systems: application to
-  haptic interfaces", J. Robotic Systems 14(1), 1997 (and Colgate & Brown, "Factors
-  affecting the Z-width of a haptic display", ICRA 1994): passive iff
-  b > K·T/2 + |B|.
-- Abbott & Okamura, "Effects of position quantization and sampling rate on virtual-wall
-  passivity", IEEE Trans. Robotics 21(5), 2005: with Coulomb friction and quantization,
-  passive if K < min(2b/T, 2 f_c/Δ).
-- Diolaiti, Niemeyer, Barbagli & Salisbury, "Stability of haptic rendering:
-  discretization, quantization, time delay, and Coulomb effects", IEEE Trans. Robotics
-  22(2), 2006: with d samples of delay, b > K·T·(1/2 + d).
+- **Passivity of the device** (b = the device's own damping at the handle): the wall
+  is then stable against any passive user. The bounds below are asymptotic
+  (sufficient) conditions; each returns the largest K [N/m] it allows; all take and
+  return numpy arrays and broadcast.
+
+  - Colgate & Schenkel, "Passivity of a class of sampled-data systems: application to
+    haptic interfaces", J. Robotic Systems 14(1), 1997 (and Colgate & Brown, "Factors
+    affecting the Z-width of a haptic display", ICRA 1994): passive iff
+    b > K·T/2 + |B|.
+  - Abbott & Okamura, "Effects of position quantization and sampling rate on
+    virtual-wall passivity", IEEE Trans. Robotics 21(5), 2005: with Coulomb friction
+    and quantization, passive if K < min(2b/T, 2 f_c/Δ).
+  - Diolaiti, Niemeyer, Barbagli & Salisbury, "Stability of haptic rendering:
+    discretization, quantization, time delay, and Coulomb effects", IEEE Trans.
+    Robotics 22(2), 2006: with d samples of delay, b > K·T·(1/2 + d).
+
+- **Stability of the device coupled to one hand** (b = device + hand, and the hand's
+  stiffness k_h to ground): the same bounds with the hand's damping added to b are a
+  coupled-stability *estimate*; the exact answer for the linear model is
+  :func:`exact_kmax`, from the eigenvalues of the sampled-data closed loop with the
+  plant discretised exactly. That boundary of this model is studied by Gil, Avello,
+  Rubio & Flórez, "Stability analysis of a 1 DOF haptic interface using the
+  Routh–Hurwitz criterion", IEEE Trans. Control Systems Technology 12(4), 2004, and,
+  with delay, by Hulin, Albu-Schäffer & Hirzinger, "Passivity and stability boundaries
+  for haptic systems with time delay", IEEE Trans. Control Systems Technology, 2014.
 
 Passivity is sufficient for stability against any passive user, not necessary: a wall
-beyond these bounds may still be stable with a given hand, so a simulated boundary is
-expected to lie at or above them.
+beyond the passivity bounds may still be stable with a given hand, so a simulated
+boundary is expected to lie at or above the device-passivity line, and near the exact
+boundary where the 1-DoF model describes the trial.
 
-A sweep's boundary (:func:`zwidth_boundary`) is read from its results table and says
-whether it is bracketed by the grid or lies beyond one of its edges.
+A sweep's boundary (:func:`zwidth_boundary`) is read from its results table: the
+grid's bracket from majority verdicts (whether the grid brackets the boundary or it
+lies beyond one of its edges), and a logistic fit of P(unstable) over all the trials'
+votes with a 95 % profile-likelihood interval; :func:`zwidth_points` gives each
+stiffness's unstable share with its Wilson interval.
 """
 
 from __future__ import annotations
@@ -36,6 +54,10 @@ from pathlib import Path
 from typing import Any, Literal
 
 import numpy as np
+import scipy.linalg
+import scipy.optimize
+import scipy.special
+import scipy.stats
 
 from mhi_mujoco.errors import ScenarioError
 from mhi_mujoco.outputs import csv_cell
@@ -190,32 +212,336 @@ def diolaiti_delay_kmax(
     return np.minimum(kmax, quantization_kmax(coulomb_friction_n, quantum_m))
 
 
+# --- the exact sampled-data boundary of the 1-DoF model ---------------------------------
+#
+#   m ẍ = −b ẋ − k_h x + F(t),   F(t) = F_i on [iT, (i+1)T) (zero-order hold),
+#   F_i = −K x_{i−d} − B (x_{i−d} − x_{i−d−1})/T.
+#
+# The state z_i = [x_i, v_i, x_{i−1}, …, x_{i−d−1}], (3 + d,), evolves as z_{i+1} = M z_i
+# with M exact: the plant's [x, v] over one period by the matrix exponential (Φ, Γ), the
+# rest a shift register of past samples. The loop is stable iff the spectral radius of M
+# is below 1.
+
+# The scan of exact_kmax: from _SCAN_FLOOR to _SCAN_CAP times the loop's stiffness scale
+# m/T² + (b + |B|)/T + k_h, in steps of _SCAN_STEP (an unstable window narrower than 5 %
+# in K between two scanned values could be missed).
+_SCAN_FLOOR = 1e-6
+_SCAN_CAP = 1e4
+_SCAN_STEP = 1.05
+
+
+def _plant_zoh(mass: float, damping: float, hand_stiffness: float, period: float):
+    """Φ (2, 2) and Γ (2,) of x_{i+1} = Φ x_i + Γ F_i for the state [x, v] under a
+    zero-order hold: Van Loan's block exponential expm([[A, g], [0, 0]]·T), g = (0, 1/m)."""
+    block = np.zeros((3, 3))
+    block[:2, :2] = [[0.0, 1.0], [-hand_stiffness / mass, -damping / mass]]
+    block[1, 2] = 1.0 / mass
+    exp = scipy.linalg.expm(block * period)
+    return exp[:2, :2], exp[:2, 2]
+
+
+def _loop(mass, damping, period, hand_stiffness, delay, virtual_damping):
+    """(M₀, u, w): the closed loop M(K) = M₀ + K·u wᵀ, each (3 + d, 3 + d) or (3 + d,)."""
+    mass = float(_array("mass", mass, "> 0"))
+    damping = float(_array("physical damping", damping, ">= 0"))
+    period = float(_array("period", period, "> 0"))
+    hand_stiffness = float(_array("hand stiffness", hand_stiffness, ">= 0"))
+    virtual = float(_array("virtual damping", virtual_damping, "finite"))
+    if isinstance(delay, bool) or not float(delay).is_integer() or delay < 0:
+        raise ScenarioError(f"delay samples = {delay!r}: must be an integer >= 0")
+    d = int(delay)
+    n = 3 + d
+    phi, gamma = _plant_zoh(mass, damping, hand_stiffness, period)
+
+    def slot(j: int) -> int:  # where x_{i−j} sits in z_i
+        return 0 if j == 0 else j + 1
+
+    base = np.zeros((n, n))
+    base[:2, :2] = phi
+    base[:2, slot(d)] -= gamma * virtual / period
+    base[:2, slot(d + 1)] += gamma * virtual / period
+    base[2, 0] = 1.0  # x_i becomes x_{(i+1)−1}
+    for j in range(2, d + 2):
+        base[j + 1, slot(j - 1)] = 1.0
+    u = np.zeros(n)
+    u[:2] = gamma
+    w = np.zeros(n)
+    w[slot(d)] = -1.0
+    return base, u, w
+
+
+def closed_loop_matrix(
+    mass_kg: float,
+    damping_n_s_per_m: float,
+    period_s: float,
+    stiffness_n_per_m: Any,
+    *,
+    hand_stiffness_n_per_m: float = 0.0,
+    delay_samples: int = 0,
+    virtual_damping_n_s_per_m: float = 0.0,
+) -> np.ndarray:
+    """The exact discrete-time closed loop z_{i+1} = M z_i of the sampled 1-DoF wall.
+
+    The plant m ẍ = −b ẋ − k_h x + F is discretised exactly under the zero-order hold
+    (the matrix exponential); the controller renders
+    F_i = −K x_{i−d} − B (x_{i−d} − x_{i−d−1})/T; the state is
+    z_i = [x_i, v_i, x_{i−1}, …, x_{i−d−1}].
+
+    Args:
+      mass_kg: m [kg].
+      damping_n_s_per_m: b, the physical damping (device plus hand) [N·s/m].
+      period_s: T, the sampling period [s].
+      stiffness_n_per_m: K [N/m]; an array gives a stack of matrices.
+      hand_stiffness_n_per_m: k_h, the hand's spring to ground [N/m].
+      delay_samples: d, whole samples between the sample and the force it sets.
+      virtual_damping_n_s_per_m: B [N·s/m].
+
+    Returns:
+      M, (*K.shape, 3 + d, 3 + d).
+    """
+    base, u, w = _loop(
+        mass_kg, damping_n_s_per_m, period_s, hand_stiffness_n_per_m, delay_samples,
+        virtual_damping_n_s_per_m,
+    )  # fmt: skip
+    stiffness = _array("stiffness", stiffness_n_per_m, "finite")
+    return base + stiffness[..., None, None] * np.outer(u, w)
+
+
+def _eigenvalues(mass, damping, period, stiffness, hand, delay, virtual) -> np.ndarray:
+    """The eigenvalues of :func:`closed_loop_matrix`, (*K.shape, 3 + d)."""
+    matrix = closed_loop_matrix(
+        mass, damping, period, stiffness, hand_stiffness_n_per_m=hand, delay_samples=delay,
+        virtual_damping_n_s_per_m=virtual,
+    )  # fmt: skip
+    return np.linalg.eigvals(matrix)
+
+
+def _dominant(eigenvalues: np.ndarray) -> np.ndarray:
+    """The eigenvalue of largest modulus along the last axis, (...,)."""
+    index = np.argmax(np.abs(eigenvalues), axis=-1)
+    return np.take_along_axis(eigenvalues, index[..., None], axis=-1)[..., 0]
+
+
+def spectral_radius(
+    mass_kg: float,
+    damping_n_s_per_m: float,
+    period_s: float,
+    stiffness_n_per_m: Any,
+    *,
+    hand_stiffness_n_per_m: float = 0.0,
+    delay_samples: int = 0,
+    virtual_damping_n_s_per_m: float = 0.0,
+) -> np.ndarray:
+    """ρ(M), the largest eigenvalue modulus of :func:`closed_loop_matrix` (same
+    arguments): the loop is asymptotically stable iff ρ < 1. Shape of K."""
+    eigenvalues = _eigenvalues(
+        mass_kg, damping_n_s_per_m, period_s, stiffness_n_per_m, hand_stiffness_n_per_m,
+        delay_samples, virtual_damping_n_s_per_m,
+    )  # fmt: skip
+    return np.abs(eigenvalues).max(axis=-1)
+
+
+def growth_rate_per_s(
+    mass_kg: float,
+    damping_n_s_per_m: float,
+    period_s: float,
+    stiffness_n_per_m: Any,
+    *,
+    hand_stiffness_n_per_m: float = 0.0,
+    delay_samples: int = 0,
+    virtual_damping_n_s_per_m: float = 0.0,
+) -> np.ndarray:
+    """ln ρ(M)/T [1/s]: the envelope growth rate of the least-damped mode (negative: it
+    decays, as e^(rate·t)). Arguments as :func:`closed_loop_matrix`; shape of K."""
+    radius = spectral_radius(
+        mass_kg, damping_n_s_per_m, period_s, stiffness_n_per_m,
+        hand_stiffness_n_per_m=hand_stiffness_n_per_m, delay_samples=delay_samples,
+        virtual_damping_n_s_per_m=virtual_damping_n_s_per_m,
+    )  # fmt: skip
+    with np.errstate(divide="ignore"):  # ρ = 0 (a deadbeat loop): −inf, decays at once
+        return np.log(radius) / float(period_s)
+
+
+def mode_frequency_hz(
+    mass_kg: float,
+    damping_n_s_per_m: float,
+    period_s: float,
+    stiffness_n_per_m: Any,
+    *,
+    hand_stiffness_n_per_m: float = 0.0,
+    delay_samples: int = 0,
+    virtual_damping_n_s_per_m: float = 0.0,
+) -> np.ndarray:
+    """|arg λ|/(2πT) [Hz] of the dominant eigenvalue λ (the least-damped mode): 0 for a
+    real positive λ, 1/(2T) (Nyquist) for a real negative one. Arguments as
+    :func:`closed_loop_matrix`; shape of K."""
+    eigenvalues = _eigenvalues(
+        mass_kg, damping_n_s_per_m, period_s, stiffness_n_per_m, hand_stiffness_n_per_m,
+        delay_samples, virtual_damping_n_s_per_m,
+    )  # fmt: skip
+    return np.abs(np.angle(_dominant(eigenvalues))) / (2 * np.pi * float(period_s))
+
+
+def exact_kmax(
+    mass_kg: float,
+    damping_n_s_per_m: float,
+    period_s: float,
+    *,
+    hand_stiffness_n_per_m: float = 0.0,
+    delay_samples: int = 0,
+    virtual_damping_n_s_per_m: float = 0.0,
+) -> float:
+    """The exact stability boundary of the sampled 1-DoF wall [N/m].
+
+    The smallest K > 0 at which the spectral radius of :func:`closed_loop_matrix`
+    reaches 1: a geometric scan up from 1e-6 × s to the cap 1e4 × s, with
+    s = m/T² + (b + |B|)/T + k_h the loop's stiffness scale, in 5 % steps, then Brent's
+    method on ρ(K) − 1 in the first bracket (to 1e-10 relative).
+
+    For small b·T/m and d = 0 it tends to 2(b + B)/T: to first order in T the hold
+    lags K by half a sample (damping −K·T/2) and the backward difference adds B, so
+    b + B > K·T/2. Unlike passivity (b > K·T/2 + |B|), virtual damping widens the
+    coupled boundary; with d samples of delay K's lag grows to (1/2 + d)·T.
+
+    Args:
+      mass_kg: m [kg].
+      damping_n_s_per_m: b, device plus hand [N·s/m].
+      period_s: T [s].
+      hand_stiffness_n_per_m: k_h [N/m].
+      delay_samples: d ≥ 0, an integer.
+      virtual_damping_n_s_per_m: B [N·s/m].
+
+    Returns:
+      K_max [N/m]; 0.0 where the loop is already unstable at the scan's floor (e.g.
+      b = 0, or B beyond what the mass allows); inf where it is stable up to the cap.
+    """
+    base, u, w = _loop(
+        mass_kg, damping_n_s_per_m, period_s, hand_stiffness_n_per_m, delay_samples,
+        virtual_damping_n_s_per_m,
+    )  # fmt: skip
+    rank_one = np.outer(u, w)
+    scale = (
+        mass_kg / period_s**2
+        + (damping_n_s_per_m + abs(virtual_damping_n_s_per_m)) / period_s
+        + hand_stiffness_n_per_m
+    )
+    count = math.ceil(math.log(_SCAN_CAP / _SCAN_FLOOR) / math.log(_SCAN_STEP)) + 1
+    grid = np.geomspace(_SCAN_FLOOR * scale, _SCAN_CAP * scale, count)
+    radius = np.abs(np.linalg.eigvals(base + grid[:, None, None] * rank_one)).max(axis=-1)
+    unstable = np.flatnonzero(radius >= 1.0)
+    if not unstable.size:
+        return math.inf
+    first = int(unstable[0])
+    if first == 0:
+        return 0.0
+
+    def excess(stiffness: float) -> float:
+        return float(np.abs(np.linalg.eigvals(base + stiffness * rank_one)).max()) - 1.0
+
+    return float(scipy.optimize.brentq(excess, grid[first - 1], grid[first], rtol=1e-10))
+
+
+def exact_kmax_curve(
+    mass_kg: float,
+    damping_n_s_per_m: Any,
+    period_s: float,
+    *,
+    hand_stiffness_n_per_m: float = 0.0,
+    delay_samples: int = 0,
+    virtual_damping_n_s_per_m: Any = 0.0,
+) -> np.ndarray:
+    """:func:`exact_kmax` [N/m] over arrays of b and B [N·s/m], broadcast together (one
+    boundary per element: a few milliseconds each)."""
+    damping, virtual = np.broadcast_arrays(
+        _array("physical damping", damping_n_s_per_m, ">= 0"),
+        _array("virtual damping", virtual_damping_n_s_per_m, "finite"),
+    )
+    out = np.empty(damping.shape)
+    for index in np.ndindex(damping.shape):
+        out[index] = exact_kmax(
+            mass_kg, float(damping[index]), period_s,
+            hand_stiffness_n_per_m=hand_stiffness_n_per_m, delay_samples=delay_samples,
+            virtual_damping_n_s_per_m=float(virtual[index]),
+        )  # fmt: skip
+    return out
+
+
+# --- the theory a figure draws -----------------------------------------------------------
+
+DEVICE_PASSIVITY = "device passivity (Colgate–Schenkel, b = device)"
+COUPLED_BOUND = "coupled stability bound (Colgate–Schenkel, b = device + hand)"
+EXACT_BOUNDARY = "exact boundary (1-DoF, sampled-data eigenvalues)"
+
+
 @dataclasses.dataclass(frozen=True, kw_only=True)
 class ZwidthTheory:
-    """The device and the rates the analytic bounds are drawn for.
+    """The device, the hand and the rates the analytic curves are drawn for.
+
+    The damping is given either as one b (``physical_damping_n_s_per_m``, the old form:
+    the device's own damping is then b − ``hand_damping_n_s_per_m``) or by its parts
+    (``device_damping_n_s_per_m`` and ``hand_damping_n_s_per_m``; b is their sum);
+    giving all three requires b = device + hand. Read the resolved values from
+    :attr:`coupled_damping_n_s_per_m` and :attr:`own_damping_n_s_per_m`.
 
     Attributes:
-      physical_damping_n_s_per_m: b, the arm's viscous damping at the handle [N·s/m].
+      physical_damping_n_s_per_m: b, device plus hand at the handle [N·s/m]; None: the
+        sum of the parts.
       coulomb_friction_n: f_c, the arm's Coulomb friction at the handle [N].
       delay_samples: d, the loop delay in samples of ``delay_period_s`` (Diolaiti).
       haptic_period_s: TH [s] (Table 1: 1 ms).
       platform_period_s: TM [s] (Table 1: 10 ms).
       encoder_quantum_m: δH [m] (Table 1: 0.01 mm).
       odometry_quantum_m: δM [m] (1 mm).
-      delay_period_s: the period d counts [s]; None for TH.
+      delay_period_s: the period d counts, and Diolaiti's T [s]; None for TH.
+      device_damping_n_s_per_m: the device's own viscous damping at the handle
+        [N·s/m]; None: b − the hand's.
+      hand_damping_n_s_per_m: the hand's damping B_h [N·s/m].
+      hand_stiffness_n_per_m: the hand's stiffness k_h to ground [N/m] (the exact
+        boundary only: the bounds ignore it).
+      mass_kg: the mass m moving with the handle along the wall's normal [kg]; None:
+        no exact boundary is drawn.
     """
 
-    physical_damping_n_s_per_m: float
-    coulomb_friction_n: float
-    delay_samples: float
+    physical_damping_n_s_per_m: float | None = None
+    coulomb_friction_n: float = 0.0
+    delay_samples: float = 0.0
     haptic_period_s: float = 0.001
     platform_period_s: float = 0.01
     encoder_quantum_m: float = 1e-5
     odometry_quantum_m: float = 1e-3
     delay_period_s: float | None = None
+    device_damping_n_s_per_m: float | None = None
+    hand_damping_n_s_per_m: float = 0.0
+    hand_stiffness_n_per_m: float = 0.0
+    mass_kg: float | None = None
 
     def __post_init__(self) -> None:
-        require_non_negative("physical_damping_n_s_per_m", self.physical_damping_n_s_per_m)
+        total, own = self.physical_damping_n_s_per_m, self.device_damping_n_s_per_m
+        if total is None and own is None:
+            raise ScenarioError(
+                "ZwidthTheory: give physical_damping_n_s_per_m (device + hand) or "
+                "device_damping_n_s_per_m (the device's own)"
+            )
+        if total is not None:
+            require_non_negative("physical_damping_n_s_per_m", total)
+        if own is not None:
+            require_non_negative("device_damping_n_s_per_m", own)
+        require_non_negative("hand_damping_n_s_per_m", self.hand_damping_n_s_per_m)
+        hand = self.hand_damping_n_s_per_m
+        if total is not None and own is None and hand > total:
+            raise ScenarioError(
+                f"hand_damping_n_s_per_m = {hand!r}: must not exceed "
+                f"physical_damping_n_s_per_m = {total!r} (device + hand)"
+            )
+        if (
+            total is not None
+            and own is not None
+            and not math.isclose(total, own + hand, rel_tol=1e-9, abs_tol=1e-12)
+        ):
+            raise ScenarioError(
+                f"physical_damping_n_s_per_m = {total!r}: must be device_damping_n_s_per_m "
+                f"+ hand_damping_n_s_per_m = {own + hand!r} (or leave it out)"
+            )
         require_non_negative("coulomb_friction_n", self.coulomb_friction_n)
         require_non_negative("delay_samples", self.delay_samples)
         require_positive("haptic_period_s", self.haptic_period_s)
@@ -224,16 +550,33 @@ class ZwidthTheory:
         require_non_negative("odometry_quantum_m", self.odometry_quantum_m)
         if self.delay_period_s is not None:
             require_positive("delay_period_s", self.delay_period_s)
+        require_non_negative("hand_stiffness_n_per_m", self.hand_stiffness_n_per_m)
+        if self.mass_kg is not None:
+            require_positive("mass_kg", self.mass_kg)
+
+    @property
+    def coupled_damping_n_s_per_m(self) -> float:
+        """b of the coupled question: the device's own damping plus the hand's [N·s/m]."""
+        if self.physical_damping_n_s_per_m is not None:
+            return self.physical_damping_n_s_per_m
+        return float(self.device_damping_n_s_per_m) + self.hand_damping_n_s_per_m
+
+    @property
+    def own_damping_n_s_per_m(self) -> float:
+        """b of the device-passivity question: the device's own damping [N·s/m]."""
+        if self.device_damping_n_s_per_m is not None:
+            return self.device_damping_n_s_per_m
+        return float(self.physical_damping_n_s_per_m) - self.hand_damping_n_s_per_m
 
     @classmethod
-    def for_rates(cls, timing: Any, sensing: Any, **device: float) -> ZwidthTheory:
+    def for_rates(cls, timing: Any, sensing: Any, **device: Any) -> ZwidthTheory:
         """The theory for a scenario's ``TimingCfg`` and ``SensingCfg``.
 
         Args:
           timing: its ``timing`` (TH, TM).
           sensing: its ``sensing`` (δH, δM).
-          **device: ``physical_damping_n_s_per_m``, ``coulomb_friction_n``,
-            ``delay_samples`` (and optionally ``delay_period_s``).
+          **device: the other fields (``device_damping_n_s_per_m``,
+            ``hand_damping_n_s_per_m``, ``coulomb_friction_n``, ``mass_kg``, ...).
         """
         return cls(
             haptic_period_s=timing.haptic_period_s,
@@ -251,8 +594,29 @@ class ZwidthTheory:
             return "TM"
         return f"{period * 1e3:g} ms"
 
+    def exact(self, virtual_damping_n_s_per_m: Any) -> np.ndarray:
+        """:func:`exact_kmax` [N/m] over B [N·s/m] for this device and hand: m, b =
+        device + hand, k_h, T = TH, no delay. Requires ``mass_kg``."""
+        if self.mass_kg is None:
+            raise ScenarioError("ZwidthTheory.exact: mass_kg is None; give the mass [kg]")
+        return exact_kmax_curve(
+            self.mass_kg,
+            self.coupled_damping_n_s_per_m,
+            self.haptic_period_s,
+            hand_stiffness_n_per_m=self.hand_stiffness_n_per_m,
+            virtual_damping_n_s_per_m=virtual_damping_n_s_per_m,
+        )
+
     def curves(self, virtual_damping_n_s_per_m: Any) -> dict[str, np.ndarray]:
-        """Each bound's K_max [N/m] over the rendered damping B [N·s/m], by label.
+        """Each curve's K_max [N/m] over the rendered damping B [N·s/m], by label.
+
+        - ``DEVICE_PASSIVITY``: Colgate–Schenkel with the device's own b at TH (the
+          wall is then stable with any passive hand);
+        - ``COUPLED_BOUND``: the same with b = device + hand, an estimate for this hand;
+        - ``EXACT_BOUNDARY``: :meth:`exact` (only when ``mass_kg`` is given);
+        - Abbott–Okamura at (TH, δH) and at (TM, δM), Colgate–Schenkel at TM and
+          Diolaiti with the scenario's delay at T = ``delay_period_s``, each with
+          b = device + hand, as the labels say.
 
         Each sensor is paired with its own period: the arm's encoders (TH, δH) and the
         platform's odometry (TM, δM), the latter as if the odometry were the wall's
@@ -260,22 +624,230 @@ class ZwidthTheory:
         not in these 1-DoF bounds).
         """
         damping = np.asarray(virtual_damping_n_s_per_m, dtype=float)
-        b, friction = self.physical_damping_n_s_per_m, self.coulomb_friction_n
+        own, b = self.own_damping_n_s_per_m, self.coupled_damping_n_s_per_m
+        friction = self.coulomb_friction_n
         th, tm = self.haptic_period_s, self.platform_period_s
-        delay_period = self.delay_period_s or th
-        return {
-            "Colgate–Schenkel, T = TH": colgate_schenkel_kmax(b, damping, th),
-            "Colgate–Schenkel, T = TM": colgate_schenkel_kmax(b, damping, tm),
-            "Abbott–Okamura, TH and δH": abbott_okamura_kmax(
+        delay_period, d = self.delay_period_s or th, self.delay_samples
+        name = self._delay_name()
+        curves = {
+            DEVICE_PASSIVITY: colgate_schenkel_kmax(own, damping, th),
+            COUPLED_BOUND: colgate_schenkel_kmax(b, damping, th),
+        }
+        if self.mass_kg is not None:
+            curves[EXACT_BOUNDARY] = self.exact(damping)
+        delay = f"delay d = {d:g} × {name}" if d > 0 else "d = 0: no delay in this scenario"
+        curves |= {
+            "Abbott–Okamura, TH and δH (b = device + hand)": abbott_okamura_kmax(
                 b, th, friction, self.encoder_quantum_m, damping
             ),
-            "Abbott–Okamura, TM and δM": abbott_okamura_kmax(
+            "Abbott–Okamura, TM and δM (b = device + hand)": abbott_okamura_kmax(
                 b, tm, friction, self.odometry_quantum_m, damping
             ),
-            f"Diolaiti, delay d = {self.delay_samples:g} × {self._delay_name()}": (
-                diolaiti_delay_kmax(b, damping, delay_period, self.delay_samples)
+            "Colgate–Schenkel, T = TM (b = device + hand)": colgate_schenkel_kmax(b, damping, tm),
+            f"Diolaiti, T = {name}, {delay} (b = device + hand)": diolaiti_delay_kmax(
+                b, damping, delay_period, d
             ),
         }
+        return curves
+
+
+# --- uncertainty of a boundary read from votes -------------------------------------------
+
+Fit = Literal["logistic", "separated", "below_grid", "above_grid", "undefined"]
+
+
+def wilson_interval(n_unstable: Any, n: Any, confidence: float = 0.95) -> tuple[Any, Any]:
+    """Wilson's score interval for a binomial share k/n (Wilson, "Probable inference,
+    the law of succession, and statistical inference", JASA 22, 1927).
+
+    The bounds are the p with (k/n − p)² = z²·p(1 − p)/n, z the normal quantile of
+    (1 + confidence)/2:
+
+        (k/n + z²/2n ± z·√(k/n·(1 − k/n)/n + z²/4n²)) / (1 + z²/n).
+
+    Unlike the normal (Wald) interval it stays inside [0, 1] and is not empty at k = 0
+    or k = n, the usual case with a few seeds.
+
+    Args:
+      n_unstable: k, unstable verdicts, 0 ≤ k ≤ n.
+      n: verdicts; where 0, the interval is [0, 1] (no information).
+      confidence: in (0, 1).
+
+    Returns:
+      (low, high), numpy arrays broadcast over k and n.
+    """
+    if not 0.0 < confidence < 1.0:
+        raise ScenarioError(f"confidence = {confidence!r}: must be in (0, 1)")
+    k = _array("unstable verdicts", n_unstable, ">= 0")
+    total = _array("verdicts", n, ">= 0")
+    _require("unstable verdicts", k, np.asarray(k <= total), "at most the verdicts")
+    z = scipy.stats.norm.ppf(0.5 + confidence / 2)
+    safe = np.where(total > 0, total, 1.0)
+    share = k / safe
+    denominator = 1 + z**2 / safe
+    centre = (share + z**2 / (2 * safe)) / denominator
+    half = z / denominator * np.sqrt(share * (1 - share) / safe + z**2 / (4 * safe**2))
+    low = np.where(total > 0, np.clip(centre - half, 0.0, 1.0), 0.0)
+    high = np.where(total > 0, np.clip(centre + half, 0.0, 1.0), 1.0)
+    return low, high
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class BoundaryFit:
+    """A boundary read from per-stiffness votes (:func:`logistic_boundary`).
+
+    Attributes:
+      boundary: the stiffness of P(unstable) = 1/2, in the stiffness values' unit; None
+        when ``fit`` is ``below_grid``, ``above_grid`` or ``undefined``.
+      low, high: its interval (the profile-likelihood interval, or the bracket when
+        separated); None where open (no bound on that side within the search range).
+      fit: ``logistic`` (maximum likelihood), ``separated`` (every vote below a
+        stiffness stable, every one above unstable: the boundary is the bracket's
+        geometric mean), ``below_grid`` (every vote unstable: below the smallest
+        stiffness, ``high``), ``above_grid`` (every vote stable: above the largest,
+        ``low``), or ``undefined`` (no votes, or P(unstable) does not rise with K).
+      slope: β of logit P = β·(ln K − ln boundary), for ``logistic`` (None otherwise).
+    """
+
+    boundary: float | None
+    low: float | None
+    high: float | None
+    fit: Fit
+    slope: float | None = None
+
+
+def _log_likelihood(x, n, y, centre, slope) -> np.ndarray:
+    """Σ_j ln Binomial(y_j | n_j, σ(β(x_j − μ))), (M,) over μ and β (M,), dropping the
+    binomial coefficients (they cancel in every ratio)."""
+    eta = slope[:, None] * (x[None, :] - centre[:, None])  # (M, J)
+    # ln σ(η) = −ln(1 + e^(−η)) and ln(1 − σ(η)) = −ln(1 + e^η), without overflow
+    return -(y * np.logaddexp(0.0, -eta) + (n - y) * np.logaddexp(0.0, eta)).sum(axis=1)
+
+
+def _best_slope(x, n, y, centre, slope_range, iterations=48) -> np.ndarray:
+    """argmax_β ℓ(μ, β) per μ (M,), β in ``slope_range``: ℓ is concave in β at fixed μ,
+    so its score Σ (y − nσ)(x − μ) falls with β; bisected in ln β."""
+    offset = x[None, :] - centre[:, None]  # (M, J)
+    low = np.full(centre.shape, math.log(slope_range[0]))
+    high = np.full(centre.shape, math.log(slope_range[1]))
+    for _ in range(iterations):
+        mid = 0.5 * (low + high)
+        p = scipy.special.expit(np.exp(mid)[:, None] * offset)
+        rising = ((y - n * p) * offset).sum(axis=1) > 0
+        low, high = np.where(rising, mid, low), np.where(rising, high, mid)
+    return np.exp(0.5 * (low + high))
+
+
+def _best_slope_at(x, n, y, centre: float, slope_range) -> float:
+    """:func:`_best_slope` at one μ, by Brent's method on the score (faster alone)."""
+    offset = x - centre
+
+    def score(log_slope: float) -> float:
+        return float(((y - n * scipy.special.expit(math.exp(log_slope) * offset)) * offset).sum())
+
+    low, high = math.log(slope_range[0]), math.log(slope_range[1])
+    if score(high) >= 0:
+        return slope_range[1]
+    if score(low) <= 0:
+        return slope_range[0]
+    return math.exp(scipy.optimize.brentq(score, low, high, xtol=1e-12))
+
+
+def logistic_boundary(
+    stiffness: Any, n: Any, n_unstable: Any, confidence: float = 0.95
+) -> BoundaryFit:
+    """The stability boundary from votes: the 50 % crossing of a logistic P(unstable).
+
+    P(unstable | K) = σ(β·(ln K − ln K₅₀)) is fitted by maximum likelihood over all the
+    votes (binomial per stiffness), and K₅₀'s interval is the profile-likelihood one:
+    the K₅₀ whose profile log-likelihood max_β ℓ lies within χ²₁(confidence)/2 of the
+    maximum (Venzon & Moolgavkar, "A method for computing profile-likelihood-based
+    confidence intervals", Applied Statistics 37, 1988). β is kept in
+    [10⁻³/range, 50/gap] (range and gap of ln K on the grid): at 50/gap two neighbours
+    are 1 − e⁻⁵⁰ apart, as separated as a likelihood can tell.
+
+    Complete separation (every vote below some stiffness stable, every one above it
+    unstable, the usual case with few seeds): the likelihood's supremum is reached as
+    β → ∞ for any K₅₀ between the two, so the profile is flat across the bracket. The
+    interval is then that bracket and the estimate its geometric mean (``separated``).
+
+    Args:
+      stiffness: the stiffness values, > 0 (any one unit; the result is in it), (J,).
+      n: verdicts at each, (J,); values with none are ignored.
+      n_unstable: unstable verdicts at each, (J,).
+      confidence: of the interval, in (0, 1).
+
+    Returns:
+      The :class:`BoundaryFit`.
+    """
+    if not 0.0 < confidence < 1.0:
+        raise ScenarioError(f"confidence = {confidence!r}: must be in (0, 1)")
+    stiffness = _array("stiffness", stiffness, "> 0").ravel()
+    n, y = _array("verdicts", n, ">= 0").ravel(), _array("unstable verdicts", n_unstable, ">= 0")
+    y = y.ravel()
+    if not (stiffness.shape == n.shape == y.shape):
+        raise ScenarioError(
+            f"stiffness, n and n_unstable differ in length: {stiffness.size}, {n.size}, {y.size}"
+        )
+    _require("unstable verdicts", y, np.asarray(y <= n), "at most the verdicts")
+    keep = n > 0
+    values, where = np.unique(stiffness[keep], return_inverse=True)
+    n = np.bincount(where, n[keep], minlength=values.size)
+    y = np.bincount(where, y[keep], minlength=values.size)
+    if not values.size:
+        return BoundaryFit(boundary=None, low=None, high=None, fit="undefined")
+    if not y.any():
+        return BoundaryFit(boundary=None, low=float(values[-1]), high=None, fit="above_grid")
+    if (y == n).all():
+        return BoundaryFit(boundary=None, low=None, high=float(values[0]), fit="below_grid")
+    first = int(np.argmax(y > 0))
+    if first > 0 and not y[:first].any() and (y[first:] == n[first:]).all():
+        low, high = float(values[first - 1]), float(values[first])
+        return BoundaryFit(boundary=math.sqrt(low * high), low=low, high=high, fit="separated")
+
+    x = np.log(values)
+    span = max(float(x[-1] - x[0]), math.log(2.0))
+    gap = float(np.diff(x).min()) if x.size > 1 else math.log(2.0)
+    slopes = (1e-3 / span, 50.0 / gap)
+
+    def profile(centre: np.ndarray) -> np.ndarray:
+        return _log_likelihood(x, n, y, centre, _best_slope(x, n, y, centre, slopes))
+
+    def profile_at(centre: float) -> float:
+        slope = _best_slope_at(x, n, y, centre, slopes)
+        return float(_log_likelihood(x, n, y, np.array([centre]), np.array([slope]))[0])
+
+    grid = np.linspace(x[0] - span, x[-1] + span, 241)
+    values_on_grid = profile(grid)
+    top = int(np.argmax(values_on_grid))
+    bounds = (grid[max(top - 1, 0)], grid[min(top + 1, grid.size - 1)])
+    best = scipy.optimize.minimize_scalar(
+        lambda c: -profile_at(c), bounds=bounds, method="bounded",
+        options={"xatol": 1e-9 * span},
+    )  # fmt: skip
+    centre = float(best.x) if -best.fun >= values_on_grid[top] else float(grid[top])
+    peak = profile_at(centre)
+    slope = _best_slope_at(x, n, y, centre, slopes)
+    if slope <= slopes[0] * 1.01:  # P(unstable) does not rise with K
+        return BoundaryFit(boundary=None, low=None, high=None, fit="undefined")
+    threshold = peak - scipy.stats.chi2.ppf(confidence, 1) / 2
+
+    def excess(c: float) -> float:
+        return profile_at(c) - threshold
+
+    below = np.flatnonzero((values_on_grid < threshold) & (grid < centre))
+    above = np.flatnonzero((values_on_grid < threshold) & (grid > centre))
+    low = (
+        math.exp(scipy.optimize.brentq(excess, grid[below[-1]], centre, xtol=1e-9 * span))
+        if below.size
+        else None
+    )
+    high = (
+        math.exp(scipy.optimize.brentq(excess, centre, grid[above[0]], xtol=1e-9 * span))
+        if above.size
+        else None
+    )
+    return BoundaryFit(boundary=math.exp(centre), low=low, high=high, fit="logistic", slope=slope)
 
 
 # --- the boundary a sweep finds ---------------------------------------------------------
@@ -292,7 +864,30 @@ ROW_FIELDS = (
     "n_undefined",
     "stiffness_key",
     "damping_key",
+    "boundary",
+    "boundary_low",
+    "boundary_high",
+    "fit",
+    "n_seeds_min",
+    "votes",
 )
+
+# Fields of a points row (zwidth_points) besides its group, damping and stiffness values.
+POINT_FIELDS = (
+    "n_trials",
+    "n_failed",
+    "n",
+    "n_unstable",
+    "share",
+    "share_low",
+    "share_high",
+    "pocket",
+    "stiffness_key",
+    "damping_key",
+)
+
+# Seeds per stiffness below which format_zwidth warns that the intervals are wide.
+FEW_SEEDS = 8
 
 
 def _hashable(value: Any) -> Any:
@@ -345,6 +940,21 @@ def _boundary(stiffness: list[float], unstable: list[bool]) -> dict[str, Any]:
     return {"stable_max": low, "unstable_min": high, "status": status, "non_monotone": non_monotone}
 
 
+def _fitted(votes: list[list], confidence: float) -> dict[str, Any]:
+    """The row's logistic boundary from its votes [[K, trials, failed, n, unstable], ...]
+    (stiffness values ≤ 0 have no logarithm and take no part)."""
+    usable = [v for v in votes if isinstance(v[0], (int, float)) and v[0] > 0]
+    fit = logistic_boundary(
+        [v[0] for v in usable], [v[3] for v in usable], [v[4] for v in usable], confidence
+    )
+    return {
+        "boundary": fit.boundary,
+        "boundary_low": fit.low,
+        "boundary_high": fit.high,
+        "fit": fit.fit,
+    }
+
+
 def _require_columns(table: Mapping[str, Sequence[Any]], names: Sequence[str]) -> int:
     missing = [name for name in names if name not in table]
     if missing:
@@ -364,14 +974,17 @@ def zwidth_boundary(
     group_keys: Sequence[str] = (),
     unstable_column: str = "unstable",
     unstable_fraction: float = 0.5,
+    confidence: float = 0.95,
 ) -> list[dict[str, Any]]:
     """The simulated stability boundary per group and per damping value.
 
     For each combination of the ``group_keys`` values and each damping value, a
     stiffness is unstable when at least ``unstable_fraction`` of its trials with a
-    verdict are unstable. A failed trial (diverged simulation: ``failed`` true) counts
-    as unstable; a trial whose ``unstable`` is None (or NaN) without having failed has
-    no verdict and is counted in ``n_undefined``.
+    verdict are unstable (the grid's bracket). A failed trial (diverged simulation:
+    ``failed`` true) counts as unstable; a trial whose ``unstable`` is None (or NaN)
+    without having failed has no verdict and is counted in ``n_undefined``. The
+    estimate with its uncertainty is :func:`logistic_boundary` over every vote (its
+    50 % crossing, whatever ``unstable_fraction`` is).
 
     Args:
       table: results by column, one entry per trial (``sweep_report.result_table``);
@@ -381,6 +994,7 @@ def zwidth_boundary(
       group_keys: columns whose values each get their own boundary (``estimator.name``).
       unstable_column: the per-trial verdict column (bool, or None).
       unstable_fraction: in (0, 1].
+      confidence: of the logistic boundary's interval, in (0, 1).
 
     Returns:
       One row per group and damping value, groups in order of first appearance (numbers
@@ -398,10 +1012,19 @@ def zwidth_boundary(
       - ``non_monotone``: unstable stiffness values below a stable one;
       - ``n_stiffness``, ``n_trials``, ``n_failed``, ``n_undefined``: grid values with a
         verdict, trials, failed trials, trials without a verdict;
-      - ``stiffness_key``, ``damping_key``: the two column names (their units).
+      - ``stiffness_key``, ``damping_key``: the two column names (their units);
+      - ``boundary``, ``boundary_low``, ``boundary_high``: the estimate (P(unstable) =
+        1/2) and its interval, in the stiffness column's unit, None where
+        :class:`BoundaryFit` has none; ``fit``: how it was found (``logistic``,
+        ``separated``, ``below_grid``, ``above_grid``, ``undefined``);
+      - ``n_seeds_min``: the fewest verdicts at any stiffness of the row;
+      - ``votes``: the evidence, ``[[stiffness, trials, failed, verdicts, unstable
+        verdicts], ...]`` per stiffness, ascending (:func:`points_of` expands it).
     """
     if not (math.isfinite(unstable_fraction) and 0.0 < unstable_fraction <= 1.0):
         raise ScenarioError(f"unstable_fraction = {unstable_fraction!r}: must be in (0, 1]")
+    if not 0.0 < confidence < 1.0:
+        raise ScenarioError(f"confidence = {confidence!r}: must be in (0, 1)")
     n = _require_columns(table, [stiffness_key, damping_key, *group_keys, unstable_column])
     failed = table.get("failed")
     failed = [False] * n if failed is None else failed
@@ -430,6 +1053,7 @@ def zwidth_boundary(
             grid = [k for k in sorted(by_stiffness) if by_stiffness[k][0] > 0]
             verdicts = [by_stiffness[k][1] / by_stiffness[k][0] >= unstable_fraction for k in grid]
             totals = np.sum(list(by_stiffness.values()), axis=0)
+            votes = [[k, c[2], c[3], c[0], c[1]] for k, c in sorted(by_stiffness.items())]
             rows.append(
                 {
                     **dict(zip(group_keys, group, strict=True)),
@@ -441,9 +1065,68 @@ def zwidth_boundary(
                     "n_undefined": int(totals[4]),
                     "stiffness_key": stiffness_key,
                     "damping_key": damping_key,
+                    **_fitted(votes, confidence),
+                    "n_seeds_min": min(v[3] for v in votes),
+                    "votes": votes,
                 }
             )
     return rows
+
+
+def points_of(rows: Sequence[Mapping[str, Any]], confidence: float = 0.95) -> list[dict[str, Any]]:
+    """The points table of boundary rows: one row per (group, damping, stiffness).
+
+    Each holds the group keys' and the damping value, the stiffness under its column
+    name, and ``n_trials``, ``n_failed``, ``n`` (verdicts), ``n_unstable``, ``share``
+    (n_unstable/n; None without verdicts), ``share_low`` and ``share_high`` (the Wilson
+    interval, :func:`wilson_interval`), ``pocket`` (True where the share is above that
+    of a larger stiffness: a stable-above-unstable pocket, not the boundary), and the
+    ``stiffness_key`` and ``damping_key``.
+    """
+    points = []
+    for row in rows:
+        stiffness_key, damping_key = row["stiffness_key"], row["damping_key"]
+        keys = group_keys_of(row)
+        votes = sorted(row.get("votes") or [], key=lambda v: v[0])
+        counts = np.array([[v[3], v[4]] for v in votes], dtype=float).reshape(-1, 2)
+        low, high = wilson_interval(counts[:, 1], counts[:, 0], confidence)
+        shares = [v[4] / v[3] if v[3] else None for v in votes]
+        for i, (stiffness, trials, failed, n, unstable) in enumerate(votes):
+            later = [s for s in shares[i + 1 :] if s is not None]
+            points.append(
+                {
+                    **{k: row[k] for k in keys},
+                    damping_key: row[damping_key],
+                    stiffness_key: stiffness,
+                    "n_trials": trials,
+                    "n_failed": failed,
+                    "n": n,
+                    "n_unstable": unstable,
+                    "share": shares[i],
+                    "share_low": float(low[i]) if n else None,
+                    "share_high": float(high[i]) if n else None,
+                    "pocket": bool(shares[i] is not None and later and shares[i] > min(later)),
+                    "stiffness_key": stiffness_key,
+                    "damping_key": damping_key,
+                }
+            )
+    return points
+
+
+def zwidth_points(
+    table: Mapping[str, Sequence[Any]],
+    stiffness_key: str,
+    damping_key: str,
+    group_keys: Sequence[str] = (),
+    unstable_column: str = "unstable",
+    confidence: float = 0.95,
+) -> list[dict[str, Any]]:
+    """Per (group, damping, stiffness): the votes, the unstable share and its Wilson
+    interval (the rows of :func:`points_of`; arguments as :func:`zwidth_boundary`)."""
+    rows = zwidth_boundary(
+        table, stiffness_key, damping_key, group_keys, unstable_column, confidence=confidence
+    )
+    return points_of(rows, confidence)
 
 
 # Units read from a key's suffix: (label, SI per unit).
@@ -482,10 +1165,32 @@ def _bracket(row: Mapping[str, Any]) -> str:
     }.get(row["status"], "no verdict")
 
 
+def _estimate(row: Mapping[str, Any]) -> str:
+    """The fitted boundary with its interval, or where it lies when there is none."""
+    fit = row.get("fit")
+    if fit is None:
+        return "—"
+    if fit == "below_grid":
+        return f"< {_cell(row['boundary_high'])}"
+    if fit == "above_grid":
+        return f"> {_cell(row['boundary_low'])}"
+    if row.get("boundary") is None:
+        return "—"
+    low, high = row.get("boundary_low"), row.get("boundary_high")
+    return (
+        f"{_cell(row['boundary'])} ({'open' if low is None else _cell(low)} – "
+        f"{'open' if high is None else _cell(high)})"
+    )
+
+
 def group_keys_of(row: Mapping[str, Any]) -> list[str]:
-    """The group keys of a boundary row: every field that is neither the damping value
-    nor one of ``ROW_FIELDS``."""
-    return [k for k in row if k not in ROW_FIELDS and k != row["damping_key"]]
+    """The group keys of a boundary (or points) row: every field that is neither the
+    damping value nor one of ``ROW_FIELDS`` (nor, in a points row, the stiffness value
+    or one of ``POINT_FIELDS``)."""
+    skip = {row["damping_key"], *ROW_FIELDS}
+    if "pocket" in row:
+        skip |= {row["stiffness_key"], *POINT_FIELDS}
+    return [k for k in row if k not in skip]
 
 
 def format_boundary(rows: Sequence[Mapping[str, Any]]) -> str:
@@ -494,11 +1199,15 @@ def format_boundary(rows: Sequence[Mapping[str, Any]]) -> str:
         return "(no boundary rows)"
     first = rows[0]
     stiffness_unit = (key_unit(first["stiffness_key"]) or ("",))[0]
+    unit = f" [{stiffness_unit}]" if stiffness_unit else ""
     damping_key = first["damping_key"]
     header = [
         *group_keys_of(first),
         damping_key,
-        f"boundary [{stiffness_unit}]" if stiffness_unit else "boundary",
+        f"boundary{unit}",
+        f"estimate (95 % interval){unit}",
+        "fit",
+        "seeds",
         "status",
         "non-monotone",
         "trials",
@@ -509,6 +1218,9 @@ def format_boundary(rows: Sequence[Mapping[str, Any]]) -> str:
             *(_cell(row[k]) for k in group_keys_of(row)),
             _cell(row[damping_key]),
             _bracket(row),
+            _estimate(row),
+            str(row.get("fit", "—")),
+            _cell(row.get("n_seeds_min")),
             row["status"],
             str(row["non_monotone"]),
             str(row["n_trials"]),
@@ -524,12 +1236,21 @@ def format_boundary(rows: Sequence[Mapping[str, Any]]) -> str:
     return "\n".join(line.rstrip() for line in lines)
 
 
-def boundary_csv(rows: Sequence[Mapping[str, Any]], path: Path) -> None:
-    """Write the boundary rows as CSV: one column per field, None as an empty cell,
-    lists as JSON (``outputs.csv_cell``)."""
-    names = list(dict.fromkeys(k for row in rows for k in row)) if rows else list(ROW_FIELDS)
+def _write_csv(rows: Sequence[Mapping[str, Any]], path: Path, empty: Sequence[str]) -> None:
+    names = list(dict.fromkeys(k for row in rows for k in row)) if rows else list(empty)
     with Path(path).open("w", newline="", encoding="utf-8") as handle:
         writer = csv.writer(handle, lineterminator="\n")
         writer.writerow(names)
         for row in rows:
             writer.writerow([csv_cell(row.get(name)) for name in names])
+
+
+def boundary_csv(rows: Sequence[Mapping[str, Any]], path: Path) -> None:
+    """Write the boundary rows as CSV: one column per field, None as an empty cell,
+    lists as JSON (``outputs.csv_cell``)."""
+    _write_csv(rows, path, ROW_FIELDS)
+
+
+def points_csv(points: Sequence[Mapping[str, Any]], path: Path) -> None:
+    """Write the points table (:func:`points_of`) as CSV, as :func:`boundary_csv`."""
+    _write_csv(points, path, POINT_FIELDS)

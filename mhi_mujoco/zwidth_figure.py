@@ -1,9 +1,18 @@
 """The Z-width figure (matplotlib, headless): the simulated stability boundary over the
-rendered damping B, per group, with the analytic passivity bounds drawn over it.
+rendered damping B, per group, with the analytic curves drawn over it.
 
 x is B and y the stiffness K (log), both in the units the sweep keys name
-(``wall.damping_n_s_per_mm``: N·s/mm, ``wall.stiffness_n_per_mm``: N/mm); the bounds
+(``wall.damping_n_s_per_mm``: N·s/mm, ``wall.stiffness_n_per_mm``: N/mm); the curves
 of :mod:`mhi_mujoco.zwidth` are computed in SI and converted once.
+
+The curves answer two questions and are drawn apart: the device's passivity (its own
+damping, black), and the stability of the device coupled to the hand (b = device +
+hand: the Colgate–Schenkel estimate, blue dashed, and the exact boundary of the 1-DoF
+model, green); the other bounds (Abbott–Okamura, TM, Diolaiti) in grey and red. Each
+group's simulated boundary is its estimate (diamond: the 50 % crossing of the logistic
+fit, open where the votes separate and it is the bracket's geometric mean) with its
+95 % interval as an error bar, over a light band between the grid's largest stable and
+smallest unstable stiffness.
 """
 
 from __future__ import annotations
@@ -15,17 +24,28 @@ from typing import Any
 import numpy as np
 
 from mhi_mujoco.errors import ScenarioError
-from mhi_mujoco.zwidth import ZwidthTheory, group_keys_of, key_unit
-
-# One style per analytic curve, in the order ZwidthTheory.curves returns them.
-_CURVE_STYLES = (
-    {"color": "black", "ls": "-", "lw": 1.4},
-    {"color": "0.55", "ls": "-", "lw": 1.4},
-    {"color": "black", "ls": "--", "lw": 1.2},
-    {"color": "0.55", "ls": "--", "lw": 1.2},
-    {"color": "tab:red", "ls": ":", "lw": 1.6},
+from mhi_mujoco.zwidth import (
+    COUPLED_BOUND,
+    DEVICE_PASSIVITY,
+    EXACT_BOUNDARY,
+    ZwidthTheory,
+    group_keys_of,
+    key_unit,
 )
-_SAMPLES = 400  # points along each analytic curve
+
+# Each analytic curve's style, by the start of its label (ZwidthTheory.curves).
+_CURVE_STYLES = (
+    (DEVICE_PASSIVITY, {"color": "black", "ls": "-", "lw": 1.6}),
+    (COUPLED_BOUND, {"color": "tab:blue", "ls": "--", "lw": 1.4}),
+    (EXACT_BOUNDARY, {"color": "tab:green", "ls": "-", "lw": 2.2, "alpha": 0.85}),
+    ("Abbott–Okamura, TH", {"color": "0.35", "ls": "-.", "lw": 1.0}),
+    ("Abbott–Okamura, TM", {"color": "0.6", "ls": "-.", "lw": 1.0}),
+    ("Colgate–Schenkel, T = TM", {"color": "0.6", "ls": "--", "lw": 1.0}),
+    ("Diolaiti", {"color": "tab:red", "ls": ":", "lw": 1.6}),
+)
+_OTHER_STYLE = {"color": "tab:purple", "ls": "-", "lw": 1.0}
+# Points along each analytic curve: the exact boundary costs a few ms per point.
+_SAMPLES = 160
 _DECADE = 30.0  # how far beyond the simulated values the K axis may reach for the curves
 
 
@@ -62,6 +82,16 @@ def _group_colour(keys: list[str], values: tuple, index: int, palette) -> tuple:
 
         return tuple(c / 255 for c in color(str(values[0])))
     return palette(index % 10)
+
+
+def _style(label: str) -> dict[str, Any]:
+    return next((style for start, style in _CURVE_STYLES if label.startswith(start)), _OTHER_STYLE)
+
+
+def _value(row: Mapping[str, Any], field: str) -> float:
+    """A row's field as a float, NaN where it is missing or None (old rows)."""
+    value = row.get(field)
+    return np.nan if value is None else float(value)
 
 
 def _k_range(data: np.ndarray, curves: list[np.ndarray]) -> tuple[float, float]:
@@ -132,18 +162,23 @@ def zwidth_panels(
     ncols = min(3, len(panels))
     nrows = -(-len(panels) // ncols)
     fig, axes = plt.subplots(
-        nrows, ncols, figsize=(6.4 * ncols, 5.6 * nrows + 1.2), layout="constrained",
+        nrows, ncols, figsize=(6.4 * ncols, 7.6 * nrows + 0.8), layout="constrained",
         squeeze=False,
     )  # fmt: skip
     for ax, (title, rows, theory) in zip(axes.flat, panels, strict=False):
         handles, labels = _draw(ax, rows, theory, title, stiffness_label, damping_label)
-        ax.legend(handles, labels, fontsize=6, loc="best", framealpha=0.85)
+        # Below the axes: the curves and estimates stay visible.
+        ax.legend(
+            handles, labels, fontsize=6, loc="upper center", bbox_to_anchor=(0.5, -0.09),
+            ncol=1, framealpha=0.85,
+        )  # fmt: skip
     for ax in list(axes.flat)[len(panels) :]:
         ax.set_visible(False)
     fig.suptitle(
-        "Z-width: simulated stability boundary (bands) and passivity bounds (lines: "
-        "sufficient, not necessary)",
-        fontsize=10,
+        "Z-width: simulated boundary (diamonds: 50 % crossing, 95 % interval; bands: grid "
+        "bracket)\nover the device's passivity (sufficient, not necessary)\nand the "
+        "device + hand boundary (exact for the 1-DoF model)",
+        fontsize=8,
     )
     fig.savefig(path, dpi=120 if len(panels) == 1 else 90, format="png")
     plt.close(fig)
@@ -165,25 +200,34 @@ def _draw(ax, rows, theory: ZwidthTheory, title: str, stiffness_label, damping_l
     keys = group_keys_of(rows[0])
 
     damping = np.array([r[damping_key] for r in rows], dtype=float)
-    b_low, b_high = _b_range(damping, theory.physical_damping_n_s_per_m / b_si)
+    b_low, b_high = _b_range(damping, theory.coupled_damping_n_s_per_m / b_si)
     b_grid = np.linspace(max(b_low, 0.0) if damping.min() >= 0 else b_low, b_high, _SAMPLES)
     curves = {
         label: k / k_si for label, k in theory.curves(b_grid * b_si).items()
     }  # [stiffness unit] over b_grid [damping unit]
     simulated = np.array(
-        [v for r in rows for v in (r["stable_max"], r["unstable_min"]) if v is not None],
+        [
+            v
+            for r in rows
+            for v in (
+                r["stable_max"], r["unstable_min"], r.get("boundary"), r.get("boundary_low"),
+                r.get("boundary_high"),
+            )
+            if v is not None
+        ],
         dtype=float,
-    )
+    )  # fmt: skip
     k_low, k_high = _k_range(simulated, list(curves.values()))
 
     drawn: dict[str, np.ndarray] = {}
-    for (label, k), style in zip(curves.items(), _CURVE_STYLES, strict=True):
+    for label, k in curves.items():
+        style = _style(label)
         shown = np.where(k > 0, k, np.nan)
         finite = shown[np.isfinite(shown)]
         same = next((d for d, v in drawn.items() if np.allclose(v, shown, equal_nan=True)), None)
         drawn[label] = shown
         if same is not None:
-            label += f" (= {same} here)"
+            label += f" (= {same.split(' (')[0]} here)"
         elif not finite.size:
             label += " (0 over this range)"
         elif finite.min() > k_high:
@@ -219,15 +263,40 @@ def _draw(ax, rows, theory: ZwidthTheory, title: str, stiffness_label, damping_l
         ax.plot([], [], color=rgb, lw=6, alpha=0.5, label=_group_label(keys, values))
         for i, s in enumerate(status):
             if s == "bracketed":
-                ax.vlines(xs[i], low[i], high[i], color=rgb, lw=1.2)
-                ax.plot(xs[i], low[i], "o", ms=5, color=rgb)
-                ax.plot(xs[i], high[i], "o", ms=5, color=rgb, mfc="white")
+                ax.plot(xs[i], low[i], "o", ms=3.5, color=rgb, alpha=0.7)
+                ax.plot(xs[i], high[i], "o", ms=3.5, color=rgb, mfc="white", alpha=0.7)
             elif s == "below_grid":
                 ax.plot(xs[i], high[i], "v", ms=8, color=rgb, mfc="white")
             elif s == "above_grid":
                 ax.plot(xs[i], low[i], "^", ms=8, color=rgb, mfc="white")
             seen.add(s)
+        seen |= _estimates(ax, mine, xs, rgb, k_low, k_high)
     markers = {
+        "logistic": [
+            Line2D(
+                [],
+                [],
+                marker="D",
+                color="0.3",
+                ls="-",
+                lw=1.0,
+                ms=5,
+                label="estimate (logistic 50 %) and 95 % interval",
+            )
+        ],
+        "separated": [
+            Line2D(
+                [],
+                [],
+                marker="D",
+                color="0.3",
+                mfc="white",
+                ls="-",
+                lw=1.0,
+                ms=5,
+                label="votes separate: bracket, its geometric mean",
+            )
+        ],
         "bracketed": [
             Line2D([], [], marker="o", color="0.3", ls="", label="largest stable K"),
             Line2D(
@@ -252,14 +321,36 @@ def _draw(ax, rows, theory: ZwidthTheory, title: str, stiffness_label, damping_l
     ax.set_ylabel(stiffness_label or f"virtual stiffness K [{k_unit}]")
     ax.grid(alpha=0.3, which="both")
     non_monotone = sum(r["non_monotone"] for r in rows)
+    mass = "" if theory.mass_kg is None else f"m = {theory.mass_kg:.3g} kg, "
     note = (
-        f"b = {theory.physical_damping_n_s_per_m:g} N·s/m, f_c = {theory.coulomb_friction_n:g} N, "
+        f"b = {theory.own_damping_n_s_per_m:.3g} (device) + "
+        f"{theory.hand_damping_n_s_per_m:.3g} (hand) N·s/m, {mass}"
+        f"k_h = {theory.hand_stiffness_n_per_m:g} N/m, f_c = {theory.coulomb_friction_n:g} N\n"
         f"TH = {theory.haptic_period_s * 1e3:g} ms, TM = {theory.platform_period_s * 1e3:g} ms, "
         f"δH = {theory.encoder_quantum_m * 1e3:g} mm, δM = {theory.odometry_quantum_m * 1e3:g} mm"
         + (f"; {non_monotone} non-monotone grid value(s)" if non_monotone else "")
     )
     ax.set_title((f"{title}\n" if title else "") + note, fontsize=8)
     return handles, labels
+
+
+def _estimates(ax, rows, xs: np.ndarray, rgb, k_low: float, k_high: float) -> set[str]:
+    """Each row's estimate with its interval as an error bar (an open side reaches the
+    axis's edge); returns the fits drawn."""
+    drawn = set()
+    for x, row in zip(xs, rows, strict=True):
+        fit, estimate = row.get("fit"), _value(row, "boundary")
+        if fit not in ("logistic", "separated") or not np.isfinite(estimate):
+            continue
+        low, high = _value(row, "boundary_low"), _value(row, "boundary_high")
+        low = k_low / 2 if np.isnan(low) else low  # open: off the axis
+        high = k_high * 2 if np.isnan(high) else high
+        ax.errorbar(
+            x, estimate, yerr=[[estimate - low], [high - estimate]], fmt="D", ms=5, color=rgb,
+            mfc=rgb if fit == "logistic" else "white", lw=1.4, capsize=3, zorder=3,
+        )  # fmt: skip
+        drawn.add(fit)
+    return drawn
 
 
 def _open_marker(line2d, marker: str, label: str):

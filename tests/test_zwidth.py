@@ -1,21 +1,46 @@
 import csv
 import dataclasses
+import math
 
+import mujoco
 import numpy as np
 import pytest
+import scipy.signal
 
+from mhi_mujoco import load_scenario
 from mhi_mujoco.errors import ScenarioError
+from mhi_mujoco.model import MhiLayout, scenario_model
 from mhi_mujoco.sensors import SensingCfg
+from mhi_mujoco.sweep_zwidth import (
+    effective_mass_kg,
+    exact_boundary_for,
+    format_zwidth,
+    theory_for,
+)
 from mhi_mujoco.timing import TimingCfg
 from mhi_mujoco.zwidth import (
+    COUPLED_BOUND,
+    DEVICE_PASSIVITY,
+    EXACT_BOUNDARY,
     ZwidthTheory,
     abbott_okamura_kmax,
     boundary_csv,
+    closed_loop_matrix,
     colgate_schenkel_kmax,
     diolaiti_delay_kmax,
+    exact_kmax,
+    exact_kmax_curve,
     format_boundary,
+    growth_rate_per_s,
+    logistic_boundary,
+    mode_frequency_hz,
+    points_csv,
+    points_of,
     quantization_kmax,
+    spectral_radius,
+    wilson_interval,
     zwidth_boundary,
+    zwidth_points,
 )
 from mhi_mujoco.zwidth_figure import zwidth_figure
 
@@ -141,30 +166,205 @@ def test_bounds_reject_invalid_arguments(call, match):
         call()
 
 
+# --- the exact sampled-data boundary -------------------------------------------------
+
+MASS, PERIOD = 0.6, 1e-3  # kg, s: the handle's mass and TH
+
+
+def _polynomial_radius(num, den, period, stiffness, delay, damping) -> float:
+    """The spectral radius from the characteristic polynomial, the reference: the plant's
+    pulse transfer function G(z) = N/D closed by z^(−d)·(K + B(1 − z⁻¹)/T):
+    z^(d+1)·D(z) + ((K + B/T)·z − B/T)·N(z) = 0."""
+    shifted = np.polymul(np.r_[1.0, np.zeros(delay + 1)], den)
+    loop = np.polymul([stiffness + damping / period, -damping / period], num)
+    return float(np.abs(np.roots(np.polyadd(shifted, loop))).max())
+
+
+def _polynomial_kmax(m, b, period, hand, delay, damping) -> float:
+    """The reference's own boundary, G(z) from scipy's zero-order-hold discretisation of
+    1/(m s² + b s + k_h): the first unstable K of a scan from 1 N/m, then bisection in
+    log K."""
+    num, den, _ = scipy.signal.cont2discrete(([1.0], [m, b, hand]), period, method="zoh")
+    num, den = np.ravel(num), np.ravel(den)
+
+    def unstable(k: float) -> bool:
+        return _polynomial_radius(num, den, period, k, delay, damping) >= 1
+
+    grid = np.geomspace(1.0, 1e8, 1500)
+    first = next(i for i, k in enumerate(grid) if unstable(k))
+    low, high = grid[first - 1], grid[first]
+    for _ in range(50):
+        mid = math.sqrt(low * high)
+        low, high = (low, mid) if unstable(mid) else (mid, high)
+    return math.sqrt(low * high)
+
+
+@pytest.mark.parametrize("damping", [0.0, 3.0])
+@pytest.mark.parametrize("delay", [0, 1])
+@pytest.mark.parametrize("hand", [0.0, 300.0])
+@pytest.mark.parametrize("b", [1.0, 4.0, 10.0])
+def test_exact_kmax_matches_the_characteristic_polynomial(b, hand, delay, damping):
+    exact = exact_kmax(
+        MASS, b, PERIOD, hand_stiffness_n_per_m=hand, delay_samples=delay,
+        virtual_damping_n_s_per_m=damping,
+    )  # fmt: skip
+    reference = _polynomial_kmax(MASS, b, PERIOD, hand, delay, damping)
+    # Two exact computations (state matrix by expm and eigenvalues; pulse transfer
+    # function and polynomial roots): they differ by root-finding tolerances, ~1e-9
+    # here; 1e-6 still catches a hold or a delay counted one sample off (≥ 30 %).
+    assert exact == pytest.approx(reference, rel=1e-6)
+
+
+@pytest.mark.parametrize("b_t_over_m", [1e-4, 1e-3, 1e-2])
+@pytest.mark.parametrize("share", [0.0, 0.5])
+def test_exact_kmax_tends_to_2_b_plus_damping_over_t(b_t_over_m, share):
+    # The first-order limit for small b·T/m: b + B > K·T/2. The exact boundary departs
+    # from it by O((b + B)·T/m) (b·T/6m for B = 0): bounded here by (b + B)·T/m.
+    b = b_t_over_m * MASS / PERIOD
+    damping = share * b
+    limit = 2 * (b + damping) / PERIOD
+    exact = exact_kmax(MASS, b, PERIOD, virtual_damping_n_s_per_m=damping)
+    assert exact == pytest.approx(limit, rel=(b + damping) * PERIOD / MASS)
+
+
+def test_the_issues_example_is_close_to_2b_over_t():
+    # m = 0.6 kg, T = 1 ms, b = 4.06 N·s/m: 2b/T = 8.12 N/mm; exact 8.129 N/mm, 0.11 %
+    # above (b·T/6m = 0.11 %): within 0.2 %.
+    assert exact_kmax(MASS, 4.06, PERIOD) == pytest.approx(8120.0, rel=2e-3)
+
+
+@pytest.mark.parametrize(("hand", "delay"), [(0.0, 0), (300.0, 0), (300.0, 1)])
+def test_the_growth_rate_changes_sign_at_exact_kmax(hand, delay):
+    kwargs = {"hand_stiffness_n_per_m": hand, "delay_samples": delay}
+    k = exact_kmax(MASS, 4.0, PERIOD, **kwargs)
+    below, above = growth_rate_per_s(MASS, 4.0, PERIOD, [k * 0.999, k * 1.001], **kwargs)
+    assert below < 0 < above
+    assert float(spectral_radius(MASS, 4.0, PERIOD, k, **kwargs)) == pytest.approx(1.0, abs=1e-9)
+
+
+def test_growth_rate_and_frequency_of_a_soft_wall_match_the_continuous_model():
+    # Well inside the boundary the loop is m ẍ + (b − K·T/2) ẋ + K x = 0 to first order:
+    # envelope −(b − K·T/2)/2m, frequency √(K/m)/2π. The neglected terms are O((ωT)²),
+    # ωT = 0.08 here: 1 %.
+    k, b = 4000.0, 4.06
+    rate = float(growth_rate_per_s(MASS, b, PERIOD, k))
+    frequency = float(mode_frequency_hz(MASS, b, PERIOD, k))
+    assert rate == pytest.approx(-(b - k * PERIOD / 2) / (2 * MASS), rel=1e-2)
+    assert frequency == pytest.approx(math.sqrt(k / MASS) / (2 * math.pi), rel=1e-2)
+
+
+def test_an_undamped_mass_is_unstable_at_any_stiffness():
+    # b = 0: the hold's negative damping −K·T/2 has nothing to beat.
+    assert exact_kmax(MASS, 0.0, PERIOD) == 0.0
+    # A free mass at K = 0 keeps its position: an eigenvalue at exactly 1.
+    eigenvalues = np.linalg.eigvals(closed_loop_matrix(MASS, 1.0, PERIOD, 0.0))
+    assert np.min(np.abs(eigenvalues - 1.0)) < 1e-12
+
+
+def test_the_closed_loop_stacks_over_stiffness_and_grows_with_the_delay():
+    assert closed_loop_matrix(MASS, 1.0, PERIOD, np.zeros((4, 2))).shape == (4, 2, 3, 3)
+    assert closed_loop_matrix(MASS, 1.0, PERIOD, 1.0, delay_samples=2).shape == (5, 5)
+
+
+def test_the_exact_curve_is_exact_kmax_per_element():
+    damping = np.array([0.0, 1.0, 2.0])
+    curve = exact_kmax_curve(MASS, 4.0, PERIOD, virtual_damping_n_s_per_m=damping)
+    expected = [exact_kmax(MASS, 4.0, PERIOD, virtual_damping_n_s_per_m=d) for d in damping]
+    np.testing.assert_allclose(curve, expected, rtol=1e-12)  # the same computation
+    assert np.all(np.diff(curve) > 0)  # virtual damping widens the coupled boundary
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        ({"delay_samples": 1.5}, "delay samples = 1.5"),
+        ({"delay_samples": -1}, "delay samples = -1"),
+        ({"hand_stiffness_n_per_m": -1.0}, "hand stiffness = -1.0"),
+    ],
+)
+def test_the_exact_boundary_rejects_invalid_arguments(kwargs, match):
+    with pytest.raises(ScenarioError, match=match):
+        exact_kmax(MASS, 1.0, PERIOD, **kwargs)
+    with pytest.raises(ScenarioError, match=r"mass = 0\.0"):
+        exact_kmax(0.0, 1.0, PERIOD)
+
+
+# --- the theory a figure draws -------------------------------------------------------
+
+
 def _theory(**change) -> ZwidthTheory:
     return ZwidthTheory(
         physical_damping_n_s_per_m=10.0, coulomb_friction_n=0.1, delay_samples=1, **change
     )
 
 
+def _coupled(**change) -> ZwidthTheory:
+    """A device of its own 0.06 N·s/m held by a hand of 10 N·s/m and 300 N/m, TM = 10 ms
+    and no odometry delay."""
+    fields = {
+        "device_damping_n_s_per_m": 0.06,
+        "hand_damping_n_s_per_m": 10.0,
+        "hand_stiffness_n_per_m": 300.0,
+        "mass_kg": 0.6,
+        "coulomb_friction_n": 0.1,
+        "delay_samples": 0.0,
+        "delay_period_s": 0.01,
+    }
+    return ZwidthTheory(**(fields | change))
+
+
 def test_theory_curves_at_zero_damping():
+    # The old form: one b for both questions (no hand given, no mass: no exact curve).
     curves = _theory().curves(np.array([0.0]))
     values = {label: float(k[0]) for label, k in curves.items()}
     assert values == pytest.approx(
         {
-            "Colgate–Schenkel, T = TH": 20_000.0,  # 2·10/0.001
-            "Colgate–Schenkel, T = TM": 2_000.0,  # 2·10/0.01
-            "Abbott–Okamura, TH and δH": 20_000.0,  # min(20 000, 2·0.1/1e-5 = 20 000)
-            "Abbott–Okamura, TM and δM": 200.0,  # min(2000, 2·0.1/1e-3)
-            "Diolaiti, delay d = 1 × TH": 20_000.0 / 3,  # 10/(0.001·1.5)
+            DEVICE_PASSIVITY: 20_000.0,  # 2·10/0.001
+            COUPLED_BOUND: 20_000.0,  # the same b
+            "Abbott–Okamura, TH and δH (b = device + hand)": 20_000.0,  # min(20 000, 2·0.1/1e-5)
+            "Abbott–Okamura, TM and δM (b = device + hand)": 200.0,  # min(2000, 2·0.1/1e-3)
+            "Colgate–Schenkel, T = TM (b = device + hand)": 2_000.0,  # 2·10/0.01
+            "Diolaiti, T = TH, delay d = 1 × TH (b = device + hand)": 20_000.0 / 3,  # 10/0.0015
         },
         rel=1e-12,
     )
 
 
+def test_theory_separates_the_device_from_the_hand():
+    curves = _coupled().curves(np.array([0.0, 0.05]))
+    assert {DEVICE_PASSIVITY, COUPLED_BOUND, EXACT_BOUNDARY} <= set(curves)
+    # Device passivity: 2·0.06/0.001 = 120 N/m, and 0 once B ≥ 0.06.
+    np.testing.assert_allclose(curves[DEVICE_PASSIVITY], [120.0, 20.0], rtol=1e-12)
+    # Coupled: 2·10.06/0.001 = 20 120 N/m, less 2|B|/T.
+    np.testing.assert_allclose(curves[COUPLED_BOUND], [20_120.0, 20_020.0], rtol=1e-12)
+    exact = [
+        exact_kmax(0.6, 10.06, 1e-3, hand_stiffness_n_per_m=300.0, virtual_damping_n_s_per_m=d)
+        for d in (0.0, 0.05)
+    ]
+    np.testing.assert_allclose(curves[EXACT_BOUNDARY], exact, rtol=1e-12)
+    # No delay in the scenario: Diolaiti's line says so and is Colgate–Schenkel's at TM.
+    (label,) = [k for k in curves if k.startswith("Diolaiti")]
+    assert "d = 0: no delay in this scenario" in label and "T = TM" in label
+    np.testing.assert_allclose(
+        curves[label], curves["Colgate–Schenkel, T = TM (b = device + hand)"], rtol=1e-12
+    )
+
+
+def test_theory_damping_from_parts_or_from_the_total():
+    coupled = _coupled()
+    assert coupled.coupled_damping_n_s_per_m == pytest.approx(10.06, rel=1e-12)
+    old = _theory(hand_damping_n_s_per_m=4.0)
+    assert (old.coupled_damping_n_s_per_m, old.own_damping_n_s_per_m) == (10.0, 6.0)
+    # dataclasses.replace keeps the parts apart.
+    assert dataclasses.replace(coupled, hand_damping_n_s_per_m=1.0).coupled_damping_n_s_per_m == (
+        pytest.approx(1.06, rel=1e-12)
+    )
+
+
 def test_theory_delay_may_be_counted_in_tm():
     curves = _theory(delay_period_s=0.01).curves(np.array([0.0]))
-    assert float(curves["Diolaiti, delay d = 1 × TM"][0]) == pytest.approx(10 / 0.015)
+    label = "Diolaiti, T = TM, delay d = 1 × TM (b = device + hand)"
+    assert float(curves[label][0]) == pytest.approx(10 / 0.015)
 
 
 def test_theory_for_a_scenarios_rates():
@@ -189,11 +389,81 @@ def test_theory_for_a_scenarios_rates():
         ("haptic_period_s", 0.0, "haptic_period_s = 0.0"),
         ("odometry_quantum_m", -1e-3, "odometry_quantum_m"),
         ("delay_period_s", 0.0, "delay_period_s = 0.0"),
+        ("hand_damping_n_s_per_m", 12.0, "hand_damping_n_s_per_m = 12.0: must not exceed"),
+        ("device_damping_n_s_per_m", 3.0, r"must be device_damping_n_s_per_m \+ hand"),
+        ("mass_kg", 0.0, "mass_kg = 0.0"),
+        ("hand_stiffness_n_per_m", -1.0, "hand_stiffness_n_per_m = -1.0"),
     ],
 )
 def test_theory_rejects_invalid_fields(field, value, match):
     with pytest.raises(ScenarioError, match=match):
         dataclasses.replace(_theory(), **{field: value})
+
+
+def test_theory_needs_some_damping():
+    with pytest.raises(ScenarioError, match="give physical_damping_n_s_per_m"):
+        ZwidthTheory(coulomb_friction_n=0.1)
+
+
+# --- a scenario's theory -------------------------------------------------------------
+
+
+def _heavy_platform_mass(scenario) -> float:
+    """The reference effective mass: the whole tree with the platform's dofs given an
+    armature of 1e12 (held fixed in all but name) and M⁻¹ by mj_solveM over every dof."""
+    model = scenario_model(scenario)
+    layout = MhiLayout.of(model)
+    platform = [d for d in range(model.nv) if d not in set(layout.arm_dofs)]
+    model.dof_armature[platform] = 1e12
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    jacobian = np.zeros((3, model.nv))
+    mujoco.mj_jacSite(model, data, jacobian, None, model.site("ee").id)
+    along = jacobian.T @ scenario.wall.normal  # (nv,)
+    solved = np.zeros(model.nv)
+    mujoco.mj_solveM(model, data, solved.reshape(1, -1), along.reshape(1, -1))
+    return 1.0 / float(along @ solved)
+
+
+@pytest.mark.parametrize(("name", "mass"), [("wall_press", 0.6117), ("wall_tap", 0.6016)])
+def test_the_effective_mass_of_the_bundled_scenarios(name, mass):
+    scenario = load_scenario(name)
+    found = effective_mass_kg(scenario)
+    # The platform held by a 1e12 armature instead of dropped from M: 1e-9 apart.
+    assert found == pytest.approx(_heavy_platform_mass(scenario), rel=1e-9)
+    assert found == pytest.approx(mass, abs=1e-4)  # the value the docstring quotes
+    # The hand (0.5 kg) and the knob (0.03 kg) move with the handle; the links add some.
+    assert 0.53 < found < 0.7
+
+
+def test_theory_for_a_scenario_keeps_device_and_hand_apart():
+    scenario = load_scenario("wall_tap")
+    theory = theory_for(scenario)
+    # The weakest joint: 0.002 N·m·s/rad over the shoulder's lever 0.13·√2 m.
+    assert theory.own_damping_n_s_per_m == pytest.approx(0.002 / (0.13**2 * 2), rel=1e-9)
+    assert theory.hand_damping_n_s_per_m == scenario.operator.arm_damping_n_s_per_m
+    assert theory.hand_stiffness_n_per_m == scenario.operator.arm_stiffness_n_per_m
+    # No odometry delay by default: Diolaiti's line has none (the hold is not counted twice).
+    assert theory.delay_samples == 0.0 and scenario.faults.odometry_delay_s == 0.0
+    faulty = dataclasses.replace(
+        scenario, faults=dataclasses.replace(scenario.faults, odometry_delay_s=0.02)
+    )
+    assert theory_for(faulty).delay_samples == pytest.approx(2.0)  # 20 ms / TM
+
+
+@pytest.mark.parametrize("hand", [1.0, 4.0, 10.0])
+def test_exact_boundary_for_a_scenario(hand):
+    base = load_scenario("wall_tap")
+    scenario = dataclasses.replace(
+        base, operator=dataclasses.replace(base.operator, arm_damping_n_s_per_m=hand)
+    )
+    b = 0.002 / (0.13**2 * 2) + hand  # the device's own and the hand's
+    found = exact_boundary_for(scenario)
+    assert found == pytest.approx(
+        exact_kmax(effective_mass_kg(scenario), b, 1e-3, hand_stiffness_n_per_m=300.0), rel=1e-9
+    )
+    # ≈ 2b/T, within b·T/m = 1.7 % at most (b·T/6m and k_h's share are far smaller).
+    assert found == pytest.approx(2 * b / 1e-3, rel=b * 1e-3 / 0.6)
 
 
 # --- the simulated boundary ----------------------------------------------------------
@@ -362,6 +632,141 @@ def test_the_csv_has_a_row_per_boundary_and_empty_cells_for_none(tmp_path):
     assert read[1]["stable_max"] == "" and read[1]["status"] == "below_grid"
     assert read[2]["unstable_min"] == "" and read[2]["status"] == "above_grid"
     assert read[3]["non_monotone"] == "1"
+
+
+# --- the boundary's uncertainty ------------------------------------------------------
+
+Z95 = 1.959963984540054  # the normal distribution's 97.5 % quantile
+
+
+def test_wilson_interval_by_hand():
+    low, high = wilson_interval([0, 1, 2], [2, 2, 2])
+    # 0 of 2: [0, z²/(n + z²)] = [0, 3.8415/5.8415]; 2 of 2 its mirror image.
+    upper = Z95**2 / (2 + Z95**2)
+    np.testing.assert_allclose(low, [0.0, 0.0945312, 1 - upper], atol=1e-7)
+    # 1 of 2: ½ ± (z/(1 + z²/2))·√(1/8 + z²/16) = 0.5 ± 0.4054688.
+    np.testing.assert_allclose(high, [upper, 0.9054688, 1.0], atol=1e-7)
+
+
+@pytest.mark.parametrize(("k", "n"), [(3, 10), (1, 4), (7, 8), (13, 40)])
+def test_wilson_bounds_solve_the_score_equation(k, n):
+    # The bounds are the roots p of (k/n − p)² = z²·p(1 − p)/n (Wilson 1927), taken
+    # here from the quadratic by numpy.roots.
+    share = k / n
+    a = 1 + Z95**2 / n  # (1 + z²/n) p² − (2 k/n + z²/n) p + (k/n)² = 0
+    roots = np.sort(np.roots([a, -(2 * share + Z95**2 / n), share**2]).real)
+    low, high = wilson_interval(k, n)
+    np.testing.assert_allclose([float(low), float(high)], roots, rtol=1e-12)
+
+
+def test_wilson_without_verdicts_is_the_whole_range():
+    low, high = wilson_interval(0, 0)
+    assert (float(low), float(high)) == (0.0, 1.0)
+    with pytest.raises(ScenarioError, match="at most the verdicts"):
+        wilson_interval(3, 2)
+
+
+def test_the_logistic_fit_recovers_a_known_boundary():
+    # Votes drawn from a known logistic: K₅₀ = 2 N/mm, β = 4 per unit of ln K, 10 seeds
+    # at 9 stiffness values from 0.5 to 8 N/mm, 200 repetitions.
+    rng = np.random.default_rng(20240611)
+    grid = np.geomspace(0.5, 8.0, 9)
+    truth, slope, seeds = 2.0, 4.0, 10
+    p = 1 / (1 + np.exp(-slope * (np.log(grid) - math.log(truth))))
+    covered, estimates = 0, []
+    for _ in range(200):
+        fit = logistic_boundary(grid, np.full(grid.size, seeds), rng.binomial(seeds, p))
+        assert fit.fit == "logistic"
+        assert fit.low <= fit.boundary <= fit.high  # the estimate within its interval
+        covered += fit.low <= truth <= fit.high
+        estimates.append(fit.boundary)
+    # A 95 % interval: 190 of 200 expected, binomial sd 3; 180 is 3 sd below.
+    assert covered >= 180
+    # Unbiased on the log scale: the mean ln K₅₀ within 3 % of the truth (its standard
+    # error over 200 repetitions is about 0.5 %).
+    assert math.exp(np.mean(np.log(estimates))) == pytest.approx(truth, rel=0.03)
+
+
+def test_separated_votes_give_the_bracket():
+    fit = logistic_boundary([0.3, 0.5, 0.7, 0.9], [2, 2, 2, 2], [0, 0, 2, 2])
+    assert (fit.fit, fit.low, fit.high) == ("separated", 0.5, 0.7)
+    assert fit.boundary == pytest.approx(math.sqrt(0.5 * 0.7), rel=1e-12)  # geometric mean
+
+
+@pytest.mark.parametrize(
+    ("unstable", "fit", "low", "high"),
+    [([0, 0, 0, 0], "above_grid", 0.9, None), ([2, 2, 2, 2], "below_grid", None, 0.3)],
+)
+def test_unanimous_votes_lie_beyond_the_grid(unstable, fit, low, high):
+    found = logistic_boundary([0.3, 0.5, 0.7, 0.9], [2, 2, 2, 2], unstable)
+    assert (found.fit, found.boundary, found.low, found.high) == (fit, None, low, high)
+
+
+def test_one_split_stiffness_puts_the_boundary_on_it():
+    # 1 of 2 unstable at 0.5, unanimous elsewhere: the likelihood is largest with
+    # P(0.5) = ½ and a step; the interval stays between the unanimous neighbours.
+    fit = logistic_boundary([0.3, 0.5, 0.7, 0.9], [2, 2, 2, 2], [0, 1, 2, 2])
+    assert fit.fit == "logistic"
+    assert fit.boundary == pytest.approx(0.5, rel=1e-6)
+    assert 0.3 < fit.low < 0.5 < fit.high < 0.7
+
+
+def test_votes_that_do_not_rise_with_stiffness_have_no_boundary():
+    fit = logistic_boundary([0.3, 0.5, 0.7, 0.9], [2, 2, 2, 2], [2, 2, 0, 0])
+    assert (fit.fit, fit.boundary) == ("undefined", None)
+
+
+def test_boundary_rows_carry_the_fit_and_the_fewest_seeds():
+    (row,) = zwidth_boundary(_table(_one([False, False, True, True], seeds=2)), K_KEY, B_KEY)
+    assert (row["fit"], row["boundary_low"], row["boundary_high"]) == ("separated", 0.5, 0.7)
+    assert row["boundary"] == pytest.approx(math.sqrt(0.35), rel=1e-12)
+    assert row["n_seeds_min"] == 2
+    assert row["votes"] == [
+        [0.3, 2, 0, 2, 0],
+        [0.5, 2, 0, 2, 0],
+        [0.7, 2, 0, 2, 2],
+        [0.9, 2, 0, 2, 2],
+    ]
+
+
+def test_the_fewest_seeds_counts_a_stiffness_without_verdicts():
+    trials = _one([False, False, True, True], seeds=2)
+    trials[2] = ("raw", 0.0, 0.5, None, False)  # 0.5: one verdict left
+    (row,) = zwidth_boundary(_table(trials), K_KEY, B_KEY)
+    assert row["n_seeds_min"] == 1
+
+
+def test_the_points_table_marks_a_pocket():
+    # stable, unstable, stable, unstable: 0.5's share (1) is above 0.7's (0).
+    points = zwidth_points(_table(_one([False, True, False, True], seeds=2)), K_KEY, B_KEY)
+    assert [p[K_KEY] for p in points] == GRID
+    assert [p["pocket"] for p in points] == [False, True, False, False]
+    assert [p["share"] for p in points] == [0.0, 1.0, 0.0, 1.0]
+    low, high = wilson_interval(2, 2)
+    assert (points[1]["share_low"], points[1]["share_high"]) == (float(low), float(high))
+    assert points[1]["n"] == 2 and points[1]["n_unstable"] == 2 and points[1]["n_trials"] == 2
+
+
+def test_a_monotone_grid_has_no_pocket_and_the_points_csv_has_its_rows(tmp_path):
+    rows = zwidth_boundary(_table(_one([False, False, True, True], seeds=3)), K_KEY, B_KEY)
+    points = points_of(rows)
+    assert not any(p["pocket"] for p in points)
+    path = tmp_path / "zwidth_points.csv"
+    points_csv(points, path)
+    with path.open(encoding="utf-8") as handle:
+        read = list(csv.DictReader(handle))
+    assert [float(r[K_KEY]) for r in read] == GRID
+    assert [r["share"] for r in read] == ["0.0", "0.0", "1.0", "1.0"]
+    assert read[0]["pocket"] == "False" and read[0]["stiffness_key"] == K_KEY
+
+
+def test_format_zwidth_warns_of_few_seeds():
+    rows = zwidth_boundary(_table(_one([False, False, True, True], seeds=2)), K_KEY, B_KEY)
+    assert "fewer than 8 seeds per point: the interval is wide" in format_zwidth(rows)
+    many = zwidth_boundary(_table(_one([False, False, True, True], seeds=8)), K_KEY, B_KEY)
+    assert "seeds per point" not in format_zwidth(many)
+    # The table shows the estimate and its interval beside the grid's bracket.
+    assert "0.5916 (0.5 – 0.7)" in format_boundary(many)
 
 
 # --- the figure ----------------------------------------------------------------------
