@@ -135,6 +135,31 @@ def _parser() -> argparse.ArgumentParser:
         "the spread (default 1)",
     )
 
+    conv = sub.add_parser(
+        "convergence",
+        help="the physics step and integrator against the exact theory: boundaries, metrics "
+        "and cost per setting",
+    )
+    conv.add_argument("--out", type=Path, default=Path("out/convergence"), help="output folder")
+    conv.add_argument("--force", action="store_true", help="replace earlier results in --out")
+    conv.add_argument(
+        "--settings",
+        default=None,
+        metavar="LIST",
+        help="physics to compare as integrator:TH-divisor, comma-separated (default: "
+        "implicitfast:2,implicitfast:5,implicitfast:10,implicitfast:20,rk4:2,rk4:1)",
+    )
+    conv.add_argument(
+        "--seeds", type=int, default=3, metavar="N", help="wall_slide seeds per estimator (3)"
+    )
+    conv.add_argument(
+        "--boundary-seeds",
+        type=int,
+        default=4,
+        metavar="N",
+        help="seeds per stiffness of the Z-width boundary (4)",
+    )
+
     sub.add_parser("list", help="list the bundled scenarios, experiments, estimators and sweeps")
     return parser
 
@@ -409,6 +434,51 @@ def _bench(args: argparse.Namespace) -> int:
     return 0
 
 
+def _convergence(args: argparse.Namespace) -> int:
+    from mhi_mujoco.convergence import (
+        CONVERGENCE_FILES,
+        SETTINGS,
+        ConvergenceCfg,
+        convergence_csv,
+        convergence_figure,
+        format_convergence,
+        run_convergence,
+    )
+
+    settings = SETTINGS if args.settings is None else _settings(args.settings)
+    if args.seeds < 1:
+        raise ScenarioError(f"--seeds {args.seeds}: must be at least 1")
+    cfg = ConvergenceCfg(
+        settings=settings, seeds=tuple(range(args.seeds)), boundary_seeds=args.boundary_seeds
+    )
+    prepare_folder(args.out, CONVERGENCE_FILES, args.force)  # fail before the run, not after
+    report = run_convergence(cfg, progress=lambda line: print(line, file=sys.stderr, flush=True))
+    print(format_convergence(report))
+    paths = [args.out / name for name in CONVERGENCE_FILES]
+    write_all(
+        {
+            paths[0]: json_writer(report),
+            paths[1]: lambda path: convergence_csv(report, path),
+            paths[2]: lambda path: convergence_figure(report, path),
+        }
+    )
+    print(f"wrote {', '.join(str(p) for p in paths)}")
+    return 0
+
+
+def _settings(text: str) -> tuple[tuple[str, int], ...]:
+    """``integrator:divisor,...`` as (integrator, divisor) pairs, one-line errors."""
+    out = []
+    for item in text.split(","):
+        name, sep, divisor = item.strip().partition(":")
+        if not sep or not divisor.strip().isdigit():
+            raise ScenarioError(
+                f"--settings {item.strip()!r}: expected integrator:divisor, e.g. rk4:1"
+            )
+        out.append((name.strip(), int(divisor)))
+    return tuple(out)
+
+
 # A sweep's trials per chunk, and the size above which it asks for --yes.
 DEFAULT_CHUNK_TRIALS = 400
 DEFAULT_MAX_TRIALS = 100_000
@@ -642,6 +712,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         "experiment": _experiment,
         "sweep": _sweep,
         "bench": _bench,
+        "convergence": _convergence,
         "gain": _gain,
         "list": _list,
     }[args.command]

@@ -582,7 +582,7 @@ def stretch_stability(
       part (SETTLED_SHARE at its end) [1/s]: < 0 dies out, 0 a limit cycle, > 0 grows;
       ``cycle_amplitude_n``, ``cycle_amplitude_m``: the envelope of the force [N] and of
       the penetration [m] over the last CYCLE_END_SHARE; ``cycle_frequency_hz``: the
-      force oscillation's spectral peak over the settled part; ``airtime_share``: the
+      penetration's spectral peak over the settled part; ``airtime_share``: the
       share of the settled part with the hand off the wall; ``mean_force_n``.
     """
     from scipy.stats import theilslopes
@@ -590,9 +590,10 @@ def stretch_stability(
     length = len(force_n)
     settled = length - max(int(SETTLED_SHARE * length), 2)
     wobble = oscillation(force_n, period_s)
+    motion = oscillation(depth_m, period_s)
     per_bin = max(1, round(ENVELOPE_BIN_S / period_s))
     force_bins = _bins(envelope(wobble)[settled:], per_bin)
-    all_depth_bins = _bins(envelope(oscillation(depth_m, period_s)), per_bin)
+    all_depth_bins = _bins(envelope(motion), per_bin)
     times = (np.arange(len(all_depth_bins)) + 0.5) * per_bin * period_s
     first_settled = int(np.searchsorted(times, settled * period_s))
     depth_bins = all_depth_bins[first_settled:]
@@ -608,7 +609,9 @@ def stretch_stability(
     else:
         growth = float("nan")
     end = max(round(CYCLE_END_SHARE * length / per_bin), 1)  # bins
-    part = wobble[settled:] * np.hanning(length - settled)
+    # The frequency of the hand's motion: a force kicked by odometry steps rings at the
+    # contact's mode between them, the penetration follows the cycle's fundamental.
+    part = motion[settled:] * np.hanning(length - settled)
     spectrum = np.abs(np.fft.rfft(part))
     freq = np.fft.rfftfreq(len(part), d=period_s)
     return {

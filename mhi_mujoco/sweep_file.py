@@ -61,9 +61,10 @@ DEFAULT_METRICS = ("felt_vibration_n", "estimate_error_rms_m")
 GAIN_KEYS = ("estimator.gain", "estimator.smoother.gain", "estimator.smoother_predict.gain")
 
 _TOP_KEYS = (
-    "name", "description", "base", "seeds", "set", "grid", "zip", "sample", "zwidth", "plot",
+    "name", "description", "base", "seeds", "set", "grid", "zip", "sample", "zwidth",
+    "quantization", "plot",
 )  # fmt: skip
-_TABLES = ("set", "grid", "zip", "sample", "zwidth", "plot")
+_TABLES = ("set", "grid", "zip", "sample", "zwidth", "quantization", "plot")
 _MAX_SEEDS = 1_000_000
 _MAX_SAMPLES = 1_000_000
 MAX_HUES = 8  # values of a default plot's lines or panels, at most
@@ -153,6 +154,26 @@ class ZwidthCfg:
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
+class QuantizationCfg:
+    """The ``[quantization]`` table: the sweep measures the odometry's quantization limit
+    cycle against its describing-function prediction (:mod:`mhi_mujoco.quantization`).
+
+    Per point (every swept key), the share of trials in the limit cycle and the cycle's
+    amplitude and frequency beside the prediction; the sweep then also writes
+    ``quantization.csv`` and ``quantization.png`` (against ``stiffness``).
+
+    Attributes:
+      stiffness: the swept stiffness key, the figure's x (empty: no such study).
+    """
+
+    stiffness: str = ""
+
+    @property
+    def enabled(self) -> bool:
+        return bool(self.stiffness)
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
 class SweepCfg:
     """A sweep file, validated in its structure (the values are checked by
     :func:`plan_sweep`, against the scenario).
@@ -169,6 +190,7 @@ class SweepCfg:
       sample: the ``[sample]`` table.
       plot: the ``[plot]`` table.
       zwidth: the ``[zwidth]`` table.
+      quantization: the ``[quantization]`` table.
       source_dir: the sweep file's folder (not a TOML key).
     """
 
@@ -182,6 +204,7 @@ class SweepCfg:
     sample: SampleCfg = dataclasses.field(default_factory=SampleCfg)
     plot: PlotCfg = dataclasses.field(default_factory=PlotCfg)
     zwidth: ZwidthCfg = dataclasses.field(default_factory=ZwidthCfg)
+    quantization: QuantizationCfg = dataclasses.field(default_factory=QuantizationCfg)
     source_dir: Path | None = dataclasses.field(default=None, compare=False)
 
     def __post_init__(self) -> None:
@@ -236,6 +259,11 @@ class SweepCfg:
                 )
         _check_plot(self.plot, self.keys)
         _check_zwidth(self.zwidth, self)
+        if self.quantization.enabled and self.quantization.stiffness not in dict(self.grid):
+            raise ScenarioError(
+                f"quantization.stiffness = {self.quantization.stiffness!r}: must name a [grid] "
+                f"key (grid: {', '.join(k for k, _ in self.grid) or 'none'})"
+            )
 
     def swept(self) -> list[tuple[str, str]]:
         """(table, key) of every swept key, in column order."""
@@ -279,6 +307,8 @@ class SweepCfg:
             }
         if self.zwidth.enabled:
             data["zwidth"] = dataclasses.asdict(self.zwidth)
+        if self.quantization.enabled:
+            data["quantization"] = dataclasses.asdict(self.quantization)
         plot = {k: v for k, v in dataclasses.asdict(self.plot).items() if v}
         if plot:
             data["plot"] = {k: list(v) if isinstance(v, tuple) else v for k, v in plot.items()}
@@ -475,6 +505,7 @@ def sweep_from_dict(
         ),
         "plot": _plot(data.get("plot", {})),
         "zwidth": _zwidth(data.get("zwidth", {})),
+        "quantization": _quantization(data.get("quantization", {})),
         "source_dir": source_dir,
     }
     return SweepCfg(**kwargs)
@@ -571,6 +602,13 @@ def _zwidth(table: dict[str, Any]) -> ZwidthCfg:
         damping=_typed(table, "damping", str, "", "zwidth.damping"),
         unstable_fraction=_number(table, "unstable_fraction", 0.5, "zwidth.unstable_fraction"),
     )
+
+
+def _quantization(table: dict[str, Any]) -> QuantizationCfg:
+    unknown = [k for k in table if k != "stiffness"]
+    if unknown:
+        raise ScenarioError(f"quantization.{unknown[0]}: unknown key (valid: stiffness)")
+    return QuantizationCfg(stiffness=_typed(table, "stiffness", str, "", "quantization.stiffness"))
 
 
 def _plot(table: dict[str, Any]) -> PlotCfg:

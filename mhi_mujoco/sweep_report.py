@@ -43,9 +43,14 @@ SWEEP_FILES = ("results.parquet", "results.csv", "sweep.json", "sweep.png")
 
 def sweep_files(plan: SweepPlan) -> tuple[str, ...]:
     """The files a sweep writes: SWEEP_FILES, and a Z-width study's own."""
+    from mhi_mujoco.sweep_quantization import QUANTIZATION_FILES
     from mhi_mujoco.sweep_zwidth import ZWIDTH_FILES
 
-    return SWEEP_FILES + (ZWIDTH_FILES if plan.cfg.zwidth.enabled else ())
+    return (
+        SWEEP_FILES
+        + (ZWIDTH_FILES if plan.cfg.zwidth.enabled else ())
+        + (QUANTIZATION_FILES if plan.cfg.quantization.enabled else ())
+    )
 
 
 def result_columns(plan: SweepPlan) -> tuple[str, ...]:
@@ -280,11 +285,19 @@ def run_sweep_files(
             executor.shutdown()
 
         from mhi_mujoco.sweep_figure import sweep_figure
+        from mhi_mujoco.sweep_quantization import (
+            quantization_rows,
+            quantization_summary,
+            write_quantization,
+        )
         from mhi_mujoco.sweep_zwidth import write_zwidth, zwidth_rows, zwidth_summary
 
         rows = zwidth_rows(plan, table) if plan.cfg.zwidth.enabled else None
         if rows is not None:
             summary["zwidth"] = zwidth_summary(plan, rows)
+        cycles = quantization_rows(plan, table) if plan.cfg.quantization.enabled else None
+        if cycles is not None:
+            summary["quantization"] = quantization_summary(cycles)
         writers = {
             out / "results.parquet": lambda path: write_parquet(table, path),
             out / "results.csv": lambda path: write_csv(table, path),
@@ -293,6 +306,8 @@ def run_sweep_files(
         }
         if rows is not None:
             write_zwidth(plan, rows, writers)
+        if cycles is not None:
+            write_quantization(plan, cycles, writers)
         write_all(writers)
         shutil.rmtree(checkpoint)
     except BaseException:

@@ -30,14 +30,15 @@ import mujoco
 import numpy as np
 
 from mhi_mujoco.model import MhiLayout, scenario_model
+from mhi_mujoco.sampled_data import exact_kmax
 from mhi_mujoco.scenario import Scenario
 from mhi_mujoco.sweep import LABEL_PREFIX, SweepPlan
 from mhi_mujoco.zwidth import (
     FEW_SEEDS,
     ZwidthTheory,
     boundary_csv,
-    exact_kmax,
     format_boundary,
+    key_unit,
     points_csv,
     points_of,
     zwidth_boundary,
@@ -51,9 +52,30 @@ def zwidth_rows(plan: SweepPlan, table: dict[str, list]) -> list[dict[str, Any]]
     other than the stiffness and the damping."""
     z = plan.cfg.zwidth
     groups = tuple(k for k in plan.keys if k not in (z.stiffness, z.damping))
-    return zwidth_boundary(
+    rows = zwidth_boundary(
         table, z.stiffness, z.damping, groups, unstable_fraction=z.unstable_fraction
     )
+    return [_with_exact(plan, row, groups) for row in rows]
+
+
+def _with_exact(plan: SweepPlan, row: dict[str, Any], groups: tuple[str, ...]) -> dict[str, Any]:
+    """The row with the exact 1-DoF boundary of its device and hand
+    (:func:`exact_boundary_for`, in the stiffness key's unit) and the estimate's ratio
+    to it; None where a key's unit cannot be read."""
+    z = plan.cfg.zwidth
+    stiffness_unit, damping_unit = key_unit(z.stiffness), key_unit(z.damping)
+    if stiffness_unit is None or damping_unit is None:
+        return {**row, "exact": None, "boundary_over_exact": None}
+    keys, values = (*groups, z.damping), (*(row[k] for k in groups), row[z.damping])
+    point = next(i for i in range(plan.cfg.npoints) if _matches(plan, i, keys, values))
+    exact = exact_boundary_for(plan.point_scenario(point), row[z.damping] * damping_unit[1])
+    exact /= stiffness_unit[1]
+    estimate = row.get("boundary")
+    return {
+        **row,
+        "exact": exact,
+        "boundary_over_exact": None if estimate is None else estimate / exact,
+    }
 
 
 def panel_keys(plan: SweepPlan) -> tuple[str, ...]:

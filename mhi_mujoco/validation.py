@@ -8,6 +8,9 @@ from __future__ import annotations
 
 import math
 import re
+from typing import Any, Literal
+
+import numpy as np
 
 from mhi_mujoco.errors import ScenarioError
 
@@ -58,3 +61,22 @@ def require_one_line(field: str, value: str) -> None:
     """Require one line of at most 500 characters."""
     if len(value) > 500 or "\n" in value:
         raise ScenarioError(f"{field}: one line of at most 500 characters")
+
+
+def require_all(name: str, values: np.ndarray, ok: np.ndarray, allowed: str) -> None:
+    """Raise naming the argument and its first value outside ``allowed`` (``ok`` False)."""
+    if not np.all(ok):
+        bad = values[~ok] if values.ndim else values
+        raise ScenarioError(f"{name} = {float(np.ravel(bad)[0])!r}: must be {allowed}")
+
+
+def as_array(name: str, value: Any, allowed: Literal["> 0", ">= 0", "finite"]) -> np.ndarray:
+    """``value`` as a float array, every element finite (and > 0 or >= 0), or a one-line
+    error naming ``name`` and the first value that is not."""
+    a = np.asarray(value, dtype=float)
+    finite = np.isfinite(a)
+    ok = {"> 0": finite & (a > 0), ">= 0": finite & (a >= 0), "finite": finite}[allowed]
+    require_all(
+        name, a, np.asarray(ok), "a finite number" + ("" if allowed == "finite" else f" {allowed}")
+    )
+    return a

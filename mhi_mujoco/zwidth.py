@@ -25,12 +25,8 @@ apart, because they take different b:
 - **Stability of the device coupled to one hand** (b = device + hand, and the hand's
   stiffness k_h to ground): the same bounds with the hand's damping added to b are a
   coupled-stability *estimate*; the exact answer for the linear model is
-  :func:`exact_kmax`, from the eigenvalues of the sampled-data closed loop with the
-  plant discretised exactly. That boundary of this model is studied by Gil, Avello,
-  Rubio & Flórez, "Stability analysis of a 1 DOF haptic interface using the
-  Routh–Hurwitz criterion", IEEE Trans. Control Systems Technology 12(4), 2004, and,
-  with delay, by Hulin, Albu-Schäffer & Hirzinger, "Passivity and stability boundaries
-  for haptic systems with time delay", IEEE Trans. Control Systems Technology, 2014.
+  :func:`mhi_mujoco.sampled_data.exact_kmax`, from the eigenvalues of the sampled-data
+  closed loop with the plant discretised exactly.
 
 Passivity is sufficient for stability against any passive user, not necessary: a wall
 beyond the passivity bounds may still be stable with a given hand, so a simulated
@@ -40,8 +36,8 @@ boundary where the 1-DoF model describes the trial.
 A sweep's boundary (:func:`zwidth_boundary`) is read from its results table: the
 grid's bracket from majority verdicts (whether the grid brackets the boundary or it
 lies beyond one of its edges), and a logistic fit of P(unstable) over all the trials'
-votes with a 95 % profile-likelihood interval; :func:`zwidth_points` gives each
-stiffness's unstable share with its Wilson interval.
+votes with a 95 % profile-likelihood interval (:mod:`mhi_mujoco.boundary_fit`);
+:func:`zwidth_points` gives each stiffness's unstable share with its Wilson interval.
 """
 
 from __future__ import annotations
@@ -51,34 +47,15 @@ import dataclasses
 import math
 from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any
 
 import numpy as np
-import scipy.linalg
-import scipy.optimize
-import scipy.special
-import scipy.stats
 
+from mhi_mujoco.boundary_fit import logistic_boundary, wilson_interval
 from mhi_mujoco.errors import ScenarioError
 from mhi_mujoco.outputs import csv_cell
-from mhi_mujoco.validation import require_non_negative, require_positive
-
-
-def _require(name: str, values: np.ndarray, ok: np.ndarray, allowed: str) -> None:
-    """Raise naming the argument and its first value outside ``allowed``."""
-    if not np.all(ok):
-        bad = values[~ok] if values.ndim else values
-        raise ScenarioError(f"{name} = {float(np.ravel(bad)[0])!r}: must be {allowed}")
-
-
-def _array(name: str, value: Any, allowed: Literal["> 0", ">= 0", "finite"]) -> np.ndarray:
-    a = np.asarray(value, dtype=float)
-    finite = np.isfinite(a)
-    ok = {"> 0": finite & (a > 0), ">= 0": finite & (a >= 0), "finite": finite}[allowed]
-    _require(
-        name, a, np.asarray(ok), "a finite number" + ("" if allowed == "finite" else f" {allowed}")
-    )
-    return a
+from mhi_mujoco.sampled_data import exact_kmax_curve
+from mhi_mujoco.validation import as_array, require_non_negative, require_positive
 
 
 def colgate_schenkel_kmax(
@@ -104,9 +81,9 @@ def colgate_schenkel_kmax(
     Returns:
       K_max [N/m], broadcast over the arguments.
     """
-    b = _array("physical damping", physical_damping_n_s_per_m, ">= 0")
-    damping = np.abs(_array("virtual damping", virtual_damping_n_s_per_m, "finite"))
-    period = _array("period", period_s, "> 0")
+    b = as_array("physical damping", physical_damping_n_s_per_m, ">= 0")
+    damping = np.abs(as_array("virtual damping", virtual_damping_n_s_per_m, "finite"))
+    period = as_array("period", period_s, "> 0")
     return np.maximum(2.0 * (b - damping) / period, 0.0)
 
 
@@ -121,8 +98,8 @@ def quantization_kmax(coulomb_friction_n: Any, quantum_m: Any) -> np.ndarray:
       coulomb_friction_n: f_c, the device's Coulomb friction [N].
       quantum_m: Δ, the position quantum [m].
     """
-    friction = _array("Coulomb friction", coulomb_friction_n, ">= 0")
-    quantum = _array("position quantum", quantum_m, ">= 0")
+    friction = as_array("Coulomb friction", coulomb_friction_n, ">= 0")
+    quantum = as_array("position quantum", quantum_m, ">= 0")
     safe = np.where(quantum > 0, quantum, 1.0)
     return np.where(quantum > 0, 2.0 * friction / safe, np.inf)
 
@@ -202,268 +179,14 @@ def diolaiti_delay_kmax(
     Returns:
       K_max [N/m], broadcast over the arguments.
     """
-    b = _array("physical damping", physical_damping_n_s_per_m, ">= 0")
-    damping = np.abs(_array("virtual damping", virtual_damping_n_s_per_m, "finite"))
-    period = _array("period", period_s, "> 0")
-    delay = _array("delay samples", delay_samples, ">= 0")
+    b = as_array("physical damping", physical_damping_n_s_per_m, ">= 0")
+    damping = np.abs(as_array("virtual damping", virtual_damping_n_s_per_m, "finite"))
+    period = as_array("period", period_s, "> 0")
+    delay = as_array("delay samples", delay_samples, ">= 0")
     kmax = np.maximum((b - damping) / (period * (0.5 + delay)), 0.0)
     if coulomb_friction_n is None or quantum_m is None:
         return kmax
     return np.minimum(kmax, quantization_kmax(coulomb_friction_n, quantum_m))
-
-
-# --- the exact sampled-data boundary of the 1-DoF model ---------------------------------
-#
-#   m ẍ = −b ẋ − k_h x + F(t),   F(t) = F_i on [iT, (i+1)T) (zero-order hold),
-#   F_i = −K x_{i−d} − B (x_{i−d} − x_{i−d−1})/T.
-#
-# The state z_i = [x_i, v_i, x_{i−1}, …, x_{i−d−1}], (3 + d,), evolves as z_{i+1} = M z_i
-# with M exact: the plant's [x, v] over one period by the matrix exponential (Φ, Γ), the
-# rest a shift register of past samples. The loop is stable iff the spectral radius of M
-# is below 1.
-
-# The scan of exact_kmax: from _SCAN_FLOOR to _SCAN_CAP times the loop's stiffness scale
-# m/T² + (b + |B|)/T + k_h, in steps of _SCAN_STEP (an unstable window narrower than 5 %
-# in K between two scanned values could be missed).
-_SCAN_FLOOR = 1e-6
-_SCAN_CAP = 1e4
-_SCAN_STEP = 1.05
-
-
-def _plant_zoh(mass: float, damping: float, hand_stiffness: float, period: float):
-    """Φ (2, 2) and Γ (2,) of x_{i+1} = Φ x_i + Γ F_i for the state [x, v] under a
-    zero-order hold: Van Loan's block exponential expm([[A, g], [0, 0]]·T), g = (0, 1/m)."""
-    block = np.zeros((3, 3))
-    block[:2, :2] = [[0.0, 1.0], [-hand_stiffness / mass, -damping / mass]]
-    block[1, 2] = 1.0 / mass
-    exp = scipy.linalg.expm(block * period)
-    return exp[:2, :2], exp[:2, 2]
-
-
-def _loop(mass, damping, period, hand_stiffness, delay, virtual_damping):
-    """(M₀, u, w): the closed loop M(K) = M₀ + K·u wᵀ, each (3 + d, 3 + d) or (3 + d,)."""
-    mass = float(_array("mass", mass, "> 0"))
-    damping = float(_array("physical damping", damping, ">= 0"))
-    period = float(_array("period", period, "> 0"))
-    hand_stiffness = float(_array("hand stiffness", hand_stiffness, ">= 0"))
-    virtual = float(_array("virtual damping", virtual_damping, "finite"))
-    if isinstance(delay, bool) or not float(delay).is_integer() or delay < 0:
-        raise ScenarioError(f"delay samples = {delay!r}: must be an integer >= 0")
-    d = int(delay)
-    n = 3 + d
-    phi, gamma = _plant_zoh(mass, damping, hand_stiffness, period)
-
-    def slot(j: int) -> int:  # where x_{i−j} sits in z_i
-        return 0 if j == 0 else j + 1
-
-    base = np.zeros((n, n))
-    base[:2, :2] = phi
-    base[:2, slot(d)] -= gamma * virtual / period
-    base[:2, slot(d + 1)] += gamma * virtual / period
-    base[2, 0] = 1.0  # x_i becomes x_{(i+1)−1}
-    for j in range(2, d + 2):
-        base[j + 1, slot(j - 1)] = 1.0
-    u = np.zeros(n)
-    u[:2] = gamma
-    w = np.zeros(n)
-    w[slot(d)] = -1.0
-    return base, u, w
-
-
-def closed_loop_matrix(
-    mass_kg: float,
-    damping_n_s_per_m: float,
-    period_s: float,
-    stiffness_n_per_m: Any,
-    *,
-    hand_stiffness_n_per_m: float = 0.0,
-    delay_samples: int = 0,
-    virtual_damping_n_s_per_m: float = 0.0,
-) -> np.ndarray:
-    """The exact discrete-time closed loop z_{i+1} = M z_i of the sampled 1-DoF wall.
-
-    The plant m ẍ = −b ẋ − k_h x + F is discretised exactly under the zero-order hold
-    (the matrix exponential); the controller renders
-    F_i = −K x_{i−d} − B (x_{i−d} − x_{i−d−1})/T; the state is
-    z_i = [x_i, v_i, x_{i−1}, …, x_{i−d−1}].
-
-    Args:
-      mass_kg: m [kg].
-      damping_n_s_per_m: b, the physical damping (device plus hand) [N·s/m].
-      period_s: T, the sampling period [s].
-      stiffness_n_per_m: K [N/m]; an array gives a stack of matrices.
-      hand_stiffness_n_per_m: k_h, the hand's spring to ground [N/m].
-      delay_samples: d, whole samples between the sample and the force it sets.
-      virtual_damping_n_s_per_m: B [N·s/m].
-
-    Returns:
-      M, (*K.shape, 3 + d, 3 + d).
-    """
-    base, u, w = _loop(
-        mass_kg, damping_n_s_per_m, period_s, hand_stiffness_n_per_m, delay_samples,
-        virtual_damping_n_s_per_m,
-    )  # fmt: skip
-    stiffness = _array("stiffness", stiffness_n_per_m, "finite")
-    return base + stiffness[..., None, None] * np.outer(u, w)
-
-
-def _eigenvalues(mass, damping, period, stiffness, hand, delay, virtual) -> np.ndarray:
-    """The eigenvalues of :func:`closed_loop_matrix`, (*K.shape, 3 + d)."""
-    matrix = closed_loop_matrix(
-        mass, damping, period, stiffness, hand_stiffness_n_per_m=hand, delay_samples=delay,
-        virtual_damping_n_s_per_m=virtual,
-    )  # fmt: skip
-    return np.linalg.eigvals(matrix)
-
-
-def _dominant(eigenvalues: np.ndarray) -> np.ndarray:
-    """The eigenvalue of largest modulus along the last axis, (...,)."""
-    index = np.argmax(np.abs(eigenvalues), axis=-1)
-    return np.take_along_axis(eigenvalues, index[..., None], axis=-1)[..., 0]
-
-
-def spectral_radius(
-    mass_kg: float,
-    damping_n_s_per_m: float,
-    period_s: float,
-    stiffness_n_per_m: Any,
-    *,
-    hand_stiffness_n_per_m: float = 0.0,
-    delay_samples: int = 0,
-    virtual_damping_n_s_per_m: float = 0.0,
-) -> np.ndarray:
-    """ρ(M), the largest eigenvalue modulus of :func:`closed_loop_matrix` (same
-    arguments): the loop is asymptotically stable iff ρ < 1. Shape of K."""
-    eigenvalues = _eigenvalues(
-        mass_kg, damping_n_s_per_m, period_s, stiffness_n_per_m, hand_stiffness_n_per_m,
-        delay_samples, virtual_damping_n_s_per_m,
-    )  # fmt: skip
-    return np.abs(eigenvalues).max(axis=-1)
-
-
-def growth_rate_per_s(
-    mass_kg: float,
-    damping_n_s_per_m: float,
-    period_s: float,
-    stiffness_n_per_m: Any,
-    *,
-    hand_stiffness_n_per_m: float = 0.0,
-    delay_samples: int = 0,
-    virtual_damping_n_s_per_m: float = 0.0,
-) -> np.ndarray:
-    """ln ρ(M)/T [1/s]: the envelope growth rate of the least-damped mode (negative: it
-    decays, as e^(rate·t)). Arguments as :func:`closed_loop_matrix`; shape of K."""
-    radius = spectral_radius(
-        mass_kg, damping_n_s_per_m, period_s, stiffness_n_per_m,
-        hand_stiffness_n_per_m=hand_stiffness_n_per_m, delay_samples=delay_samples,
-        virtual_damping_n_s_per_m=virtual_damping_n_s_per_m,
-    )  # fmt: skip
-    with np.errstate(divide="ignore"):  # ρ = 0 (a deadbeat loop): −inf, decays at once
-        return np.log(radius) / float(period_s)
-
-
-def mode_frequency_hz(
-    mass_kg: float,
-    damping_n_s_per_m: float,
-    period_s: float,
-    stiffness_n_per_m: Any,
-    *,
-    hand_stiffness_n_per_m: float = 0.0,
-    delay_samples: int = 0,
-    virtual_damping_n_s_per_m: float = 0.0,
-) -> np.ndarray:
-    """|arg λ|/(2πT) [Hz] of the dominant eigenvalue λ (the least-damped mode): 0 for a
-    real positive λ, 1/(2T) (Nyquist) for a real negative one. Arguments as
-    :func:`closed_loop_matrix`; shape of K."""
-    eigenvalues = _eigenvalues(
-        mass_kg, damping_n_s_per_m, period_s, stiffness_n_per_m, hand_stiffness_n_per_m,
-        delay_samples, virtual_damping_n_s_per_m,
-    )  # fmt: skip
-    return np.abs(np.angle(_dominant(eigenvalues))) / (2 * np.pi * float(period_s))
-
-
-def exact_kmax(
-    mass_kg: float,
-    damping_n_s_per_m: float,
-    period_s: float,
-    *,
-    hand_stiffness_n_per_m: float = 0.0,
-    delay_samples: int = 0,
-    virtual_damping_n_s_per_m: float = 0.0,
-) -> float:
-    """The exact stability boundary of the sampled 1-DoF wall [N/m].
-
-    The smallest K > 0 at which the spectral radius of :func:`closed_loop_matrix`
-    reaches 1: a geometric scan up from 1e-6 × s to the cap 1e4 × s, with
-    s = m/T² + (b + |B|)/T + k_h the loop's stiffness scale, in 5 % steps, then Brent's
-    method on ρ(K) − 1 in the first bracket (to 1e-10 relative).
-
-    For small b·T/m and d = 0 it tends to 2(b + B)/T: to first order in T the hold
-    lags K by half a sample (damping −K·T/2) and the backward difference adds B, so
-    b + B > K·T/2. Unlike passivity (b > K·T/2 + |B|), virtual damping widens the
-    coupled boundary; with d samples of delay K's lag grows to (1/2 + d)·T.
-
-    Args:
-      mass_kg: m [kg].
-      damping_n_s_per_m: b, device plus hand [N·s/m].
-      period_s: T [s].
-      hand_stiffness_n_per_m: k_h [N/m].
-      delay_samples: d ≥ 0, an integer.
-      virtual_damping_n_s_per_m: B [N·s/m].
-
-    Returns:
-      K_max [N/m]; 0.0 where the loop is already unstable at the scan's floor (e.g.
-      b = 0, or B beyond what the mass allows); inf where it is stable up to the cap.
-    """
-    base, u, w = _loop(
-        mass_kg, damping_n_s_per_m, period_s, hand_stiffness_n_per_m, delay_samples,
-        virtual_damping_n_s_per_m,
-    )  # fmt: skip
-    rank_one = np.outer(u, w)
-    scale = (
-        mass_kg / period_s**2
-        + (damping_n_s_per_m + abs(virtual_damping_n_s_per_m)) / period_s
-        + hand_stiffness_n_per_m
-    )
-    count = math.ceil(math.log(_SCAN_CAP / _SCAN_FLOOR) / math.log(_SCAN_STEP)) + 1
-    grid = np.geomspace(_SCAN_FLOOR * scale, _SCAN_CAP * scale, count)
-    radius = np.abs(np.linalg.eigvals(base + grid[:, None, None] * rank_one)).max(axis=-1)
-    unstable = np.flatnonzero(radius >= 1.0)
-    if not unstable.size:
-        return math.inf
-    first = int(unstable[0])
-    if first == 0:
-        return 0.0
-
-    def excess(stiffness: float) -> float:
-        return float(np.abs(np.linalg.eigvals(base + stiffness * rank_one)).max()) - 1.0
-
-    return float(scipy.optimize.brentq(excess, grid[first - 1], grid[first], rtol=1e-10))
-
-
-def exact_kmax_curve(
-    mass_kg: float,
-    damping_n_s_per_m: Any,
-    period_s: float,
-    *,
-    hand_stiffness_n_per_m: float = 0.0,
-    delay_samples: int = 0,
-    virtual_damping_n_s_per_m: Any = 0.0,
-) -> np.ndarray:
-    """:func:`exact_kmax` [N/m] over arrays of b and B [N·s/m], broadcast together (one
-    boundary per element: a few milliseconds each)."""
-    damping, virtual = np.broadcast_arrays(
-        _array("physical damping", damping_n_s_per_m, ">= 0"),
-        _array("virtual damping", virtual_damping_n_s_per_m, "finite"),
-    )
-    out = np.empty(damping.shape)
-    for index in np.ndindex(damping.shape):
-        out[index] = exact_kmax(
-            mass_kg, float(damping[index]), period_s,
-            hand_stiffness_n_per_m=hand_stiffness_n_per_m, delay_samples=delay_samples,
-            virtual_damping_n_s_per_m=float(virtual[index]),
-        )  # fmt: skip
-    return out
 
 
 # --- the theory a figure draws -----------------------------------------------------------
@@ -651,205 +374,6 @@ class ZwidthTheory:
         return curves
 
 
-# --- uncertainty of a boundary read from votes -------------------------------------------
-
-Fit = Literal["logistic", "separated", "below_grid", "above_grid", "undefined"]
-
-
-def wilson_interval(n_unstable: Any, n: Any, confidence: float = 0.95) -> tuple[Any, Any]:
-    """Wilson's score interval for a binomial share k/n (Wilson, "Probable inference,
-    the law of succession, and statistical inference", JASA 22, 1927).
-
-    The bounds are the p with (k/n − p)² = z²·p(1 − p)/n, z the normal quantile of
-    (1 + confidence)/2:
-
-        (k/n + z²/2n ± z·√(k/n·(1 − k/n)/n + z²/4n²)) / (1 + z²/n).
-
-    Unlike the normal (Wald) interval it stays inside [0, 1] and is not empty at k = 0
-    or k = n, the usual case with a few seeds.
-
-    Args:
-      n_unstable: k, unstable verdicts, 0 ≤ k ≤ n.
-      n: verdicts; where 0, the interval is [0, 1] (no information).
-      confidence: in (0, 1).
-
-    Returns:
-      (low, high), numpy arrays broadcast over k and n.
-    """
-    if not 0.0 < confidence < 1.0:
-        raise ScenarioError(f"confidence = {confidence!r}: must be in (0, 1)")
-    k = _array("unstable verdicts", n_unstable, ">= 0")
-    total = _array("verdicts", n, ">= 0")
-    _require("unstable verdicts", k, np.asarray(k <= total), "at most the verdicts")
-    z = scipy.stats.norm.ppf(0.5 + confidence / 2)
-    safe = np.where(total > 0, total, 1.0)
-    share = k / safe
-    denominator = 1 + z**2 / safe
-    centre = (share + z**2 / (2 * safe)) / denominator
-    half = z / denominator * np.sqrt(share * (1 - share) / safe + z**2 / (4 * safe**2))
-    low = np.where(total > 0, np.clip(centre - half, 0.0, 1.0), 0.0)
-    high = np.where(total > 0, np.clip(centre + half, 0.0, 1.0), 1.0)
-    return low, high
-
-
-@dataclasses.dataclass(frozen=True, kw_only=True)
-class BoundaryFit:
-    """A boundary read from per-stiffness votes (:func:`logistic_boundary`).
-
-    Attributes:
-      boundary: the stiffness of P(unstable) = 1/2, in the stiffness values' unit; None
-        when ``fit`` is ``below_grid``, ``above_grid`` or ``undefined``.
-      low, high: its interval (the profile-likelihood interval, or the bracket when
-        separated); None where open (no bound on that side within the search range).
-      fit: ``logistic`` (maximum likelihood), ``separated`` (every vote below a
-        stiffness stable, every one above unstable: the boundary is the bracket's
-        geometric mean), ``below_grid`` (every vote unstable: below the smallest
-        stiffness, ``high``), ``above_grid`` (every vote stable: above the largest,
-        ``low``), or ``undefined`` (no votes, or P(unstable) does not rise with K).
-      slope: β of logit P = β·(ln K − ln boundary), for ``logistic`` (None otherwise).
-    """
-
-    boundary: float | None
-    low: float | None
-    high: float | None
-    fit: Fit
-    slope: float | None = None
-
-
-def _log_likelihood(x, n, y, centre, slope) -> np.ndarray:
-    """Σ_j ln Binomial(y_j | n_j, σ(β(x_j − μ))), (M,) over μ and β (M,), dropping the
-    binomial coefficients (they cancel in every ratio)."""
-    eta = slope[:, None] * (x[None, :] - centre[:, None])  # (M, J)
-    # ln σ(η) = −ln(1 + e^(−η)) and ln(1 − σ(η)) = −ln(1 + e^η), without overflow
-    return -(y * np.logaddexp(0.0, -eta) + (n - y) * np.logaddexp(0.0, eta)).sum(axis=1)
-
-
-def _best_slope(x, n, y, centre, slope_range, iterations=48) -> np.ndarray:
-    """argmax_β ℓ(μ, β) per μ (M,), β in ``slope_range``: ℓ is concave in β at fixed μ,
-    so its score Σ (y − nσ)(x − μ) falls with β; bisected in ln β."""
-    offset = x[None, :] - centre[:, None]  # (M, J)
-    low = np.full(centre.shape, math.log(slope_range[0]))
-    high = np.full(centre.shape, math.log(slope_range[1]))
-    for _ in range(iterations):
-        mid = 0.5 * (low + high)
-        p = scipy.special.expit(np.exp(mid)[:, None] * offset)
-        rising = ((y - n * p) * offset).sum(axis=1) > 0
-        low, high = np.where(rising, mid, low), np.where(rising, high, mid)
-    return np.exp(0.5 * (low + high))
-
-
-def _best_slope_at(x, n, y, centre: float, slope_range) -> float:
-    """:func:`_best_slope` at one μ, by Brent's method on the score (faster alone)."""
-    offset = x - centre
-
-    def score(log_slope: float) -> float:
-        return float(((y - n * scipy.special.expit(math.exp(log_slope) * offset)) * offset).sum())
-
-    low, high = math.log(slope_range[0]), math.log(slope_range[1])
-    if score(high) >= 0:
-        return slope_range[1]
-    if score(low) <= 0:
-        return slope_range[0]
-    return math.exp(scipy.optimize.brentq(score, low, high, xtol=1e-12))
-
-
-def logistic_boundary(
-    stiffness: Any, n: Any, n_unstable: Any, confidence: float = 0.95
-) -> BoundaryFit:
-    """The stability boundary from votes: the 50 % crossing of a logistic P(unstable).
-
-    P(unstable | K) = σ(β·(ln K − ln K₅₀)) is fitted by maximum likelihood over all the
-    votes (binomial per stiffness), and K₅₀'s interval is the profile-likelihood one:
-    the K₅₀ whose profile log-likelihood max_β ℓ lies within χ²₁(confidence)/2 of the
-    maximum (Venzon & Moolgavkar, "A method for computing profile-likelihood-based
-    confidence intervals", Applied Statistics 37, 1988). β is kept in
-    [10⁻³/range, 50/gap] (range and gap of ln K on the grid): at 50/gap two neighbours
-    are 1 − e⁻⁵⁰ apart, as separated as a likelihood can tell.
-
-    Complete separation (every vote below some stiffness stable, every one above it
-    unstable, the usual case with few seeds): the likelihood's supremum is reached as
-    β → ∞ for any K₅₀ between the two, so the profile is flat across the bracket. The
-    interval is then that bracket and the estimate its geometric mean (``separated``).
-
-    Args:
-      stiffness: the stiffness values, > 0 (any one unit; the result is in it), (J,).
-      n: verdicts at each, (J,); values with none are ignored.
-      n_unstable: unstable verdicts at each, (J,).
-      confidence: of the interval, in (0, 1).
-
-    Returns:
-      The :class:`BoundaryFit`.
-    """
-    if not 0.0 < confidence < 1.0:
-        raise ScenarioError(f"confidence = {confidence!r}: must be in (0, 1)")
-    stiffness = _array("stiffness", stiffness, "> 0").ravel()
-    n, y = _array("verdicts", n, ">= 0").ravel(), _array("unstable verdicts", n_unstable, ">= 0")
-    y = y.ravel()
-    if not (stiffness.shape == n.shape == y.shape):
-        raise ScenarioError(
-            f"stiffness, n and n_unstable differ in length: {stiffness.size}, {n.size}, {y.size}"
-        )
-    _require("unstable verdicts", y, np.asarray(y <= n), "at most the verdicts")
-    keep = n > 0
-    values, where = np.unique(stiffness[keep], return_inverse=True)
-    n = np.bincount(where, n[keep], minlength=values.size)
-    y = np.bincount(where, y[keep], minlength=values.size)
-    if not values.size:
-        return BoundaryFit(boundary=None, low=None, high=None, fit="undefined")
-    if not y.any():
-        return BoundaryFit(boundary=None, low=float(values[-1]), high=None, fit="above_grid")
-    if (y == n).all():
-        return BoundaryFit(boundary=None, low=None, high=float(values[0]), fit="below_grid")
-    first = int(np.argmax(y > 0))
-    if first > 0 and not y[:first].any() and (y[first:] == n[first:]).all():
-        low, high = float(values[first - 1]), float(values[first])
-        return BoundaryFit(boundary=math.sqrt(low * high), low=low, high=high, fit="separated")
-
-    x = np.log(values)
-    span = max(float(x[-1] - x[0]), math.log(2.0))
-    gap = float(np.diff(x).min()) if x.size > 1 else math.log(2.0)
-    slopes = (1e-3 / span, 50.0 / gap)
-
-    def profile(centre: np.ndarray) -> np.ndarray:
-        return _log_likelihood(x, n, y, centre, _best_slope(x, n, y, centre, slopes))
-
-    def profile_at(centre: float) -> float:
-        slope = _best_slope_at(x, n, y, centre, slopes)
-        return float(_log_likelihood(x, n, y, np.array([centre]), np.array([slope]))[0])
-
-    grid = np.linspace(x[0] - span, x[-1] + span, 241)
-    values_on_grid = profile(grid)
-    top = int(np.argmax(values_on_grid))
-    bounds = (grid[max(top - 1, 0)], grid[min(top + 1, grid.size - 1)])
-    best = scipy.optimize.minimize_scalar(
-        lambda c: -profile_at(c), bounds=bounds, method="bounded",
-        options={"xatol": 1e-9 * span},
-    )  # fmt: skip
-    centre = float(best.x) if -best.fun >= values_on_grid[top] else float(grid[top])
-    peak = profile_at(centre)
-    slope = _best_slope_at(x, n, y, centre, slopes)
-    if slope <= slopes[0] * 1.01:  # P(unstable) does not rise with K
-        return BoundaryFit(boundary=None, low=None, high=None, fit="undefined")
-    threshold = peak - scipy.stats.chi2.ppf(confidence, 1) / 2
-
-    def excess(c: float) -> float:
-        return profile_at(c) - threshold
-
-    below = np.flatnonzero((values_on_grid < threshold) & (grid < centre))
-    above = np.flatnonzero((values_on_grid < threshold) & (grid > centre))
-    low = (
-        math.exp(scipy.optimize.brentq(excess, grid[below[-1]], centre, xtol=1e-9 * span))
-        if below.size
-        else None
-    )
-    high = (
-        math.exp(scipy.optimize.brentq(excess, centre, grid[above[0]], xtol=1e-9 * span))
-        if above.size
-        else None
-    )
-    return BoundaryFit(boundary=math.exp(centre), low=low, high=high, fit="logistic", slope=slope)
-
-
 # --- the boundary a sweep finds ---------------------------------------------------------
 
 # Fields of a boundary row besides its group values and its damping value.
@@ -870,6 +394,8 @@ ROW_FIELDS = (
     "fit",
     "n_seeds_min",
     "votes",
+    "exact",
+    "boundary_over_exact",
 )
 
 # Fields of a points row (zwidth_points) besides its group, damping and stiffness values.
@@ -1213,6 +739,9 @@ def format_boundary(rows: Sequence[Mapping[str, Any]]) -> str:
         "trials",
         "failed",
     ]
+    exact = any(row.get("exact") is not None for row in rows)
+    if exact:
+        header += [f"exact 1-DoF{unit}", "estimate / exact"]
     body = [
         [
             *(_cell(row[k]) for k in group_keys_of(row)),
@@ -1225,6 +754,7 @@ def format_boundary(rows: Sequence[Mapping[str, Any]]) -> str:
             str(row["non_monotone"]),
             str(row["n_trials"]),
             str(row["n_failed"]),
+            *((_cell(row.get("exact")), _cell(row.get("boundary_over_exact"))) if exact else ()),
         ]
         for row in rows
     ]

@@ -1,5 +1,6 @@
 import json
 import os
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -103,7 +104,7 @@ def test_list_shows_every_scenario_with_one_line_then_the_estimators_and_sweeps(
     title, *sweep_lines = sweeps.splitlines()
     assert title.startswith("sweeps")
     assert [line.split()[0] for line in sweep_lines] == [
-        "gain", "rates", "sensitivity", "zwidth", "zwidth_onset",
+        "gain", "quantization", "rates", "sensitivity", "zwidth", "zwidth_exact", "zwidth_onset",
     ]  # fmt: skip
     assert all("invalid" not in line for line in sweep_lines)
 
@@ -169,7 +170,7 @@ def test_a_diverging_run_leaves_no_output(tmp_path, capsys):
     out = tmp_path / "out"
     assert run_cli("run", str(tmp_path / "diverge.toml"), "--out", str(out)) == 1
     err = capsys.readouterr().err
-    assert err.count("\n") == 1 and "diverged" in err and "BADQACC" in err
+    assert err.count("\n") == 1 and "diverged" in err and re.search("BADQ(ACC|POS|VEL)", err)
     assert not out.exists()
 
 

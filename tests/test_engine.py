@@ -1,4 +1,5 @@
 import dataclasses
+import re
 
 import mujoco
 import numpy as np
@@ -184,7 +185,8 @@ def test_a_diverging_trial_fails_alone_and_the_others_finish():
     trace = loop.run(metrics=True)
     assert [f.trial for f in trace.failures] == [1]
     failure = trace.failures[0]
-    assert "BADQACC" in failure.cause and failure.time_s < 0.01
+    # The warning MuJoCo raises first: BADQPOS with RK4, BADQACC with implicitfast.
+    assert re.search("BADQ(ACC|POS|VEL)", failure.cause) and failure.time_s < 0.01
     assert np.isnan(trace.force[1, failure.tick :]).all()  # its later data is not used
     assert all(v is None for v in trace.metrics[1].values())
     assert all(v is None for v in summarize(trace)[1].values())
@@ -193,7 +195,13 @@ def test_a_diverging_trial_fails_alone_and_the_others_finish():
     np.testing.assert_array_equal(trace.force[0], alone.force[0])
     np.testing.assert_array_equal(trace.force[2], alone.force[0])
     # (metrics to rounding: a batched FFT's last bits depend on the batch's size)
-    assert summarize(trace)[0] == pytest.approx(summarize(alone)[0], rel=1e-12)
+    batched, single = summarize(trace)[0], summarize(alone)[0]
+    assert [k for k, v in batched.items() if v is None] == [
+        k for k, v in single.items() if v is None
+    ]
+    assert {k: v for k, v in batched.items() if v is not None} == pytest.approx(
+        {k: v for k, v in single.items() if v is not None}, rel=1e-12
+    )
 
 
 def test_the_trace_is_what_the_pure_functions_say_of_its_own_series(wall_slide_pair):

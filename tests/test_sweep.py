@@ -61,7 +61,13 @@ def _rows(out: Path) -> list[dict[str, str]]:
 @pytest.mark.parametrize(
     ("name", "trials", "groups"),
     # TM × δM batches apart; K shares one; a compliant mount has a model of its own
-    [("rates", 4 * 4 * 3 * 3, 16), ("gain", 16 * 8, 1), ("zwidth", 13 * 4 * 4 * 6 * 2, 2)],
+    [
+        ("rates", 4 * 4 * 3 * 3, 16),
+        ("gain", 16 * 8, 1),
+        ("zwidth", 15 * 3 * 4 * 6 * 8, 2),
+        ("zwidth_exact", 14 * 3 * 8, 1),
+        ("quantization", 6 * 4 * 3 * 8, 12),
+    ],
 )
 def test_bundled_sweeps_plan_their_trials_and_batches(name, trials, groups):
     cfg = load_sweep(name)
@@ -298,6 +304,9 @@ def test_rows_equal_the_summary_of_the_same_run(tmp_path):
     metrics = json.loads((tmp_path / "run" / "summary.json").read_text())["metrics"]
     assert metrics["force_max_n"] > 1.0  # the trial touched the wall
     for name in METRIC_NAMES:
+        if metrics[name] is None:  # undefined (no hold to assess): an empty cell
+            assert row[name] == "", name
+            continue
         if name in FLAG_METRICS:  # a flag: True or False in the CSV
             assert row[name] == str(metrics[name]), name
             continue

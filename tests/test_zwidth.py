@@ -8,8 +8,17 @@ import pytest
 import scipy.signal
 
 from mhi_mujoco import load_scenario
+from mhi_mujoco.boundary_fit import logistic_boundary, wilson_interval
 from mhi_mujoco.errors import ScenarioError
 from mhi_mujoco.model import MhiLayout, scenario_model
+from mhi_mujoco.sampled_data import (
+    closed_loop_matrix,
+    exact_kmax,
+    exact_kmax_curve,
+    growth_rate_per_s,
+    mode_frequency_hz,
+    spectral_radius,
+)
 from mhi_mujoco.sensors import SensingCfg
 from mhi_mujoco.sweep_zwidth import (
     effective_mass_kg,
@@ -25,20 +34,12 @@ from mhi_mujoco.zwidth import (
     ZwidthTheory,
     abbott_okamura_kmax,
     boundary_csv,
-    closed_loop_matrix,
     colgate_schenkel_kmax,
     diolaiti_delay_kmax,
-    exact_kmax,
-    exact_kmax_curve,
     format_boundary,
-    growth_rate_per_s,
-    logistic_boundary,
-    mode_frequency_hz,
     points_csv,
     points_of,
     quantization_kmax,
-    spectral_radius,
-    wilson_interval,
     zwidth_boundary,
     zwidth_points,
 )

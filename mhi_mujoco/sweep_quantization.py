@@ -1,0 +1,151 @@
+"""A sweep's quantization study (its ``[quantization]`` table): the odometry's limit cycle
+measured against its describing-function prediction (:mod:`mhi_mujoco.quantization`).
+
+Per point of the sweep (every swept key), over its seeds: the share of trials in the
+limit cycle (the oscillation of the hold does not die out, growth rate ≥
+``metrics.GROWTH_RATE_MIN_PER_S``, and the penetration's cycle is at least
+IN_CYCLE_QUANTUM of δM), the median amplitude (force, penetration) and frequency of
+those trials, beside the prediction for the point's scenario: the share of rest points
+without an equilibrium, G(1)/(1 + G(1)), and the describing function's amplitudes
+and frequency.
+"""
+
+from __future__ import annotations
+
+import csv
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from mhi_mujoco.metrics import GROWTH_RATE_MIN_PER_S
+from mhi_mujoco.quantization import loop_for, predict_limit_cycle
+from mhi_mujoco.sweep import SweepPlan
+
+QUANTIZATION_FILES = ("quantization.csv", "quantization.png")
+# A trial is in the limit cycle when its penetration's cycle is at least this share of δM
+# (and does not die out): the cycle moves the hand by about half a quantum.
+IN_CYCLE_QUANTUM = 0.1
+_FIELDS = (
+    "n", "n_cycle", "share", "predicted_share", "amplitude_m", "predicted_amplitude_m",
+    "amplitude_n", "predicted_amplitude_n", "frequency_hz", "predicted_frequency_hz",
+    "platform_amplitude_m_predicted", "loop_gain_dc",
+)  # fmt: skip
+
+
+def quantization_rows(plan: SweepPlan, table: dict[str, list]) -> list[dict[str, Any]]:
+    """One row per point: its swept values, the measured cycle and the prediction."""
+    nseeds = len(plan.cfg.seeds)
+    rows = []
+    for point in range(plan.cfg.npoints):
+        scenario = plan.point_scenario(point)
+        quantum = scenario.sensing.odometry_quantum_m
+        trials = range(point * nseeds, (point + 1) * nseeds)
+        cycling = [
+            t
+            for t in trials
+            if not table["failed"][t]
+            and table["growth_rate_per_s"][t] is not None
+            and table["growth_rate_per_s"][t] >= GROWTH_RATE_MIN_PER_S
+            and (table["cycle_amplitude_m"][t] or 0.0) >= IN_CYCLE_QUANTUM * quantum
+        ]
+        valid = [
+            t
+            for t in trials
+            if not table["failed"][t] and table["growth_rate_per_s"][t] is not None
+        ]
+        loop = loop_for(scenario)
+        predicted = predict_limit_cycle(loop)
+        dc = -float(loop.frequency_response(np.array([0.0]))["platform"][0].real)
+
+        rows.append(
+            {
+                **dict(plan.point(point)),
+                "n": len(valid),
+                "n_cycle": len(cycling),
+                "share": len(cycling) / len(valid) if valid else None,
+                "predicted_share": dc / (1.0 + dc),
+                "amplitude_m": _median(table, "cycle_amplitude_m", cycling),
+                "predicted_amplitude_m": predicted.depth_amplitude_m,
+                "amplitude_n": _median(table, "cycle_amplitude_n", cycling),
+                "predicted_amplitude_n": predicted.force_amplitude_n,
+                "frequency_hz": _median(table, "cycle_frequency_hz", cycling),
+                "predicted_frequency_hz": predicted.frequency_hz,
+                "platform_amplitude_m_predicted": predicted.platform_amplitude_m,
+                "loop_gain_dc": dc,
+            }
+        )
+    return rows
+
+
+def _median(table: dict[str, list], column: str, trials: list[int]) -> float | None:
+    values = [table[column][t] for t in trials if table[column][t] is not None]
+    return float(np.median(values)) if values else None
+
+
+def write_quantization(plan: SweepPlan, rows: list[dict[str, Any]], out: dict[Path, Any]) -> None:
+    """Add the study's files' writers to ``out`` (path: writer), for ``write_all``."""
+    folder = next(iter(out)).parent
+    out[folder / "quantization.csv"] = lambda path: _csv(rows, path)
+    out[folder / "quantization.png"] = lambda path: quantization_figure(plan, rows, path)
+
+
+def quantization_summary(rows: list[dict[str, Any]]) -> dict[str, Any]:
+    """The study's part of ``sweep.json``."""
+    return {"rows": rows}
+
+
+def _csv(rows: list[dict[str, Any]], path: Path) -> None:
+    names = list(rows[0]) if rows else list(_FIELDS)
+    with Path(path).open("w", newline="", encoding="utf-8") as handle:
+        writer = csv.writer(handle, lineterminator="\n")
+        writer.writerow(names)
+        for row in rows:
+            writer.writerow(["" if row[k] is None else row[k] for k in names])
+
+
+def quantization_figure(plan: SweepPlan, rows: list[dict[str, Any]], path: Path) -> None:
+    """Three panels against the stiffness: the share of trials in the limit cycle, the
+    penetration's and the force's cycle amplitude; measured (markers, one colour per
+    point of the other keys) and predicted (lines of the same colour)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    key = plan.cfg.quantization.stiffness
+    others = [k for k in plan.cfg.keys if k != key]
+    groups = list(dict.fromkeys(tuple(r[k] for k in others) for r in rows))
+    fig, axes = plt.subplots(1, 3, figsize=(15, 4.8), layout="constrained")
+    palette = plt.get_cmap("tab20")
+    panels = (
+        ("share", "predicted_share", "share of trials in the limit cycle", 1.0),
+        ("amplitude_m", "predicted_amplitude_m", "penetration's cycle amplitude [mm]", 1e3),
+        ("amplitude_n", "predicted_amplitude_n", "force's cycle amplitude [N]", 1.0),
+    )
+    for g, values in enumerate(groups):
+        mine = [r for r in rows if tuple(r[k] for k in others) == values]
+        x = [r[key] for r in mine]
+        label = ", ".join(
+            f"{k.rsplit('.', 1)[-1]} = {v:g}" for k, v in zip(others, values, strict=True)
+        )
+        colour = palette(g % 20)
+        for ax, (measured, predicted, title, scale) in zip(axes, panels, strict=True):
+            ax.plot(x, [np.nan if r[predicted] is None else scale * r[predicted] for r in mine],
+                    "-", color=colour, lw=1.0)  # fmt: skip
+            ax.plot(x, [np.nan if r[measured] is None else scale * r[measured] for r in mine],
+                    "o", color=colour, ms=4, label=label)  # fmt: skip
+            ax.set_title(title, fontsize=9)
+    for ax in axes:
+        ax.set_xscale("log")
+        ax.set_xlabel(key)
+    axes[1].set_yscale("log")
+    axes[2].set_yscale("log")
+    axes[0].legend(fontsize=6, ncol=2)
+    fig.suptitle(
+        "The odometry's quantization limit cycle: measured (markers, median over the trials "
+        "in it) and predicted (lines: share G/(1+G), describing-function amplitudes)",
+        fontsize=10,
+    )
+    fig.savefig(path, dpi=100, format="png")
+    plt.close(fig)
