@@ -505,33 +505,35 @@ def non_passive(
 
 
 def oscillation(values: np.ndarray, period_s: float, cutoff_hz: float = HIGH_PASS_HZ) -> np.ndarray:
-    """What of ``values`` (L,) oscillates: a zero-phase 4th-order Butterworth high-pass
-    at ``cutoff_hz`` (scipy.signal.sosfiltfilt), (L,); its gain is 0.999 at 5 Hz and
-    0.12 at 1 Hz. A stretch too short to filter is returned less its mean."""
+    """What of ``values`` (..., L) oscillates along its last axis: a zero-phase
+    4th-order Butterworth high-pass at ``cutoff_hz`` (scipy.signal.sosfiltfilt); its
+    gain is 0.999 at 5 Hz and 0.12 at 1 Hz. A stretch too short to filter is returned
+    less its mean."""
     from scipy.signal import butter, sosfiltfilt
 
     sos = butter(4, cutoff_hz, btype="highpass", fs=1.0 / period_s, output="sos")
-    centred = values - values.mean()  # the held level is large against what oscillates
-    if len(values) <= 3 * (2 * len(sos) + 1):
+    # The held level is large against what oscillates: take it off first.
+    centred = values - values.mean(axis=-1, keepdims=True)
+    if values.shape[-1] <= 3 * (2 * len(sos) + 1):
         return centred
-    return sosfiltfilt(sos, centred)
+    return sosfiltfilt(sos, centred, axis=-1)
 
 
 def envelope(values: np.ndarray) -> np.ndarray:
-    """The amplitude of an oscillation (L,): the modulus of its analytic signal (the
-    Hilbert transform, scipy.signal.hilbert), the stretch point-reflected at both ends
-    (2·x(end) − x mirrored, continuing its value and slope) so that its edges do not
-    ring, (L,). A sine's envelope is its amplitude."""
+    """The amplitude of an oscillation (..., L) along its last axis: the modulus of its
+    analytic signal (the Hilbert transform, scipy.signal.hilbert), the stretch
+    reflected oddly at both ends so that its edges do not ring. A sine's envelope is its
+    amplitude."""
     from scipy.signal import hilbert
 
-    n = len(values)
+    n = values.shape[-1]
     if n < 4:
         return np.abs(values)
     pad = n // 4
-    head = -values[pad:0:-1]
-    tail = -values[-2 : -pad - 2 : -1]
-    analytic = hilbert(np.concatenate([head, values, tail]))
-    return np.abs(analytic[len(head) : len(head) + n])
+    head = -values[..., pad:0:-1]
+    tail = -values[..., -2 : -pad - 2 : -1]
+    analytic = hilbert(np.concatenate([head, values, tail], axis=-1), axis=-1)
+    return np.abs(analytic[..., pad : pad + n])
 
 
 def assessed_stretches(
@@ -575,7 +577,16 @@ def stretch_stability(
     force_n: np.ndarray, depth_m: np.ndarray, period_s: float
 ) -> dict[str, float]:
     """The stability measure of one assessed stretch (the force and the hand's true
-    penetration over it, (L,) each).
+    penetration over it, (L,) each): :func:`stretch_stability_rows` of one row."""
+    rows = stretch_stability_rows(force_n[None], depth_m[None], period_s)
+    return {name: float(values[0]) for name, values in rows.items()}
+
+
+def stretch_stability_rows(
+    force_n: np.ndarray, depth_m: np.ndarray, period_s: float
+) -> dict[str, np.ndarray]:
+    """The stability measure of stretches of one length, (m, L) each (the force and the
+    hand's true penetration over them), (m,) per measure.
 
     Returns:
       ``growth_rate_per_s``: the slope of the log envelope over the stretch's settled
@@ -585,53 +596,65 @@ def stretch_stability(
       penetration's spectral peak over the settled part; ``airtime_share``: the
       share of the settled part with the hand off the wall; ``mean_force_n``.
     """
-    from scipy.stats import theilslopes
-
-    length = len(force_n)
+    length = force_n.shape[1]
     settled = length - max(int(SETTLED_SHARE * length), 2)
-    wobble = oscillation(force_n, period_s)
     motion = oscillation(depth_m, period_s)
     per_bin = max(1, round(ENVELOPE_BIN_S / period_s))
-    force_bins = _bins(envelope(wobble)[settled:], per_bin)
-    all_depth_bins = _bins(envelope(motion), per_bin)
-    times = (np.arange(len(all_depth_bins)) + 0.5) * per_bin * period_s
+    force_bins = _bins(envelope(oscillation(force_n, period_s))[:, settled:], per_bin)
+    all_depth_bins = _bins(envelope(motion), per_bin)  # (m, B)
+    times = (np.arange(all_depth_bins.shape[1]) + 0.5) * per_bin * period_s
     first_settled = int(np.searchsorted(times, settled * period_s))
-    depth_bins = all_depth_bins[first_settled:]
-    mean_force = float(force_n[settled:].mean())
     # The growth is read on the penetration, which stays smooth where the force is
     # clipped (the hand off the wall, the force limit), over the settled part's bins
     # above OSCILLATION_FLOOR_M; where the oscillation has gone below it there, over the
     # whole stretch's (how fast it died out); NaN if it never rose above it.
     live = all_depth_bins > OSCILLATION_FLOOR_M
-    live[:first_settled] = live[:first_settled] & (live[first_settled:].sum() < 3)
-    if live.sum() >= 3:
-        growth = float(theilslopes(np.log(all_depth_bins[live]), times[live])[0])
-    else:
-        growth = float("nan")
+    dead = live[:, first_settled:].sum(axis=1) < 3
+    live[:, :first_settled] &= dead[:, None]
+    with np.errstate(divide="ignore"):
+        growth = _theil_sen(np.where(live, np.log(all_depth_bins), np.nan), times)
     end = max(round(CYCLE_END_SHARE * length / per_bin), 1)  # bins
     # The frequency of the hand's motion: a force kicked by odometry steps rings at the
     # contact's mode between them, the penetration follows the cycle's fundamental.
-    part = motion[settled:] * np.hanning(length - settled)
-    spectrum = np.abs(np.fft.rfft(part))
-    freq = np.fft.rfftfreq(len(part), d=period_s)
+    part = motion[:, settled:] * np.hanning(length - settled)
+    spectrum = np.abs(np.fft.rfft(part, axis=1))
+    freq = np.fft.rfftfreq(part.shape[1], d=period_s)
+    peak = (
+        freq[1 + np.argmax(spectrum[:, 1:], axis=1)]
+        if len(freq) > 1
+        else np.full(len(part), np.nan)
+    )
     return {
         "growth_rate_per_s": growth,
-        "cycle_amplitude_n": float(np.median(force_bins[-end:])),
-        "cycle_amplitude_m": float(np.median(depth_bins[-end:])),
-        "cycle_frequency_hz": float(freq[1 + int(np.argmax(spectrum[1:]))])
-        if len(freq) > 1
-        else float("nan"),
-        "airtime_share": float((depth_m[settled:] <= 0.0).mean()),
-        "mean_force_n": mean_force,
+        "cycle_amplitude_n": np.median(force_bins[:, -end:], axis=1),
+        "cycle_amplitude_m": np.median(all_depth_bins[:, first_settled:][:, -end:], axis=1),
+        "cycle_frequency_hz": peak,
+        "airtime_share": (depth_m[:, settled:] <= 0.0).mean(axis=1),
+        "mean_force_n": force_n[:, settled:].mean(axis=1),
     }
 
 
+def _theil_sen(values: np.ndarray, times: np.ndarray) -> np.ndarray:
+    """The Theil–Sen slope of each row of ``values`` (m, B) over ``times`` (B,): the
+    median of the slopes between every pair of points that are not NaN (Sen, J. Am.
+    Stat. Assoc. 63, 1968; scipy.stats.theilslopes for one row); NaN for a row with
+    fewer than 3 such points."""
+    i, j = np.triu_indices(len(times), k=1)
+    slopes = (values[:, j] - values[:, i]) / (times[j] - times[i])  # (m, pairs)
+    enough = np.isfinite(values).sum(axis=1) >= 3
+    out = np.full(len(values), np.nan)
+    if enough.any():
+        out[enough] = np.nanmedian(slopes[enough], axis=1)
+    return out
+
+
 def _bins(values: np.ndarray, per_bin: int) -> np.ndarray:
-    """Means of ``values`` over consecutive bins of ``per_bin`` (a short tail joins the
-    last bin; fewer values than a bin make one bin)."""
-    nbins = max(len(values) // per_bin, 1)
-    edges = np.linspace(0, len(values), nbins + 1).round().astype(int)
-    return np.add.reduceat(values, edges[:-1]) / np.diff(edges)
+    """Means of ``values`` (m, L) over consecutive bins of ``per_bin`` along their last
+    axis (a short tail joins the last bin; fewer values than a bin make one bin)."""
+    length = values.shape[-1]
+    nbins = max(length // per_bin, 1)
+    edges = np.linspace(0, length, nbins + 1).round().astype(int)
+    return np.add.reduceat(values, edges[:-1], axis=-1) / np.diff(edges)
 
 
 def unstable_from(
@@ -679,25 +702,32 @@ def stability(
     """
     n = force_n.shape[0]
     out = {name: np.full(n, np.nan) for name in (*STABILITY_MEASURES, "unstable")}
-    finite = np.isfinite(depth_m)
+    finite = np.isfinite(depth_m) & np.isfinite(force_n)
+    # Trials of one batch share the script: their stretches mostly share their ticks,
+    # and each such group is measured as one array.
+    groups: dict[tuple[int, int], list[int]] = {}
     for k, stretches in enumerate(assessed_stretches(holding, finite & (depth_m > 0), period_s)):
-        best, best_score = None, -np.inf
         for a, b in stretches:
-            if not np.isfinite(force_n[k, a:b]).all() or not finite[k, a:b].all():
-                continue  # a failed trial's blanked data
-            measure = stretch_stability(force_n[k, a:b], depth_m[k, a:b], period_s)
-            verdict = bool(unstable_from(**{m: measure[m] for m in _VERDICT_INPUTS}))
-            share = measure["cycle_amplitude_n"] / max(measure["mean_force_n"], 1e-12)
-            score = np.inf if verdict else share
-            if score > best_score:
-                best, best_score = (measure, verdict), score
-            if verdict:
-                break
-        if best is not None:
-            measure, verdict = best
-            for name in STABILITY_MEASURES:
-                out[name][k] = measure[name]
-            out["unstable"][k] = float(verdict)
+            if finite[k, a:b].all():  # a failed trial's data is blanked from its failure on
+                groups.setdefault((a, b), []).append(k)
+    measured: dict[int, list[dict[str, float]]] = {}
+    for (a, b), trials in groups.items():
+        rows = stretch_stability_rows(force_n[trials, a:b], depth_m[trials, a:b], period_s)
+        verdicts = unstable_from(*(rows[name] for name in _VERDICT_INPUTS))
+        for i, k in enumerate(trials):
+            measure = {name: float(values[i]) for name, values in rows.items()}
+            measure["unstable"] = float(verdicts[i])
+            measured.setdefault(k, []).append((a, measure))
+    for k, stretches in measured.items():
+        # The trial's first unstable stretch, else its largest cycle against its force.
+        stretches.sort(key=lambda pair: pair[0])
+        unstable = [m for _, m in stretches if m["unstable"]]
+        best = unstable[0] if unstable else max(
+            (m for _, m in stretches),
+            key=lambda m: m["cycle_amplitude_n"] / max(m["mean_force_n"], 1e-12),
+        )
+        for name in (*STABILITY_MEASURES, "unstable"):
+            out[name][k] = best[name]
     return out
 
 

@@ -106,45 +106,63 @@ def _csv(rows: list[dict[str, Any]], path: Path) -> None:
 
 def quantization_figure(plan: SweepPlan, rows: list[dict[str, Any]], path: Path) -> None:
     """Three panels against the stiffness: the share of trials in the limit cycle, the
-    penetration's and the force's cycle amplitude; measured (markers, one colour per
-    point of the other keys) and predicted (lines of the same colour)."""
+    penetration's and the force's cycle amplitude; measured (markers) and predicted
+    (lines), one colour per value of the first other swept key (δM), one marker and
+    line style per value of the second (TM)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.ticker import FixedLocator, NullLocator
 
     key = plan.cfg.quantization.stiffness
     others = [k for k in plan.cfg.keys if k != key]
     groups = list(dict.fromkeys(tuple(r[k] for k in others) for r in rows))
-    fig, axes = plt.subplots(1, 3, figsize=(15, 4.8), layout="constrained")
-    palette = plt.get_cmap("tab20")
+    colours = list(dict.fromkeys(g[0] for g in groups)) if others else [None]
+    styles = list(dict.fromkeys(g[1] for g in groups)) if len(others) > 1 else [None]
+    palette, markers, lines = plt.get_cmap("tab10"), "os^Dv", ("-", "--", ":", "-.")
+    fig, axes = plt.subplots(1, 3, figsize=(16, 5.2), layout="constrained")
     panels = (
         ("share", "predicted_share", "share of trials in the limit cycle", 1.0),
         ("amplitude_m", "predicted_amplitude_m", "penetration's cycle amplitude [mm]", 1e3),
         ("amplitude_n", "predicted_amplitude_n", "force's cycle amplitude [N]", 1.0),
     )
-    for g, values in enumerate(groups):
+    for values in groups:
         mine = [r for r in rows if tuple(r[k] for k in others) == values]
         x = [r[key] for r in mine]
+        c = colours.index(values[0]) if others else 0
+        m = styles.index(values[1]) if len(others) > 1 else 0
         label = ", ".join(
             f"{k.rsplit('.', 1)[-1]} = {v:g}" for k, v in zip(others, values, strict=True)
         )
-        colour = palette(g % 20)
         for ax, (measured, predicted, title, scale) in zip(axes, panels, strict=True):
-            ax.plot(x, [np.nan if r[predicted] is None else scale * r[predicted] for r in mine],
-                    "-", color=colour, lw=1.0)  # fmt: skip
-            ax.plot(x, [np.nan if r[measured] is None else scale * r[measured] for r in mine],
-                    "o", color=colour, ms=4, label=label)  # fmt: skip
+            ax.plot(
+                x, [np.nan if r[predicted] is None else scale * r[predicted] for r in mine],
+                lines[m % 4], color=palette(c % 10), lw=1.0,
+            )  # fmt: skip
+            ax.plot(
+                x, [np.nan if r[measured] is None else scale * r[measured] for r in mine],
+                markers[m % 5], color=palette(c % 10), ms=5, mfc="none", label=label,
+            )  # fmt: skip
             ax.set_title(title, fontsize=9)
+    grid = sorted({r[key] for r in rows})
     for ax in axes:
         ax.set_xscale("log")
+        ax.xaxis.set_major_locator(FixedLocator(grid))
+        ax.xaxis.set_minor_locator(NullLocator())
+        ax.set_xticklabels([f"{v:g}" for v in grid])
         ax.set_xlabel(key)
+        ax.grid(alpha=0.3)
     axes[1].set_yscale("log")
     axes[2].set_yscale("log")
-    axes[0].legend(fontsize=6, ncol=2)
+    fig.legend(
+        *axes[0].get_legend_handles_labels(), loc="outside right center", fontsize=7,
+        title="measured (markers, the trials in the cycle)\npredicted (lines)",
+        title_fontsize=7,
+    )  # fmt: skip
     fig.suptitle(
-        "The odometry's quantization limit cycle: measured (markers, median over the trials "
-        "in it) and predicted (lines: share G/(1+G), describing-function amplitudes)",
+        "The odometry's quantization limit cycle against its prediction (share: rest points "
+        "without an equilibrium, G/(1+G); amplitudes: the describing function)",
         fontsize=10,
     )
     fig.savefig(path, dpi=100, format="png")

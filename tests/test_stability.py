@@ -172,3 +172,40 @@ def test_a_trial_without_a_hold_is_assessed_over_its_settled_contact():
     assert measure["cycle_frequency_hz"][0] == pytest.approx(20.0, abs=1.0)
     free = stability(np.zeros_like(force), np.full_like(depth, -0.01), none, PERIOD)
     assert all(np.isnan(free[name][0]) for name in (*STABILITY_MEASURES, "unstable"))
+
+
+@pytest.mark.parametrize("share, expected", [(0.8, False), (1.25, True)])
+def test_mujoco_runs_either_side_of_the_exact_boundary_get_their_verdict(share, expected):
+    # wall_press with the oracle and 1 µm odometry (no quantization), a medium grip
+    # (4 N·s/m), 20 % under and 25 % over the exact boundary of its 1-DoF model (8.13
+    # N/mm): the ring dies out at the rate the linear theory gives, or does not.
+    from mhi_mujoco.engine import simulate
+    from mhi_mujoco.metrics import summarize
+    from mhi_mujoco.sampled_data import growth_rate_per_s
+    from mhi_mujoco.scenario import load_scenario
+    from mhi_mujoco.sweep_zwidth import exact_boundary_for, theory_for
+
+    overrides = [
+        "estimator.name=oracle",
+        "sensing.odometry_quantum_m=1e-6",
+        "operator.arm_damping_n_s_per_m=4",
+        "operator.hold_s=3",
+        "duration_s=6",
+    ]
+    base = load_scenario("wall_press", overrides)
+    exact = exact_boundary_for(base)
+    k = share * exact
+    (row,) = summarize(
+        simulate([load_scenario("wall_press", [*overrides, f"wall.stiffness_n_per_mm={k / 1e3}"])])
+    )
+    assert row["unstable"] is expected
+    theory = theory_for(base)
+    rate = growth_rate_per_s(
+        float(theory.mass_kg), theory.coupled_damping_n_s_per_m, theory.haptic_period_s, k,
+        hand_stiffness_n_per_m=theory.hand_stiffness_n_per_m,
+    )  # fmt: skip
+    if expected:  # the linear loop grows; the full model saturates into a bouncing cycle
+        assert rate > 0 and row["growth_rate_per_s"] > GROWTH_RATE_MIN_PER_S
+        assert row["airtime_share"] > AIRTIME_SHARE_MIN
+    else:  # dies out at the linear rate, −0.66 /s: within 0.2 /s (measured −0.66)
+        assert row["growth_rate_per_s"] == pytest.approx(float(rate), abs=0.2)
