@@ -691,6 +691,8 @@ def _warnings_in_one_line():
     seen: set[str] = set()
 
     def show(message, category, filename, lineno, file=None, line=None):
+        if not issubclass(category, PhysicsWarning):
+            return previous(message, category, filename, lineno, file, line)
         text = str(message)
         if text not in seen:
             seen.add(text)

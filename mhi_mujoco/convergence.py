@@ -7,7 +7,7 @@ the reference loop that checks it, a 1-DoF mass–damper in MuJoCo with a spring
 computed every TH from the sampled position and held (zero-order hold), and the
 convergence study (``mhi-mujoco convergence``) that measures, at each physics setting,
 the headline metrics, that loop's critical stiffness against the exact discrete-time
-value (:func:`mhi_mujoco.zwidth.exact_kmax`), a Z-width boundary of the full model and
+value (:func:`mhi_mujoco.sampled_data.exact_kmax`), a Z-width boundary of the full model and
 the bare physics' cost.
 """
 
@@ -21,6 +21,7 @@ import mujoco
 import mujoco.batch
 import numpy as np
 
+from mhi_mujoco.engine import INTEGRATOR_ENUM
 from mhi_mujoco.errors import PhysicsWarning, ScenarioError
 from mhi_mujoco.failures import mujoco_warnings_captured, warned
 from mhi_mujoco.timing import INTEGRATORS, TimingCfg
@@ -37,12 +38,9 @@ _GRID = np.geomspace(0.5, 4.0, 106)
 _ONE_DOF_S = 2.0
 _START_M = 1e-3
 
-_MJCF_INTEGRATOR = {"rk4": "RK4", "implicitfast": "implicitfast", "implicit": "implicit",
-                    "euler": "Euler"}  # fmt: skip
-
 _ONE_DOF_XML = """
 <mujoco model="one_dof">
-  <option timestep="{timestep}" integrator="{integrator}" gravity="0 0 0"/>
+  <option timestep="{timestep}" gravity="0 0 0"/>
   <worldbody>
     <body name="mass">
       <joint name="x" type="slide" axis="1 0 0" damping="{damping}" stiffness="{spring}"/>
@@ -87,12 +85,12 @@ def one_dof_growth_rates(cfg: OneDofCfg, stiffness_n_per_m: Sequence[float]) -> 
     model = mujoco.MjModel.from_xml_string(
         _ONE_DOF_XML.format(
             timestep=timing.physics_timestep_s,
-            integrator=_MJCF_INTEGRATOR[timing.physics_integrator],
             damping=cfg.damping_n_s_per_m,
             spring=cfg.hand_stiffness_n_per_m,
             mass=cfg.mass_kg,
         )
     )
+    model.opt.integrator = INTEGRATOR_ENUM[timing.physics_integrator]
     stiffness = np.asarray(stiffness_n_per_m, dtype=float)
     batch = mujoco.batch.Batch(model, len(stiffness), nthread=1)
     qpos, ctrl = batch.bind("qpos"), batch.bind("ctrl")
@@ -138,14 +136,16 @@ def one_dof_critical_stiffness(cfg: OneDofCfg) -> float:
 
 # --- the convergence study ------------------------------------------------------------
 
-# The physics settings the study compares, (integrator, step as a fraction of TH): the
-# semi-implicit step the project used before (TH/2) and finer ones, and RK4 at TH/2 and
-# at TH (one physics step per haptic tick).
+# The physics settings the study compares, (integrator, TH / step): the semi-implicit
+# step the project used before (TH/2) and finer ones, and RK4 at TH/20 (the reference:
+# the finest step of the integrator without the semi-implicit lead), TH/2 and TH (one
+# physics step per haptic tick).
 SETTINGS: tuple[tuple[str, int], ...] = (
     ("implicitfast", 2),
     ("implicitfast", 5),
     ("implicitfast", 10),
     ("implicitfast", 20),
+    ("rk4", 20),
     ("rk4", 2),
     ("rk4", 1),
 )
@@ -372,8 +372,10 @@ def run_convergence(cfg: ConvergenceCfg, progress=None) -> dict:
         row["metric_deviation_max"] = max(
             (v for v in row["metric_deviation"].values() if v is not None), default=None
         )
-        worst_1dof = max(abs(v["error"]) for v in row["one_dof"].values())
-        row["one_dof_error_max"] = worst_1dof
+        errors = [v["error"] for v in row["one_dof"].values()]
+        # A 1-DoF boundary the grid did not bracket (NaN) fails the tolerance.
+        worst_1dof = max(abs(e) if np.isfinite(e) else np.inf for e in errors)
+        row["one_dof_error_max"] = worst_1dof if np.isfinite(worst_1dof) else None
         row["within"] = bool(
             worst_1dof <= BOUNDARY_TOLERANCE
             and row["metric_deviation_max"] is not None
@@ -384,16 +386,30 @@ def run_convergence(cfg: ConvergenceCfg, progress=None) -> dict:
     default_label = setting_label(
         default.physics_integrator, round(default.haptic_period_s / default.physics_timestep_s)
     )
-    return {
-        "settings": rows,
-        "finest": finest["label"],
-        "exact_boundary_n_per_m": boundary_exact,
-        "boundary_damping_n_s_per_m": cfg.boundary_damping_n_s_per_m,
-        "tolerances": {"boundary": BOUNDARY_TOLERANCE, "metrics": METRIC_TOLERANCE},
-        "chosen": None if chosen is None else chosen["label"],
-        "default": default_label,
-        "default_is_chosen": chosen is not None and chosen["label"] == default_label,
-    }
+    return _finite(
+        {
+            "settings": rows,
+            "finest": finest["label"],
+            "exact_boundary_n_per_m": boundary_exact,
+            "boundary_damping_n_s_per_m": cfg.boundary_damping_n_s_per_m,
+            "tolerances": {"boundary": BOUNDARY_TOLERANCE, "metrics": METRIC_TOLERANCE},
+            "chosen": None if chosen is None else chosen["label"],
+            "default": default_label,
+            "default_is_chosen": chosen is not None and chosen["label"] == default_label,
+        }
+    )
+
+
+def _finite(value):
+    """``value`` with every non-finite float (a boundary the grid missed) as None, so
+    that the report is valid JSON."""
+    if isinstance(value, dict):
+        return {k: _finite(v) for k, v in value.items()}
+    if isinstance(value, list):
+        return [_finite(v) for v in value]
+    if isinstance(value, float) and not np.isfinite(value):
+        return None
+    return value
 
 
 def _deviation(metrics: list[dict], reference: list[dict]) -> dict[str, float | None]:

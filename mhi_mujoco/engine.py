@@ -174,7 +174,7 @@ class ClosedLoop:
                 + ("does not ask for" if layout.mount_joints is not None else "asks for")
             )
         model.opt.timestep = timing.physics_timestep_s
-        model.opt.integrator = _INTEGRATORS[timing.physics_integrator]
+        model.opt.integrator = INTEGRATOR_ENUM[timing.physics_integrator]
         nsim = len(scenarios)
 
         def column(get) -> np.ndarray:  # one value per trial, (nsim,)
@@ -757,8 +757,8 @@ def _without_failed(metrics: list[dict], failures: Sequence[Failure]) -> list[di
     return [{k: None for k in m} if i in failed else m for i, m in enumerate(metrics)]
 
 
-# The scenario's integrator names, as MuJoCo's enum.
-_INTEGRATORS = {
+# The scenario's integrator names (timing.INTEGRATORS), as MuJoCo's enum.
+INTEGRATOR_ENUM = {
     "rk4": mujoco.mjtIntegrator.mjINT_RK4,
     "implicitfast": mujoco.mjtIntegrator.mjINT_IMPLICITFAST,
     "implicit": mujoco.mjtIntegrator.mjINT_IMPLICIT,

@@ -109,6 +109,8 @@ HIGH_PASS_HZ = 2.0
 # SETTLED_SHARE (its later part: a tap's ring decays first, and a limit cycle that
 # follows a larger ring must not be read as a decay).
 ENVELOPE_BIN_S = 0.05
+# Bins past this many over a stretch grow longer: Theil–Sen takes every pair of bins.
+MAX_BINS = 240
 SETTLED_SHARE = 0.5
 # The verdict: a contact is unstable when its oscillation does not die out and is not
 # negligible. A cycle: growth rate ≥ GROWTH_RATE_MIN_PER_S (it would take over 10 s to
@@ -124,13 +126,18 @@ GROWTH_RATE_MIN_PER_S = -0.1
 BOUNCE_GROWTH_MIN_PER_S = -0.5
 CYCLE_FRACTION = 0.1
 AIRTIME_SHARE_MIN = 0.02
+# The envelope's first and last EDGE_S of a stretch are not read: the Hilbert transform
+# there leans on the stretch's padding (a period of the slowest contact mode, 5 Hz).
+EDGE_S = 0.2
 # An oscillation of the penetration below this has no growth rate: a tenth of the
 # encoders' quantum, nothing a hand or a sensor could feel [m].
 OSCILLATION_FLOOR_M = 1e-6
 # The share of an assessed stretch at its end over which the cycle's amplitude is read.
 CYCLE_END_SHARE = 0.2
-# The shortest stretch assessed [s] (shorter holds have no verdict).
-MIN_HOLD_S = 0.4
+# The shortest stretch assessed [s]: over less, the envelope's growth reads a steady
+# cycle as decaying or growing by more than the verdict's margin (±0.14 /s over 1.5 s,
+# ±0.05 over 2 s, measured on sines of 5–30 Hz at every phase).
+MIN_HOLD_S = 2.0
 # Without a hold in the script, each contact episode is assessed from SETTLE_S after its
 # make to SETTLE_S before its break (a touch and a release are deliberate transients).
 SETTLE_S = 0.5
@@ -516,7 +523,10 @@ def oscillation(values: np.ndarray, period_s: float, cutoff_hz: float = HIGH_PAS
     centred = values - values.mean(axis=-1, keepdims=True)
     if values.shape[-1] <= 3 * (2 * len(sos) + 1):
         return centred
-    return sosfiltfilt(sos, centred, axis=-1)
+    # A padding long enough for the filter's transient to settle (about 1/cutoff): odd
+    # (2·x(end) − x mirrored), continuing the stretch's value and slope.
+    padlen = min(values.shape[-1] - 1, round(2.0 / (cutoff_hz * period_s)))
+    return sosfiltfilt(sos, centred, axis=-1, padtype="odd", padlen=padlen)
 
 
 def envelope(values: np.ndarray) -> np.ndarray:
@@ -547,7 +557,7 @@ def assessed_stretches(
 
     A trial whose script holds still is assessed over each of its holds (release and
     approach excluded) that lasts at least ``min_hold_s`` and in which the hand touches
-    the wall. Without a hold, each contact episode (:func:`contact_episodes`) from
+    the wall. Without such a hold, each contact episode (:func:`contact_episodes`) from
     ``settle_s`` after its make to ``settle_s`` before its end, if that leaves
     ``min_hold_s``.
 
@@ -559,11 +569,10 @@ def assessed_stretches(
     shortest, settle = round(min_hold_s / period_s), round(settle_s / period_s)
     out: list[list[tuple[int, int]]] = [[] for _ in range(holding.shape[0])]
     trial, start, stop = contact_stretches(holding)
-    held = set(trial.tolist())
     for k, a, b in zip(trial, start, stop, strict=True):
         if b - a >= shortest and inside[k, a:b].any():
             out[k].append((int(a), int(b)))
-    rest = np.array([k for k in range(holding.shape[0]) if k not in held], dtype=int)
+    rest = np.array([k for k in range(holding.shape[0]) if not out[k]], dtype=int)
     if rest.size:
         episodes = contact_episodes(inside[rest], round(CHATTER_GAP_S / period_s))
         trial, start, stop = contact_stretches(episodes)
@@ -588,6 +597,12 @@ def stretch_stability_rows(
     """The stability measure of stretches of one length, (m, L) each (the force and the
     hand's true penetration over them), (m,) per measure.
 
+    Each stretch is filtered on its own, padded at its ends: the trace around a hold
+    holds the press and the release, deliberate motions whose corners a zero-phase
+    filter would carry into the hold. Over a stretch of MIN_HOLD_S = 2 s a steady sine's
+    growth reads within 0.05 /s and its amplitude within 7 %; over 3 s, within
+    0.007 /s and 2 % (tests/test_stability.py).
+
     Returns:
       ``growth_rate_per_s``: the slope of the log envelope over the stretch's settled
       part (SETTLED_SHARE at its end) [1/s]: < 0 dies out, 0 a limit cycle, > 0 grows;
@@ -599,21 +614,30 @@ def stretch_stability_rows(
     length = force_n.shape[1]
     settled = length - max(int(SETTLED_SHARE * length), 2)
     motion = oscillation(depth_m, period_s)
-    per_bin = max(1, round(ENVELOPE_BIN_S / period_s))
-    force_bins = _bins(envelope(oscillation(force_n, period_s))[:, settled:], per_bin)
-    all_depth_bins = _bins(envelope(motion), per_bin)  # (m, B)
-    times = (np.arange(all_depth_bins.shape[1]) + 0.5) * per_bin * period_s
-    first_settled = int(np.searchsorted(times, settled * period_s))
+    # Bins of ENVELOPE_BIN_S, longer past MAX_BINS (Theil–Sen takes every pair of them).
+    edges = _bin_edges(length, max(1, round(ENVELOPE_BIN_S / period_s), -(-length // MAX_BINS)))
+    force_bins = _bins(envelope(oscillation(force_n, period_s)), edges)  # (m, B)
+    depth_bins = _bins(envelope(motion), edges)
+    times = 0.5 * (edges[:-1] + edges[1:]) * period_s  # the bins' centres [s]
+    # The envelope leans on the stretch's padding over its first and last EDGE_S: not
+    # read there.
+    edge = round(EDGE_S / period_s)
+    inner = (edges[:-1] >= edge) & (edges[1:] <= length - edge)
+    if not inner.any():
+        inner[:] = True
+    settled_bins = inner & (times >= settled * period_s)
+    end_bins = inner & (times >= (1.0 - CYCLE_END_SHARE) * length * period_s)
+    if not end_bins.any():
+        end_bins = inner & (times >= times[inner].max())
     # The growth is read on the penetration, which stays smooth where the force is
     # clipped (the hand off the wall, the force limit), over the settled part's bins
     # above OSCILLATION_FLOOR_M; where the oscillation has gone below it there, over the
     # whole stretch's (how fast it died out); NaN if it never rose above it.
-    live = all_depth_bins > OSCILLATION_FLOOR_M
-    dead = live[:, first_settled:].sum(axis=1) < 3
-    live[:, :first_settled] &= dead[:, None]
+    live = depth_bins > OSCILLATION_FLOOR_M
+    dead = (live & settled_bins).sum(axis=1) < 3
+    read = live & np.where(dead[:, None], inner, settled_bins)
     with np.errstate(divide="ignore"):
-        growth = _theil_sen(np.where(live, np.log(all_depth_bins), np.nan), times)
-    end = max(round(CYCLE_END_SHARE * length / per_bin), 1)  # bins
+        growth = _theil_sen(np.where(read, np.log(depth_bins), np.nan), times)
     # The frequency of the hand's motion: a force kicked by odometry steps rings at the
     # contact's mode between them, the penetration follows the cycle's fundamental.
     part = motion[:, settled:] * np.hanning(length - settled)
@@ -626,8 +650,8 @@ def stretch_stability_rows(
     )
     return {
         "growth_rate_per_s": growth,
-        "cycle_amplitude_n": np.median(force_bins[:, -end:], axis=1),
-        "cycle_amplitude_m": np.median(all_depth_bins[:, first_settled:][:, -end:], axis=1),
+        "cycle_amplitude_n": np.median(force_bins[:, end_bins], axis=1),
+        "cycle_amplitude_m": np.median(depth_bins[:, end_bins], axis=1),
         "cycle_frequency_hz": peak,
         "airtime_share": (depth_m[:, settled:] <= 0.0).mean(axis=1),
         "mean_force_n": force_n[:, settled:].mean(axis=1),
@@ -648,12 +672,15 @@ def _theil_sen(values: np.ndarray, times: np.ndarray) -> np.ndarray:
     return out
 
 
-def _bins(values: np.ndarray, per_bin: int) -> np.ndarray:
-    """Means of ``values`` (m, L) over consecutive bins of ``per_bin`` along their last
-    axis (a short tail joins the last bin; fewer values than a bin make one bin)."""
-    length = values.shape[-1]
+def _bin_edges(length: int, per_bin: int) -> np.ndarray:
+    """The edges of consecutive bins of about ``per_bin`` ticks over ``length`` ticks
+    (at least one bin), (B + 1,) int."""
     nbins = max(length // per_bin, 1)
-    edges = np.linspace(0, length, nbins + 1).round().astype(int)
+    return np.linspace(0, length, nbins + 1).round().astype(int)
+
+
+def _bins(values: np.ndarray, edges: np.ndarray) -> np.ndarray:
+    """Means of ``values`` (m, L) over the bins between ``edges`` along the last axis."""
     return np.add.reduceat(values, edges[:-1], axis=-1) / np.diff(edges)
 
 
@@ -710,7 +737,7 @@ def stability(
         for a, b in stretches:
             if finite[k, a:b].all():  # a failed trial's data is blanked from its failure on
                 groups.setdefault((a, b), []).append(k)
-    measured: dict[int, list[dict[str, float]]] = {}
+    measured: dict[int, list[tuple[int, dict[str, float]]]] = {}
     for (a, b), trials in groups.items():
         rows = stretch_stability_rows(force_n[trials, a:b], depth_m[trials, a:b], period_s)
         verdicts = unstable_from(*(rows[name] for name in _VERDICT_INPUTS))
@@ -722,9 +749,13 @@ def stability(
         # The trial's first unstable stretch, else its largest cycle against its force.
         stretches.sort(key=lambda pair: pair[0])
         unstable = [m for _, m in stretches if m["unstable"]]
-        best = unstable[0] if unstable else max(
-            (m for _, m in stretches),
-            key=lambda m: m["cycle_amplitude_n"] / max(m["mean_force_n"], 1e-12),
+        best = (
+            unstable[0]
+            if unstable
+            else max(
+                (m for _, m in stretches),
+                key=lambda m: m["cycle_amplitude_n"] / max(m["mean_force_n"], 1e-12),
+            )
         )
         for name in (*STABILITY_MEASURES, "unstable"):
             out[name][k] = best[name]
@@ -772,9 +803,10 @@ def summarize(trace: Trace) -> list[dict[str, float | bool | None]]:
 class StreamingMetrics:
     """The metrics of :func:`summarize`, reduced tick by tick while a batch runs.
 
-    Nothing per tick is kept but the force magnitude (one float per trial), which the
-    vibration and contact measures need whole; memory is that of the per-trial results
-    plus (nsim, T) floats, instead of the full trace.
+    Nothing per tick is kept but the force magnitude and the hand's true penetration
+    (a float each per trial) and the script's hold (a bool), which the vibration,
+    contact and stability measures need whole; memory is that of the per-trial results
+    plus 2 (nsim, T) floats, instead of the full trace.
 
     Args:
       scenarios: the trials' scenarios.

@@ -25,11 +25,18 @@ Both held inputs make the loop exact in discrete time at TM (the force, updated 
 TH ≪ the loop's periods, is taken as continuous). G(z), from u to xM, is linear; the
 quantizer around a threshold is a relay of output ±δM/2, whose describing function is
 N(A) = 2δM/(πA). A limit cycle needs 1 = N(A)·G(e^(jθ)): G real and positive at the
-cycle's frequency θ/(2π TM), and its amplitude at the platform is A = 2δM·G/π. A
-platform resting b0 from the threshold (a biased relay, N = 2δM√(1 − b0²/A²)/(πA))
-still cycles if b0 ≤ δM·G/π, so with rest points spread evenly over a quantum the
-share of trials in the cycle is min(1, 2G/π). The force and the penetration oscillate
-with the fundamental |T(e^(jθ))|·2δM/π of their transfer functions T from u.
+cycle's frequency θ/(2π TM), and its amplitude at the platform is A = 2δM·G/π. The
+force and the penetration oscillate with the fundamental |T(e^(jθ))|·2δM/π of their
+transfer functions T from u.
+
+Which trials cycle is a static question. At rest the odometry's value u moves the
+platform's rest point by −g·u, g = −G(1) = K (1/k_h − 1/(kv·k)) / (1 + K/(kv·k)): about
+K/k_h (the hand's spring takes the wall's change of force and the re-centring follows
+the hand), less the device's offset the servo needs against the device's reaction. The
+rest point x0 − g·Q(x) of a quantized loop is then an equilibrium only if it falls in
+its own quantum: the line x ↦ x meets the staircase x0 − g·Q(x), whose steps are g·δM
+high and δM wide, in one cell in (1 + g) at most, so with rest points spread evenly a
+trial has no equilibrium, and cycles, with probability g/(1 + g).
 """
 
 from __future__ import annotations
@@ -121,12 +128,6 @@ class QuantizationLoop:
             out["depth"].append(x[0])
         return {key: np.array(values) for key, values in out.items()}
 
-    def stable(self) -> bool:
-        """Whether the loop without quantization (u = xM) is stable."""
-        phi, gamma, _ = self.matrices()
-        closed = phi + np.outer(gamma, [0.0, 0.0, 1.0, 0.0])
-        return bool(np.abs(np.linalg.eigvals(closed)).max() < 1.0)
-
 
 @dataclasses.dataclass(frozen=True)
 class LimitCycle:
@@ -138,7 +139,7 @@ class LimitCycle:
       platform_amplitude_m: A, the platform's oscillation about the threshold [m].
       force_amplitude_n: the force's fundamental [N].
       depth_amplitude_m: the penetration's fundamental [m].
-      share: the share of trials whose rest point lets the cycle start, min(1, 2G/π).
+      share: the share of trials without an equilibrium, g/(1 + g), g = −G(1).
     """
 
     frequency_hz: float | None
@@ -155,10 +156,12 @@ def predict_limit_cycle(loop: QuantizationLoop, samples: int = 4000) -> LimitCyc
     theta = np.linspace(1e-4, np.pi, samples)
     response = loop.frequency_response(theta)
     g = response["platform"]
+    static = max(-float(loop.frequency_response(np.zeros(1))["platform"][0].real), 0.0)
+    share = static / (1.0 + static)
     crossing = np.flatnonzero(np.sign(g.imag[:-1]) != np.sign(g.imag[1:]))
     crossing = [i for i in crossing if (g.real[i] + g.real[i + 1]) > 0.0]
     if not crossing:
-        return LimitCycle(None, None, None, None, None, 0.0)
+        return LimitCycle(None, None, None, None, None, share)
     i = crossing[0]
     w = g.imag[i] / (g.imag[i] - g.imag[i + 1])  # linear interpolation of the crossing
     at = theta[i] + w * (theta[i + 1] - theta[i])
@@ -171,7 +174,7 @@ def predict_limit_cycle(loop: QuantizationLoop, samples: int = 4000) -> LimitCyc
         platform_amplitude_m=fundamental * gain,
         force_amplitude_n=float(fundamental * abs(point["force"][0])),
         depth_amplitude_m=float(fundamental * abs(point["depth"][0])),
-        share=float(min(1.0, 2.0 * gain / np.pi)),
+        share=share,
     )
 
 
@@ -181,7 +184,7 @@ def loop_for(scenario) -> QuantizationLoop:
     device's damping, the operator's arm, the platform's body, wheel servo and damping
     from its model, the re-centring gain, K, δM and TM."""
     from mhi_mujoco.model import MhiLayout, scenario_model
-    from mhi_mujoco.sweep_zwidth import effective_mass_kg, theory_for
+    from mhi_mujoco.sweep_zwidth import theory_for
 
     model = scenario_model(scenario)
     layout = MhiLayout.of(model)
@@ -198,7 +201,7 @@ def loop_for(scenario) -> QuantizationLoop:
         stiffness_n_per_m=scenario.wall.stiffness_n_per_m,
         quantum_m=scenario.sensing.odometry_quantum_m,
         platform_period_s=scenario.timing.platform_period_s,
-        hand_mass_kg=effective_mass_kg(scenario),
+        hand_mass_kg=float(theory.mass_kg),
         hand_damping_n_s_per_m=theory.coupled_damping_n_s_per_m,
         hand_stiffness_n_per_m=scenario.operator.arm_stiffness_n_per_m,
         platform_mass_kg=float(model.body_mass[carried].sum()),

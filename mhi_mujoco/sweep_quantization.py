@@ -6,8 +6,8 @@ limit cycle (the oscillation of the hold does not die out, growth rate ≥
 ``metrics.GROWTH_RATE_MIN_PER_S``, and the penetration's cycle is at least
 IN_CYCLE_QUANTUM of δM), the median amplitude (force, penetration) and frequency of
 those trials, beside the prediction for the point's scenario: the share of rest points
-without an equilibrium, G(1)/(1 + G(1)), and the describing function's amplitudes
-and frequency.
+without an equilibrium, g/(1 + g) with g ≈ K/k_h, and the describing function's
+amplitudes and frequency.
 """
 
 from __future__ import annotations
@@ -29,7 +29,7 @@ IN_CYCLE_QUANTUM = 0.1
 _FIELDS = (
     "n", "n_cycle", "share", "predicted_share", "amplitude_m", "predicted_amplitude_m",
     "amplitude_n", "predicted_amplitude_n", "frequency_hz", "predicted_frequency_hz",
-    "platform_amplitude_m_predicted", "loop_gain_dc",
+    "platform_amplitude_m_predicted",
 )  # fmt: skip
 
 
@@ -54,9 +54,7 @@ def quantization_rows(plan: SweepPlan, table: dict[str, list]) -> list[dict[str,
             for t in trials
             if not table["failed"][t] and table["growth_rate_per_s"][t] is not None
         ]
-        loop = loop_for(scenario)
-        predicted = predict_limit_cycle(loop)
-        dc = -float(loop.frequency_response(np.array([0.0]))["platform"][0].real)
+        predicted = predict_limit_cycle(loop_for(scenario))
 
         rows.append(
             {
@@ -64,7 +62,7 @@ def quantization_rows(plan: SweepPlan, table: dict[str, list]) -> list[dict[str,
                 "n": len(valid),
                 "n_cycle": len(cycling),
                 "share": len(cycling) / len(valid) if valid else None,
-                "predicted_share": dc / (1.0 + dc),
+                "predicted_share": predicted.share,
                 "amplitude_m": _median(table, "cycle_amplitude_m", cycling),
                 "predicted_amplitude_m": predicted.depth_amplitude_m,
                 "amplitude_n": _median(table, "cycle_amplitude_n", cycling),
@@ -72,7 +70,6 @@ def quantization_rows(plan: SweepPlan, table: dict[str, list]) -> list[dict[str,
                 "frequency_hz": _median(table, "cycle_frequency_hz", cycling),
                 "predicted_frequency_hz": predicted.frequency_hz,
                 "platform_amplitude_m_predicted": predicted.platform_amplitude_m,
-                "loop_gain_dc": dc,
             }
         )
     return rows

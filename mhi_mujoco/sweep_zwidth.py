@@ -30,7 +30,6 @@ import mujoco
 import numpy as np
 
 from mhi_mujoco.model import MhiLayout, scenario_model
-from mhi_mujoco.sampled_data import exact_kmax
 from mhi_mujoco.scenario import Scenario
 from mhi_mujoco.sweep import LABEL_PREFIX, SweepPlan
 from mhi_mujoco.zwidth import (
@@ -74,7 +73,7 @@ def _with_exact(plan: SweepPlan, row: dict[str, Any], groups: tuple[str, ...]) -
     return {
         **row,
         "exact": exact,
-        "boundary_over_exact": None if estimate is None else estimate / exact,
+        "boundary_over_exact": None if estimate is None or exact <= 0 else estimate / exact,
     }
 
 
@@ -136,9 +135,9 @@ def theory_for(scenario: Scenario) -> ZwidthTheory:
 
 
 def exact_boundary_for(scenario: Scenario, virtual_damping_n_s_per_m: float = 0.0) -> float:
-    """The exact boundary of the scenario's 1-DoF model [N/m]: :func:`zwidth.exact_kmax`
-    with m = :func:`effective_mass_kg`, b = device + hand, k_h = the hand's stiffness,
-    T = TH and no delay (the theory of :func:`theory_for`).
+    """The exact boundary of the scenario's 1-DoF model [N/m]:
+    :meth:`ZwidthTheory.exact` of :func:`theory_for` (m = :func:`effective_mass_kg`,
+    b = device + hand, k_h = the hand's stiffness, T = TH, no delay).
 
     It compares with a simulated boundary in N/m (a ``wall.stiffness_n_per_mm`` value
     × 1000). What the 1-DoF model leaves out (the platform's motion and odometry, the
@@ -150,14 +149,7 @@ def exact_boundary_for(scenario: Scenario, virtual_damping_n_s_per_m: float = 0.
       virtual_damping_n_s_per_m: B, the rendered damping [N·s/m] (a
         ``wall.damping_n_s_per_mm`` value × 1000).
     """
-    theory = theory_for(scenario)
-    return exact_kmax(
-        float(theory.mass_kg),
-        theory.coupled_damping_n_s_per_m,
-        theory.haptic_period_s,
-        hand_stiffness_n_per_m=theory.hand_stiffness_n_per_m,
-        virtual_damping_n_s_per_m=virtual_damping_n_s_per_m,
-    )
+    return float(theory_for(scenario).exact(virtual_damping_n_s_per_m))
 
 
 def panels(plan: SweepPlan, rows: list[dict[str, Any]]) -> list[tuple[str, list, ZwidthTheory]]:

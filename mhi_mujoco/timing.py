@@ -22,13 +22,15 @@ within 3 % of the exact boundary and 2 % of the finest physics on the headline m
 from __future__ import annotations
 
 import dataclasses
+import math
+import typing
 from typing import Literal
 
 from mhi_mujoco.errors import ScenarioError
 from mhi_mujoco.validation import require_choice, require_positive, require_range
 
 Integrator = Literal["rk4", "implicitfast", "implicit", "euler"]
-INTEGRATORS: tuple[str, ...] = ("rk4", "implicitfast", "implicit", "euler")
+INTEGRATORS: tuple[str, ...] = typing.get_args(Integrator)
 # The integrators whose velocity-first update leads a held force by dt/2.
 SEMI_IMPLICIT: frozenset[str] = frozenset({"implicitfast", "implicit", "euler"})
 # The largest shift of a stability boundary a scenario's physics may make unwarned [1].
@@ -109,7 +111,8 @@ class TimingCfg:
             f"timing.physics_integrator = {self.physics_integrator!r} raises a sampled "
             f"wall's stability boundary by {bias:+.0%} (2b/(TH − dt) against the exact "
             f"2b/TH, TH = {self.haptic_period_s:g} s); use physics_integrator = 'rk4' or "
-            f"a step of at most {_largest_step(self.haptic_period_s):.3g} s"
+            f"a step of at most TH/{_finest_divisor()} "
+            f"({self.haptic_period_s / _finest_divisor():.3g} s)"
         )
 
 
@@ -135,10 +138,10 @@ def boundary_bias(integrator: str, timestep_s: float, haptic_period_s: float) ->
     return timestep_s / (haptic_period_s - timestep_s)
 
 
-def _largest_step(haptic_period_s: float) -> float:
-    """The largest semi-implicit step within BOUNDARY_BIAS_TOLERANCE [s]."""
-    tol = BOUNDARY_BIAS_TOLERANCE
-    return haptic_period_s * tol / (1.0 + tol)
+def _finest_divisor() -> int:
+    """The smallest n for which a semi-implicit step TH/n, a step that divides TH, is
+    within BOUNDARY_BIAS_TOLERANCE: dt/(TH − dt) = 1/(n − 1) ≤ tol."""
+    return math.ceil(1.0 + 1.0 / BOUNDARY_BIAS_TOLERANCE)
 
 
 def integer_ratio(name: str, period: float, base_name: str, base: float) -> int:

@@ -55,19 +55,19 @@ def test_streaming_metrics_equal_the_metrics_of_the_full_trace():
     from mhi_mujoco.metrics import METRIC_NAMES, summarize
     from mhi_mujoco.scenario import load_scenario
 
-    base = load_scenario("wall_slide", ["duration_s=3.0"])
+    base = load_scenario("wall_slide", ["duration_s=4.5"])
     scenarios = [
         base.with_estimator("raw"),
         base.with_estimator("smoother"),
         # a trial that never touches the wall (no vibration value)
-        load_scenario("wall_slide", ["duration_s=3.0", "wall.distance_m=2.0"]),
+        load_scenario("wall_slide", ["duration_s=4.5", "wall.distance_m=2.0"]),
         # a wall too stiff for raw odometry: the hand bounces, the wall gives out energy
-        load_scenario("wall_slide", ["duration_s=3.0", "wall.stiffness_n_per_mm=2.0"]),
+        load_scenario("wall_slide", ["duration_s=4.5", "wall.stiffness_n_per_mm=2.0"]),
         # the imperfections and the position servo; a tap whose hold rings on
         load_scenario(
             "wall_slide",
             [
-                "duration_s=3.0",
+                "duration_s=4.5",
                 "device.friction_n=0.04",
                 "device.damping_n_s_per_m=0.5",
                 "platform.control=position_on_odometry",

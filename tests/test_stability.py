@@ -39,7 +39,7 @@ def _verdicts(force, depth, holding):
     """(new verdict, old verdict) of one trial."""
     new = stability(force, depth, holding, PERIOD)
     old = old_unstable(depth > 0.0, force, holding, PERIOD)
-    return bool(new["unstable"][0]), bool(old[0]), new
+    return new["unstable"][0] == 1.0, bool(old[0]), new  # NaN: no verdict, not unstable
 
 
 def test_a_release_bounce_is_not_instability():
@@ -93,25 +93,34 @@ def test_a_sustained_cycle_after_a_larger_ring_is_instability():
 
 
 def test_a_slow_stable_decay_that_still_bounces_is_not_instability():
-    # A light grip's contact: damping ratio about 0.03, the ring decaying at b/2m = 0.9 /s
-    # from three times the held penetration, so that it still bounces (gaps of 50–80 ms)
-    # when the 1 s hold ends. The old rule called that late chatter; it dies out.
+    # A light grip's contact: damping ratio about 0.03, its ring decaying at b/2m = 0.9 /s.
+    # From three times the held penetration it still bounces (gaps of 50–80 ms) when a
+    # 1 s hold ends: the old rule called that late chatter; the measure reads no hold
+    # that short (under 2 s a steady cycle and a slow decay cannot be told apart).
     t = np.arange(2500) * PERIOD
     depth = np.where(t < 0.4, -0.001, PRESS_M + _ring(t, 0.4, 3 * PRESS_M, 0.9, hz=5.0))
-    release = t >= 1.5
-    depth[release] -= (t[release] - 1.5) * 0.03
+    depth[t >= 1.5] -= (t[t >= 1.5] - 1.5) * 0.03
     new, old, measure = _verdicts(*_trace(depth, (0.5, 1.5)))
-    assert old and not new
+    assert old and not new and np.isnan(measure["unstable"][0])
+    # Held for 3 s from seven times the penetration, it still bounces in the hold's settled
+    # part (the old rule: late chatter again), and its envelope decays there at the
+    # ring's rate: not unstable.
+    t = np.arange(4000) * PERIOD
+    depth = np.where(t < 0.4, -0.001, PRESS_M + _ring(t, 0.4, 7 * PRESS_M, 0.9, hz=5.0))
+    depth[t >= 3.5] -= (t[t >= 3.5] - 3.5) * 0.03
+    new, old, measure = _verdicts(*_trace(depth, (0.5, 3.5)))
+    assert old and not new and measure["unstable"][0] == 0.0
     assert measure["airtime_share"][0] > AIRTIME_SHARE_MIN  # it does bounce ...
-    # ... and decays: 0.9 /s, read over the 0.5 s the 1 s hold leaves (measured 1.2 /s)
-    assert measure["growth_rate_per_s"][0] < -0.5
+    # ... and decays: 0.9 /s (measured 0.900)
+    assert measure["growth_rate_per_s"][0] == pytest.approx(-0.9, abs=0.2)
 
 
 @pytest.mark.parametrize("hz", [5.0, 12.0, 30.0])
 @pytest.mark.parametrize("decay_per_s", [-0.5, -0.2, 0.0, 0.3, 1.0])
 def test_the_growth_rate_of_a_clean_ring_is_its_exponent(decay_per_s, hz):
     # A ring A e^(−σt) sin(2πft) on a held force over a 3 s hold: the log envelope's
-    # slope is −σ, its amplitude at the end (the middle of the last 20 %) A e^(−2.7σ).
+    # slope is −σ, its amplitude at the end (the middle of the last 20 % less the
+    # envelope's unread edge) A e^(−2.6σ).
     # Tolerances: 0.03 /s and 8 % (measured: at most 0.005 /s and 6.6 %, at 5 Hz, where
     # the high-pass and the envelope's bins are coarsest against the period).
     t = np.arange(3000) * PERIOD
@@ -119,7 +128,7 @@ def test_the_growth_rate_of_a_clean_ring_is_its_exponent(decay_per_s, hz):
     measure = stretch_stability(K * depth, depth, PERIOD)
     assert measure["growth_rate_per_s"] == pytest.approx(-decay_per_s, abs=0.03)
     assert measure["airtime_share"] == 0.0
-    amplitude = 0.0002 * np.exp(-decay_per_s * 2.7)
+    amplitude = 0.0002 * np.exp(-decay_per_s * 2.6)  # 2.4–2.8 s: the last 0.2 s unread
     assert measure["cycle_amplitude_m"] == pytest.approx(amplitude, rel=0.08)
     assert measure["cycle_amplitude_n"] == pytest.approx(K * amplitude, rel=0.08)
     assert measure["cycle_frequency_hz"] == pytest.approx(hz, abs=0.7)  # 1/1.5 s bins
@@ -128,11 +137,11 @@ def test_the_growth_rate_of_a_clean_ring_is_its_exponent(decay_per_s, hz):
 def test_an_isolated_force_step_is_no_oscillation():
     # An odometry update during a hold steps the force by K·δM = 0.5 N and stays: the
     # high-pass turns it into a burst of about 0.2 s, which the median over the end's
-    # bins does not read as a cycle when it lies before them, and reads as a few percent
-    # of the step when it falls inside them (measured 0.06 N): far under the verdict's
-    # threshold either way.
+    # bins reads as 1 % of the step when it lies before them (measured 6 mN), and as a
+    # few percent of it when it falls inside them (measured 0.06 N): far under the
+    # verdict's threshold either way.
     t = np.arange(3000) * PERIOD
-    for at_s, most_n in ((2.0, 0.005), (2.7, 0.1)):
+    for at_s, most_n in ((2.0, 0.01), (2.7, 0.1)):
         depth = np.where(t < at_s, PRESS_M, PRESS_M + 0.0005)
         measure = stretch_stability(K * depth, depth, PERIOD)
         assert measure["cycle_amplitude_n"] < most_n
