@@ -553,6 +553,7 @@ def convergence_figure(report: dict, path) -> None:
     tol = 100 * report["tolerances"]["metrics"]
     ax.axhline(tol, color="tab:green", ls="--", label=f"{tol:.0f} %")
     ax.set_yscale("symlog", linthresh=0.1)
+    ax.set_ylim(bottom=0.0)
     ax.set_ylabel(f"largest deviation from {report['finest']} [%]")
     ax.set_title("wall_slide's headline metrics")
     ax.legend(fontsize=6, ncol=2)
