@@ -206,8 +206,9 @@ def _format_run(summary: dict[str, Any]) -> str:
 
 
 def _stability(m: dict[str, Any]) -> str:
-    """One line on the contact's stability: breaks, the passivity observer, the verdict."""
-    if m["unstable"] is None:
+    """One line on the contact's stability: breaks, the passivity observer, the measure
+    and the verdict derived from it."""
+    if m["contact_breaks"] is None:  # a failed trial: nothing of it is used
         return "n/a"
     energy = m["wall_energy_max_j"]
     passive = "" if energy is None else (
@@ -215,9 +216,15 @@ def _stability(m: dict[str, Any]) -> str:
         + ("(non-passive)" if m["non_passive"] else "(passive)")
     )  # fmt: skip
     breaks = int(m["contact_breaks"])
-    return f"{breaks} contact break{'s' if breaks != 1 else ''}{passive}; " + (
-        "UNSTABLE: the contact's oscillation does not die out" if m["unstable"] else "stable"
+    head = f"{breaks} contact break{'s' if breaks != 1 else ''}{passive}; "
+    if m["unstable"] is None:
+        return head + "no verdict (no hold or contact of 2 s or more to assess)"
+    measure = (
+        f"growth {m['growth_rate_per_s']:+.2f} /s, cycle {m['cycle_amplitude_n']:.3f} N at "
+        f"{m['cycle_frequency_hz']:.1f} Hz, airtime {m['airtime_share']:.0%}"
     )
+    verdict = "UNSTABLE: the contact's oscillation does not die out" if m["unstable"] else "stable"
+    return f"{head}{measure}: {verdict}"
 
 
 def leaderboard(trace: Trace, summary: dict[str, Any]) -> dict[str, Any]:
