@@ -532,8 +532,9 @@ def oscillation(values: np.ndarray, period_s: float, cutoff_hz: float = HIGH_PAS
 def envelope(values: np.ndarray) -> np.ndarray:
     """The amplitude of an oscillation (..., L) along its last axis: the modulus of its
     analytic signal (the Hilbert transform, scipy.signal.hilbert), the stretch
-    reflected oddly at both ends so that its edges do not ring. A sine's envelope is its
-    amplitude."""
+    reflected oddly at both ends. A sine's envelope is its amplitude, but within about a
+    period of either end it leans on the padding (the measure does not read EDGE_S
+    there)."""
     from scipy.signal import hilbert
 
     n = values.shape[-1]
@@ -599,9 +600,9 @@ def stretch_stability_rows(
 
     Each stretch is filtered on its own, padded at its ends: the trace around a hold
     holds the press and the release, deliberate motions whose corners a zero-phase
-    filter would carry into the hold. Over a stretch of MIN_HOLD_S = 2 s a steady sine's
-    growth reads within 0.05 /s and its amplitude within 7 %; over 3 s, within
-    0.007 /s and 2 % (tests/test_stability.py).
+    filter would carry into the hold. Over a stretch of MIN_HOLD_S = 2 s a steady sine
+    of 5–30 Hz, at any phase, reads a growth within 0.05 /s and its amplitude within 7 %;
+    over 3 s, within 0.007 /s and 2 % (tests/test_stability.py).
 
     Returns:
       ``growth_rate_per_s``: the slope of the log envelope over the stretch's settled

@@ -132,10 +132,11 @@ class PlotCfg:
 class ZwidthCfg:
     """The ``[zwidth]`` table: the sweep is a Z-width study (Colgate & Brown 1994).
 
-    Per value of ``damping`` (and of every other swept key), the largest value of
-    ``stiffness`` whose trials stay stable (the ``unstable`` metric) is the boundary;
-    the sweep then also writes ``zwidth.csv`` and ``zwidth.png`` (the boundary over
-    the analytic bounds of :mod:`mhi_mujoco.zwidth`).
+    Per value of ``damping`` (and of every other swept key), the stiffness where the
+    ``unstable`` share crosses one half is the boundary (a logistic fit with its interval,
+    beside the grid's bracket); the sweep then also writes ``zwidth.csv``,
+    ``zwidth_points.csv`` and ``zwidth.png`` (the boundary over the analytic bounds and
+    the exact one of :mod:`mhi_mujoco.zwidth`).
 
     Attributes:
       stiffness: the swept stiffness key (empty: no Z-width study).

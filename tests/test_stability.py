@@ -218,3 +218,25 @@ def test_mujoco_runs_either_side_of_the_exact_boundary_get_their_verdict(share, 
         assert row["airtime_share"] > AIRTIME_SHARE_MIN
     else:  # dies out at the linear rate, −0.66 /s: within 0.2 /s (measured −0.66)
         assert row["growth_rate_per_s"] == pytest.approx(float(rate), abs=0.2)
+
+
+@pytest.mark.parametrize(
+    "hold_s, growth_tolerance, amplitude_tolerance",
+    # Measured over these sines: 0.045 /s and 6.4 % over 2 s, 0.007 /s and 1.5 % over 3 s.
+    [(2.0, 0.05, 0.07), (3.0, 0.01, 0.02)],
+)
+def test_a_steady_cycle_reads_as_steady_over_the_shortest_hold(
+    hold_s, growth_tolerance, amplitude_tolerance
+):
+    # The verdict's margin (−0.1 /s) must hold whatever the cycle's frequency and its
+    # phase at the hold's edges: the reason a stretch under MIN_HOLD_S has no verdict.
+    t = np.arange(round(hold_s / PERIOD)) * PERIOD
+    for hz in (5.0, 7.0, 9.0, 12.0, 18.0, 30.0):
+        for phase in np.linspace(0.0, np.pi, 5):
+            depth = PRESS_M + 0.0002 * np.sin(2 * np.pi * hz * t + phase)
+            measure = stretch_stability(K * depth, depth, PERIOD)
+            assert abs(measure["growth_rate_per_s"]) < growth_tolerance, (hz, phase)
+            assert measure["cycle_amplitude_m"] == pytest.approx(0.0002, rel=amplitude_tolerance), (
+                hz,
+                phase,
+            )
