@@ -44,8 +44,8 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
-import scipy.linalg
 
+from mhi_mujoco.sampled_data import zero_order_hold
 from mhi_mujoco.validation import require_non_negative, require_positive
 
 
@@ -107,11 +107,9 @@ class QuantizationLoop:
         )
         b_u = np.array([0.0, -k / m, 0.0, k / mp])
         b_v = np.array([0.0, 0.0, 0.0, kv / mp])
-        # The zero-order hold over TM of both inputs: expm of the augmented matrix.
-        aug = np.zeros((6, 6))
-        aug[:4, :4], aug[:4, 4], aug[:4, 5] = a, b_u, b_v
-        exp = scipy.linalg.expm(aug * self.platform_period_s)
-        phi, gamma_u, gamma_v = exp[:4, :4], exp[:4, 4], exp[:4, 5]
+        # Both inputs held over TM.
+        phi, gamma = zero_order_hold(a, np.column_stack([b_u, b_v]), self.platform_period_s)
+        gamma_u, gamma_v = gamma[:, 0], gamma[:, 1]
         c_arm = np.array([1.0, 0.0, -1.0, 0.0])
         phi_cl = phi + self.tracking_gain_per_s * np.outer(gamma_v, c_arm)
         return phi_cl, gamma_u, c_arm

@@ -37,14 +37,30 @@ _SCAN_CAP = 1e4
 _SCAN_STEP = 1.05
 
 
+def zero_order_hold(a: np.ndarray, b: np.ndarray, period_s: float) -> tuple[np.ndarray, np.ndarray]:
+    """The exact discretisation of ẋ = A x + B u with u held over each period: Φ = e^(AT)
+    and Γ = ∫₀ᵀ e^(As) ds B, from Van Loan's block exponential expm([[A, B], [0, 0]]·T).
+
+    Args:
+      a: A, (n, n).
+      b: B, (n, p).
+      period_s: T [s].
+
+    Returns:
+      Φ (n, n) and Γ (n, p).
+    """
+    n, p = a.shape[0], b.shape[1]
+    block = np.zeros((n + p, n + p))
+    block[:n, :n], block[:n, n:] = a, b
+    exp = scipy.linalg.expm(block * period_s)
+    return exp[:n, :n], exp[:n, n:]
+
+
 def _plant_zoh(mass: float, damping: float, hand_stiffness: float, period: float):
-    """Φ (2, 2) and Γ (2,) of x_{i+1} = Φ x_i + Γ F_i for the state [x, v] under a
-    zero-order hold: Van Loan's block exponential expm([[A, g], [0, 0]]·T), g = (0, 1/m)."""
-    block = np.zeros((3, 3))
-    block[:2, :2] = [[0.0, 1.0], [-hand_stiffness / mass, -damping / mass]]
-    block[1, 2] = 1.0 / mass
-    exp = scipy.linalg.expm(block * period)
-    return exp[:2, :2], exp[:2, 2]
+    """Φ (2, 2) and Γ (2,) of x_{i+1} = Φ x_i + Γ F_i for the state [x, v] of the mass."""
+    a = np.array([[0.0, 1.0], [-hand_stiffness / mass, -damping / mass]])
+    phi, gamma = zero_order_hold(a, np.array([[0.0], [1.0 / mass]]), period)
+    return phi, gamma[:, 0]
 
 
 def _loop(mass, damping, period, hand_stiffness, delay, virtual_damping):
