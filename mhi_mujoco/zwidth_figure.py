@@ -272,30 +272,9 @@ def _draw(ax, rows, theory: ZwidthTheory, title: str, stiffness_label, damping_l
             seen.add(s)
         seen |= _estimates(ax, mine, xs, rgb, k_low, k_high)
     markers = {
-        "logistic": [
-            Line2D(
-                [],
-                [],
-                marker="D",
-                color="0.3",
-                ls="-",
-                lw=1.0,
-                ms=5,
-                label="estimate (logistic 50 %) and 95 % interval",
-            )
-        ],
+        "logistic": [_estimate_marker(Line2D, "estimate (logistic 50 %) and 95 % interval")],
         "separated": [
-            Line2D(
-                [],
-                [],
-                marker="D",
-                color="0.3",
-                mfc="white",
-                ls="-",
-                lw=1.0,
-                ms=5,
-                label="votes separate: bracket, its geometric mean",
-            )
+            _estimate_marker(Line2D, "votes separate: bracket, its geometric mean", mfc="white")
         ],
         "bracketed": [
             Line2D([], [], marker="o", color="0.3", ls="", label="largest stable K"),
@@ -351,6 +330,11 @@ def _estimates(ax, rows, xs: np.ndarray, rgb, k_low: float, k_high: float) -> se
         )  # fmt: skip
         drawn.add(fit)
     return drawn
+
+
+def _estimate_marker(line2d, label: str, **style):
+    """A legend entry for a boundary estimate: a diamond on its interval's line."""
+    return line2d([], [], marker="D", color="0.3", ls="-", lw=1.0, ms=5, label=label, **style)
 
 
 def _open_marker(line2d, marker: str, label: str):
