@@ -7,7 +7,8 @@ The public API (a contract: these names and their signatures stay):
 - :func:`simulate` runs scenarios as the trials of one ``mujoco.batch`` batch and returns
   the :class:`Trace`; :func:`summarize` reduces a trace to each trial's metrics;
 - :func:`load_experiment` and :func:`run_experiment` run a perceptual experiment (the
-  paper's Table 2);
+  paper's Table 2); :func:`fit_population` fits the population psychometric model to
+  every report of one (a (subjects, conditions, stiffnesses) table: 1, 0, or −1 for none);
 - :class:`Estimator` is the contract of an estimator of the platform pose, fed an
   :class:`EstimatorInput` every haptic tick; :func:`register_estimator` makes a class
   selectable by name, :func:`registered_estimators` lists them (built-ins and plug-ins);
@@ -33,6 +34,7 @@ _EXPORTS = {
     "summarize": "mhi_mujoco.metrics",
     "load_experiment": "mhi_mujoco.experiment",
     "run_experiment": "mhi_mujoco.experiment",
+    "fit_population": "mhi_mujoco.population",
     "Estimator": "mhi_mujoco.estimators",
     "EstimatorBase": "mhi_mujoco.estimators",
     "EstimatorContext": "mhi_mujoco.estimators",
@@ -55,6 +57,7 @@ __all__ = [  # noqa: RUF022 - in the order of the docstring
     "summarize",
     "load_experiment",
     "run_experiment",
+    "fit_population",
     "Estimator",
     "EstimatorBase",
     "EstimatorContext",
@@ -83,6 +86,7 @@ if TYPE_CHECKING:
     )
     from mhi_mujoco.experiment import load_experiment, run_experiment
     from mhi_mujoco.metrics import summarize
+    from mhi_mujoco.population import fit_population
     from mhi_mujoco.proxy import ProxyRenderer
     from mhi_mujoco.scenario import Scenario, load_scenario
     from mhi_mujoco.tour_metrics import tour_metrics

@@ -48,7 +48,7 @@ from mhi_mujoco.validation import require_choice, require_range
 # force step between two ticks.
 MEASURES = ("felt", "flat_band_20_500hz", "above_100hz", "force_step")
 # Estimators of the raw condition's mean threshold that the level can be fitted to.
-CALIBRATION_ESTIMATORS = ("mle", "rule")
+CALIBRATION_ESTIMATORS = ("rule", "mle")
 # Which level of the fit's plateau is taken (see ``experiment.plateau_level``).
 CALIBRATION_TIES = ("middle", "lowest", "highest")
 # ln 4 / ln(4/3): the Weibull's x^β from 25 % to 75 %, so that β = 20·log10(this) / width.
@@ -70,8 +70,9 @@ class AnnoyanceCfg:
         the raw condition so that the raw mean threshold is ``calibrate_to_n_per_mm``".
       calibrate_to_n_per_mm: the raw mean threshold the fit aims at (Table 2: 0.525).
       calibrate_estimator: which estimate of the raw mean threshold the fit aims with:
-        ``"mle"`` (the interval-censored maximum-likelihood mean, the one reported as
-        ``mle``) or ``"rule"`` (the mean of the paper's rule, edges imputed).
+        ``"rule"`` (the mean of the paper's rule, edges imputed: the estimand the paper's
+        0.525 N/mm is, so the default) or ``"mle"`` (the interval-censored
+        maximum-likelihood mean, the one reported as ``mle``).
       calibrate_tie: which of the levels that give the raw condition the same mean
         threshold (a plateau: the raw reports cannot tell them apart) is taken:
         ``"middle"`` (their geometric middle), ``"lowest"`` or ``"highest"``.
@@ -85,7 +86,7 @@ class AnnoyanceCfg:
     floor_db: float = 40.0
     level_n: float = 0.0
     calibrate_to_n_per_mm: float = 0.525
-    calibrate_estimator: str = "mle"
+    calibrate_estimator: str = "rule"
     calibrate_tie: str = "middle"
     measure: str = "felt"
 

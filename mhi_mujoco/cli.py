@@ -110,6 +110,14 @@ def _parser() -> argparse.ArgumentParser:
         "one's name, e.g. sensitivity): results.json gains its prediction_interval, and "
         "sensitivity.csv, sensitivity.json and sensitivity.png are written beside it",
     )
+    exp.add_argument(
+        "--prior",
+        default=None,
+        metavar="STUDY",
+        help="also run a prior study (a study file or a bundled one's name, e.g. prior): "
+        "results.json's prediction_interval becomes its predictive interval, and prior.json, "
+        "prior.csv, prior.png and prior_pairs.png are written beside it",
+    )
 
     _sweep_parser(sub)
 
@@ -364,6 +372,16 @@ def _experiment(args: argparse.Namespace) -> int:
             raise ScenarioError(
                 "--sensitivity: a study runs whole; it takes neither --resume nor --measure-floor"
             )
+    prior = None
+    if args.prior is not None:
+        from mhi_mujoco.prior_study import load_prior_study, plan_prior_study
+
+        prior = load_prior_study(args.prior)
+        if args.resume or args.measure_floor:
+            raise ScenarioError(
+                "--prior: a study runs whole; it takes neither --resume nor --measure-floor"
+            )
+        plan_prior_study(prior, args.overrides)  # every draw checked before anything runs
     # Recorded in args: an interruption's message names what this folder kept.
     out = args.out = args.out if args.out is not None else Path("out") / cfg.name
     started = time.perf_counter()
@@ -378,9 +396,15 @@ def _experiment(args: argparse.Namespace) -> int:
         start_executor=executor_factory(args),
         study=study,
         overrides=args.overrides,
+        prior=prior,
     )
     print(format_experiment(summary))
     names = list(EXPERIMENT_FILES)
+    if prior is not None:
+        from mhi_mujoco.prior_report import PRIOR_FILES, format_prior
+
+        print(format_prior(summary["prior"]))
+        names += PRIOR_FILES
     if study is not None:
         from mhi_mujoco.sensitivity_report import SENSITIVITY_FILES, format_study
 
@@ -485,6 +509,7 @@ DEFAULT_MAX_TRIALS = 100_000
 
 
 def _sweep(args: argparse.Namespace) -> int:
+    from mhi_mujoco.prior_study import is_prior_study
     from mhi_mujoco.sensitivity import is_study
     from mhi_mujoco.sweep import load_sweep, plan_sweep
     from mhi_mujoco.sweep_report import (
@@ -495,15 +520,15 @@ def _sweep(args: argparse.Namespace) -> int:
         sweep_files,
     )
 
+    if is_prior_study(args.file):
+        return _prior(args)
+    if _is_coverage_study(args.file):
+        return _coverage(args)
     if is_study(args.file):
         return _study(args)
     cfg = load_sweep(args.file, args.overrides)
     print(format_count(cfg), file=sys.stderr, flush=True)
-    if cfg.ntrials > args.max_trials and not args.yes:
-        raise ScenarioError(
-            f"the sweep has {cfg.ntrials} trials, more than --max-trials {args.max_trials}; "
-            "pass --yes to run it (or raise --max-trials)"
-        )
+    _check_max_trials(args, cfg.ntrials, "sweep")
     check_executor_options(args)
     plan = plan_sweep(cfg, args.chunk_trials)
     print(format_plan(plan, args.executor), file=sys.stderr, flush=True)
@@ -537,6 +562,15 @@ def _sweep(args: argparse.Namespace) -> int:
     return EXIT_FAILED_TRIALS
 
 
+def _check_max_trials(args: argparse.Namespace, trials: int, what: str) -> None:
+    """Refuse a sweep or study of more than ``--max-trials`` trials without ``--yes``."""
+    if trials > args.max_trials and not args.yes:
+        raise ScenarioError(
+            f"the {what} has {trials} trials, more than --max-trials {args.max_trials}; "
+            "pass --yes to run it (or raise --max-trials)"
+        )
+
+
 def _study(args: argparse.Namespace) -> int:
     """``sweep`` on a sensitivity study: its experiments, the tornado and the interval.
     ``--set`` overrides apply to every experiment of the study."""
@@ -555,11 +589,7 @@ def _study(args: argparse.Namespace) -> int:
         file=sys.stderr,
         flush=True,
     )
-    if trials > args.max_trials and not args.yes:
-        raise ScenarioError(
-            f"the study has {trials} trials, more than --max-trials {args.max_trials}; "
-            "pass --yes to run it (or raise --max-trials)"
-        )
+    _check_max_trials(args, trials, "study")
     out = args.out = args.out if args.out is not None else Path("out") / study.name
     started = time.perf_counter()
     summary = run_study_files(
@@ -580,6 +610,134 @@ def _study(args: argparse.Namespace) -> int:
         print(
             f"mhi-mujoco: warning: {failed} trials of the study failed (failed_trials in "
             "sensitivity.csv); their subjects have no threshold in that condition",
+            file=sys.stderr,
+        )
+        return EXIT_FAILED_TRIALS
+    return 0
+
+
+def _is_coverage_study(name_or_path: str) -> bool:
+    """Whether a sweep file is a coverage study of the population model (a ``[coverage]``
+    table)."""
+    from mhi_mujoco.sweep_file import find_sweep
+
+    return "coverage" in read_toml(find_sweep(name_or_path))
+
+
+COVERAGE_FILES = ("coverage.json", "coverage.png")
+
+
+def _coverage(args: argparse.Namespace) -> int:
+    """``sweep`` on a coverage study: simulated panels fitted by the population model, and
+    how often its 95 % intervals hold the truth."""
+    from mhi_mujoco.figures import coverage_figure
+    from mhi_mujoco.population_coverage import load_coverage, run_coverage
+    from mhi_mujoco.sweep_file import find_sweep
+
+    path = find_sweep(args.file)
+    data = read_toml(path, args.overrides)
+    for key in data:
+        if key not in ("description", "coverage"):
+            raise ScenarioError(
+                f"unknown key {key!r} in the coverage study; valid keys: description, coverage"
+            )
+    cfg = load_coverage(data["coverage"])
+    if args.resume:
+        raise ScenarioError(f"--resume: {args.file} is a coverage study, which runs whole")
+    out = args.out if args.out is not None else Path("out") / path.stem
+    created = prepare_folder(out, COVERAGE_FILES, args.force)
+    total = cfg.panels * len(cfg.cases)
+    print(
+        f"{path.stem}: {len(cfg.cases)} cases x {cfg.panels} panels of {cfg.subjects} subjects",
+        file=sys.stderr,
+        flush=True,
+    )
+    started = time.perf_counter()
+
+    def progress(done: int, _: int) -> None:
+        if done % cfg.panels == 0:
+            print(f"  {done} of {total} panels fitted", file=sys.stderr, flush=True)
+
+    try:
+        summary = run_coverage(cfg, progress)
+        summary["wall_time_s"] = time.perf_counter() - started
+        write_all(
+            {
+                out / "coverage.json": json_writer(summary),
+                out / "coverage.png": lambda p: coverage_figure(summary, p),
+            }
+        )
+    except BaseException:
+        if created and not any(out.iterdir()):
+            out.rmdir()
+        raise
+    print(
+        f"  {'case':<18}{'ratio covered':>15}{'share':>8}{'Wilson 95 %':>15}"
+        f"{'raw mean':>10}{'smoother mean':>15}{'median ratio':>14}{'true':>7}"
+    )
+    for case in summary["cases"]:
+        ratio, means = case.get("ratio"), case["means"]
+        if ratio is None:
+            continue
+        low, high = ratio["share_95"]
+        print(
+            f"  {case['name']:<18}{ratio['covered']:>9}/{ratio['panels']:<5}"
+            f"{ratio['share']:>8.3f}{low:>9.3f}-{high:.3f}"
+            f"{means['raw']['share']:>10.3f}{means['smoother']['share']:>15.3f}"
+            f"{ratio['median_estimate']:>14.2f}{ratio['true']:>7.2f}"
+        )
+    print(
+        f"  wrote {', '.join(str(out / n) for n in COVERAGE_FILES)} in "
+        f"{summary['wall_time_s']:.1f} s"
+    )
+    return 0
+
+
+def _prior(args: argparse.Namespace) -> int:
+    """``sweep`` on a prior study: its draws, the predictive distribution and the inverse
+    question. ``--set`` of a study key (``draws=20``) sets the study; any other key applies
+    to every experiment of it."""
+    from mhi_mujoco.prior_report import PRIOR_FILES, format_prior, run_prior_files
+    from mhi_mujoco.prior_study import (
+        load_prior_study,
+        plan_prior_study,
+        simulated_trials,
+        split_overrides,
+    )
+
+    own, rest = split_overrides(args.overrides)
+    study = load_prior_study(args.file, own)
+    if args.resume:
+        raise ScenarioError(f"--resume: {args.file} is a prior study, which runs whole")
+    check_executor_options(args)
+    sims, draws = plan_prior_study(study, rest)  # every draw checked before anything runs
+    trials = simulated_trials(sims)
+    print(
+        f"{study.name}: {len(draws)} draws of {len(study.priors)} unknowns sharing "
+        f"{len(sims)} simulations, {trials} trials",
+        file=sys.stderr,
+        flush=True,
+    )
+    _check_max_trials(args, trials, "study")
+    out = args.out = args.out if args.out is not None else Path("out") / study.name
+    started = time.perf_counter()
+    summary = run_prior_files(
+        study,
+        out,
+        rest,
+        force=args.force,
+        nthread=args.nthread,
+        start_executor=executor_factory(args),
+    )
+    print(format_prior(summary))
+    print(
+        f"  wrote {', '.join(str(out / n) for n in PRIOR_FILES)} "
+        f"in {time.perf_counter() - started:.1f} s"
+    )
+    if summary["failed_trials"]:
+        print(
+            f"mhi-mujoco: warning: {summary['failed_trials']} trials of the study's draws "
+            "failed (failed_trials in prior.csv)",
             file=sys.stderr,
         )
         return EXIT_FAILED_TRIALS
@@ -648,11 +806,17 @@ def _list_sweeps() -> None:
     if not names:
         return
     print("\nsweeps (mhi-mujoco sweep NAME):")
+    from mhi_mujoco.prior_study import is_prior_study, load_prior_study
     from mhi_mujoco.sensitivity import is_study, load_study
+    from mhi_mujoco.sweep_file import find_sweep
 
     for name in names:
         try:
-            if is_study(name):
+            if is_prior_study(name):
+                line = "(prior study) " + load_prior_study(name).description
+            elif _is_coverage_study(name):
+                line = "(coverage study) " + str(read_toml(find_sweep(name)).get("description"))
+            elif is_study(name):
                 line = "(sensitivity study) " + load_study(name).description
             else:
                 line = load_sweep(name).description

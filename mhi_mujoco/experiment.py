@@ -48,6 +48,7 @@ from mhi_mujoco.metrics import (
 )
 from mhi_mujoco.model import scenario_model
 from mhi_mujoco.panel import PanelCfg, Subject, draw_panel
+from mhi_mujoco.population import PopulationFit, fit_population
 from mhi_mujoco.scenario import (
     Scenario,
     build_config,
@@ -775,6 +776,8 @@ def analyse(
     trials: Sequence[Trial],
     measures: TrialMeasures,
     recorded: Sequence[int] = (),
+    *,
+    other_detectors: bool = True,
 ) -> ExperimentResult:
     """Detect, calibrate and threshold an experiment's simulated trials.
 
@@ -784,7 +787,9 @@ def analyse(
     ``annoyance.level_n``, ``calibrate_*`` and ``measure``: the panel draws each subject's
     sensitivity after its touch, so those leave the touch, and the simulation, as they
     were). The felt measure's weighting curve (the other ``annoyance`` keys) is applied
-    while simulating.
+    while simulating; ``reweighted`` applies another one to stored force series.
+    ``other_detectors``: also fit the other measures (``other_detectors`` of the
+    result; a study that only needs this measure skips them).
     """
     subjects = draw_panel(cfg.panel, cfg.protocol.subjects, cfg.protocol.seed)
     by_index = {s.index: s for s in subjects}
@@ -798,11 +803,64 @@ def analyse(
         measure, level * sensitivity, cfg.panel.psychometric, cfg.panel.psychometric_width_db
     )
     probability[[f.trial for f in measures.failures]] = np.nan
-    others = _other_detectors(cfg, trials, measures, sensitivity, quantile, len(subjects))
+    others = (
+        _other_detectors(cfg, trials, measures, sensitivity, quantile, len(subjects))
+        if other_detectors
+        else {}
+    )
     return ExperimentResult(
         cfg, subjects, list(trials), measures, level, fitted, reports, thresholds,
         list(recorded), others, probability,
     )  # fmt: skip
+
+
+def reweighted(measures: TrialMeasures, annoyance: AnnoyanceCfg) -> TrialMeasures:
+    """``measures`` with the felt measure recomputed under another weighting curve from
+    the force series it kept (every trial's: ``measure_trials(keep_force=...)``), by the
+    one law the simulation used (``annoyance.felt_vibration``); failed trials stay NaN."""
+    n = len(measures.felt_vibration_n)
+    if set(measures.force_n) != set(range(n)):
+        raise ValueError("reweighting needs the force series of every trial (keep_force)")
+    force = np.stack([measures.force_n[i] for i in range(n)]).astype(float)
+    felt = felt_vibration(np.nan_to_num(force), measures.period_s, annoyance)
+    felt[[f.trial for f in measures.failures]] = np.nan
+    return dataclasses.replace(measures, felt_vibration_n=felt)
+
+
+def report_table(
+    trials: Sequence[Trial],
+    reports: np.ndarray,
+    conditions: Sequence[str],
+    nsubjects: int,
+    nstiffness: int,
+) -> np.ndarray:
+    """Every report as a (subjects, conditions, stiffnesses) table: 1 annoyed, 0 not, -1
+    no report (a failed trial, or a cell the protocol did not show)."""
+    table = np.full((nsubjects, len(conditions), nstiffness), -1, dtype=np.int8)
+    column = {c: i for i, c in enumerate(conditions)}
+    for trial, report in zip(trials, reports, strict=True):
+        if trial.condition in column:
+            table[trial.subject, column[trial.condition], trial.stiffness_index] = report
+    return table
+
+
+def population_conditions(conditions: Sequence[str]) -> tuple[str, ...]:
+    """The conditions the population model is fitted to: raw and smoother together (one
+    bivariate fit, so that their ratio's error knows each subject is in both), else the
+    first condition alone."""
+    if {"raw", "smoother"} <= set(conditions):
+        return ("raw", "smoother")
+    return (conditions[0],)
+
+
+def fit_population_of(result: ExperimentResult) -> PopulationFit:
+    """The population psychometric model (``population.fit_population``) fitted to every
+    report of ``population_conditions``."""
+    conditions = population_conditions(result.cfg.protocol.conditions)
+    grid = result.cfg.protocol.stiffness_grid()
+    nsubjects = len(result.subjects)
+    table = report_table(result.trials, result.reports, conditions, nsubjects, len(grid))
+    return fit_population(table, grid, conditions=conditions)
 
 
 def run_experiment(

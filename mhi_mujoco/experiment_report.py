@@ -24,10 +24,13 @@ from mhi_mujoco.experiment import (
     PAPER_TABLE_2,
     ExperimentCfg,
     ExperimentResult,
+    detector_measure,
     finite_or_none,
+    fit_population_of,
     run_experiment,
 )
 from mhi_mujoco.figures import thresholds_figure
+from mhi_mujoco.noise_free import felt_ratio, true_midpoints
 from mhi_mujoco.outputs import json_writer, prepare_folder, write_all
 from mhi_mujoco.recording.experiment import write_experiment_recording
 from mhi_mujoco.thresholds import (
@@ -179,6 +182,12 @@ def summarize_experiment(result: ExperimentResult) -> dict[str, Any]:
         if result.level_fitted
         else "given in the experiment file (annoyance.level_n)",
         "estimator": cfg.annoyance.calibrate_estimator if result.level_fitted else None,
+        # What the target is a value of: the paper's 0.525 N/mm is a mean of rule
+        # thresholds, so "rule" aims at the same quantity (the default).
+        "estimand": _ESTIMATORS[cfg.annoyance.calibrate_estimator] if result.level_fitted else None,
+        "estimand_matches_paper": cfg.annoyance.calibrate_estimator == "rule"
+        if result.level_fitted
+        else None,
         "tie": cfg.annoyance.calibrate_tie if result.level_fitted else None,
         "measure": cfg.annoyance.measure,
     }
@@ -190,9 +199,11 @@ def summarize_experiment(result: ExperimentResult) -> dict[str, Any]:
             "p_report (trials.csv), the psychometric function of the felt measure"
         ),
     }
+    summary["population"] = fit_population_of(result).to_dict()
+    summary["noise_free"] = noise_free_summary(result)
     summary["other_detectors"] = result.other_detectors
-    # The ratio's interval over the unknowns: filled by a sensitivity study
-    # (``--sensitivity``, see ``sensitivity``); None when none was run.
+    # The ratio's predictive interval over the unknowns: filled by a prior study
+    # (``--prior``, see ``prior_study``); None when none was run.
     summary["prediction_interval"] = None
     summary["failed_trials"] = [
         {
@@ -215,6 +226,39 @@ def summarize_experiment(result: ExperimentResult) -> dict[str, Any]:
     summary["subjects"] = [dataclasses.asdict(s) for s in result.subjects]
     summary["resolved"] = resolved_dict(cfg)
     return summary
+
+
+def noise_free_summary(result: ExperimentResult) -> dict[str, Any]:
+    """``noise_free``: the per-trial felt-vibration ratio raw / smoother and the subjects'
+    true 50 % points (``noise_free``), beside the rule's compressed numbers."""
+    cfg = result.cfg
+    grid = cfg.protocol.stiffness_grid()
+    measure = detector_measure(result.measures, cfg.annoyance.measure)
+    sensitivity = np.array([s.sensitivity for s in result.subjects])
+    conditions = cfg.protocol.conditions
+    out: dict[str, Any] = {
+        "measure": cfg.annoyance.measure,
+        "felt_ratio_raw_over_smoother": felt_ratio(
+            result.trials, measure, len(result.subjects), len(grid)
+        )
+        if {"raw", "smoother"} <= set(conditions)
+        else None,
+        "true_midpoints": true_midpoints(
+            result.trials, measure, result.level_n, sensitivity, grid, conditions
+        ),
+    }
+    # Where each subject's true 50 % point lies against the interval the interval-censored
+    # fit takes to hold its tolerance, [k_first-1, k_first): with random reports it is
+    # mostly above it (the first report comes early), so that fit inherits the rule's bias.
+    for condition, entry in out["true_midpoints"]["conditions"].items():
+        counts = {"below": 0, "inside": 0, "above": 0}
+        for point, row in zip(entry["per_subject"], result.thresholds[condition], strict=True):
+            low, high = threshold_interval(row, grid)
+            if point is None or not np.isfinite(low):
+                continue
+            counts["below" if point < low else "inside" if point < high else "above"] += 1
+        entry["against_first_report_interval"] = counts
+    return out
 
 
 def resolved_dict(cfg: ExperimentCfg) -> dict[str, Any]:
@@ -289,6 +333,7 @@ def run_experiment_files(
     start_executor=None,
     study=None,
     overrides: Sequence[str] = (),
+    prior=None,
 ) -> dict[str, Any]:
     """Run an experiment and write its four files into ``out``, all or none.
 
@@ -300,13 +345,21 @@ def run_experiment_files(
     runs around ``cfg`` (its baseline is this experiment; ``overrides``, the ``--set``
     strings ``cfg`` was loaded with, apply to every variant): ``results.json`` gains the
     study's ``prediction_interval`` and ``sensitivity``, and its three files are written
-    beside the experiment's.
+    beside the experiment's. With a ``prior`` study (``prior_study.PriorStudyCfg``) too,
+    the prior study runs after the experiment (``overrides`` apply to its draws as well):
+    ``results.json``'s ``prediction_interval`` is its predictive interval, ``prior`` its
+    summary, and its four files are written beside the experiment's. A sensitivity
+    study's own interval stays in ``sensitivity``.
     """
     names = EXPERIMENT_FILES
     if study is not None:
         from mhi_mujoco.sensitivity_report import SENSITIVITY_FILES
 
-        names = (*EXPERIMENT_FILES, *SENSITIVITY_FILES)
+        names = (*names, *SENSITIVITY_FILES)
+    if prior is not None:
+        from mhi_mujoco.prior_report import PRIOR_FILES
+
+        names = (*names, *PRIOR_FILES)
     created = prepare_folder(out, names, force or resume)
     checkpoint = checkpoint_folder(
         out, resolved_dict(cfg), kind="experiment", force=force, resume=resume
@@ -350,13 +403,29 @@ def run_experiment_files(
                 )
                 result = studied.baseline
                 extra = study_writers(studied, out)
+            if prior is not None:
+                from mhi_mujoco.prior_report import prior_writers
+                from mhi_mujoco.prior_study import run_prior_study
+
+                prior_result = run_prior_study(
+                    prior,
+                    overrides,
+                    nthread=nthread,
+                    progress=tty,
+                    on_step=lambda line: print(f"  {line}", file=sys.stderr, flush=True),
+                    executor=executor,
+                )
+                prior_summary, writers = prior_writers(prior_result, out)
+                extra |= writers
         finally:
             if executor is not None:
                 executor.shutdown()
         summary = summarize_experiment(result)
         if study is not None:
-            summary["prediction_interval"] = studied.interval
             summary["sensitivity"] = study_summary(studied)
+        if prior is not None:
+            summary["prediction_interval"] = prior_summary["prediction_interval"]
+            summary["prior"] = prior_summary
 
         def write_csv(path: Path) -> None:
             with path.open("w", newline="", encoding="utf-8") as handle:
@@ -415,6 +484,44 @@ def format_experiment(summary: dict[str, Any]) -> str:
             + ", ".join(fits)
             + (f"; ratio {ratio_mle:.2f}" if ratio_mle is not None else "")
         )
+    population = summary.get("population") or {}
+    if population.get("converged"):
+        cells = [
+            f"{c} {d['mean_n_per_mm']:.3f} ± {d['se_mean_n_per_mm']:.3f}"
+            for c, d in population["conditions"].items()
+            if d.get("mean_n_per_mm") is not None and d.get("se_mean_n_per_mm") is not None
+        ]
+        ratio = population.get("ratio")
+        low, high = population.get("ratio_95") or (None, None)
+        lines.append(
+            "  population model (every report): "
+            + ", ".join(cells)
+            + (f"; ratio {ratio:.2f} (95 % {low:.2f}-{high:.2f})" if ratio and low else "")
+            + f"; lapse {population['lapse']['value']:.3f}"
+        )
+    free = summary.get("noise_free") or {}
+    felt = free.get("felt_ratio_raw_over_smoother") or {}
+    truth = (free.get("true_midpoints") or {}).get("ratio")
+    if felt.get("median") is not None or truth is not None:
+        parts = []
+        if felt.get("median") is not None:
+            parts.append(
+                f"felt vibration raw / smoother per trial {felt['median']:.2f} "
+                f"(5-95 % {felt['p5']:.2f}-{felt['p95']:.2f})"
+            )
+        if truth is not None:
+            parts.append(f"ratio of the subjects' true 50 % points {truth:.2f}")
+        lines.append("  without report noise: " + "; ".join(parts))
+    truths = (free.get("true_midpoints") or {}).get("conditions", {})
+    placed = [
+        f"{c} {n['inside']} inside, {n['above']} above, {n['below']} below"
+        for c, d in truths.items()
+        if (n := d.get("against_first_report_interval"))
+    ]
+    if placed:
+        lines.append(
+            "  subjects' true 50 % points against the first-report interval: " + "; ".join(placed)
+        )
     paired = summary["paired"]
     if paired:
         lines.append(
@@ -445,12 +552,10 @@ def format_experiment(summary: dict[str, Any]) -> str:
         )
     )
     others = summary.get("other_detectors") or {}
-    if others:
+    ratios = [f"{k} {v['ratio']:.2f}" for k, v in others.items() if v["ratio"] is not None]
+    if ratios:
         lines.append(
-            "  ratio with other detector measures (each fitted on raw): "
-            + ", ".join(
-                f"{k} {v['ratio']:.2f}" for k, v in others.items() if v["ratio"] is not None
-            )
+            "  ratio with other detector measures (each fitted on raw): " + ", ".join(ratios)
         )
     if summary["failed_trials"]:
         lines.append(

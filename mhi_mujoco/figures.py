@@ -45,8 +45,30 @@ def thresholds_figure(result: ExperimentResult, summary: dict, path: Path) -> No
             fmt="o",
             capsize=5,
             color=_rgb(condition),
-            label="simulation" if i == 0 else None,
+            label="the paper's rule, mean ± s.e.m." if i == 0 else None,
         )
+        population = (summary.get("population") or {}).get("conditions", {}).get(condition)
+        if population and population.get("mean_n_per_mm") is not None:
+            mean = population["mean_n_per_mm"]
+            # An end of the interval is None where it is unbounded (a tiny panel).
+            low, high = (mean if v is None else v for v in population.get("mean_95") or [None] * 2)
+            left.errorbar(
+                i,
+                mean,
+                yerr=[[mean - low], [high - mean]],
+                fmt="D",
+                capsize=5,
+                color=_rgb(condition),
+                mfc="white",
+                label="population model, 95 %" if i == 0 else None,
+            )
+        truth = (summary.get("noise_free") or {}).get("true_midpoints", {})
+        truth = truth.get("conditions", {}).get(condition, {})
+        if truth.get("mean") is not None:
+            left.plot(
+                [i - 0.2, i + 0.2], [truth["mean"]] * 2, color=_rgb(condition), lw=1, ls=":",
+                label="subjects' true 50 % points (mean)" if i == 0 else None,
+            )  # fmt: skip
         values = np.array(ours["per_subject"], dtype=float)
         jitter = np.linspace(-0.05, 0.05, len(values))
         left.scatter(i - 0.3 + jitter, values, s=8, color=_rgb(condition), alpha=0.35)
@@ -71,7 +93,7 @@ def thresholds_figure(result: ExperimentResult, summary: dict, path: Path) -> No
         left.set_xticks(x, [_condition_label(c) for c in conditions])
     left.set_xlim(-0.6, len(conditions) - 0.4)
     left.set_ylabel("stiffness threshold [N/mm]")
-    left.set_title("thresholds: mean ± s.e.m. (dots: subjects)")
+    left.set_title("thresholds (dots: subjects, by the rule)")
     # With many conditions thresholds cluster at the top of the grid (censored).
     left.legend(loc="lower right" if many else "upper left", fontsize=8)
     left.grid(alpha=0.3)
@@ -169,4 +191,55 @@ def pareto_figure(rows: list[Row], path: Path, title: str) -> None:
     ax.grid(alpha=0.3, which="both")
     fig.tight_layout()
     fig.savefig(path, dpi=120, format="png")
+    plt.close(fig)
+
+
+def coverage_figure(summary: dict, path: Path) -> None:
+    """Coverage of the population model's 95 % intervals per case: the ratio's and each
+    condition's mean's share of panels whose interval held the truth, with Wilson's 95 %
+    interval, against the nominal 95 % and the 92-98 % band."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    cases = summary["cases"]
+    fig, ax = plt.subplots(figsize=(1.6 * len(cases) + 3, 3.8))
+    quantities = (
+        ("ratio", "ratio smoother / raw", "black"),
+        ("raw", "raw mean", _rgb("raw")),
+        ("smoother", "smoother mean", _rgb("smoother")),
+    )
+    for q, (key, label, colour) in enumerate(quantities):
+        for i, case in enumerate(cases):
+            entry = case.get("ratio") if key == "ratio" else case["means"].get(key)
+            if entry is None:
+                continue
+            low, high = entry["share_95"]
+            x = i + (q - 1) * 0.22
+            share = entry["share"]
+            spread = [[max(share - low, 0.0)], [max(high - share, 0.0)]]
+            ax.errorbar(
+                x,
+                share,
+                yerr=spread,
+                fmt="o" if key == "ratio" else "s",
+                color=colour,
+                capsize=4,
+                label=label if i == 0 else None,
+            )
+    ax.axhspan(0.92, 0.98, color="green", alpha=0.1, label="92-98 %")
+    ax.axhline(0.95, color="green", lw=1, ls="--")
+    ax.set_xticks(range(len(cases)), [c["name"] for c in cases])
+    ax.set_ylabel("share of panels covered")
+    ax.set_ylim(0.8, 1.0)
+    ax.set_title(
+        f"population model, 95 % intervals: {summary['panels']} panels of "
+        f"{summary['subjects']} subjects per case",
+        fontsize=10,
+    )
+    ax.legend(fontsize=8, loc="lower left")
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110, format="png")
     plt.close(fig)

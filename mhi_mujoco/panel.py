@@ -31,8 +31,9 @@ Each subject is drawn once, from a seed, from documented ranges:
   Percept. Psychophys. 63, 2001, on the fits of such data; Gescheider, *Psychophysics:
   The Fundamentals*, 3rd ed., 1997, ch. 3, for yes–no vibrotactile detection); the
   default 4 dB (β ≈ 3.4) is an assumption in that range, varied by the sensitivity study
-  from 1 to 8 dB. An annoyance report is a judgement above detection, so its function may
-  well be shallower.
+  from 2.7 to 6.8 dB (β 5 to 2). An annoyance report is a judgement above detection, so
+  its function may well be shallower: the prior study (``scenarios/sweeps/prior.toml``)
+  draws it from 2.7 to 12 dB.
 """
 
 from __future__ import annotations

@@ -163,8 +163,10 @@ class StudyCfg:
 
 
 def is_study(name_or_path: str) -> bool:
-    """Whether a sweep file is a sensitivity study (it names an ``experiment``)."""
-    return "experiment" in read_toml(find_sweep(name_or_path))
+    """Whether a sweep file is a sensitivity study (it names an ``experiment`` and has no
+    ``[[prior]]``, which makes it a prior study, see ``prior_study``)."""
+    data = read_toml(find_sweep(name_or_path))
+    return "experiment" in data and "prior" not in data
 
 
 def load_study(name_or_path: str) -> StudyCfg:

@@ -115,7 +115,7 @@ def format_study(summary: dict[str, Any]) -> str:
         lo, hi = iv["sampling_95"]
         lines.append(f"    {'panel sample (bootstrap 95 %)':<44}{lo:.2f}-{hi:.2f}")
     lines.append(
-        f"  prediction interval {iv['low']:.2f}-{iv['high']:.2f} (envelope "
+        f"  first-order interval (in quadrature) {iv['low']:.2f}-{iv['high']:.2f} (envelope "
         f"{iv['envelope'][0]:.2f}-{iv['envelope'][1]:.2f}); the paper's "
         f"{iv['paper']:.2f} lies {'inside' if iv['contains_paper'] else 'outside'} it; "
         f"most influential: {iv['most_influential']}"
@@ -162,7 +162,7 @@ def tornado_figure(result: StudyResult, path: Path) -> None:
         1, 2, figsize=(12.5, height), width_ratios=[2.4, 1], sharey=True
     )
     if base is not None and iv.get("low") is not None:
-        left.axvspan(iv["low"], iv["high"], color="0.85", zorder=0, label="prediction interval")
+        left.axvspan(iv["low"], iv["high"], color="0.85", zorder=0, label="first-order interval")
         if iv["sampling_95"]:
             left.axvspan(*iv["sampling_95"], color="0.72", zorder=0, label="panel sample (95 %)")
         left.axvline(base, color="k", lw=1.2, label=f"baseline {base:.2f}")
@@ -195,12 +195,12 @@ def tornado_figure(result: StudyResult, path: Path) -> None:
     left.set_ylim(-0.6, len(swings) - 0.1)
     left.set_xlabel("threshold ratio, smoother / raw (the paper's rule)")
     interval = (
-        f"interval {iv['low']:.2f}-{iv['high']:.2f}"
+        f"first-order interval {iv['low']:.2f}-{iv['high']:.2f}"
         if iv.get("low") is not None
         else "no interval (the baseline has no ratio)"
     )
     left.set_title(
-        f"How sure the prediction is: {iv['experiment']}, one unknown at a time\n"
+        f"Sensitivity of the ratio: {iv['experiment']}, one unknown at a time\n"
         f"{interval}; * a probe, not in the interval",
         fontsize=10,
     )

@@ -22,6 +22,12 @@ maximum likelihood, the standard treatment of interval-censored data (Turnbull, 
 Stat. Soc. B 38, 1976; Lindsey, Statistics in Medicine 17, 1998); the paired difference
 gets the same treatment through ``difference_interval``. ``wilcoxon_signed_rank`` is
 scipy's test.
+
+That interval holds the tolerance only for a hard-threshold observer. With random reports
+(a psychometric panel) the first report comes early, and a subject's true 50 % point
+mostly lies above [k_first−1, k_first) (``results.json``:
+``noise_free.true_midpoints.*.against_first_report_interval``), so this fit inherits the
+rule's bias. ``population`` fits a model to every report instead.
 """
 
 from __future__ import annotations

@@ -104,7 +104,8 @@ def test_list_shows_every_scenario_with_one_line_then_the_estimators_and_sweeps(
     title, *sweep_lines = sweeps.splitlines()
     assert title.startswith("sweeps")
     assert [line.split()[0] for line in sweep_lines] == [
-        "gain", "quantization", "rates", "sensitivity", "zwidth", "zwidth_exact", "zwidth_onset",
+        "gain", "population_coverage", "prior", "quantization", "rates", "sensitivity",
+        "zwidth", "zwidth_exact", "zwidth_onset",
     ]  # fmt: skip
     assert all("invalid" not in line for line in sweep_lines)
 

@@ -257,3 +257,20 @@ def test_an_address_where_no_cluster_answers_fails_at_once(address, error, messa
 
     with pytest.raises(error, match=message):
         _probe(address)
+
+
+def test_a_prior_study_on_ray_writes_the_local_draws_bit_for_bit(cluster, tmp_path):
+    from mhi_mujoco.cli import main
+
+    small = [
+        "--set", "draws=4", "--set", "simulations=2", "--set", "protocol.subjects=2",
+        "--set", "protocol.stiffness_count=3", "--set", "protocol.trial_s=0.5",
+        "--set", "protocol.chunk_trials=6",
+    ]  # fmt: skip
+    assert main(["sweep", "prior", "--out", str(tmp_path / "l"), "--nthread", "1", *small]) == 0
+    ray_run = ["--executor", "ray", "--cpus-per-task", "1"]
+    assert main(["sweep", "prior", "--out", str(tmp_path / "r"), *small, *ray_run]) == 0
+    local, remote = tmp_path / "l", tmp_path / "r"
+    assert (local / "prior.csv").read_bytes() == (remote / "prior.csv").read_bytes()
+    a, b = (json.loads((d / "prior.json").read_text()) for d in (local, remote))
+    assert a["predictive"] == b["predictive"] and a["inverse"] == b["inverse"]

@@ -85,7 +85,19 @@ def test_summary_reports_the_rule_and_the_interval_censored_fit(small_result):
     difference = paired["mle_difference"]
     assert difference["distribution"] == "normal" and difference["n"] == 3
     # Every rule difference is >= 0 here (see the test above); the fit agrees in sign.
-    assert paired["mean_difference"] > 0 and difference["mean"] > 0
+    assert paired["mean_difference"] > 0
+    if difference["mean"] is None:  # only where the intervals leave the likelihood no maximum
+        from mhi_mujoco.thresholds import difference_interval, has_maximum, threshold_interval
+
+        grid = small_result.cfg.protocol.stiffness_grid()
+        t = small_result.thresholds
+        bounds = np.array([
+            difference_interval(threshold_interval(r, grid), threshold_interval(m, grid))
+            for r, m in zip(t["raw"], t["smoother"], strict=True)
+        ])  # fmt: skip
+        assert not has_maximum(bounds[:, 0], bounds[:, 1])
+    else:
+        assert difference["mean"] > 0
     raw = summary["thresholds_n_per_mm"]["raw"]["mle"]["mean"]
     smoother = summary["thresholds_n_per_mm"]["smoother"]["mle"]["mean"]
     assert summary["ratio_mle"] == pytest.approx(smoother / raw, rel=1e-12)
@@ -103,10 +115,15 @@ def test_calibration_uses_the_raw_condition_only(small_result):
     smoother = np.array([t.condition == "smoother" for t in trials])
     m[smoother] *= 10.0
     quantile = report_quantiles(small_result.cfg, trials)
+    annoyance = small_result.cfg.annoyance
     level = fit_level(
-        trials, m, sens, grid, 3, 0.525, quantile=quantile, estimator="mle", tie="middle"
-    )
+        trials, m, sens, grid, 3, 0.525, quantile=quantile,
+        estimator=annoyance.calibrate_estimator, tie=annoyance.calibrate_tie,
+    )  # fmt: skip
     assert level == small_result.level_n
+    # The default aims the estimand the paper's 0.525 is, the mean of rule thresholds.
+    assert summary["calibration"]["estimator"] == "rule"
+    assert summary["calibration"]["estimand_matches_paper"] is True
 
 
 def test_experiment_command_writes_its_files_and_table(tmp_path, capsys):

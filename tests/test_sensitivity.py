@@ -108,7 +108,7 @@ def test_sweep_command_writes_the_study_files(study_file, tmp_path, capsys):
         args += ["--set", override]
     assert main(args) == 0
     printed = capsys.readouterr().out
-    assert "prediction interval" in printed and "most influential" in printed
+    assert "first-order interval" in printed and "most influential" in printed
     summary = json.loads((out / "sensitivity.json").read_text())
     assert summary["prediction_interval"]["low"] <= summary["prediction_interval"]["high"]
     assert len(summary["variants"]) == 5
@@ -126,7 +126,10 @@ def test_experiment_with_a_study_puts_the_interval_in_results(study_file, tmp_pa
         args += ["--set", override]
     assert main(args) == 0
     results = json.loads((out / "results.json").read_text())
-    iv = results["prediction_interval"]
+    # The tornado's first-order interval is the study's; prediction_interval is left to a
+    # prior study (its predictive interval, see test_prior_study).
+    assert results["prediction_interval"] is None
+    iv = results["sensitivity"]["prediction_interval"]
     assert iv["experiment"] == "paper_table2" and iv["low"] <= iv["baseline"] <= iv["high"]
     assert iv["baseline"] == results["ratio"]  # the study's baseline is this experiment
     for name in ("sensitivity.csv", "sensitivity.json", "sensitivity.png", "trials.csv"):

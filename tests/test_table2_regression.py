@@ -1,0 +1,63 @@
+"""Table 2's headline numbers, pinned: both protocols run whole (1,200 trials each).
+
+After a deliberate change of behaviour, regenerate the file and review its diff:
+
+    MHI_UPDATE_REGRESSION=1 python -m pytest tests/test_table2_regression.py
+"""
+
+import json
+import os
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from mhi_mujoco.experiment import load_experiment, run_experiment
+from mhi_mujoco.experiment_report import summarize_experiment
+
+PINNED = Path(__file__).parent / "regression" / "table2.json"
+PROTOCOLS = ("paper_table2", "paper_table2_taps")
+# Bit-for-bit on one machine; a little room for another CPU's floating point (and the
+# population model's optimiser, which stops at a tolerance of its own).
+RELATIVE_TOLERANCE = 1e-4
+
+
+def headline(summary: dict) -> dict:
+    """The numbers the README's Table-2 section quotes."""
+    thresholds, population = summary["thresholds_n_per_mm"], summary["population"]
+    out = {"ratio": summary["ratio"], "ratio_mle": summary["ratio_mle"],
+           "level_n": summary["calibration"]["value"],
+           "population_ratio": population["ratio"],
+           "population_ratio_low": population["ratio_95"][0],
+           "population_ratio_high": population["ratio_95"][1],
+           "population_lapse": population["lapse"]["value"],
+           "felt_ratio": summary["noise_free"]["felt_ratio_raw_over_smoother"]["median"],
+           "true_ratio": summary["noise_free"]["true_midpoints"]["ratio"],
+           "wilcoxon_p": summary["paired"]["p_value"]}  # fmt: skip
+    for condition in ("raw", "smoother"):
+        entry = thresholds[condition]
+        out |= {f"{condition}_mean": entry["mean"], f"{condition}_sem": entry["sem"],
+                f"{condition}_mle_mean": entry["mle"]["mean"],
+                f"{condition}_population_mean":
+                    population["conditions"][condition]["mean_n_per_mm"]}  # fmt: skip
+    return out
+
+
+@pytest.mark.slow
+def test_table2_headline_numbers_match_the_pinned_values():
+    now = {
+        name: headline(summarize_experiment(run_experiment(load_experiment(name))))
+        for name in PROTOCOLS
+    }
+    if os.environ.get("MHI_UPDATE_REGRESSION"):
+        PINNED.write_text(json.dumps(now, indent=2, sort_keys=True) + "\n")
+        pytest.skip(f"regenerated {PINNED.name}")
+    pinned = json.loads(PINNED.read_text())
+    rows = [
+        f"  {name:<18} {key:<28} pinned {pinned[name][key]!s:>22}  now {value!s:>22}"
+        for name in PROTOCOLS
+        for key, value in now[name].items()
+        if key not in pinned.get(name, {})
+        or not np.isclose(value, pinned[name][key], rtol=RELATIVE_TOLERANCE, atol=1e-12)
+    ]
+    assert not rows, "Table-2 numbers drifted:\n" + "\n".join(rows)
