@@ -11,6 +11,12 @@ Each trial: the subject's hand starts 1 cm from an oblique wall, touches it, pre
 its own force and walks along the wall for the rest of the 3 s, so that the platform
 moves under the contact. A subject's raw and smoothed trials at one stiffness share the
 seed: the same touch, rendered two ways.
+
+The calibration aims the raw condition's mean of rule thresholds at the paper's 0.525 N/mm
+(the estimand the paper's number is; ``annoyance.calibrate_estimator``). The reports are
+then read by the paper's rule (``thresholds``), by an interval-censored fit, and by the
+population psychometric model fitted to every report (``fit_population_of``,
+``population``).
 """
 
 from __future__ import annotations

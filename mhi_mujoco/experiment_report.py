@@ -230,7 +230,8 @@ def summarize_experiment(result: ExperimentResult) -> dict[str, Any]:
 
 def noise_free_summary(result: ExperimentResult) -> dict[str, Any]:
     """``noise_free``: the per-trial felt-vibration ratio raw / smoother and the subjects'
-    true 50 % points (``noise_free``), beside the rule's compressed numbers."""
+    true 50 % points (see the module ``noise_free``), beside the rule's compressed
+    numbers."""
     cfg = result.cfg
     grid = cfg.protocol.stiffness_grid()
     measure = detector_measure(result.measures, cfg.annoyance.measure)
@@ -343,9 +344,9 @@ def run_experiment_files(
     ``nthread`` threads); it is called once the output folder has been checked and shut
     down at the end. With a sensitivity ``study`` (``sensitivity.StudyCfg``), the study
     runs around ``cfg`` (its baseline is this experiment; ``overrides``, the ``--set``
-    strings ``cfg`` was loaded with, apply to every variant): ``results.json`` gains the
-    study's ``prediction_interval`` and ``sensitivity``, and its three files are written
-    beside the experiment's. With a ``prior`` study (``prior_study.PriorStudyCfg``) too,
+    strings ``cfg`` was loaded with, apply to every variant): ``results.json`` gains
+    ``sensitivity`` (with the study's one-at-a-time interval), and its three files are
+    written beside the experiment's. With a ``prior`` study (``prior_study.PriorStudyCfg``) too,
     the prior study runs after the experiment (``overrides`` apply to its draws as well):
     ``results.json``'s ``prediction_interval`` is its predictive interval, ``prior`` its
     summary, and its four files are written beside the experiment's. A sensitivity
