@@ -55,7 +55,9 @@ def _parser() -> argparse.ArgumentParser:
     )
     run.add_argument("--seed", type=int, default=None, help="seed (overrides the scenario's)")
     run.add_argument("--force", action="store_true", help="replace results already in --out")
-    run.add_argument("--nthread", type=int, default=0, help="batch threads (0: all cores)")
+    run.add_argument(
+        "--nthread", type=_thread_count, default=0, help="batch threads (0: all cores)"
+    )
     run.add_argument(
         "--display-rate",
         type=float,
@@ -95,7 +97,9 @@ def _parser() -> argparse.ArgumentParser:
         action="store_true",
         help="continue an interrupted run in --out from its finished chunks",
     )
-    exp.add_argument("--nthread", type=int, default=0, help="batch threads (0: all cores)")
+    exp.add_argument(
+        "--nthread", type=_thread_count, default=0, help="batch threads (0: all cores)"
+    )
     _executor_arguments(exp)
     exp.add_argument(
         "--measure-floor",
@@ -170,6 +174,17 @@ def _parser() -> argparse.ArgumentParser:
 
     sub.add_parser("list", help="list the bundled scenarios, experiments, estimators and sweeps")
     return parser
+
+
+def _thread_count(text: str) -> int:
+    """``--nthread``: an integer >= 0 (0: every core)."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: not an integer") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"{value}: must be >= 0 (0 uses every core)")
+    return value
 
 
 def _set_argument(parser: argparse.ArgumentParser, help_text: str) -> None:
@@ -263,7 +278,7 @@ def _sweep_parser(sub) -> None:
     )
     sweep.add_argument(
         "--nthread",
-        type=int,
+        type=_thread_count,
         default=0,
         metavar="N",
         help="--executor local: batch threads (0: all cores)",
@@ -891,6 +906,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print(_interrupted_message(args), file=sys.stderr)
         return 130
+    except BrokenPipeError:
+        # The reader of stdout went away (``mhi-mujoco list | head -1``): everything was
+        # written that it wanted. Point stdout at nothing so that the interpreter's final
+        # flush does not fail again.
+        import os
+
+        with contextlib.suppress(OSError, ValueError):
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0
 
 
 if __name__ == "__main__":

@@ -204,6 +204,13 @@ def load_experiment(
     except ScenarioError as error:
         raise ScenarioError(f"in [scenario]: {error}") from None
     cfg = build_config(ExperimentCfg, data)
+    # Rules across tables, checked here so that a bad file fails before the first trial.
+    if cfg.annoyance.level_n == 0.0 and "raw" not in cfg.protocol.conditions:
+        raise ScenarioError(
+            f"annoyance.level_n = 0 asks for a fit on the raw condition, but "
+            f"protocol.conditions = {list(cfg.protocol.conditions)!r} has no raw; add raw "
+            "or give annoyance.level_n"
+        )
     return dataclasses.replace(cfg, scenario=scenario, source=path.resolve())
 
 

@@ -453,16 +453,21 @@ def run_experiment_files(
     return summary
 
 
+def threshold_cell(d: dict | None) -> str:
+    """A condition's mean ± s.e.m. for the table; ``≥ mean`` where every subject was
+    censored at the top of the grid (the mean is then only a lower bound)."""
+    if not d or d.get("mean") is None:
+        return "n/a"
+    if d.get("n") and d.get("censored_above") == d["n"]:
+        return f"≥ {d['mean']:.3f}"
+    sem = d.get("sem")
+    return f"{d['mean']:.3f} ± {sem:.3f}" if sem is not None else f"{d['mean']:.3f}"
+
+
 def format_experiment(summary: dict[str, Any]) -> str:
     """The thresholds side by side with the paper's Table 2."""
     ours, paper = summary["thresholds_n_per_mm"], summary["paper"]
     names = {"raw": "without smoothing (raw)", "smoother": "with smoothing (smoother)"}
-
-    def cell(d: dict | None) -> str:
-        if not d or d.get("mean") is None:
-            return "n/a"
-        sem = d.get("sem")
-        return f"{d['mean']:.3f} ± {sem:.3f}" if sem is not None else f"{d['mean']:.3f}"
 
     lines = [
         f"{summary['experiment']}: {summary['trials']} trials",
@@ -470,7 +475,8 @@ def format_experiment(summary: dict[str, Any]) -> str:
     ]
     for condition, d in ours.items():
         lines.append(
-            f"  {names.get(condition, condition):<30}{cell(d):>18}{cell(paper.get(condition)):>18}"
+            f"  {names.get(condition, condition):<30}{threshold_cell(d):>18}"
+            f"{threshold_cell(paper.get(condition)):>18}"
         )
     if summary["ratio"] is not None:
         lines.append(

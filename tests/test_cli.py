@@ -386,3 +386,45 @@ def test_estimator_all_writes_the_leaderboard_with_every_estimator(tmp_path, cap
         "lag_s",
     ]
     assert "oracle (bound)" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("command", ["run", "experiment", "sweep"])
+def test_a_negative_thread_count_is_refused_with_the_option_named(command, capsys):
+    target = {"run": "wall_slide", "experiment": "paper_table2", "sweep": "gain"}[command]
+    with pytest.raises(SystemExit) as exit_info:
+        main([command, target, "--nthread", "-3"])
+    assert exit_info.value.code == 2  # argparse's usage error
+    assert "--nthread: -3: must be >= 0 (0 uses every core)" in capsys.readouterr().err
+
+
+def test_a_closed_pipe_ends_quietly_with_everything_written():
+    # `mhi-mujoco list | head -1`: the reader is gone before the command prints (its end of
+    # the pipe closed at once, while the command is still importing), so every write fails.
+    cli = subprocess.Popen(
+        [sys.executable, "-m", "mhi_mujoco", "list"], stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+    )  # fmt: skip
+    cli.stdout.close()
+    with cli.stderr:
+        err = cli.stderr.read().decode()
+    assert cli.wait(timeout=60) == 0, err
+    assert "Traceback" not in err and "BrokenPipeError" not in err, err
+
+
+def test_an_experiment_without_raw_to_calibrate_on_is_refused_before_it_runs(tmp_path):
+    from mhi_mujoco.errors import ScenarioError
+    from mhi_mujoco.experiment import load_experiment
+
+    with pytest.raises(ScenarioError, match=r"protocol.conditions = \['smoother', 'kalman'\]"):
+        load_experiment("paper_table2", ['protocol.conditions=["smoother","kalman"]'])
+    # With a level given there is nothing to calibrate, and the file is fine.
+    load_experiment("paper_table2", ['protocol.conditions=["smoother"]', "annoyance.level_n=0.02"])
+
+
+def test_a_condition_censored_above_for_every_subject_prints_as_a_lower_bound():
+    from mhi_mujoco.experiment_report import threshold_cell
+
+    assert threshold_cell({"mean": 1.5, "sem": 0.0, "n": 20, "censored_above": 20}) == "≥ 1.500"
+    assert threshold_cell({"mean": 0.9, "sem": 0.08, "n": 20, "censored_above": 2}) == (
+        "0.900 ± 0.080"
+    )
