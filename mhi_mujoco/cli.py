@@ -21,7 +21,7 @@ from mhi_mujoco.errors import MhiError, PhysicsWarning, ScenarioError
 from mhi_mujoco.estimators import builtin_estimators, registered_estimators
 from mhi_mujoco.estimators.bank import check_estimators
 from mhi_mujoco.estimators.registry import ignored_entry_points
-from mhi_mujoco.outputs import json_writer, prepare_folder, write_all
+from mhi_mujoco.outputs import json_writer, prepare_folder, run_and_write, write_all
 from mhi_mujoco.recording.scene import SceneCfg
 from mhi_mujoco.runs import RECORDING_FILE, format_summary, run_files, run_scenarios
 from mhi_mujoco.scenario import Scenario, find_scenario, load_scenario, read_toml, scenario_dirs
@@ -660,7 +660,6 @@ def _coverage(args: argparse.Namespace) -> int:
     if args.resume:
         raise ScenarioError(f"--resume: {args.file} is a coverage study, which runs whole")
     out = args.out if args.out is not None else Path("out") / path.stem
-    created = prepare_folder(out, COVERAGE_FILES, args.force)
     total = cfg.panels * len(cfg.cases)
     print(
         f"{path.stem}: {len(cfg.cases)} cases x {cfg.panels} panels of {cfg.subjects} subjects",
@@ -673,19 +672,15 @@ def _coverage(args: argparse.Namespace) -> int:
         if done % cfg.panels == 0:
             print(f"  {done} of {total} panels fitted", file=sys.stderr, flush=True)
 
-    try:
+    def work(_) -> tuple[dict, dict]:
         summary = run_coverage(cfg, progress)
         summary["wall_time_s"] = time.perf_counter() - started
-        write_all(
-            {
-                out / "coverage.json": json_writer(summary),
-                out / "coverage.png": lambda p: coverage_figure(summary, p),
-            }
-        )
-    except BaseException:
-        if created and not any(out.iterdir()):
-            out.rmdir()
-        raise
+        return summary, {
+            out / "coverage.json": json_writer(summary),
+            out / "coverage.png": lambda p: coverage_figure(summary, p),
+        }
+
+    summary = run_and_write(out, COVERAGE_FILES, args.force, work)
     print(
         f"  {'case':<18}{'ratio covered':>15}{'share':>8}{'Wilson 95 %':>15}"
         f"{'raw mean':>10}{'smoother mean':>15}{'median ratio':>14}{'true':>7}"

@@ -72,7 +72,7 @@ from mhi_mujoco.thresholds import (
     stiffness_threshold,
     threshold_interval,
 )
-from mhi_mujoco.validation import require_range
+from mhi_mujoco.validation import finite_or_none, require_range
 
 # Table 2 of the paper: mean ± standard error over 20 subjects [N/mm].
 PAPER_TABLE_2 = {"raw": (0.525, 0.008), "smoother": (0.863, 0.010)}
@@ -827,15 +827,24 @@ def analyse(
     )  # fmt: skip
 
 
-def reweighted(measures: TrialMeasures, annoyance: AnnoyanceCfg) -> TrialMeasures:
-    """``measures`` with the felt measure recomputed under another weighting curve from
-    the force series it kept (every trial's: ``measure_trials(keep_force=...)``), by the
-    one law the simulation used (``annoyance.felt_vibration``); failed trials stay NaN."""
+def stored_force(measures: TrialMeasures) -> np.ndarray:
+    """The force series ``measures`` kept of every trial (``measure_trials(keep_force=...)``)
+    as one (ntrials, T) array [N], failed trials' NaNs as 0."""
     n = len(measures.felt_vibration_n)
     if set(measures.force_n) != set(range(n)):
         raise ValueError("reweighting needs the force series of every trial (keep_force)")
-    force = np.stack([measures.force_n[i] for i in range(n)]).astype(float)
-    felt = felt_vibration(np.nan_to_num(force), measures.period_s, annoyance)
+    return np.nan_to_num(np.stack([measures.force_n[i] for i in range(n)]).astype(float))
+
+
+def reweighted(
+    measures: TrialMeasures, annoyance: AnnoyanceCfg, force: np.ndarray | None = None
+) -> TrialMeasures:
+    """``measures`` with the felt measure recomputed under another weighting curve from
+    the force series it kept, by the one law the simulation used
+    (``annoyance.felt_vibration``); failed trials stay NaN. ``force``: those series,
+    ``stored_force(measures)``, when several weightings are applied to one simulation."""
+    force = stored_force(measures) if force is None else force
+    felt = felt_vibration(force, measures.period_s, annoyance)
     felt[[f.trial for f in measures.failures]] = np.nan
     return dataclasses.replace(measures, felt_vibration_n=felt)
 
@@ -907,11 +916,6 @@ def run_experiment(
         executor=executor,
     )
     return analyse(cfg, trials, measures, recorded)
-
-
-def finite_or_none(value: float) -> float | None:
-    """``value`` as a float, or None when it is NaN or infinite (JSON has neither)."""
-    return None if value is None or not math.isfinite(value) else float(value)
 
 
 def representative_subjects(subjects: Sequence[Subject], count: int) -> list[int]:

@@ -103,3 +103,41 @@ def write_all(writers: dict[Path, Callable[[Path], None]]) -> None:
     for tmp, path in staged:
         os.chmod(tmp, mode)
         os.replace(tmp, path)
+
+
+def run_and_write(
+    out: Path,
+    names: tuple[str, ...],
+    force: bool,
+    work: Callable[[Any], tuple[Any, dict[Path, Callable[[Path], None]]]],
+    start_executor: Callable[[], Any] | None = None,
+) -> Any:
+    """Check ``out`` can take ``names``, run ``work``, write what it returns, all or none.
+
+    Args:
+      out: the output folder (created if missing, removed again if the run fails and it
+        is left empty).
+      names: the files ``work`` writes there.
+      force: replace files already there.
+      work: called with the executor (None without ``start_executor``); returns the
+        summary and the writers for :func:`write_all`.
+      start_executor: makes the executor once the folder is checked; it is shut down
+        when ``work`` returns or fails.
+
+    Returns:
+      The summary ``work`` returned.
+    """
+    created = prepare_folder(out, names, force)
+    try:
+        executor = None if start_executor is None else start_executor()
+        try:
+            summary, writers = work(executor)
+        finally:
+            if executor is not None:
+                executor.shutdown()
+        write_all(writers)
+    except BaseException:
+        if created and not any(out.iterdir()):
+            out.rmdir()
+        raise
+    return summary

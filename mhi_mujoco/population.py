@@ -81,7 +81,12 @@ import scipy.special
 import scipy.stats
 
 from mhi_mujoco.errors import ScenarioError
-from mhi_mujoco.validation import require_finite, require_positive, require_range
+from mhi_mujoco.validation import (
+    finite_or_none,
+    require_finite,
+    require_positive,
+    require_range,
+)
 
 _Z_HALF_RANGE = 6.0  # the quadrature grid's half-width [sd]: the tail beyond holds 2e-9
 _Z_STEP = 0.1  # its step [sd] (see the module docstring) ...
@@ -226,14 +231,17 @@ class PopulationFit:
         """Plain JSON-able data for ``results.json``'s ``population`` entry (None for NaN)."""
         conditions = {
             c: {
-                "mean_n_per_mm": _json(self.mean_n_per_mm[i]),
-                "se_mean_n_per_mm": _json(self.se_mean_n_per_mm[i]),
-                "mean_95": [_json(self.mean_low_n_per_mm[i]), _json(self.mean_high_n_per_mm[i])],
-                "median_n_per_mm": _json(self.median_n_per_mm[i]),
-                "mu_ln": _json(self.mu[i]),
-                "se_mu_ln": _json(self.se_mu[i]),
-                "sigma_ln": _json(self.sigma[i]),
-                "se_sigma_ln": _json(self.se_sigma[i]),
+                "mean_n_per_mm": finite_or_none(self.mean_n_per_mm[i]),
+                "se_mean_n_per_mm": finite_or_none(self.se_mean_n_per_mm[i]),
+                "mean_95": [
+                    finite_or_none(self.mean_low_n_per_mm[i]),
+                    finite_or_none(self.mean_high_n_per_mm[i]),
+                ],
+                "median_n_per_mm": finite_or_none(self.median_n_per_mm[i]),
+                "mu_ln": finite_or_none(self.mu[i]),
+                "se_mu_ln": finite_or_none(self.se_mu[i]),
+                "sigma_ln": finite_or_none(self.sigma[i]),
+                "se_sigma_ln": finite_or_none(self.se_sigma[i]),
             }
             for i, c in enumerate(self.conditions)
         }
@@ -243,28 +251,24 @@ class PopulationFit:
         return {
             "model": MODEL,
             "conditions": conditions,
-            "ratio": _json(self.ratio),
-            "se_ratio": _json(self.se_ratio),
-            "ratio_95": [_json(self.ratio_low), _json(self.ratio_high)],
-            "ratio_median": _json(self.ratio_median),
-            "rho": _json(self.rho),
-            "se_rho": _json(self.se_rho),
+            "ratio": finite_or_none(self.ratio),
+            "se_ratio": finite_or_none(self.se_ratio),
+            "ratio_95": [finite_or_none(self.ratio_low), finite_or_none(self.ratio_high)],
+            "ratio_median": finite_or_none(self.ratio_median),
+            "rho": finite_or_none(self.rho),
+            "se_rho": finite_or_none(self.se_rho),
             "slope": {
-                "width_ln_stiffness": _json(self.width),
-                "se": _json(self.se_width),
-                "rise_25_75_percent_db_of_stiffness": _json(rise),
+                "width_ln_stiffness": finite_or_none(self.width),
+                "se": finite_or_none(self.se_width),
+                "rise_25_75_percent_db_of_stiffness": finite_or_none(rise),
             },
-            "lapse": {"value": _json(self.lapse), "se": _json(self.se_lapse)},
-            "log_likelihood": _json(self.log_likelihood),
+            "lapse": {"value": finite_or_none(self.lapse), "se": finite_or_none(self.se_lapse)},
+            "log_likelihood": finite_or_none(self.log_likelihood),
             "n_reports": self.n_reports,
             "n_subjects": self.n_subjects,
             "converged": self.converged,
             "interval_method": self.interval_method,
         }
-
-
-def _json(value: float) -> float | None:
-    return float(value) if math.isfinite(value) else None
 
 
 def fit_population(
@@ -741,31 +745,17 @@ def _summarise(panel, theta, covariance, fixed, loglik) -> PopulationFit:
 
 
 def _failed(panel: _Panel) -> PopulationFit:
+    """A fit without a finite optimum: every estimate NaN, per condition where it is one."""
     nan = (math.nan,) * panel.ncond
-    return PopulationFit(
-        conditions=panel.conditions,
-        mu=nan,
-        sigma=nan,
-        se_mu=nan,
-        se_sigma=nan,
-        mean_n_per_mm=nan,
-        se_mean_n_per_mm=nan,
-        mean_low_n_per_mm=nan,
-        mean_high_n_per_mm=nan,
-        median_n_per_mm=nan,
-        rho=math.nan,
-        se_rho=math.nan,
-        width=math.nan,
-        se_width=math.nan,
-        lapse=math.nan,
-        se_lapse=math.nan,
-        ratio=math.nan,
-        se_ratio=math.nan,
-        ratio_low=math.nan,
-        ratio_high=math.nan,
-        ratio_median=math.nan,
-        log_likelihood=math.nan,
-        converged=False,
-        n_reports=panel.n_reports,
-        n_subjects=panel.n_subjects,
-    )
+    given = {
+        "conditions": panel.conditions,
+        "converged": False,
+        "n_reports": panel.n_reports,
+        "n_subjects": panel.n_subjects,
+    }
+    estimates = {
+        f.name: nan if f.type.startswith("tuple") else math.nan
+        for f in dataclasses.fields(PopulationFit)
+        if f.name not in given and f.name != "interval_method"
+    }
+    return PopulationFit(**given, **estimates)

@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from mhi_mujoco.outputs import csv_cell, json_writer, prepare_folder, write_all
+from mhi_mujoco.outputs import csv_cell, json_writer, run_and_write
 from mhi_mujoco.prior_study import (
     PAPER,
     PriorStudyCfg,
@@ -75,28 +75,19 @@ def run_prior_files(
     start_executor=None,
 ) -> dict[str, Any]:
     """Run a prior study and write its four files into ``out``, all or none."""
-    created = prepare_folder(out, PRIOR_FILES, force)
-    try:
-        executor = None if start_executor is None else start_executor()
-        try:
-            result = run_prior_study(
-                study,
-                overrides,
-                nthread=nthread,
-                progress=sys.stderr.isatty(),
-                on_step=lambda line: print(f"  {line}", file=sys.stderr, flush=True),
-                executor=executor,
-            )
-        finally:
-            if executor is not None:
-                executor.shutdown()
-        summary, writers = prior_writers(result, out)
-        write_all(writers)
-    except BaseException:
-        if created and not any(out.iterdir()):
-            out.rmdir()
-        raise
-    return summary
+
+    def work(executor) -> tuple[dict[str, Any], dict]:
+        result = run_prior_study(
+            study,
+            overrides,
+            nthread=nthread,
+            progress=sys.stderr.isatty(),
+            on_step=lambda line: print(f"  {line}", file=sys.stderr, flush=True),
+            executor=executor,
+        )
+        return prior_writers(result, out)
+
+    return run_and_write(out, PRIOR_FILES, force, work, start_executor)
 
 
 def _interval(entry: dict[str, Any], key: str, digits: int = 2) -> str:

@@ -54,6 +54,7 @@ from typing import Any, Literal
 import numpy as np
 from scipy.stats import qmc
 
+from mhi_mujoco.config import convert
 from mhi_mujoco.errors import ScenarioError
 from mhi_mujoco.executors import Executor
 from mhi_mujoco.experiment import (
@@ -66,6 +67,7 @@ from mhi_mujoco.experiment import (
     measure_trials,
     plan_trials,
     reweighted,
+    stored_force,
     trial_scenario,
 )
 from mhi_mujoco.noise_free import felt_ratio, true_midpoints
@@ -325,27 +327,17 @@ def load_prior_study(name_or_path: str, overrides: Sequence[str] = ()) -> PriorS
         description=str(data.get("description", "")),
         experiment=str(local) if local.is_file() else experiment,
         priors=tuple(_prior(t, i) for i, t in enumerate(tables)),
-        draws=_integer(data, "draws", 240),
-        simulations=_integer(data, "simulations", 12),
-        seed=_integer(data, "seed", 0),
+        draws=convert(int, data.get("draws", 240), "draws"),
+        simulations=convert(int, data.get("simulations", 12), "simulations"),
+        seed=convert(int, data.get("seed", 0), "seed"),
         sampling=str(data.get("sampling", "latin_hypercube")),
-        mean_within_n_per_mm=_number(accept, "accept.mean_within_n_per_mm", 0.0414),
-        sem_within_factor=_number(accept, "accept.sem_within_factor", 2.0),
+        mean_within_n_per_mm=convert(
+            float, accept.get("mean_within_n_per_mm", 0.0414), "accept.mean_within_n_per_mm"
+        ),
+        sem_within_factor=convert(
+            float, accept.get("sem_within_factor", 2.0), "accept.sem_within_factor"
+        ),
     )
-
-
-def _integer(data: dict, key: str, default: int) -> int:
-    value = data.get(key, default)
-    if isinstance(value, bool) or not isinstance(value, int):
-        raise ScenarioError(f"{key} = {value!r}: must be an integer")
-    return value
-
-
-def _number(data: dict, key: str, default: float) -> float:
-    value = data.get(key.split(".")[-1], default)
-    if isinstance(value, bool) or not isinstance(value, int | float):
-        raise ScenarioError(f"{key} = {value!r}: must be a number")
-    return float(value)
 
 
 def _prior(table: dict[str, Any], index: int) -> Prior:
@@ -400,19 +392,14 @@ def _prior(table: dict[str, Any], index: int) -> Prior:
             weights=weights,
             source=str(table.get("source", "")),
         )
-    for bound in ("low", "high"):
-        value = table.get(bound)
-        if isinstance(value, bool) or not isinstance(value, int | float):
-            raise ScenarioError(f"prior {name!r}: {bound} = {value!r}: must be a number")
-    scale = table.get("scale", False)
-    if not isinstance(scale, bool):
-        raise ScenarioError(f"prior {name!r}: scale = {scale!r}: true or false")
+    low, high = (convert(float, table.get(b), f"prior {name!r}: {b}") for b in ("low", "high"))
+    scale = convert(bool, table.get("scale", False), f"prior {name!r}: scale")
     return Prior(
         name=name,
         distribution=distribution,
         key=str(table.get("key", "")),
-        low=float(table["low"]),
-        high=float(table["high"]),
+        low=low,
+        high=high,
         scale=scale,
         source=str(table.get("source", "")),
     )
@@ -636,8 +623,9 @@ def run_prior_study(
             keep_force=range(len(trials)),
             executor=executor,
         )
+        force = stored_force(measures)  # once: every draw of the simulation re-weights it
         for draw in draws[j :: study.simulations]:
-            measured = reweighted(measures, draw.cfg.annoyance)
+            measured = reweighted(measures, draw.cfg.annoyance, force)
             result = analyse(draw.cfg, trials, measured, other_detectors=False)
             rows[draw.index] = draw_row(draw, result)
         if on_step is not None:

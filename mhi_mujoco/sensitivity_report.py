@@ -12,7 +12,7 @@ from typing import Any
 import numpy as np
 
 from mhi_mujoco.experiment import PAPER_TABLE_2
-from mhi_mujoco.outputs import csv_cell, json_writer, prepare_folder, write_all
+from mhi_mujoco.outputs import csv_cell, json_writer, run_and_write
 from mhi_mujoco.sensitivity import (
     PAPER_RATIO,
     StudyCfg,
@@ -68,27 +68,19 @@ def run_study_files(
     start_executor=None,
 ) -> dict[str, Any]:
     """Run a study and write its files into ``out``, all or none; return the summary."""
-    created = prepare_folder(out, SENSITIVITY_FILES, force)
-    try:
-        executor = None if start_executor is None else start_executor()
-        try:
-            result = run_study(
-                study,
-                overrides,
-                nthread=nthread,
-                progress=sys.stderr.isatty(),
-                on_variant=print_variant,
-                executor=executor,
-            )
-        finally:
-            if executor is not None:
-                executor.shutdown()
-        write_all(study_writers(result, out))
-    except BaseException:
-        if created and not any(out.iterdir()):
-            out.rmdir()
-        raise
-    return study_summary(result)
+
+    def work(executor) -> tuple[dict[str, Any], dict]:
+        result = run_study(
+            study,
+            overrides,
+            nthread=nthread,
+            progress=sys.stderr.isatty(),
+            on_variant=print_variant,
+            executor=executor,
+        )
+        return study_summary(result), study_writers(result, out)
+
+    return run_and_write(out, SENSITIVITY_FILES, force, work, start_executor)
 
 
 def print_variant(number: int, total: int, label: str) -> None:

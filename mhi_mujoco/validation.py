@@ -15,6 +15,11 @@ import numpy as np
 from mhi_mujoco.errors import ScenarioError
 
 
+def finite_or_none(value: float | None) -> float | None:
+    """``value`` as a float, or None when it is NaN or infinite (JSON has neither)."""
+    return None if value is None or not math.isfinite(value) else float(value)
+
+
 def require_finite(field: str, value: float) -> None:
     if not math.isfinite(value):
         raise ScenarioError(f"{field} = {value!r}: must be a finite number")
