@@ -24,17 +24,17 @@ from __future__ import annotations
 import importlib
 from typing import TYPE_CHECKING, Any
 
-__version__ = "0.1.0"
+from mhi_mujoco.core.versions import __version__
 
 _EXPORTS = {
-    "load_scenario": "mhi_mujoco.scenario",
-    "Scenario": "mhi_mujoco.scenario",
-    "simulate": "mhi_mujoco.engine",
-    "Trace": "mhi_mujoco.trace",
-    "summarize": "mhi_mujoco.metrics",
-    "load_experiment": "mhi_mujoco.experiment",
-    "run_experiment": "mhi_mujoco.experiment",
-    "fit_population": "mhi_mujoco.population",
+    "load_scenario": "mhi_mujoco.loop.scenario",
+    "Scenario": "mhi_mujoco.loop.scenario",
+    "simulate": "mhi_mujoco.loop.engine",
+    "Trace": "mhi_mujoco.loop.trace",
+    "summarize": "mhi_mujoco.loop.metrics",
+    "load_experiment": "mhi_mujoco.studies.experiment.protocol",
+    "run_experiment": "mhi_mujoco.studies.experiment.protocol",
+    "fit_population": "mhi_mujoco.perception.population",
     "Estimator": "mhi_mujoco.estimators",
     "EstimatorBase": "mhi_mujoco.estimators",
     "EstimatorContext": "mhi_mujoco.estimators",
@@ -42,10 +42,10 @@ _EXPORTS = {
     "parse_params": "mhi_mujoco.estimators",
     "register_estimator": "mhi_mujoco.estimators",
     "registered_estimators": "mhi_mujoco.estimators",
-    "load_environment": "mhi_mujoco.environment",
-    "ProxyRenderer": "mhi_mujoco.proxy",
-    "tour_metrics": "mhi_mujoco.tour_metrics",
-    "MhiError": "mhi_mujoco.errors",
+    "load_environment": "mhi_mujoco.rendering.environment",
+    "ProxyRenderer": "mhi_mujoco.rendering.proxy",
+    "tour_metrics": "mhi_mujoco.analysis.tour_metrics",
+    "MhiError": "mhi_mujoco.core.errors",
 }
 
 __all__ = [  # noqa: RUF022 - in the order of the docstring
@@ -72,9 +72,8 @@ __all__ = [  # noqa: RUF022 - in the order of the docstring
 ]
 
 if TYPE_CHECKING:
-    from mhi_mujoco.engine import simulate
-    from mhi_mujoco.environment import load_environment
-    from mhi_mujoco.errors import MhiError
+    from mhi_mujoco.analysis.tour_metrics import tour_metrics
+    from mhi_mujoco.core.errors import MhiError
     from mhi_mujoco.estimators import (
         Estimator,
         EstimatorBase,
@@ -84,13 +83,14 @@ if TYPE_CHECKING:
         register_estimator,
         registered_estimators,
     )
-    from mhi_mujoco.experiment import load_experiment, run_experiment
-    from mhi_mujoco.metrics import summarize
-    from mhi_mujoco.population import fit_population
-    from mhi_mujoco.proxy import ProxyRenderer
-    from mhi_mujoco.scenario import Scenario, load_scenario
-    from mhi_mujoco.tour_metrics import tour_metrics
-    from mhi_mujoco.trace import Trace
+    from mhi_mujoco.loop.engine import simulate
+    from mhi_mujoco.loop.metrics import summarize
+    from mhi_mujoco.loop.scenario import Scenario, load_scenario
+    from mhi_mujoco.loop.trace import Trace
+    from mhi_mujoco.perception.population import fit_population
+    from mhi_mujoco.rendering.environment import load_environment
+    from mhi_mujoco.rendering.proxy import ProxyRenderer
+    from mhi_mujoco.studies.experiment.protocol import load_experiment, run_experiment
 
 
 def __getattr__(name: str) -> Any:

@@ -2,9 +2,9 @@ from pathlib import Path
 
 import pytest
 
-from mhi_mujoco.engine import simulate
-from mhi_mujoco.metrics import summarize
-from mhi_mujoco.scenario import load_scenario
+from mhi_mujoco.loop.engine import simulate
+from mhi_mujoco.loop.metrics import summarize
+from mhi_mujoco.loop.scenario import load_scenario
 
 ROOT = Path(__file__).parent.parent
 

@@ -1,8 +1,8 @@
 import numpy as np
 import pytest
 
-from mhi_mujoco.annoyance import AnnoyanceCfg, annoyed, felt_vibration, sensation_weight
-from mhi_mujoco.errors import ScenarioError
+from mhi_mujoco.core.errors import ScenarioError
+from mhi_mujoco.perception.annoyance import AnnoyanceCfg, annoyed, felt_vibration, sensation_weight
 
 CFG = AnnoyanceCfg()
 PERIOD = 0.001

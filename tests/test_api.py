@@ -29,8 +29,8 @@ def test_the_package_exports_the_contract():
 
 
 def test_exports_are_the_implementations_themselves():
-    from mhi_mujoco.engine import simulate
     from mhi_mujoco.estimators import register_estimator
+    from mhi_mujoco.loop.engine import simulate
 
     assert mhi_mujoco.simulate is simulate
     assert mhi_mujoco.register_estimator is register_estimator

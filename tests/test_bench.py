@@ -41,7 +41,7 @@ def test_bench_repeat_reports_the_median_and_spread(tmp_path, capsys):
 
 
 def test_a_loaded_machine_is_warned_about(monkeypatch):
-    from mhi_mujoco import bench
+    from mhi_mujoco.studies import bench
 
     monkeypatch.setattr(bench.os, "getloadavg", lambda: (64.0, 1.0, 1.0))
     monkeypatch.setattr(bench.os, "cpu_count", lambda: 2)

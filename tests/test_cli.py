@@ -313,7 +313,7 @@ def test_unwritable_output_folder_is_a_one_line_error(tmp_path, capsys, where):
 
 def _one_trial_blows_up(monkeypatch, trial: int) -> None:
     """Make one trial of every batch diverge (its hand servo gets an absurd gear)."""
-    from mhi_mujoco import engine
+    from mhi_mujoco.loop import engine
 
     original = engine.ClosedLoop.__init__
 
@@ -412,8 +412,8 @@ def test_a_closed_pipe_ends_quietly_with_everything_written():
 
 
 def test_an_experiment_without_raw_to_calibrate_on_is_refused_before_it_runs(tmp_path):
-    from mhi_mujoco.errors import ScenarioError
-    from mhi_mujoco.experiment import load_experiment
+    from mhi_mujoco.core.errors import ScenarioError
+    from mhi_mujoco.studies.experiment.protocol import load_experiment
 
     with pytest.raises(ScenarioError, match=r"protocol.conditions = \['smoother', 'kalman'\]"):
         load_experiment("paper_table2", ['protocol.conditions=["smoother","kalman"]'])
@@ -422,7 +422,7 @@ def test_an_experiment_without_raw_to_calibrate_on_is_refused_before_it_runs(tmp
 
 
 def test_a_condition_censored_above_for_every_subject_prints_as_a_lower_bound():
-    from mhi_mujoco.experiment_report import threshold_cell
+    from mhi_mujoco.studies.experiment.report import threshold_cell
 
     assert threshold_cell({"mean": 1.5, "sem": 0.0, "n": 20, "censored_above": 20}) == "≥ 1.500"
     assert threshold_cell({"mean": 0.9, "sem": 0.08, "n": 20, "censored_above": 2}) == (

@@ -3,8 +3,7 @@
 import numpy as np
 import pytest
 
-from mhi_mujoco.annoyance import AnnoyanceCfg, felt_vibration
-from mhi_mujoco.metrics import (
+from mhi_mujoco.loop.metrics import (
     HIGH_BAND_HZ,
     METRIC_NAMES,
     VIBRATION_BAND_HZ,
@@ -21,7 +20,8 @@ from mhi_mujoco.metrics import (
     vibration_rms_bands,
     wall_energy,
 )
-from mhi_mujoco.scenario import load_scenario
+from mhi_mujoco.loop.scenario import load_scenario
+from mhi_mujoco.perception.annoyance import AnnoyanceCfg, felt_vibration
 
 PERIOD = 0.001  # 1 kHz haptic loop
 T = np.arange(3000) * PERIOD  # a 3 s trace
@@ -273,8 +273,8 @@ def test_without_the_device_force_the_observer_has_no_value():
     ],
 )
 def test_the_tap_is_unstable_on_a_wall_too_stiff_for_the_grip(overrides, expected):
-    from mhi_mujoco.engine import simulate
-    from mhi_mujoco.metrics import summarize
+    from mhi_mujoco.loop.engine import simulate
+    from mhi_mujoco.loop.metrics import summarize
 
     # The oracle: the platform's odometry and its quantization limit cycle left out.
     (row,) = summarize(simulate([load_scenario("wall_tap", ["estimator.name=oracle", *overrides])]))
@@ -284,7 +284,7 @@ def test_the_tap_is_unstable_on_a_wall_too_stiff_for_the_grip(overrides, expecte
 
 
 def test_every_hold_of_the_script_holds():
-    from mhi_mujoco.metrics import holding
+    from mhi_mujoco.loop.metrics import holding
 
     phase = np.array([[0, 1, 2, 3, 2, -1]])
     names = ("approach", "press", "hold", "release", "done")

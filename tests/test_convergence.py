@@ -3,9 +3,9 @@ spring goes unstable where the eigenvalues say it must, at the default physics."
 
 import pytest
 
-from mhi_mujoco.convergence import ONE_DOF_MASS_KG, OneDofCfg, one_dof_critical_stiffness
-from mhi_mujoco.sampled_data import exact_kmax
-from mhi_mujoco.timing import TimingCfg, boundary_bias
+from mhi_mujoco.analysis.sampled_data import exact_kmax
+from mhi_mujoco.sensing.timing import TimingCfg, boundary_bias
+from mhi_mujoco.studies.convergence import ONE_DOF_MASS_KG, OneDofCfg, one_dof_critical_stiffness
 
 
 @pytest.mark.parametrize("damping", [1.0, 4.0, 10.0])

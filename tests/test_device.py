@@ -6,11 +6,12 @@ import dataclasses
 import numpy as np
 import pytest
 
-from mhi_mujoco.device import DeviceCfg
-from mhi_mujoco.engine import ClosedLoop, simulate
-from mhi_mujoco.errors import ScenarioError
-from mhi_mujoco.metrics import summarize
-from mhi_mujoco.scenario import load_scenario
+from mhi_mujoco.core.errors import ScenarioError
+from mhi_mujoco.core.resources import bundled_dir
+from mhi_mujoco.loop.engine import ClosedLoop, simulate
+from mhi_mujoco.loop.metrics import summarize
+from mhi_mujoco.loop.scenario import load_scenario
+from mhi_mujoco.physics.device import DeviceCfg
 
 
 @pytest.mark.parametrize(
@@ -129,7 +130,7 @@ def test_position_control_is_stable_on_a_soft_wall_and_not_on_a_stiff_one():
 
 
 def test_a_handed_over_model_must_match_the_scenarios_mount():
-    from mhi_mujoco.model import scenario_model
+    from mhi_mujoco.physics.model import scenario_model
 
     rigid = load_scenario("wall_tap")
     soft = load_scenario("wall_tap", ["device.mount_stiffness_n_per_m=2e5"])
@@ -143,9 +144,9 @@ def test_a_model_without_a_mount_body_keeps_the_device_base_on_the_platform(tmp_
     # The layout before arm_mount existed: arm_base and the arm directly on the platform.
     import re
 
-    from mhi_mujoco.model import MhiLayout, load_model, models_dir
+    from mhi_mujoco.physics.model import MhiLayout, load_model
 
-    text = (models_dir() / "mhi.xml").read_text()
+    text = (bundled_dir("model") / "mhi.xml").read_text()
     text = text.replace('<body name="arm_mount" pos="0.2 0 0.85">', "")
     text = re.sub(r"(</body>\s*){6}(</worldbody>)", "</body></body></body></body></body>\\2", text)
     text = text.replace(
@@ -156,7 +157,10 @@ def test_a_model_without_a_mount_body_keeps_the_device_base_on_the_platform(tmp_
     )
     path = tmp_path / "old.xml"
     path.write_text(text)
-    old, new = MhiLayout.of(load_model(path)), MhiLayout.of(load_model(models_dir() / "mhi.xml"))
+    old, new = (
+        MhiLayout.of(load_model(path)),
+        MhiLayout.of(load_model(bundled_dir("model") / "mhi.xml")),
+    )
     np.testing.assert_allclose(old.arm_base_in_platform, new.arm_base_in_platform)
     np.testing.assert_allclose(old.workspace_centre, new.workspace_centre, atol=1e-12)
     assert old.mount_joints is None

@@ -5,12 +5,13 @@ import mujoco
 import numpy as np
 import pytest
 
-from mhi_mujoco.engine import ClosedLoop, simulate
-from mhi_mujoco.errors import ModelError, ScenarioError, SimulationError
-from mhi_mujoco.failures import divergence_causes
-from mhi_mujoco.metrics import summarize
-from mhi_mujoco.model import MhiLayout, load_model, resolve_model_path
-from mhi_mujoco.scenario import load_scenario
+from mhi_mujoco.core.errors import ModelError, ScenarioError, SimulationError
+from mhi_mujoco.core.resources import find
+from mhi_mujoco.loop.engine import ClosedLoop, simulate
+from mhi_mujoco.loop.metrics import summarize
+from mhi_mujoco.loop.scenario import load_scenario
+from mhi_mujoco.physics.failures import divergence_causes
+from mhi_mujoco.physics.model import MhiLayout, load_model
 
 # Headline metrics that converge with the physics timestep. force_jump_max_n does not:
 # it is a maximum over discrete events (odometry quantum crossings on x and y that fall
@@ -139,7 +140,7 @@ def test_missing_model_file_is_named():
 
 
 def test_model_without_a_required_name_is_an_error(tmp_path):
-    text = resolve_model_path("mhi.xml").read_text().replace('name="ee_world"', 'name="ee_global"')
+    text = find("model", "mhi.xml").read_text().replace('name="ee_world"', 'name="ee_global"')
     path = tmp_path / "broken.xml"
     path.write_text(text)
     with pytest.raises(ModelError, match="no sensor named 'ee_world'"):
@@ -149,7 +150,7 @@ def test_model_without_a_required_name_is_an_error(tmp_path):
 def test_a_diverging_simulation_is_an_error(tmp_path):
     # An absurd actuator gear makes the hand's accelerations blow up.
     text = (
-        resolve_model_path("mhi.xml")
+        find("model", "mhi.xml")
         .read_text()
         .replace(
             'name="hand_x" site="hand" refsite="world_origin" gear="1 0 0 0 0 0"',
@@ -208,9 +209,9 @@ def test_the_trace_is_what_the_pure_functions_say_of_its_own_series(wall_slide_p
     # The engine's components call pose.compose and the wall law in place, on buffers;
     # the same functions applied afresh to the recorded series must give the recorded
     # x̂E, penetration and force.
-    from mhi_mujoco.model import MhiLayout
-    from mhi_mujoco.pose import compose
-    from mhi_mujoco.wall import penetration, wall_force
+    from mhi_mujoco.core.pose import compose
+    from mhi_mujoco.physics.model import MhiLayout
+    from mhi_mujoco.rendering.wall import penetration, wall_force
 
     trace, _, _ = wall_slide_pair
     layout = MhiLayout.of(load_model(trace.model_path))

@@ -11,19 +11,25 @@ import pytest
 from rrd import entity_paths, read_columns, read_series
 from test_cli import run_cli
 
-from mhi_mujoco.engine import simulate
-from mhi_mujoco.environment import BUNDLED, EnvironmentCfg, load_environment
-from mhi_mujoco.errors import ModelError, ScenarioError
-from mhi_mujoco.kernels import BOX, CAPSULE, CYLINDER, PLANE
-from mhi_mujoco.proxy import signed_distance
-from mhi_mujoco.scenario import load_scenario
-from mhi_mujoco.tour import inward_normals
-from mhi_mujoco.tour_metrics import distance_walked, error_by_distance, leg_of_phase
+from mhi_mujoco.analysis.tour_metrics import distance_walked, error_by_distance, leg_of_phase
+from mhi_mujoco.core.errors import ModelError, ScenarioError
+from mhi_mujoco.core.kernels import BOX, CAPSULE, CYLINDER, PLANE
+from mhi_mujoco.core.resources import bundled_names
+from mhi_mujoco.loop.engine import simulate
+from mhi_mujoco.loop.scenario import load_scenario
+from mhi_mujoco.operators.tour import inward_normals
+from mhi_mujoco.rendering.environment import (
+    EnvironmentCfg,
+    load_environment,
+    signed_distance,
+)
 
 
 def test_the_bundled_environments_load_with_every_kind_of_primitive():
     kinds = set()
-    for name in BUNDLED:
+    bundled = bundled_names("environment")
+    assert bundled == ["corridor", "room", "table"]
+    for name in bundled:
         kinds |= set(load_environment(name).primitives.kinds.tolist())
     assert kinds == {PLANE, BOX, CYLINDER, CAPSULE}
     room = load_environment("room").primitives
@@ -51,7 +57,8 @@ def _write(tmp_path, name, body):
 
 def test_bad_environments_are_one_line_errors(tmp_path):
     with pytest.raises(
-        ModelError, match=r"environment.file = 'lobby': no such file.*bundled: room"
+        ModelError,
+        match=r"environment.file = 'lobby': no such file.*bundled: corridor, room, table",
     ):
         load_environment("lobby")
     no_body = _write(
@@ -173,7 +180,7 @@ def test_streamed_metrics_of_a_tour_are_those_of_its_trace():
     # penetration, not the flat wall's plane, as the trace's summary does.
     scenario = load_scenario("room_tour", ["duration_s=6.0"])
     trace = simulate([scenario.with_estimator("raw"), scenario], metrics=True)
-    from mhi_mujoco.metrics import summarize
+    from mhi_mujoco.loop.metrics import summarize
 
     for streamed, whole in zip(trace.metrics, summarize(trace), strict=True):
         assert streamed["penetration_max_m"] > 0.002  # the south wall was pressed
@@ -187,9 +194,9 @@ def test_streamed_metrics_of_a_tour_are_those_of_its_trace():
 def test_a_failed_trial_has_no_tour_and_the_others_keep_theirs():
     import dataclasses
 
-    from mhi_mujoco.failures import Failure
-    from mhi_mujoco.runs import format_summary, run_summary
-    from mhi_mujoco.tour_metrics import tour_metrics
+    from mhi_mujoco.analysis.tour_metrics import tour_metrics
+    from mhi_mujoco.physics.failures import Failure
+    from mhi_mujoco.studies.run import format_summary, run_summary
 
     scenario = load_scenario("room_tour", ["duration_s=3.0"])
     trace = simulate([scenario.with_estimator("raw"), scenario])

@@ -8,7 +8,8 @@ from collections.abc import Callable
 import numpy as np
 import pytest
 
-from mhi_mujoco.errors import ScenarioError
+from mhi_mujoco.core.errors import ScenarioError
+from mhi_mujoco.core.pose import wrap_angle
 from mhi_mujoco.estimators import (
     EstimatorCfg,
     EstimatorContext,
@@ -29,9 +30,8 @@ from mhi_mujoco.estimators.kalman import (
     wheel_velocity_variance,
 )
 from mhi_mujoco.estimators.smoother import resolve_gain
-from mhi_mujoco.pose import wrap_angle
-from mhi_mujoco.sensors import SensingCfg, quantize
-from mhi_mujoco.timing import TimingCfg
+from mhi_mujoco.sensing.sensors import SensingCfg, quantize
+from mhi_mujoco.sensing.timing import TimingCfg
 
 TIMING = TimingCfg()
 SENSING = SensingCfg()

@@ -6,17 +6,17 @@ import re
 import numpy as np
 import pytest
 
-from mhi_mujoco.engine import simulate
-from mhi_mujoco.errors import EstimatorError, ScenarioError
+from mhi_mujoco.core.errors import EstimatorError, ScenarioError
 from mhi_mujoco.estimators import (
     EstimatorCfg,
     register_estimator,
     registered_estimators,
 )
 from mhi_mujoco.estimators.bank import EstimatorBank, EstimatorSources, check_estimators
-from mhi_mujoco.estimators.registry import _registered
-from mhi_mujoco.metrics import summarize
-from mhi_mujoco.scenario import Scenario, load_scenario, scenario_from_dict
+from mhi_mujoco.estimators.registry import ESTIMATORS
+from mhi_mujoco.loop.engine import simulate
+from mhi_mujoco.loop.metrics import summarize
+from mhi_mujoco.loop.scenario import Scenario, load_scenario, scenario_from_dict
 
 
 def _sources(n: int) -> EstimatorSources:
@@ -86,7 +86,7 @@ def test_inputs_are_read_only():
         with pytest.raises(EstimatorError, match=r"'test_writer': update\(\) raised ValueError"):
             bank.update(0.0)  # the engine's own array is read-only: one line naming it
     finally:
-        _registered.pop("test_writer")
+        ESTIMATORS.unregister("test_writer")
 
 
 def test_unknown_estimator_lists_every_registered_one():
@@ -174,7 +174,7 @@ def test_a_plugin_breaking_the_contract_stops_the_run_naming_it(mode, message):
         with pytest.raises(EstimatorError, match=message):
             simulate([base])
     finally:
-        _registered.pop("test_broken")
+        ESTIMATORS.unregister("test_broken")
 
 
 def test_a_class_without_update_is_refused_at_registration():
@@ -210,7 +210,7 @@ def test_a_script_registered_estimator_runs_like_a_builtin():
         raw, copy = summarize(trace)
         assert raw == copy  # a copy of the odometry is raw, to the bit
     finally:
-        _registered.pop("test_copy")
+        ESTIMATORS.unregister("test_copy")
 
 
 def test_every_builtin_handles_a_heading_near_pi():
@@ -304,7 +304,7 @@ def test_a_plugin_raising_is_one_line_naming_it_and_writes_nothing(
         assert err.count("\n") == 1 and re.search(message, err), err
         assert not out.exists()
     finally:
-        _registered.pop("test_raising")
+        ESTIMATORS.unregister("test_raising")
 
 
 def test_a_plugin_returning_nan_stops_the_cli_run_in_one_line(tmp_path, capsys):
@@ -319,4 +319,4 @@ def test_a_plugin_returning_nan_stops_the_cli_run_in_one_line(tmp_path, capsys):
         assert err.count("\n") == 1 and "returned a non-finite pose" in err
         assert not out.exists()
     finally:
-        _registered.pop("test_broken")
+        ESTIMATORS.unregister("test_broken")

@@ -7,10 +7,11 @@ from pathlib import Path
 
 import pytest
 
-from mhi_mujoco.engine import ClosedLoop
-from mhi_mujoco.errors import MhiError, ScenarioError
-from mhi_mujoco.executors import ExecutorError, LocalExecutor, RayExecutor, make_executor
-from mhi_mujoco.scenario import load_scenario
+from mhi_mujoco.core.errors import MhiError, ScenarioError
+from mhi_mujoco.core.resources import find
+from mhi_mujoco.loop.engine import ClosedLoop
+from mhi_mujoco.loop.scenario import load_scenario
+from mhi_mujoco.studies.executors import ExecutorError, LocalExecutor, RayExecutor, make_executor
 
 ray = pytest.importorskip("ray")
 LOOPBACK = "127.0.0.2"  # Ray replaces 127.0.0.1 by the primary interface's address
@@ -77,9 +78,9 @@ def test_ray_gives_the_same_numbers_as_local(cluster):
 
 
 def test_a_compiled_model_travels_once_through_the_object_store(cluster):
-    from mhi_mujoco.model import load_model, resolve_model_path
+    from mhi_mujoco.physics.model import load_model
 
-    model = load_model(resolve_model_path("mhi.xml"))
+    model = load_model(find("model", "mhi.xml"))
     chunks = _chunks()
     with_model, without = {}, {}
     cluster.run(simulate_chunk, chunks, with_model.__setitem__, shared={"model": model})
@@ -120,7 +121,7 @@ def test_without_ray_the_error_says_how_to_install_it(monkeypatch):
 
 
 def test_unknown_executors_and_misplaced_addresses_are_one_line_errors():
-    with pytest.raises(ScenarioError, match="choose from local, ray"):
+    with pytest.raises(ScenarioError, match="registered: local, ray"):
         make_executor("dask")
     with pytest.raises(ScenarioError, match="--address is for --executor ray"):
         make_executor("local", address="auto")
@@ -129,7 +130,7 @@ def test_unknown_executors_and_misplaced_addresses_are_one_line_errors():
 
 
 def test_the_experiment_on_ray_gives_the_local_numbers(cluster):
-    from mhi_mujoco.experiment import load_experiment, run_experiment
+    from mhi_mujoco.studies.experiment.protocol import load_experiment, run_experiment
 
     cfg = load_experiment(
         "paper_table2",
@@ -185,7 +186,7 @@ class KillingOnce(RayExecutor):
 
 
 def _tiny_plan(tmp_path):
-    from mhi_mujoco.sweep import load_sweep, plan_sweep
+    from mhi_mujoco.studies.sweep.grid import load_sweep, plan_sweep
 
     path = tmp_path / "tiny.toml"
     path.write_text(TINY_SWEEP)
@@ -212,7 +213,7 @@ def test_a_sweep_on_ray_writes_the_local_results_bit_for_bit(cluster, tmp_path):
 
 
 def test_a_sweep_whose_workers_die_finishes_with_every_row_once(cluster, tmp_path):
-    from mhi_mujoco.sweep_report import run_sweep_files
+    from mhi_mujoco.studies.sweep.report import run_sweep_files
 
     plan = _tiny_plan(tmp_path)
     (tmp_path / "markers").mkdir()
@@ -253,7 +254,7 @@ def test_the_experiment_command_takes_the_ray_executor(cluster, tmp_path):
 )
 def test_an_address_where_no_cluster_answers_fails_at_once(address, error, message):
     # Ray itself would wait minutes for the cluster; the executor asks first.
-    from mhi_mujoco.executors import _probe
+    from mhi_mujoco.studies.executors import _probe
 
     with pytest.raises(error, match=message):
         _probe(address)

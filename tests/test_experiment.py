@@ -6,11 +6,11 @@ import numpy as np
 import pytest
 from small_panel import PAPER_PROTOCOL, SMALL_PANEL
 
-from mhi_mujoco import cli
 from mhi_mujoco.cli import main
-from mhi_mujoco.errors import ScenarioError
-from mhi_mujoco.experiment import load_experiment, plan_trials, run_experiment
-from mhi_mujoco.experiment_report import summarize_experiment
+from mhi_mujoco.core.errors import ScenarioError
+from mhi_mujoco.loop.scenario import load_scenario
+from mhi_mujoco.studies.experiment.protocol import load_experiment, plan_trials, run_experiment
+from mhi_mujoco.studies.experiment.summary import summarize_experiment
 
 PROTOCOL, SMALL = PAPER_PROTOCOL, SMALL_PANEL
 
@@ -57,7 +57,7 @@ def test_small_panel_is_deterministic(small_result):
 def test_every_subject_tolerates_at_least_as_stiff_a_wall_with_smoothing(small_result):
     # With the hard threshold (a report exactly when the measure exceeds the level), on
     # the same simulated trials: the smoother's ripple is smaller at every touch.
-    from mhi_mujoco.experiment import analyse
+    from mhi_mujoco.studies.experiment.protocol import analyse
 
     cfg = load_experiment(PROTOCOL, [*SMALL, 'panel.psychometric="step"'])
     step = analyse(cfg, small_result.trials, small_result.measures)
@@ -87,7 +87,11 @@ def test_summary_reports_the_rule_and_the_interval_censored_fit(small_result):
     # Every rule difference is >= 0 here (see the test above); the fit agrees in sign.
     assert paired["mean_difference"] > 0
     if difference["mean"] is None:  # only where the intervals leave the likelihood no maximum
-        from mhi_mujoco.thresholds import difference_interval, has_maximum, threshold_interval
+        from mhi_mujoco.perception.thresholds import (
+            difference_interval,
+            has_maximum,
+            threshold_interval,
+        )
 
         grid = small_result.cfg.protocol.stiffness_grid()
         t = small_result.thresholds
@@ -107,7 +111,7 @@ def test_calibration_uses_the_raw_condition_only(small_result):
     summary = summarize_experiment(small_result)
     assert summary["calibration"]["fitted"] is True
     # Changing the smoother's measures cannot move the fitted level.
-    from mhi_mujoco.experiment import fit_level, report_quantiles
+    from mhi_mujoco.studies.experiment.protocol import fit_level, report_quantiles
 
     trials, m = small_result.trials, small_result.measures.felt_vibration_n.copy()
     sens = np.array([small_result.subjects[t.subject].sensitivity for t in trials])
@@ -175,13 +179,13 @@ def test_bad_protocols_are_one_line_errors_with_no_output(tmp_path, capsys, over
 
 def test_scenario_and_experiment_files_are_not_confused():
     with pytest.raises(ScenarioError, match="is an experiment protocol"):
-        cli.load_scenario(PROTOCOL)
+        load_scenario(PROTOCOL)
     with pytest.raises(ScenarioError, match="is a scenario, not an experiment"):
         load_experiment("wall_slide")
 
 
 def test_an_interrupted_experiment_leaves_no_results(tmp_path, monkeypatch, capsys):
-    import mhi_mujoco.experiment_report as report
+    import mhi_mujoco.studies.experiment.report as report
 
     def interrupted(*args, **kwargs):
         raise KeyboardInterrupt
@@ -210,7 +214,7 @@ def _experiment_args(out, *extra):
 
 
 def test_resume_continues_an_interrupted_run_to_the_same_numbers(tmp_path, monkeypatch, capsys):
-    import mhi_mujoco.experiment as experiment
+    import mhi_mujoco.studies.experiment.protocol as experiment
 
     reference = tmp_path / "whole"
     assert main(_experiment_args(reference)) == 0
@@ -256,7 +260,7 @@ def test_resume_continues_an_interrupted_run_to_the_same_numbers(tmp_path, monke
 
 
 def test_resume_refuses_another_configuration(tmp_path, monkeypatch, capsys):
-    import mhi_mujoco.experiment as experiment
+    import mhi_mujoco.studies.experiment.protocol as experiment
 
     def interrupted(*args, **kwargs):
         raise KeyboardInterrupt
@@ -272,7 +276,7 @@ def test_resume_refuses_another_configuration(tmp_path, monkeypatch, capsys):
 
 
 def test_an_experiment_with_a_failed_trial_lists_it_and_exits_3(tmp_path, capsys, monkeypatch):
-    from mhi_mujoco import engine
+    from mhi_mujoco.loop import engine
 
     original = engine.ClosedLoop.__init__
 
@@ -336,8 +340,8 @@ def _sets() -> list[str]:
 def _platform_travel_in_contact(name: str) -> tuple[float, float]:
     """Platform travel along the wall's normal and along the wall, during contact, summed
     over one subject's raw trials [m]."""
-    from mhi_mujoco.engine import ClosedLoop
-    from mhi_mujoco.experiment import trial_scenario
+    from mhi_mujoco.loop.engine import ClosedLoop
+    from mhi_mujoco.studies.experiment.protocol import trial_scenario
 
     cfg = load_experiment(name, SMALL)
     subjects, trials = plan_trials(cfg)

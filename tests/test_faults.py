@@ -3,10 +3,10 @@
 import numpy as np
 import pytest
 
-from mhi_mujoco.engine import simulate
-from mhi_mujoco.errors import ScenarioError
-from mhi_mujoco.faults import FaultsCfg, SafetyCfg, stale_gain
-from mhi_mujoco.scenario import load_scenario
+from mhi_mujoco.core.errors import ScenarioError
+from mhi_mujoco.loop.engine import simulate
+from mhi_mujoco.loop.scenario import load_scenario
+from mhi_mujoco.sensing.faults import FaultsCfg, SafetyCfg, stale_gain
 
 EXACT = [
     "sensing.odometry_quantum_m=1e-9",
@@ -139,7 +139,7 @@ def test_bad_fault_values_are_errors(cfg, match):
 
 
 def test_the_slew_limit_bounds_the_change_of_the_force_vector():
-    from mhi_mujoco.faults import Safety
+    from mhi_mujoco.sensing.faults import Safety
 
     safety = Safety(SafetyCfg(force_slew_n_per_s=1000.0), 2, 0.001, can_go_stale=False)
     # At most 1000 N/s × 1 ms = 1 N per tick. Trial 0 asks for a 3-4-0 N step (5 N):
@@ -151,7 +151,7 @@ def test_the_slew_limit_bounds_the_change_of_the_force_vector():
 
 
 def test_the_stale_fade_scales_the_force():
-    from mhi_mujoco.faults import Safety
+    from mhi_mujoco.sensing.faults import Safety
 
     cfg = SafetyCfg(stale_odometry_s=0.05, stale_ramp_s=0.05, force_slew_n_per_s=1e7)
     safety = Safety(cfg, 1, 0.001, can_go_stale=True)

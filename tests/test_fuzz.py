@@ -11,9 +11,9 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from mhi_mujoco.errors import MhiError
-from mhi_mujoco.experiment import ExperimentCfg, load_experiment
-from mhi_mujoco.scenario import Scenario, load_scenario, scenario_from_dict
+from mhi_mujoco.core.errors import MhiError
+from mhi_mujoco.loop.scenario import Scenario, load_scenario, scenario_from_dict
+from mhi_mujoco.studies.experiment.protocol import ExperimentCfg, load_experiment
 
 FUZZ = settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 
@@ -148,8 +148,8 @@ def test_a_loaded_scenario_is_valid_through_and_through():
 
 def test_scenario_values_are_data_never_code(tmp_path, monkeypatch):
     # A model "path" that reads like code is a file name that does not exist, nothing more.
-    from mhi_mujoco.engine import simulate
-    from mhi_mujoco.errors import ModelError
+    from mhi_mujoco.core.errors import ModelError
+    from mhi_mujoco.loop.engine import simulate
 
     monkeypatch.chdir(tmp_path)
     payload = "__import__('pathlib').Path('pwned').touch()"

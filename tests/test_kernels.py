@@ -4,7 +4,7 @@ import math
 
 import numpy as np
 
-from mhi_mujoco import kernels
+from mhi_mujoco.core import kernels
 
 
 def test_maximum_keeps_nan_as_numpy_does():

@@ -6,19 +6,19 @@ import json
 import numpy as np
 import pytest
 
-from mhi_mujoco.annoyance import AnnoyanceCfg, felt_vibration
-from mhi_mujoco.engine import simulate
-from mhi_mujoco.errors import MhiError
-from mhi_mujoco.failures import Failure
-from mhi_mujoco.leaderboard import (
+from mhi_mujoco.analysis.leaderboard import (
     estimate_lag,
     format_leaderboard,
     leaderboard_csv,
     leaderboard_rows,
     pareto_front,
 )
-from mhi_mujoco.metrics import force_magnitude, summarize
-from mhi_mujoco.scenario import load_scenario
+from mhi_mujoco.core.errors import MhiError
+from mhi_mujoco.loop.engine import simulate
+from mhi_mujoco.loop.metrics import force_magnitude, summarize
+from mhi_mujoco.loop.scenario import load_scenario
+from mhi_mujoco.perception.annoyance import AnnoyanceCfg, felt_vibration
+from mhi_mujoco.physics.failures import Failure
 
 TH = 0.001  # haptic period [s]
 TM = 0.010  # odometry period [s]
@@ -248,7 +248,7 @@ def test_pareto_front_of_oracle_only_is_empty():
 
 
 def test_pareto_figure_writes_a_png(wall_slide_trio, tmp_path):
-    from mhi_mujoco.figures import pareto_figure
+    from mhi_mujoco.outputs.pareto import pareto_figure
 
     _, _, rows = wall_slide_trio
     path = tmp_path / "pareto.png"
@@ -259,7 +259,7 @@ def test_pareto_figure_writes_a_png(wall_slide_trio, tmp_path):
 
 
 def test_a_lag_at_the_edge_of_the_search_is_shown_as_a_bound():
-    from mhi_mujoco.leaderboard import MAX_LAG_S, format_leaderboard
+    from mhi_mujoco.analysis.leaderboard import MAX_LAG_S, format_leaderboard
 
     rows = [
         {"estimator": "slipping", "oracle": False, "gain_K": None, "lag_s": MAX_LAG_S},

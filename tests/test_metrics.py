@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from mhi_mujoco.metrics import (
+from mhi_mujoco.loop.metrics import (
     force_jump_max,
     steady_contact,
     vibration_rms,
@@ -51,9 +51,9 @@ def test_no_contact_means_no_vibration_value():
 
 
 def test_streaming_metrics_equal_the_metrics_of_the_full_trace():
-    from mhi_mujoco.engine import simulate
-    from mhi_mujoco.metrics import METRIC_NAMES, summarize
-    from mhi_mujoco.scenario import load_scenario
+    from mhi_mujoco.loop.engine import simulate
+    from mhi_mujoco.loop.metrics import METRIC_NAMES, summarize
+    from mhi_mujoco.loop.scenario import load_scenario
 
     base = load_scenario("wall_slide", ["duration_s=4.5"])
     scenarios = [
@@ -91,9 +91,9 @@ def test_streaming_metrics_equal_the_metrics_of_the_full_trace():
 
 @pytest.mark.parametrize("overrides", [[], ["device.mount_stiffness_n_per_m=2e5"]])
 def test_streaming_metrics_of_taps_equal_those_of_the_full_trace(overrides):
-    from mhi_mujoco.engine import simulate
-    from mhi_mujoco.metrics import summarize
-    from mhi_mujoco.scenario import load_scenario
+    from mhi_mujoco.loop.engine import simulate
+    from mhi_mujoco.loop.metrics import summarize
+    from mhi_mujoco.loop.scenario import load_scenario
 
     scenarios = [
         load_scenario("wall_tap", [*overrides, f"wall.stiffness_n_per_mm={k}"]) for k in (0.35, 8)
@@ -110,9 +110,9 @@ def test_streaming_metrics_of_taps_equal_those_of_the_full_trace(overrides):
 
 
 def test_a_trace_without_the_heading_has_no_observer_metrics():
-    from mhi_mujoco.engine import simulate
-    from mhi_mujoco.metrics import summarize
-    from mhi_mujoco.scenario import load_scenario
+    from mhi_mujoco.loop.engine import simulate
+    from mhi_mujoco.loop.metrics import summarize
+    from mhi_mujoco.loop.scenario import load_scenario
 
     keep = ("ee_estimate", "ee_true", "platform_true", "depth_estimate", "force")
     (row,) = summarize(simulate([load_scenario("wall_tap")], keep=keep))

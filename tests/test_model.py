@@ -2,9 +2,10 @@ import mujoco
 import numpy as np
 import pytest
 
-from mhi_mujoco.model import MhiLayout, models_dir
+from mhi_mujoco.core.resources import bundled_dir
+from mhi_mujoco.physics.model import MhiLayout
 
-MODEL = models_dir() / "mhi.xml"
+MODEL = bundled_dir("model") / "mhi.xml"
 
 
 @pytest.fixture(scope="module")

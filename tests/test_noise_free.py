@@ -4,8 +4,8 @@ on measures built with a known law."""
 import numpy as np
 import pytest
 
-from mhi_mujoco.experiment import Trial
-from mhi_mujoco.noise_free import felt_ratio, power_law, true_midpoints
+from mhi_mujoco.perception.noise_free import felt_ratio, power_law, true_midpoints
+from mhi_mujoco.studies.experiment.protocol import Trial
 
 GRID = np.linspace(0.3, 1.5, 30)
 

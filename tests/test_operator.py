@@ -1,8 +1,8 @@
 import numpy as np
 import pytest
 
-from mhi_mujoco.errors import ScenarioError
-from mhi_mujoco.operator import OperatorCfg, ScriptedOperator
+from mhi_mujoco.core.errors import ScenarioError
+from mhi_mujoco.operators.hand import OperatorCfg, ScriptedOperator
 
 NORMAL = np.array([[1.0, 0.0, 0.0]])
 START = np.zeros((1, 3))

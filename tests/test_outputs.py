@@ -2,8 +2,8 @@ import os
 
 import pytest
 
-from mhi_mujoco.errors import OutputError
-from mhi_mujoco.outputs import json_writer, prepare_folder, write_all
+from mhi_mujoco.core.errors import OutputError
+from mhi_mujoco.outputs.files import json_writer, prepare_folder, write_all
 
 
 def test_write_all_writes_every_file_with_the_umask_mode(tmp_path):

@@ -1,8 +1,8 @@
 import numpy as np
 import pytest
 
-from mhi_mujoco.errors import ScenarioError
-from mhi_mujoco.panel import PanelCfg, draw_panel
+from mhi_mujoco.core.errors import ScenarioError
+from mhi_mujoco.perception.panel import PanelCfg, draw_panel
 
 
 def test_subjects_are_drawn_within_their_ranges():

@@ -1,8 +1,7 @@
 import numpy as np
 import pytest
 
-from mhi_mujoco.errors import ScenarioError
-from mhi_mujoco.platform import (
+from mhi_mujoco.control.platform import (
     PlatformCfg,
     centring_error,
     limit_speed,
@@ -10,6 +9,7 @@ from mhi_mujoco.platform import (
     position_servo,
     velocity_command,
 )
+from mhi_mujoco.core.errors import ScenarioError
 
 
 def test_limit_speed_scales_only_fast_rows():

@@ -39,7 +39,7 @@ class ScaledParams:
 
     def __post_init__(self):
         if not 0.0 < self.scale <= 2.0:
-            from mhi_mujoco.errors import ScenarioError
+            from mhi_mujoco.core.errors import ScenarioError
 
             raise ScenarioError(
                 f"estimator.scaled.scale = {self.scale!r}: must be in (0, 2]"
@@ -75,7 +75,7 @@ def install_plugin(folder: Path, entry_points: dict[str, str]) -> dict[str, str]
 
 def cli(env: dict[str, str], *args: str) -> subprocess.CompletedProcess:
     return subprocess.run(
-        [sys.executable, "-m", "mhi_mujoco.cli", *args],
+        [sys.executable, "-m", "mhi_mujoco", *args],
         env=env,
         capture_output=True,
         text=True,

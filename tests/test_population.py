@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 from scipy import integrate, optimize, special, stats
 
-from mhi_mujoco.errors import ScenarioError
-from mhi_mujoco.population import (
+from mhi_mujoco.core.errors import ScenarioError
+from mhi_mujoco.perception.population import (
     PopulationParams,
     _log_likelihood,
     _Panel,
@@ -16,7 +16,7 @@ from mhi_mujoco.population import (
     simulate_reports,
     subject_log_likelihood,
 )
-from mhi_mujoco.population_coverage import (
+from mhi_mujoco.studies.coverage import (
     DEFAULT_CASES,
     CoverageCfg,
     load_coverage,

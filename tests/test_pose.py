@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from mhi_mujoco.pose import compose, rotate_cs, rotate_z, wrap_angle
+from mhi_mujoco.core.pose import compose, rotate_cs, rotate_z, wrap_angle
 
 
 def test_rotate_z_quarter_turn():

@@ -8,15 +8,15 @@ import numpy as np
 import pytest
 from small_panel import PAPER_PROTOCOL, SMALL_PANEL
 
-from mhi_mujoco.errors import ScenarioError
-from mhi_mujoco.experiment import (
+from mhi_mujoco.core.errors import ScenarioError
+from mhi_mujoco.studies.experiment.protocol import (
     load_experiment,
     measure_trials,
     plan_trials,
     reweighted,
     trial_scenario,
 )
-from mhi_mujoco.prior_study import (
+from mhi_mujoco.studies.prior.study import (
     PAPER,
     Prior,
     PriorStudyCfg,

@@ -9,10 +9,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from mhi_mujoco.environment import Primitives, wall_plane
-from mhi_mujoco.kernels import BOX, CAPSULE, CYLINDER, PLANE, STICK_SPEED_M_PER_S
-from mhi_mujoco.proxy import ProxyRenderer, signed_distance
-from mhi_mujoco.wall import WallRenderer
+from mhi_mujoco.core.kernels import BOX, CAPSULE, CYLINDER, PLANE, STICK_SPEED_M_PER_S
+from mhi_mujoco.rendering.environment import Primitives, signed_distance, wall_plane
+from mhi_mujoco.rendering.proxy import ProxyRenderer
+from mhi_mujoco.rendering.wall import WallRenderer
 
 K = 1000.0  # [N/m]
 TH = 1e-3

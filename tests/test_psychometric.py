@@ -6,9 +6,10 @@ import numpy as np
 import pytest
 from small_panel import PAPER_PROTOCOL, SMALL_PANEL
 
-from mhi_mujoco.annoyance import report_probability, report_quantile
-from mhi_mujoco.errors import ScenarioError
-from mhi_mujoco.experiment import (
+from mhi_mujoco.core.errors import ScenarioError
+from mhi_mujoco.perception.annoyance import report_probability, report_quantile
+from mhi_mujoco.perception.panel import PanelCfg
+from mhi_mujoco.studies.experiment.protocol import (
     _reports,
     fit_level,
     load_experiment,
@@ -18,8 +19,7 @@ from mhi_mujoco.experiment import (
     report_quantiles,
     run_experiment,
 )
-from mhi_mujoco.experiment_report import trial_rows
-from mhi_mujoco.panel import PanelCfg
+from mhi_mujoco.studies.experiment.report import trial_rows
 
 PROTOCOL, SMALL = PAPER_PROTOCOL, SMALL_PANEL
 
@@ -143,8 +143,8 @@ def test_the_mle_calibration_is_the_nearest_of_every_candidate(small):
 
 
 def test_the_step_function_gives_the_hard_threshold(small):
-    from mhi_mujoco.annoyance import annoyed
-    from mhi_mujoco.experiment import analyse
+    from mhi_mujoco.perception.annoyance import annoyed
+    from mhi_mujoco.studies.experiment.protocol import analyse
 
     cfg = load_experiment(PROTOCOL, [*SMALL, 'panel.psychometric="step"'])
     step = analyse(cfg, small.trials, small.measures)

@@ -1,11 +1,12 @@
 """The odometry's quantization limit cycle: the describing function of
-``mhi_mujoco.quantization`` against a simulation of the same sampled loop with a relay."""
+``mhi_mujoco.studies.quantization.analysis`` against a simulation of the same sampled
+loop with a relay."""
 
 import numpy as np
 import pytest
 
-from mhi_mujoco.quantization import QuantizationLoop, loop_for, predict_limit_cycle
-from mhi_mujoco.scenario import load_scenario
+from mhi_mujoco.loop.scenario import load_scenario
+from mhi_mujoco.studies.quantization.analysis import QuantizationLoop, loop_for, predict_limit_cycle
 
 
 def _loop(stiffness: float, period: float) -> QuantizationLoop:

@@ -2,10 +2,10 @@ import numpy as np
 import pytest
 from rrd import read_series, read_static_text
 
-from mhi_mujoco.engine import simulate
-from mhi_mujoco.metrics import estimate_error
-from mhi_mujoco.recording import write_recording
-from mhi_mujoco.scenario import load_scenario
+from mhi_mujoco.loop.engine import simulate
+from mhi_mujoco.loop.metrics import estimate_error
+from mhi_mujoco.loop.scenario import load_scenario
+from mhi_mujoco.outputs.recording import write_recording
 
 
 @pytest.fixture(scope="module")
@@ -48,7 +48,7 @@ def test_penetration_and_error_are_logged(recorded):
 
 
 def test_the_passivity_observer_is_logged(recorded):
-    from mhi_mujoco.metrics import summarize
+    from mhi_mujoco.loop.metrics import summarize
 
     trace, series, _ = recorded
     time, energy = series["/smoother/wall/energy"]

@@ -12,9 +12,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from mhi_mujoco.engine import simulate
-from mhi_mujoco.metrics import summarize
-from mhi_mujoco.scenario import load_scenario
+from mhi_mujoco.loop.engine import simulate
+from mhi_mujoco.loop.metrics import summarize
+from mhi_mujoco.loop.scenario import load_scenario
 
 PINNED = Path(__file__).parent / "regression" / "headline_metrics.json"
 SCENARIOS = ("wall_press", "wall_slide", "free_walk", "faults", "wall_tap")

@@ -3,13 +3,9 @@ from pathlib import Path
 
 import pytest
 
-from mhi_mujoco.errors import ScenarioError
-from mhi_mujoco.scenario import (
-    Scenario,
-    find_scenario,
-    load_scenario,
-    scenario_from_dict,
-)
+from mhi_mujoco.core.errors import ScenarioError
+from mhi_mujoco.core.resources import find
+from mhi_mujoco.loop.scenario import Scenario, load_scenario, scenario_from_dict
 
 BUNDLED = ["wall_press", "wall_slide", "free_walk", "faults"]
 
@@ -125,7 +121,7 @@ def test_bad_overrides_are_errors(override, match):
 
 def test_unknown_scenario_lists_the_bundled_ones():
     with pytest.raises(ScenarioError, match=r"no such file or bundled scenario .*wall_slide"):
-        find_scenario("wall_slid")
+        find("scenario", "wall_slid")
 
 
 def test_source_dir_is_not_a_scenario_key():

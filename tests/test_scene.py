@@ -5,12 +5,12 @@ import numpy as np
 import pytest
 from rrd import entity_paths, read_columns
 
-from mhi_mujoco.engine import simulate
-from mhi_mujoco.model import load_model
-from mhi_mujoco.recording import write_recording
-from mhi_mujoco.recording.scene import body_name, geom_entity, visual_geoms, wxyz_to_xyzw
-from mhi_mujoco.scenario import load_scenario
-from mhi_mujoco.trace import display_ticks
+from mhi_mujoco.loop.engine import simulate
+from mhi_mujoco.loop.scenario import load_scenario
+from mhi_mujoco.loop.trace import display_ticks
+from mhi_mujoco.outputs.recording import write_recording
+from mhi_mujoco.outputs.recording.scene import body_name, geom_entity, visual_geoms, wxyz_to_xyzw
+from mhi_mujoco.physics.model import load_model
 
 SHAPES = (
     "Boxes3D:half_sizes",

@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from mhi_mujoco.cli import main
-from mhi_mujoco.errors import ScenarioError
-from mhi_mujoco.sensitivity import (
+from mhi_mujoco.core.errors import ScenarioError
+from mhi_mujoco.studies.sensitivity.study import (
     PAPER_RATIO,
     bootstrap_ratio,
     load_study,
@@ -190,7 +190,7 @@ def test_a_custom_baseline_file_is_the_one_every_variant_varies(tmp_path):
         'experiment = "paper_table2"\n[[unknown]]\nname = "q"\n'
         'key = "scenario.sensing.odometry_yaw_quantum_rad"\nvalues = [0.0035]\n'
     )
-    from mhi_mujoco.experiment import load_experiment
+    from mhi_mujoco.studies.experiment.protocol import load_experiment
 
     baseline = load_experiment(str(custom), SMALL)
     planned = plan_study(load_study(str(study)), SMALL, baseline)
@@ -198,7 +198,7 @@ def test_a_custom_baseline_file_is_the_one_every_variant_varies(tmp_path):
 
 
 def test_the_felt_weighting_curve_is_part_of_the_simulation():
-    from mhi_mujoco.experiment import load_experiment
+    from mhi_mujoco.studies.experiment.protocol import load_experiment
 
     base = load_experiment("paper_table2", SMALL)
     curve = load_experiment("paper_table2", [*SMALL, "annoyance.best_frequency_hz=150.0"])

@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from mhi_mujoco.sensors import Odometry, SampleHold, SensingCfg, quantize
+from mhi_mujoco.sensing.sensors import Odometry, SampleHold, SensingCfg, quantize
 
 
 def test_quantize_rounds_to_multiples_with_half_quantum_error():
@@ -59,7 +59,7 @@ def test_odometry_drift_grows_linearly():
 
 
 def test_encoders_quantize_the_current_arm_position_into_the_same_buffer():
-    from mhi_mujoco.sensors import Encoders
+    from mhi_mujoco.sensing.sensors import Encoders
 
     source = np.array([[0.0123456, -0.0000049, 0.0000051]])
     encoders = Encoders(source, 1e-5)
@@ -91,7 +91,7 @@ def test_odometry_without_wrap_reports_the_heading_as_it_is():
 
 
 def test_wheel_velocity_is_the_counted_travel_over_the_period():
-    from mhi_mujoco.sensors import WheelVelocity
+    from mhi_mujoco.sensing.sensors import WheelVelocity
 
     cfg = SensingCfg(wheel_encoder_quantum_m=1e-5, wheel_encoder_yaw_quantum_rad=1e-4)
     start = np.array([[0.0, 0.0, 0.0]])
@@ -107,14 +107,14 @@ def test_wheel_velocity_is_the_counted_travel_over_the_period():
 
 
 def test_wheel_period_defaults_to_the_odometry_period():
-    from mhi_mujoco.timing import TimingCfg
+    from mhi_mujoco.sensing.timing import TimingCfg
 
     assert SensingCfg().wheel_period_s(TimingCfg()) == 0.01
     assert SensingCfg(wheel_velocity_period_s=0.002).wheel_period_s(TimingCfg()) == 0.002
 
 
 def test_quantize_rounds_to_the_nearest_multiple_halves_to_even():
-    from mhi_mujoco.sensors import quantize
+    from mhi_mujoco.sensing.sensors import quantize
 
     q = 0.5
     values = np.array([[0.24, 0.25, 0.26], [0.75, -0.25, -0.76]])
@@ -127,7 +127,7 @@ def test_quantize_rounds_to_the_nearest_multiple_halves_to_even():
 
 
 def test_the_encoders_read_what_quantize_gives_from_a_strided_view():
-    from mhi_mujoco.sensors import Encoders, quantize
+    from mhi_mujoco.sensing.sensors import Encoders, quantize
 
     data = np.random.default_rng(0).normal(size=(4, 7)) * 1e-2
     source = data[:, 2:5]  # a view into the simulator's sensor data, not contiguous
@@ -140,7 +140,7 @@ def test_dead_reckoned_odometry_errors_grow_with_distance_whatever_the_delay():
     # Straight along x at 1 m/s for 10 m, 0.01 rad of heading error per metre: the heading
     # is 0.1 rad off at the end and the position κL²/2 = 0.5 m to the side, whether the
     # samples report the pose now or a jittered 0–30 ms earlier.
-    from mhi_mujoco.sensors import Odometry, SensingCfg
+    from mhi_mujoco.sensing.sensors import Odometry, SensingCfg
 
     cfg = SensingCfg(odometry_yaw_drift_rad_per_m=0.01, odometry_quantum_m=1e-6)
     rng = np.random.default_rng(1)

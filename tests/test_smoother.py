@@ -3,8 +3,9 @@ import math
 import numpy as np
 import pytest
 
-from mhi_mujoco.errors import ScenarioError
-from mhi_mujoco.smoother import Smoother, smoother_gain, smoother_step, validate_gain
+from mhi_mujoco.core.errors import ScenarioError
+from mhi_mujoco.estimators.gain import smoother_gain, validate_gain
+from mhi_mujoco.estimators.smoothing import Smoother, smoother_step
 
 TABLE_1 = dict(haptic_period_s=0.001, platform_period_s=0.01, max_speed_m_per_s=0.4)
 DELTA_H = 1e-5  # the paper's encoder quantum, 0.01 mm

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 from old_stability_rule import old_unstable
 
-from mhi_mujoco.metrics import (
+from mhi_mujoco.loop.metrics import (
     AIRTIME_SHARE_MIN,
     BOUNCE_GROWTH_MIN_PER_S,
     CYCLE_FRACTION,
@@ -188,11 +188,11 @@ def test_mujoco_runs_either_side_of_the_exact_boundary_get_their_verdict(share, 
     # wall_press with the oracle and 1 µm odometry (no quantization), a medium grip
     # (4 N·s/m), 20 % under and 25 % over the exact boundary of its 1-DoF model (8.13
     # N/mm): the ring dies out at the rate the linear theory gives, or does not.
-    from mhi_mujoco.engine import simulate
-    from mhi_mujoco.metrics import summarize
-    from mhi_mujoco.sampled_data import growth_rate_per_s
-    from mhi_mujoco.scenario import load_scenario
-    from mhi_mujoco.sweep_zwidth import exact_boundary_for, theory_for
+    from mhi_mujoco.analysis.sampled_data import growth_rate_per_s
+    from mhi_mujoco.loop.engine import simulate
+    from mhi_mujoco.loop.metrics import summarize
+    from mhi_mujoco.loop.scenario import load_scenario
+    from mhi_mujoco.studies.zwidth.sweep import exact_boundary_for, theory_for
 
     overrides = [
         "estimator.name=oracle",

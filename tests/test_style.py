@@ -7,7 +7,7 @@ import sys
 import numpy as np
 
 from mhi_mujoco.estimators import builtin_estimators
-from mhi_mujoco.recording.style import BOUND, ESTIMATOR_COLORS, TRUE, color
+from mhi_mujoco.outputs.recording.style import BOUND, ESTIMATOR_COLORS, TRUE, color
 
 BUILT_INS = builtin_estimators()
 LABELS = [*BUILT_INS, "smoother_2", "smoother_3", "alpha_beta_2", "my_ekf", "my_ekf_2", "ukf"]
@@ -60,7 +60,7 @@ def test_every_label_gets_a_valid_rgb():
 
 def test_colours_are_the_same_in_another_process():
     code = (
-        "import json; from mhi_mujoco.recording.style import color; "
+        "import json; from mhi_mujoco.outputs.recording.style import color; "
         f"print(json.dumps([color(n) for n in {LABELS!r}]))"
     )
     here = [list(color(label)) for label in LABELS]

@@ -6,15 +6,15 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from mhi_mujoco import sweep as sweep_module
-from mhi_mujoco.annoyance import AnnoyanceCfg, felt_vibration
 from mhi_mujoco.cli import main
-from mhi_mujoco.engine import batch_key, simulate
-from mhi_mujoco.errors import ScenarioError, SimulationError
-from mhi_mujoco.metrics import FLAG_METRICS, METRIC_NAMES, force_magnitude
-from mhi_mujoco.scenario import load_scenario
-from mhi_mujoco.smoother import smoother_gain
-from mhi_mujoco.sweep import (
+from mhi_mujoco.core.errors import ScenarioError, SimulationError
+from mhi_mujoco.estimators.gain import smoother_gain
+from mhi_mujoco.loop.engine import batch_key, simulate
+from mhi_mujoco.loop.metrics import FLAG_METRICS, METRIC_NAMES, force_magnitude
+from mhi_mujoco.loop.scenario import load_scenario
+from mhi_mujoco.perception.annoyance import AnnoyanceCfg, felt_vibration
+from mhi_mujoco.studies.sweep import grid as sweep_module
+from mhi_mujoco.studies.sweep.grid import (
     RESULT_METRICS,
     latin_hypercube,
     load_sweep,
@@ -192,7 +192,8 @@ BASE = 'base = "wall_slide"\n'
         ),
         (
             BASE + '[grid]\n"platform.control" = ["velocity", "positon"]',
-            r"platform.control = 'positon': must be one of velocity, position_on_odometry",
+            r"platform.control = 'positon': not a registered platform controller; registered: "
+            r"velocity, position_on_odometry",
         ),
         (
             BASE + '[grid]\n"device.friction_n" = [0.0, -1.0]',
@@ -383,7 +384,7 @@ def test_every_kind_of_figure_is_written(tmp_path, extra):
 
 
 def test_resume_continues_an_interrupted_sweep_to_the_same_bytes(tmp_path, monkeypatch, capsys):
-    import mhi_mujoco.sweep_report as report
+    import mhi_mujoco.studies.sweep.report as report
 
     path = _file(tmp_path, TINY.replace("seeds = [3, 4]", "seeds = [3]"))
     whole = tmp_path / "whole"

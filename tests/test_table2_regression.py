@@ -12,8 +12,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from mhi_mujoco.experiment import load_experiment, run_experiment
-from mhi_mujoco.experiment_report import summarize_experiment
+from mhi_mujoco.studies.experiment.protocol import load_experiment, run_experiment
+from mhi_mujoco.studies.experiment.summary import summarize_experiment
 
 PINNED = Path(__file__).parent / "regression" / "table2.json"
 PROTOCOLS = ("paper_table2", "paper_table2_taps")

@@ -3,7 +3,7 @@ import math
 import numpy as np
 import pytest
 
-from mhi_mujoco.thresholds import (
+from mhi_mujoco.perception.thresholds import (
     ANNOYED_AT_LOWEST,
     FAILED_TRIAL,
     NEVER_ANNOYED,

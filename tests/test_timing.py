@@ -1,7 +1,7 @@
 import pytest
 
-from mhi_mujoco.errors import ScenarioError
-from mhi_mujoco.timing import TimingCfg
+from mhi_mujoco.core.errors import ScenarioError
+from mhi_mujoco.sensing.timing import TimingCfg
 
 
 def test_paper_rates_give_integer_step_counts():

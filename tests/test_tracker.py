@@ -7,15 +7,15 @@ import dataclasses
 import numpy as np
 import pytest
 
-from mhi_mujoco.engine import simulate
-from mhi_mujoco.errors import ScenarioError
+from mhi_mujoco.core.errors import ScenarioError
 from mhi_mujoco.estimators.base import EstimatorContext, EstimatorInput
 from mhi_mujoco.estimators.fusion import TrackerFusion
 from mhi_mujoco.estimators.smoother import OdometrySmoother
-from mhi_mujoco.scenario import load_scenario
-from mhi_mujoco.sensors import SensingCfg
-from mhi_mujoco.timing import TimingCfg
-from mhi_mujoco.tracker import Tracker, TrackerCfg
+from mhi_mujoco.loop.engine import simulate
+from mhi_mujoco.loop.scenario import load_scenario
+from mhi_mujoco.sensing.sensors import SensingCfg
+from mhi_mujoco.sensing.timing import TimingCfg
+from mhi_mujoco.sensing.tracker import Tracker, TrackerCfg
 
 TH, TM = 1e-3, 1e-2
 

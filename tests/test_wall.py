@@ -1,8 +1,8 @@
 import numpy as np
 import pytest
 
-from mhi_mujoco.errors import ScenarioError
-from mhi_mujoco.wall import WallCfg, penetration, wall_force
+from mhi_mujoco.core.errors import ScenarioError
+from mhi_mujoco.rendering.wall import WallCfg, penetration, wall_force
 
 N = np.array([[0.0, 1.0, 0.0]])
 
@@ -64,7 +64,7 @@ def test_bad_wall_values_name_the_field(field, value):
 
 
 def test_the_renderer_applies_the_wall_law_to_the_estimate():
-    from mhi_mujoco.wall import WallRenderer
+    from mhi_mujoco.rendering.wall import WallRenderer
 
     normal = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
     renderer = WallRenderer(
@@ -80,7 +80,7 @@ def test_the_renderer_applies_the_wall_law_to_the_estimate():
 
 
 def test_the_renderer_damps_with_the_penetration_rate():
-    from mhi_mujoco.wall import WallRenderer
+    from mhi_mujoco.rendering.wall import WallRenderer
 
     renderer = WallRenderer(
         np.zeros((1, 3)), np.array([[1.0, 0.0, 0.0]]), np.array([500.0]), np.array([100.0]),

@@ -8,10 +8,8 @@ import pytest
 import scipy.signal
 
 from mhi_mujoco import load_scenario
-from mhi_mujoco.boundary_fit import logistic_boundary, wilson_interval
-from mhi_mujoco.errors import ScenarioError
-from mhi_mujoco.model import MhiLayout, scenario_model
-from mhi_mujoco.sampled_data import (
+from mhi_mujoco.analysis.boundary_fit import logistic_boundary, wilson_interval
+from mhi_mujoco.analysis.sampled_data import (
     closed_loop_matrix,
     exact_kmax,
     exact_kmax_curve,
@@ -19,15 +17,11 @@ from mhi_mujoco.sampled_data import (
     mode_frequency_hz,
     spectral_radius,
 )
-from mhi_mujoco.sensors import SensingCfg
-from mhi_mujoco.sweep_zwidth import (
-    effective_mass_kg,
-    exact_boundary_for,
-    format_zwidth,
-    theory_for,
-)
-from mhi_mujoco.timing import TimingCfg
-from mhi_mujoco.zwidth import (
+from mhi_mujoco.core.errors import ScenarioError
+from mhi_mujoco.physics.model import MhiLayout, scenario_model
+from mhi_mujoco.sensing.sensors import SensingCfg
+from mhi_mujoco.sensing.timing import TimingCfg
+from mhi_mujoco.studies.zwidth.analysis import (
     COUPLED_BOUND,
     DEVICE_PASSIVITY,
     EXACT_BOUNDARY,
@@ -43,7 +37,13 @@ from mhi_mujoco.zwidth import (
     zwidth_boundary,
     zwidth_points,
 )
-from mhi_mujoco.zwidth_figure import zwidth_figure
+from mhi_mujoco.studies.zwidth.figure import zwidth_figure
+from mhi_mujoco.studies.zwidth.sweep import (
+    effective_mass_kg,
+    exact_boundary_for,
+    format_zwidth,
+    theory_for,
+)
 
 K_KEY, B_KEY = "wall.stiffness_n_per_mm", "wall.damping_n_s_per_mm"
 

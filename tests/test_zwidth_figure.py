@@ -3,14 +3,14 @@ import matplotlib.image
 import numpy as np
 import pytest
 
-from mhi_mujoco.zwidth import (
+from mhi_mujoco.studies.zwidth.analysis import (
     COUPLED_BOUND,
     DEVICE_PASSIVITY,
     EXACT_BOUNDARY,
     ZwidthTheory,
     zwidth_boundary,
 )
-from mhi_mujoco.zwidth_figure import zwidth_figure, zwidth_panels
+from mhi_mujoco.studies.zwidth.figure import zwidth_figure, zwidth_panels
 
 K_KEY, B_KEY = "wall.stiffness_n_per_mm", "wall.damping_n_s_per_mm"
 GRID = [2.0, 4.0, 8.0, 11.3, 16.0, 22.6, 32.0]  # N/mm

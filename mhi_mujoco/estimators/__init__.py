@@ -1,9 +1,9 @@
 """Estimators of the platform pose between the odometry and the impedance controller.
 
-One module per estimator, each a class following the contract of :mod:`.base`, and
-each registered here by name through :func:`register_estimator`, the same function a
-user's script calls (installed plug-ins join through the entry-point group
-``mhi_mujoco.estimators``; see :mod:`.registry`).
+One module per estimator, each a class following the contract of :mod:`.base`, each
+declared by name in :data:`.registry.ESTIMATORS` as a plug-in's entry point would be (a
+script calls :func:`register_estimator`; installed plug-ins join through the entry-point
+group ``mhi_mujoco.estimators``).
 
 Built-ins, in the order ``--estimator all`` runs them:
 
@@ -19,7 +19,6 @@ Built-ins, in the order ``--estimator all`` runs them:
 - ``oracle``: the true pose, an unreachable bound.
 """
 
-from mhi_mujoco.estimators.alpha_beta import AlphaBetaTracker
 from mhi_mujoco.estimators.base import (
     Estimator,
     EstimatorBase,
@@ -28,38 +27,19 @@ from mhi_mujoco.estimators.base import (
     parse_params,
 )
 from mhi_mujoco.estimators.config import EstimatorCfg
-from mhi_mujoco.estimators.fusion import TrackerFusion
-from mhi_mujoco.estimators.interpolate import LinearInterpolation
-from mhi_mujoco.estimators.kalman import ConstantVelocityKalman
-from mhi_mujoco.estimators.oracle import Oracle
-from mhi_mujoco.estimators.predict import DeadReckoningPredictor
-from mhi_mujoco.estimators.raw import RawOdometry
 from mhi_mujoco.estimators.registry import (
     ENTRY_POINT_GROUP,
-    _register_builtin,
+    ESTIMATORS,
     builtin_estimators,
     get_estimator,
     refresh_plugins,
     register_estimator,
     registered_estimators,
 )
-from mhi_mujoco.estimators.smoother import OdometrySmoother
-from mhi_mujoco.estimators.smoother_predict import PredictiveSmoother
-
-# --- built-ins, in their documented order ---
-_register_builtin("raw", RawOdometry)
-_register_builtin("smoother", OdometrySmoother)
-_register_builtin("interpolate", LinearInterpolation)
-_register_builtin("predict", DeadReckoningPredictor)
-_register_builtin("smoother_predict", PredictiveSmoother)
-_register_builtin("alpha_beta", AlphaBetaTracker)
-_register_builtin("kalman", ConstantVelocityKalman)
-_register_builtin("fusion", TrackerFusion)
-_register_builtin("oracle", Oracle)
-# --- end of built-ins ---
 
 __all__ = [
     "ENTRY_POINT_GROUP",
+    "ESTIMATORS",
     "Estimator",
     "EstimatorBase",
     "EstimatorCfg",

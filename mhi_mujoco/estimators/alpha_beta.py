@@ -27,7 +27,9 @@ import dataclasses
 
 import numpy as np
 
-from mhi_mujoco.errors import ScenarioError
+from mhi_mujoco.core.errors import ScenarioError
+from mhi_mujoco.core.pose import wrap_angle
+from mhi_mujoco.core.validation import require_range
 from mhi_mujoco.estimators.base import (
     EstimatorBase,
     EstimatorContext,
@@ -35,9 +37,7 @@ from mhi_mujoco.estimators.base import (
     parse_params,
 )
 from mhi_mujoco.estimators.predict import dead_reckon
-from mhi_mujoco.pose import wrap_angle
-from mhi_mujoco.sensors import SensingCfg
-from mhi_mujoco.validation import require_range
+from mhi_mujoco.sensing.sensors import SensingCfg
 
 # Process noise: the platform follows a hand that walks and reaches. It speeds up to
 # VM (0.4 m/s) over a few tenths of a second and otherwise moves nearly steadily, so

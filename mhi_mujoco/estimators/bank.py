@@ -16,7 +16,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from mhi_mujoco.errors import EstimatorError, MhiError
+from mhi_mujoco.core.errors import EstimatorError, MhiError
 from mhi_mujoco.estimators.base import (
     EstimatorContext,
     EstimatorInput,

@@ -29,14 +29,16 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Mapping
-from typing import Any, ClassVar, Protocol, runtime_checkable
+from typing import TYPE_CHECKING, Any, ClassVar, Protocol, runtime_checkable
 
 import numpy as np
 
-from mhi_mujoco.config import build_config
-from mhi_mujoco.errors import EstimatorError
-from mhi_mujoco.sensors import SensingCfg
-from mhi_mujoco.timing import TimingCfg
+from mhi_mujoco.core.config import build_config
+from mhi_mujoco.core.errors import EstimatorError
+
+if TYPE_CHECKING:
+    from mhi_mujoco.sensing.sensors import SensingCfg
+    from mhi_mujoco.sensing.timing import TimingCfg
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)

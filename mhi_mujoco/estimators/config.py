@@ -23,11 +23,9 @@ import json
 from collections.abc import Mapping
 from typing import Any
 
-from mhi_mujoco.config import convert, unknown_key
-from mhi_mujoco.errors import ScenarioError
-from mhi_mujoco.estimators.base import validate_params
-from mhi_mujoco.estimators.registry import get_estimator, require_registered
-from mhi_mujoco.smoother import validate_gain
+from mhi_mujoco.core.components import check_params, component_from_table
+from mhi_mujoco.estimators.gain import validate_gain
+from mhi_mujoco.estimators.registry import ESTIMATORS, get_estimator
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
@@ -48,45 +46,17 @@ class EstimatorCfg:
     params: Mapping[str, Mapping[str, Any]] = dataclasses.field(default_factory=dict, hash=False)
 
     def __post_init__(self) -> None:
-        require_registered("estimator.name", self.name)
+        ESTIMATORS.require("estimator.name", self.name)
         if self.gain != 0.0:
             validate_gain(self.gain, "estimator.gain")
-        for name, table in self.params.items():
-            require_registered(f"estimator.{name}", name)
-            if not isinstance(table, Mapping):
-                raise ScenarioError(f"estimator.{name} = {table!r}: must be a table")
-            params_type = getattr(get_estimator(name), "Params", None)
-            if params_type is not None:
-                validate_params(params_type, name, table)
-            elif table:
-                raise ScenarioError(
-                    f"estimator.{name}: takes no parameters, got {', '.join(sorted(table))}"
-                )
         # Copies: a table the caller keeps editing does not change this configuration
         # (the dicts themselves stay plain, so that scenarios pickle for Ray tasks).
-        object.__setattr__(self, "params", {k: dict(v) for k, v in self.params.items()})
+        object.__setattr__(self, "params", check_params(ESTIMATORS, "estimator.", self.params))
 
     @classmethod
     def from_table(cls, data: dict[str, Any], prefix: str = "estimator.") -> EstimatorCfg:
         """Build from the parsed ``[estimator]`` table (see the module doc)."""
-        kwargs: dict[str, Any] = {}
-        params: dict[str, dict[str, Any]] = {}
-        for key, value in data.items():
-            if key in ("name", "gain"):
-                kwargs[key] = convert(str if key == "name" else float, value, f"{prefix}{key}")
-            elif key == "params" and isinstance(value, dict):
-                raise ScenarioError(
-                    f"{prefix}params: give an estimator's parameters in a table named after "
-                    f"it, e.g. [estimator.{data.get('name', 'smoother')}]"
-                )
-            elif isinstance(value, dict):
-                require_registered(f"{prefix}{key}", key)
-                params[key] = dict(value)
-            else:
-                raise ScenarioError(
-                    unknown_key(prefix, key, cls, extra=", and a table per estimator")
-                )
-        return cls(**kwargs, params=params)
+        return component_from_table(cls, ESTIMATORS, data, prefix)
 
     def params_for(self, name: str | None = None) -> dict[str, Any]:
         """The parameters estimator ``name`` (default: the selected one) runs with."""
@@ -103,11 +73,3 @@ class EstimatorCfg:
     def group_key(self) -> tuple[str, str]:
         """Trials with equal keys share one estimator object."""
         return self.name, json.dumps(self.params_for(), sort_keys=True, default=str)
-
-    def to_data(self) -> dict[str, Any]:
-        """As a TOML table (``from_table`` reads it back)."""
-        return {
-            "name": self.name,
-            "gain": self.gain,
-            **{k: dict(v) for k, v in self.params.items()},
-        }

@@ -28,17 +28,18 @@ from typing import Literal
 
 import numpy as np
 
-from mhi_mujoco.errors import ScenarioError
+from mhi_mujoco.core.errors import ScenarioError
+from mhi_mujoco.core.pose import wrap_angle
+from mhi_mujoco.core.validation import require_choice, require_range
 from mhi_mujoco.estimators.base import (
     EstimatorBase,
     EstimatorContext,
     EstimatorInput,
     parse_params,
 )
+from mhi_mujoco.estimators.gain import validate_gain
 from mhi_mujoco.estimators.smoother import resolve_gain
-from mhi_mujoco.pose import wrap_angle
-from mhi_mujoco.smoother import Smoother, validate_gain
-from mhi_mujoco.validation import require_choice, require_range
+from mhi_mujoco.estimators.smoothing import Smoother
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)

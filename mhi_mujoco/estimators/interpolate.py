@@ -17,8 +17,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from mhi_mujoco.core.pose import wrap_angle
 from mhi_mujoco.estimators.base import EstimatorBase, EstimatorContext, EstimatorInput
-from mhi_mujoco.pose import wrap_angle
 
 
 def segment_value(

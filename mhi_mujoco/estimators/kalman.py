@@ -36,6 +36,8 @@ from typing import Literal, NamedTuple
 
 import numpy as np
 
+from mhi_mujoco.core.pose import wrap_angle
+from mhi_mujoco.core.validation import require_choice, require_range
 from mhi_mujoco.estimators.alpha_beta import (
     DEFAULT_ACCELERATION_STD_M_PER_S2,
     DEFAULT_YAW_ACCELERATION_STD_RAD_PER_S2,
@@ -49,10 +51,8 @@ from mhi_mujoco.estimators.base import (
     EstimatorInput,
     parse_params,
 )
-from mhi_mujoco.pose import wrap_angle
-from mhi_mujoco.sensors import SensingCfg
-from mhi_mujoco.timing import TimingCfg
-from mhi_mujoco.validation import require_choice, require_range
+from mhi_mujoco.sensing.sensors import SensingCfg
+from mhi_mujoco.sensing.timing import TimingCfg
 
 KalmanVelocity = Literal["wheel", "command", "none"]
 KALMAN_VELOCITIES: tuple[str, ...] = ("wheel", "command", "none")

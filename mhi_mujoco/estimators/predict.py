@@ -21,14 +21,14 @@ from typing import Literal
 
 import numpy as np
 
+from mhi_mujoco.core.pose import wrap_angle
+from mhi_mujoco.core.validation import require_choice
 from mhi_mujoco.estimators.base import (
     EstimatorBase,
     EstimatorContext,
     EstimatorInput,
     parse_params,
 )
-from mhi_mujoco.pose import wrap_angle
-from mhi_mujoco.validation import require_choice
 
 VelocitySource = Literal["command", "wheel"]
 VELOCITY_SOURCES: tuple[str, ...] = ("command", "wheel")

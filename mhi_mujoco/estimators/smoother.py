@@ -3,7 +3,7 @@
     yM(i + 1) = yM(i) + K (x̂M(i) − yM(i))                                  (2)
     K = 1 − (δH / (VM TM))^(1/m),   m = floor(TM / TH)                      (3)
 
-The law itself is in :mod:`mhi_mujoco.smoother`; the heading's innovation is wrapped,
+The law itself is in :mod:`mhi_mujoco.estimators.gain`; the heading's innovation is wrapped,
 ``y += K·wrap(ψ̂ − y)``, so that a heading reported near ±π is smoothed the short way.
 """
 
@@ -19,7 +19,8 @@ from mhi_mujoco.estimators.base import (
     EstimatorInput,
     parse_params,
 )
-from mhi_mujoco.smoother import Smoother, smoother_gain, validate_gain
+from mhi_mujoco.estimators.gain import smoother_gain, validate_gain
+from mhi_mujoco.estimators.smoothing import Smoother
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)

@@ -24,12 +24,14 @@ import dataclasses
 
 import numpy as np
 
+from mhi_mujoco.core.validation import require_choice
 from mhi_mujoco.estimators.base import (
     EstimatorBase,
     EstimatorContext,
     EstimatorInput,
     parse_params,
 )
+from mhi_mujoco.estimators.gain import validate_gain
 from mhi_mujoco.estimators.predict import (
     VELOCITY_SOURCES,
     DeadReckoning,
@@ -37,8 +39,7 @@ from mhi_mujoco.estimators.predict import (
     dead_reckon,
 )
 from mhi_mujoco.estimators.smoother import resolve_gain
-from mhi_mujoco.smoother import smoother_step, validate_gain
-from mhi_mujoco.validation import require_choice
+from mhi_mujoco.estimators.smoothing import smoother_step
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)

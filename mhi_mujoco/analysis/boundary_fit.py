@@ -1,0 +1,213 @@
+"""A stability boundary read from per-stiffness votes, with its uncertainty: Wilson's
+interval for each stiffness's unstable share, and the 50 % crossing of a logistic fit in
+log K with its profile-likelihood interval (:func:`logistic_boundary`)."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Any, Literal
+
+import numpy as np
+import scipy.optimize
+import scipy.special
+import scipy.stats
+
+from mhi_mujoco.core.errors import ScenarioError
+from mhi_mujoco.core.validation import as_array, require_all
+
+Fit = Literal["logistic", "separated", "below_grid", "above_grid", "undefined"]
+
+
+def wilson_interval(n_unstable: Any, n: Any, confidence: float = 0.95) -> tuple[Any, Any]:
+    """Wilson's score interval for a binomial share k/n (Wilson, "Probable inference,
+    the law of succession, and statistical inference", JASA 22, 1927).
+
+    The bounds are the p with (k/n − p)² = z²·p(1 − p)/n, z the normal quantile of
+    (1 + confidence)/2:
+
+        (k/n + z²/2n ± z·√(k/n·(1 − k/n)/n + z²/4n²)) / (1 + z²/n).
+
+    Unlike the normal (Wald) interval it stays inside [0, 1] and is not empty at k = 0
+    or k = n, the usual case with a few seeds.
+
+    Args:
+      n_unstable: k, unstable verdicts, 0 ≤ k ≤ n.
+      n: verdicts; where 0, the interval is [0, 1] (no information).
+      confidence: in (0, 1).
+
+    Returns:
+      (low, high), numpy arrays broadcast over k and n.
+    """
+    if not 0.0 < confidence < 1.0:
+        raise ScenarioError(f"confidence = {confidence!r}: must be in (0, 1)")
+    k = as_array("unstable verdicts", n_unstable, ">= 0")
+    total = as_array("verdicts", n, ">= 0")
+    require_all("unstable verdicts", k, np.asarray(k <= total), "at most the verdicts")
+    z = scipy.stats.norm.ppf(0.5 + confidence / 2)
+    safe = np.where(total > 0, total, 1.0)
+    share = k / safe
+    denominator = 1 + z**2 / safe
+    centre = (share + z**2 / (2 * safe)) / denominator
+    half = z / denominator * np.sqrt(share * (1 - share) / safe + z**2 / (4 * safe**2))
+    low = np.where(total > 0, np.clip(centre - half, 0.0, 1.0), 0.0)
+    high = np.where(total > 0, np.clip(centre + half, 0.0, 1.0), 1.0)
+    return low, high
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class BoundaryFit:
+    """A boundary read from per-stiffness votes (:func:`logistic_boundary`).
+
+    Attributes:
+      boundary: the stiffness of P(unstable) = 1/2, in the stiffness values' unit; None
+        when ``fit`` is ``below_grid``, ``above_grid`` or ``undefined``.
+      low, high: its interval (the profile-likelihood interval, or the bracket when
+        separated); None where open (no bound on that side within the search range).
+      fit: ``logistic`` (maximum likelihood), ``separated`` (every vote below a
+        stiffness stable, every one above unstable: the boundary is the bracket's
+        geometric mean), ``below_grid`` (every vote unstable: below the smallest
+        stiffness, ``high``), ``above_grid`` (every vote stable: above the largest,
+        ``low``), or ``undefined`` (no votes, or P(unstable) does not rise with K).
+      slope: β of logit P = β·(ln K − ln boundary), for ``logistic`` (None otherwise).
+    """
+
+    boundary: float | None
+    low: float | None
+    high: float | None
+    fit: Fit
+    slope: float | None = None
+
+
+def _log_likelihood(x, n, y, centre, slope) -> np.ndarray:
+    """Σ_j ln Binomial(y_j | n_j, σ(β(x_j − μ))), (M,) over μ and β (M,), dropping the
+    binomial coefficients (they cancel in every ratio)."""
+    eta = slope[:, None] * (x[None, :] - centre[:, None])  # (M, J)
+    # ln σ(η) = −ln(1 + e^(−η)) and ln(1 − σ(η)) = −ln(1 + e^η), without overflow
+    return -(y * np.logaddexp(0.0, -eta) + (n - y) * np.logaddexp(0.0, eta)).sum(axis=1)
+
+
+def _best_slope(x, n, y, centre, slope_range, iterations=48) -> np.ndarray:
+    """argmax_β ℓ(μ, β) per μ (M,), β in ``slope_range``: ℓ is concave in β at fixed μ,
+    so its score Σ (y − nσ)(x − μ) falls with β; bisected in ln β."""
+    offset = x[None, :] - centre[:, None]  # (M, J)
+    low = np.full(centre.shape, math.log(slope_range[0]))
+    high = np.full(centre.shape, math.log(slope_range[1]))
+    for _ in range(iterations):
+        mid = 0.5 * (low + high)
+        p = scipy.special.expit(np.exp(mid)[:, None] * offset)
+        rising = ((y - n * p) * offset).sum(axis=1) > 0
+        low, high = np.where(rising, mid, low), np.where(rising, high, mid)
+    return np.exp(0.5 * (low + high))
+
+
+def _best_slope_at(x, n, y, centre: float, slope_range) -> float:
+    """:func:`_best_slope` at one μ, by Brent's method on the score (faster alone)."""
+    offset = x - centre
+
+    def score(log_slope: float) -> float:
+        return float(((y - n * scipy.special.expit(math.exp(log_slope) * offset)) * offset).sum())
+
+    low, high = math.log(slope_range[0]), math.log(slope_range[1])
+    if score(high) >= 0:
+        return slope_range[1]
+    if score(low) <= 0:
+        return slope_range[0]
+    return math.exp(scipy.optimize.brentq(score, low, high, xtol=1e-12))
+
+
+def logistic_boundary(
+    stiffness: Any, n: Any, n_unstable: Any, confidence: float = 0.95
+) -> BoundaryFit:
+    """The stability boundary from votes: the 50 % crossing of a logistic P(unstable).
+
+    P(unstable | K) = σ(β·(ln K − ln K₅₀)) is fitted by maximum likelihood over all the
+    votes (binomial per stiffness), and K₅₀'s interval is the profile-likelihood one:
+    the K₅₀ whose profile log-likelihood max_β ℓ lies within χ²₁(confidence)/2 of the
+    maximum (Venzon & Moolgavkar, "A method for computing profile-likelihood-based
+    confidence intervals", Applied Statistics 37, 1988). β is kept in
+    [10⁻³/range, 50/gap] (range and gap of ln K on the grid): at 50/gap two neighbours
+    are 1 − e⁻⁵⁰ apart, as separated as a likelihood can tell.
+
+    Complete separation (every vote below some stiffness stable, every one above it
+    unstable, the usual case with few seeds): the likelihood's supremum is reached as
+    β → ∞ for any K₅₀ between the two, so the profile is flat across the bracket. The
+    interval is then that bracket and the estimate its geometric mean (``separated``).
+
+    Args:
+      stiffness: the stiffness values, > 0 (any one unit; the result is in it), (J,).
+      n: verdicts at each, (J,); values with none are ignored.
+      n_unstable: unstable verdicts at each, (J,).
+      confidence: of the interval, in (0, 1).
+
+    Returns:
+      The :class:`BoundaryFit`.
+    """
+    if not 0.0 < confidence < 1.0:
+        raise ScenarioError(f"confidence = {confidence!r}: must be in (0, 1)")
+    stiffness = as_array("stiffness", stiffness, "> 0").ravel()
+    n = as_array("verdicts", n, ">= 0").ravel()
+    y = as_array("unstable verdicts", n_unstable, ">= 0").ravel()
+    if not (stiffness.shape == n.shape == y.shape):
+        raise ScenarioError(
+            f"stiffness, n and n_unstable differ in length: {stiffness.size}, {n.size}, {y.size}"
+        )
+    require_all("unstable verdicts", y, np.asarray(y <= n), "at most the verdicts")
+    keep = n > 0
+    values, where = np.unique(stiffness[keep], return_inverse=True)
+    n = np.bincount(where, n[keep], minlength=values.size)
+    y = np.bincount(where, y[keep], minlength=values.size)
+    if not values.size:
+        return BoundaryFit(boundary=None, low=None, high=None, fit="undefined")
+    if not y.any():
+        return BoundaryFit(boundary=None, low=float(values[-1]), high=None, fit="above_grid")
+    if (y == n).all():
+        return BoundaryFit(boundary=None, low=None, high=float(values[0]), fit="below_grid")
+    first = int(np.argmax(y > 0))
+    if first > 0 and not y[:first].any() and (y[first:] == n[first:]).all():
+        low, high = float(values[first - 1]), float(values[first])
+        return BoundaryFit(boundary=math.sqrt(low * high), low=low, high=high, fit="separated")
+
+    x = np.log(values)
+    span = max(float(x[-1] - x[0]), math.log(2.0))
+    gap = float(np.diff(x).min()) if x.size > 1 else math.log(2.0)
+    slopes = (1e-3 / span, 50.0 / gap)
+
+    def profile(centre: np.ndarray) -> np.ndarray:
+        return _log_likelihood(x, n, y, centre, _best_slope(x, n, y, centre, slopes))
+
+    def profile_at(centre: float) -> float:
+        slope = _best_slope_at(x, n, y, centre, slopes)
+        return float(_log_likelihood(x, n, y, np.array([centre]), np.array([slope]))[0])
+
+    grid = np.linspace(x[0] - span, x[-1] + span, 241)
+    values_on_grid = profile(grid)
+    top = int(np.argmax(values_on_grid))
+    bounds = (grid[max(top - 1, 0)], grid[min(top + 1, grid.size - 1)])
+    best = scipy.optimize.minimize_scalar(
+        lambda c: -profile_at(c), bounds=bounds, method="bounded",
+        options={"xatol": 1e-9 * span},
+    )  # fmt: skip
+    centre = float(best.x) if -best.fun >= values_on_grid[top] else float(grid[top])
+    peak = profile_at(centre)
+    slope = _best_slope_at(x, n, y, centre, slopes)
+    if slope <= slopes[0] * 1.01:  # P(unstable) does not rise with K
+        return BoundaryFit(boundary=None, low=None, high=None, fit="undefined")
+    threshold = peak - scipy.stats.chi2.ppf(confidence, 1) / 2
+
+    def excess(c: float) -> float:
+        return profile_at(c) - threshold
+
+    below = np.flatnonzero((values_on_grid < threshold) & (grid < centre))
+    above = np.flatnonzero((values_on_grid < threshold) & (grid > centre))
+    low = (
+        math.exp(scipy.optimize.brentq(excess, grid[below[-1]], centre, xtol=1e-9 * span))
+        if below.size
+        else None
+    )
+    high = (
+        math.exp(scipy.optimize.brentq(excess, centre, grid[above[0]], xtol=1e-9 * span))
+        if above.size
+        else None
+    )
+    return BoundaryFit(boundary=math.exp(centre), low=low, high=high, fit="logistic", slope=slope)

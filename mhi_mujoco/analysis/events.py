@@ -1,0 +1,102 @@
+"""Events of a trial, found in its trace: what a user wants marked on the timeline.
+
+Pure functions: each returns ``(tick, level, text)`` tuples in time order.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+from mhi_mujoco.loop.metrics import estimate_error, estimate_error_bound, quantization_error_bound
+from mhi_mujoco.loop.trace import Trace
+
+
+class Event(NamedTuple):
+    tick: int
+    level: str  # Rerun's TextLog levels: INFO, WARN, ERROR
+    text: str
+
+
+def edges(flag: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Ticks where a boolean series (T,) turns on, and where it turns off."""
+    padded = np.concatenate([[False], flag, [False]]).astype(np.int8)
+    change = np.diff(padded)
+    return np.flatnonzero(change == 1), np.flatnonzero(change == -1)
+
+
+def trial_events(trace: Trace, trial: int) -> list[Event]:
+    """Phase changes, contact make and break, force saturation, bound violations."""
+    scenario = trace.scenarios[trial]
+    events: list[Event] = []
+    phase = trace.phase[trial]
+    for tick in np.flatnonzero(np.diff(phase) != 0) + 1:
+        events.append(Event(int(tick), "INFO", f"phase: {trace.phase_names[phase[tick]]}"))
+    events.insert(0, Event(0, "INFO", f"phase: {trace.phase_names[phase[0]]}"))
+
+    force = np.linalg.norm(trace.force[trial], axis=1)
+    on, off = edges(force > 0.0)
+    events += [Event(int(t), "INFO", "contact start") for t in on]
+    events += [Event(int(t), "INFO", "contact end") for t in off if t < len(force)]
+
+    limit = scenario.wall.force_limit_n
+    on, off = edges(force >= limit * (1 - 1e-9))
+    events += [
+        Event(int(t), "WARN", f"force saturated at the device limit {limit:g} N") for t in on
+    ]
+    events += [
+        Event(int(t), "INFO", "force below the device limit again") for t in off if t < len(force)
+    ]
+
+    bound = estimate_error_bound(trace)[trial] + quantization_error_bound(trace)[trial]
+    on, _ = edges(estimate_error(trace)[trial] > bound)
+    events += [
+        Event(int(t), "WARN", f"estimate error above VM·TM + quantization ({bound * 1e3:.2f} mm)")
+        for t in on
+    ]
+    events += fault_events(trace, trial)
+    for failure in trace.failures:
+        if failure.trial == trial:
+            events.append(
+                Event(
+                    min(failure.tick, len(force) - 1),
+                    "ERROR",
+                    f"trial failed: {failure.cause}; later data not used",
+                )
+            )
+    return sorted(events, key=lambda e: e.tick)
+
+
+def fault_events(trace: Trace, trial: int) -> list[Event]:
+    """Injected faults and the safety behaviour they set off, for one trial."""
+    events: list[Event] = []
+    plan = trace.fault_plan
+    if plan is not None:
+        m = trace.scenarios[trial].timing.ticks_per_platform_tick
+        on, off = edges(plan.dropped[trial])
+        for start, end in zip(on, off, strict=True):
+            count = end - start
+            events.append(
+                Event(
+                    int(start * m),
+                    "WARN",
+                    f"odometry missing ({count} sample{'s' if count > 1 else ''})",
+                )
+            )
+        jumps = np.flatnonzero(np.any(np.diff(plan.slip[trial], axis=0) != 0, axis=1)) + 1
+        events += [Event(int(j * m), "WARN", "wheel slip: odometry jumped") for j in jumps]
+        events += [
+            Event(tick, "WARN", f"encoder spike of {np.linalg.norm(v) * 1e3:.1f} mm")
+            for tick, k, v in plan.spikes
+            if k == trial
+        ]
+    if trace.safety_gain is not None:
+        on, off = edges(trace.safety_gain[trial] < 1.0)
+        events += [Event(int(t), "WARN", "odometry stale: force fading out") for t in on]
+        events += [
+            Event(int(t), "INFO", "odometry fresh again: force back")
+            for t in off
+            if t < trace.safety_gain.shape[1]
+        ]
+    return events

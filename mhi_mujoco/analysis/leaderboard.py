@@ -1,0 +1,256 @@
+"""The estimator leaderboard: one row per trial, ranking estimators side by side.
+
+Every estimator trades one thing for another: the smoother removes the odometry's
+step edges (less felt vibration) at the price of delay (more estimation error while
+the platform moves). A row puts the two sides together, the metrics of
+:func:`metrics.summarize`, the detector's felt vibration of
+:func:`annoyance.felt_vibration` and the estimate's lag behind the true pose, and
+:func:`pareto_front` picks the estimators no other one beats on both felt vibration
+and estimation error. The ``oracle`` reads the true pose: its row is a bound that no
+real estimator can reach, shown but never ranked.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import math
+
+import numpy as np
+
+from mhi_mujoco.core.errors import MhiError
+from mhi_mujoco.loop.metrics import force_magnitude
+from mhi_mujoco.loop.trace import Trace
+from mhi_mujoco.perception.annoyance import AnnoyanceCfg, felt_vibration
+
+Row = dict[str, str | bool | float | None]
+
+# The console table: header, row key, scale from SI to the shown unit, and format.
+_COLUMNS: tuple[tuple[str, str, float, str], ...] = (
+    ("K", "gain_K", 1.0, "{:.3f}"),
+    ("felt vib. [mN]", "felt_vibration_n", 1e3, "{:.2f}"),
+    ("vib. 20–500 Hz [mN]", "vibration_rms_n", 1e3, "{:.2f}"),
+    ("force jump [N]", "force_jump_max_n", 1.0, "{:.3f}"),
+    ("err. max [mm]", "estimate_error_max_m", 1e3, "{:.3f}"),
+    ("err. rms [mm]", "estimate_error_rms_m", 1e3, "{:.3f}"),
+    ("lag [ms]", "lag_s", 1e3, "{:.2f}"),
+)
+_ORACLE_LABEL = "oracle (bound)"
+
+
+# The lag search's reach [s]: five odometry periods of the paper's TM either way.
+MAX_LAG_S = 0.05
+
+
+def estimate_lag(
+    estimate: np.ndarray, truth: np.ndarray, period_s: float, max_lag_s: float = MAX_LAG_S
+) -> np.ndarray:
+    """Delay of the estimated platform position behind the true one, per trial, (n,) [s].
+
+    For every whole tick lag L in [−max_lag_s, +max_lag_s] the cost is the mean, over
+    the ticks where both overlap, of |p̂(t) − p(t − L)|², p = (x, y) (the heading is
+    left out: its unit is not the position's). Since |a − b|² = |a|² + |b|² − 2 a·b,
+    and the two signals keep (nearly) the same energy over every overlap, minimising
+    the cost is maximising the cross-correlation of p̂ and p; the difference form is
+    kept because it is exact where the two nearly coincide (no cancellation of large
+    terms). The integer minimum is refined below a tick by the vertex of the parabola
+    through it and its two neighbours: a pure delay of a ramp makes the cost exactly
+    that parabola.
+
+    Args:
+      estimate: estimated platform poses (x, y, yaw), (n, T, 3) [m, m, rad].
+      truth: true platform poses, (n, T, 3) [m, m, rad].
+      period_s: tick period [s].
+      max_lag_s: largest delay searched, either way [s].
+
+    Returns:
+      The lag per trial [s], positive when the estimate is late. A minimum at the
+      edge of the search reads as ±max_lag_s (the lag is at least that). NaN for a
+      trial whose data hold a NaN or Inf (a failed trial) or whose true position
+      never moves (no delay to see).
+
+    Raises:
+      MhiError: the arrays are not both (n, T, 3), or the search spans less than a tick.
+    """
+    est = np.asarray(estimate, dtype=np.float64)[..., :2]  # (n, T, 2)
+    true = np.asarray(truth, dtype=np.float64)[..., :2]  # (n, T, 2)
+    if est.ndim != 3 or est.shape != true.shape:
+        raise MhiError(
+            f"estimate_lag: estimate {np.shape(estimate)} and truth {np.shape(truth)}; "
+            "give both as (n, T, 3)"
+        )
+    nticks = est.shape[1]
+    if max_lag_s < period_s or nticks < 4:
+        raise MhiError(
+            f"estimate_lag: max_lag_s = {max_lag_s} s over {nticks} ticks of "
+            f"{period_s} s; search at least one tick over at least 4 ticks"
+        )
+    # Keep at least two ticks of overlap, and a neighbour either side of every lag.
+    max_lag = min(round(max_lag_s / period_s), nticks - 2)
+    broken = ~(np.isfinite(est).all(axis=(1, 2)) & np.isfinite(true).all(axis=(1, 2)))
+    est = np.where(broken[:, None, None], 0.0, est)  # computed, then replaced by NaN
+    true = np.where(broken[:, None, None], 0.0, true)
+    undefined = broken | (np.ptp(true, axis=1).max(axis=1) == 0.0)
+
+    lags = np.arange(-max_lag, max_lag + 1)
+    cost = np.empty((est.shape[0], lags.size))  # (n, 2 max_lag + 1)
+    for j, lag in enumerate(lags):  # one pass per lag; every trial at once
+        if lag >= 0:
+            diff = est[:, lag:] - true[:, : nticks - lag]
+        else:
+            diff = est[:, : nticks + lag] - true[:, -lag:]
+        cost[:, j] = np.einsum("ntk,ntk->n", diff, diff) / diff.shape[1]
+
+    best = np.argmin(cost, axis=1)  # (n,)
+    inner = np.clip(best, 1, lags.size - 2)
+    rows = np.arange(cost.shape[0])
+    below, at, above = cost[rows, inner - 1], cost[rows, inner], cost[rows, inner + 1]
+    curvature = below - 2.0 * at + above
+    # The vertex of a parabola whose middle point is its lowest lies within ±½ tick.
+    offset = np.where(
+        curvature > 0.0, 0.5 * (below - above) / np.where(curvature > 0.0, curvature, 1.0), 0.0
+    )
+    at_edge = best != inner
+    ticks = np.where(at_edge, lags[best], lags[inner] + offset)
+    return np.where(undefined, np.nan, ticks * period_s)
+
+
+def leaderboard_rows(
+    trace: Trace, metrics: list[dict[str, float | None]], annoyance_cfg: AnnoyanceCfg
+) -> list[Row]:
+    """One JSON-ready row per trial, in trial order.
+
+    Args:
+      trace: the batch; it must hold ``estimate``, ``platform_true`` and ``force``.
+      metrics: the per-trial metrics of :func:`metrics.summarize` (or ``trace.metrics``).
+      annoyance_cfg: the detector whose felt vibration the rows report.
+
+    Returns:
+      Dicts with keys, in order: ``estimator`` (name), ``oracle`` (the trial read the
+      true pose), ``gain_K`` (the smoother gain, or None), every key of the trial's
+      metrics, ``felt_vibration_n`` [N] and ``lag_s`` [s]. Values are str, bool,
+      float or None (None where a value is undefined, e.g. a failed trial).
+
+    Raises:
+      MhiError: a series the leaderboard needs was not recorded, or the metrics do
+        not have one entry per trial.
+    """
+    missing = [
+        name for name in ("estimate", "platform_true", "force") if getattr(trace, name) is None
+    ]
+    if missing:
+        raise MhiError(
+            f"leaderboard: the trace lacks {', '.join(missing)}; "
+            "simulate with keep=None or a keep that includes them"
+        )
+    if len(metrics) != trace.nsim:
+        raise MhiError(
+            f"leaderboard: {len(metrics)} metrics rows for {trace.nsim} trials; "
+            "give one per trial, in trial order"
+        )
+    timing = trace.scenarios[0].timing
+    felt = felt_vibration(force_magnitude(trace.force), timing.haptic_period_s, annoyance_cfg)
+    lag = estimate_lag(trace.estimate, trace.platform_true, timing.haptic_period_s)
+    failed = {f.trial for f in trace.failures}
+    rows: list[Row] = []
+    for k, scenario in enumerate(trace.scenarios):
+        row: Row = {
+            "estimator": scenario.estimator.name,
+            "oracle": bool(trace.ground_truth[k]),
+            "gain_K": _json_float(trace.gain[k]),
+        }
+        row.update(metrics[k])
+        row["felt_vibration_n"] = None if k in failed else _json_float(felt[k])
+        row["lag_s"] = None if k in failed else _json_float(lag[k])
+        rows.append(row)
+    return rows
+
+
+def format_leaderboard(rows: list[Row]) -> str:
+    """The rows as a fixed-width console table, one line per estimator, in the given order.
+
+    Values are shown in mN, mm and ms; an undefined one as ``–``; a lag at the edge of
+    the search as ``≥`` (or ``≤``) that edge: an offset that the lag cannot explain (wheel
+    slip, drift) dominates the alignment then, and the lag means little.
+    """
+    names = [_ORACLE_LABEL if row["oracle"] else str(row["estimator"]) for row in rows]
+
+    def cell(row: Row, key: str, scale: float, fmt: str) -> str:
+        if row.get(key) is None:
+            return "–"
+        text = fmt.format(float(row[key]) * scale)
+        if key == "lag_s" and abs(float(row[key])) >= MAX_LAG_S * (1 - 1e-9):
+            return ("≥" if float(row[key]) > 0 else "≤") + text
+        return text
+
+    cells = [[cell(row, key, scale, fmt) for _, key, scale, fmt in _COLUMNS] for row in rows]
+    name_width = max([len("estimator"), *map(len, names)])
+    widths = [
+        max([len(header), *(len(line[i]) for line in cells)])
+        for i, (header, *_) in enumerate(_COLUMNS)
+    ]
+    header = "  ".join(
+        ["estimator".ljust(name_width)]
+        + [h.rjust(w) for (h, *_), w in zip(_COLUMNS, widths, strict=True)]
+    )
+    lines = [header, "-" * len(header)]
+    for name, line in zip(names, cells, strict=True):
+        lines.append(
+            "  ".join(
+                [name.ljust(name_width)] + [c.rjust(w) for c, w in zip(line, widths, strict=True)]
+            )
+        )
+    return "\n".join(lines) + "\n"
+
+
+def leaderboard_csv(rows: list[Row]) -> str:
+    """The rows as CSV text: the row keys as header, None as an empty cell, bools as
+    ``true``/``false``, floats in full precision."""
+    if not rows:
+        return ""
+    buffer = io.StringIO()
+    writer = csv.DictWriter(buffer, fieldnames=list(rows[0]), lineterminator="\n")
+    writer.writeheader()
+    for row in rows:
+        writer.writerow({k: _csv_cell(v) for k, v in row.items()})
+    return buffer.getvalue()
+
+
+def pareto_front(
+    rows: list[Row], x: str = "felt_vibration_n", y: str = "estimate_error_rms_m"
+) -> list[int]:
+    """Indices of the rows no other row dominates, lower being better on ``x`` and ``y``.
+
+    A row dominates another when it is no worse on both keys and better on one. Oracle
+    rows (a bound, not an estimator) and rows missing either value take no part.
+
+    Returns:
+      The indices into ``rows``, ascending.
+    """
+    candidates = [
+        i
+        for i, row in enumerate(rows)
+        if not row["oracle"] and row.get(x) is not None and row.get(y) is not None
+    ]
+    if not candidates:
+        return []
+    points = np.array([[rows[i][x], rows[i][y]] for i in candidates], dtype=np.float64)  # (m, 2)
+    no_worse = (points[None, :, :] <= points[:, None, :]).all(axis=2)  # [i, j]: j ≤ i on both
+    better = (points[None, :, :] < points[:, None, :]).any(axis=2)  # [i, j]: j < i on one
+    dominated = (no_worse & better).any(axis=1)
+    return [i for i, d in zip(candidates, dominated, strict=True) if not d]
+
+
+def _json_float(value: float) -> float | None:
+    value = float(value)
+    return value if math.isfinite(value) else None
+
+
+def _csv_cell(value: object) -> str:
+    if value is None:
+        return ""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, float):
+        return repr(value)
+    return str(value)

@@ -1,0 +1,5 @@
+"""The ``mhi-mujoco`` command."""
+
+from mhi_mujoco.cli.app import main
+
+__all__ = ["main"]

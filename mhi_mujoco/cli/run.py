@@ -1,0 +1,84 @@
+"""``mhi-mujoco run``: a scenario, or several estimators side by side, into
+``summary.json`` and ``run.rrd``."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+from mhi_mujoco.cli.common import report_failures
+from mhi_mujoco.core.errors import ScenarioError
+from mhi_mujoco.core.resources import find
+from mhi_mujoco.estimators.bank import check_estimators
+from mhi_mujoco.estimators.registry import registered_estimators
+from mhi_mujoco.loop.scenario import Scenario, load_scenario, read_toml
+from mhi_mujoco.outputs.recording.scene import SceneCfg
+from mhi_mujoco.outputs.viewer import check_can_spawn, serve, spawn, viewer_executable
+from mhi_mujoco.studies.run import RECORDING_FILE, format_summary, run_files, run_scenarios
+
+
+def estimator_names(option: str) -> list[str]:
+    """Split ``--estimator raw,smoother`` (or ``all``) into names, rejecting unknown and
+    repeated ones."""
+    registered = registered_estimators()
+    if option.strip() == "all":
+        return list(registered)
+    names = [name.strip() for name in option.split(",")]
+    for name in names:
+        if name not in registered:
+            raise ScenarioError(
+                f"--estimator {option!r}: {name!r} is not an estimator; choose from "
+                f"{', '.join(registered)} (comma-separated to compare, or all)"
+            )
+    if len(set(names)) != len(names):
+        raise ScenarioError(f"--estimator {option!r}: each estimator may appear once")
+    return names
+
+
+def resolve_run_scenarios(args: argparse.Namespace) -> list[Scenario]:
+    """The trials of ``run``: the scenario with ``--set`` and ``--seed`` applied, once per
+    estimator of ``--estimator`` (or with its own estimator)."""
+    overrides = list(args.overrides)
+    if args.seed is not None:
+        overrides.append(f"seed={args.seed}")
+    scenario = load_scenario(args.scenario, overrides)
+    path = find("scenario", args.scenario)
+    if not read_toml(path):
+        print(
+            f"mhi-mujoco: note: {path} is empty: running the default scenario"
+            + (" with the --set/--seed overrides" if overrides else ""),
+            file=sys.stderr,
+        )
+    if args.estimator is None:
+        return [scenario]
+    return [scenario.with_estimator(name) for name in estimator_names(args.estimator)]
+
+
+def run_command(args: argparse.Namespace) -> int:
+    scenarios = resolve_run_scenarios(args)
+    check_estimators(scenarios)  # an impossible K fails here, before any output is touched
+    scene = SceneCfg(display_rate_hz=args.display_rate)
+    if args.spawn:
+        check_can_spawn()
+    elif args.serve:
+        viewer_executable()
+    out = args.out if args.out is not None else Path("out") / scenarios[0].name
+    started = time.perf_counter()
+    summary = run_scenarios(scenarios, out, args.force, args.nthread, scene)
+    recording = out / RECORDING_FILE
+    print(format_summary(summary))
+    written = [
+        out / name for name in run_files(len(scenarios), bool(scenarios[0].environment.file))
+    ]
+    print(
+        f"  wrote {', '.join(map(str, written))} in {time.perf_counter() - started:.1f} s;"
+        f" view with: rerun {recording}"
+    )
+    failed = report_failures(summary["failed_trials"], len(scenarios))
+    if args.spawn:
+        spawn(recording)
+    elif args.serve:
+        return serve(recording) or failed
+    return failed

@@ -1,0 +1,206 @@
+"""``mhi-mujoco sweep``: a sweep file, or a study file (sensitivity, prior, coverage)."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+from mhi_mujoco.cli.common import (
+    EXIT_FAILED_TRIALS,
+    check_executor_options,
+    check_max_trials,
+    executor_factory,
+)
+from mhi_mujoco.core.errors import ScenarioError
+
+
+def sweep_command(args: argparse.Namespace) -> int:
+    from mhi_mujoco.studies.coverage import is_coverage_study
+    from mhi_mujoco.studies.prior.study import is_prior_study
+    from mhi_mujoco.studies.sensitivity.study import is_study
+    from mhi_mujoco.studies.sweep.addons import enabled_addons
+    from mhi_mujoco.studies.sweep.grid import load_sweep, plan_sweep
+    from mhi_mujoco.studies.sweep.report import (
+        format_count,
+        format_plan,
+        format_sweep,
+        run_sweep_files,
+        sweep_files,
+    )
+
+    if is_prior_study(args.file):
+        return _prior(args)
+    if is_coverage_study(args.file):
+        return _coverage(args)
+    if is_study(args.file):
+        return _study(args)
+    cfg = load_sweep(args.file, args.overrides)
+    print(format_count(cfg), file=sys.stderr, flush=True)
+    check_max_trials(args, cfg.ntrials, "sweep")
+    check_executor_options(args)
+    plan = plan_sweep(cfg, args.chunk_trials)
+    print(format_plan(plan, args.executor), file=sys.stderr, flush=True)
+    out = args.out = args.out if args.out is not None else Path("out") / cfg.name
+    started = time.perf_counter()
+    summary = run_sweep_files(
+        plan,
+        out,
+        executor_factory(args),
+        force=args.force,
+        resume=args.resume,
+    )
+    print(format_sweep(summary))
+    for name, addon in enabled_addons(plan):
+        table = addon.format(summary[name])
+        if table is not None:
+            print(table)
+    print(
+        f"  wrote {', '.join(str(out / n) for n in sweep_files(plan))} "
+        f"in {time.perf_counter() - started:.1f} s"
+    )
+    failed = summary["failed_trials"]
+    if not failed:
+        return 0
+    first = summary["first_failures"][0]
+    print(
+        f"mhi-mujoco: warning: {failed} of {summary['trials']} trials failed (failed and "
+        f"failure_cause in results.csv); the first, trial {first['trial']}: {first['cause']}",
+        file=sys.stderr,
+    )
+    return EXIT_FAILED_TRIALS
+
+
+def _study(args: argparse.Namespace) -> int:
+    """``sweep`` on a sensitivity study: its experiments, the tornado and the interval.
+    ``--set`` overrides apply to every experiment of the study."""
+    from mhi_mujoco.studies.sensitivity.report import (
+        SENSITIVITY_FILES,
+        format_study,
+        run_study_files,
+    )
+    from mhi_mujoco.studies.sensitivity.study import load_study, plan_study, simulated_trials
+
+    study = load_study(args.file)
+    if args.resume:
+        raise ScenarioError(f"--resume: {args.file} is a sensitivity study, which runs whole")
+    check_executor_options(args)
+    planned = plan_study(study, args.overrides)
+    trials = simulated_trials(planned)
+    print(
+        f"{study.name}: {len(planned)} experiments around {planned[0].cfg.name}, "
+        f"{trials} trials (variants that change only the analysis share a simulation)",
+        file=sys.stderr,
+        flush=True,
+    )
+    check_max_trials(args, trials, "study")
+    out = args.out = args.out if args.out is not None else Path("out") / study.name
+    started = time.perf_counter()
+    summary = run_study_files(
+        study,
+        out,
+        args.overrides,
+        force=args.force,
+        nthread=args.nthread,
+        start_executor=executor_factory(args),
+    )
+    print(format_study(summary))
+    print(
+        f"  wrote {', '.join(str(out / n) for n in SENSITIVITY_FILES)} "
+        f"in {time.perf_counter() - started:.1f} s"
+    )
+    failed = sum(r["failed_trials"] for r in summary["variants"])
+    if failed:
+        print(
+            f"mhi-mujoco: warning: {failed} trials of the study failed (failed_trials in "
+            "sensitivity.csv); their subjects have no threshold in that condition",
+            file=sys.stderr,
+        )
+        return EXIT_FAILED_TRIALS
+    return 0
+
+
+def _coverage(args: argparse.Namespace) -> int:
+    """``sweep`` on a coverage study: simulated panels fitted by the population model, and
+    how often its 95 % intervals hold the truth."""
+    from mhi_mujoco.studies.coverage import (
+        COVERAGE_FILES,
+        format_coverage,
+        load_coverage_file,
+        run_coverage_files,
+    )
+
+    name, cfg = load_coverage_file(args.file, args.overrides)
+    if args.resume:
+        raise ScenarioError(f"--resume: {args.file} is a coverage study, which runs whole")
+    out = args.out if args.out is not None else Path("out") / name
+    total = cfg.panels * len(cfg.cases)
+    print(
+        f"{name}: {len(cfg.cases)} cases x {cfg.panels} panels of {cfg.subjects} subjects",
+        file=sys.stderr,
+        flush=True,
+    )
+
+    def progress(done: int, _: int) -> None:
+        if done % cfg.panels == 0:
+            print(f"  {done} of {total} panels fitted", file=sys.stderr, flush=True)
+
+    summary = run_coverage_files(cfg, out, args.force, progress)
+    print(format_coverage(summary))
+    print(
+        f"  wrote {', '.join(str(out / n) for n in COVERAGE_FILES)} in "
+        f"{summary['wall_time_s']:.1f} s"
+    )
+    return 0
+
+
+def _prior(args: argparse.Namespace) -> int:
+    """``sweep`` on a prior study: its draws, the predictive distribution and the inverse
+    question. ``--set`` of a study key (``draws=20``) sets the study; any other key applies
+    to every experiment of it."""
+    from mhi_mujoco.studies.prior.report import PRIOR_FILES, format_prior, run_prior_files
+    from mhi_mujoco.studies.prior.study import (
+        load_prior_study,
+        plan_prior_study,
+        simulated_trials,
+        split_overrides,
+    )
+
+    own, rest = split_overrides(args.overrides)
+    study = load_prior_study(args.file, own)
+    if args.resume:
+        raise ScenarioError(f"--resume: {args.file} is a prior study, which runs whole")
+    check_executor_options(args)
+    sims, draws = plan_prior_study(study, rest)  # every draw checked before anything runs
+    trials = simulated_trials(sims)
+    print(
+        f"{study.name}: {len(draws)} draws of {len(study.priors)} unknowns sharing "
+        f"{len(sims)} simulations, {trials} trials",
+        file=sys.stderr,
+        flush=True,
+    )
+    check_max_trials(args, trials, "study")
+    out = args.out = args.out if args.out is not None else Path("out") / study.name
+    started = time.perf_counter()
+    summary = run_prior_files(
+        study,
+        out,
+        rest,
+        force=args.force,
+        nthread=args.nthread,
+        start_executor=executor_factory(args),
+    )
+    print(format_prior(summary))
+    print(
+        f"  wrote {', '.join(str(out / n) for n in PRIOR_FILES)} "
+        f"in {time.perf_counter() - started:.1f} s"
+    )
+    if summary["failed_trials"]:
+        print(
+            f"mhi-mujoco: warning: {summary['failed_trials']} trials of the study's draws "
+            "failed (failed_trials in prior.csv)",
+            file=sys.stderr,
+        )
+        return EXIT_FAILED_TRIALS
+    return 0

@@ -1,0 +1,1 @@
+"""Platform controllers: how the mobile base follows the hand."""

@@ -1,0 +1,104 @@
+"""A component's table in a scenario: which registered one, and each one's parameters.
+
+Every kind of component is configured the same way as the estimator is::
+
+    [renderer]
+    name = "passive_wall"          # a registered renderer (built-in or plug-in)
+
+    [renderer.passive_wall]        # that renderer's own Params, checked at load
+    alpha_max_n_s_per_m = 50.0
+
+A table's own keys (``name`` and any field of its configuration class) are read by the
+field's type; every other key must be a table named after a registered component of the
+kind, and holds that component's ``Params`` (a dataclass on the component; one without
+``Params`` takes none). Errors name the full dotted key.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import typing
+from collections.abc import Mapping
+from typing import Any
+
+from mhi_mujoco.core.config import build_config, convert, unknown_key
+from mhi_mujoco.core.errors import ScenarioError
+from mhi_mujoco.core.registry import Registry
+
+
+def component_from_table(cls: type, registry: Registry, data: dict[str, Any], prefix: str) -> Any:
+    """Build ``cls`` (a dataclass with a ``params`` field) from its parsed TOML table:
+    its own fields by type, every other sub-table into ``params`` by component name."""
+    hints = typing.get_type_hints(cls)
+    own = {f.name for f in dataclasses.fields(cls) if f.init and f.name != "params"}
+    kwargs: dict[str, Any] = {}
+    params: dict[str, dict[str, Any]] = {}
+    for key, value in data.items():
+        if key in own:
+            kwargs[key] = convert(hints[key], value, f"{prefix}{key}")
+        elif key == "params" and isinstance(value, dict):
+            raise ScenarioError(
+                f"{prefix}params: give the {registry.kind}'s parameters in a table named "
+                f"after it, e.g. [{prefix}{data.get('name') or 'its_name'}]"
+            )
+        elif isinstance(value, dict):
+            registry.require(f"{prefix}{key}", key)
+            params[key] = dict(value)
+        else:
+            raise ScenarioError(
+                unknown_key(prefix, key, cls, extra=f", and a table per {registry.kind}")
+            )
+    return cls(**kwargs, params=params)
+
+
+def check_params(registry: Registry, prefix: str, params: Mapping[str, Any]) -> dict:
+    """Check every component's table of ``params`` against its ``Params``; return plain
+    copies (so that a table the caller keeps editing does not change a configuration)."""
+    for name, table in params.items():
+        registry.require(f"{prefix}{name}", name)
+        if not isinstance(table, Mapping):
+            raise ScenarioError(f"{prefix}{name} = {table!r}: must be a table")
+        parse_params(registry, prefix, name, table)
+    return {k: dict(v) for k, v in params.items()}
+
+
+def parse_params(registry: Registry, prefix: str, name: str, table: Mapping[str, Any]) -> Any:
+    """The ``Params`` of component ``name`` from its table (None for one that takes none).
+
+    Raises:
+      ScenarioError: an unknown key or a bad value, naming ``<prefix><name>.<key>``; a
+        table for a component that takes no parameters.
+    """
+    params_type = params_type_of(registry.get(name))
+    if params_type is None:
+        if table:
+            raise ScenarioError(
+                f"{prefix}{name}: takes no parameters, got {', '.join(sorted(table))}"
+            )
+        return None
+    return build_config(params_type, dict(table), f"{prefix}{name}.")
+
+
+def params_type_of(component: Any) -> type | None:
+    """A component's ``Params`` dataclass (on its class, or on the class a factory
+    method belongs to), or None."""
+    owner = getattr(component, "__self__", component)  # a bound classmethod's class
+    params = getattr(owner, "Params", None)
+    if params is not None and not dataclasses.is_dataclass(params):
+        raise ScenarioError(f"{component!r}: its Params must be a dataclass, not {params!r}")
+    return params
+
+
+def check_factory(kind: str, error: type[Exception]):
+    """The contract check of a registry whose components are made by calling them with a
+    context: a class or a function (``from_context``-style classmethods included)."""
+
+    def check(name: str, obj: object, where: str) -> None:
+        if not callable(obj):
+            raise error(
+                f"{kind} {name!r}{where}: is {type(obj).__name__}, not a class or function "
+                "called with its context"
+            )
+        params_type_of(obj)
+
+    return check

@@ -1,0 +1,769 @@
+"""The multirate closed loop, run for N trials at once on ``mujoco.batch.Batch``.
+
+``ClosedLoop`` orchestrates components that each do one job over the trial axis. One
+haptic tick (every TH) reads as the list of their calls:
+
+    sense     encoders (x̂H), and every TM odometry (x̂M) and the platform command,
+              every wheel period the wheel velocity
+    estimate  the estimator bank: the platform pose each trial's estimator reports
+    compose   x̂E = pose ∘ (arm offset + x̂H)                     (pose.compose)
+    render    the force from x̂E: the scenario's renderer (rendering.base.RENDERERS:
+              the wall's law, the proxy on an environment, or a plug-in)
+    protect   stale-odometry fade and slew limit                 (faults.Safety)
+    command   the force in the device frame, R(−ψ̂) F; the operator's hand servos;
+              every TM each trial's platform controller (control.base.CONTROLLERS)
+    record    the series asked for, the streaming metrics, the display frames
+    step      one ``batch.step(nstep=TH/dt)``
+"""
+
+from __future__ import annotations
+
+import copy
+import time
+from collections.abc import Collection, Sequence
+from pathlib import Path
+
+import mujoco
+import mujoco.batch
+import numpy as np
+
+from mhi_mujoco.control.base import ControllerBank, ControllerContext
+from mhi_mujoco.control.platform import controller_name
+from mhi_mujoco.core.errors import ModelError, ScenarioError, SimulationError
+from mhi_mujoco.core.kernels import compose_rows, magnitude_rows, rotate_back_rows
+from mhi_mujoco.core.pose import compose
+from mhi_mujoco.core.resources import find
+from mhi_mujoco.estimators.bank import EstimatorBank, EstimatorSources
+from mhi_mujoco.loop.metrics import StreamingMetrics, hold_phases
+from mhi_mujoco.loop.scenario import Scenario
+from mhi_mujoco.loop.trace import TRACE_FIELDS, Frames, Trace, display_ticks
+from mhi_mujoco.operators.base import OPERATORS, Operator, OperatorContext
+from mhi_mujoco.physics.failures import (
+    WARNING_COUNT,
+    Failure,
+    divergence_causes,
+    mujoco_warnings_captured,
+)
+from mhi_mujoco.physics.model import MhiLayout, scenario_model
+from mhi_mujoco.rendering.base import RENDERERS, Renderer, RendererContext
+from mhi_mujoco.rendering.environment import Environment, load_environment
+from mhi_mujoco.sensing.faults import FaultInjector, Safety, plan_faults
+from mhi_mujoco.sensing.sensors import Encoders, Odometry, WheelVelocity
+from mhi_mujoco.sensing.timing import integer_ratio
+from mhi_mujoco.sensing.tracker import Tracker
+
+# Fields every trial of one batch must share: they fix the model, the clock and the
+# sizes of the arrays.
+_SHARED = (
+    "model", "duration_s", "timing", "sensing", "faults", "safety", "source_dir",
+    "environment", "tour",
+)  # fmt: skip
+
+
+def batch_key(scenario: Scenario) -> tuple:
+    """What ``scenario`` must share with every other trial of its batch: the fields of
+    ``_SHARED``, the operator's phases and the compiled model (a compliant mount has a
+    model of its own). Trials with equal keys can run as one batch (the key is
+    hashable)."""
+    return (
+        *(getattr(scenario, name) for name in _SHARED),
+        scenario.operator.script(),
+        scenario.device.model_mount_kg,
+        scenario.renderer_name(),
+        scenario.operator_name(),
+    )
+
+
+def _check_shared(scenarios: Sequence[Scenario]) -> None:
+    if not scenarios:
+        raise ScenarioError("a batch needs at least one trial")
+    first = scenarios[0]
+    for i, other in enumerate(scenarios[1:], start=1):
+        for name in _SHARED:
+            if getattr(other, name) != getattr(first, name):
+                raise ScenarioError(
+                    f"trial {i}: {name} = {getattr(other, name)!r} differs from trial 0's "
+                    f"{getattr(first, name)!r}; trials of one batch share {', '.join(_SHARED)}"
+                )
+        if other.operator.script() != first.operator.script():
+            raise ScenarioError(
+                f"trial {i}: operator.phases (or tap_count) differ from trial 0's; trials of "
+                "one batch share them"
+            )
+        for what in ("renderer", "operator"):
+            mine, theirs = getattr(other, f"{what}_name")(), getattr(first, f"{what}_name")()
+            if mine != theirs:
+                raise ScenarioError(
+                    f"trial {i}: its {what} {mine!r} differs from trial 0's {theirs!r}; trials "
+                    f"of one batch share the {what}"
+                )
+        if other.device.model_mount_kg != first.device.model_mount_kg:
+            raise ScenarioError(
+                f"trial {i}: its device mount (compliant or rigid, its mass) differs from "
+                "trial 0's; trials of one batch share the model"
+            )
+
+
+def _wall_quat(normal: np.ndarray) -> np.ndarray:
+    """Quaternions (w, x, y, z) turning the wall body's x axis onto each normal, (n, 4)."""
+    half = 0.5 * np.arctan2(normal[:, 1], normal[:, 0])
+    return np.stack([np.cos(half), np.zeros_like(half), np.zeros_like(half), np.sin(half)], 1)
+
+
+def simulate(
+    scenarios: Sequence[Scenario],
+    *,
+    nthread: int = 0,
+    progress: bool = False,
+    display_rate_hz: float | None = None,
+    keep: Collection[str] | None = None,
+    metrics: bool = False,
+) -> Trace:
+    """Run every scenario as one trial of a single batch and record the trace.
+
+    Args:
+      scenarios: one per trial; they must share model, duration, timing and sensing
+        (vary the rest with ``dataclasses.replace``).
+      nthread: batch threads (0: all cores).
+      progress: show a progress bar on stderr.
+      display_rate_hz: also record every body's pose at this rate, for the 3D scene.
+      keep: the per-tick series to record (None: all of TRACE_FIELDS).
+      metrics: also reduce the metrics while running (``Trace.metrics``).
+
+    Raises:
+      ScenarioError: trials that cannot share a batch, or an invalid smoother gain.
+      ModelError: a missing or incomplete model.
+      SimulationError: a trial diverged (NaN/Inf state or a MuJoCo warning).
+    """
+    loop = ClosedLoop(scenarios, nthread=nthread)
+    return loop.run(progress=progress, display_rate_hz=display_rate_hz, keep=keep, metrics=metrics)
+
+
+class ClosedLoop:
+    """The batch of trials with its sensors, estimators, controllers and operator.
+
+    Args:
+      scenarios: one per trial, sharing model, duration, timing and sensing.
+      nthread: batch threads (0: all cores).
+      model: the compiled model of ``scenarios[0].model``, when the caller has it (None:
+        load it from its file).
+
+    Raises:
+      ScenarioError: trials that cannot share a batch, an unknown estimator, bad
+        estimator parameters or an impossible smoother gain.
+      EstimatorError: an estimator that does not follow the contract.
+      ModelError: a missing or incomplete model.
+    """
+
+    def __init__(
+        self,
+        scenarios: Sequence[Scenario],
+        nthread: int = 0,
+        model: mujoco.MjModel | None = None,
+    ):
+        self.scenarios = scenarios = tuple(scenarios)
+        _check_shared(scenarios)
+        first = scenarios[0]
+        self.timing, self.sensing = timing, sensing = first.timing, first.sensing
+        if model is None:
+            self.model_path = find("model", first.model, first.source_dir, field="model")
+            model = scenario_model(first)
+        else:
+            # A compiled model handed over (a Ray task gets it from the object store,
+            # perhaps on a node without the file) is copied: the batch's timestep and
+            # limits are set on it. Its path is then only the scenario's name for it.
+            self.model_path = Path(first.model)
+            model = copy.copy(model)
+        self.layout = layout = MhiLayout.of(model)
+        if (layout.mount_joints is not None) != first.device.compliant_mount:
+            raise ScenarioError(
+                "the model handed over "
+                + ("has" if layout.mount_joints is not None else "lacks")
+                + " the compliant mount's slides, which device.mount_stiffness_n_per_m = "
+                f"{first.device.mount_stiffness_n_per_m:g} "
+                + ("does not ask for" if layout.mount_joints is not None else "asks for")
+            )
+        model.opt.timestep = timing.physics_timestep_s
+        model.opt.integrator = INTEGRATOR_ENUM[timing.physics_integrator]
+        nsim = len(scenarios)
+
+        def column(get) -> np.ndarray:  # one value per trial, (nsim,)
+            return np.array([get(s) for s in scenarios], dtype=float)
+
+        self.max_speed = column(lambda s: s.platform.max_speed_m_per_s)
+        for k in layout.platform_actuators[:2]:
+            model.actuator_ctrlrange[k] = (-self.max_speed.max(), self.max_speed.max())
+
+        self.batch = batch = mujoco.batch.Batch(model, nsim, nthread=nthread, persistent=True)
+        arm_k = column(lambda s: s.operator.arm_stiffness_n_per_m)
+        arm_b = column(lambda s: s.operator.arm_damping_n_s_per_m)
+        gainprm, biasprm = batch.expand("actuator_gainprm"), batch.expand("actuator_biasprm")
+        for k in layout.hand_actuators:  # position servo: kp (ctrl − length) − kv velocity
+            gainprm[:, k, 0] = arm_k
+            biasprm[:, k, 1] = -arm_k
+            biasprm[:, k, 2] = -arm_b
+        batch.expand("body_mass")[:, layout.hand_body] = column(lambda s: s.operator.hand_mass_kg)
+        self._set_device(column)
+        self.controllers = ControllerBank(
+            [controller_name(s.platform) for s in scenarios],
+            lambda name, trials: ControllerContext(
+                name=name,
+                scenarios=[scenarios[k] for k in trials],
+                trials=trials,
+                period_s=timing.platform_period_s,
+                layout=layout,
+                batch=batch,
+                model=model,
+                params=tuple(scenarios[k].platform.controller.parsed_params(name) for k in trials),
+            ),
+        )
+        batch.set_const()
+        # The hand follows r + (B_h / K_h) ṙ, so that K_h (r − x) + B_h (ṙ − ẋ) is rendered.
+        self.feedforward_s = (arm_b / arm_k)[:, None]
+
+        self.qpos, self.qvel, self.ctrl = batch.bind("qpos"), batch.bind("qvel"), batch.bind("ctrl")
+        self.sensordata = batch.bind("sensordata")
+        q0 = layout.platform_qpos[0]
+        self.pose_true = self.qpos[:, q0 : q0 + 3]  # a view: the simulator's platform pose
+        self.platform_ctrl = self.ctrl[:, _span(layout.platform_actuators)]
+        self.arm_ctrl = self.ctrl[:, _span(layout.arm_actuators)]
+        self.hand_ctrl = self.ctrl[:, _span(layout.hand_actuators)]
+        self.start_pose = np.array([s.platform.start_pose for s in scenarios], dtype=float)
+        self.normal = np.array([s.wall.normal for s in scenarios])
+        self.stiffness = column(lambda s: s.wall.stiffness_n_per_m)
+        self.distance = column(lambda s: s.wall.distance_m)
+        self.seeds = np.array([s.seed for s in scenarios])
+        self.nticks = timing.ticks(first.duration_s)
+        self.wheel_ticks = integer_ratio(
+            "sensing.wheel_velocity_period_s",
+            sensing.wheel_period_s(timing),
+            "timing.haptic_period_s",
+            timing.haptic_period_s,
+        )
+
+        # The sensors (their held values are the arrays every estimator's inputs view).
+        self.encoders = Encoders(
+            self.sensordata[:, layout.ee_in_arm_base], sensing.encoder_quantum_m
+        )
+        m = timing.ticks_per_platform_tick
+        faults = first.faults
+        delayed = -(
+            -(faults.odometry_delay_s + faults.odometry_jitter_s) // timing.platform_period_s
+        )
+        self.odometry = Odometry(
+            sensing, self.seeds, self.start_pose, -(-self.nticks // m), int(delayed) + 2
+        )
+        self.wheel = WheelVelocity(
+            sensing,
+            sensing.wheel_period_s(timing),
+            self.seeds,
+            self.start_pose,
+            -(-self.nticks // self.wheel_ticks),
+        )
+        self.tracker = Tracker(
+            sensing.tracker, timing.haptic_period_s, self.nticks, self.seeds, self.start_pose
+        )
+        cfg = first.environment
+        self.environment: Environment | None = (
+            load_environment(cfg.file, first.source_dir) if cfg.file else None
+        )
+        self.estimators = EstimatorBank(
+            scenarios,
+            EstimatorSources(
+                odometry=self.odometry.held,
+                odometry_new=self.odometry.new,
+                odometry_time_s=self.odometry.time_s,
+                command=self.platform_ctrl,
+                wheel_velocity=self.wheel.value,
+                wheel_velocity_new=self.wheel.new,
+                arm=self.encoders.reading,
+                true_pose=self.pose_true,
+                tracker=self.tracker.held,
+                tracker_new=self.tracker.new,
+                tracker_time_s=self.tracker.time_s,
+            ),
+        )
+        self.ground_truth = np.array([self.estimators.uses_ground_truth(k) for k in range(nsim)])
+        self._local = np.empty((nsim, 3))  # arm offset + x̂H, the point x̂E composes
+        self.ee = np.empty((nsim, 3))  # x̂E, (nsim, 3), the same array every tick
+
+    def _set_device(self, column) -> None:
+        """The device's imperfections, per trial (:mod:`mhi_mujoco.physics.device`): end-effector
+        friction and damping as joint values through the lever arms, the mount's springs.
+        Nothing is touched for the ideal device, whose model stays as written."""
+        layout, batch = self.layout, self.batch
+        friction = column(lambda s: s.device.friction_n)
+        damping = column(lambda s: s.device.damping_n_s_per_m)
+        dofs, lever = layout.arm_dofs, layout.arm_lever
+        if friction.any():
+            batch.expand("dof_frictionloss")[:, dofs] = friction[:, None] * lever
+        if damping.any():
+            batch.expand("dof_damping")[:, dofs] += damping[:, None] * lever**2
+        if layout.mount_joints is not None:
+            model = batch.model
+            batch.expand("jnt_stiffness")[:, layout.mount_joints] = column(
+                lambda s: s.device.mount_stiffness_n_per_m
+            )[:, None]
+            batch.expand("dof_damping")[:, model.jnt_dofadr[layout.mount_joints]] = column(
+                lambda s: s.device.mount_damping_n_s_per_m
+            )[:, None]
+
+    def _reset(self) -> None:
+        """Initial state: platform at its start pose, arm at its workspace centre, wall
+        placed, sensors, estimators and controllers at their start."""
+        layout, batch, timing = self.layout, self.batch, self.timing
+        batch.reset()
+        self.pose_true[:] = self.start_pose
+        batch.forward()
+        self.ee_start = self.sensordata[:, layout.ee_world].copy()
+        self.wall_point = self.ee_start + self.distance[:, None] * self.normal
+        batch.bind("mocap_pos")[:, layout.wall_mocap] = self.wall_point
+        if self.environment is not None:  # the flat wall is not part of it: out of sight
+            batch.bind("mocap_pos")[:, layout.wall_mocap] = _PARKED_WALL
+        batch.bind("mocap_quat")[:, layout.wall_mocap] = _wall_quat(self.normal)
+        self.ctrl[:] = 0.0
+        self.hand_ctrl[:] = self.ee_start
+        batch.forward()
+        m = timing.ticks_per_platform_tick
+        # The sensors start again in place: the estimators' inputs are views of them.
+        self.odometry.reset(self.start_pose)
+        self.wheel.reset(self.start_pose)
+        self.controllers.reset(self.odometry.held)
+        faults = self.scenarios[0].faults
+        self.fault_plan = (
+            plan_faults(faults, self.seeds, self.nticks, m, timing.haptic_period_s)
+            if faults.odometry_faulty or faults.encoder_faulty
+            else None
+        )
+        self.operator = self._operator()
+        self.renderer = self._renderer()
+        # The proxy also renders the true end-effector: the force a perfect localization
+        # would give (the tour's force error), the true penetration and the true proxy.
+        self.true_renderer = self._renderer() if self.renderer.renders_truth else None
+        self.tracker.reset()
+        safety = self.scenarios[0].safety
+        # Healthy odometry is at most TM − TH old: it can only go stale with faults.
+        self.can_go_stale = (
+            faults.odometry_faulty or timing.platform_period_s > safety.stale_odometry_s
+        )
+        self.safety = Safety(safety, len(self.scenarios), timing.haptic_period_s, self.can_go_stale)
+        # The true xE's force gets the same slew limit (its odometry never goes stale).
+        self.true_safety = Safety(safety, len(self.scenarios), timing.haptic_period_s, False)
+        # Before the first tick: the encoders read, the estimators start on the first
+        # odometry sample (the known start pose), the renderer on the x̂E they give.
+        self.encoders.read()
+        self.estimators.reset(0.0)
+        self.renderer.reset(self._compose(self.odometry.held))
+        if self.true_renderer is not None:
+            self.true_renderer.reset(self.sensordata[:, layout.ee_world])
+
+    def _renderer(self) -> Renderer:
+        """The renderer the scenarios name (``Scenario.renderer_name``), through its
+        registry, as a plug-in's would be made."""
+        scenarios = self.scenarios
+        name = scenarios[0].renderer_name()
+        context = RendererContext(
+            name=name,
+            scenarios=scenarios,
+            period_s=self.timing.haptic_period_s,
+            wall_point=self.wall_point,
+            normal=self.normal,
+            environment=self.environment,
+            params=tuple(s.renderer.parsed_params(name) for s in scenarios),
+        )
+        return RENDERERS.get(name)(context)
+
+    def _operator(self) -> Operator:
+        """The operator the scenarios name (``Scenario.operator_name``), through its
+        registry."""
+        scenarios = self.scenarios
+        name = scenarios[0].operator_name()
+        context = OperatorContext(
+            name=name,
+            scenarios=scenarios,
+            start=self.ee_start,
+            start_pose=self.start_pose,
+            normal=self.normal,
+            wall_distance_m=self.distance,
+            stiffness_n_per_m=self.stiffness,
+            environment=self.environment,
+            seeds=self.seeds,
+            params=tuple(s.operator.parsed_params(name) for s in scenarios),
+        )
+        return OPERATORS.get(name)(context)
+
+    def _compose(self, pose: np.ndarray, cos_sin=None) -> np.ndarray:
+        """x̂E = pose ∘ (arm offset + x̂H), into ``self.ee``."""
+        np.add(self.encoders.reading, self.layout.arm_base_in_platform, out=self._local)
+        return compose(pose, self.layout.platform_height_m, self._local, self.ee, cos_sin)
+
+    def _sense_platform(self, tick: int, t: float, injector: FaultInjector | None) -> None:
+        """Every TM: an odometry sample (through the faults, if any) and the platform
+        command from it (the controller's loop closes on the arm and the odometry)."""
+        self.odometry.advance(self.pose_true, t)  # the dead reckoning's errors, if any
+        if injector is None:
+            held = self.odometry.sample(self.pose_true, t)
+        else:
+            held = self.odometry.sample(*injector.odometry_source(tick))
+        self.controllers.command(
+            self.encoders.reading, held, self.yaw_reference, self.platform_ctrl
+        )
+
+    def run(
+        self,
+        progress: bool = False,
+        display_rate_hz: float | None = None,
+        keep: Collection[str] | None = None,
+        metrics: bool = False,
+    ) -> Trace:
+        """Simulate from the initial state to the end; return the recorded trace.
+
+        Args:
+          progress: show a progress bar on stderr.
+          display_rate_hz: also record body poses at this rate (None: don't).
+          keep: the per-tick series to record (see TRACE_FIELDS; None: all). The others
+            are None in the trace, which keeps large batches small.
+          metrics: reduce the metrics while running (``Trace.metrics``), so that they
+            need no recorded series.
+
+        Raises:
+          EstimatorError: an estimator broke its contract (wrong shape, NaN); nothing of
+            the run is returned.
+          SimulationError: every trial diverged.
+        """
+        if keep is not None:
+            unknown = set(keep) - set(TRACE_FIELDS)
+            if unknown:
+                raise ValueError(f"keep: unknown series {sorted(unknown)}; valid: {TRACE_FIELDS}")
+        if display_rate_hz is not None and not (0 < display_rate_hz <= 1e4):
+            raise ScenarioError(f"display rate = {display_rate_hz!r} Hz: must be in (0, 10000]")
+        self._reset()
+        nsim, nticks = len(self.scenarios), self.nticks
+        qpos, qvel, warning = self.qpos, self.qvel, self.batch.warning
+        encoders, odometry, wheel = self.encoders, self.odometry, self.wheel
+        estimators, renderer, safety = self.estimators, self.renderer, self.safety
+        self._failures: list[Failure] = []
+        self._active = np.ones(nsim, dtype=bool)
+        self._active_ids: np.ndarray | None = None  # None: step every trial
+        m, dt = self.timing.ticks_per_platform_tick, self.timing.haptic_period_s
+        time_s = np.arange(nticks) * dt
+        odometry_update = np.arange(nticks) % m == 0
+        wheel_update = np.arange(nticks) % self.wheel_ticks == 0
+        injector = (
+            None
+            if self.fault_plan is None
+            else FaultInjector(self.fault_plan, self.pose_true, time_s, m)
+        )
+        recorder = _Recorder(self, keep, display_rate_hz, metrics)
+        bar = _progress(nticks, self.scenarios[0].name) if progress else None
+        ee, age, cos, sin = self.ee, recorder.age, np.empty(nsim), np.empty(nsim)
+        height = float(self.layout.platform_height_m)
+        arm_base = np.asarray(self.layout.arm_base_in_platform, dtype=float)
+        track_age = self.can_go_stale or "odometry_age" in recorder.rec
+        warning_counts = warning[:, :, WARNING_COUNT]
+        script = _ScriptBlocks(self.operator, time_s, self.feedforward_s)
+        tracker, true_renderer, true_safety = self.tracker, self.true_renderer, self.true_safety
+        ee_true = self.sensordata[:, self.layout.ee_world]
+        self.yaw_reference = self.start_pose[:, 2].copy()
+        tracked = tracker.cfg.enabled
+
+        started = time.perf_counter()
+        with mujoco_warnings_captured():
+            for i in range(nticks):
+                # sense
+                arm = encoders.read()
+                if injector is not None:
+                    injector.remember(i)
+                    injector.spike(i, arm)
+                if odometry_update[i]:
+                    self._sense_platform(i, time_s[i], injector)
+                    self._fail(divergence_causes(qpos, qvel, warning), i, time_s[i])
+                    if bar is not None and i % (100 * m) == 0:
+                        bar.update(min(100 * m, nticks - bar.n))
+                elif odometry_update[i - 1]:
+                    odometry.new[:] = False
+                if wheel_update[i]:
+                    wheel.sample(self.pose_true)
+                elif wheel_update[i - 1]:
+                    wheel.new[:] = False
+                if tracked:
+                    tracker.update(i, self.pose_true)
+                # estimate, compose, render, protect
+                estimate = estimators.update(time_s[i])
+                compose_rows(
+                    estimate, height, encoders.reading, arm_base, cos, sin, ee, False
+                )  # x̂E = pose ∘ (arm offset + x̂H), and the heading's cos, sin
+                force = renderer.render(ee)
+                if true_renderer is not None:
+                    true_safety.protect(true_renderer.render(ee_true), age)
+                if track_age:
+                    np.subtract(time_s[i], odometry.time_s, out=age)
+                safety.protect(force, age)
+                # command: the device renders the force in its own frame, as it believes
+                # it is turned, R(−ψ̂) F; the hand follows the operator's script.
+                rotate_back_rows(force, cos, sin, self.arm_ctrl)
+                self.hand_ctrl[:] = script.hand_target(i)
+                heading = script.heading_target()
+                if heading is not None:
+                    self.yaw_reference = heading
+                # record, step
+                recorder.record(i, script)
+                self._step(i + 1, time_s[i] + dt)
+                if np.add.reduce(warning_counts, axis=None):  # MuJoCo resets a warned
+                    # simulation by itself: catch it at once
+                    self._fail(divergence_causes(qpos, qvel, warning), i + 1, time_s[i] + dt)
+            self._fail(divergence_causes(qpos, qvel, warning), nticks, nticks * dt)
+        wall_time = time.perf_counter() - started
+        if bar is not None:
+            bar.close()
+        return self._trace(recorder, time_s, odometry_update, wall_time)
+
+    def _trace(self, recorder: _Recorder, time_s, odometry_update, wall_time: float) -> Trace:
+        """The trace of a finished run (failed trials' later data blanked)."""
+        rec = recorder.rec
+        for failure in self._failures:  # a failed trial's later data is not used
+            for name, array in rec.items():
+                # The phase (an index) becomes -1; every other series NaN.
+                array[failure.tick :, failure.trial] = -1 if name == "phase" else np.nan
+        rec = {name: array.swapaxes(0, 1) for name, array in rec.items()}
+        if "ee_true" in rec and "depth_true" not in rec:  # the flat wall's, from xE
+            rec["depth_true"] = np.einsum(
+                "ntj,nj->nt", rec["ee_true"] - self.wall_point[:, None], self.normal
+            )
+        if "phase" in rec:
+            rec["phase"] = rec["phase"].astype(np.int8)
+        frames, reducer = recorder.frames, recorder.reducer
+        return Trace(
+            scenarios=self.scenarios,
+            time_s=time_s,
+            odometry_update=odometry_update,
+            phase_names=self.operator.phases,
+            wall_point=self.wall_point,
+            wall_normal=self.normal,
+            gain=self.estimators.gain.copy(),
+            ground_truth=self.ground_truth.copy(),
+            wall_time_s=wall_time,
+            model_path=self.model_path,
+            frames=None if frames is None else frames.finish(),
+            metrics=None if reducer is None else _without_failed(reducer.finish(), self._failures),
+            failures=tuple(self._failures),
+            fault_plan=self.fault_plan,
+            environment=self.environment,
+            **rec,
+        )
+
+    def run_floor(self) -> float:
+        """Wall time [s] of the bare-physics floor: the same batch stepped, tick by tick,
+        with the same number of physics steps, and no sensing, estimation or control.
+
+        The controls stay at their initial values: no force, platform servos at rest,
+        the operator's servos holding the hand where it starts (a position servo's
+        "zero control"). The batch is reset afterwards by the next ``run``.
+        """
+        self._reset()
+        substeps, stage = self.timing.substeps_per_tick, mujoco.mjtStage.mjSTAGE_VEL
+        started = time.perf_counter()
+        with mujoco_warnings_captured():
+            for _ in range(self.nticks):
+                self.batch.step(nstep=substeps, stage=stage)
+        return time.perf_counter() - started
+
+    def _frame_recorder(self, display_rate_hz: float) -> _FrameRecorder:
+        ticks = display_ticks(self.nticks, self.timing.haptic_period_s, display_rate_hz)
+        return _FrameRecorder(self.batch, ticks, self.timing.haptic_period_s)
+
+    def _step(self, tick: int, t: float) -> None:
+        """One haptic tick of physics for the trials still running; sensors are current at
+        the new state afterwards. ``tick`` and ``t`` are those of the new state."""
+        try:
+            self.batch.step(
+                ids=self._active_ids,
+                nstep=self.timing.substeps_per_tick,
+                stage=mujoco.mjtStage.mjSTAGE_VEL,
+            )
+        except mujoco.batch.SimulationError as error:
+            # Those trials kept their previous state; the others completed the step.
+            message = " ".join(str(error).split())
+            self._fail({int(k): f"MuJoCo error: {message}" for k in error.ids}, tick, t)
+
+    def _fail(self, causes: dict[int, str], tick: int, t: float) -> None:
+        """Mark newly failed trials, park them (reset, zero controls, no more steps)."""
+        new = [k for k in sorted(causes) if self._active[k]]
+        if not new:
+            return
+        for k in new:
+            self._failures.append(Failure(k, tick, float(t), causes[k]))
+        self._active[new] = False
+        self.batch.reset(ids=np.array(new))  # a finite, quiet state that is never stepped
+        self.ctrl[new] = 0.0
+        if not self._active.any():
+            first = self._failures[0]
+            raise SimulationError(first.message(self.scenarios[first.trial].name))
+        self._active_ids = np.flatnonzero(self._active)
+
+
+class _ScriptBlocks:
+    """The operator's open-loop script, computed a block of ticks at a time.
+
+    Attributes:
+      reference, velocity, phase: the current block's script, (nsim, B, ...).
+    """
+
+    def __init__(self, operator: Operator, time_s: np.ndarray, feedforward_s):
+        self._operator, self._time_s, self._feedforward = operator, time_s, feedforward_s
+        self._block = _OPERATOR_BLOCK_TICKS
+
+    def hand_target(self, tick: int) -> np.ndarray:
+        """Where the hand's servos pull at ``tick`` (computing a new block when due)."""
+        k = tick % self._block
+        if k == 0:
+            times = self._time_s[tick : tick + self._block]
+            self.reference, self.velocity, self.phase = self._operator.references(times)
+            # The hand follows r + (B_h / K_h) ṙ: see ClosedLoop.feedforward_s.
+            self._hand = self.reference + self._feedforward[:, None] * self.velocity
+            self._heading = self._operator.headings(times)
+        self.k = k
+        return self._hand[:, k]
+
+    def heading_target(self) -> np.ndarray | None:
+        """The platform's heading reference at the current tick (None: the start's)."""
+        return None if self._heading is None else self._heading[:, self.k]
+
+
+class _Recorder:
+    """What a run keeps: the per-tick series asked for, the streaming metrics and the
+    display frames.
+
+    Series are recorded time-major, (T, nsim, ...), so that each tick writes one
+    contiguous block; the trace gets (nsim, T, ...) views of them. The series whose
+    source arrays stay the same objects from tick to tick (views and buffers updated in
+    place) are copied through a fixed list of pairs.
+    """
+
+    def __init__(self, loop: ClosedLoop, keep, display_rate_hz: float | None, metrics: bool):
+        nsim, nticks = len(loop.scenarios), loop.nticks
+        names = TRACE_FIELDS if keep is None else keep
+        if loop.true_renderer is not None and "ee_true" in names:
+            names = (*dict.fromkeys((*names, "depth_true")),)  # the proxy's, not the plane's
+        self.rec = {n: np.zeros((nticks, nsim, *TRACE_FIELDS[n])) for n in names}
+        self.age = np.zeros(nsim)  # the odometry's age, filled by the loop when tracked
+        self._ee, self._ee_true = loop.ee, loop.sensordata[:, loop.layout.ee_world]
+        self._pose_true, self._renderer = loop.pose_true, loop.renderer
+        self._device_force = loop.arm_ctrl  # R(−ψ̂) F, the passivity observer's force
+        self._holds = hold_phases(loop.operator.phases)  # by phase index
+        sources = {
+            "platform_true": loop.pose_true,
+            "odometry": loop.odometry.held,
+            "arm_measured": loop.encoders.reading,
+            "ee_estimate": loop.ee,
+            "ee_true": self._ee_true,
+            "force": loop.renderer.force,
+            "depth_estimate": loop.renderer.depth,
+            "odometry_age": self.age,
+            "safety_gain": loop.safety.gain,
+            "estimate": loop.estimators.output,
+            **loop.renderer.series(),  # a proxy's proxy and contacts
+        }
+        if loop.true_renderer is not None:  # the same, rendered from the true xE
+            truth = loop.true_renderer
+            sources |= {f"{n}_true": s for n, s in truth.series().items()}
+            sources |= {"force_true": truth.force, "depth_true": truth.depth}
+        # The per-tick series without a source are what this renderer does not have,
+        # except the script's (recorded from the operator's blocks).
+        for name in [n for n in self.rec if n not in sources and n not in _SCRIPT_SERIES]:
+            del self.rec[name]
+        self._pairs = [(self.rec[n], source) for n, source in sources.items() if n in self.rec]
+        self._script = [n for n in _SCRIPT_SERIES if n in self.rec]
+        self.frames = None if display_rate_hz is None else loop._frame_recorder(display_rate_hz)
+        self.reducer = (
+            StreamingMetrics(loop.scenarios, nticks, loop.wall_point, loop.normal)
+            if metrics
+            else None
+        )
+        self._magnitude = np.empty(nsim)
+        # The true xE's depth on an environment (the flat wall's comes from xE itself).
+        self._true_depth = None if loop.true_renderer is None else loop.true_renderer.depth
+
+    def record(self, tick: int, script: _ScriptBlocks) -> None:
+        for target, source in self._pairs:
+            target[tick] = source
+        for name in self._script:
+            self.rec[name][tick] = getattr(script, name)[:, script.k]
+        if self.reducer is not None:
+            # |F| after the safety (applied in place)
+            magnitude_rows(self._renderer.force, self._magnitude)
+            self.reducer.update(
+                tick, self._ee, self._ee_true, self._pose_true, self._renderer.depth,
+                self._magnitude, device_force=self._device_force,
+                holding=self._holds[script.phase[:, script.k]], depth_true=self._true_depth,
+            )  # fmt: skip
+        if self.frames is not None and self.frames.due(tick):
+            self.frames.record()
+
+
+class _FrameRecorder:
+    """Copies body poses (and what determines them) at the display ticks."""
+
+    def __init__(self, batch: mujoco.batch.Batch, ticks: np.ndarray, haptic_period_s: float):
+        self.ticks = ticks
+        self._due = np.zeros(ticks[-1] + 1, dtype=bool)
+        self._due[ticks] = True
+        self._sources = {
+            name: batch.bind(name) for name in ("xpos", "xquat", "qpos", "mocap_pos", "mocap_quat")
+        }
+        self._frames = {
+            name: np.zeros((batch.nsim, len(ticks), *src.shape[1:]))
+            for name, src in self._sources.items()
+        }
+        self._count = 0
+        self._period = haptic_period_s
+
+    def due(self, tick: int) -> bool:
+        return tick < len(self._due) and bool(self._due[tick])
+
+    def record(self) -> None:
+        for name, source in self._sources.items():
+            self._frames[name][:, self._count] = source
+        self._count += 1
+
+    def finish(self) -> Frames:
+        return Frames(tick=self.ticks, time_s=self.ticks * self._period, **self._frames)
+
+
+def _without_failed(metrics: list[dict], failures: Sequence[Failure]) -> list[dict]:
+    """Metrics with those of failed trials blanked (None): their data is not used."""
+    failed = {f.trial for f in failures}
+    return [{k: None for k in m} if i in failed else m for i, m in enumerate(metrics)]
+
+
+# The scenario's integrator names (timing.INTEGRATORS), as MuJoCo's enum.
+INTEGRATOR_ENUM = {
+    "rk4": mujoco.mjtIntegrator.mjINT_RK4,
+    "implicitfast": mujoco.mjtIntegrator.mjINT_IMPLICITFAST,
+    "implicit": mujoco.mjtIntegrator.mjINT_IMPLICIT,
+    "euler": mujoco.mjtIntegrator.mjINT_EULER,
+}
+
+# Where the flat wall's body goes when an environment replaces it [m].
+_PARKED_WALL = np.array([0.0, 0.0, -50.0])
+
+# The series recorded from the operator's script rather than from a source array.
+_SCRIPT_SERIES = ("reference", "phase")
+
+# Ticks of the operator's open-loop script computed at once.
+_OPERATOR_BLOCK_TICKS = 250
+
+
+def _span(indices: np.ndarray) -> slice:
+    """The slice covering consecutive indices (actuators of one group are declared
+    together in the MJCF), so that writes go through views, not fancy indexing."""
+    start = int(indices[0])
+    if not np.array_equal(indices, np.arange(start, start + len(indices))):
+        raise ModelError(f"actuators {list(indices)} must be consecutive in the model")
+    return slice(start, start + len(indices))
+
+
+def _progress(total: int, label: str):
+    from tqdm import tqdm
+
+    return tqdm(total=total, desc=label, unit="tick", unit_scale=True, leave=False)

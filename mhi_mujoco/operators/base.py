@@ -1,0 +1,108 @@
+"""The operator contract: who moves the hand, and where the platform should face.
+
+An operator is made once per run by calling its registered factory (a class, or a
+``from_context`` classmethod) with an :class:`OperatorContext`; the loop asks it for its
+script a block of ticks at a time (``references``), and pulls the hand's servos towards
+the reference it gives. It is chosen by name, ``operator.name`` (built-ins: ``script``,
+the phase script of ``[operator]``, and ``tour``, the legs of ``[[tour.leg]]``; empty
+picks ``tour`` when the scenario has legs), its parameters are ``[operator.<name>]``, and
+installed packages join through the entry-point group ``mhi_mujoco.operators``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable, Sequence
+from typing import TYPE_CHECKING, Any, Protocol
+
+import numpy as np
+
+from mhi_mujoco.core.components import check_factory
+from mhi_mujoco.core.errors import MhiError
+from mhi_mujoco.core.registry import Registry
+
+if TYPE_CHECKING:
+    from mhi_mujoco.rendering.environment import Environment
+
+
+# The phase after an operator's last one: the reference stays where it is.
+DONE = "done"
+
+
+class OperatorError(MhiError):
+    """An operator is unknown, badly configured, or broke its contract."""
+
+
+@dataclasses.dataclass(frozen=True)
+class OperatorContext:
+    """What an operator is made from, for the trials of one batch.
+
+    Attributes:
+      name: the operator's registered name.
+      scenarios: the trials' scenarios (their ``[operator]`` and ``[tour]`` tables).
+      start: the end-effector's start, where the hand is at t = 0, (n, 3) [m].
+      start_pose: the platform's start pose (x, y, ψ), (n, 3).
+      normal: each flat wall's inward unit normal, (n, 3).
+      wall_distance_m: from the start to each flat wall's surface, (n,) [m].
+      stiffness_n_per_m: each wall's stiffness, (n,) [N/m] (for a press's depth).
+      environment: the loaded environment, or None for the flat wall.
+      seeds: one per trial, (n,).
+      params: per trial, the operator's ``Params`` (None for one without).
+    """
+
+    name: str
+    scenarios: Sequence[Any]
+    start: np.ndarray
+    start_pose: np.ndarray
+    normal: np.ndarray
+    wall_distance_m: np.ndarray
+    stiffness_n_per_m: np.ndarray
+    environment: Environment | None
+    seeds: np.ndarray
+    params: tuple[Any, ...]
+
+    def column(self, get: Callable[[Any], float]) -> np.ndarray:
+        """One value per trial, (n,): ``get(scenario)`` for each."""
+        return np.array([get(s) for s in self.scenarios], dtype=float)
+
+
+class Operator(Protocol):
+    """What the loop asks of an operator.
+
+    Attributes:
+      phases: the names of its phases, the last one ``done``; the trace's ``phase``
+        indexes them, and the metrics hold still in those named ``hold``.
+    """
+
+    phases: tuple[str, ...]
+
+    def references(self, times_s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The script at many instants (B,): the hand's reference (n, B, 3) [m], its
+        velocity (n, B, 3) [m/s] and the phase index (n, B)."""
+        ...
+
+    def headings(self, times_s: np.ndarray) -> np.ndarray | None:
+        """The platform's heading reference at those instants, (n, B) [rad]; None to
+        hold the start's."""
+        ...
+
+
+class OperatorBase:
+    """Defaults for an operator: the platform holds its start heading."""
+
+    def headings(self, times_s: np.ndarray) -> np.ndarray | None:
+        del times_s
+        return None
+
+
+OPERATORS: Registry[Callable[[OperatorContext], Operator]] = Registry(
+    "operator",
+    "mhi_mujoco.operators",
+    check=check_factory("operator", OperatorError),
+    builtins={
+        "script": "mhi_mujoco.operators.hand:ScriptedOperator.from_context",
+        "tour": "mhi_mujoco.operators.tour:TourOperator.from_context",
+    },
+    reserved=("name",),
+    error=OperatorError,
+)

@@ -1,0 +1,1 @@
+"""Outputs: files written atomically, checkpoints, Rerun recordings, figures and the viewer."""

@@ -1,0 +1,93 @@
+"""Checkpoints of a long run (an experiment, a sweep): its finished chunks, kept on disk.
+
+While the run goes, ``OUT/.partial`` holds ``<kind>.json`` (the resolved configuration
+the chunks belong to) and every chunk as it finishes, each file written atomically. An
+interrupted run continues with ``--resume`` from those chunks to the same numbers; a
+folder holding an interrupted run is refused without ``--resume`` or ``--force``, and
+``--resume`` refuses chunks made with another configuration.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+from typing import Any
+
+from mhi_mujoco.core.errors import OutputError
+from mhi_mujoco.outputs.files import json_writer, write_all
+
+PARTIAL = ".partial"  # finished chunks of a run still going or interrupted
+
+
+def checkpoint_folder(
+    out: Path, identity: dict[str, Any], *, kind: str, force: bool, resume: bool
+) -> Path:
+    """The checkpoint folder of a run in ``out``, created or checked against ``identity``.
+
+    Args:
+      out: the run's output folder.
+      identity: plain data (JSON-ready) that fixes the chunks' contents: the resolved
+        configuration, and whatever decides how the trials are cut into chunks.
+      kind: what runs (``experiment``, ``sweep``), for the file name and the messages.
+      force: start over, discarding an interrupted run's chunks.
+      resume: continue an interrupted run.
+
+    Raises:
+      OutputError: ``out`` holds an interrupted run and neither flag is given; ``resume``
+        without an interrupted run, or with one made with another configuration.
+    """
+    partial = out / PARTIAL
+    identity = json.loads(json.dumps(identity))  # as it reads back (tuples become lists)
+    if partial.exists():
+        if resume:
+            try:
+                saved = json.loads((partial / f"{kind}.json").read_text(encoding="utf-8"))
+            except (OSError, ValueError):
+                raise OutputError(
+                    f"--resume: {partial} is not a readable checkpoint; pass --force to start over"
+                ) from None
+            if saved != identity:
+                raise OutputError(
+                    f"--resume: the run in {out} was made with another "
+                    f"{kind} configuration; pass --force to start over"
+                )
+            return partial
+        if not force:
+            raise OutputError(
+                f"--out {out}: holds an interrupted run; pass --resume to "
+                "continue it or --force to start over"
+            )
+        shutil.rmtree(partial)
+    elif resume:
+        raise OutputError(f"--resume: {out} holds no interrupted run to continue")
+    partial.mkdir(parents=True)
+    write_all({partial / f"{kind}.json": json_writer(identity)})
+    return partial
+
+
+def chunk_path(folder: Path, index: int) -> Path:
+    """Where chunk ``index`` of a JSON checkpoint is kept."""
+    return folder / f"chunk_{index:05d}.json"
+
+
+def write_chunk(folder: Path, index: int, data: Any) -> None:
+    """Keep one finished chunk (plain JSON-ready data; floats read back bit for bit)."""
+    write_all({chunk_path(folder, index): json_writer(data)})
+
+
+def read_chunk(folder: Path, index: int) -> Any | None:
+    """A chunk kept by :func:`write_chunk`, or None when it has not finished."""
+    path = chunk_path(folder, index)
+    if not path.is_file():
+        return None
+    try:
+        return json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        raise OutputError(f"{path}: not a readable chunk; pass --force to start over") from None
+
+
+def finished_chunks(out: Path) -> int:
+    """How many finished chunks an interrupted run left in ``out`` (0 if none)."""
+    partial = out / PARTIAL
+    return len(list(partial.glob("chunk_*"))) if partial.is_dir() else 0

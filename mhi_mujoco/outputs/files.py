@@ -1,0 +1,126 @@
+"""Writing results without ever leaving a half-written file behind.
+
+Every file is first written to a temporary file in its destination folder and then
+renamed over the destination, which is atomic on POSIX file systems: a reader sees
+the old file or the new one, never a part.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+from mhi_mujoco.core.errors import OutputError
+
+
+def prepare_folder(folder: Path, names: tuple[str, ...], force: bool) -> bool:
+    """Make sure ``folder`` can take ``names``; return whether it was created.
+
+    Raises:
+      OutputError: when the folder cannot be created or written, or would lose an
+        existing result and ``force`` is not set.
+    """
+    if folder.exists() and not folder.is_dir():
+        raise OutputError(f"--out {folder}: exists and is not a folder")
+    existing = [n for n in names if (folder / n).exists()]
+    if existing and not force:
+        raise OutputError(
+            f"--out {folder}: already holds {', '.join(existing)}; "
+            "choose another folder or pass --force to replace them"
+        )
+    created = not folder.exists()
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as error:
+        raise OutputError(f"--out {folder}: cannot create the folder ({error.strerror})") from None
+    if not os.access(folder, os.W_OK | os.X_OK):
+        raise OutputError(f"--out {folder}: the folder is not writable")
+    return created
+
+
+def json_writer(data: Any) -> Callable[[Path], None]:
+    """A writer for :func:`write_all` putting ``data`` as indented JSON (NaN refused)."""
+    text = json.dumps(data, indent=2, allow_nan=False) + "\n"
+    return lambda path: path.write_text(text, encoding="utf-8")
+
+
+def csv_cell(value: Any) -> Any:
+    """A value as a CSV cell: None empty, lists as JSON, the rest as Python writes it
+    (floats in their shortest round trip)."""
+    if value is None:
+        return ""
+    if isinstance(value, (list, tuple)):
+        return json.dumps(value)
+    return value
+
+
+def _file_mode() -> int:
+    """The mode a new file gets from the user's umask (temporary files get 0600)."""
+    umask = os.umask(0o022)
+    os.umask(umask)
+    return 0o666 & ~umask
+
+
+def write_all(writers: dict[Path, Callable[[Path], None]]) -> None:
+    """Write several files, each atomically; on a failure, none of the new ones stays.
+
+    Args:
+      writers: destination → function writing a complete file at the path it is given.
+    """
+    staged: list[tuple[Path, Path]] = []
+    try:
+        for path, write in writers.items():
+            fd, tmp_name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+            os.close(fd)
+            staged.append((Path(tmp_name), path))
+            write(Path(tmp_name))
+    except BaseException:
+        for tmp, _ in staged:
+            tmp.unlink(missing_ok=True)
+        raise
+    mode = _file_mode()
+    for tmp, path in staged:
+        os.chmod(tmp, mode)
+        os.replace(tmp, path)
+
+
+def run_and_write(
+    out: Path,
+    names: tuple[str, ...],
+    force: bool,
+    work: Callable[[Any], tuple[Any, dict[Path, Callable[[Path], None]]]],
+    start_executor: Callable[[], Any] | None = None,
+) -> Any:
+    """Check ``out`` can take ``names``, run ``work``, write what it returns, all or none.
+
+    Args:
+      out: the output folder (created if missing, removed again if the run fails and it
+        is left empty).
+      names: the files ``work`` writes there.
+      force: replace files already there.
+      work: called with the executor (None without ``start_executor``); returns the
+        summary and the writers for :func:`write_all`.
+      start_executor: makes the executor once the folder is checked; it is shut down
+        when ``work`` returns or fails.
+
+    Returns:
+      The summary ``work`` returned.
+    """
+    created = prepare_folder(out, names, force)
+    try:
+        executor = None if start_executor is None else start_executor()
+        try:
+            summary, writers = work(executor)
+        finally:
+            if executor is not None:
+                executor.shutdown()
+        write_all(writers)
+    except BaseException:
+        if created and not any(out.iterdir()):
+            out.rmdir()
+        raise
+    return summary

@@ -1,0 +1,123 @@
+"""Rerun recordings of a trace: the only part of mhi-mujoco that imports ``rerun``.
+
+A recording holds, per trial, under the trial's label (its estimator's name):
+the haptic-rate series (``series``), the 3D scene read from the MJCF (``scene``), the
+events as text logs, and at the top level the paper's bound, the resolved scenario
+as a document, recording properties (scenario, estimators, K, seed) and the default
+layout (``blueprint``).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+import rerun as rr
+
+from mhi_mujoco.analysis.events import trial_events
+from mhi_mujoco.loop.trace import Trace
+from mhi_mujoco.outputs.recording.blueprint import default_blueprint, tour_blueprint
+from mhi_mujoco.outputs.recording.scene import SceneCfg, log_body_poses, log_geometry, log_markers
+from mhi_mujoco.outputs.recording.series import log_series
+from mhi_mujoco.outputs.recording.style import APPLICATION_ID, time_column
+from mhi_mujoco.outputs.recording.tour import log_environment, log_tour
+from mhi_mujoco.physics.model import scenario_model
+
+__all__ = ["APPLICATION_ID", "SceneCfg", "trial_labels", "write_recording"]
+
+
+def trial_labels(trace: Trace) -> list[str]:
+    """Entity subtree of each trial: its estimator's name, made unique if repeated."""
+    labels: list[str] = []
+    for s in trace.scenarios:
+        label, n = s.estimator.name, 1
+        while label in labels:
+            n += 1
+            label = f"{s.estimator.name}_{n}"
+        labels.append(label)
+    return labels
+
+
+def _log_events(rec: rr.RecordingStream, trace: Trace, trial: int, label: str) -> None:
+    events = trial_events(trace, trial)
+    if not events:
+        return
+    ticks = np.array([e.tick for e in events])
+    rec.send_columns(
+        f"{label}/events",
+        indexes=[time_column(ticks * trace.scenarios[trial].timing.haptic_period_s)],
+        columns=rr.TextLog.columns(
+            text=[f"[{label}] {e.text}" for e in events], level=[e.level for e in events]
+        ),
+    )
+
+
+def _metadata(trace: Trace, trials: Sequence[int], labels: Sequence[str]) -> str:
+    first = trace.scenarios[trials[0]]
+    lines = [f"# `{first.name}`", "", "| trial | estimator | K | seed |", "|---|---|---|---|"]
+    for k in trials:
+        gain = trace.gain[k]
+        bound = " (oracle: the true pose, an unreachable bound)" if trace.ground_truth[k] else ""
+        lines.append(
+            f"| {labels[k]} | {trace.scenarios[k].estimator.name}{bound} | "
+            f"{'—' if np.isnan(gain) else f'{gain:.4f}'} | {trace.scenarios[k].seed} |"
+        )
+    lines += ["", "Resolved scenario (first trial):", "", "```toml", first.to_toml(), "```"]
+    return "\n".join(lines) + "\n"
+
+
+def write_recording(
+    trace: Trace, path: Path, trials: Sequence[int] | None = None, scene: SceneCfg | None = None
+) -> None:
+    """Write the chosen trials (all by default) of ``trace`` to an ``.rrd`` file.
+
+    Args:
+      trace: what the engine recorded; with ``trace.frames`` the 3D scene is included.
+      path: the ``.rrd`` file to write (headless: no viewer is needed).
+      trials: trial indices to log, each under its label.
+      scene: how the 3D scene is drawn.
+    """
+    scene = scene or SceneCfg()
+    trials = list(range(trace.nsim)) if trials is None else list(trials)
+    labels = trial_labels(trace)
+    chosen = [labels[k] for k in trials]
+    first = trace.scenarios[trials[0]]
+    rec = rr.RecordingStream(APPLICATION_ID)
+    blueprint = tour_blueprint if trace.environment is not None else default_blueprint
+    rec.save(str(path), default_blueprint=blueprint(chosen))
+    rec.send_recording_name(f"{first.name}: {', '.join(chosen)}")
+    rec.send_property(
+        "mhi",
+        rr.AnyValues(
+            scenario=first.name,
+            estimators=chosen,
+            gain_K=[float(trace.gain[k]) for k in trials],
+            oracle=[bool(trace.ground_truth[k]) for k in trials],
+            seed=[trace.scenarios[k].seed for k in trials],
+        ),
+    )
+    rec.log(
+        "scenario",
+        rr.TextDocument(_metadata(trace, trials, labels), media_type="text/markdown"),
+        static=True,
+    )
+    rec.log("/", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
+    log_series(rec, trace, labels, trials)
+    if trace.frames is not None:
+        model = scenario_model(trace.scenarios[0])
+        for k in trials:
+            root = f"{labels[k]}/scene"
+            log_geometry(rec, model, root)
+            log_body_poses(rec, model, trace, k, root)
+            log_markers(rec, trace, k, labels[k], root, scene)
+    if trace.environment is not None:
+        for k in trials:
+            root = f"{labels[k]}/scene"
+            if k == trials[0]:
+                log_environment(rec, trace.environment, root)
+            log_tour(rec, trace, k, labels[k], root, first=k == trials[0])
+    for k in trials:
+        _log_events(rec, trace, k, labels[k])
+    rec.flush()
+    rec.disconnect()

@@ -1,0 +1,111 @@
+"""A tour's recording: the environment, the paths walked, the proxy, and the tour's series.
+
+{label}/scene/environment/{geom}     the environment's geoms (haptic and scenery), static
+{label}/scene/markers/proxy          the proxy on x̂E (it stays on the surfaces)
+{label}/scene/markers/penetration    the segment from the proxy to x̂E
+{label}/scene/markers/path           x̂E's whole path; the true hand's under the first label
+{label}/tour/estimate_error          |x̂E − xE| [m]
+{label}/tour/force, force_true       |F| and the force perfect localization renders [N]
+{label}/tour/distance_walked         the platform's path length [m]
+"""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+import rerun as rr
+
+from mhi_mujoco.analysis.tour_metrics import distance_walked
+from mhi_mujoco.loop.trace import Trace
+from mhi_mujoco.outputs.recording.scene import geom_archetype, geom_name, wxyz_to_xyzw
+from mhi_mujoco.outputs.recording.series import _line
+from mhi_mujoco.outputs.recording.style import CONTACT, TRUE, color, time_column
+from mhi_mujoco.rendering.environment import Environment
+
+# The path is drawn every this many haptic ticks.
+_PATH_STRIDE = 20
+
+
+def log_environment(rec: rr.RecordingStream, environment: Environment, root: str) -> None:
+    """Every geom of the environment's model, static, at its world pose."""
+    model = environment.model
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    for g in range(model.ngeom):
+        archetype = geom_archetype(model, g)
+        if archetype is None:
+            continue
+        path = f"{root}/environment/{geom_name(model, g)}"
+        quat = np.empty(4)
+        mujoco.mju_mat2Quat(quat, data.geom_xmat[g])
+        rec.log(
+            path,
+            rr.Transform3D(translation=data.geom_xpos[g], quaternion=wxyz_to_xyzw(quat)),
+            static=True,
+        )
+        rec.log(path, archetype, static=True)
+
+
+def log_tour(
+    rec: rr.RecordingStream, trace: Trace, trial: int, label: str, root: str, first: bool
+) -> None:
+    """The proxy and the paths at the display frames, and the tour's series."""
+    frames = trace.frames
+    rgb = color(label)
+    if frames is not None:
+        ticks, index = frames.tick, [time_column(frames.time_s)]
+        proxy, estimate = trace.proxy[trial, ticks], trace.ee_estimate[trial, ticks]
+        n = len(ticks)
+        touching = (trace.contacts[trial, ticks] > 0)[:, None]
+        rec.send_columns(
+            f"{root}/markers/proxy",
+            indexes=index,
+            columns=rr.Points3D.columns(
+                positions=proxy,
+                radii=np.full(n, 0.012),
+                colors=np.where(touching, CONTACT, rgb).astype(np.uint8),
+            ),
+        )
+        rec.log(
+            f"{root}/markers/penetration",
+            rr.LineStrips3D([], colors=[CONTACT], labels=["proxy → x̂E"]),
+            static=True,
+        )
+        rec.send_columns(
+            f"{root}/markers/penetration",
+            indexes=index,
+            columns=rr.LineStrips3D.columns(strips=np.stack([proxy, estimate], axis=1)),
+        )
+    _log_path(rec, f"{root}/markers/path", trace.ee_estimate[trial], rgb, f"x̂E {label}")
+    touching = trace.contacts[trial] > 0
+    if touching.any():  # where the proxy held x̂E on a surface, the whole tour
+        where = trace.proxy[trial, touching][::_PATH_STRIDE]
+        rec.log(
+            f"{root}/markers/proxy_contacts",
+            rr.Points3D(where, radii=0.008, colors=[rgb], labels=None),
+            static=True,
+        )
+    if first:
+        _log_path(rec, f"{root}/markers/path_true", trace.ee_true[trial], TRUE, "hand (true)")
+    t = time_column(trace.time_s)
+    error = np.linalg.norm(trace.ee_estimate[trial] - trace.ee_true[trial], axis=-1)
+    _line(rec, f"{label}/tour/estimate_error", t, error, rgb, f"|x̂E − xE| {label}")
+    _line(
+        rec, f"{label}/tour/force", t, np.linalg.norm(trace.force[trial], axis=-1), rgb,
+        f"|F| {label}",
+    )  # fmt: skip
+    _line(
+        rec, f"{label}/tour/force_true", t, np.linalg.norm(trace.force_true[trial], axis=-1),
+        TRUE, f"|F| true xE ({label}'s run)",
+    )  # fmt: skip
+    _line(
+        rec, f"{label}/tour/distance_walked", t, distance_walked(trace.platform_true[trial]),
+        rgb, f"walked {label}",
+    )  # fmt: skip
+
+
+def _log_path(rec, path: str, points: np.ndarray, rgb, name: str) -> None:
+    """The whole path walked, static (every ``_PATH_STRIDE``-th tick)."""
+    strip = np.vstack([points[::_PATH_STRIDE], points[-1:]])
+    strip = strip[np.isfinite(strip).all(axis=1)]  # a failed trial's blanked tail
+    rec.log(path, rr.LineStrips3D([strip], colors=[rgb], radii=[0.008], labels=[name]), static=True)

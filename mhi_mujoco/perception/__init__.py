@@ -1,0 +1,3 @@
+"""Perception: what a person feels (annoyance measures) and the statistics of a perceptual
+experiment.
+"""

@@ -1,0 +1,133 @@
+"""The renderer contract: the force of the virtual world at the estimated end-effector.
+
+A renderer is made once per run by calling its registered factory (a class, or a
+``from_context`` classmethod) with a :class:`RendererContext`; every haptic tick the loop
+calls ``render(ee_estimate)`` and applies the safety to the force it returns. It is chosen
+by name, ``renderer.name`` in a scenario (built-ins: ``wall``, the flat wall's law, and
+``proxy``, the god-object on an environment's primitives); its parameters are the table
+``[renderer.<name>]``, parsed into its ``Params`` dataclass. Installed packages join
+through the entry-point group ``mhi_mujoco.renderers``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable, Sequence
+from typing import TYPE_CHECKING, Any, ClassVar, Protocol
+
+import numpy as np
+
+from mhi_mujoco.core.components import check_factory, check_params, component_from_table
+from mhi_mujoco.core.components import parse_params as _parse
+from mhi_mujoco.core.errors import MhiError
+from mhi_mujoco.core.registry import Registry
+
+if TYPE_CHECKING:
+    from mhi_mujoco.rendering.environment import Environment
+
+
+class RendererError(MhiError):
+    """A renderer is unknown, badly configured, or broke its contract while running."""
+
+
+@dataclasses.dataclass(frozen=True)
+class RendererContext:
+    """What a renderer is made from, for the trials of one batch.
+
+    Attributes:
+      name: the renderer's registered name.
+      scenarios: the trials' scenarios (their ``wall`` and ``environment`` tables).
+      period_s: TH, the haptic period [s].
+      wall_point: a point of each trial's flat wall, (n, 3) [m] (placed at the start).
+      normal: each flat wall's inward unit normal, (n, 3).
+      environment: the loaded environment (its primitives), or None for the flat wall.
+      params: per trial, the renderer's ``Params`` (None for a renderer without).
+    """
+
+    name: str
+    scenarios: Sequence[Any]
+    period_s: float
+    wall_point: np.ndarray
+    normal: np.ndarray
+    environment: Environment | None
+    params: tuple[Any, ...]
+
+    def column(self, get: Callable[[Any], float]) -> np.ndarray:
+        """One value per trial, (n,): ``get(scenario)`` for each."""
+        return np.array([get(s) for s in self.scenarios], dtype=float)
+
+
+class Renderer(Protocol):
+    """What the loop calls every haptic tick.
+
+    Attributes:
+      force: the last force (n, 3) [N] in the world frame, updated in place.
+      depth: the last rendered penetration (n,) [m], updated in place.
+      renders_truth: whether the loop should also render the true end-effector with a
+        second instance (the force a perfect localization would give).
+    """
+
+    force: np.ndarray
+    depth: np.ndarray
+    renders_truth: ClassVar[bool]
+
+    def reset(self, ee_estimate: np.ndarray) -> None:
+        """Start at the estimated end-effector position (n, 3)."""
+        ...
+
+    def render(self, ee_estimate: np.ndarray) -> np.ndarray:
+        """The force (n, 3) [N] for the estimated end-effector x̂E (n, 3)."""
+        ...
+
+    def series(self) -> dict[str, np.ndarray]:
+        """Extra per-tick arrays a trace may record (``proxy``, ``contacts``), by name."""
+        ...
+
+
+class RendererBase:
+    """Defaults for a renderer: no truth rendering, no extra series."""
+
+    renders_truth: ClassVar[bool] = False
+
+    def series(self) -> dict[str, np.ndarray]:
+        return {}
+
+
+RENDERERS: Registry[Callable[[RendererContext], Renderer]] = Registry(
+    "renderer",
+    "mhi_mujoco.renderers",
+    check=check_factory("renderer", RendererError),
+    builtins={
+        "wall": "mhi_mujoco.rendering.wall:WallRenderer.from_context",
+        "proxy": "mhi_mujoco.rendering.proxy:ProxyRenderer.from_context",
+    },
+    reserved=("name",),
+    error=RendererError,
+)
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class RendererCfg:
+    """The ``[renderer]`` table: which renderer, and each renderer's parameters.
+
+    Attributes:
+      name: a registered renderer; empty (the default) for the environment's choice
+        (``environment.renderer``: the proxy with an environment file, else the wall).
+      params: each renderer's own table, by name.
+    """
+
+    name: str = ""
+    params: dict[str, dict[str, Any]] = dataclasses.field(default_factory=dict, hash=False)
+
+    def __post_init__(self) -> None:
+        if self.name:
+            RENDERERS.require("renderer.name", self.name)
+        object.__setattr__(self, "params", check_params(RENDERERS, "renderer.", self.params))
+
+    @classmethod
+    def from_table(cls, data: dict[str, Any], prefix: str = "renderer.") -> RendererCfg:
+        return component_from_table(cls, RENDERERS, data, prefix)
+
+    def parsed_params(self, name: str) -> Any:
+        """Renderer ``name``'s ``Params`` from its table (None for one without)."""
+        return _parse(RENDERERS, "renderer.", name, self.params.get(name, {}))

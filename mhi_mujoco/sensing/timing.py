@@ -1,0 +1,163 @@
+"""The multirate clock: physics step and integrator, haptic period TH and platform period TM.
+
+Periods are given in seconds once and converted once to integer step counts: the
+haptic period must be an integer multiple of the physics timestep, and the platform
+period an integer multiple of the haptic period, so that every platform tick falls
+on a haptic tick and every haptic tick on a physics step.
+
+The physics moves stability boundaries. A wall's force is computed every TH and held
+(a zero-order hold), which delays it by TH/2 on average: the exact sampled-data
+boundary of a mass–damper with a held spring is K ≈ 2b/TH. MuJoCo's semi-implicit
+integrators (``euler``, ``implicit``, ``implicitfast``) update the velocity first and
+integrate the position with the new velocity, which leads the force by dt/2 and cancels
+part of the hold's delay: their boundary is 2b/(TH − dt) (:func:`boundary_bias`;
+measured by ``mhi-mujoco convergence``: +100 % at dt = TH/2, +11 % at TH/10, a
+1 ms step with one physics step per tick cancels the hold's delay entirely). RK4 has no
+such lead and gives the exact boundary at dt = TH. That is the default
+(``physics_integrator = "rk4"``, ``physics_timestep_s = TH``), the cheapest setting
+within 3 % of the exact boundary and 2 % of the finest physics on the headline metrics
+(see the README's *Physics* section for the study and its costs).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import typing
+from typing import Literal
+
+from mhi_mujoco.core.errors import ScenarioError
+from mhi_mujoco.core.validation import require_choice, require_positive, require_range
+
+Integrator = Literal["rk4", "implicitfast", "implicit", "euler"]
+INTEGRATORS: tuple[str, ...] = typing.get_args(Integrator)
+# The integrators whose velocity-first update leads a held force by dt/2.
+SEMI_IMPLICIT: frozenset[str] = frozenset({"implicitfast", "implicit", "euler"})
+# The largest shift of a stability boundary a scenario's physics may make unwarned [1].
+BOUNDARY_BIAS_TOLERANCE = 0.03
+
+# Relative tolerance on "is an integer multiple": periods typed in decimal seconds
+# (0.001, 0.0005) are not exact in binary floating point.
+_MULTIPLE_RTOL = 1e-9
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class TimingCfg:
+    """Sampling periods of the three loops.
+
+    Attributes:
+      physics_timestep_s: MuJoCo integration step [s]; must divide the haptic period.
+      haptic_period_s: TH, encoder sampling and impedance control period [s]
+        (Table 1 of the paper: 0.001 s).
+      platform_period_s: TM, odometry sampling and platform control period [s]
+        (Table 1: 0.01 s); an integer multiple of TH.
+      physics_integrator: MuJoCo's integrator (``rk4``, ``implicitfast``, ``implicit``,
+        ``euler``); it replaces the model file's.
+    """
+
+    physics_timestep_s: float = 0.001
+    haptic_period_s: float = 0.001
+    platform_period_s: float = 0.01
+    physics_integrator: Integrator = "rk4"
+
+    def __post_init__(self) -> None:
+        require_choice("timing.physics_integrator", self.physics_integrator, INTEGRATORS)
+        require_positive("timing.physics_timestep_s", self.physics_timestep_s)
+        require_positive("timing.haptic_period_s", self.haptic_period_s)
+        require_positive("timing.platform_period_s", self.platform_period_s)
+        require_range("timing.physics_timestep_s", self.physics_timestep_s, 1e-6, 0.01)
+        require_range("timing.haptic_period_s", self.haptic_period_s, 1e-5, 0.1)
+        require_range("timing.platform_period_s", self.platform_period_s, 1e-5, 1.0)
+        integer_ratio(
+            "timing.haptic_period_s",
+            self.haptic_period_s,
+            "timing.physics_timestep_s",
+            self.physics_timestep_s,
+        )
+        integer_ratio(
+            "timing.platform_period_s",
+            self.platform_period_s,
+            "timing.haptic_period_s",
+            self.haptic_period_s,
+        )
+
+    @property
+    def substeps_per_tick(self) -> int:
+        """Physics steps per haptic tick."""
+        return round(self.haptic_period_s / self.physics_timestep_s)
+
+    @property
+    def ticks_per_platform_tick(self) -> int:
+        """Haptic ticks per odometry sample: the paper's m = floor(TM / TH)."""
+        return round(self.platform_period_s / self.haptic_period_s)
+
+    def ticks(self, duration_s: float) -> int:
+        """Number of haptic ticks in ``duration_s`` [s] (rounded to the nearest)."""
+        return max(1, round(duration_s / self.haptic_period_s))
+
+    @property
+    def boundary_bias(self) -> float:
+        """:func:`boundary_bias` of this clock's physics."""
+        return boundary_bias(self.physics_integrator, self.physics_timestep_s, self.haptic_period_s)
+
+    def physics_warning(self) -> str | None:
+        """A one-line warning when the physics shifts a sampled wall's stability boundary
+        by more than BOUNDARY_BIAS_TOLERANCE, or None."""
+        bias = self.boundary_bias
+        if bias <= BOUNDARY_BIAS_TOLERANCE:
+            return None
+        return (
+            f"timing.physics_timestep_s = {self.physics_timestep_s:g} s with "
+            f"timing.physics_integrator = {self.physics_integrator!r} raises a sampled "
+            f"wall's stability boundary by {bias:+.0%} (2b/(TH − dt) against the exact "
+            f"2b/TH, TH = {self.haptic_period_s:g} s); use physics_integrator = 'rk4' or "
+            f"a step of at most TH/{_finest_divisor()} "
+            f"({self.haptic_period_s / _finest_divisor():.3g} s)"
+        )
+
+
+def boundary_bias(integrator: str, timestep_s: float, haptic_period_s: float) -> float:
+    """How far the physics moves a held spring's stability boundary, relative [1].
+
+    A semi-implicit step leads the force by dt/2 and cancels that much of the
+    zero-order hold's TH/2 delay: the critical stiffness of a mass–damper becomes
+    2b/(TH − dt) instead of 2b/TH, a bias of dt/(TH − dt) (infinite at dt = TH, where
+    the lead cancels the hold's delay entirely). RK4 evaluates the held force at
+    its stages without that lead: 0 (checked against the exact discrete-time boundary
+    by tests/test_convergence.py, within 3 % at dt = TH and TH/2).
+
+    Args:
+      integrator: one of INTEGRATORS.
+      timestep_s: the physics step dt [s].
+      haptic_period_s: TH [s].
+    """
+    if integrator not in SEMI_IMPLICIT:
+        return 0.0
+    if timestep_s >= haptic_period_s:
+        return float("inf")
+    return timestep_s / (haptic_period_s - timestep_s)
+
+
+def _finest_divisor() -> int:
+    """The smallest n for which a semi-implicit step TH/n, a step that divides TH, is
+    within BOUNDARY_BIAS_TOLERANCE: dt/(TH − dt) = 1/(n − 1) ≤ tol."""
+    return math.ceil(1.0 + 1.0 / BOUNDARY_BIAS_TOLERANCE)
+
+
+def integer_ratio(name: str, period: float, base_name: str, base: float) -> int:
+    """Return ``period / base`` as an int, or raise if it is not an integer >= 1.
+
+    Args:
+      name: field name of ``period``, for the message.
+      period: the longer period [s].
+      base_name: field name of ``base``.
+      base: the shorter period [s].
+    """
+    ratio = period / base
+    n = round(ratio)
+    if n < 1 or abs(ratio - n) > _MULTIPLE_RTOL * max(1.0, ratio):
+        raise ScenarioError(
+            f"{name} = {period!r} is not an integer multiple of {base_name} = {base!r} "
+            f"(ratio {ratio:.6g}); choose {base_name} so that it divides {name}"
+        )
+    return n

@@ -1,0 +1,1 @@
+"""The odometry quantization limit cycle against its describing function."""

@@ -1,0 +1,417 @@
+"""What a sweep leaves behind: its results table, its description and its figure.
+
+``results.parquet`` and ``results.csv`` (one row per trial, sorted by trial id:
+``result_columns``), ``sweep.json`` (``sweep_summary``) and ``sweep.png`` are written
+together, all or none. While the sweep runs, every finished chunk is kept in
+``OUT/.partial`` (see :mod:`mhi_mujoco.outputs.checkpoint`), so that an interrupted sweep
+continues with ``--resume`` to the same results.csv, byte for byte.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import shutil
+import sys
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from mhi_mujoco.core.errors import OutputError
+from mhi_mujoco.core.versions import versions
+from mhi_mujoco.loop.metrics import FLAG_METRICS
+from mhi_mujoco.loop.scenario import dump_toml
+from mhi_mujoco.outputs.checkpoint import checkpoint_folder, read_chunk, write_chunk
+from mhi_mujoco.outputs.files import csv_cell, json_writer, prepare_folder, write_all
+from mhi_mujoco.studies.executors import Executor
+from mhi_mujoco.studies.sweep.addons import enabled_addons
+from mhi_mujoco.studies.sweep.grid import (
+    GAIN_KEYS,
+    RESULT_METRICS,
+    SweepPlan,
+    compiled_models,
+    equation_3_gain,
+    resolved_plot,
+    run_chunk,
+)
+
+SWEEP_FILES = ("results.parquet", "results.csv", "sweep.json", "sweep.png")
+
+
+def sweep_files(plan: SweepPlan) -> tuple[str, ...]:
+    """The files a sweep writes: SWEEP_FILES, and its add-ons' (a Z-width study's)."""
+    return SWEEP_FILES + tuple(f for _, addon in enabled_addons(plan) for f in addon.files)
+
+
+def result_columns(plan: SweepPlan) -> tuple[str, ...]:
+    """The columns of results.csv: every swept key (named as in the sweep file), seed,
+    trial, every metric of summary.json, ``felt_vibration_n``, ``gain_K``, ``failed``
+    and ``failure_cause``."""
+    return (*plan.keys, "seed", "trial", *RESULT_METRICS, "failed", "failure_cause")
+
+
+def identity(plan: SweepPlan) -> dict[str, Any]:
+    """What the chunks kept in ``.partial`` belong to: the resolved sweep and base
+    scenario, and the chunking (``--chunk-trials`` decides which trials share a batch)."""
+    return {
+        "sweep": plan.cfg.to_data(),
+        "base_scenario": plan.base.to_dict(),
+        "chunk_trials": plan.chunk_trials,
+    }
+
+
+def result_table(plan: SweepPlan, chunks: dict[int, dict[str, Any]]) -> dict[str, list]:
+    """The results by column, one value per trial in trial order (None: undefined)."""
+    n = plan.ntrials
+    table: dict[str, list] = {name: [None] * n for name in result_columns(plan)}
+    nseeds = len(plan.cfg.seeds)
+    for point in range(plan.cfg.npoints):
+        for key, value in plan.point(point):
+            table[key][point * nseeds : (point + 1) * nseeds] = [value] * nseeds
+    table["seed"] = [plan.seed(t) for t in range(n)]
+    table["trial"] = list(range(n))
+    for index in range(len(plan.chunks)):
+        done = chunks[index]
+        for k, trial in enumerate(done["trials"]):
+            for name in RESULT_METRICS:
+                table[name][trial] = done["columns"][name][k]
+            table["failed"][trial] = done["failed"][k]
+            table["failure_cause"][trial] = done["failure_cause"][k]
+    return table
+
+
+def write_csv(table: dict[str, list], path: Path) -> None:
+    """results.csv: floats as Python writes them (shortest round trip), lists as JSON,
+    None as an empty cell (``outputs.csv_cell``)."""
+    names = list(table)
+    with path.open("w", newline="", encoding="utf-8") as handle:
+        writer = csv.writer(handle, lineterminator="\n")
+        writer.writerow(names)
+        for row in zip(*(table[n] for n in names), strict=True):
+            writer.writerow([csv_cell(v) for v in row])
+
+
+def write_parquet(table: dict[str, list], path: Path) -> None:
+    """results.parquet (pyarrow): a column per results.csv column, None as null."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    def array(name: str, values: list) -> pa.Array:
+        if name in FLAG_METRICS:
+            return pa.array(values, type=pa.bool_())
+        if name in RESULT_METRICS:
+            return pa.array(values, type=pa.float64())
+        if all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in values):
+            kind = pa.int64() if all(isinstance(v, int) for v in values) else pa.float64()
+            return pa.array(values, type=kind)
+        try:
+            return pa.array(values)
+        except (pa.ArrowInvalid, pa.ArrowTypeError):  # mixed types: as JSON text
+            return pa.array([json.dumps(v) for v in values])
+
+    columns = {name: array(name, values) for name, values in table.items()}
+    pq.write_table(pa.table(columns), str(path))
+
+
+def best_points(plan: SweepPlan, table: dict[str, list], metrics: tuple[str, ...]) -> list:
+    """For each metric: the point with the lowest mean over its seeds (failed trials
+    left out), as {metric, value, point}."""
+    nseeds, npoints = len(plan.cfg.seeds), plan.cfg.npoints
+    best = []
+    for metric in metrics:
+        values = np.array([np.nan if v is None else v for v in table[metric]], float)
+        with np.errstate(invalid="ignore"):
+            per_seed = values.reshape(npoints, nseeds)
+            counts = np.isfinite(per_seed).sum(axis=1)
+            means = np.where(
+                counts > 0, np.nansum(per_seed, axis=1) / np.maximum(counts, 1), np.nan
+            )
+        if not np.isfinite(means).any():
+            continue
+        p = int(np.nanargmin(means))
+        best.append({"metric": metric, "value": float(means[p]), "point": dict(plan.point(p))})
+    return best
+
+
+def equation_3_reference(plan: SweepPlan, table: dict[str, list]) -> dict[str, Any] | None:
+    """For a sweep over the smoother gain: equation 3's K for the base scenario, and the
+    metrics (means over seeds) of the points that ran with it (gain 0 or that K)."""
+    x = resolved_plot(plan.cfg).x
+    if x not in GAIN_KEYS:
+        return None
+    gain = equation_3_gain(plan.base)
+    if gain is None:
+        return None
+    at = [
+        t
+        for t, k in enumerate(table["gain_K"])
+        if k is not None and abs(k - gain) <= 1e-9 and not table["failed"][t]
+    ]
+    metrics = {
+        name: float(np.mean([table[name][t] for t in at]))
+        for name in RESULT_METRICS
+        if at and all(table[name][t] is not None for t in at)
+    }
+    return {"gain_K": gain, "trials": len(at), "metrics": metrics}
+
+
+def sweep_summary(
+    plan: SweepPlan,
+    table: dict[str, list],
+    executor: Executor,
+    timing: dict[str, Any],
+) -> dict[str, Any]:
+    """The contents of ``sweep.json``: the resolved sweep, its size, groups and chunks,
+    the executor, versions, timing and the best points of the plotted metrics."""
+    cfg, plot = plan.cfg, resolved_plot(plan.cfg)
+    groups = [
+        {
+            "trials": len(members),
+            "chunks": plan.group_of_chunk.count(g),
+            "shared": _shared_values(plan, members),
+        }
+        for g, members in enumerate(plan.groups)
+    ]
+    failed = [t for t, f in enumerate(table["failed"]) if f]
+    return {
+        "sweep": cfg.name,
+        "description": cfg.description,
+        "resolved": cfg.to_data(),
+        "resolved_toml": dump_toml(cfg.to_data()),
+        "base_scenario": plan.base.to_dict(),
+        "trials": plan.ntrials,
+        "points": cfg.npoints,
+        "seeds": len(cfg.seeds),
+        "columns": list(table),
+        "groups": groups,
+        "chunks": len(plan.chunks),
+        "chunk_trials": plan.chunk_trials,
+        "executor": executor.describe(),
+        "workers": executor.workers,
+        "versions": versions("pyarrow", "scipy"),  # SciPy: [sample]'s hypercube
+        **timing,
+        "failed_trials": len(failed),
+        "first_failures": [{"trial": t, "cause": table["failure_cause"][t]} for t in failed[:10]],
+        "plot": {k: list(v) if isinstance(v, tuple) else v for k, v in vars(plot).items()},
+        "best_of": list(plotted_metrics(plot)),
+        "best": best_points(plan, table, plotted_metrics(plot)),
+        "equation_3": equation_3_reference(plan, table),
+    }
+
+
+def plotted_metrics(plot) -> tuple[str, ...]:
+    """The metrics a resolved ``[plot]`` shows: a heatmap's ``z``, a line plot's ``y``."""
+    return plot.z if plot.z else plot.y
+
+
+def _shared_values(plan: SweepPlan, members: np.ndarray) -> dict[str, Any]:
+    """The swept values every trial of a group has in common (what sets it apart)."""
+    nseeds = len(plan.cfg.seeds)
+    points = np.unique(members // nseeds)
+    shared = dict(plan.point(int(points[0])))
+    for p in points[1:]:
+        if not shared:
+            break
+        pairs = dict(plan.point(int(p)))
+        shared = {k: v for k, v in shared.items() if pairs[k] == v}
+    return shared
+
+
+def run_sweep_files(
+    plan: SweepPlan,
+    out: Path,
+    start_executor: Callable[[], Executor],
+    *,
+    force: bool = False,
+    resume: bool = False,
+) -> dict[str, Any]:
+    """Run a sweep and write its four files into ``out``, all or none.
+
+    Finished chunks are kept in ``out/.partial`` as they arrive (in the order the
+    executor finishes them), and chunks already kept there are not run again with
+    ``resume``; the folder goes once the results are written. Only metrics travel back
+    from the chunks, so that the driver's memory is the results table's.
+
+    Args:
+      plan: the sweep, validated and cut into chunks.
+      out: the output folder; created if missing (and removed again if nothing stays).
+      start_executor: makes the executor that runs the chunks (called once the output
+        folder has been checked); it is shut down at the end.
+      force: replace results, or an interrupted sweep, already in ``out``.
+      resume: continue an interrupted sweep in ``out``.
+
+    Raises:
+      OutputError: ``out`` holds results (or an interrupted sweep) and neither flag is
+        given, or it cannot be written.
+    """
+    created = prepare_folder(out, sweep_files(plan), force or resume)
+    checkpoint: Path | None = None
+    try:
+        checkpoint = checkpoint_folder(
+            out, identity(plan), kind="sweep", force=force, resume=resume
+        )
+        chunks = {}
+        for index, trials in enumerate(plan.chunks):
+            kept = read_chunk(checkpoint, index)
+            if kept is not None:
+                if kept["trials"] != [int(t) for t in trials]:
+                    raise OutputError(
+                        f"--resume: {checkpoint} holds a chunk {index} of other trials; "
+                        "pass --force to start over"
+                    )
+                chunks[index] = kept
+        pending = [i for i in range(len(plan.chunks)) if i not in chunks]
+        executor = start_executor()
+        try:
+            timing = _run_chunks(plan, executor, checkpoint, chunks, pending)
+            table = result_table(plan, chunks)
+            summary = sweep_summary(plan, table, executor, timing)
+        finally:
+            executor.shutdown()
+
+        from mhi_mujoco.studies.sweep.figure import sweep_figure
+
+        analysed = [(name, a, a.analyse(plan, table)) for name, a in enabled_addons(plan)]
+        for name, addon, rows in analysed:
+            summary[name] = addon.summary(plan, rows)
+        writers = {
+            out / "results.parquet": lambda path: write_parquet(table, path),
+            out / "results.csv": lambda path: write_csv(table, path),
+            out / "sweep.json": json_writer(summary),
+            out / "sweep.png": lambda path: sweep_figure(plan, table, summary, path),
+        }
+        for _, addon, rows in analysed:
+            addon.write(plan, rows, writers)
+        write_all(writers)
+        shutil.rmtree(checkpoint)
+    except BaseException:
+        if checkpoint is not None and checkpoint.is_dir() and not any(checkpoint.glob("chunk_*")):
+            shutil.rmtree(checkpoint)  # nothing finished: nothing to resume
+        if created and out.is_dir() and not any(out.iterdir()):
+            out.rmdir()
+        raise
+    return summary
+
+
+def _run_chunks(
+    plan: SweepPlan,
+    executor: Executor,
+    checkpoint: Path,
+    chunks: dict[int, dict[str, Any]],
+    pending: list[int],
+) -> dict[str, Any]:
+    """Run the pending chunks, keeping each as it finishes; return the timing."""
+    total = plan.ntrials
+    done = sum(len(plan.chunks[i]) for i in chunks)
+    bar = _progress(total, done, plan.cfg.name)
+    simulated, chunk_wall = 0.0, 0.0
+    started = time.perf_counter()
+
+    def on_done(position: int, result: dict[str, Any]) -> None:
+        nonlocal done, simulated, chunk_wall
+        index = pending[position]
+        write_chunk(checkpoint, index, result)
+        chunks[index] = result
+        done += len(result["trials"])
+        simulated += result["simulated_s"]
+        chunk_wall += result["wall_s"]
+        bar(len(result["trials"]), done)
+
+    try:
+        executor.run(run_chunk, plan.payloads(pending), on_done, shared=compiled_models(plan))
+    finally:
+        bar(0, None)
+    wall = time.perf_counter() - started
+    return {
+        "chunks_resumed": len(plan.chunks) - len(pending),
+        "wall_time_s": wall,
+        "chunk_wall_time_s": chunk_wall,
+        "simulated_trial_s": simulated,
+        "trial_seconds_per_wall_second": simulated / wall if pending and wall > 0 else None,
+    }
+
+
+def _progress(total: int, done: int, label: str) -> Callable[[int, int | None], None]:
+    """A progress bar over trials on stderr (a line per tenth when not a terminal);
+    call it with (trials just done, trials done in all), and (0, None) to close it."""
+    if sys.stderr.isatty():
+        from tqdm import tqdm
+
+        bar = tqdm(total=total, initial=done, desc=label, unit="trial", leave=False)
+
+        def update(step: int, so_far: int | None) -> None:
+            if so_far is None:
+                bar.close()
+            else:
+                bar.update(step)
+
+        return update
+    shown = [done * 10 // max(total, 1)]
+
+    def lines(step: int, so_far: int | None) -> None:
+        if so_far is not None and (so_far * 10 // total > shown[0] or so_far == total):
+            shown[0] = so_far * 10 // total
+            print(f"  {so_far} of {total} trials simulated", file=sys.stderr, flush=True)
+
+    return lines
+
+
+def format_count(cfg) -> str:
+    """The first line of a sweep: its trial count (printed before anything is planned)."""
+    return f"{cfg.name}: {cfg.ntrials} trials ({cfg.npoints} points × {_seeds(len(cfg.seeds))})"
+
+
+def format_plan(plan: SweepPlan, executor_name: str) -> str:
+    """The line printed once a sweep is planned, before it runs: groups and chunks."""
+    return (
+        f"  {len(plan.groups)} batch group(s), {len(plan.chunks)} chunk(s) of at most "
+        f"{max(len(c) for c in plan.chunks)} trials; {executor_name} executor"
+    )
+
+
+def _seeds(count: int) -> str:
+    return f"{count} seed" + ("" if count == 1 else "s")
+
+
+def _value(metric: str, value: float) -> str:
+    """A metric's value for the console: forces in mN, lengths in mm."""
+    if metric.endswith("_n"):
+        return f"{value * 1e3:.4g} mN"
+    if metric.endswith("_m"):
+        return f"{value * 1e3:.4g} mm"
+    return f"{value:.4g}"
+
+
+def format_sweep(summary: dict[str, Any]) -> str:
+    """A short, readable rendering of a finished sweep."""
+    lines = [
+        f"{summary['sweep']}: {summary['trials']} trials, {summary['failed_trials']} failed"
+        + (f", {summary['chunks_resumed']} chunk(s) resumed" if summary["chunks_resumed"] else "")
+    ]
+    for best in summary["best"]:
+        point = ", ".join(f"{k}={v!r}" for k, v in best["point"].items())
+        lines.append(
+            f"  lowest {best['metric']}: {_value(best['metric'], best['value'])} at {point} "
+            f"(mean over {_seeds(summary['seeds'])})"
+        )
+    reference = summary["equation_3"]
+    if reference:
+        values = ", ".join(
+            f"{m} {_value(m, reference['metrics'][m])}"
+            for m in summary["best_of"]
+            if m in reference["metrics"]
+        )
+        lines.append(
+            f"  equation 3: K = {reference['gain_K']:.4f}" + (f": {values}" if values else "")
+        )
+    rate = summary["trial_seconds_per_wall_second"]
+    executor = summary["executor"]
+    lines.append(
+        f"  simulated {summary['simulated_trial_s']:.4g} trial-s in {summary['wall_time_s']:.1f} s"
+        + (f" ({rate:.1f} trial-s per wall-s)" if rate else "")
+        + f", {executor['executor']} executor, {summary['workers']} worker(s)"
+    )
+    return "\n".join(lines)

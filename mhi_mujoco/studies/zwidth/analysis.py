@@ -1,0 +1,786 @@
+"""Z-width: the stiffness bounds of a sampled virtual wall, the exact boundary of its
+1-DoF model, and the stability boundary a sweep over stiffness and damping finds.
+
+The model is the haptics literature's 1-DoF one: a mass m with viscous damping b whose
+position is sampled every T, with quantum Δ, by a controller that renders a spring K
+and a backward-difference damper B through a zero-order hold. Two questions are kept
+apart, because they take different b:
+
+- **Passivity of the device** (b = the device's own damping at the handle): the wall
+  is then stable against any passive user. The bounds below are asymptotic
+  (sufficient) conditions; each returns the largest K [N/m] it allows; all take and
+  return numpy arrays and broadcast.
+
+  - Colgate & Schenkel, "Passivity of a class of sampled-data systems: application to
+    haptic interfaces", J. Robotic Systems 14(1), 1997 (and Colgate & Brown, "Factors
+    affecting the Z-width of a haptic display", ICRA 1994): passive iff
+    b > K·T/2 + |B|.
+  - Abbott & Okamura, "Effects of position quantization and sampling rate on
+    virtual-wall passivity", IEEE Trans. Robotics 21(5), 2005: with Coulomb friction
+    and quantization, passive if K < min(2b/T, 2 f_c/Δ).
+  - Diolaiti, Niemeyer, Barbagli & Salisbury, "Stability of haptic rendering:
+    discretization, quantization, time delay, and Coulomb effects", IEEE Trans.
+    Robotics 22(2), 2006: with d samples of delay, b > K·T·(1/2 + d).
+
+- **Stability of the device coupled to one hand** (b = device + hand, and the hand's
+  stiffness k_h to ground): the same bounds with the hand's damping added to b are a
+  coupled-stability *estimate*; the exact answer for the linear model is
+  :func:`mhi_mujoco.analysis.sampled_data.exact_kmax`, from the eigenvalues of the sampled-data
+  closed loop with the plant discretised exactly.
+
+Passivity is sufficient for stability against any passive user, not necessary: a wall
+beyond the passivity bounds may still be stable with a given hand, so a simulated
+boundary is expected to lie at or above the device-passivity line, and near the exact
+boundary where the 1-DoF model describes the trial.
+
+A sweep's boundary (:func:`zwidth_boundary`) is read from its results table: the
+grid's bracket from majority verdicts (whether the grid brackets the boundary or it
+lies beyond one of its edges), and a logistic fit of P(unstable) over all the trials'
+votes with a 95 % profile-likelihood interval (:mod:`mhi_mujoco.analysis.boundary_fit`);
+:func:`zwidth_points` gives each stiffness's unstable share with its Wilson interval.
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import math
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from mhi_mujoco.analysis.boundary_fit import logistic_boundary, wilson_interval
+from mhi_mujoco.analysis.sampled_data import exact_kmax_curve
+from mhi_mujoco.core.errors import ScenarioError
+from mhi_mujoco.core.validation import as_array, require_non_negative, require_positive
+from mhi_mujoco.outputs.files import csv_cell
+
+
+def colgate_schenkel_kmax(
+    physical_damping_n_s_per_m: Any, virtual_damping_n_s_per_m: Any, period_s: Any
+) -> np.ndarray:
+    """The largest passive stiffness of a sampled spring-damper wall [N/m].
+
+    Colgate & Schenkel (1997): the sampled wall K + B(1 − z⁻¹)/T behind a zero-order hold
+    on a device of viscous damping b is passive if and only if
+
+        b > K·T/2 + |B|,   so   K_max = 2(b − |B|)/T,
+
+    and 0 where b ≤ |B| (no stiffness is passive). The condition follows from their
+    frequency-domain theorem, b > (T/2)·Re{(1 − e^(−jωT)) H(e^(jωT))}/(1 − cos ωT) for
+    0 ≤ ω ≤ π/T, with H the wall's pulse transfer function; Colgate & Brown (1994) name
+    the range of passive (K, B) the Z-width.
+
+    Args:
+      physical_damping_n_s_per_m: b, the device's viscous damping at the handle [N·s/m].
+      virtual_damping_n_s_per_m: B, the rendered damping [N·s/m] (its sign is ignored).
+      period_s: T, the sampling period [s].
+
+    Returns:
+      K_max [N/m], broadcast over the arguments.
+    """
+    b = as_array("physical damping", physical_damping_n_s_per_m, ">= 0")
+    damping = np.abs(as_array("virtual damping", virtual_damping_n_s_per_m, "finite"))
+    period = as_array("period", period_s, "> 0")
+    return np.maximum(2.0 * (b - damping) / period, 0.0)
+
+
+def quantization_kmax(coulomb_friction_n: Any, quantum_m: Any) -> np.ndarray:
+    """Abbott & Okamura's (2005) quantization bound K_max = 2 f_c/Δ [N/m].
+
+    Within one quantum Δ the rendered force cannot follow the position, and the energy
+    that creates, at most K·Δ²/2 per crossing, must be dissipated by the Coulomb
+    friction f_c over that Δ. Infinite where Δ = 0 (no quantization).
+
+    Args:
+      coulomb_friction_n: f_c, the device's Coulomb friction [N].
+      quantum_m: Δ, the position quantum [m].
+    """
+    friction = as_array("Coulomb friction", coulomb_friction_n, ">= 0")
+    quantum = as_array("position quantum", quantum_m, ">= 0")
+    safe = np.where(quantum > 0, quantum, 1.0)
+    return np.where(quantum > 0, 2.0 * friction / safe, np.inf)
+
+
+def abbott_okamura_kmax(
+    physical_damping_n_s_per_m: Any,
+    period_s: Any,
+    coulomb_friction_n: Any,
+    quantum_m: Any,
+    virtual_damping_n_s_per_m: Any = 0.0,
+) -> np.ndarray:
+    """Abbott & Okamura's (2005) passive stiffness with quantization [N/m].
+
+    A virtual wall on a device with viscous damping b and Coulomb friction f_c, sampled
+    every T with position quantum Δ, is passive if
+
+        K < min(2b/T, 2 f_c/Δ).
+
+    They analyse a spring (B = 0). For B ≠ 0 the sampling term is taken as
+    Colgate–Schenkel's 2(b − |B|)/T and the quantization term is left as it is: that
+    combination is this module's, not the paper's.
+
+    Args:
+      physical_damping_n_s_per_m: b [N·s/m].
+      period_s: T [s].
+      coulomb_friction_n: f_c [N].
+      quantum_m: Δ [m]; 0 for none.
+      virtual_damping_n_s_per_m: B [N·s/m] (0: the paper's case).
+
+    Returns:
+      K_max [N/m], broadcast over the arguments.
+    """
+    sampling = colgate_schenkel_kmax(
+        physical_damping_n_s_per_m, virtual_damping_n_s_per_m, period_s
+    )
+    return np.minimum(sampling, quantization_kmax(coulomb_friction_n, quantum_m))
+
+
+def diolaiti_delay_kmax(
+    physical_damping_n_s_per_m: Any,
+    virtual_damping_n_s_per_m: Any,
+    period_s: Any,
+    delay_samples: Any,
+    coulomb_friction_n: Any = None,
+    quantum_m: Any = None,
+) -> np.ndarray:
+    """The passive stiffness with d samples of loop delay [N/m].
+
+    Diolaiti et al. (2006, Sec. III-D) write the viscous condition with β = b/(K·T) and
+    the delay τ_D = d in samples as β > 1/2 + τ_D: the delay adds in full to the
+    zero-order hold's half sample. With the rendered damping's |B| added as in
+    Colgate–Schenkel,
+
+        b > K·T·(1/2 + d) + |B|,   so   K_max = (b − |B|)/(T·(1/2 + d)),
+
+    0 where b ≤ |B|; for d = 0 it is :func:`colgate_schenkel_kmax`. With f_c and Δ given,
+    K_max is also capped by Abbott & Okamura's quantization term 2 f_c/Δ, the line
+    σ = f_c/(K·Δ) = 1/2 of Diolaiti et al.'s (β, σ) plane.
+
+    Verification: the form β > 1/2 + τ_D (the paper's eq. 19, Sec. III-D, as cited by
+    secondary sources) is unverified against the paper itself. Independently, Colgate &
+    Schenkel's frequency-domain theorem applied to the delayed spring z^(−d)·K gives
+    exactly b > K·T·(1/2 + d) for integer d: the factor is a Dirichlet kernel whose
+    maximum, 2d + 1, lies at ω = 0. For a delayed damper, adding |B| is sufficient but
+    not exact: for B > 0 and d ≥ 1 the exact passive K_max is larger (twice at d = 1,
+    B = 0.4 b; see tests/test_zwidth.py). Whether the paper's Coulomb term changes with
+    delay is unverified.
+
+    Args:
+      physical_damping_n_s_per_m: b [N·s/m].
+      virtual_damping_n_s_per_m: B [N·s/m] (its sign is ignored).
+      period_s: T, the sampling period the delay is counted in [s].
+      delay_samples: d ≥ 0, the loop delay in samples of T (may be fractional).
+      coulomb_friction_n: f_c [N], or None for no quantization term.
+      quantum_m: Δ [m], or None for no quantization term.
+
+    Returns:
+      K_max [N/m], broadcast over the arguments.
+    """
+    b = as_array("physical damping", physical_damping_n_s_per_m, ">= 0")
+    damping = np.abs(as_array("virtual damping", virtual_damping_n_s_per_m, "finite"))
+    period = as_array("period", period_s, "> 0")
+    delay = as_array("delay samples", delay_samples, ">= 0")
+    kmax = np.maximum((b - damping) / (period * (0.5 + delay)), 0.0)
+    if coulomb_friction_n is None or quantum_m is None:
+        return kmax
+    return np.minimum(kmax, quantization_kmax(coulomb_friction_n, quantum_m))
+
+
+# --- the theory a figure draws -----------------------------------------------------------
+
+DEVICE_PASSIVITY = "device passivity (Colgate–Schenkel, b = device)"
+COUPLED_BOUND = "coupled stability bound (Colgate–Schenkel, b = device + hand)"
+EXACT_BOUNDARY = "exact boundary (1-DoF, sampled-data eigenvalues)"
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class ZwidthTheory:
+    """The device, the hand and the rates the analytic curves are drawn for.
+
+    The damping is given either as one b (``physical_damping_n_s_per_m``, the old form:
+    the device's own damping is then b − ``hand_damping_n_s_per_m``) or by its parts
+    (``device_damping_n_s_per_m`` and ``hand_damping_n_s_per_m``; b is their sum);
+    giving all three requires b = device + hand. Read the resolved values from
+    :attr:`coupled_damping_n_s_per_m` and :attr:`own_damping_n_s_per_m`.
+
+    Attributes:
+      physical_damping_n_s_per_m: b, device plus hand at the handle [N·s/m]; None: the
+        sum of the parts.
+      coulomb_friction_n: f_c, the arm's Coulomb friction at the handle [N].
+      delay_samples: d, the loop delay in samples of ``delay_period_s`` (Diolaiti).
+      haptic_period_s: TH [s] (Table 1: 1 ms).
+      platform_period_s: TM [s] (Table 1: 10 ms).
+      encoder_quantum_m: δH [m] (Table 1: 0.01 mm).
+      odometry_quantum_m: δM [m] (1 mm).
+      delay_period_s: the period d counts, and Diolaiti's T [s]; None for TH.
+      device_damping_n_s_per_m: the device's own viscous damping at the handle
+        [N·s/m]; None: b − the hand's.
+      hand_damping_n_s_per_m: the hand's damping B_h [N·s/m].
+      hand_stiffness_n_per_m: the hand's stiffness k_h to ground [N/m] (the exact
+        boundary only: the bounds ignore it).
+      mass_kg: the mass m moving with the handle along the wall's normal [kg]; None:
+        no exact boundary is drawn.
+    """
+
+    physical_damping_n_s_per_m: float | None = None
+    coulomb_friction_n: float = 0.0
+    delay_samples: float = 0.0
+    haptic_period_s: float = 0.001
+    platform_period_s: float = 0.01
+    encoder_quantum_m: float = 1e-5
+    odometry_quantum_m: float = 1e-3
+    delay_period_s: float | None = None
+    device_damping_n_s_per_m: float | None = None
+    hand_damping_n_s_per_m: float = 0.0
+    hand_stiffness_n_per_m: float = 0.0
+    mass_kg: float | None = None
+
+    def __post_init__(self) -> None:
+        total, own = self.physical_damping_n_s_per_m, self.device_damping_n_s_per_m
+        if total is None and own is None:
+            raise ScenarioError(
+                "ZwidthTheory: give physical_damping_n_s_per_m (device + hand) or "
+                "device_damping_n_s_per_m (the device's own)"
+            )
+        if total is not None:
+            require_non_negative("physical_damping_n_s_per_m", total)
+        if own is not None:
+            require_non_negative("device_damping_n_s_per_m", own)
+        require_non_negative("hand_damping_n_s_per_m", self.hand_damping_n_s_per_m)
+        hand = self.hand_damping_n_s_per_m
+        if total is not None and own is None and hand > total:
+            raise ScenarioError(
+                f"hand_damping_n_s_per_m = {hand!r}: must not exceed "
+                f"physical_damping_n_s_per_m = {total!r} (device + hand)"
+            )
+        if (
+            total is not None
+            and own is not None
+            and not math.isclose(total, own + hand, rel_tol=1e-9, abs_tol=1e-12)
+        ):
+            raise ScenarioError(
+                f"physical_damping_n_s_per_m = {total!r}: must be device_damping_n_s_per_m "
+                f"+ hand_damping_n_s_per_m = {own + hand!r} (or leave it out)"
+            )
+        require_non_negative("coulomb_friction_n", self.coulomb_friction_n)
+        require_non_negative("delay_samples", self.delay_samples)
+        require_positive("haptic_period_s", self.haptic_period_s)
+        require_positive("platform_period_s", self.platform_period_s)
+        require_non_negative("encoder_quantum_m", self.encoder_quantum_m)
+        require_non_negative("odometry_quantum_m", self.odometry_quantum_m)
+        if self.delay_period_s is not None:
+            require_positive("delay_period_s", self.delay_period_s)
+        require_non_negative("hand_stiffness_n_per_m", self.hand_stiffness_n_per_m)
+        if self.mass_kg is not None:
+            require_positive("mass_kg", self.mass_kg)
+
+    @property
+    def coupled_damping_n_s_per_m(self) -> float:
+        """b of the coupled question: the device's own damping plus the hand's [N·s/m]."""
+        if self.physical_damping_n_s_per_m is not None:
+            return self.physical_damping_n_s_per_m
+        return float(self.device_damping_n_s_per_m) + self.hand_damping_n_s_per_m
+
+    @property
+    def own_damping_n_s_per_m(self) -> float:
+        """b of the device-passivity question: the device's own damping [N·s/m]."""
+        if self.device_damping_n_s_per_m is not None:
+            return self.device_damping_n_s_per_m
+        return float(self.physical_damping_n_s_per_m) - self.hand_damping_n_s_per_m
+
+    @classmethod
+    def for_rates(cls, timing: Any, sensing: Any, **device: Any) -> ZwidthTheory:
+        """The theory for a scenario's ``TimingCfg`` and ``SensingCfg``.
+
+        Args:
+          timing: its ``timing`` (TH, TM).
+          sensing: its ``sensing`` (δH, δM).
+          **device: the other fields (``device_damping_n_s_per_m``,
+            ``hand_damping_n_s_per_m``, ``coulomb_friction_n``, ``mass_kg``, ...).
+        """
+        return cls(
+            haptic_period_s=timing.haptic_period_s,
+            platform_period_s=timing.platform_period_s,
+            encoder_quantum_m=sensing.encoder_quantum_m,
+            odometry_quantum_m=sensing.odometry_quantum_m,
+            **device,
+        )
+
+    def _delay_name(self) -> str:
+        period = self.delay_period_s
+        if period is None or math.isclose(period, self.haptic_period_s):
+            return "TH"
+        if math.isclose(period, self.platform_period_s):
+            return "TM"
+        return f"{period * 1e3:g} ms"
+
+    def exact(self, virtual_damping_n_s_per_m: Any) -> np.ndarray:
+        """:func:`exact_kmax` [N/m] over B [N·s/m] for this device and hand: m, b =
+        device + hand, k_h, T = TH, no delay. Requires ``mass_kg``."""
+        if self.mass_kg is None:
+            raise ScenarioError("ZwidthTheory.exact: mass_kg is None; give the mass [kg]")
+        return exact_kmax_curve(
+            self.mass_kg,
+            self.coupled_damping_n_s_per_m,
+            self.haptic_period_s,
+            hand_stiffness_n_per_m=self.hand_stiffness_n_per_m,
+            virtual_damping_n_s_per_m=virtual_damping_n_s_per_m,
+        )
+
+    def curves(self, virtual_damping_n_s_per_m: Any) -> dict[str, np.ndarray]:
+        """Each curve's K_max [N/m] over the rendered damping B [N·s/m], by label.
+
+        - ``DEVICE_PASSIVITY``: Colgate–Schenkel with the device's own b at TH (the
+          wall is then stable with any passive hand);
+        - ``COUPLED_BOUND``: the same with b = device + hand, an estimate for this hand;
+        - ``EXACT_BOUNDARY``: :meth:`exact` (only when ``mass_kg`` is given);
+        - Abbott–Okamura at (TH, δH) and at (TM, δM), Colgate–Schenkel at TM and
+          Diolaiti with the scenario's delay at T = ``delay_period_s``, each with
+          b = device + hand, as the labels say.
+
+        Each sensor is paired with its own period: the arm's encoders (TH, δH) and the
+        platform's odometry (TM, δM), the latter as if the odometry were the wall's
+        only position sensor (it enters x̂E directly; the platform's own dynamics are
+        not in these 1-DoF bounds).
+        """
+        damping = np.asarray(virtual_damping_n_s_per_m, dtype=float)
+        own, b = self.own_damping_n_s_per_m, self.coupled_damping_n_s_per_m
+        friction = self.coulomb_friction_n
+        th, tm = self.haptic_period_s, self.platform_period_s
+        delay_period, d = self.delay_period_s or th, self.delay_samples
+        name = self._delay_name()
+        curves = {
+            DEVICE_PASSIVITY: colgate_schenkel_kmax(own, damping, th),
+            COUPLED_BOUND: colgate_schenkel_kmax(b, damping, th),
+        }
+        if self.mass_kg is not None:
+            curves[EXACT_BOUNDARY] = self.exact(damping)
+        delay = f"delay d = {d:g} × {name}" if d > 0 else "d = 0: no delay in this scenario"
+        curves |= {
+            "Abbott–Okamura, TH and δH (b = device + hand)": abbott_okamura_kmax(
+                b, th, friction, self.encoder_quantum_m, damping
+            ),
+            "Abbott–Okamura, TM and δM (b = device + hand)": abbott_okamura_kmax(
+                b, tm, friction, self.odometry_quantum_m, damping
+            ),
+            "Colgate–Schenkel, T = TM (b = device + hand)": colgate_schenkel_kmax(b, damping, tm),
+            f"Diolaiti, T = {name}, {delay} (b = device + hand)": diolaiti_delay_kmax(
+                b, damping, delay_period, d
+            ),
+        }
+        return curves
+
+
+# --- the boundary a sweep finds ---------------------------------------------------------
+
+# Fields of a boundary row besides its group values and its damping value.
+ROW_FIELDS = (
+    "stable_max",
+    "unstable_min",
+    "status",
+    "non_monotone",
+    "n_stiffness",
+    "n_trials",
+    "n_failed",
+    "n_undefined",
+    "stiffness_key",
+    "damping_key",
+    "boundary",
+    "boundary_low",
+    "boundary_high",
+    "fit",
+    "n_seeds_min",
+    "votes",
+    "exact",
+    "boundary_over_exact",
+)
+
+# Fields of a points row (zwidth_points) besides its group, damping and stiffness values.
+POINT_FIELDS = (
+    "n_trials",
+    "n_failed",
+    "n",
+    "n_unstable",
+    "share",
+    "share_low",
+    "share_high",
+    "pocket",
+    "stiffness_key",
+    "damping_key",
+)
+
+# Seeds per stiffness below which format_zwidth warns that the intervals are wide.
+FEW_SEEDS = 8
+
+
+def _hashable(value: Any) -> Any:
+    return tuple(map(_hashable, value)) if isinstance(value, (list, tuple)) else value
+
+
+def _numeric(values: Sequence[Any]) -> bool:
+    return all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in values)
+
+
+def _order(values: Sequence[Any]) -> list[Any]:
+    """Distinct values (or tuples of them): ascending numbers, else in order of first
+    appearance."""
+    distinct = list(dict.fromkeys(values))
+    flat = [x for v in distinct for x in (v if isinstance(v, tuple) else (v,))]
+    return sorted(distinct) if _numeric(flat) else distinct
+
+
+def _verdict(unstable: Any, failed: Any) -> bool | None:
+    """A trial's vote: True unstable, False stable, None undefined (no vote).
+
+    A failed trial (the simulation diverged) is unstable whatever its metric says.
+    """
+    if failed:
+        return True
+    if unstable is None or (isinstance(unstable, float) and math.isnan(unstable)):
+        return None
+    return bool(unstable)
+
+
+def _boundary(stiffness: list[float], unstable: list[bool]) -> dict[str, Any]:
+    """The boundary over an ascending stiffness grid with one verdict per value.
+
+    stable_max is the largest stiffness that, with every smaller one, is stable;
+    unstable_min the next one up. An unstable stiffness below a stable one is counted
+    in non_monotone and does not move the boundary up.
+    """
+    if not stiffness:
+        return {"stable_max": None, "unstable_min": None, "status": "undefined", "non_monotone": 0}
+    first = next((i for i, u in enumerate(unstable) if u), None)
+    stable = [i for i, u in enumerate(unstable) if not u]
+    top_stable = stable[-1] if stable else -1
+    non_monotone = sum(1 for i in range(top_stable) if unstable[i])
+    if first is None:
+        status, low, high = "above_grid", stiffness[-1], None
+    elif first == 0:
+        status, low, high = "below_grid", None, stiffness[0]
+    else:
+        status, low, high = "bracketed", stiffness[first - 1], stiffness[first]
+    return {"stable_max": low, "unstable_min": high, "status": status, "non_monotone": non_monotone}
+
+
+def _fitted(votes: list[list], confidence: float) -> dict[str, Any]:
+    """The row's logistic boundary from its votes [[K, trials, failed, n, unstable], ...]
+    (stiffness values ≤ 0 have no logarithm and take no part)."""
+    usable = [v for v in votes if isinstance(v[0], (int, float)) and v[0] > 0]
+    fit = logistic_boundary(
+        [v[0] for v in usable], [v[3] for v in usable], [v[4] for v in usable], confidence
+    )
+    return {
+        "boundary": fit.boundary,
+        "boundary_low": fit.low,
+        "boundary_high": fit.high,
+        "fit": fit.fit,
+    }
+
+
+def _require_columns(table: Mapping[str, Sequence[Any]], names: Sequence[str]) -> int:
+    missing = [name for name in names if name not in table]
+    if missing:
+        raise ScenarioError(
+            f"results table: no column {missing[0]!r}; columns: {', '.join(sorted(table))}"
+        )
+    lengths = {name: len(table[name]) for name in names}
+    if len(set(lengths.values())) > 1:
+        raise ScenarioError(f"results table: columns of unequal length {lengths}")
+    return next(iter(lengths.values()), 0)
+
+
+def zwidth_boundary(
+    table: Mapping[str, Sequence[Any]],
+    stiffness_key: str,
+    damping_key: str,
+    group_keys: Sequence[str] = (),
+    unstable_column: str = "unstable",
+    unstable_fraction: float = 0.5,
+    confidence: float = 0.95,
+) -> list[dict[str, Any]]:
+    """The simulated stability boundary per group and per damping value.
+
+    For each combination of the ``group_keys`` values and each damping value, a
+    stiffness is unstable when at least ``unstable_fraction`` of its trials with a
+    verdict are unstable (the grid's bracket). A failed trial (diverged simulation:
+    ``failed`` true) counts as unstable; a trial whose ``unstable`` is None (or NaN)
+    without having failed has no verdict and is counted in ``n_undefined``. The
+    estimate with its uncertainty is :func:`logistic_boundary` over every vote (its
+    50 % crossing, whatever ``unstable_fraction`` is).
+
+    Args:
+      table: results by column, one entry per trial (``sweep_report.result_table``);
+        a missing ``failed`` column means no trial failed.
+      stiffness_key: the swept stiffness column, e.g. ``wall.stiffness_n_per_mm``.
+      damping_key: the swept damping column, e.g. ``wall.damping_n_s_per_mm``.
+      group_keys: columns whose values each get their own boundary (``estimator.name``).
+      unstable_column: the per-trial verdict column (bool, or None).
+      unstable_fraction: in (0, 1].
+      confidence: of the logistic boundary's interval, in (0, 1).
+
+    Returns:
+      One row per group and damping value, groups in order of first appearance (numbers
+      ascending), damping ascending. A row holds each group key's value and the damping
+      value under their column names, and:
+
+      - ``stable_max``: the largest stiffness that, with every smaller one on the grid,
+        is stable (None when ``below_grid``), in the stiffness column's unit;
+      - ``unstable_min``: the smallest unstable stiffness above it (None when
+        ``above_grid``);
+      - ``status``: ``bracketed`` (the boundary lies between the two), ``below_grid``
+        (the smallest stiffness is already unstable: the boundary is below
+        ``unstable_min``), ``above_grid`` (all are stable: the boundary is above
+        ``stable_max``), or ``undefined`` (no trial has a verdict);
+      - ``non_monotone``: unstable stiffness values below a stable one;
+      - ``n_stiffness``, ``n_trials``, ``n_failed``, ``n_undefined``: grid values with a
+        verdict, trials, failed trials, trials without a verdict;
+      - ``stiffness_key``, ``damping_key``: the two column names (their units);
+      - ``boundary``, ``boundary_low``, ``boundary_high``: the estimate (P(unstable) =
+        1/2) and its interval, in the stiffness column's unit, None where
+        :class:`BoundaryFit` has none; ``fit``: how it was found (``logistic``,
+        ``separated``, ``below_grid``, ``above_grid``, ``undefined``);
+      - ``n_seeds_min``: the fewest verdicts at any stiffness of the row;
+      - ``votes``: the evidence, ``[[stiffness, trials, failed, verdicts, unstable
+        verdicts], ...]`` per stiffness, ascending (:func:`points_of` expands it).
+    """
+    if not (math.isfinite(unstable_fraction) and 0.0 < unstable_fraction <= 1.0):
+        raise ScenarioError(f"unstable_fraction = {unstable_fraction!r}: must be in (0, 1]")
+    if not 0.0 < confidence < 1.0:
+        raise ScenarioError(f"confidence = {confidence!r}: must be in (0, 1)")
+    n = _require_columns(table, [stiffness_key, damping_key, *group_keys, unstable_column])
+    failed = table.get("failed")
+    failed = [False] * n if failed is None else failed
+    if len(failed) != n:
+        raise ScenarioError(f"results table: 'failed' has {len(failed)} entries, not {n}")
+    # (group, damping) -> stiffness -> [votes, unstable votes, trials, failed, undefined]
+    cells: dict[tuple, dict[Any, list[int]]] = {}
+    for t in range(n):
+        stiffness, damping = table[stiffness_key][t], table[damping_key][t]
+        if stiffness is None or damping is None:
+            raise ScenarioError(f"results table: trial {t} has no {stiffness_key} or {damping_key}")
+        group = tuple(_hashable(table[key][t]) for key in group_keys)
+        counts = cells.setdefault((group, damping), {}).setdefault(stiffness, [0, 0, 0, 0, 0])
+        verdict = _verdict(table[unstable_column][t], failed[t])
+        counts[2] += 1
+        counts[3] += bool(failed[t])
+        if verdict is None:
+            counts[4] += 1
+        else:
+            counts[0] += 1
+            counts[1] += verdict
+    rows = []
+    for group in _order([g for g, _ in cells]):
+        for damping in _order([d for g, d in cells if g == group]):
+            by_stiffness = cells[(group, damping)]
+            grid = [k for k in sorted(by_stiffness) if by_stiffness[k][0] > 0]
+            verdicts = [by_stiffness[k][1] / by_stiffness[k][0] >= unstable_fraction for k in grid]
+            totals = np.sum(list(by_stiffness.values()), axis=0)
+            votes = [[k, c[2], c[3], c[0], c[1]] for k, c in sorted(by_stiffness.items())]
+            rows.append(
+                {
+                    **dict(zip(group_keys, group, strict=True)),
+                    damping_key: damping,
+                    **_boundary(grid, verdicts),
+                    "n_stiffness": len(grid),
+                    "n_trials": int(totals[2]),
+                    "n_failed": int(totals[3]),
+                    "n_undefined": int(totals[4]),
+                    "stiffness_key": stiffness_key,
+                    "damping_key": damping_key,
+                    **_fitted(votes, confidence),
+                    "n_seeds_min": min(v[3] for v in votes),
+                    "votes": votes,
+                }
+            )
+    return rows
+
+
+def points_of(rows: Sequence[Mapping[str, Any]], confidence: float = 0.95) -> list[dict[str, Any]]:
+    """The points table of boundary rows: one row per (group, damping, stiffness).
+
+    Each holds the group keys' and the damping value, the stiffness under its column
+    name, and ``n_trials``, ``n_failed``, ``n`` (verdicts), ``n_unstable``, ``share``
+    (n_unstable/n; None without verdicts), ``share_low`` and ``share_high`` (the Wilson
+    interval, :func:`wilson_interval`), ``pocket`` (True where the share is above that
+    of a larger stiffness: a stable-above-unstable pocket, not the boundary), and the
+    ``stiffness_key`` and ``damping_key``.
+    """
+    points = []
+    for row in rows:
+        stiffness_key, damping_key = row["stiffness_key"], row["damping_key"]
+        keys = group_keys_of(row)
+        votes = sorted(row.get("votes") or [], key=lambda v: v[0])
+        counts = np.array([[v[3], v[4]] for v in votes], dtype=float).reshape(-1, 2)
+        low, high = wilson_interval(counts[:, 1], counts[:, 0], confidence)
+        shares = [v[4] / v[3] if v[3] else None for v in votes]
+        for i, (stiffness, trials, failed, n, unstable) in enumerate(votes):
+            later = [s for s in shares[i + 1 :] if s is not None]
+            points.append(
+                {
+                    **{k: row[k] for k in keys},
+                    damping_key: row[damping_key],
+                    stiffness_key: stiffness,
+                    "n_trials": trials,
+                    "n_failed": failed,
+                    "n": n,
+                    "n_unstable": unstable,
+                    "share": shares[i],
+                    "share_low": float(low[i]) if n else None,
+                    "share_high": float(high[i]) if n else None,
+                    "pocket": bool(shares[i] is not None and later and shares[i] > min(later)),
+                    "stiffness_key": stiffness_key,
+                    "damping_key": damping_key,
+                }
+            )
+    return points
+
+
+def zwidth_points(
+    table: Mapping[str, Sequence[Any]],
+    stiffness_key: str,
+    damping_key: str,
+    group_keys: Sequence[str] = (),
+    unstable_column: str = "unstable",
+    confidence: float = 0.95,
+) -> list[dict[str, Any]]:
+    """Per (group, damping, stiffness): the votes, the unstable share and its Wilson
+    interval (the rows of :func:`points_of`; arguments as :func:`zwidth_boundary`)."""
+    rows = zwidth_boundary(
+        table, stiffness_key, damping_key, group_keys, unstable_column, confidence=confidence
+    )
+    return points_of(rows, confidence)
+
+
+# Units read from a key's suffix: (label, SI per unit).
+_UNITS = (
+    ("_n_s_per_mm", "N·s/mm", 1e3),
+    ("_n_s_per_m", "N·s/m", 1.0),
+    ("_n_per_mm", "N/mm", 1e3),
+    ("_n_per_m", "N/m", 1.0),
+)
+
+
+def key_unit(key: str) -> tuple[str, float] | None:
+    """The unit a key's name gives (``wall.stiffness_n_per_mm``: N/mm, 1000 N/m per unit),
+    or None when its name gives none."""
+    for suffix, label, si in _UNITS:
+        if key.endswith(suffix):
+            return label, si
+    return None
+
+
+def _cell(value: Any) -> str:
+    if value is None:
+        return "—"
+    if isinstance(value, float):
+        return f"{value:.4g}"
+    return str(value)
+
+
+def _bracket(row: Mapping[str, Any]) -> str:
+    """Where the boundary lies, never a grid edge presented as the boundary."""
+    low, high = _cell(row["stable_max"]), _cell(row["unstable_min"])
+    return {
+        "bracketed": f"{low} – {high}",
+        "below_grid": f"< {high} (below grid)",
+        "above_grid": f"> {low} (above grid)",
+    }.get(row["status"], "no verdict")
+
+
+def _estimate(row: Mapping[str, Any]) -> str:
+    """The fitted boundary with its interval, or where it lies when there is none."""
+    fit = row.get("fit")
+    if fit is None:
+        return "—"
+    if fit == "below_grid":
+        return f"< {_cell(row['boundary_high'])}"
+    if fit == "above_grid":
+        return f"> {_cell(row['boundary_low'])}"
+    if row.get("boundary") is None:
+        return "—"
+    low, high = row.get("boundary_low"), row.get("boundary_high")
+    return (
+        f"{_cell(row['boundary'])} ({'open' if low is None else _cell(low)} – "
+        f"{'open' if high is None else _cell(high)})"
+    )
+
+
+def group_keys_of(row: Mapping[str, Any]) -> list[str]:
+    """The group keys of a boundary (or points) row: every field that is neither the
+    damping value nor one of ``ROW_FIELDS`` (nor, in a points row, the stiffness value
+    or one of ``POINT_FIELDS``)."""
+    skip = {row["damping_key"], *ROW_FIELDS}
+    if "pocket" in row:
+        skip |= {row["stiffness_key"], *POINT_FIELDS}
+    return [k for k in row if k not in skip]
+
+
+def format_boundary(rows: Sequence[Mapping[str, Any]]) -> str:
+    """The boundary rows as a plain-text table for the terminal."""
+    if not rows:
+        return "(no boundary rows)"
+    first = rows[0]
+    stiffness_unit = (key_unit(first["stiffness_key"]) or ("",))[0]
+    unit = f" [{stiffness_unit}]" if stiffness_unit else ""
+    damping_key = first["damping_key"]
+    header = [
+        *group_keys_of(first),
+        damping_key,
+        f"boundary{unit}",
+        f"estimate (95 % interval){unit}",
+        "fit",
+        "seeds",
+        "status",
+        "non-monotone",
+        "trials",
+        "failed",
+    ]
+    exact = any(row.get("exact") is not None for row in rows)
+    if exact:
+        header += [f"exact 1-DoF{unit}", "estimate / exact"]
+    body = [
+        [
+            *(_cell(row[k]) for k in group_keys_of(row)),
+            _cell(row[damping_key]),
+            _bracket(row),
+            _estimate(row),
+            str(row.get("fit", "—")),
+            _cell(row.get("n_seeds_min")),
+            row["status"],
+            str(row["non_monotone"]),
+            str(row["n_trials"]),
+            str(row["n_failed"]),
+            *((_cell(row.get("exact")), _cell(row.get("boundary_over_exact"))) if exact else ()),
+        ]
+        for row in rows
+    ]
+    widths = [max(len(r[c]) for r in [header, *body]) for c in range(len(header))]
+    lines = [
+        "  ".join(cell.ljust(w) for cell, w in zip(r, widths, strict=True)) for r in [header, *body]
+    ]
+    lines.insert(1, "  ".join("-" * w for w in widths))
+    return "\n".join(line.rstrip() for line in lines)
+
+
+def _write_csv(rows: Sequence[Mapping[str, Any]], path: Path, empty: Sequence[str]) -> None:
+    names = list(dict.fromkeys(k for row in rows for k in row)) if rows else list(empty)
+    with Path(path).open("w", newline="", encoding="utf-8") as handle:
+        writer = csv.writer(handle, lineterminator="\n")
+        writer.writerow(names)
+        for row in rows:
+            writer.writerow([csv_cell(row.get(name)) for name in names])
+
+
+def boundary_csv(rows: Sequence[Mapping[str, Any]], path: Path) -> None:
+    """Write the boundary rows as CSV: one column per field, None as an empty cell,
+    lists as JSON (``outputs.csv_cell``)."""
+    _write_csv(rows, path, ROW_FIELDS)
+
+
+def points_csv(points: Sequence[Mapping[str, Any]], path: Path) -> None:
+    """Write the points table (:func:`points_of`) as CSV, as :func:`boundary_csv`."""
+    _write_csv(points, path, POINT_FIELDS)

@@ -1,0 +1,259 @@
+"""A sweep's Z-width study (its ``[zwidth]`` table): the boundary tables and the figure.
+
+The boundary (:func:`mhi_mujoco.studies.zwidth.analysis.zwidth_boundary`) is found per
+damping value and per combination of the other swept keys; ``zwidth.csv`` holds it
+(the grid's bracket,
+and the logistic estimate with its 95 % interval), ``zwidth_points.csv`` the votes it
+was read from (per stiffness: the unstable share with its Wilson interval, pockets
+marked). The figure has one panel per device: per row of the sweep's [zip] (one
+imperfection at a time), or a single panel; within a panel, one band per value of the
+remaining [grid] keys (the estimators).
+
+Each panel's analytic curves are those of its own device and hand
+(:func:`theory_for`), with the two questions apart: the device's passivity takes the
+device's own damping (the model's joint damping at the handle, the weakest joint's,
+plus the scenario's added ``device.damping_n_s_per_m``: about 0.06 N·s/m for the ideal
+device); the coupled-stability curves add the operator's arm damping (and the exact
+boundary its stiffness). The mass is the arm's effective mass at the end-effector
+along the wall's normal with the platform held fixed, hand included
+(:func:`effective_mass_kg`: 0.612 kg for ``wall_press``, its normal at 30°; 0.602 kg
+for ``wall_tap``, along x). Diolaiti's delay term takes T = TM and the scenario's
+odometry delay ``faults.odometry_delay_s`` in samples of TM, none by default: the hold's
+own half sample is in the bound already, and is not counted again as a delay.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import mujoco
+import numpy as np
+
+from mhi_mujoco.loop.scenario import Scenario
+from mhi_mujoco.physics.model import MhiLayout, scenario_model
+from mhi_mujoco.studies.sweep.grid import LABEL_PREFIX, SweepPlan
+from mhi_mujoco.studies.zwidth.analysis import (
+    FEW_SEEDS,
+    ZwidthTheory,
+    boundary_csv,
+    format_boundary,
+    key_unit,
+    points_csv,
+    points_of,
+    zwidth_boundary,
+)
+
+ZWIDTH_FILES = ("zwidth.csv", "zwidth_points.csv", "zwidth.png")
+
+
+def zwidth_rows(plan: SweepPlan, table: dict[str, list]) -> list[dict[str, Any]]:
+    """The boundary rows of a sweep with a [zwidth] table, grouped by every swept key
+    other than the stiffness and the damping."""
+    z = plan.cfg.zwidth
+    groups = tuple(k for k in plan.keys if k not in (z.stiffness, z.damping))
+    rows = zwidth_boundary(
+        table, z.stiffness, z.damping, groups, unstable_fraction=z.unstable_fraction
+    )
+    return [_with_exact(plan, row, groups) for row in rows]
+
+
+def _with_exact(plan: SweepPlan, row: dict[str, Any], groups: tuple[str, ...]) -> dict[str, Any]:
+    """The row with the exact 1-DoF boundary of its device and hand
+    (:func:`exact_boundary_for`, in the stiffness key's unit) and the estimate's ratio
+    to it; None where a key's unit cannot be read."""
+    z = plan.cfg.zwidth
+    stiffness_unit, damping_unit = key_unit(z.stiffness), key_unit(z.damping)
+    if stiffness_unit is None or damping_unit is None:
+        return {**row, "exact": None, "boundary_over_exact": None}
+    keys, values = (*groups, z.damping), (*(row[k] for k in groups), row[z.damping])
+    point = next(i for i in range(plan.cfg.npoints) if _matches(plan, i, keys, values))
+    exact = exact_boundary_for(plan.point_scenario(point), row[z.damping] * damping_unit[1])
+    exact /= stiffness_unit[1]
+    estimate = row.get("boundary")
+    return {
+        **row,
+        "exact": exact,
+        "boundary_over_exact": None if estimate is None or exact <= 0 else estimate / exact,
+    }
+
+
+def panel_keys(plan: SweepPlan) -> tuple[str, ...]:
+    """The keys whose values make a panel: the [zip]'s (one device per row)."""
+    return tuple(k for k, _ in plan.cfg.zipped)
+
+
+def _effective_mass(model: mujoco.MjModel, layout: MhiLayout, normal: np.ndarray) -> float:
+    """1/(nᵀ J M⁻¹ Jᵀ n) over the arm's dofs at the model's initial configuration [kg]."""
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    mass_matrix = np.zeros((model.nv, model.nv))
+    mujoco.mj_fullM(model, data, mass_matrix)
+    jacobian = np.zeros((3, model.nv))
+    site = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, "ee")
+    mujoco.mj_jacSite(model, data, jacobian, None, site)
+    dofs = layout.arm_dofs
+    along = jacobian[:, dofs].T @ np.asarray(normal, dtype=float)  # Jᵀn, (3,)
+    return float(1.0 / (along @ np.linalg.solve(mass_matrix[np.ix_(dofs, dofs)], along)))
+
+
+def effective_mass_kg(scenario: Scenario) -> float:
+    """The mass the wall's force moves along its normal n [kg]: 1/(nᵀ J M⁻¹ Jᵀ n).
+
+    J is the translational Jacobian of the site ``ee`` over the arm's three dofs and M
+    their block of the mass matrix (armature included), at the initial configuration
+    of :func:`mhi_mujoco.physics.model.scenario_model` with the platform (and a compliant
+    mount) held fixed; the hand, welded to the end-effector, moves with it. The
+    platform yaw is 0 there, so n (world frame) is also the arm base's.
+    """
+    model = scenario_model(scenario)
+    return _effective_mass(model, MhiLayout.of(model), scenario.wall.normal)
+
+
+def theory_for(scenario: Scenario) -> ZwidthTheory:
+    """The analytic curves' device and hand for one scenario (see the module docstring).
+
+    The device's own damping is the model's joint damping over each arm dof's lever
+    arm² (the weakest joint's) plus ``device.damping_n_s_per_m``; the hand's damping and
+    stiffness are the operator's arm impedance; the mass is :func:`effective_mass_kg`;
+    Diolaiti's delay is ``faults.odometry_delay_s`` in samples of TM.
+    """
+    model = scenario_model(scenario)
+    layout = MhiLayout.of(model)
+    own = model.dof_damping[layout.arm_dofs] / layout.arm_lever**2
+    timing = scenario.timing
+    return ZwidthTheory.for_rates(
+        timing,
+        scenario.sensing,
+        device_damping_n_s_per_m=float(own.min()) + scenario.device.damping_n_s_per_m,
+        hand_damping_n_s_per_m=scenario.operator.arm_damping_n_s_per_m,
+        hand_stiffness_n_per_m=scenario.operator.arm_stiffness_n_per_m,
+        mass_kg=_effective_mass(model, layout, scenario.wall.normal),
+        coulomb_friction_n=scenario.device.friction_n,
+        delay_samples=scenario.faults.odometry_delay_s / timing.platform_period_s,
+        delay_period_s=timing.platform_period_s,
+    )
+
+
+def exact_boundary_for(scenario: Scenario, virtual_damping_n_s_per_m: float = 0.0) -> float:
+    """The exact boundary of the scenario's 1-DoF model [N/m]:
+    :meth:`ZwidthTheory.exact` of :func:`theory_for` (m = :func:`effective_mass_kg`,
+    b = device + hand, k_h = the hand's stiffness, T = TH, no delay).
+
+    It compares with a simulated boundary in N/m (a ``wall.stiffness_n_per_mm`` value
+    × 1000). What the 1-DoF model leaves out (the platform's motion and odometry, the
+    arm's other directions, friction, quantization, the estimator) moves the simulated
+    boundary away from it.
+
+    Args:
+      scenario: the trial's scenario.
+      virtual_damping_n_s_per_m: B, the rendered damping [N·s/m] (a
+        ``wall.damping_n_s_per_mm`` value × 1000).
+    """
+    return float(theory_for(scenario).exact(virtual_damping_n_s_per_m))
+
+
+def panels(plan: SweepPlan, rows: list[dict[str, Any]]) -> list[tuple[str, list, ZwidthTheory]]:
+    """(title, rows, theory) per panel of the figure."""
+    keys = panel_keys(plan)
+    out = []
+    for values in dict.fromkeys(tuple(r[k] for k in keys) for r in rows):
+        # Within a panel the rows differ only by their other keys (the estimators).
+        mine = [
+            {k: v for k, v in r.items() if k not in keys}
+            for r in rows
+            if tuple(r[k] for k in keys) == values
+        ]
+        point = next(i for i in range(plan.cfg.npoints) if _matches(plan, i, keys, values))
+        pairs = list(zip(keys, values, strict=True))
+        labels = [(k, v) for k, v in pairs if k.startswith(LABEL_PREFIX)]
+        title = ", ".join(_short(k, v) for k, v in labels or pairs)
+        out.append((title, mine, theory_for(plan.point_scenario(point))))
+    return out
+
+
+def _matches(plan: SweepPlan, point: int, keys, values) -> bool:
+    pairs = dict(plan.point(point))
+    return all(pairs[k] == v for k, v in zip(keys, values, strict=True))
+
+
+def _short(key: str, value: Any) -> str:
+    return f"{value}" if key.startswith(LABEL_PREFIX) else f"{key.rsplit('.', 1)[-1]} = {value}"
+
+
+def write_zwidth(plan: SweepPlan, rows: list[dict[str, Any]], out: dict[Path, Any]) -> None:
+    """Add the Z-width files' writers to ``out`` (path: writer), for ``write_all``:
+    zwidth.csv (the boundary rows), zwidth_points.csv (:func:`zwidth.points_of`, from
+    the rows' votes) and zwidth.png."""
+    from mhi_mujoco.studies.zwidth.figure import zwidth_panels
+
+    folder = next(iter(out)).parent
+    out[folder / "zwidth.csv"] = lambda path: boundary_csv(rows, path)
+    out[folder / "zwidth_points.csv"] = lambda path: points_csv(points_of(rows), path)
+    out[folder / "zwidth.png"] = lambda path: zwidth_panels(panels(plan, rows), path)
+
+
+def zwidth_summary(plan: SweepPlan, rows: list[dict[str, Any]]) -> dict[str, Any]:
+    """The study's part of ``sweep.json``: the keys, the rows and how many are bracketed."""
+    status = [r["status"] for r in rows]
+    return {
+        "stiffness": plan.cfg.zwidth.stiffness,
+        "damping": plan.cfg.zwidth.damping,
+        "unstable_fraction": plan.cfg.zwidth.unstable_fraction,
+        "bracketed": status.count("bracketed"),
+        "below_grid": status.count("below_grid"),
+        "above_grid": status.count("above_grid"),
+        "rows": [{k: _plain(v) for k, v in r.items()} for r in rows],
+    }
+
+
+def format_zwidth(rows: list[dict[str, Any]]) -> str:
+    """The boundary table for the terminal, with a line on unbracketed boundaries and
+    one on boundaries read from few seeds."""
+    text = format_boundary(rows)
+    edges = sum(r["status"] in ("below_grid", "above_grid") for r in rows)
+    if edges:
+        text += (
+            f"\n{edges} of {len(rows)} boundaries lie outside the stiffness grid (shown as "
+            "< or >): widen the grid to bracket them"
+        )
+    few = [r["n_seeds_min"] for r in rows if r.get("n_seeds_min") is not None]
+    few = [n for n in few if n < FEW_SEEDS]
+    if few:
+        text += (
+            f"\n{len(few)} of {len(rows)} boundaries rest on fewer than {FEW_SEEDS} seeds "
+            f"per point: the interval is wide (fewest verdicts at a stiffness: {min(few)})"
+        )
+    return text
+
+
+def _plain(value: Any) -> Any:
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, list):
+        return [_plain(v) for v in value]
+    return value
+
+
+class ZwidthAddon:
+    """The Z-width study as a sweep add-on (the sweep file's ``[zwidth]`` table)."""
+
+    files = ZWIDTH_FILES
+
+    def enabled(self, plan: SweepPlan) -> bool:
+        return plan.cfg.zwidth.enabled
+
+    def analyse(self, plan: SweepPlan, table: dict[str, list]) -> list[dict[str, Any]]:
+        return zwidth_rows(plan, table)
+
+    def summary(self, plan: SweepPlan, rows: list[dict[str, Any]]) -> dict[str, Any]:
+        return zwidth_summary(plan, rows)
+
+    def write(self, plan: SweepPlan, rows: list[dict[str, Any]], writers: dict[Path, Any]) -> None:
+        write_zwidth(plan, rows, writers)
+
+    def format(self, summary: dict[str, Any]) -> str | None:
+        return format_zwidth(summary["rows"])
+
+
+ADDON = ZwidthAddon()

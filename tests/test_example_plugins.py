@@ -1,0 +1,182 @@
+"""The example plug-ins of ``examples/plugins``, installed as a lab would install them.
+
+Each example is a small package with an entry point in its ``pyproject.toml``: a
+renderer (a wall with Hannaford and Ryu's passivity controller), a platform controller
+(a deadband), an operator (press and hold) and a detector (force jerk). The tests lay
+each one out as ``pip install`` would (its module and a ``*.dist-info`` holding the
+entry points its ``pyproject.toml`` declares) on the path of a fresh process, and run
+the real command line there: ``run``, ``sweep`` and ``experiment`` take them by name.
+"""
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+import tomllib
+from pathlib import Path
+
+import pytest
+
+EXAMPLES = Path(__file__).resolve().parents[1] / "examples" / "plugins"
+GROUPS = {
+    "mhi_mujoco.renderers": "passive_wall",
+    "mhi_mujoco.controllers": "deadband",
+    "mhi_mujoco.operators": "press_hold",
+    "mhi_mujoco.detectors": "force_jerk",
+}
+
+
+def install_examples(site: Path) -> dict[str, str]:
+    """Every example package into ``site`` (module and dist-info with its entry points);
+    the environment of a process that sees them."""
+    site.mkdir(exist_ok=True)
+    for folder in sorted(EXAMPLES.iterdir()):
+        project = tomllib.loads((folder / "pyproject.toml").read_text())["project"]
+        for module in folder.glob("*.py"):
+            shutil.copy(module, site / module.name)
+        info = site / f"{project['name'].replace('-', '_')}-{project['version']}.dist-info"
+        info.mkdir()
+        (info / "METADATA").write_text(
+            f"Metadata-Version: 2.1\nName: {project['name']}\nVersion: {project['version']}\n"
+        )
+        sections = [
+            f"[{group}]\n" + "".join(f"{name} = {target}\n" for name, target in entries.items())
+            for group, entries in project["entry-points"].items()
+        ]
+        (info / "entry_points.txt").write_text("\n".join(sections))
+    return {**os.environ, "PYTHONPATH": str(site)}
+
+
+@pytest.fixture(scope="module")
+def env(tmp_path_factory) -> dict[str, str]:
+    return install_examples(tmp_path_factory.mktemp("site"))
+
+
+def cli(env: dict[str, str], cwd: Path, *args: str) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, "-m", "mhi_mujoco", *args],
+        env=env,
+        cwd=cwd,
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+
+
+def run_metrics(env, cwd: Path, name: str, *overrides: str, estimator: str = "raw") -> dict:
+    args = [a for o in overrides for a in ("--set", o)]
+    done = cli(env, cwd, "run", "wall_tap", "--estimator", estimator, "--out", name, *args)
+    assert done.returncode == 0, done.stderr
+    summary = json.loads((cwd / name / "summary.json").read_text())
+    return summary
+
+
+def test_every_example_declares_one_entry_point_of_its_kind():
+    found = {}
+    for folder in EXAMPLES.iterdir():
+        project = tomllib.loads((folder / "pyproject.toml").read_text())["project"]
+        for group, entries in project["entry-points"].items():
+            found |= {group: name for name in entries}
+    assert found == GROUPS
+
+
+def test_an_unknown_name_lists_the_registered_ones_plugins_included(env, tmp_path):
+    for key, listed in [
+        ("renderer.name", "wall, proxy, passive_wall"),
+        ("platform.controller.name", "velocity, position_on_odometry, deadband"),
+        ("operator.name", "script, tour, press_hold"),
+    ]:
+        done = cli(env, tmp_path, "run", "wall_tap", "--set", f"{key}=nope")
+        assert done.returncode == 1
+        assert done.stderr.count("\n") == 1, done.stderr
+        assert f"{key} = 'nope': not a registered" in done.stderr
+        assert listed in done.stderr
+    done = cli(env, tmp_path, "experiment", "paper_table2", "--set", "annoyance.measure=nope")
+    assert "flat_band_20_500hz, above_100hz, force_step, force_jerk" in done.stderr
+    assert done.returncode == 1
+
+
+def test_the_passive_wall_dissipates_what_the_sampled_wall_generates(env, tmp_path):
+    # Past the sampled wall's own boundary (about 20 N/mm with the true pose) the held
+    # force generates energy; the controller, observing it at x̂E, takes most of it out.
+    # With no damping allowed it is the wall's own law, bit for bit.
+    stiff = "wall.stiffness_n_per_mm=25"
+    wall = run_metrics(env, tmp_path, "wall", stiff, estimator="oracle")["metrics"]
+    passive = run_metrics(
+        env, tmp_path, "passive", stiff, "renderer.name=passive_wall",
+        "renderer.passive_wall.max_damping_n_s_per_m=1000", estimator="oracle",
+    )  # fmt: skip
+    idle = run_metrics(
+        env, tmp_path, "idle", stiff, "renderer.name=passive_wall",
+        "renderer.passive_wall.max_damping_n_s_per_m=0", estimator="oracle",
+    )  # fmt: skip
+    assert passive["resolved_scenario"]["renderer"]["name"] == "passive_wall"
+    assert idle["metrics"] == wall
+    assert wall["wall_energy_max_j"] > 0.01
+    assert passive["metrics"]["wall_energy_max_j"] < 0.25 * wall["wall_energy_max_j"]
+    assert passive["metrics"]["cycle_amplitude_n"] < 0.5 * wall["cycle_amplitude_n"]
+
+
+def test_the_deadband_keeps_the_platform_still_and_press_hold_drives_the_hand(env, tmp_path):
+    default = run_metrics(env, tmp_path, "default")["metrics"]
+    # Without a deadband it is the velocity law, bit for bit; with 0.2 m the tap stays
+    # inside it and the platform is never commanded to move (only the wall's push on the
+    # arm moves it a little), so the odometry, and the estimate, err less.
+    zero, still = (
+        run_metrics(
+            env, tmp_path, f"deadband_{r}", "platform.controller.name=deadband",
+            f"platform.controller.deadband.radius_m={r}",
+        )["metrics"]
+        for r in (0, 0.2)
+    )  # fmt: skip
+    assert zero == default
+    assert still["estimate_error_max_m"] < 0.5 * default["estimate_error_max_m"]
+    # press_hold presses to its depth and holds: deeper asks for more force.
+    shallow, deep = (
+        run_metrics(
+            env, tmp_path, f"press_{d}", "operator.name=press_hold",
+            f"operator.press_hold.depth_m={d}",
+        )["metrics"]
+        for d in (0.002, 0.01)
+    )  # fmt: skip
+    assert 0.0 < shallow["force_max_n"] < deep["force_max_n"]
+
+
+def test_a_sweep_zips_the_plugins_with_the_builtins(env, tmp_path):
+    sweep = tmp_path / "plugins.toml"
+    sweep.write_text(
+        'base = "wall_tap"\nseeds = 1\n[set]\nduration_s = 1.0\n"estimator.name" = "raw"\n'
+        '[zip]\n"renderer.name" = ["wall", "passive_wall"]\n'
+        '"platform.controller.name" = ["velocity", "deadband"]\n'
+        '"operator.name" = ["script", "press_hold"]\n'
+        '[plot]\nx = "renderer.name"\ny = ["force_max_n"]\n'
+    )
+    done = cli(env, tmp_path, "sweep", str(sweep), "--out", "swept")
+    assert done.returncode == 0, done.stderr
+    rows = (tmp_path / "swept" / "results.csv").read_text().splitlines()
+    assert len(rows) == 3 and "passive_wall" in rows[2] and "deadband" in rows[2]
+
+
+@pytest.mark.slow
+def test_an_experiment_runs_on_every_kind_of_plugin(env, tmp_path):
+    overrides = [
+        "protocol.subjects=2",
+        "annoyance.measure=force_jerk",
+        "scenario.renderer.name=passive_wall",
+        "scenario.platform.controller.name=deadband",
+        "scenario.operator.name=press_hold",
+    ]
+    args = [a for o in overrides for a in ("--set", o)]
+    done = cli(env, tmp_path, "experiment", "paper_table2_taps", "--out", "exp", *args)
+    assert done.returncode == 0, done.stderr
+    results = json.loads((tmp_path / "exp" / "results.json").read_text())
+    resolved = results["resolved"]
+    assert resolved["annoyance"]["measure"] == "force_jerk"
+    assert resolved["scenario"]["renderer"]["name"] == "passive_wall"
+    assert resolved["scenario"]["operator"]["name"] == "press_hold"
+    assert results["calibration"]["measure"] == "force_jerk"
+    assert results["calibration"]["value"] > 0.0 and results["trials"] == 2 * 60
+    assert set(results["other_detectors"]) == {
+        "felt", "flat_band_20_500hz", "above_100hz", "force_step",
+    }  # fmt: skip
