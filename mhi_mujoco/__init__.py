@@ -5,7 +5,8 @@ The public API (a contract: these names and their signatures stay):
 - :func:`load_scenario` reads a scenario (a TOML file or a bundled name, ``--set``-style
   overrides) into a frozen :class:`Scenario`;
 - :func:`simulate` runs scenarios as the trials of one ``mujoco.batch`` batch and returns
-  the :class:`Trace`; :func:`summarize` reduces a trace to each trial's metrics;
+  the :class:`Trace` (:func:`build_loop` composes that loop of registered components,
+  to run it yourself); :func:`summarize` reduces a trace to each trial's metrics;
 - :func:`load_experiment` and :func:`run_experiment` run a perceptual experiment (the
   paper's Table 2); :func:`fit_population` fits the population psychometric model to
   every report of one (a (subjects, conditions, stiffnesses) table: 1, 0, or −1 for none);
@@ -30,6 +31,7 @@ _EXPORTS = {
     "load_scenario": "mhi_mujoco.loop.scenario",
     "Scenario": "mhi_mujoco.loop.scenario",
     "simulate": "mhi_mujoco.loop.engine",
+    "build_loop": "mhi_mujoco.loop.engine",
     "Trace": "mhi_mujoco.loop.trace",
     "summarize": "mhi_mujoco.loop.metrics",
     "load_experiment": "mhi_mujoco.studies.experiment.protocol",
@@ -53,6 +55,7 @@ __all__ = [  # noqa: RUF022 - in the order of the docstring
     "load_scenario",
     "Scenario",
     "simulate",
+    "build_loop",
     "Trace",
     "summarize",
     "load_experiment",
@@ -83,7 +86,7 @@ if TYPE_CHECKING:
         register_estimator,
         registered_estimators,
     )
-    from mhi_mujoco.loop.engine import simulate
+    from mhi_mujoco.loop.engine import build_loop, simulate
     from mhi_mujoco.loop.metrics import summarize
     from mhi_mujoco.loop.scenario import Scenario, load_scenario
     from mhi_mujoco.loop.trace import Trace

@@ -317,8 +317,8 @@ def _one_trial_blows_up(monkeypatch, trial: int) -> None:
 
     original = engine.ClosedLoop.__init__
 
-    def init(self, scenarios, nthread=0):
-        original(self, scenarios, nthread=nthread)
+    def init(self, scenarios, nthread=0, model=None):
+        original(self, scenarios, nthread=nthread, model=model)
         if len(scenarios) > trial:
             self.batch.expand("actuator_gear")[trial, self.layout.hand_actuators[0], 0] = 1e30
 

@@ -73,12 +73,13 @@ def run_metrics(env, cwd: Path, name: str, *overrides: str, estimator: str = "ra
 
 
 def test_every_example_declares_one_entry_point_of_its_kind():
-    found = {}
+    found = []
     for folder in EXAMPLES.iterdir():
         project = tomllib.loads((folder / "pyproject.toml").read_text())["project"]
-        for group, entries in project["entry-points"].items():
-            found |= {group: name for name in entries}
-    assert found == GROUPS
+        found += [
+            (group, name) for group, entries in project["entry-points"].items() for name in entries
+        ]
+    assert sorted(found) == sorted(GROUPS.items())
 
 
 def test_an_unknown_name_lists_the_registered_ones_plugins_included(env, tmp_path):

@@ -234,7 +234,7 @@ def test_resume_continues_an_interrupted_run_to_the_same_numbers(tmp_path, monke
     assert main(_experiment_args(out)) == 130
     assert not (out / "results.json").exists()
     assert sorted(p.name for p in (out / ".partial").iterdir()) == [
-        "chunk_0000.npz",
+        "chunk_00000.npz",
         "experiment.json",
     ]
     # Without --resume the interrupted run is not overwritten.

@@ -8,6 +8,7 @@ import pytest
 
 from mhi_mujoco.cli import main
 from mhi_mujoco.core.errors import ScenarioError, SimulationError
+from mhi_mujoco.core.tables import csv_cell
 from mhi_mujoco.estimators.gain import smoother_gain
 from mhi_mujoco.loop.engine import batch_key, simulate
 from mhi_mujoco.loop.metrics import FLAG_METRICS, METRIC_NAMES, force_magnitude
@@ -297,7 +298,7 @@ def test_rows_equal_the_summary_of_the_same_run(tmp_path):
     (row,) = [
         r for r in rows if (r["wall.stiffness_n_per_mm"], r["estimator.name"], r["seed"]) == point
     ]
-    assert (row["failed"], row["failure_cause"]) == ("False", "")
+    assert (row["failed"], row["failure_cause"]) == ("false", "")
     overrides = ["duration_s=0.3", "wall.distance_m=0.002", "operator.press_speed_m_per_s=0.05"]
     overrides += ["wall.stiffness_n_per_mm=0.8", "estimator.name=raw"]
     args = [a for o in overrides for a in ("--set", o)]
@@ -308,8 +309,8 @@ def test_rows_equal_the_summary_of_the_same_run(tmp_path):
         if metrics[name] is None:  # undefined (no hold to assess): an empty cell
             assert row[name] == "", name
             continue
-        if name in FLAG_METRICS:  # a flag: True or False in the CSV
-            assert row[name] == str(metrics[name]), name
+        if name in FLAG_METRICS:  # a flag: true or false in the CSV, as in the JSON
+            assert row[name] == json.dumps(metrics[name]), name
             continue
         # A batch of several trials differs from a one-trial run in the FFT's last bits.
         assert float(row[name]) == pytest.approx(metrics[name], rel=1e-9, abs=1e-15), name
@@ -346,7 +347,7 @@ def test_results_have_the_documented_columns_in_trial_order(tmp_path):
     table = pyarrow.read_table(out / "results.parquet").to_pydict()
     assert list(table) == list(rows[0])
     for name in RESULT_METRICS:  # the same numbers, bit for bit
-        assert [("" if v is None else repr(v)) for v in table[name]] == [r[name] for r in rows]
+        assert [csv_cell(v) for v in table[name]] == [r[name] for r in rows]
     summary = json.loads((out / "sweep.json").read_text())
     assert (summary["trials"], summary["points"], summary["chunks"]) == (8, 4, 1)
     assert summary["simulated_trial_s"] == pytest.approx(8 * 0.3)
@@ -404,7 +405,7 @@ def test_resume_continues_an_interrupted_sweep_to_the_same_bytes(tmp_path, monke
     assert _sweep(path, out, "--chunk-trials", "2") == 130
     assert "1 finished chunk(s) are kept" in capsys.readouterr().err
     assert sorted(p.name for p in (out / ".partial").iterdir()) == [
-        "chunk_00000.json",
+        "chunk_00000.npz",
         "sweep.json",
     ]
     assert not (out / "results.csv").exists()
@@ -427,13 +428,10 @@ def test_resume_continues_an_interrupted_sweep_to_the_same_bytes(tmp_path, monke
 
 def test_a_chunk_that_diverges_whole_is_a_chunk_of_failed_trials(tmp_path, monkeypatch, capsys):
     class Diverging:
-        def __init__(self, scenarios, nthread=0, model=None):
-            pass
-
         def run(self, **kwargs):
             raise SimulationError("trial 0 (wall_slide) diverged by t = 0.010 s: NaN")
 
-    monkeypatch.setattr(sweep_module, "ClosedLoop", Diverging)
+    monkeypatch.setattr(sweep_module, "build_loop", lambda *args, **kwargs: Diverging())
     plan = plan_sweep(load_sweep(str(_file(tmp_path, TINY))), chunk_trials=8)
     done = run_chunk(plan.chunk(0), 1)
     assert done["failed"] == [True] * 8
@@ -441,7 +439,7 @@ def test_a_chunk_that_diverges_whole_is_a_chunk_of_failed_trials(tmp_path, monke
     assert all(v is None for name in RESULT_METRICS for v in done["columns"][name])
     out = tmp_path / "out"
     assert _sweep(_file(tmp_path, TINY), out) == 3  # written, with failed trials
-    assert {r["failed"] for r in _rows(out)} == {"True"}
+    assert {r["failed"] for r in _rows(out)} == {"true"}
     assert "8 of 8 trials failed" in capsys.readouterr().err
 
 
@@ -483,7 +481,7 @@ damping = "wall.damping_n_s_per_mm"
             if r["label.device"] == row["label.device"]
             and r["wall.damping_n_s_per_mm"] == row["wall.damping_n_s_per_mm"]
         ]
-        flags = {float(r["wall.stiffness_n_per_mm"]): r["unstable"] == "True" for r in trials}
+        flags = {float(r["wall.stiffness_n_per_mm"]): r["unstable"] == "true" for r in trials}
         if row["status"] == "bracketed":
             assert not flags[float(row["stable_max"])] and flags[float(row["unstable_min"])]
         elif row["status"] == "below_grid":

@@ -758,7 +758,7 @@ def test_a_monotone_grid_has_no_pocket_and_the_points_csv_has_its_rows(tmp_path)
         read = list(csv.DictReader(handle))
     assert [float(r[K_KEY]) for r in read] == GRID
     assert [r["share"] for r in read] == ["0.0", "0.0", "1.0", "1.0"]
-    assert read[0]["pocket"] == "False" and read[0]["stiffness_key"] == K_KEY
+    assert read[0]["pocket"] == "false" and read[0]["stiffness_key"] == K_KEY
 
 
 def test_format_zwidth_warns_of_few_seeds():

@@ -145,6 +145,19 @@ def logistic_boundary(
     """
     if not 0.0 < confidence < 1.0:
         raise ScenarioError(f"confidence = {confidence!r}: must be in (0, 1)")
+    values, n, y = _pooled_votes(stiffness, n, n_unstable)
+    settled = _settled_without_fit(values, n, y)
+    if settled is not None:
+        return settled
+    return _maximum_likelihood_fit(values, n, y, confidence)
+
+
+def _pooled_votes(
+    stiffness: Any, n: Any, n_unstable: Any
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The votes checked and pooled per distinct stiffness: the values ascending (J,),
+    and the verdicts and unstable verdicts at each (J,), stiffness without verdicts
+    left out."""
     stiffness = as_array("stiffness", stiffness, "> 0").ravel()
     n = as_array("verdicts", n, ">= 0").ravel()
     y = as_array("unstable verdicts", n_unstable, ">= 0").ravel()
@@ -157,6 +170,13 @@ def logistic_boundary(
     values, where = np.unique(stiffness[keep], return_inverse=True)
     n = np.bincount(where, n[keep], minlength=values.size)
     y = np.bincount(where, y[keep], minlength=values.size)
+    return values, n, y
+
+
+def _settled_without_fit(values: np.ndarray, n: np.ndarray, y: np.ndarray) -> BoundaryFit | None:
+    """The boundary of pooled votes that need no fit: none (``undefined``), unanimous
+    (``above_grid``, ``below_grid``) or completely separated (``separated``, the
+    bracket's geometric mean); None for any other votes."""
     if not values.size:
         return BoundaryFit(boundary=None, low=None, high=None, fit="undefined")
     if not y.any():
@@ -167,47 +187,75 @@ def logistic_boundary(
     if first > 0 and not y[:first].any() and (y[first:] == n[first:]).all():
         low, high = float(values[first - 1]), float(values[first])
         return BoundaryFit(boundary=math.sqrt(low * high), low=low, high=high, fit="separated")
+    return None
 
+
+def _maximum_likelihood_fit(
+    values: np.ndarray, n: np.ndarray, y: np.ndarray, confidence: float
+) -> BoundaryFit:
+    """The logistic fit of pooled votes neither unanimous nor separated: μ = ln K₅₀ of
+    largest profile likelihood, and the interval where the profile stays within
+    χ²₁(confidence)/2 of its peak (Venzon & Moolgavkar 1988, as :func:`logistic_boundary`);
+    ``undefined`` where the best β is the smallest allowed (P does not rise with K)."""
     x = np.log(values)
     span = max(float(x[-1] - x[0]), math.log(2.0))
     gap = float(np.diff(x).min()) if x.size > 1 else math.log(2.0)
     slopes = (1e-3 / span, 50.0 / gap)
-
-    def profile(centre: np.ndarray) -> np.ndarray:
-        return _log_likelihood(x, n, y, centre, _best_slope(x, n, y, centre, slopes))
-
-    def profile_at(centre: float) -> float:
-        slope = _best_slope_at(x, n, y, centre, slopes)
-        return float(_log_likelihood(x, n, y, np.array([centre]), np.array([slope]))[0])
-
-    grid = np.linspace(x[0] - span, x[-1] + span, 241)
-    values_on_grid = profile(grid)
-    top = int(np.argmax(values_on_grid))
-    bounds = (grid[max(top - 1, 0)], grid[min(top + 1, grid.size - 1)])
-    best = scipy.optimize.minimize_scalar(
-        lambda c: -profile_at(c), bounds=bounds, method="bounded",
-        options={"xatol": 1e-9 * span},
-    )  # fmt: skip
-    centre = float(best.x) if -best.fun >= values_on_grid[top] else float(grid[top])
-    peak = profile_at(centre)
+    centre, grid, values_on_grid = _profile_peak(x, n, y, slopes, span)
+    peak = _profile_at(x, n, y, centre, slopes)
     slope = _best_slope_at(x, n, y, centre, slopes)
     if slope <= slopes[0] * 1.01:  # P(unstable) does not rise with K
         return BoundaryFit(boundary=None, low=None, high=None, fit="undefined")
     threshold = peak - scipy.stats.chi2.ppf(confidence, 1) / 2
-
-    def excess(c: float) -> float:
-        return profile_at(c) - threshold
-
     below = np.flatnonzero((values_on_grid < threshold) & (grid < centre))
     above = np.flatnonzero((values_on_grid < threshold) & (grid > centre))
     low = (
-        math.exp(scipy.optimize.brentq(excess, grid[below[-1]], centre, xtol=1e-9 * span))
+        _profile_crossing(x, n, y, slopes, threshold, (grid[below[-1]], centre), 1e-9 * span)
         if below.size
         else None
     )
     high = (
-        math.exp(scipy.optimize.brentq(excess, centre, grid[above[0]], xtol=1e-9 * span))
+        _profile_crossing(x, n, y, slopes, threshold, (centre, grid[above[0]]), 1e-9 * span)
         if above.size
         else None
     )
     return BoundaryFit(boundary=math.exp(centre), low=low, high=high, fit="logistic", slope=slope)
+
+
+def _profile(x, n, y, centre, slope_range) -> np.ndarray:
+    """The profile log-likelihood max_β ℓ(μ, β) at each μ of ``centre`` (M,), β in
+    ``slope_range``."""
+    return _log_likelihood(x, n, y, centre, _best_slope(x, n, y, centre, slope_range))
+
+
+def _profile_at(x, n, y, centre: float, slope_range) -> float:
+    """:func:`_profile` at one μ, its β by :func:`_best_slope_at`."""
+    slope = _best_slope_at(x, n, y, centre, slope_range)
+    return float(_log_likelihood(x, n, y, np.array([centre]), np.array([slope]))[0])
+
+
+def _profile_peak(x, n, y, slope_range, span: float) -> tuple[float, np.ndarray, np.ndarray]:
+    """The μ of largest profile likelihood: the best of 241 points over ln K's range
+    widened by ``span`` on each side, refined by a bounded search between its two
+    neighbours (kept only where it does better). Returns μ, the grid (241,) and the
+    profile on it (241,)."""
+    grid = np.linspace(x[0] - span, x[-1] + span, 241)
+    values_on_grid = _profile(x, n, y, grid, slope_range)
+    top = int(np.argmax(values_on_grid))
+    bounds = (grid[max(top - 1, 0)], grid[min(top + 1, grid.size - 1)])
+    best = scipy.optimize.minimize_scalar(
+        lambda c: -_profile_at(x, n, y, c, slope_range), bounds=bounds, method="bounded",
+        options={"xatol": 1e-9 * span},
+    )  # fmt: skip
+    centre = float(best.x) if -best.fun >= values_on_grid[top] else float(grid[top])
+    return centre, grid, values_on_grid
+
+
+def _profile_crossing(x, n, y, slope_range, threshold: float, bracket, xtol: float) -> float:
+    """The K (not ln K) where the profile falls to ``threshold`` within ``bracket`` (an
+    interval of μ = ln K across which it does), by Brent's method."""
+
+    def excess(c: float) -> float:
+        return _profile_at(x, n, y, c, slope_range) - threshold
+
+    return math.exp(scipy.optimize.brentq(excess, *bracket, xtol=xtol))

@@ -19,6 +19,7 @@ import math
 import numpy as np
 
 from mhi_mujoco.core.errors import MhiError
+from mhi_mujoco.core.tables import csv_cell
 from mhi_mujoco.loop.metrics import force_magnitude
 from mhi_mujoco.loop.trace import Trace
 from mhi_mujoco.perception.annoyance import AnnoyanceCfg, felt_vibration
@@ -204,15 +205,15 @@ def format_leaderboard(rows: list[Row]) -> str:
 
 
 def leaderboard_csv(rows: list[Row]) -> str:
-    """The rows as CSV text: the row keys as header, None as an empty cell, bools as
-    ``true``/``false``, floats in full precision."""
+    """The rows as CSV text: the row keys as header, the cells in the project's one
+    dialect (:func:`~mhi_mujoco.core.tables.csv_cell`)."""
     if not rows:
         return ""
     buffer = io.StringIO()
     writer = csv.DictWriter(buffer, fieldnames=list(rows[0]), lineterminator="\n")
     writer.writeheader()
     for row in rows:
-        writer.writerow({k: _csv_cell(v) for k, v in row.items()})
+        writer.writerow({k: csv_cell(v) for k, v in row.items()})
     return buffer.getvalue()
 
 
@@ -244,13 +245,3 @@ def pareto_front(
 def _json_float(value: float) -> float | None:
     value = float(value)
     return value if math.isfinite(value) else None
-
-
-def _csv_cell(value: object) -> str:
-    if value is None:
-        return ""
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, float):
-        return repr(value)
-    return str(value)

@@ -9,6 +9,7 @@ import argparse
 import tomllib
 
 from mhi_mujoco.core.errors import ScenarioError
+from mhi_mujoco.core.files import file_kind
 from mhi_mujoco.core.resources import bundled_dirs, bundled_names, find
 from mhi_mujoco.estimators.gain import smoother_gain
 from mhi_mujoco.estimators.registry import ESTIMATORS
@@ -24,13 +25,7 @@ def list_command(args: argparse.Namespace) -> int:
     found = False
     for folder in bundled_dirs("scenario"):
         for path in sorted(folder.glob("*.toml")):
-            data = _toml(path)
-            if data is None:
-                line = "(invalid: not readable as TOML)"
-            elif "protocol" in data:
-                line = "(experiment) " + str(data.get("description", ""))
-            else:
-                line = str(data.get("description", ""))
+            line = _describe(path)
             print(f"{path.stem:<18} {line}")
             found = True
     if not found:
@@ -45,10 +40,6 @@ def list_command(args: argparse.Namespace) -> int:
     return 0
 
 
-# The study a sweep file holds, by the table that makes it one (see ``sweep``).
-_STUDY_KINDS = (("prior", "prior study"), ("coverage", "coverage study"))
-
-
 def _list_sweeps() -> None:
     """The bundled sweeps, after a blank line: ``sweeps:`` and one line each."""
     names = bundled_names("sweep")
@@ -56,23 +47,24 @@ def _list_sweeps() -> None:
         return
     print("\nsweeps (mhi-mujoco sweep NAME):")
     for name in names:
-        data = _toml(find("sweep", name))
-        if data is None:
-            line = "(invalid: not readable as TOML)"
-        else:
-            kind = next((k for key, k in _STUDY_KINDS if key in data), None)
-            if kind is None and "experiment" in data:
-                kind = "sensitivity study"
-            line = f"({kind}) " if kind else ""
-            line += str(data.get("description", ""))
-        print(f"{name:<18} {line}")
+        print(f"{name:<18} {_describe(find('sweep', name))}")
 
 
-def _toml(path) -> dict | None:
-    """A bundled file as plain data (None if it is not TOML): its description and kind,
-    without loading, checking or importing what it configures."""
+def _describe(path) -> str:
+    """A bundled file's description, after its kind where the folder holds several
+    (``(experiment)``, ``(prior study)``), without loading, checking or importing what it
+    configures."""
     try:
         with open(path, "rb") as handle:
-            return tomllib.load(handle)
+            data = tomllib.load(handle)
     except (OSError, tomllib.TOMLDecodeError):
-        return None
+        return "(invalid: not readable as TOML)"
+    kind = file_kind(data, path)
+    label = {
+        "experiment": "experiment",
+        "prior": "prior study",
+        "coverage": "coverage study",
+        "sensitivity": "sensitivity study",
+    }
+    prefix = f"({label[kind]}) " if kind in label else ""
+    return prefix + str(data.get("description", ""))

@@ -10,10 +10,11 @@ from pathlib import Path
 
 from mhi_mujoco.cli.common import report_failures
 from mhi_mujoco.core.errors import ScenarioError
+from mhi_mujoco.core.files import read_toml
 from mhi_mujoco.core.resources import find
 from mhi_mujoco.estimators.bank import check_estimators
 from mhi_mujoco.estimators.registry import registered_estimators
-from mhi_mujoco.loop.scenario import Scenario, load_scenario, read_toml
+from mhi_mujoco.loop.scenario import Scenario, load_scenario
 from mhi_mujoco.outputs.recording.scene import SceneCfg
 from mhi_mujoco.outputs.viewer import check_can_spawn, serve, spawn, viewer_executable
 from mhi_mujoco.studies.run import RECORDING_FILE, format_summary, run_files, run_scenarios

@@ -17,9 +17,7 @@ from mhi_mujoco.core.errors import ScenarioError
 
 
 def sweep_command(args: argparse.Namespace) -> int:
-    from mhi_mujoco.studies.coverage import is_coverage_study
-    from mhi_mujoco.studies.prior.study import is_prior_study
-    from mhi_mujoco.studies.sensitivity.study import is_study
+    from mhi_mujoco.core.files import kind_of_file
     from mhi_mujoco.studies.sweep.addons import enabled_addons
     from mhi_mujoco.studies.sweep.grid import load_sweep, plan_sweep
     from mhi_mujoco.studies.sweep.report import (
@@ -30,12 +28,10 @@ def sweep_command(args: argparse.Namespace) -> int:
         sweep_files,
     )
 
-    if is_prior_study(args.file):
-        return _prior(args)
-    if is_coverage_study(args.file):
-        return _coverage(args)
-    if is_study(args.file):
-        return _study(args)
+    study = {"prior": _prior, "coverage": _coverage, "sensitivity": _study}
+    kind = kind_of_file(args.file)
+    if kind in study:
+        return study[kind](args)
     cfg = load_sweep(args.file, args.overrides)
     print(format_count(cfg), file=sys.stderr, flush=True)
     check_max_trials(args, cfg.ntrials, "sweep")

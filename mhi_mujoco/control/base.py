@@ -19,7 +19,12 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from mhi_mujoco.core.components import check_factory, check_params, component_from_table
+from mhi_mujoco.core.components import (
+    check_factory,
+    check_params,
+    component_from_table,
+    conforming,
+)
 from mhi_mujoco.core.components import parse_params as _parse
 from mhi_mujoco.core.errors import MhiError
 from mhi_mujoco.core.registry import Registry
@@ -148,7 +153,9 @@ class ControllerBank:
         for name in dict.fromkeys(names):
             trials = np.array([k for k, n in enumerate(names) if n == name], dtype=np.int64)
             rows: Any = slice(None) if len(trials) == len(names) else trials
-            self.groups.append((CONTROLLERS.get(name)(make_context(name, trials)), rows))
+            made = CONTROLLERS.get(name)(make_context(name, trials))
+            conforming("platform controller", name, made, ("reset", "command"), "its protocol")
+            self.groups.append((made, rows))
 
     def reset(self, odometry: np.ndarray) -> None:
         for controller, rows in self.groups:

@@ -28,13 +28,19 @@ stays about VM.
 from __future__ import annotations
 
 import dataclasses
+from typing import Annotated
 
 import numpy as np
 
 from mhi_mujoco.control.base import CONTROLLERS, ControllerCfg
 from mhi_mujoco.core.errors import ScenarioError
 from mhi_mujoco.core.pose import rotate_z, wrap_angle
-from mhi_mujoco.core.validation import require_positive, require_range
+from mhi_mujoco.core.validation import (
+    Positive,
+    Range,
+    check_fields,
+    require_range,
+)
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
@@ -56,31 +62,26 @@ class PlatformCfg:
       servo_damping_ratio: ζ of the position servo.
     """
 
-    max_speed_m_per_s: float = 0.4
-    tracking_gain_per_s: float = 5.0
-    yaw_gain_per_s: float = 2.0
-    max_yaw_rate_rad_per_s: float = 1.0
+    max_speed_m_per_s: Annotated[float, Range(1e-6, 5.0)] = 0.4
+    tracking_gain_per_s: Annotated[float, Range(0.0, 100.0)] = 5.0
+    yaw_gain_per_s: Annotated[float, Range(0.0, 100.0)] = 2.0
+    max_yaw_rate_rad_per_s: Annotated[float, Positive()] = 1.0
     start_pose: tuple[float, float, float] = (0.0, 0.0, 0.0)
     control: str = "velocity"
     controller: ControllerCfg = dataclasses.field(default_factory=ControllerCfg)
-    servo_bandwidth_hz: float = 5.0
-    servo_damping_ratio: float = 0.7
+    # Above a tenth of the odometry rate a servo closed on it is no longer sampled well
+    # (and a 150 kg platform's wheel servos rarely exceed ~20 Hz).
+    servo_bandwidth_hz: Annotated[float, Range(0.1, 20.0)] = 5.0
+    servo_damping_ratio: Annotated[float, Range(0.05, 5.0)] = 0.7
 
     def __post_init__(self) -> None:
-        require_range("platform.max_speed_m_per_s", self.max_speed_m_per_s, 1e-6, 5.0)
-        require_range("platform.tracking_gain_per_s", self.tracking_gain_per_s, 0.0, 100.0)
-        require_range("platform.yaw_gain_per_s", self.yaw_gain_per_s, 0.0, 100.0)
-        require_positive("platform.max_yaw_rate_rad_per_s", self.max_yaw_rate_rad_per_s)
+        check_fields(self, "platform.")
         CONTROLLERS.require("platform.control", self.control)
         if self.controller.name and self.control not in ("velocity", self.controller.name):
             raise ScenarioError(
                 f"platform.controller.name = {self.controller.name!r} and platform.control = "
                 f"{self.control!r} name two controllers; give one"
             )
-        # Above a tenth of the odometry rate a servo closed on it is no longer sampled
-        # well (and a 150 kg platform's wheel servos rarely exceed ~20 Hz).
-        require_range("platform.servo_bandwidth_hz", self.servo_bandwidth_hz, 0.1, 20.0)
-        require_range("platform.servo_damping_ratio", self.servo_damping_ratio, 0.05, 5.0)
         for i, value in enumerate(self.start_pose):
             limit = 1e3 if i < 2 else 100.0  # [m] for x and y, [rad] for the heading
             require_range(f"platform.start_pose[{i}]", value, -limit, limit)

@@ -102,3 +102,20 @@ def check_factory(kind: str, error: type[Exception]):
         params_type_of(obj)
 
     return check
+
+
+def conforming(kind: str, name: str, component: Any, members: tuple[str, ...], base: str) -> Any:
+    """``component`` (a made component) if it has every one of ``members``, else the
+    registry's one-line error naming it, what it lacks and the base class with defaults.
+
+    Raises:
+      ScenarioError: a member missing.
+    """
+    missing = [m for m in members if not hasattr(component, m)]
+    if missing:
+        raise ScenarioError(
+            f"{kind} {name!r}: {type(component).__module__}.{type(component).__qualname__} has "
+            f"no {', '.join(missing)} (a {kind} has {', '.join(members)}; {base} gives the "
+            "defaults)"
+        )
+    return component

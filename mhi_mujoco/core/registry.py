@@ -91,10 +91,6 @@ class Registry(Generic[T]):
         """Remove a script's registration (a built-in stays)."""
         self._registered.pop(name, None)
 
-    def add_builtin(self, name: str, target: str) -> None:
-        """Declare a built-in (``"module:attribute"``), imported when first used."""
-        self._builtins[name] = target
-
     # --- finding ---
 
     def builtin(self) -> tuple[str, ...]:
@@ -159,10 +155,6 @@ class Registry(Generic[T]):
         """Installed entry points of the group that cannot be used, with the reason."""
         self._plugins()
         return dict(self._ignored)
-
-    def plugins(self) -> dict[str, str]:
-        """The usable installed entry points: name -> ``"module:attribute"``."""
-        return {name: entry.value for name, entry in self._plugins().items()}
 
     def _plugins(self) -> dict[str, importlib.metadata.EntryPoint]:
         if self._entry_points is None:

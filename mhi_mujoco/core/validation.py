@@ -6,8 +6,11 @@ is allowed, so that a typo in a scenario file is a one-line message.
 
 from __future__ import annotations
 
+import dataclasses
+import functools
 import math
 import re
+import typing
 from typing import Any, Literal
 
 import numpy as np
@@ -85,3 +88,101 @@ def as_array(name: str, value: Any, allowed: Literal["> 0", ">= 0", "finite"]) -
         name, a, np.asarray(ok), "a finite number" + ("" if allowed == "finite" else f" {allowed}")
     )
     return a
+
+
+# --- checks declared beside a configuration's fields ---
+#
+#     max_speed_m_per_s: Annotated[float, Range(1e-6, 5.0)] = 0.4
+#
+# and run by ``check_fields(self, "platform.")`` in its ``__post_init__``: the range is
+# written once, beside the field, and the message names the full dotted key.
+
+
+@dataclasses.dataclass(frozen=True)
+class Range:
+    """``low <= value <= high`` (and finite)."""
+
+    low: float
+    high: float
+
+    def __call__(self, field: str, value: Any) -> None:
+        require_range(field, value, self.low, self.high)
+
+
+@dataclasses.dataclass(frozen=True)
+class Positive:
+    """``value > 0`` (and finite)."""
+
+    def __call__(self, field: str, value: Any) -> None:
+        require_positive(field, value)
+
+
+@dataclasses.dataclass(frozen=True)
+class NonNegative:
+    """``value >= 0`` (and finite)."""
+
+    def __call__(self, field: str, value: Any) -> None:
+        require_non_negative(field, value)
+
+
+@dataclasses.dataclass(frozen=True)
+class Finite:
+    """A finite number."""
+
+    def __call__(self, field: str, value: Any) -> None:
+        require_finite(field, value)
+
+
+@dataclasses.dataclass(frozen=True)
+class Choice:
+    """One of ``choices``."""
+
+    choices: tuple[str, ...]
+
+    def __call__(self, field: str, value: Any) -> None:
+        require_choice(field, value, self.choices)
+
+
+@dataclasses.dataclass(frozen=True)
+class Name:
+    """A name that also names an output folder (see :func:`require_name`)."""
+
+    def __call__(self, field: str, value: Any) -> None:
+        require_name(field, value)
+
+
+@dataclasses.dataclass(frozen=True)
+class OneLine:
+    """One line of at most 500 characters."""
+
+    def __call__(self, field: str, value: Any) -> None:
+        require_one_line(field, value)
+
+
+CHECKS = (Range, Positive, NonNegative, Finite, Choice, Name, OneLine)
+
+
+@functools.cache
+def field_checks(cls: type) -> tuple[tuple[str, tuple[Any, ...]], ...]:
+    """Each field of ``cls`` with the checks its annotation declares (``Annotated``)."""
+    hints = typing.get_type_hints(cls, include_extras=True)
+    out = []
+    for field in dataclasses.fields(cls):
+        hint = hints.get(field.name)
+        if typing.get_origin(hint) is typing.Annotated:
+            checks = tuple(m for m in hint.__metadata__ if isinstance(m, CHECKS))
+            if checks:
+                out.append((field.name, checks))
+    return tuple(out)
+
+
+def check_fields(cfg: Any, prefix: str) -> None:
+    """Run the checks declared beside ``cfg``'s fields, naming ``<prefix><field>``.
+
+    Raises:
+      ScenarioError: the first field whose value a check refuses, in field order.
+    """
+    for name, checks in field_checks(type(cfg)):
+        value = getattr(cfg, name)
+        for check in checks:
+            check(f"{prefix}{name}", value)

@@ -24,12 +24,13 @@ its time, x − v·(age), so that a constant delay does not bias the estimate.
 from __future__ import annotations
 
 import dataclasses
+from typing import Annotated
 
 import numpy as np
 
 from mhi_mujoco.core.errors import ScenarioError
 from mhi_mujoco.core.pose import wrap_angle
-from mhi_mujoco.core.validation import require_range
+from mhi_mujoco.core.validation import Range, check_fields, require_range
 from mhi_mujoco.estimators.base import (
     EstimatorBase,
     EstimatorContext,
@@ -114,14 +115,13 @@ class AlphaBetaParams:
     yaw_acceleration_std_rad_per_s2: σa of the heading [rad/s²].
     """
 
-    alpha: float = 0.0
-    beta: float = 0.0
+    alpha: Annotated[float, Range(0.0, 1.0)] = 0.0
+    beta: Annotated[float, Range(0.0, 2.0)] = 0.0
     acceleration_std_m_per_s2: float = DEFAULT_ACCELERATION_STD_M_PER_S2
     yaw_acceleration_std_rad_per_s2: float = DEFAULT_YAW_ACCELERATION_STD_RAD_PER_S2
 
     def __post_init__(self) -> None:
-        require_range("estimator.alpha_beta.alpha", self.alpha, 0.0, 1.0)
-        require_range("estimator.alpha_beta.beta", self.beta, 0.0, 2.0)
+        check_fields(self, "estimator.alpha_beta.")
         if self.alpha and self.beta and 2.0 * self.alpha + self.beta >= 4.0:
             raise ScenarioError(
                 f"estimator.alpha_beta.beta = {self.beta!r}: with alpha = {self.alpha!r} "

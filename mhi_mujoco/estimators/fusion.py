@@ -24,13 +24,13 @@ paper's equation 2 with its gain K (equation 3 unless given), the same law as
 from __future__ import annotations
 
 import dataclasses
-from typing import Literal
+from typing import Annotated, Literal
 
 import numpy as np
 
 from mhi_mujoco.core.errors import ScenarioError
 from mhi_mujoco.core.pose import wrap_angle
-from mhi_mujoco.core.validation import require_choice, require_range
+from mhi_mujoco.core.validation import Choice, Range, check_fields
 from mhi_mujoco.estimators.base import (
     EstimatorBase,
     EstimatorContext,
@@ -55,16 +55,14 @@ class FusionParams:
     """
 
     gain: float = 0.0
-    tracker_gain: float = 0.2
-    history_s: float = 1.0
-    latency: Literal["replay", "ignore"] = "replay"
+    tracker_gain: Annotated[float, Range(1e-6, 1.0)] = 0.2
+    history_s: Annotated[float, Range(0.01, 60.0)] = 1.0
+    latency: Annotated[Literal["replay", "ignore"], Choice(("replay", "ignore"))] = "replay"
 
     def __post_init__(self) -> None:
         if self.gain != 0.0:
             validate_gain(self.gain, "estimator.fusion.gain")
-        require_range("estimator.fusion.tracker_gain", self.tracker_gain, 1e-6, 1.0)
-        require_range("estimator.fusion.history_s", self.history_s, 0.01, 60.0)
-        require_choice("estimator.fusion.latency", self.latency, ("replay", "ignore"))
+        check_fields(self, "estimator.fusion.")
 
 
 def compose_correction(correction: np.ndarray, pose: np.ndarray) -> np.ndarray:

@@ -32,12 +32,12 @@ yaw); reset fuses that sample, so update does not fuse it again.
 from __future__ import annotations
 
 import dataclasses
-from typing import Literal, NamedTuple
+from typing import Annotated, Literal, NamedTuple
 
 import numpy as np
 
 from mhi_mujoco.core.pose import wrap_angle
-from mhi_mujoco.core.validation import require_choice, require_range
+from mhi_mujoco.core.validation import Choice, Range, check_fields
 from mhi_mujoco.estimators.alpha_beta import (
     DEFAULT_ACCELERATION_STD_M_PER_S2,
     DEFAULT_YAW_ACCELERATION_STD_RAD_PER_S2,
@@ -156,28 +156,16 @@ class KalmanParams:
     command_yaw_rate_std_rad_per_s: σcmd of the heading rate [rad/s].
     """
 
-    velocity: KalmanVelocity = "wheel"
+    velocity: Annotated[KalmanVelocity, Choice(KALMAN_VELOCITIES)] = "wheel"
     acceleration_std_m_per_s2: float = DEFAULT_ACCELERATION_STD_M_PER_S2
     yaw_acceleration_std_rad_per_s2: float = DEFAULT_YAW_ACCELERATION_STD_RAD_PER_S2
-    command_velocity_std_m_per_s: float = 0.05
-    command_yaw_rate_std_rad_per_s: float = 0.05
+    command_velocity_std_m_per_s: Annotated[float, Range(1e-6, 10.0)] = 0.05
+    command_yaw_rate_std_rad_per_s: Annotated[float, Range(1e-6, 10.0)] = 0.05
 
     def __post_init__(self) -> None:
-        require_choice("estimator.kalman.velocity", self.velocity, KALMAN_VELOCITIES)
+        check_fields(self, "estimator.kalman.")
         validate_acceleration_std(
             "kalman", self.acceleration_std_m_per_s2, self.yaw_acceleration_std_rad_per_s2
-        )
-        require_range(
-            "estimator.kalman.command_velocity_std_m_per_s",
-            self.command_velocity_std_m_per_s,
-            1e-6,
-            10.0,
-        )
-        require_range(
-            "estimator.kalman.command_yaw_rate_std_rad_per_s",
-            self.command_yaw_rate_std_rad_per_s,
-            1e-6,
-            10.0,
         )
 
 

@@ -17,12 +17,12 @@ positioning", University of Michigan, 1996, chapter 1).
 from __future__ import annotations
 
 import dataclasses
-from typing import Literal
+from typing import Annotated, Literal
 
 import numpy as np
 
 from mhi_mujoco.core.pose import wrap_angle
-from mhi_mujoco.core.validation import require_choice
+from mhi_mujoco.core.validation import Choice, check_fields, require_choice
 from mhi_mujoco.estimators.base import (
     EstimatorBase,
     EstimatorContext,
@@ -115,10 +115,10 @@ class PredictParams:
       velocity; the servos reach it with a ~50 ms lag, so it leads the motion).
     """
 
-    velocity: VelocitySource = "wheel"
+    velocity: Annotated[VelocitySource, Choice(VELOCITY_SOURCES)] = "wheel"
 
     def __post_init__(self) -> None:
-        require_choice("estimator.predict.velocity", self.velocity, VELOCITY_SOURCES)
+        check_fields(self, "estimator.predict.")
 
 
 class DeadReckoningPredictor(EstimatorBase):

@@ -21,10 +21,11 @@ low ones (Ryu et al.'s smoother with the prediction of ``predict`` in front).
 from __future__ import annotations
 
 import dataclasses
+from typing import Annotated
 
 import numpy as np
 
-from mhi_mujoco.core.validation import require_choice
+from mhi_mujoco.core.validation import Choice, check_fields
 from mhi_mujoco.estimators.base import (
     EstimatorBase,
     EstimatorContext,
@@ -52,12 +53,12 @@ class SmootherPredictParams:
     """
 
     gain: float = 0.0
-    velocity: VelocitySource = "wheel"
+    velocity: Annotated[VelocitySource, Choice(VELOCITY_SOURCES)] = "wheel"
 
     def __post_init__(self) -> None:
         if self.gain != 0.0:
             validate_gain(self.gain, "estimator.smoother_predict.gain")
-        require_choice("estimator.smoother_predict.velocity", self.velocity, VELOCITY_SOURCES)
+        check_fields(self, "estimator.smoother_predict.")
 
 
 class PredictiveSmoother(EstimatorBase):

@@ -1,17 +1,20 @@
 """The multirate closed loop, run for N trials at once on ``mujoco.batch.Batch``.
 
-``ClosedLoop`` orchestrates components that each do one job over the trial axis. One
-haptic tick (every TH) reads as the list of their calls:
+``build_loop`` composes a ``ClosedLoop`` of registered components (each made from the
+scenarios' configuration through its registry, as a plug-in's would be), each doing one
+job over the trial axis. One haptic tick (every TH, ``ClosedLoop._tick``) reads as the
+list of their calls:
 
-    sense     encoders (x̂H), and every TM odometry (x̂M) and the platform command,
-              every wheel period the wheel velocity
+    sense     every sensor (sensing.base.Sensor): the encoders (x̂H), every TM the
+              odometry (x̂M) and each trial's platform controller's command, the wheel
+              velocity, the tracker
     estimate  the estimator bank: the platform pose each trial's estimator reports
     compose   x̂E = pose ∘ (arm offset + x̂H)                     (pose.compose)
     render    the force from x̂E: the scenario's renderer (rendering.base.RENDERERS:
               the wall's law, the proxy on an environment, or a plug-in)
     protect   stale-odometry fade and slew limit                 (faults.Safety)
-    command   the force in the device frame, R(−ψ̂) F; the operator's hand servos;
-              every TM each trial's platform controller (control.base.CONTROLLERS)
+    command   the force in the device frame, R(−ψ̂) F; the operator's hand servos
+              (the operator: operators.base.OPERATORS)
     record    the series asked for, the streaming metrics, the display frames
     step      one ``batch.step(nstep=TH/dt)``
 """
@@ -19,9 +22,11 @@ haptic tick (every TH) reads as the list of their calls:
 from __future__ import annotations
 
 import copy
+import dataclasses
 import time
 from collections.abc import Collection, Sequence
 from pathlib import Path
+from typing import Any
 
 import mujoco
 import mujoco.batch
@@ -29,6 +34,7 @@ import numpy as np
 
 from mhi_mujoco.control.base import ControllerBank, ControllerContext
 from mhi_mujoco.control.platform import controller_name
+from mhi_mujoco.core.components import conforming
 from mhi_mujoco.core.errors import ModelError, ScenarioError, SimulationError
 from mhi_mujoco.core.kernels import compose_rows, magnitude_rows, rotate_back_rows
 from mhi_mujoco.core.pose import compose
@@ -47,7 +53,14 @@ from mhi_mujoco.physics.failures import (
 from mhi_mujoco.physics.model import MhiLayout, scenario_model
 from mhi_mujoco.rendering.base import RENDERERS, Renderer, RendererContext
 from mhi_mujoco.rendering.environment import Environment, load_environment
-from mhi_mujoco.sensing.faults import FaultInjector, Safety, plan_faults
+from mhi_mujoco.sensing.base import Sensor
+from mhi_mujoco.sensing.faults import (
+    FaultInjector,
+    FaultyOdometry,
+    Safety,
+    SpikedEncoders,
+    plan_faults,
+)
 from mhi_mujoco.sensing.sensors import Encoders, Odometry, WheelVelocity
 from mhi_mujoco.sensing.timing import integer_ratio
 from mhi_mujoco.sensing.tracker import Tracker
@@ -135,8 +148,26 @@ def simulate(
       ModelError: a missing or incomplete model.
       SimulationError: a trial diverged (NaN/Inf state or a MuJoCo warning).
     """
-    loop = ClosedLoop(scenarios, nthread=nthread)
+    loop = build_loop(scenarios, nthread=nthread)
     return loop.run(progress=progress, display_rate_hz=display_rate_hz, keep=keep, metrics=metrics)
+
+
+def build_loop(
+    scenarios: Sequence[Scenario], *, nthread: int = 0, model: mujoco.MjModel | None = None
+) -> ClosedLoop:
+    """The closed loop of ``scenarios`` (one trial each, one batch), ready to ``run``.
+
+    Every component is made from the scenarios' configuration through its registry,
+    the way a plug-in's would be: the estimators (``estimator.name``), the platform
+    controllers (``platform.controller.name``) now, the renderer (``renderer.name``) and
+    the operator (``operator.name``) at the start of every run.
+
+    Args:
+      scenarios: one per trial, sharing model, duration, timing and sensing.
+      nthread: batch threads (0: all cores).
+      model: the compiled model of ``scenarios[0].model``, when the caller has it.
+    """
+    return ClosedLoop(scenarios, nthread=nthread, model=model)
 
 
 class ClosedLoop:
@@ -164,7 +195,41 @@ class ClosedLoop:
         self.scenarios = scenarios = tuple(scenarios)
         _check_shared(scenarios)
         first = scenarios[0]
-        self.timing, self.sensing = timing, sensing = first.timing, first.sensing
+        self.timing, self.sensing = first.timing, first.sensing
+        model = self._model(model)
+        self.batch = mujoco.batch.Batch(model, len(scenarios), nthread=nthread, persistent=True)
+        self._set_hand()
+        self._set_device()
+        self.controllers = ControllerBank(
+            [controller_name(s.platform) for s in scenarios],
+            lambda name, trials: ControllerContext(
+                name=name,
+                scenarios=[scenarios[k] for k in trials],
+                trials=trials,
+                period_s=self.timing.platform_period_s,
+                layout=self.layout,
+                batch=self.batch,
+                model=model,
+                params=tuple(scenarios[k].platform.controller.parsed_params(name) for k in trials),
+            ),
+        )
+        self.batch.set_const()
+        self._bind()
+        self._build_sensors()
+        cfg = first.environment
+        self.environment: Environment | None = (
+            load_environment(cfg.file, first.source_dir) if cfg.file else None
+        )
+        self._build_estimators()
+
+    def _column(self, get) -> np.ndarray:
+        """One value per trial, (nsim,): ``get(scenario)`` for each."""
+        return np.array([get(s) for s in self.scenarios], dtype=float)
+
+    def _model(self, model: mujoco.MjModel | None) -> mujoco.MjModel:
+        """The batch's model: the scenarios' (or the one handed over, copied), with the
+        timestep, the integrator and the platform's speed limits set."""
+        first, timing = self.scenarios[0], self.timing
         if model is None:
             self.model_path = find("model", first.model, first.source_dir, field="model")
             model = scenario_model(first)
@@ -185,16 +250,14 @@ class ClosedLoop:
             )
         model.opt.timestep = timing.physics_timestep_s
         model.opt.integrator = INTEGRATOR_ENUM[timing.physics_integrator]
-        nsim = len(scenarios)
-
-        def column(get) -> np.ndarray:  # one value per trial, (nsim,)
-            return np.array([get(s) for s in scenarios], dtype=float)
-
-        self.max_speed = column(lambda s: s.platform.max_speed_m_per_s)
+        self.max_speed = self._column(lambda s: s.platform.max_speed_m_per_s)
         for k in layout.platform_actuators[:2]:
             model.actuator_ctrlrange[k] = (-self.max_speed.max(), self.max_speed.max())
+        return model
 
-        self.batch = batch = mujoco.batch.Batch(model, nsim, nthread=nthread, persistent=True)
+    def _set_hand(self) -> None:
+        """The operator's hand, per trial: its mass and the arm's servo K_h, B_h."""
+        batch, layout, column = self.batch, self.layout, self._column
         arm_k = column(lambda s: s.operator.arm_stiffness_n_per_m)
         arm_b = column(lambda s: s.operator.arm_damping_n_s_per_m)
         gainprm, biasprm = batch.expand("actuator_gainprm"), batch.expand("actuator_biasprm")
@@ -203,24 +266,12 @@ class ClosedLoop:
             biasprm[:, k, 1] = -arm_k
             biasprm[:, k, 2] = -arm_b
         batch.expand("body_mass")[:, layout.hand_body] = column(lambda s: s.operator.hand_mass_kg)
-        self._set_device(column)
-        self.controllers = ControllerBank(
-            [controller_name(s.platform) for s in scenarios],
-            lambda name, trials: ControllerContext(
-                name=name,
-                scenarios=[scenarios[k] for k in trials],
-                trials=trials,
-                period_s=timing.platform_period_s,
-                layout=layout,
-                batch=batch,
-                model=model,
-                params=tuple(scenarios[k].platform.controller.parsed_params(name) for k in trials),
-            ),
-        )
-        batch.set_const()
         # The hand follows r + (B_h / K_h) ṙ, so that K_h (r − x) + B_h (ṙ − ẋ) is rendered.
         self.feedforward_s = (arm_b / arm_k)[:, None]
 
+    def _bind(self) -> None:
+        """Views of the batch's state, and the trials' fixed columns."""
+        batch, layout, scenarios = self.batch, self.layout, self.scenarios
         self.qpos, self.qvel, self.ctrl = batch.bind("qpos"), batch.bind("qvel"), batch.bind("ctrl")
         self.sensordata = batch.bind("sensordata")
         q0 = layout.platform_qpos[0]
@@ -230,28 +281,35 @@ class ClosedLoop:
         self.hand_ctrl = self.ctrl[:, _span(layout.hand_actuators)]
         self.start_pose = np.array([s.platform.start_pose for s in scenarios], dtype=float)
         self.normal = np.array([s.wall.normal for s in scenarios])
-        self.stiffness = column(lambda s: s.wall.stiffness_n_per_m)
-        self.distance = column(lambda s: s.wall.distance_m)
+        self.stiffness = self._column(lambda s: s.wall.stiffness_n_per_m)
+        self.distance = self._column(lambda s: s.wall.distance_m)
         self.seeds = np.array([s.seed for s in scenarios])
-        self.nticks = timing.ticks(first.duration_s)
+        self.nticks = self.timing.ticks(scenarios[0].duration_s)
+
+    def _build_sensors(self) -> None:
+        """The sensors (their held values are the arrays every estimator's inputs view)."""
+        timing, sensing, layout = self.timing, self.sensing, self.layout
         self.wheel_ticks = integer_ratio(
             "sensing.wheel_velocity_period_s",
             sensing.wheel_period_s(timing),
             "timing.haptic_period_s",
             timing.haptic_period_s,
         )
-
-        # The sensors (their held values are the arrays every estimator's inputs view).
         self.encoders = Encoders(
             self.sensordata[:, layout.ee_in_arm_base], sensing.encoder_quantum_m
         )
         m = timing.ticks_per_platform_tick
-        faults = first.faults
+        faults = self.scenarios[0].faults
         delayed = -(
             -(faults.odometry_delay_s + faults.odometry_jitter_s) // timing.platform_period_s
         )
         self.odometry = Odometry(
-            sensing, self.seeds, self.start_pose, -(-self.nticks // m), int(delayed) + 2
+            sensing,
+            self.seeds,
+            self.start_pose,
+            -(-self.nticks // m),
+            int(delayed) + 2,
+            ticks_per_sample=m,
         )
         self.wheel = WheelVelocity(
             sensing,
@@ -259,16 +317,17 @@ class ClosedLoop:
             self.seeds,
             self.start_pose,
             -(-self.nticks // self.wheel_ticks),
+            ticks_per_sample=self.wheel_ticks,
         )
         self.tracker = Tracker(
             sensing.tracker, timing.haptic_period_s, self.nticks, self.seeds, self.start_pose
         )
-        cfg = first.environment
-        self.environment: Environment | None = (
-            load_environment(cfg.file, first.source_dir) if cfg.file else None
-        )
+
+    def _build_estimators(self) -> None:
+        """The estimator bank on the sensors' arrays, and the composed x̂E's buffers."""
+        nsim = len(self.scenarios)
         self.estimators = EstimatorBank(
-            scenarios,
+            self.scenarios,
             EstimatorSources(
                 odometry=self.odometry.held,
                 odometry_new=self.odometry.new,
@@ -287,11 +346,11 @@ class ClosedLoop:
         self._local = np.empty((nsim, 3))  # arm offset + x̂H, the point x̂E composes
         self.ee = np.empty((nsim, 3))  # x̂E, (nsim, 3), the same array every tick
 
-    def _set_device(self, column) -> None:
+    def _set_device(self) -> None:
         """The device's imperfections, per trial (:mod:`mhi_mujoco.physics.device`): end-effector
         friction and damping as joint values through the lever arms, the mount's springs.
         Nothing is touched for the ideal device, whose model stays as written."""
-        layout, batch = self.layout, self.batch
+        layout, batch, column = self.layout, self.batch, self._column
         friction = column(lambda s: s.device.friction_n)
         damping = column(lambda s: s.device.damping_n_s_per_m)
         dofs, lever = layout.arm_dofs, layout.arm_lever
@@ -371,7 +430,9 @@ class ClosedLoop:
             environment=self.environment,
             params=tuple(s.renderer.parsed_params(name) for s in scenarios),
         )
-        return RENDERERS.get(name)(context)
+        return conforming(
+            "renderer", name, RENDERERS.get(name)(context), _RENDERER, "rendering.base.RendererBase"
+        )
 
     def _operator(self) -> Operator:
         """The operator the scenarios name (``Scenario.operator_name``), through its
@@ -390,24 +451,14 @@ class ClosedLoop:
             seeds=self.seeds,
             params=tuple(s.operator.parsed_params(name) for s in scenarios),
         )
-        return OPERATORS.get(name)(context)
+        return conforming(
+            "operator", name, OPERATORS.get(name)(context), _OPERATOR, "operators.base.OperatorBase"
+        )
 
     def _compose(self, pose: np.ndarray, cos_sin=None) -> np.ndarray:
         """x̂E = pose ∘ (arm offset + x̂H), into ``self.ee``."""
         np.add(self.encoders.reading, self.layout.arm_base_in_platform, out=self._local)
         return compose(pose, self.layout.platform_height_m, self._local, self.ee, cos_sin)
-
-    def _sense_platform(self, tick: int, t: float, injector: FaultInjector | None) -> None:
-        """Every TM: an odometry sample (through the faults, if any) and the platform
-        command from it (the controller's loop closes on the arm and the odometry)."""
-        self.odometry.advance(self.pose_true, t)  # the dead reckoning's errors, if any
-        if injector is None:
-            held = self.odometry.sample(self.pose_true, t)
-        else:
-            held = self.odometry.sample(*injector.odometry_source(tick))
-        self.controllers.command(
-            self.encoders.reading, held, self.yaw_reference, self.platform_ctrl
-        )
 
     def run(
         self,
@@ -431,92 +482,119 @@ class ClosedLoop:
             the run is returned.
           SimulationError: every trial diverged.
         """
-        if keep is not None:
-            unknown = set(keep) - set(TRACE_FIELDS)
-            if unknown:
-                raise ValueError(f"keep: unknown series {sorted(unknown)}; valid: {TRACE_FIELDS}")
-        if display_rate_hz is not None and not (0 < display_rate_hz <= 1e4):
-            raise ScenarioError(f"display rate = {display_rate_hz!r} Hz: must be in (0, 10000]")
+        _check_run_options(keep, display_rate_hz)
         self._reset()
+        run = self._start_run(keep, display_rate_hz, metrics, progress)
+        nticks, dt = self.nticks, self.timing.haptic_period_s
+        started = time.perf_counter()
+        with mujoco_warnings_captured():
+            tick = self._ticker(run)
+            for i in range(nticks):
+                tick(i)
+            self._check(nticks, nticks * dt)
+        wall_time = time.perf_counter() - started
+        if run.bar is not None:
+            run.bar.close()
+        return self._trace(run.recorder, run.time_s, run.odometry_update, wall_time)
+
+    def _start_run(self, keep, display_rate_hz, metrics: bool, progress: bool) -> _Run:
+        """What a run carries from tick to tick (after ``_reset``)."""
         nsim, nticks = len(self.scenarios), self.nticks
-        qpos, qvel, warning = self.qpos, self.qvel, self.batch.warning
-        encoders, odometry, wheel = self.encoders, self.odometry, self.wheel
-        estimators, renderer, safety = self.estimators, self.renderer, self.safety
         self._failures: list[Failure] = []
         self._active = np.ones(nsim, dtype=bool)
         self._active_ids: np.ndarray | None = None  # None: step every trial
         m, dt = self.timing.ticks_per_platform_tick, self.timing.haptic_period_s
         time_s = np.arange(nticks) * dt
-        odometry_update = np.arange(nticks) % m == 0
-        wheel_update = np.arange(nticks) % self.wheel_ticks == 0
         injector = (
             None
             if self.fault_plan is None
             else FaultInjector(self.fault_plan, self.pose_true, time_s, m)
         )
         recorder = _Recorder(self, keep, display_rate_hz, metrics)
-        bar = _progress(nticks, self.scenarios[0].name) if progress else None
-        ee, age, cos, sin = self.ee, recorder.age, np.empty(nsim), np.empty(nsim)
-        height = float(self.layout.platform_height_m)
-        arm_base = np.asarray(self.layout.arm_base_in_platform, dtype=float)
-        track_age = self.can_go_stale or "odometry_age" in recorder.rec
-        warning_counts = warning[:, :, WARNING_COUNT]
-        script = _ScriptBlocks(self.operator, time_s, self.feedforward_s)
-        tracker, true_renderer, true_safety = self.tracker, self.true_renderer, self.true_safety
-        ee_true = self.sensordata[:, self.layout.ee_world]
         self.yaw_reference = self.start_pose[:, 2].copy()
-        tracked = tracker.cfg.enabled
+        return _Run(
+            time_s=time_s,
+            odometry_update=np.arange(nticks) % m == 0,
+            encoders=self.encoders if injector is None else SpikedEncoders(self.encoders, injector),
+            odometry=self.odometry if injector is None else FaultyOdometry(self.odometry, injector),
+            tracked=self.tracker.cfg.enabled,
+            recorder=recorder,
+            script=_ScriptBlocks(self.operator, time_s, self.feedforward_s),
+            bar=_progress(nticks, self.scenarios[0].name) if progress else None,
+            cos=np.empty(nsim),
+            sin=np.empty(nsim),
+            height=float(self.layout.platform_height_m),
+            arm_base=np.asarray(self.layout.arm_base_in_platform, dtype=float),
+            track_age=self.can_go_stale or "odometry_age" in recorder.rec,
+            ee_true=self.sensordata[:, self.layout.ee_world],
+            warning_counts=self.batch.warning[:, :, WARNING_COUNT],
+        )
 
-        started = time.perf_counter()
-        with mujoco_warnings_captured():
-            for i in range(nticks):
-                # sense
-                arm = encoders.read()
-                if injector is not None:
-                    injector.remember(i)
-                    injector.spike(i, arm)
-                if odometry_update[i]:
-                    self._sense_platform(i, time_s[i], injector)
-                    self._fail(divergence_causes(qpos, qvel, warning), i, time_s[i])
-                    if bar is not None and i % (100 * m) == 0:
-                        bar.update(min(100 * m, nticks - bar.n))
-                elif odometry_update[i - 1]:
-                    odometry.new[:] = False
-                if wheel_update[i]:
-                    wheel.sample(self.pose_true)
-                elif wheel_update[i - 1]:
-                    wheel.new[:] = False
-                if tracked:
-                    tracker.update(i, self.pose_true)
-                # estimate, compose, render, protect
-                estimate = estimators.update(time_s[i])
-                compose_rows(
-                    estimate, height, encoders.reading, arm_base, cos, sin, ee, False
-                )  # x̂E = pose ∘ (arm offset + x̂H), and the heading's cos, sin
-                force = renderer.render(ee)
-                if true_renderer is not None:
-                    true_safety.protect(true_renderer.render(ee_true), age)
-                if track_age:
-                    np.subtract(time_s[i], odometry.time_s, out=age)
-                safety.protect(force, age)
-                # command: the device renders the force in its own frame, as it believes
-                # it is turned, R(−ψ̂) F; the hand follows the operator's script.
-                rotate_back_rows(force, cos, sin, self.arm_ctrl)
-                self.hand_ctrl[:] = script.hand_target(i)
-                heading = script.heading_target()
-                if heading is not None:
-                    self.yaw_reference = heading
-                # record, step
-                recorder.record(i, script)
-                self._step(i + 1, time_s[i] + dt)
-                if np.add.reduce(warning_counts, axis=None):  # MuJoCo resets a warned
-                    # simulation by itself: catch it at once
-                    self._fail(divergence_causes(qpos, qvel, warning), i + 1, time_s[i] + dt)
-            self._fail(divergence_causes(qpos, qvel, warning), nticks, nticks * dt)
-        wall_time = time.perf_counter() - started
-        if bar is not None:
-            bar.close()
-        return self._trace(recorder, time_s, odometry_update, wall_time)
+    def _ticker(self, run: _Run):
+        """This run's haptic tick: one component's protocol call a step, sense, estimate,
+        compose, render, protect, command, record, step (what it calls is bound once: it
+        runs every TH)."""
+        pose, dt, time_s = self.pose_true, self.timing.haptic_period_s, run.time_s
+        sense_encoders, sense_odometry = run.encoders.sense, run.odometry.sense
+        sense_wheel = self.wheel.sense
+        sense_tracker = self.tracker.sense if run.tracked else None
+        estimate_pose, render = self.estimators.update, self.renderer.render
+        true_render = None if self.true_renderer is None else self.true_renderer.render
+        protect, protect_true = self.safety.protect, self.true_safety.protect
+        reading, ee, ee_true = self.encoders.reading, self.ee, run.ee_true
+        age, odometry_time, track_age = run.recorder.age, self.odometry.time_s, run.track_age
+        arm_ctrl, hand_ctrl, cos, sin = self.arm_ctrl, self.hand_ctrl, run.cos, run.sin
+        script, record = run.script, run.recorder.record
+        height, arm_base = run.height, run.arm_base
+        warnings, reduce = run.warning_counts, np.add.reduce
+
+        def tick(i: int) -> None:
+            t = time_s[i]
+            # sense (and on an odometry sample, the platform's command)
+            sense_encoders(i, t, pose)
+            if sense_odometry(i, t, pose):
+                self._command_platform(i, t, run)
+            sense_wheel(i, t, pose)
+            if sense_tracker is not None:
+                sense_tracker(i, t, pose)
+            estimate = estimate_pose(t)  # estimate
+            # compose: x̂E = pose ∘ (arm offset + x̂H), and the heading's cos, sin
+            compose_rows(estimate, height, reading, arm_base, cos, sin, ee, False)
+            force = render(ee)  # render
+            # protect (the true end-effector's force, where rendered, gets the same slew)
+            if true_render is not None:
+                protect_true(true_render(ee_true), age)
+            if track_age:
+                np.subtract(t, odometry_time, out=age)
+            protect(force, age)
+            # command: the device renders the force in its own frame, as it believes it is
+            # turned, R(−ψ̂) F; the hand follows the operator's script
+            rotate_back_rows(force, cos, sin, arm_ctrl)
+            hand_ctrl[:] = script.hand_target(i)
+            heading = script.heading_target()
+            if heading is not None:
+                self.yaw_reference = heading
+            record(i, script)  # record
+            self._step(i + 1, t + dt)  # step
+            if reduce(warnings, axis=None):  # MuJoCo resets a warned simulation by itself
+                self._check(i + 1, t + dt)
+
+        return tick
+
+    def _command_platform(self, i: int, t: float, run: _Run) -> None:
+        """Every TM, on the odometry's sample: each trial's platform controller commands
+        the platform (its loop closes on the arm and the odometry)."""
+        self.controllers.command(
+            self.encoders.reading, self.odometry.held, self.yaw_reference, self.platform_ctrl
+        )
+        self._check(i, t)
+        every = self.odometry.every
+        if run.bar is not None and i % (100 * every) == 0:
+            run.bar.update(min(100 * every, self.nticks - run.bar.n))
+
+    def _check(self, tick: int, t: float) -> None:
+        """Mark the trials whose state diverged (or that MuJoCo warned about)."""
+        self._fail(divergence_causes(self.qpos, self.qvel, self.batch.warning), tick, t)
 
     def _trace(self, recorder: _Recorder, time_s, odometry_update, wall_time: float) -> Trace:
         """The trace of a finished run (failed trials' later data blanked)."""
@@ -600,6 +678,36 @@ class ClosedLoop:
             first = self._failures[0]
             raise SimulationError(first.message(self.scenarios[first.trial].name))
         self._active_ids = np.flatnonzero(self._active)
+
+
+def _check_run_options(keep, display_rate_hz: float | None) -> None:
+    if keep is not None:
+        unknown = set(keep) - set(TRACE_FIELDS)
+        if unknown:
+            raise ValueError(f"keep: unknown series {sorted(unknown)}; valid: {TRACE_FIELDS}")
+    if display_rate_hz is not None and not (0 < display_rate_hz <= 1e4):
+        raise ScenarioError(f"display rate = {display_rate_hz!r} Hz: must be in (0, 10000]")
+
+
+@dataclasses.dataclass
+class _Run:
+    """What one run carries from tick to tick."""
+
+    time_s: np.ndarray  # every tick's instant, (T,)
+    odometry_update: np.ndarray  # whether the odometry samples at each tick, (T,)
+    encoders: Sensor  # the encoders (with the fault plan's spikes)
+    odometry: Sensor  # the odometry (through the fault plan)
+    tracked: bool  # whether the tracker is on
+    recorder: _Recorder
+    script: _ScriptBlocks
+    bar: Any  # the progress bar, or None
+    cos: np.ndarray  # the estimated heading's cos and sin, (nsim,)
+    sin: np.ndarray
+    height: float
+    arm_base: np.ndarray
+    track_age: bool  # whether the odometry's age is needed (fade, or recorded)
+    ee_true: np.ndarray  # the true end-effector, a view
+    warning_counts: np.ndarray  # MuJoCo's warning counters, a view
 
 
 class _ScriptBlocks:
@@ -746,6 +854,10 @@ INTEGRATOR_ENUM = {
 
 # Where the flat wall's body goes when an environment replaces it [m].
 _PARKED_WALL = np.array([0.0, 0.0, -50.0])
+
+# What the loop uses of a renderer and of an operator (see their contracts).
+_RENDERER = ("reset", "render", "force", "depth", "series", "renders_truth")
+_OPERATOR = ("phases", "references", "headings")
 
 # The series recorded from the operator's script rather than from a source array.
 _SCRIPT_SERIES = ("reference", "phase")

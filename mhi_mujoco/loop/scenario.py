@@ -10,19 +10,21 @@ they are checked the same way.
 from __future__ import annotations
 
 import dataclasses
-import tomllib
 import typing
 import warnings
 from pathlib import Path
-from typing import Any
-
-import tomli_w
+from typing import Annotated, Any
 
 from mhi_mujoco.control.platform import PlatformCfg
 from mhi_mujoco.core.config import build_config, unknown_key
 from mhi_mujoco.core.errors import PhysicsWarning, ScenarioError
-from mhi_mujoco.core.resources import find
-from mhi_mujoco.core.validation import require_name, require_one_line, require_range
+from mhi_mujoco.core.files import apply_override, dump_toml, read_file
+from mhi_mujoco.core.validation import (
+    Name,
+    OneLine,
+    Range,
+    check_fields,
+)
 from mhi_mujoco.estimators.config import EstimatorCfg
 from mhi_mujoco.operators.hand import OperatorCfg
 from mhi_mujoco.operators.tour import TourCfg
@@ -59,10 +61,10 @@ class Scenario:
       source_dir: folder of the scenario file (not a TOML key), for ``model``.
     """
 
-    name: str = "scenario"
-    description: str = ""
+    name: Annotated[str, Name()] = "scenario"
+    description: Annotated[str, OneLine()] = ""
     model: str = DEFAULT_MODEL
-    duration_s: float = 5.0
+    duration_s: Annotated[float, Range(1e-6, MAX_DURATION_S)] = 5.0
     seed: int = 0
     timing: TimingCfg = dataclasses.field(default_factory=TimingCfg)
     sensing: SensingCfg = dataclasses.field(default_factory=SensingCfg)
@@ -79,11 +81,9 @@ class Scenario:
     source_dir: Path | None = dataclasses.field(default=None, compare=False)
 
     def __post_init__(self) -> None:
-        require_name("name", self.name)
-        require_one_line("description", self.description)
+        check_fields(self, "")
         if not self.model or len(self.model) > 4096 or "\x00" in self.model:
             raise ScenarioError(f"model = {self.model!r}: must be a file name or path")
-        require_range("duration_s", self.duration_s, 1e-6, MAX_DURATION_S)
         if not 0 <= self.seed < 2**63:
             raise ScenarioError(f"seed = {self.seed!r}: must be an integer in [0, 2**63)")
         self.device.check_timestep(self.timing.physics_timestep_s)
@@ -175,11 +175,6 @@ def _plain(value: Any) -> Any:
     return value
 
 
-def dump_toml(data: dict[str, Any]) -> str:
-    """Write plain data (scalars, lists, nested tables) as a TOML document (``tomli-w``)."""
-    return tomli_w.dumps(data)
-
-
 def load_scenario(name_or_path: str, overrides: typing.Sequence[str] = ()) -> Scenario:
     """Read, override and validate a scenario.
 
@@ -190,30 +185,11 @@ def load_scenario(name_or_path: str, overrides: typing.Sequence[str] = ()) -> Sc
     Raises:
       ScenarioError: on a syntax error, an unknown key, a wrong type or a bad value.
     """
-    path = find("scenario", name_or_path)
-    data = read_toml(path)
-    if "protocol" in data:
-        raise ScenarioError(
-            f"{path} is an experiment protocol, not a scenario; "
-            f"run it with: mhi-mujoco experiment {path}"
-        )
+    path, data = read_file(name_or_path, "scenario")
     data.setdefault("name", path.stem)
     for override in overrides:
         apply_override(data, override)
     return scenario_from_dict(data, source_dir=path.resolve().parent)
-
-
-def read_toml(path: Path, overrides: typing.Sequence[str] = ()) -> dict[str, Any]:
-    """Parse a TOML file and apply ``--set`` overrides, with one-line errors."""
-    try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except tomllib.TOMLDecodeError as error:
-        raise ScenarioError(f"{path}: not valid TOML: {error}") from None
-    except (OSError, UnicodeDecodeError) as error:
-        raise ScenarioError(f"{path}: cannot be read: {error}") from None
-    for override in overrides:
-        apply_override(data, override)
-    return data
 
 
 def scenario_from_dict(data: dict[str, Any], source_dir: Path | None = None) -> Scenario:
@@ -225,45 +201,3 @@ def scenario_from_dict(data: dict[str, Any], source_dir: Path | None = None) -> 
     if warning is not None:
         warnings.warn(f"scenario {scenario.name!r}: {warning}", PhysicsWarning, stacklevel=2)
     return dataclasses.replace(scenario, source_dir=source_dir)
-
-
-def parse_override(override: str) -> tuple[list[str], Any]:
-    """Split ``a.b=value`` into its key path and its TOML value."""
-    key, sep, text = override.partition("=")
-    key = key.strip()
-    if not sep or not key or any(not part.strip() for part in key.split(".")):
-        raise ScenarioError(
-            f"--set {override!r}: expected dotted.key=value, e.g. wall.stiffness_n_per_mm=0.8"
-        )
-    try:
-        value = tomllib.loads(f"v = {text.strip()}")["v"]
-    except tomllib.TOMLDecodeError:
-        value = text.strip()  # a bare word: a string such as raw or smoother
-    return [part.strip() for part in key.split(".")], value
-
-
-def apply_override(data: dict[str, Any], override: str) -> None:
-    """Apply one ``--set`` override to parsed scenario data, in place."""
-    keys, value = parse_override(override)
-    set_key(data, keys, value, f"--set {override!r}")
-
-
-def set_key(data: dict[str, Any], keys: typing.Sequence[str], value: Any, where: str) -> None:
-    """Set the dotted key ``keys`` of parsed scenario data to ``value``, in place.
-
-    Args:
-      data: parsed TOML; missing sections are created.
-      keys: the key's parts (``["wall", "stiffness_n_per_mm"]``).
-      value: its new value (plain data, as parsed from TOML).
-      where: what set it, for the message (``--set 'a.b=1'``, ``[grid]``).
-
-    Raises:
-      ScenarioError: a part of the key that is a value, not a section.
-    """
-    node = data
-    for depth, key in enumerate(keys[:-1]):
-        child = node.setdefault(key, {})
-        if not isinstance(child, dict):
-            raise ScenarioError(f"{where}: {'.'.join(keys[: depth + 1])} is a value, not a section")
-        node = child
-    node[keys[-1]] = value

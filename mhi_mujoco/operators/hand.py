@@ -32,15 +32,16 @@ needs (and what a subject asked to repeat one movement approximates).
 from __future__ import annotations
 
 import dataclasses
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
 import numpy as np
 
 from mhi_mujoco.core.components import check_params, component_from_table, parse_params
 from mhi_mujoco.core.errors import ScenarioError
 from mhi_mujoco.core.validation import (
+    Range,
+    check_fields,
     require_choice,
-    require_range,
 )
 from mhi_mujoco.operators.base import DONE, OPERATORS, OperatorBase, OperatorContext
 
@@ -83,23 +84,23 @@ class OperatorCfg:
     """
 
     phases: tuple[Phase, ...] = ("approach", "press", "hold", "slide", "release")
-    hand_mass_kg: float = 0.5
-    arm_stiffness_n_per_m: float = 300.0
-    arm_damping_n_s_per_m: float = 10.0
-    approach_speed_m_per_s: float = 0.05
-    press_speed_m_per_s: float = 0.02
-    press_force_n: float = 4.0
-    hold_s: float = 0.5
-    slide_speed_m_per_s: float = 0.15
-    slide_s: float = 3.0
-    release_s: float = 0.5
-    walk_speed_m_per_s: float = 0.3
-    walk_direction_deg: float = 0.0
-    walk_s: float = 3.0
+    hand_mass_kg: Annotated[float, Range(0.01, 20.0)] = 0.5
+    arm_stiffness_n_per_m: Annotated[float, Range(1.0, 1e5)] = 300.0
+    arm_damping_n_s_per_m: Annotated[float, Range(0.0, 1e3)] = 10.0
+    approach_speed_m_per_s: Annotated[float, Range(1e-6, 5.0)] = 0.05
+    press_speed_m_per_s: Annotated[float, Range(1e-6, 5.0)] = 0.02
+    press_force_n: Annotated[float, Range(MIN_PRESS_FORCE_N, 1e3)] = 4.0
+    hold_s: Annotated[float, Range(0.0, 3600.0)] = 0.5
+    slide_speed_m_per_s: Annotated[float, Range(-5.0, 5.0)] = 0.15
+    slide_s: Annotated[float, Range(0.0, 3600.0)] = 3.0
+    release_s: Annotated[float, Range(0.0, 3600.0)] = 0.5
+    walk_speed_m_per_s: Annotated[float, Range(0.0, 5.0)] = 0.3
+    walk_direction_deg: Annotated[float, Range(-360.0, 360.0)] = 0.0
+    walk_s: Annotated[float, Range(0.0, 3600.0)] = 3.0
     tap_count: int = 3
-    tap_dwell_s: float = 0.1
-    tap_gap_m: float = 0.01
-    variability: float = 0.1
+    tap_dwell_s: Annotated[float, Range(0.0, 3600.0)] = 0.1
+    tap_gap_m: Annotated[float, Range(0.0, 1.0)] = 0.01
+    variability: Annotated[float, Range(0.0, 0.9)] = 0.1
     name: str = ""
     params: dict[str, dict[str, Any]] = dataclasses.field(default_factory=dict, hash=False)
 
@@ -111,24 +112,9 @@ class OperatorCfg:
             raise ScenarioError(f"operator.phases = []: give at least one of {', '.join(PHASES)}")
         for phase in self.phases:
             require_choice("operator.phases", phase, PHASES)
-        require_range("operator.hand_mass_kg", self.hand_mass_kg, 0.01, 20.0)
-        require_range("operator.arm_stiffness_n_per_m", self.arm_stiffness_n_per_m, 1.0, 1e5)
-        require_range("operator.arm_damping_n_s_per_m", self.arm_damping_n_s_per_m, 0.0, 1e3)
-        require_range("operator.approach_speed_m_per_s", self.approach_speed_m_per_s, 1e-6, 5.0)
-        require_range("operator.press_speed_m_per_s", self.press_speed_m_per_s, 1e-6, 5.0)
-        require_range("operator.press_force_n", self.press_force_n, MIN_PRESS_FORCE_N, 1e3)
-        require_range("operator.hold_s", self.hold_s, 0.0, 3600.0)
-        require_range("operator.slide_speed_m_per_s", self.slide_speed_m_per_s, -5.0, 5.0)
-        require_range("operator.slide_s", self.slide_s, 0.0, 3600.0)
-        require_range("operator.release_s", self.release_s, 0.0, 3600.0)
-        require_range("operator.walk_speed_m_per_s", self.walk_speed_m_per_s, 0.0, 5.0)
-        require_range("operator.walk_direction_deg", self.walk_direction_deg, -360.0, 360.0)
-        require_range("operator.walk_s", self.walk_s, 0.0, 3600.0)
+        check_fields(self, "operator.")
         if not 1 <= self.tap_count <= 10_000:
             raise ScenarioError(f"operator.tap_count = {self.tap_count}: must be in [1, 10000]")
-        require_range("operator.tap_dwell_s", self.tap_dwell_s, 0.0, 3600.0)
-        require_range("operator.tap_gap_m", self.tap_gap_m, 0.0, 1.0)
-        require_range("operator.variability", self.variability, 0.0, 0.9)
 
     @classmethod
     def from_table(cls, data: dict[str, Any], prefix: str = "operator.") -> OperatorCfg:

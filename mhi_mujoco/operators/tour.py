@@ -27,13 +27,13 @@ with different estimators follow the same path.
 from __future__ import annotations
 
 import dataclasses
-from typing import TYPE_CHECKING, Literal
+from typing import TYPE_CHECKING, Annotated, Literal
 
 import numpy as np
 
 from mhi_mujoco.core.errors import ScenarioError
 from mhi_mujoco.core.pose import wrap_angle
-from mhi_mujoco.core.validation import require_range
+from mhi_mujoco.core.validation import Range, check_fields, require_range
 from mhi_mujoco.operators.base import DONE, OperatorBase, OperatorContext
 from mhi_mujoco.rendering.environment import Primitives, outward_normal, primitives_near
 
@@ -72,8 +72,8 @@ class LegCfg:
 
     action: Action
     to: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    speed_m_per_s: float = 0.0
-    hold_s: float = 0.0
+    speed_m_per_s: Annotated[float, Range(0.0, 3.0)] = 0.0
+    hold_s: Annotated[float, Range(0.0, 600.0)] = 0.0
     heading_deg: float | None = None
 
     def __post_init__(self) -> None:
@@ -83,8 +83,7 @@ class LegCfg:
             )
         for i, value in enumerate(self.to):
             require_range(f"tour.leg.to[{i}]", value, -1e3, 1e3)
-        require_range("tour.leg.speed_m_per_s", self.speed_m_per_s, 0.0, 3.0)
-        require_range("tour.leg.hold_s", self.hold_s, 0.0, 600.0)
+        check_fields(self, "tour.leg.")
         if self.heading_deg is not None:
             require_range("tour.leg.heading_deg", self.heading_deg, -720.0, 720.0)
 
@@ -103,10 +102,10 @@ class TourCfg:
     """
 
     leg: tuple[LegCfg, ...] = ()
-    press_force_n: float = 3.0
+    press_force_n: Annotated[float, Range(0.1, 100.0)] = 3.0
 
     def __post_init__(self) -> None:
-        require_range("tour.press_force_n", self.press_force_n, 0.1, 100.0)
+        check_fields(self, "tour.")
 
     @property
     def enabled(self) -> bool:

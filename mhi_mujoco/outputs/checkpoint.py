@@ -14,6 +14,8 @@ import shutil
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from mhi_mujoco.core.errors import OutputError
 from mhi_mujoco.outputs.files import json_writer, write_all
 
@@ -67,24 +69,40 @@ def checkpoint_folder(
 
 
 def chunk_path(folder: Path, index: int) -> Path:
-    """Where chunk ``index`` of a JSON checkpoint is kept."""
-    return folder / f"chunk_{index:05d}.json"
+    """Where chunk ``index`` of a checkpoint is kept."""
+    return folder / f"chunk_{index:05d}.npz"
 
 
-def write_chunk(folder: Path, index: int, data: Any) -> None:
-    """Keep one finished chunk (plain JSON-ready data; floats read back bit for bit)."""
-    write_all({chunk_path(folder, index): json_writer(data)})
+def write_chunk(
+    folder: Path, index: int, data: Any, arrays: dict[str, np.ndarray] | None = None
+) -> None:
+    """Keep one finished chunk, atomically: plain JSON-ready ``data`` (floats read back
+    bit for bit) and named ``arrays`` (as they are), in one ``.npz`` file."""
+
+    def write(path: Path) -> None:
+        with path.open("wb") as handle:
+            np.savez(handle, data=np.array(json.dumps(data)), **(arrays or {}))
+
+    write_all({chunk_path(folder, index): write})
 
 
-def read_chunk(folder: Path, index: int) -> Any | None:
-    """A chunk kept by :func:`write_chunk`, or None when it has not finished."""
+def read_chunk(folder: Path, index: int) -> tuple[Any, dict[str, np.ndarray]] | None:
+    """A chunk kept by :func:`write_chunk` (its data and its arrays), or None when it has
+    not finished.
+
+    Raises:
+      OutputError: a chunk file that cannot be read back.
+    """
     path = chunk_path(folder, index)
     if not path.is_file():
         return None
     try:
-        return json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, ValueError):
+        with np.load(path, allow_pickle=False) as kept:
+            data = json.loads(str(kept["data"]))
+            arrays = {name: kept[name] for name in kept.files if name != "data"}
+    except (OSError, ValueError, KeyError):
         raise OutputError(f"{path}: not a readable chunk; pass --force to start over") from None
+    return data, arrays
 
 
 def finished_chunks(out: Path) -> int:

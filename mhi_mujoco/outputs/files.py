@@ -48,16 +48,6 @@ def json_writer(data: Any) -> Callable[[Path], None]:
     return lambda path: path.write_text(text, encoding="utf-8")
 
 
-def csv_cell(value: Any) -> Any:
-    """A value as a CSV cell: None empty, lists as JSON, the rest as Python writes it
-    (floats in their shortest round trip)."""
-    if value is None:
-        return ""
-    if isinstance(value, (list, tuple)):
-        return json.dumps(value)
-    return value
-
-
 def _file_mode() -> int:
     """The mode a new file gets from the user's umask (temporary files get 0600)."""
     umask = os.umask(0o022)

@@ -30,13 +30,13 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from typing import Any
+from typing import Annotated, Any
 
 import numpy as np
 from scipy import special
 
 from mhi_mujoco.core.components import check_params, component_from_table, parse_params
-from mhi_mujoco.core.validation import require_choice, require_range
+from mhi_mujoco.core.validation import Choice, Range, check_fields
 from mhi_mujoco.loop.metrics import (
     CONTACT_EDGE_S,
     VIBRATION_BAND_HZ,
@@ -81,32 +81,19 @@ class AnnoyanceCfg:
       params: each detector's own table, ``[annoyance.<name>]``, by name.
     """
 
-    best_frequency_hz: float = 250.0
-    slope_below_db_per_octave: float = 12.0
-    slope_above_db_per_octave: float = 10.0
-    floor_db: float = 40.0
-    level_n: float = 0.0
-    calibrate_to_n_per_mm: float = 0.525
-    calibrate_estimator: str = "rule"
-    calibrate_tie: str = "middle"
+    best_frequency_hz: Annotated[float, Range(20.0, 500.0)] = 250.0
+    slope_below_db_per_octave: Annotated[float, Range(0.0, 40.0)] = 12.0
+    slope_above_db_per_octave: Annotated[float, Range(0.0, 40.0)] = 10.0
+    floor_db: Annotated[float, Range(0.0, 100.0)] = 40.0
+    level_n: Annotated[float, Range(0.0, 1e3)] = 0.0
+    calibrate_to_n_per_mm: Annotated[float, Range(1e-3, 100.0)] = 0.525
+    calibrate_estimator: Annotated[str, Choice(CALIBRATION_ESTIMATORS)] = "rule"
+    calibrate_tie: Annotated[str, Choice(CALIBRATION_TIES)] = "middle"
     measure: str = "felt"
     params: dict[str, dict[str, Any]] = dataclasses.field(default_factory=dict, hash=False)
 
     def __post_init__(self) -> None:
-        require_range("annoyance.best_frequency_hz", self.best_frequency_hz, 20.0, 500.0)
-        require_range(
-            "annoyance.slope_below_db_per_octave", self.slope_below_db_per_octave, 0.0, 40.0
-        )
-        require_range(
-            "annoyance.slope_above_db_per_octave", self.slope_above_db_per_octave, 0.0, 40.0
-        )
-        require_range("annoyance.floor_db", self.floor_db, 0.0, 100.0)
-        require_range("annoyance.level_n", self.level_n, 0.0, 1e3)
-        require_range("annoyance.calibrate_to_n_per_mm", self.calibrate_to_n_per_mm, 1e-3, 100.0)
-        require_choice(
-            "annoyance.calibrate_estimator", self.calibrate_estimator, CALIBRATION_ESTIMATORS
-        )
-        require_choice("annoyance.calibrate_tie", self.calibrate_tie, CALIBRATION_TIES)
+        check_fields(self, "annoyance.")
         DETECTORS.require("annoyance.measure", self.measure)
         object.__setattr__(self, "params", check_params(DETECTORS, "annoyance.", self.params))
 

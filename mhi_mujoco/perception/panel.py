@@ -39,11 +39,12 @@ Each subject is drawn once, from a seed, from documented ranges:
 from __future__ import annotations
 
 import dataclasses
+from typing import Annotated
 
 import numpy as np
 
 from mhi_mujoco.core.errors import ScenarioError
-from mhi_mujoco.core.validation import require_choice, require_range
+from mhi_mujoco.core.validation import Choice, Range, check_fields, require_range
 
 PSYCHOMETRIC_SHAPES = ("normal", "weibull", "step")
 
@@ -81,10 +82,10 @@ class PanelCfg:
     approach_speed_m_per_s: tuple[float, float] = (0.03, 0.08)
     press_force_n: tuple[float, float] = (2.0, 5.0)
     slide_speed_m_per_s: tuple[float, float] = (0.1, 0.3)
-    sensitivity_spread_db: float = 4.0
-    trial_variability: float = 0.05
-    psychometric: str = "normal"
-    psychometric_width_db: float = 4.0
+    sensitivity_spread_db: Annotated[float, Range(0.0, 30.0)] = 4.0
+    trial_variability: Annotated[float, Range(0.0, 0.9)] = 0.05
+    psychometric: Annotated[str, Choice(PSYCHOMETRIC_SHAPES)] = "normal"
+    psychometric_width_db: Annotated[float, Range(0.01, 60.0)] = 4.0
 
     def __post_init__(self) -> None:
         _require_interval("panel.hand_mass_kg", self.hand_mass_kg, 0.01, 20.0)
@@ -93,10 +94,7 @@ class PanelCfg:
         _require_interval("panel.approach_speed_m_per_s", self.approach_speed_m_per_s, 1e-4, 5)
         _require_interval("panel.press_force_n", self.press_force_n, 0.1, 1e3)
         _require_interval("panel.slide_speed_m_per_s", self.slide_speed_m_per_s, -5.0, 5.0)
-        require_range("panel.sensitivity_spread_db", self.sensitivity_spread_db, 0.0, 30.0)
-        require_range("panel.trial_variability", self.trial_variability, 0.0, 0.9)
-        require_choice("panel.psychometric", self.psychometric, PSYCHOMETRIC_SHAPES)
-        require_range("panel.psychometric_width_db", self.psychometric_width_db, 0.01, 60.0)
+        check_fields(self, "panel.")
 
 
 @dataclasses.dataclass(frozen=True)

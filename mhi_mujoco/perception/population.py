@@ -74,6 +74,7 @@ import dataclasses
 import functools
 import math
 from collections.abc import Sequence
+from typing import Annotated
 
 import numpy as np
 import scipy.optimize
@@ -82,10 +83,12 @@ import scipy.stats
 
 from mhi_mujoco.core.errors import ScenarioError
 from mhi_mujoco.core.validation import (
+    Positive,
+    Range,
+    check_fields,
     finite_or_none,
     require_finite,
     require_positive,
-    require_range,
 )
 
 _Z_HALF_RANGE = 6.0  # the quadrature grid's half-width [sd]: the tail beyond holds 2e-9
@@ -125,9 +128,9 @@ class PopulationParams:
 
     mu: tuple[float, ...]
     sigma: tuple[float, ...]
-    rho: float = 0.0
-    width: float
-    lapse: float = 0.0
+    rho: Annotated[float, Range(-_RHO_MAX, _RHO_MAX)] = 0.0
+    width: Annotated[float, Positive()]
+    lapse: Annotated[float, Range(0.0, 1.0)] = 0.0
 
     def __post_init__(self) -> None:
         if len(self.mu) not in (1, 2):
@@ -139,9 +142,7 @@ class PopulationParams:
         for i, (m, s) in enumerate(zip(self.mu, self.sigma, strict=True)):
             require_finite(f"mu[{i}]", m)
             require_positive(f"sigma[{i}]", s)
-        require_range("rho", self.rho, -_RHO_MAX, _RHO_MAX)
-        require_positive("width", self.width)
-        require_range("lapse", self.lapse, 0.0, 1.0)
+        check_fields(self, "")
         if self.lapse == 1.0:
             raise ScenarioError("lapse = 1.0: must be in [0, 1)")
 

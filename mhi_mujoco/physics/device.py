@@ -32,12 +32,13 @@ Plausible values (the ``imperfections`` used by ``scenarios/sweeps/zwidth.toml``
 from __future__ import annotations
 
 import dataclasses
+from typing import Annotated
 
 import mujoco
 import numpy as np
 
 from mhi_mujoco.core.errors import ScenarioError
-from mhi_mujoco.core.validation import require_range
+from mhi_mujoco.core.validation import Range, check_fields, require_range
 
 # The mount's three slides, along the device frame's axes (the names the model gets).
 MOUNT_JOINTS = ("mount_x", "mount_y", "mount_z")
@@ -60,17 +61,16 @@ class DeviceCfg:
       mount_mass_kg: mass of the device's base on the mount [kg].
     """
 
-    friction_n: float = 0.0
-    damping_n_s_per_m: float = 0.0
+    # The device's peak force is about 12 N: friction beyond a few newtons is no haptic
+    # device; damping beyond 100 N·s/m would be felt as thick syrup.
+    friction_n: Annotated[float, Range(0.0, 5.0)] = 0.0
+    damping_n_s_per_m: Annotated[float, Range(0.0, 100.0)] = 0.0
     mount_stiffness_n_per_m: float = 0.0
-    mount_damping_n_s_per_m: float = 0.0
-    mount_mass_kg: float = 2.0
+    mount_damping_n_s_per_m: Annotated[float, Range(0.0, 1e5)] = 0.0
+    mount_mass_kg: Annotated[float, Range(0.1, 50.0)] = 2.0
 
     def __post_init__(self) -> None:
-        # The device's peak force is about 12 N: friction beyond a few newtons is no
-        # haptic device; damping beyond 100 N·s/m would be felt as thick syrup.
-        require_range("device.friction_n", self.friction_n, 0.0, 5.0)
-        require_range("device.damping_n_s_per_m", self.damping_n_s_per_m, 0.0, 100.0)
+        check_fields(self, "device.")
         stiffness = self.mount_stiffness_n_per_m
         require_range("device.mount_stiffness_n_per_m", stiffness, 0.0, 1e8)  # finite, ≥ 0
         if 0.0 < stiffness < 1e3:
@@ -78,8 +78,6 @@ class DeviceCfg:
                 f"device.mount_stiffness_n_per_m = {stiffness!r}: must be 0 (a rigid mount) "
                 "or in [1000, 1e+08]"
             )
-        require_range("device.mount_damping_n_s_per_m", self.mount_damping_n_s_per_m, 0.0, 1e5)
-        require_range("device.mount_mass_kg", self.mount_mass_kg, 0.1, 50.0)
 
     @property
     def compliant_mount(self) -> bool:

@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import dataclasses
 from pathlib import Path
-from typing import Literal
+from typing import Annotated, Literal
 
 import mujoco
 import numpy as np
@@ -37,7 +37,7 @@ from mhi_mujoco.core.kernels import (
     to_local,
 )
 from mhi_mujoco.core.resources import find
-from mhi_mujoco.core.validation import require_range
+from mhi_mujoco.core.validation import Range, check_fields
 
 HAPTIC_BODY = "haptic"
 
@@ -69,8 +69,8 @@ class EnvironmentCfg:
 
     file: str = ""
     renderer: Literal["wall", "proxy"] | None = None
-    friction_static: float = 0.0
-    friction_kinetic: float = 0.0
+    friction_static: Annotated[float, Range(0.0, 5.0)] = 0.0
+    friction_kinetic: Annotated[float, Range(0.0, 5.0)] = 0.0
 
     def __post_init__(self) -> None:
         if len(self.file) > 4096 or "\x00" in self.file:
@@ -80,8 +80,7 @@ class EnvironmentCfg:
                 f"environment.renderer = 'wall' with environment.file = {self.file!r}: the "
                 "wall's law renders one flat wall; an environment needs renderer = 'proxy'"
             )
-        require_range("environment.friction_static", self.friction_static, 0.0, 5.0)
-        require_range("environment.friction_kinetic", self.friction_kinetic, 0.0, 5.0)
+        check_fields(self, "environment.")
         if self.friction_kinetic > self.friction_static:
             raise ScenarioError(
                 f"environment.friction_kinetic = {self.friction_kinetic!r}: must not exceed "

@@ -12,11 +12,17 @@ never pulling (a wall only pushes) and saturated at the device's force limit.
 from __future__ import annotations
 
 import dataclasses
+from typing import Annotated
 
 import numpy as np
 
 from mhi_mujoco.core.kernels import depth_rows, push_rows, render_rows, wall_force_rows
-from mhi_mujoco.core.validation import require_non_negative, require_positive, require_range
+from mhi_mujoco.core.validation import (
+    NonNegative,
+    Positive,
+    Range,
+    check_fields,
+)
 from mhi_mujoco.rendering.base import RendererBase, RendererContext
 
 N_PER_MM = 1e3  # [N/m] in one N/mm
@@ -38,20 +44,14 @@ class WallCfg:
       force_limit_n: the device's force limit; the rendered force is saturated to it [N].
     """
 
-    stiffness_n_per_mm: float = 0.5
-    damping_n_s_per_mm: float = 0.0
-    distance_m: float = 0.05
-    normal_angle_deg: float = 30.0
-    force_limit_n: float = 12.0
+    stiffness_n_per_mm: Annotated[float, Range(1e-6, 100.0)] = 0.5
+    damping_n_s_per_mm: Annotated[float, NonNegative(), Range(0.0, 10.0)] = 0.0
+    distance_m: Annotated[float, Range(0.0, 100.0)] = 0.05
+    normal_angle_deg: Annotated[float, Range(-360.0, 360.0)] = 30.0
+    force_limit_n: Annotated[float, Positive(), Range(1e-6, 1e3)] = 12.0
 
     def __post_init__(self) -> None:
-        require_range("wall.stiffness_n_per_mm", self.stiffness_n_per_mm, 1e-6, 100.0)
-        require_non_negative("wall.damping_n_s_per_mm", self.damping_n_s_per_mm)
-        require_range("wall.distance_m", self.distance_m, 0.0, 100.0)
-        require_range("wall.normal_angle_deg", self.normal_angle_deg, -360.0, 360.0)
-        require_positive("wall.force_limit_n", self.force_limit_n)
-        require_range("wall.force_limit_n", self.force_limit_n, 1e-6, 1e3)
-        require_range("wall.damping_n_s_per_mm", self.damping_n_s_per_mm, 0.0, 10.0)
+        check_fields(self, "wall.")
 
     @property
     def stiffness_n_per_m(self) -> float:

@@ -25,12 +25,14 @@ Safety (always on, with defaults that never act in a healthy run):
 from __future__ import annotations
 
 import dataclasses
+from typing import Annotated
 
 import numpy as np
 
 from mhi_mujoco.core.errors import ScenarioError
 from mhi_mujoco.core.kernels import slew_rows
-from mhi_mujoco.core.validation import require_range
+from mhi_mujoco.core.validation import Range, check_fields, require_range
+from mhi_mujoco.sensing.base import sample_due
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
@@ -48,19 +50,17 @@ class FaultsCfg:
       wheel_slip_m: size of a slip jump [m].
     """
 
-    odometry_dropout_probability: float = 0.0
+    odometry_dropout_probability: Annotated[float, Range(0.0, 1.0)] = 0.0
     odometry_outage_s: tuple[float, float] = (0.0, 0.0)
-    odometry_delay_s: float = 0.0
-    odometry_jitter_s: float = 0.0
-    encoder_spike_probability: float = 0.0
-    encoder_spike_m: float = 0.0
-    wheel_slip_rate_per_s: float = 0.0
-    wheel_slip_m: float = 0.0
+    odometry_delay_s: Annotated[float, Range(0.0, 1.0)] = 0.0
+    odometry_jitter_s: Annotated[float, Range(0.0, 1.0)] = 0.0
+    encoder_spike_probability: Annotated[float, Range(0.0, 1.0)] = 0.0
+    encoder_spike_m: Annotated[float, Range(0.0, 0.1)] = 0.0
+    wheel_slip_rate_per_s: Annotated[float, Range(0.0, 100.0)] = 0.0
+    wheel_slip_m: Annotated[float, Range(0.0, 1.0)] = 0.0
 
     def __post_init__(self) -> None:
-        require_range(
-            "faults.odometry_dropout_probability", self.odometry_dropout_probability, 0.0, 1.0
-        )
+        check_fields(self, "faults.")
         start, end = self.odometry_outage_s
         require_range("faults.odometry_outage_s[0]", start, 0.0, 3600.0)
         require_range("faults.odometry_outage_s[1]", end, 0.0, 3600.0)
@@ -68,12 +68,6 @@ class FaultsCfg:
             raise ScenarioError(
                 f"faults.odometry_outage_s = {[start, end]}: the end must not come before the start"
             )
-        require_range("faults.odometry_delay_s", self.odometry_delay_s, 0.0, 1.0)
-        require_range("faults.odometry_jitter_s", self.odometry_jitter_s, 0.0, 1.0)
-        require_range("faults.encoder_spike_probability", self.encoder_spike_probability, 0.0, 1.0)
-        require_range("faults.encoder_spike_m", self.encoder_spike_m, 0.0, 0.1)
-        require_range("faults.wheel_slip_rate_per_s", self.wheel_slip_rate_per_s, 0.0, 100.0)
-        require_range("faults.wheel_slip_m", self.wheel_slip_m, 0.0, 1.0)
 
     @property
     def odometry_faulty(self) -> bool:
@@ -100,14 +94,12 @@ class SafetyCfg:
       force_slew_n_per_s: largest rate of change of the rendered force [N/s].
     """
 
-    stale_odometry_s: float = 0.05
-    stale_ramp_s: float = 0.05
-    force_slew_n_per_s: float = 5000.0
+    stale_odometry_s: Annotated[float, Range(1e-4, 60.0)] = 0.05
+    stale_ramp_s: Annotated[float, Range(1e-4, 60.0)] = 0.05
+    force_slew_n_per_s: Annotated[float, Range(1.0, 1e7)] = 5000.0
 
     def __post_init__(self) -> None:
-        require_range("safety.stale_odometry_s", self.stale_odometry_s, 1e-4, 60.0)
-        require_range("safety.stale_ramp_s", self.stale_ramp_s, 1e-4, 60.0)
-        require_range("safety.force_slew_n_per_s", self.force_slew_n_per_s, 1.0, 1e7)
+        check_fields(self, "safety.")
 
 
 def stale_gain(age_s: np.ndarray, cfg: SafetyCfg) -> np.ndarray:
@@ -214,6 +206,45 @@ class FaultInjector:
         source = np.maximum(tick - self.plan.age_ticks[:, j], 0)
         pose = self._history[source % self._history_len, self._rows] + self.plan.slip[:, j]
         return pose, self._time_s[source], self.plan.dropped[:, j]
+
+
+class SpikedEncoders:
+    """The encoders with the plan's spikes added to their reading (a sensor).
+
+    Args:
+      encoders: the encoders.
+      injector: the faults' injector.
+    """
+
+    def __init__(self, encoders, injector: FaultInjector):
+        self.encoders, self.injector = encoders, injector
+
+    def sense(self, tick: int, time_s: float, pose: np.ndarray) -> bool:
+        self.encoders.sense(tick, time_s, pose)
+        self.injector.spike(tick, self.encoders.reading)
+        return True
+
+
+class FaultyOdometry:
+    """The odometry sampling what the plan makes it report: delayed, dropped or slipped
+    samples (a sensor; its dead reckoning still follows the true travel).
+
+    Args:
+      odometry: the odometry.
+      injector: the faults' injector.
+    """
+
+    def __init__(self, odometry, injector: FaultInjector):
+        self.odometry, self.injector = odometry, injector
+
+    def sense(self, tick: int, time_s: float, pose: np.ndarray) -> bool:
+        self.injector.remember(tick)
+        odometry = self.odometry
+        if not sample_due(tick, odometry.every, odometry.new):
+            return False
+        odometry.advance(pose, time_s)
+        odometry.sample(*self.injector.odometry_source(tick))
+        return True
 
 
 class Safety:

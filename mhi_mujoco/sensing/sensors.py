@@ -8,13 +8,19 @@ between updates inside the haptic loop.
 from __future__ import annotations
 
 import dataclasses
+from typing import Annotated
 
 import numpy as np
 
 from mhi_mujoco.core.kernels import quantize as quantize_ufunc
 from mhi_mujoco.core.kernels import quantize_rows
 from mhi_mujoco.core.pose import wrap_angle
-from mhi_mujoco.core.validation import require_positive, require_range
+from mhi_mujoco.core.validation import (
+    Positive,
+    Range,
+    check_fields,
+)
+from mhi_mujoco.sensing.base import sample_due
 from mhi_mujoco.sensing.tracker import TrackerCfg
 
 
@@ -59,47 +65,26 @@ class SensingCfg:
       tracker: the absolute localization sensor, ``[sensing.tracker]`` (off by default).
     """
 
-    encoder_quantum_m: float = 1e-5
-    odometry_quantum_m: float = 1e-3
-    odometry_yaw_quantum_rad: float = float(np.deg2rad(0.1))
-    odometry_noise_m: float = 0.0
-    odometry_yaw_noise_rad: float = 0.0
-    odometry_drift_m_per_s: float = 0.0
+    encoder_quantum_m: Annotated[float, Positive(), Range(1e-12, 0.01)] = 1e-5
+    odometry_quantum_m: Annotated[float, Positive(), Range(1e-12, 0.1)] = 1e-3
+    odometry_yaw_quantum_rad: Annotated[float, Positive(), Range(1e-12, 0.5)] = float(
+        np.deg2rad(0.1)
+    )
+    odometry_noise_m: Annotated[float, Range(0.0, 0.1)] = 0.0
+    odometry_yaw_noise_rad: Annotated[float, Range(0.0, 0.5)] = 0.0
+    odometry_drift_m_per_s: Annotated[float, Range(0.0, 1.0)] = 0.0
     odometry_yaw_wrap: bool = True
-    wheel_velocity_period_s: float = 0.0
-    wheel_encoder_quantum_m: float = 1e-5
-    wheel_encoder_yaw_quantum_rad: float = 3e-5
-    wheel_velocity_noise_m_per_s: float = 0.0
-    wheel_yaw_rate_noise_rad_per_s: float = 0.0
-    odometry_scale_error: float = 0.0
-    odometry_yaw_drift_rad_per_m: float = 0.0
+    wheel_velocity_period_s: Annotated[float, Range(0.0, 1.0)] = 0.0
+    wheel_encoder_quantum_m: Annotated[float, Range(1e-12, 0.01)] = 1e-5
+    wheel_encoder_yaw_quantum_rad: Annotated[float, Range(1e-12, 0.1)] = 3e-5
+    wheel_velocity_noise_m_per_s: Annotated[float, Range(0.0, 1.0)] = 0.0
+    wheel_yaw_rate_noise_rad_per_s: Annotated[float, Range(0.0, 1.0)] = 0.0
+    odometry_scale_error: Annotated[float, Range(-0.5, 0.5)] = 0.0
+    odometry_yaw_drift_rad_per_m: Annotated[float, Range(-0.5, 0.5)] = 0.0
     tracker: TrackerCfg = dataclasses.field(default_factory=TrackerCfg)
 
     def __post_init__(self) -> None:
-        require_range("sensing.odometry_scale_error", self.odometry_scale_error, -0.5, 0.5)
-        require_range(
-            "sensing.odometry_yaw_drift_rad_per_m", self.odometry_yaw_drift_rad_per_m, -0.5, 0.5
-        )
-        require_positive("sensing.encoder_quantum_m", self.encoder_quantum_m)
-        require_positive("sensing.odometry_quantum_m", self.odometry_quantum_m)
-        require_positive("sensing.odometry_yaw_quantum_rad", self.odometry_yaw_quantum_rad)
-        require_range("sensing.encoder_quantum_m", self.encoder_quantum_m, 1e-12, 0.01)
-        require_range("sensing.odometry_quantum_m", self.odometry_quantum_m, 1e-12, 0.1)
-        require_range("sensing.odometry_yaw_quantum_rad", self.odometry_yaw_quantum_rad, 1e-12, 0.5)
-        require_range("sensing.odometry_noise_m", self.odometry_noise_m, 0.0, 0.1)
-        require_range("sensing.odometry_yaw_noise_rad", self.odometry_yaw_noise_rad, 0.0, 0.5)
-        require_range("sensing.odometry_drift_m_per_s", self.odometry_drift_m_per_s, 0.0, 1.0)
-        require_range("sensing.wheel_velocity_period_s", self.wheel_velocity_period_s, 0.0, 1.0)
-        require_range("sensing.wheel_encoder_quantum_m", self.wheel_encoder_quantum_m, 1e-12, 0.01)
-        require_range(
-            "sensing.wheel_encoder_yaw_quantum_rad", self.wheel_encoder_yaw_quantum_rad, 1e-12, 0.1
-        )
-        require_range(
-            "sensing.wheel_velocity_noise_m_per_s", self.wheel_velocity_noise_m_per_s, 0.0, 1.0
-        )
-        require_range(
-            "sensing.wheel_yaw_rate_noise_rad_per_s", self.wheel_yaw_rate_noise_rad_per_s, 0.0, 1.0
-        )
+        check_fields(self, "sensing.")
 
     def wheel_period_s(self, timing) -> float:
         """The wheel-velocity sensor's period [s]: its own, or TM."""
@@ -140,6 +125,11 @@ class Encoders:
         quantize_rows(self.source, self.quantum, self.reading)  # every tick: no ufunc layer
         return self.reading
 
+    def sense(self, tick: int, time_s: float, pose: np.ndarray) -> bool:
+        """Every tick: read (the :class:`~mhi_mujoco.sensing.base.Sensor` contract)."""
+        quantize_rows(self.source, self.quantum, self.reading)
+        return True
+
 
 class SampleHold:
     """Zero-order hold: the last sample, constant until the next one."""
@@ -164,6 +154,8 @@ class Odometry:
         trial's odometry does not depend on which other trials share its batch.
       pose: initial true pose, (nsim, 3); odometry starts from it.
       nsamples: number of samples the run will take (noise is drawn up front).
+      history_samples: the dead-reckoning errors kept, for delayed samples.
+      ticks_per_sample: m, haptic ticks per sample (``sense`` samples every m-th tick).
 
     Attributes:
       held: the odometry the haptic loop sees, (nsim, 3); the same array always.
@@ -178,8 +170,10 @@ class Odometry:
         pose: np.ndarray,
         nsamples: int,
         history_samples: int = 2,
+        ticks_per_sample: int = 1,
     ):
         self.cfg = cfg
+        self.every = ticks_per_sample
         self.quantum = np.array(
             [cfg.odometry_quantum_m, cfg.odometry_quantum_m, cfg.odometry_yaw_quantum_rad]
         )
@@ -260,6 +254,15 @@ class Odometry:
             self.time_s[:] = np.where(missed, self.time_s, time_s)
         return self._hold.sample(value)
 
+    def sense(self, tick: int, time_s: float, pose: np.ndarray) -> bool:
+        """Every m-th tick: dead-reckon to the true ``pose`` and sample it (the
+        :class:`~mhi_mujoco.sensing.base.Sensor` contract)."""
+        if not sample_due(tick, self.every, self.new):
+            return False
+        self.advance(pose, time_s)
+        self.sample(pose, time_s)
+        return True
+
     def advance(self, true_pose: np.ndarray, time_s: float) -> None:
         """Dead-reckon the platform's travel up to now (call every TM, before ``sample``,
         with the true pose now): the errors grow with the distance walked, whatever
@@ -321,6 +324,7 @@ class WheelVelocity:
       seeds: one per trial, (nsim,).
       pose: the true pose at the start, (nsim, 3).
       nsamples: samples the run will take (noise is drawn up front).
+      ticks_per_sample: haptic ticks per sample (``sense`` samples every one of them).
 
     Attributes:
       value: the held velocity (vx, vy, yaw rate), (nsim, 3) [m/s, m/s, rad/s].
@@ -328,8 +332,15 @@ class WheelVelocity:
     """
 
     def __init__(
-        self, cfg: SensingCfg, period_s: float, seeds: np.ndarray, pose: np.ndarray, nsamples: int
+        self,
+        cfg: SensingCfg,
+        period_s: float,
+        seeds: np.ndarray,
+        pose: np.ndarray,
+        nsamples: int,
+        ticks_per_sample: int = 1,
     ):
+        self.every = ticks_per_sample
         self.quantum = np.array(
             [
                 cfg.wheel_encoder_quantum_m,
@@ -360,6 +371,14 @@ class WheelVelocity:
         self.value[:] = 0.0
         self.new[:] = False
         self._count = 0
+
+    def sense(self, tick: int, time_s: float, pose: np.ndarray) -> bool:
+        """On its ticks, a sample from the true ``pose`` (the
+        :class:`~mhi_mujoco.sensing.base.Sensor` contract)."""
+        if not sample_due(tick, self.every, self.new):
+            return False
+        self.sample(pose)
+        return True
 
     def sample(self, pose: np.ndarray) -> np.ndarray:
         """A new sample from the true pose now, (nsim, 3); returns ``value``."""

@@ -24,10 +24,15 @@ from __future__ import annotations
 import dataclasses
 import math
 import typing
-from typing import Literal
+from typing import Annotated, Literal
 
 from mhi_mujoco.core.errors import ScenarioError
-from mhi_mujoco.core.validation import require_choice, require_positive, require_range
+from mhi_mujoco.core.validation import (
+    Choice,
+    Positive,
+    Range,
+    check_fields,
+)
 
 Integrator = Literal["rk4", "implicitfast", "implicit", "euler"]
 INTEGRATORS: tuple[str, ...] = typing.get_args(Integrator)
@@ -55,19 +60,13 @@ class TimingCfg:
         ``euler``); it replaces the model file's.
     """
 
-    physics_timestep_s: float = 0.001
-    haptic_period_s: float = 0.001
-    platform_period_s: float = 0.01
-    physics_integrator: Integrator = "rk4"
+    physics_timestep_s: Annotated[float, Positive(), Range(1e-6, 0.01)] = 0.001
+    haptic_period_s: Annotated[float, Positive(), Range(1e-5, 0.1)] = 0.001
+    platform_period_s: Annotated[float, Positive(), Range(1e-5, 1.0)] = 0.01
+    physics_integrator: Annotated[Integrator, Choice(INTEGRATORS)] = "rk4"
 
     def __post_init__(self) -> None:
-        require_choice("timing.physics_integrator", self.physics_integrator, INTEGRATORS)
-        require_positive("timing.physics_timestep_s", self.physics_timestep_s)
-        require_positive("timing.haptic_period_s", self.haptic_period_s)
-        require_positive("timing.platform_period_s", self.platform_period_s)
-        require_range("timing.physics_timestep_s", self.physics_timestep_s, 1e-6, 0.01)
-        require_range("timing.haptic_period_s", self.haptic_period_s, 1e-5, 0.1)
-        require_range("timing.platform_period_s", self.platform_period_s, 1e-5, 1.0)
+        check_fields(self, "timing.")
         integer_ratio(
             "timing.haptic_period_s",
             self.haptic_period_s,

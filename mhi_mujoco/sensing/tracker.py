@@ -17,12 +17,13 @@ False; a scenario without a tracker (``rate_hz = 0``) never sets it.
 from __future__ import annotations
 
 import dataclasses
+from typing import Annotated
 
 import numpy as np
 
 from mhi_mujoco.core.errors import ScenarioError
 from mhi_mujoco.core.pose import wrap_angle
-from mhi_mujoco.core.validation import require_range
+from mhi_mujoco.core.validation import Range, check_fields, require_range
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
@@ -40,20 +41,16 @@ class TrackerCfg:
     """
 
     rate_hz: float = 0.0
-    latency_s: float = 0.0
-    latency_jitter_s: float = 0.0
-    noise_m: float = 0.0
-    yaw_noise_rad: float = 0.0
-    dropout_probability: float = 0.0
+    latency_s: Annotated[float, Range(0.0, 2.0)] = 0.0
+    latency_jitter_s: Annotated[float, Range(0.0, 1.0)] = 0.0
+    noise_m: Annotated[float, Range(0.0, 0.5)] = 0.0
+    yaw_noise_rad: Annotated[float, Range(0.0, 0.5)] = 0.0
+    dropout_probability: Annotated[float, Range(0.0, 0.99)] = 0.0
 
     def __post_init__(self) -> None:
         if self.rate_hz != 0.0:
             require_range("sensing.tracker.rate_hz", self.rate_hz, 1.0, 1000.0)
-        require_range("sensing.tracker.latency_s", self.latency_s, 0.0, 2.0)
-        require_range("sensing.tracker.latency_jitter_s", self.latency_jitter_s, 0.0, 1.0)
-        require_range("sensing.tracker.noise_m", self.noise_m, 0.0, 0.5)
-        require_range("sensing.tracker.yaw_noise_rad", self.yaw_noise_rad, 0.0, 0.5)
-        require_range("sensing.tracker.dropout_probability", self.dropout_probability, 0.0, 0.99)
+        check_fields(self, "sensing.tracker.")
 
     @property
     def enabled(self) -> bool:
@@ -129,16 +126,21 @@ class Tracker:
             self._next[:] = 0
             self._due = int(self._arrive[:, 0].min())
 
-    def update(self, tick: int, true_pose: np.ndarray) -> None:
+    def sense(self, tick: int, time_s: float, pose: np.ndarray) -> bool:
+        """The :class:`~mhi_mujoco.sensing.base.Sensor` contract: :meth:`update`."""
+        return self.update(tick, pose)
+
+    def update(self, tick: int, true_pose: np.ndarray) -> bool:
         """At ``tick``: remember the true pose; deliver what arrives now (one measurement
-        a tick: several due at once, after a long jitter, come on the following ticks)."""
+        a tick: several due at once, after a long jitter, come on the following ticks).
+        Returns whether one arrived."""
         if not self.cfg.enabled:
-            return
+            return False
         self._history[tick % self._ring] = true_pose
         if self.new.any():
             self.new[:] = False
         if tick < self._due:
-            return
+            return False
         rows, k = self._rows, self._next
         arriving = rows[self._arrive[rows, k] <= tick]
         measurement = self._order[arriving, k[arriving]]
@@ -151,3 +153,4 @@ class Tracker:
         self.new[arriving] = True
         k[arriving] += 1
         self._due = int(self._arrive[rows, k].min())
+        return len(arriving) > 0

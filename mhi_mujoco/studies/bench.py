@@ -69,7 +69,7 @@ def _peak_rss_mb() -> float:
 
 def run_case(scenario_name: str, nsim: int, nthread: int, duration_s: float) -> dict[str, Any]:
     """One case, in this process: floor and closed loop on the same batch."""
-    from mhi_mujoco.loop.engine import ClosedLoop
+    from mhi_mujoco.loop.engine import build_loop
     from mhi_mujoco.loop.scenario import load_scenario
 
     # The compiled kernels load (or, after an install, compile) on their first call in a
@@ -79,11 +79,11 @@ def run_case(scenario_name: str, nsim: int, nthread: int, duration_s: float) -> 
     short = load_scenario(scenario_name, ["duration_s=0.01"])
     for count in (1, 2):
         warm = [dataclasses.replace(short, seed=i) for i in range(count)]
-        ClosedLoop(warm, nthread=1).run(keep=(), metrics=True)
+        build_loop(warm, nthread=1).run(keep=(), metrics=True)
     warmup_s = time.perf_counter() - started
     base = load_scenario(scenario_name, [f"duration_s={duration_s}"])
     scenarios = [dataclasses.replace(base, seed=i) for i in range(nsim)]
-    loop = ClosedLoop(scenarios, nthread=nthread)
+    loop = build_loop(scenarios, nthread=nthread)
     floor_s = loop.run_floor()
     started = time.perf_counter()
     loop.run(keep=(), metrics=True)  # the metrics are reduced while the batch runs
@@ -258,7 +258,7 @@ def format_bench(report: dict[str, Any]) -> str:
         lines.append(f"warning: {warning}")
     m = report["machine"]
     lines.append(
-        f"{m['cores']} cores, {m['platform']}, python {m['python']}, "
+        f"{m['cores']} cores, {m['platform']}, "
         + ", ".join(f"{k} {v}" for k, v in m["versions"].items())
     )
     return "\n".join(lines)

@@ -15,14 +15,16 @@ from __future__ import annotations
 
 import dataclasses
 import warnings
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
+from typing import Annotated
 
 import mujoco
 import mujoco.batch
 import numpy as np
 
 from mhi_mujoco.core.errors import PhysicsWarning, ScenarioError
-from mhi_mujoco.core.validation import require_choice, require_positive
+from mhi_mujoco.core.tables import csv_cell
+from mhi_mujoco.core.validation import Positive, check_fields, require_choice, require_positive
 from mhi_mujoco.loop.engine import INTEGRATOR_ENUM
 from mhi_mujoco.physics.failures import mujoco_warnings_captured, warned
 from mhi_mujoco.sensing.timing import INTEGRATORS, TimingCfg
@@ -63,14 +65,13 @@ class OneDofCfg:
       timing: TH, the physics step and the integrator.
     """
 
-    damping_n_s_per_m: float
-    mass_kg: float = ONE_DOF_MASS_KG
+    damping_n_s_per_m: Annotated[float, Positive()]
+    mass_kg: Annotated[float, Positive()] = ONE_DOF_MASS_KG
     hand_stiffness_n_per_m: float = 0.0
     timing: TimingCfg = dataclasses.field(default_factory=TimingCfg)
 
     def __post_init__(self) -> None:
-        require_positive("damping_n_s_per_m", self.damping_n_s_per_m)
-        require_positive("mass_kg", self.mass_kg)
+        check_fields(self, "")
         require_choice("integrator", self.timing.physics_integrator, INTEGRATORS)
 
 
@@ -291,11 +292,11 @@ def _floor_us_per_ms(timing: TimingCfg, repeat: int) -> float:
     """The bare physics' cost at one trial of wall_slide [µs per simulated ms] (the
     bench's floor: the batch stepped tick by tick, no loop around it), the median of
     ``repeat`` runs of 2 s."""
-    from mhi_mujoco.loop.engine import ClosedLoop
+    from mhi_mujoco.loop.engine import build_loop
     from mhi_mujoco.loop.scenario import load_scenario
 
     scenario = _with_timing(load_scenario("wall_slide", ["duration_s=2.0"]), timing)
-    loop = ClosedLoop([scenario], nthread=1)
+    loop = build_loop([scenario], nthread=1)
     runs = [loop.run_floor() for _ in range(repeat)]
     return float(np.median(runs)) / (scenario.duration_s * 1e3) * 1e6
 
@@ -324,68 +325,17 @@ def run_convergence(cfg: ConvergenceCfg, progress=None) -> dict:
     period = TimingCfg().haptic_period_s
     exact_1dof = {b: exact_kmax(ONE_DOF_MASS_KG, b, period) for b in ONE_DOF_DAMPING}
     boundary_exact = exact_boundary_for(boundary_scenario(cfg))
-    rows = []
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", PhysicsWarning)  # the biased steps are the point
-        for integrator, fraction in cfg.settings:
-            timing = setting_timing(integrator, fraction)
-            label = setting_label(integrator, fraction)
-            say(f"{label}: the bare physics' cost")
-            floor = _floor_us_per_ms(timing, cfg.floor_repeat)
-            say(f"{label}: the 1-DoF loop")
-            one_dof = {}
-            for b in ONE_DOF_DAMPING:
-                k = one_dof_critical_stiffness(OneDofCfg(damping_n_s_per_m=b, timing=timing))
-                one_dof[str(b)] = {
-                    "critical_n_per_m": k,
-                    "exact_n_per_m": exact_1dof[b],
-                    "error": k / exact_1dof[b] - 1.0,
-                }
-            say(f"{label}: the Z-width boundary (wall_press, oracle)")
-            fit = _zwidth_boundary(timing, cfg, boundary_exact)
-            say(f"{label}: wall_slide's headline metrics")
-            metrics = _headline(timing, cfg)
-            rows.append(
-                {
-                    "integrator": integrator,
-                    "fraction": fraction,
-                    "timestep_s": timing.physics_timestep_s,
-                    "label": label,
-                    "floor_us_per_ms": floor,
-                    "boundary_bias": timing.boundary_bias,
-                    "one_dof": one_dof,
-                    "boundary": {
-                        "fit": fit.fit,
-                        "boundary_n_per_m": fit.boundary,
-                        "low_n_per_m": fit.low,
-                        "high_n_per_m": fit.high,
-                        "error": None
-                        if fit.boundary is None
-                        else fit.boundary / boundary_exact - 1,
-                    },
-                    "metrics": metrics,
-                }
-            )
+        rows = [
+            _measure_setting(integrator, fraction, cfg, exact_1dof, boundary_exact, say)
+            for integrator, fraction in cfg.settings
+        ]
     finest = min(rows, key=lambda r: (r["timestep_s"], r["integrator"] != "rk4"))
     for row in rows:
-        row["metric_deviation"] = _deviation(row["metrics"], finest["metrics"])
-        row["metric_deviation_max"] = max(
-            (v for v in row["metric_deviation"].values() if v is not None), default=None
-        )
-        errors = [v["error"] for v in row["one_dof"].values()]
-        # A 1-DoF boundary the grid did not bracket (NaN) fails the tolerance.
-        worst_1dof = max(abs(e) if np.isfinite(e) else np.inf for e in errors)
-        row["one_dof_error_max"] = worst_1dof if np.isfinite(worst_1dof) else None
-        row["within"] = bool(
-            worst_1dof <= BOUNDARY_TOLERANCE
-            and row["metric_deviation_max"] is not None
-            and row["metric_deviation_max"] <= METRIC_TOLERANCE
-        )
+        row.update(_against_tolerances(row, finest))
     chosen = min((r for r in rows if r["within"]), key=lambda r: r["floor_us_per_ms"], default=None)
-    default = TimingCfg()
-    default_label = setting_label(
-        default.physics_integrator, round(default.haptic_period_s / default.physics_timestep_s)
-    )
+    default_label = _default_label()
     return _finite(
         {
             "settings": rows,
@@ -397,6 +347,95 @@ def run_convergence(cfg: ConvergenceCfg, progress=None) -> dict:
             "default": default_label,
             "default_is_chosen": chosen is not None and chosen["label"] == default_label,
         }
+    )
+
+
+def _measure_setting(
+    integrator: str,
+    fraction: int,
+    cfg: ConvergenceCfg,
+    exact_1dof: dict[float, float],
+    boundary_exact: float,
+    say: Callable[[str], None],
+) -> dict:
+    """One setting's row of :func:`run_convergence` before the comparison with the
+    finest: its bare physics' cost, 1-DoF critical stiffness, Z-width boundary and
+    wall_slide's headline metrics."""
+    timing = setting_timing(integrator, fraction)
+    label = setting_label(integrator, fraction)
+    say(f"{label}: the bare physics' cost")
+    floor = _floor_us_per_ms(timing, cfg.floor_repeat)
+    say(f"{label}: the 1-DoF loop")
+    one_dof = _one_dof_errors(timing, exact_1dof)
+    say(f"{label}: the Z-width boundary (wall_press, oracle)")
+    fit = _zwidth_boundary(timing, cfg, boundary_exact)
+    say(f"{label}: wall_slide's headline metrics")
+    metrics = _headline(timing, cfg)
+    return {
+        "integrator": integrator,
+        "fraction": fraction,
+        "timestep_s": timing.physics_timestep_s,
+        "label": label,
+        "floor_us_per_ms": floor,
+        "boundary_bias": timing.boundary_bias,
+        "one_dof": one_dof,
+        "boundary": _boundary_error(fit, boundary_exact),
+        "metrics": metrics,
+    }
+
+
+def _one_dof_errors(timing: TimingCfg, exact_1dof: dict[float, float]) -> dict[str, dict]:
+    """The 1-DoF loop's critical stiffness at ``timing`` per damping of
+    ``ONE_DOF_DAMPING`` [N/m], with the exact one and its relative error, keyed by b."""
+    one_dof = {}
+    for b in ONE_DOF_DAMPING:
+        k = one_dof_critical_stiffness(OneDofCfg(damping_n_s_per_m=b, timing=timing))
+        one_dof[str(b)] = {
+            "critical_n_per_m": k,
+            "exact_n_per_m": exact_1dof[b],
+            "error": k / exact_1dof[b] - 1.0,
+        }
+    return one_dof
+
+
+def _boundary_error(fit, boundary_exact: float) -> dict:
+    """A :class:`~mhi_mujoco.analysis.boundary_fit.BoundaryFit` of the Z-width boundary
+    [N/m], JSON-ready, with its relative error from the exact one (None without one)."""
+    return {
+        "fit": fit.fit,
+        "boundary_n_per_m": fit.boundary,
+        "low_n_per_m": fit.low,
+        "high_n_per_m": fit.high,
+        "error": None if fit.boundary is None else fit.boundary / boundary_exact - 1,
+    }
+
+
+def _against_tolerances(row: dict, finest: dict) -> dict:
+    """A setting's row's comparison: ``metric_deviation`` from the finest step's metrics
+    (:func:`_deviation`) and its largest, the worst 1-DoF error, and whether both meet
+    their tolerances (``within``)."""
+    deviation = _deviation(row["metrics"], finest["metrics"])
+    deviation_max = max((v for v in deviation.values() if v is not None), default=None)
+    errors = [v["error"] for v in row["one_dof"].values()]
+    # A 1-DoF boundary the grid did not bracket (NaN) fails the tolerance.
+    worst_1dof = max(abs(e) if np.isfinite(e) else np.inf for e in errors)
+    return {
+        "metric_deviation": deviation,
+        "metric_deviation_max": deviation_max,
+        "one_dof_error_max": worst_1dof if np.isfinite(worst_1dof) else None,
+        "within": bool(
+            worst_1dof <= BOUNDARY_TOLERANCE
+            and deviation_max is not None
+            and deviation_max <= METRIC_TOLERANCE
+        ),
+    }
+
+
+def _default_label() -> str:
+    """The label of the default clock's physics (:class:`TimingCfg`)."""
+    default = TimingCfg()
+    return setting_label(
+        default.physics_integrator, round(default.haptic_period_s / default.physics_timestep_s)
     )
 
 
@@ -491,22 +530,21 @@ def convergence_csv(report: dict, path) -> None:
         writer.writerow(names)
         for row in report["settings"]:
             b = row["boundary"]
-            writer.writerow(
-                [
-                    row["label"],
-                    row["integrator"],
-                    row["timestep_s"],
-                    row["floor_us_per_ms"],
-                    row["boundary_bias"],
-                    *(v["error"] for v in row["one_dof"].values()),
-                    b["boundary_n_per_m"],
-                    b["low_n_per_m"],
-                    b["high_n_per_m"],
-                    b["error"],
-                    *(row["metric_deviation"][k] for k in HEADLINE),
-                    row["within"],
-                ]
+            cells = (
+                row["label"],
+                row["integrator"],
+                row["timestep_s"],
+                row["floor_us_per_ms"],
+                row["boundary_bias"],
+                *(v["error"] for v in row["one_dof"].values()),
+                b["boundary_n_per_m"],
+                b["low_n_per_m"],
+                b["high_n_per_m"],
+                b["error"],
+                *(row["metric_deviation"][k] for k in HEADLINE),
+                row["within"],
             )
+            writer.writerow([csv_cell(v) for v in cells])
 
 
 def convergence_figure(report: dict, path) -> None:

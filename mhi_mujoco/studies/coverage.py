@@ -37,16 +37,15 @@ import math
 import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Any
+from typing import Annotated, Any
 
 import numpy as np
 
 from mhi_mujoco.analysis.boundary_fit import wilson_interval
 from mhi_mujoco.core.config import convert
 from mhi_mujoco.core.errors import ScenarioError
-from mhi_mujoco.core.resources import find
-from mhi_mujoco.core.validation import require_name, require_positive
-from mhi_mujoco.loop.scenario import read_toml
+from mhi_mujoco.core.files import read_file
+from mhi_mujoco.core.validation import Name, check_fields, require_positive
 from mhi_mujoco.outputs.files import json_writer, run_and_write
 from mhi_mujoco.outputs.recording.style import rgb as _rgb
 from mhi_mujoco.perception.population import (
@@ -63,11 +62,11 @@ CONDITIONS = ("raw", "smoother")
 class CoverageCase:
     """A population to simulate, by name."""
 
-    name: str
+    name: Annotated[str, Name()]
     params: PopulationParams
 
     def __post_init__(self) -> None:
-        require_name("case.name", self.name)
+        check_fields(self, "case.")
 
 
 def population_case(
@@ -388,20 +387,13 @@ def coverage_figure(summary: dict, path: Path) -> None:
 COVERAGE_FILES = ("coverage.json", "coverage.png")
 
 
-def is_coverage_study(name_or_path: str) -> bool:
-    """Whether a sweep file is a coverage study of the population model (a ``[coverage]``
-    table)."""
-    return "coverage" in read_toml(find("sweep", name_or_path))
-
-
 def load_coverage_file(name_or_path: str, overrides: Sequence[str] = ()) -> tuple[str, CoverageCfg]:
     """A coverage study file's name and configuration (``--set`` overrides applied).
 
     Raises:
       ScenarioError: a key other than ``description`` and ``coverage``, or a bad value.
     """
-    path = find("sweep", name_or_path)
-    data = read_toml(path, overrides)
+    path, data = read_file(name_or_path, "coverage", overrides)
     for key in data:
         if key not in ("description", "coverage"):
             raise ScenarioError(

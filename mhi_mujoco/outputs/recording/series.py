@@ -19,6 +19,7 @@ Per trial, under its label (the estimator's name):
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import NamedTuple
 
 import numpy as np
 import rerun as rr
@@ -81,178 +82,92 @@ def _points(
     )
 
 
-def log_series(
-    rec: rr.RecordingStream, trace: Trace, labels: Sequence[str], trials: Sequence[int]
-) -> None:
-    """Log the haptic-rate series of ``trials``, each under ``labels[trial]``."""
-    t = time_column(trace.time_s)  # one column for every series on the trace's time axis
-    error = estimate_error(trace)
-    force_n = force_magnitude(trace.force)
-    energy = trace_wall_energy(trace)
-    updates = trace.odometry_update
-    for k in trials:
-        label, own = labels[k], color(labels[k])
-        normal = trace.wall_normal[k]
-        for j, axis in enumerate(_POSE):
-            _line(
-                rec,
-                f"{label}/platform/true/{axis}",
-                t,
-                trace.platform_true[k, :, j],
-                TRUE,
-                f"true {axis}",
-            )
-            _line(
-                rec,
-                f"{label}/platform/odometry/{axis}",
-                t,
-                trace.odometry[k, :, j],
-                color("raw"),
-                f"x̂M {axis}",
-                step=True,
-            )
-            _line(
-                rec,
-                f"{label}/platform/estimate/{axis}",
-                t,
-                trace.estimate[k, :, j],
-                own,
-                f"{label} {axis}",
-            )
-        for j, axis in enumerate(_AXES):
-            _line(
-                rec,
-                f"{label}/end_effector/true/{axis}",
-                t,
-                trace.ee_true[k, :, j],
-                TRUE,
-                f"true {axis}",
-            )
-            _line(
-                rec,
-                f"{label}/end_effector/estimate/{axis}",
-                t,
-                trace.ee_estimate[k, :, j],
-                own,
-                f"x̂E {label} {axis}",
-            )
-            _line(
-                rec, f"{label}/wall/force/{axis}", t, trace.force[k, :, j], own, f"F {label} {axis}"
-            )
-            _line(
-                rec,
-                f"{label}/operator/reference/{axis}",
-                t,
-                trace.reference[k, :, j],
-                TRUE,
-                f"reference {axis}",
-            )
+class _Series(NamedTuple):
+    """One line of a trial's plots, on the trace's time axis."""
 
-        # Along the wall normal, where odometry steps reach the force.
-        origin = trace.platform_true[k, 0, :2]
+    path: str  # entity, under the trial's label
+    values: np.ndarray  # (T,)
+    rgb: Sequence[int]
+    name: str  # legend
+    step: bool = False  # held between samples (odometry, phase) rather than joined
 
-        def along(pose: np.ndarray, origin=origin, normal=normal) -> np.ndarray:
-            return (pose[:, :2] - origin) @ normal[:2]
 
-        base = f"{label}/along_normal"
-        _line(
-            rec,
-            f"{base}/platform/true",
-            t,
-            along(trace.platform_true[k]),
-            TRUE,
-            f"true ({label} trial)",
-        )
-        _line(
-            rec,
-            f"{base}/platform/odometry",
-            t,
-            along(trace.odometry[k]),
-            color("raw"),
-            "x̂M (raw odometry)",
-            step=True,
-        )
-        _line(
-            rec,
-            f"{base}/platform/estimate",
-            t,
-            along(trace.estimate[k]),
-            own,
-            {"raw": "x̂M (raw)", "smoother": "yM (smoother)"}.get(label, f"estimate ({label})"),
-            step=label == "raw",
-        )
-        _line(
-            rec,
-            f"{base}/end_effector/true",
-            t,
-            trace.depth_true[k],
-            TRUE,
-            f"xE true ({label} trial)",
-        )
-        _line(rec, f"{base}/end_effector/estimate", t, trace.depth_estimate[k], own, f"x̂E {label}")
+def _axis_series(trace: Trace, k: int, label: str) -> list[_Series]:
+    """Trial ``k``'s lines with one entity per axis: poses, end effector, force, reference."""
+    own = color(label)
+    pose = (  # entity, values (T, 3), colour, legend prefix, step
+        ("platform/true", trace.platform_true[k], TRUE, "true", False),
+        ("platform/odometry", trace.odometry[k], color("raw"), "x̂M", True),
+        ("platform/estimate", trace.estimate[k], own, label, False),
+    )
+    cartesian = (
+        ("end_effector/true", trace.ee_true[k], TRUE, "true", False),
+        ("end_effector/estimate", trace.ee_estimate[k], own, f"x̂E {label}", False),
+        ("wall/force", trace.force[k], own, f"F {label}", False),
+        ("operator/reference", trace.reference[k], TRUE, "reference", False),
+    )
+    return [
+        _Series(f"{entity}/{axis}", values[:, j], rgb, f"{prefix} {axis}", step)
+        for axes, rows in ((_POSE, pose), (_AXES, cartesian))
+        for j, axis in enumerate(axes)
+        for entity, values, rgb, prefix, step in rows
+    ]
 
-        _line(
-            rec,
-            f"{label}/wall/penetration/true",
-            t,
-            np.maximum(trace.depth_true[k], 0),
-            TRUE,
-            "true",
-        )
-        _line(
-            rec,
-            f"{label}/wall/penetration/rendered",
-            t,
-            np.where(force_n[k] > 0, trace.depth_estimate[k], 0.0),
-            own,
-            label,
-        )
-        _line(rec, f"{label}/wall/force/magnitude", t, force_n[k], own, f"|F| {label}")
-        _line(rec, f"{label}/wall/energy", t, energy[k], own, f"E given to the hand ({label})")
-        _points(
-            rec,
-            f"{label}/wall/force/odometry_updates",
-            trace.time_s[updates],
-            force_n[k, updates],
-            own,
-            f"odometry update ({label})",
-        )
-        _line(rec, f"{label}/estimate_error", t, error[k], own, f"|x̂E − xE| {label}")
-        _line(
-            rec,
-            f"{label}/operator/phase",
-            t,
-            trace.phase[k].astype(float),
-            TRUE,
-            "phase",
-            step=True,
-        )
-        if trace.odometry_age is not None:
-            _line(
-                rec,
-                f"{label}/odometry/age",
-                t,
-                trace.odometry_age[k],
-                own,
-                f"odometry age {label} [s]",
-                step=True,
-            )
-        if trace.safety_gain is not None:
-            _line(
-                rec,
-                f"{label}/wall/safety_gain",
-                t,
-                trace.safety_gain[k],
-                own,
-                f"stale-odometry fade {label}",
-            )
-        phases = ", ".join(f"{i} = {name}" for i, name in enumerate(trace.phase_names))
-        rec.log(f"{label}/operator/phases", rr.TextDocument(phases), static=True)
 
-    first = trials[0]
+def _along_normal_series(trace: Trace, k: int, label: str) -> list[_Series]:
+    """Trial ``k``'s lines along the wall normal, where odometry steps reach the force."""
+    own = color(label)
+    origin, normal = trace.platform_true[k, 0, :2], trace.wall_normal[k, :2]
+
+    def along(pose: np.ndarray) -> np.ndarray:
+        """Trial ``k``'s displacement of ``pose`` from its start, along the wall normal."""
+        return (pose[k, :, :2] - origin) @ normal
+
+    estimate = {"raw": "x̂M (raw)", "smoother": "yM (smoother)"}.get(label, f"estimate ({label})")
+    rows = (  # entity under along_normal/, values, colour, legend, step
+        ("platform/true", along(trace.platform_true), TRUE, f"true ({label} trial)", False),
+        ("platform/odometry", along(trace.odometry), color("raw"), "x̂M (raw odometry)", True),
+        ("platform/estimate", along(trace.estimate), own, estimate, label == "raw"),
+        ("end_effector/true", trace.depth_true[k], TRUE, f"xE true ({label} trial)", False),
+        ("end_effector/estimate", trace.depth_estimate[k], own, f"x̂E {label}", False),
+    )
+    return [_Series(f"along_normal/{entity}", *row) for entity, *row in rows]
+
+
+def _scalar_series(
+    trace: Trace,
+    k: int,
+    label: str,
+    error: np.ndarray,
+    force_n: np.ndarray,
+    energy: np.ndarray,
+) -> list[_Series]:
+    """Trial ``k``'s other lines: contact, energy, error, operator phase and safety."""
+    own = color(label)
+    depth = trace.depth_true[k]
+    rendered = np.where(force_n[k] > 0, trace.depth_estimate[k], 0.0)
+    series = [
+        _Series("wall/penetration/true", np.maximum(depth, 0), TRUE, "true"),
+        _Series("wall/penetration/rendered", rendered, own, label),
+        _Series("wall/force/magnitude", force_n[k], own, f"|F| {label}"),
+        _Series("wall/energy", energy[k], own, f"E given to the hand ({label})"),
+        _Series("estimate_error", error[k], own, f"|x̂E − xE| {label}"),
+        _Series("operator/phase", trace.phase[k].astype(float), TRUE, "phase", step=True),
+    ]
+    if trace.odometry_age is not None:  # the safety behaviour (faults.py), where recorded
+        age = trace.odometry_age[k]
+        series.append(_Series("odometry/age", age, own, f"odometry age {label} [s]", step=True))
+    if trace.safety_gain is not None:
+        gain = trace.safety_gain[k]
+        series.append(_Series("wall/safety_gain", gain, own, f"stale-odometry fade {label}"))
+    return series
+
+
+def _log_bounds(rec: rr.RecordingStream, trace: Trace, trial: int) -> None:
+    """The paper's bound on the estimate error of ``trial``: VM·TM, and with quantization."""
     ends = trace.time_s[[0, -1]]
-    vm_tm = estimate_error_bound(trace)[first]
-    quantization = quantization_error_bound(trace)[first]
+    vm_tm = estimate_error_bound(trace)[trial]
+    quantization = quantization_error_bound(trace)[trial]
     _line(rec, "bound/vm_tm", ends, np.full(2, vm_tm), BOUND, "VM·TM", width=2.0)
     _line(
         rec,
@@ -262,3 +177,34 @@ def log_series(
         BOUND,
         "VM·TM + quantization",
     )
+
+
+def log_series(
+    rec: rr.RecordingStream, trace: Trace, labels: Sequence[str], trials: Sequence[int]
+) -> None:
+    """Log the haptic-rate series of ``trials``, each under ``labels[trial]``."""
+    t = time_column(trace.time_s)  # one column for every series on the trace's time axis
+    error = estimate_error(trace)
+    force_n = force_magnitude(trace.force)
+    energy = trace_wall_energy(trace)
+    updates = trace.odometry_update
+    phases = ", ".join(f"{i} = {name}" for i, name in enumerate(trace.phase_names))
+    for k in trials:
+        label = labels[k]
+        lines = (
+            *_axis_series(trace, k, label),
+            *_along_normal_series(trace, k, label),
+            *_scalar_series(trace, k, label, error, force_n, energy),
+        )
+        for line in lines:
+            _line(rec, f"{label}/{line.path}", t, line.values, line.rgb, line.name, step=line.step)
+        _points(
+            rec,
+            f"{label}/wall/force/odometry_updates",
+            trace.time_s[updates],
+            force_n[k, updates],
+            color(label),
+            f"odometry update ({label})",
+        )
+        rec.log(f"{label}/operator/phases", rr.TextDocument(phases), static=True)
+    _log_bounds(rec, trace, trials[0])

@@ -29,69 +29,101 @@ def thresholds_figure(result: ExperimentResult, summary: dict, path: Path) -> No
     fig, (left, right) = plt.subplots(
         1, 2, figsize=(width, 4.8 if many else 4.2), width_ratios=[1, 1.6]
     )
-    x = np.arange(len(conditions))
     for i, condition in enumerate(conditions):
-        ours = summary["thresholds_n_per_mm"][condition]
-        left.errorbar(
-            i - 0.12,
-            ours["mean"],
-            yerr=ours["sem"] or 0,
-            fmt="o",
+        _draw_thresholds(left, i, condition, summary)
+    _label_thresholds(left, conditions, many)
+    _draw_measures(right, result, conditions)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120, format="png")
+    plt.close(fig)
+
+
+def _population_interval(summary: dict, condition: str) -> tuple[float, float, float] | None:
+    """The population model's mean threshold of ``condition`` and its 95 % interval."""
+    population = (summary.get("population") or {}).get("conditions", {}).get(condition)
+    if not population or population.get("mean_n_per_mm") is None:
+        return None
+    mean = population["mean_n_per_mm"]
+    # An end of the interval is None where it is unbounded (a tiny panel).
+    low, high = (mean if v is None else v for v in population.get("mean_95") or [None] * 2)
+    return mean, low, high
+
+
+def _true_midpoint(summary: dict, condition: str) -> float | None:
+    """The mean of the subjects' true 50 % points of ``condition``, where known."""
+    truth = (summary.get("noise_free") or {}).get("true_midpoints", {})
+    return truth.get("conditions", {}).get(condition, {}).get("mean")
+
+
+def _draw_thresholds(ax, i: int, condition: str, summary: dict) -> None:
+    """One condition's thresholds at x = ``i``: by the rule, the models', the paper's."""
+    first, colour = i == 0, _rgb(condition)
+    ours = summary["thresholds_n_per_mm"][condition]
+    ax.errorbar(
+        i - 0.12,
+        ours["mean"],
+        yerr=ours["sem"] or 0,
+        fmt="o",
+        capsize=5,
+        color=colour,
+        label="the paper's rule, mean ± s.e.m." if first else None,
+    )
+    population = _population_interval(summary, condition)
+    if population is not None:
+        mean, low, high = population
+        ax.errorbar(
+            i,
+            mean,
+            yerr=[[mean - low], [high - mean]],
+            fmt="D",
             capsize=5,
-            color=_rgb(condition),
-            label="the paper's rule, mean ± s.e.m." if i == 0 else None,
+            color=colour,
+            mfc="white",
+            label="population model, 95 %" if first else None,
         )
-        population = (summary.get("population") or {}).get("conditions", {}).get(condition)
-        if population and population.get("mean_n_per_mm") is not None:
-            mean = population["mean_n_per_mm"]
-            # An end of the interval is None where it is unbounded (a tiny panel).
-            low, high = (mean if v is None else v for v in population.get("mean_95") or [None] * 2)
-            left.errorbar(
-                i,
-                mean,
-                yerr=[[mean - low], [high - mean]],
-                fmt="D",
-                capsize=5,
-                color=_rgb(condition),
-                mfc="white",
-                label="population model, 95 %" if i == 0 else None,
-            )
-        truth = (summary.get("noise_free") or {}).get("true_midpoints", {})
-        truth = truth.get("conditions", {}).get(condition, {})
-        if truth.get("mean") is not None:
-            left.plot(
-                [i - 0.2, i + 0.2], [truth["mean"]] * 2, color=_rgb(condition), lw=1, ls=":",
-                label="subjects' true 50 % points (mean)" if i == 0 else None,
-            )  # fmt: skip
-        values = np.array(ours["per_subject"], dtype=float)
-        jitter = np.linspace(-0.05, 0.05, len(values))
-        left.scatter(i - 0.3 + jitter, values, s=8, color=_rgb(condition), alpha=0.35)
-        if condition in PAPER_TABLE_2:
-            mean, sem = PAPER_TABLE_2[condition]
-            left.errorbar(
-                i + 0.12,
-                mean,
-                yerr=sem,
-                fmt="s",
-                capsize=5,
-                color="black",
-                mfc="white",
-                label="paper (Table 2)" if i == 0 else None,
-            )
+    truth = _true_midpoint(summary, condition)
+    if truth is not None:
+        ax.plot(
+            [i - 0.2, i + 0.2], [truth] * 2, color=colour, lw=1, ls=":",
+            label="subjects' true 50 % points (mean)" if first else None,
+        )  # fmt: skip
+    values = np.array(ours["per_subject"], dtype=float)
+    jitter = np.linspace(-0.05, 0.05, len(values))
+    ax.scatter(i - 0.3 + jitter, values, s=8, color=colour, alpha=0.35)
+    if condition in PAPER_TABLE_2:
+        mean, sem = PAPER_TABLE_2[condition]
+        ax.errorbar(
+            i + 0.12,
+            mean,
+            yerr=sem,
+            fmt="s",
+            capsize=5,
+            color="black",
+            mfc="white",
+            label="paper (Table 2)" if first else None,
+        )
+
+
+def _label_thresholds(ax, conditions: list[str], many: bool) -> None:
+    """The thresholds panel's ticks (tilted for ``many`` conditions), labels and legend."""
+    x = np.arange(len(conditions))
     if many:
-        left.set_xticks(x, [c.replace("\n", " ") for c in map(_condition_label, conditions)])
-        left.tick_params(axis="x", labelrotation=35)
-        for label in left.get_xticklabels():
+        ax.set_xticks(x, [c.replace("\n", " ") for c in map(_condition_label, conditions)])
+        ax.tick_params(axis="x", labelrotation=35)
+        for label in ax.get_xticklabels():
             label.set_horizontalalignment("right")
     else:
-        left.set_xticks(x, [_condition_label(c) for c in conditions])
-    left.set_xlim(-0.6, len(conditions) - 0.4)
-    left.set_ylabel("stiffness threshold [N/mm]")
-    left.set_title("thresholds (dots: subjects, by the rule)")
+        ax.set_xticks(x, [_condition_label(c) for c in conditions])
+    ax.set_xlim(-0.6, len(conditions) - 0.4)
+    ax.set_ylabel("stiffness threshold [N/mm]")
+    ax.set_title("thresholds (dots: subjects, by the rule)")
     # With many conditions thresholds cluster at the top of the grid (censored).
-    left.legend(loc="lower right" if many else "upper left", fontsize=8)
-    left.grid(alpha=0.3)
+    ax.legend(loc="lower right" if many else "upper left", fontsize=8)
+    ax.grid(alpha=0.3)
 
+
+def _draw_measures(ax, result: ExperimentResult, conditions: list[str]) -> None:
+    """The detector's measure over stiffness per condition, and the annoyance level."""
     grid = result.cfg.protocol.stiffness_grid()
     measure = result.measures.felt_vibration_n
     for condition in conditions:
@@ -100,9 +132,9 @@ def thresholds_figure(result: ExperimentResult, summary: dict, path: Path) -> No
             if trial.condition == condition:
                 table[trial.subject, trial.stiffness_index] = value
         q25, q50, q75 = np.nanpercentile(table, [25, 50, 75], axis=0)
-        right.plot(grid, q50, "-o", ms=3, color=_rgb(condition), label=condition)
-        right.fill_between(grid, q25, q75, color=_rgb(condition), alpha=0.2)
-    right.axhline(
+        ax.plot(grid, q50, "-o", ms=3, color=_rgb(condition), label=condition)
+        ax.fill_between(grid, q25, q75, color=_rgb(condition), alpha=0.2)
+    ax.axhline(
         result.level_n,
         color="black",
         lw=1,
@@ -110,11 +142,8 @@ def thresholds_figure(result: ExperimentResult, summary: dict, path: Path) -> No
         label=f"annoyance level {result.level_n * 1e3:.1f} mN "
         + ("(fitted on raw)" if result.level_fitted else "(given)"),
     )
-    right.set_xlabel("wall stiffness [N/mm]")
-    right.set_ylabel("felt vibration [N, 250 Hz-equivalent]")
-    right.set_title("detector measure per trial: median and IQR over subjects")
-    right.legend(fontsize=8)
-    right.grid(alpha=0.3)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120, format="png")
-    plt.close(fig)
+    ax.set_xlabel("wall stiffness [N/mm]")
+    ax.set_ylabel("felt vibration [N, 250 Hz-equivalent]")
+    ax.set_title("detector measure per trial: median and IQR over subjects")
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3)

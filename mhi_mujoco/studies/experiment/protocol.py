@@ -23,23 +23,22 @@ from __future__ import annotations
 
 import copy
 import dataclasses
-import json
 import math
-import os
 import time
 import zlib
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
+from typing import Annotated, Any
 
 import numpy as np
 
 from mhi_mujoco.core.errors import ScenarioError
-from mhi_mujoco.core.resources import find
-from mhi_mujoco.core.validation import finite_or_none, require_range
+from mhi_mujoco.core.files import read_file, set_key
+from mhi_mujoco.core.validation import Positive, Range, check_fields, finite_or_none, require_range
 from mhi_mujoco.estimators.registry import require_registered
-from mhi_mujoco.loop.engine import ClosedLoop
-from mhi_mujoco.loop.scenario import Scenario, build_config, read_toml, scenario_from_dict, set_key
+from mhi_mujoco.loop.engine import build_loop
+from mhi_mujoco.loop.scenario import Scenario, build_config, scenario_from_dict
+from mhi_mujoco.outputs.checkpoint import read_chunk, write_chunk
 from mhi_mujoco.perception.annoyance import (
     AnnoyanceCfg,
     felt_vibration,
@@ -82,10 +81,10 @@ class ProtocolCfg:
       chunk_trials: trials per batch (the whole experiment in one batch by default).
     """
 
-    stiffness_min_n_per_mm: float = 0.3
+    stiffness_min_n_per_mm: Annotated[float, Range(1e-3, 100)] = 0.3
     stiffness_max_n_per_mm: float = 1.5
     stiffness_count: int = 30
-    trial_s: float = 3.0
+    trial_s: Annotated[float, Positive(), Range(1e-3, 600.0)] = 3.0
     conditions: tuple[str, ...] = ("raw", "smoother")
     subjects: int = 20
     seed: int = 0
@@ -93,7 +92,7 @@ class ProtocolCfg:
     chunk_trials: int = 1200
 
     def __post_init__(self) -> None:
-        require_range("protocol.stiffness_min_n_per_mm", self.stiffness_min_n_per_mm, 1e-3, 100)
+        check_fields(self, "protocol.")
         require_range(
             "protocol.stiffness_max_n_per_mm",
             self.stiffness_max_n_per_mm,
@@ -109,9 +108,6 @@ class ProtocolCfg:
             raise ScenarioError(
                 "protocol.stiffness_max_n_per_mm must exceed the minimum when stiffness_count > 1"
             )
-        if not (math.isfinite(self.trial_s) and self.trial_s > 0):
-            raise ScenarioError(f"protocol.trial_s = {self.trial_s!r}: must be > 0")
-        require_range("protocol.trial_s", self.trial_s, 1e-3, 600.0)
         if not self.conditions:
             raise ScenarioError("protocol.conditions = []: give at least one estimator")
         for name in self.conditions:
@@ -171,15 +167,9 @@ def load_experiment(
       pairs: more overrides as (dotted key, plain value), applied after them.
       where: what gave ``pairs``, for the messages.
     """
-    path = find("scenario", name_or_path)
-    data = read_toml(path, overrides)
+    path, data = read_file(name_or_path, "experiment", overrides)
     for key, value in pairs:
         set_key(data, key.split("."), copy.deepcopy(value), f"{where}{key}")
-    if "protocol" not in data:
-        raise ScenarioError(
-            f"{path} has no [protocol] table: it is a scenario, not an "
-            f"experiment; run it with: mhi-mujoco run {path}"
-        )
     if "source" in data:
         raise ScenarioError(f"{path}: unknown key 'source' (it is not an experiment key)")
     data.setdefault("name", path.stem)
@@ -318,7 +308,7 @@ def _run_chunk(
     """
     key = {c: i for i, c in enumerate(cfg.protocol.conditions)}
     order = np.argsort([key[s.estimator.name] for s in scenarios], kind="stable")
-    loop = ClosedLoop([scenarios[i] for i in order], nthread=nthread, model=model)
+    loop = build_loop([scenarios[i] for i in order], nthread=nthread, model=model)
     started = time.perf_counter()
     trace = loop.run(progress=progress, keep=("force",))
     wall = time.perf_counter() - started
@@ -353,7 +343,8 @@ def _run_chunk(
     }
 
 
-def _save_chunk(path: Path, done: dict) -> None:
+def _save_chunk(folder: Path, number: int, done: dict) -> None:
+    """Keep a finished chunk in the checkpoint (``outputs.checkpoint``)."""
     arrays = {f"detected_{k}": v for k, v in done["detected"].items()} | {"max": done["max"]}
     arrays |= {f"kept_{t}": v for t, v in done["kept"].items()}
     meta = {
@@ -361,22 +352,22 @@ def _save_chunk(path: Path, done: dict) -> None:
         "wall_s": done["wall_s"],
         "floor_s": done["floor_s"],
     }
-    tmp = path.with_name(f".{path.name}.tmp")
-    with tmp.open("wb") as handle:
-        np.savez(handle, meta=np.array(json.dumps(meta)), **arrays)
-    os.replace(tmp, path)
+    write_chunk(folder, number, meta, arrays)
 
 
-def _load_chunk(path: Path) -> dict:
-    with np.load(path, allow_pickle=False) as data:
-        meta = json.loads(str(data["meta"]))
-        done = {"max": data["max"]}
-        done["detected"] = {
-            k.removeprefix("detected_"): data[k] for k in data.files if k.startswith("detected_")
-        }
-        done["kept"] = {
-            int(k.removeprefix("kept_")): data[k] for k in data.files if k.startswith("kept_")
-        }
+def _load_chunk(folder: Path, number: int) -> dict | None:
+    """A chunk :func:`_save_chunk` kept, or None."""
+    stored = read_chunk(folder, number)
+    if stored is None:
+        return None
+    meta, arrays = stored
+    done: dict[str, Any] = {"max": arrays["max"]}
+    done["detected"] = {
+        k.removeprefix("detected_"): v for k, v in arrays.items() if k.startswith("detected_")
+    }
+    done["kept"] = {
+        int(k.removeprefix("kept_")): v for k, v in arrays.items() if k.startswith("kept_")
+    }
     done["failures"] = [Failure(**f) for f in meta["failures"]]
     done["wall_s"], done["floor_s"] = meta["wall_s"], meta["floor_s"]
     return done
@@ -436,10 +427,10 @@ def measure_trials(
 
     Memory is bounded by the chunk, not the experiment: a chunk's traces are dropped once
     reduced, and only the force series of the trials in ``keep_force`` are kept (for the
-    recording). With a ``checkpoint`` folder, each finished chunk is saved there (an
-    ``.npz`` written atomically) as it arrives, and a chunk already saved is loaded
-    instead of run, so an interrupted experiment continues where it stopped, to the
-    same numbers.
+    recording). With a ``checkpoint`` folder, each finished chunk is saved there
+    (``outputs.checkpoint``: an ``.npz`` written atomically) as it arrives, and a chunk
+    already saved is loaded instead of run, so an interrupted experiment continues where
+    it stopped, to the same numbers.
 
     Args:
       cfg: the experiment.
@@ -460,14 +451,11 @@ def measure_trials(
     starts = list(range(0, len(scenarios), chunk))
     done: dict[int, dict] = {}
 
-    def saved(number: int) -> Path | None:
-        return None if checkpoint is None else checkpoint / f"chunk_{number:04d}.npz"
-
     todo = []
     for number in range(len(starts)):
-        path = saved(number)
-        if path is not None and path.is_file():
-            done[number] = _load_chunk(path)
+        kept = None if checkpoint is None else _load_chunk(checkpoint, number)
+        if kept is not None:
+            done[number] = kept
         else:
             todo.append(number)
     payloads = [
@@ -485,9 +473,8 @@ def measure_trials(
 
     def finished(index: int, result: dict) -> None:
         number = todo[index]
-        path = saved(number)
-        if path is not None:
-            _save_chunk(path, result)
+        if checkpoint is not None:
+            _save_chunk(checkpoint, number, result)
         done[number] = result
         if on_chunk is not None:
             count = sum(len(done[n]["max"]) for n in done)
@@ -498,21 +485,24 @@ def measure_trials(
     model = scenario_model(cfg.scenario)
     executor.run(experiment_chunk, payloads, finished, shared={"model": model})
 
-    ordered = [done[n] for n in range(len(starts))]
+    return _joined(cfg, [done[n] for n in range(len(starts))], period, measure_floor)
+
+
+def _joined(cfg: ExperimentCfg, ordered: list[dict], period: float, floor: bool) -> TrialMeasures:
+    """The chunks' measures, in trial order, as one :class:`TrialMeasures`."""
     names = measured_detectors(cfg)
     detected = {k: np.concatenate([d["detected"][k] for d in ordered]) for k in names}
     kept: dict[int, np.ndarray] = {}
     for d in ordered:
         kept.update(d["kept"])
-    failures = [f for d in ordered for f in d["failures"]]
     return TrialMeasures(
         detected=detected,
         force_max_n=np.concatenate([d["max"] for d in ordered]),
         force_n=kept,
         period_s=period,
         wall_time_s=sum(d["wall_s"] for d in ordered),
-        floor_wall_time_s=sum(d["floor_s"] for d in ordered) if measure_floor else None,
-        failures=failures,
+        floor_wall_time_s=sum(d["floor_s"] for d in ordered) if floor else None,
+        failures=[f for d in ordered for f in d["failures"]],
     )
 
 
@@ -619,23 +609,9 @@ def fit_level(
     the spread), so another crossing
     elsewhere may be as near: the fit is near the target, not necessarily the nearest.
     """
-    raw = np.array([t.condition == "raw" for t in trials])
-    raw &= np.isfinite(measure)  # failed trials have no measure
-    if not raw.any():
-        raise ScenarioError(
-            "annoyance.level_n = 0 asks for a fit on the raw condition, "
-            "but protocol.conditions has no raw; give annoyance.level_n"
-        )
     q = np.ones(len(trials)) if quantile is None else np.asarray(quantile, dtype=float)
-    critical = np.unique(measure[raw] / (sensitivity[raw] * q[raw]))
-    critical = critical[np.isfinite(critical) & (critical > 0)]
-    if critical.size == 0:
-        raise ScenarioError(
-            "annoyance.level_n = 0 asks for a fit on the raw condition, but no raw trial "
-            "had anything to feel (no steady contact); give annoyance.level_n"
-        )
+    critical = _critical_levels(trials, measure, sensitivity, q)
     candidates = np.concatenate([[critical[0] * 0.5], critical * (1 + 1e-9)])
-
     known: dict[tuple, float] = {}  # the mean by the subjects' thresholds: a fit is slow
 
     def mean(level: float) -> float:
@@ -650,15 +626,7 @@ def fit_level(
     if estimator == "rule":
         indices = range(len(candidates))
     else:
-        low, high = 0, len(candidates) - 1  # first candidate whose mean reaches the target
-        if mean(candidates[high]) < target_n_per_mm:
-            low = high
-        while low < high:
-            middle = (low + high) // 2
-            if mean(candidates[middle]) >= target_n_per_mm:
-                high = middle
-            else:
-                low = middle + 1
+        low = _first_reaching(mean, candidates, target_n_per_mm)
         indices = range(max(low - 3, 0), min(low + 4, len(candidates)))
     best, best_gap = indices[0], math.inf
     for index in indices:
@@ -673,6 +641,46 @@ def fit_level(
     while last + 1 < len(candidates) and mean(candidates[last + 1]) == mean(candidates[best]):
         last += 1
     return plateau_level(critical, first, last, tie)
+
+
+def _critical_levels(
+    trials: Sequence[Trial], measure: np.ndarray, sensitivity: np.ndarray, q: np.ndarray
+) -> np.ndarray:
+    """The levels at which some raw trial changes its report, sorted, positive.
+
+    Raises:
+      ScenarioError: no raw condition, or no raw trial with anything to feel.
+    """
+    raw = np.array([t.condition == "raw" for t in trials])
+    raw &= np.isfinite(measure)  # failed trials have no measure
+    if not raw.any():
+        raise ScenarioError(
+            "annoyance.level_n = 0 asks for a fit on the raw condition, "
+            "but protocol.conditions has no raw; give annoyance.level_n"
+        )
+    critical = np.unique(measure[raw] / (sensitivity[raw] * q[raw]))
+    critical = critical[np.isfinite(critical) & (critical > 0)]
+    if critical.size == 0:
+        raise ScenarioError(
+            "annoyance.level_n = 0 asks for a fit on the raw condition, but no raw trial "
+            "had anything to feel (no steady contact); give annoyance.level_n"
+        )
+    return critical
+
+
+def _first_reaching(mean, candidates: np.ndarray, target: float) -> int:
+    """By bisection, the first candidate level whose raw mean reaches ``target`` (the
+    last one if none does)."""
+    low, high = 0, len(candidates) - 1
+    if mean(candidates[high]) < target:
+        low = high
+    while low < high:
+        middle = (low + high) // 2
+        if mean(candidates[middle]) >= target:
+            high = middle
+        else:
+            low = middle + 1
+    return low
 
 
 def plateau_level(critical: np.ndarray, first: int, last: int, tie: str) -> float:

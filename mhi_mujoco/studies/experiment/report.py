@@ -17,6 +17,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
+from mhi_mujoco.core.tables import csv_cell
 from mhi_mujoco.outputs.checkpoint import checkpoint_folder
 from mhi_mujoco.outputs.files import json_writer, prepare_folder, write_all
 from mhi_mujoco.outputs.recording.experiment import write_experiment_recording
@@ -156,29 +157,32 @@ def run_experiment_files(
         for companion in companions:
             extra |= companion.add_to(summary, out)
 
-        def write_csv(path: Path) -> None:
-            with path.open("w", newline="", encoding="utf-8") as handle:
-                writer = csv.DictWriter(handle, fieldnames=TRIAL_COLUMNS)
-                writer.writeheader()
-                writer.writerows(trial_rows(result))
-
-        write_all(
-            {
-                out / "results.json": json_writer(summary),
-                out / "trials.csv": write_csv,
-                out / "thresholds.png": lambda path: thresholds_figure(result, summary, path),
-                out / "experiment.rrd": lambda path: write_experiment_recording(
-                    result, result.recorded_subjects, path
-                ),
-                **extra,
-            }
-        )
+        write_all(_experiment_writers(result, summary, out) | extra)
         shutil.rmtree(checkpoint)
     except BaseException:
         if created and not any(out.iterdir()):
             out.rmdir()
         raise
     return summary
+
+
+def _experiment_writers(result, summary: dict[str, Any], out: Path) -> dict[Path, Any]:
+    """The writers of an experiment's four files."""
+
+    def write_csv(path: Path) -> None:
+        with path.open("w", newline="", encoding="utf-8") as handle:
+            writer = csv.DictWriter(handle, fieldnames=TRIAL_COLUMNS)
+            writer.writeheader()
+            writer.writerows({k: csv_cell(v) for k, v in row.items()} for row in trial_rows(result))
+
+    return {
+        out / "results.json": json_writer(summary),
+        out / "trials.csv": write_csv,
+        out / "thresholds.png": lambda path: thresholds_figure(result, summary, path),
+        out / "experiment.rrd": lambda path: write_experiment_recording(
+            result, result.recorded_subjects, path
+        ),
+    }
 
 
 def threshold_cell(d: dict | None) -> str:
@@ -193,10 +197,22 @@ def threshold_cell(d: dict | None) -> str:
 
 
 def format_experiment(summary: dict[str, Any]) -> str:
-    """The thresholds side by side with the paper's Table 2."""
+    """The thresholds side by side with the paper's Table 2, then the other estimates,
+    the calibration and the run."""
+    return "\n".join(
+        [
+            *_table_lines(summary),
+            *_estimate_lines(summary),
+            *_comparison_lines(summary),
+            *_run_lines(summary),
+        ]
+    )
+
+
+def _table_lines(summary: dict[str, Any]) -> list[str]:
+    """The rule's thresholds and ratio beside Table 2's."""
     ours, paper = summary["thresholds_n_per_mm"], summary["paper"]
     names = {"raw": "without smoothing (raw)", "smoother": "with smoothing (smoother)"}
-
     lines = [
         f"{summary['experiment']}: {summary['trials']} trials",
         f"  {'STIFFNESS THRESHOLDS [N/mm]':<30}{'this simulation':>18}{'paper (Table 2)':>18}",
@@ -210,6 +226,12 @@ def format_experiment(summary: dict[str, Any]) -> str:
         lines.append(
             f"  {'ratio with / without':<30}{summary['ratio']:>18.2f}{paper['ratio']:>18.2f}"
         )
+    return lines
+
+
+def _estimate_lines(summary: dict[str, Any]) -> list[str]:
+    """The interval-censored MLE, the population model and the noise-free quantities."""
+    ours, lines = summary["thresholds_n_per_mm"], []
     fits = [f"{condition} {_mean_se(d['mle'])}" for condition, d in ours.items() if d.get("mle")]
     if fits:
         distribution = next(iter(ours.values()))["mle"]["distribution"]
@@ -257,6 +279,13 @@ def format_experiment(summary: dict[str, Any]) -> str:
         lines.append(
             "  subjects' true 50 % points against the first-report interval: " + "; ".join(placed)
         )
+    return lines
+
+
+def _comparison_lines(summary: dict[str, Any]) -> list[str]:
+    """The paired comparison, the edge cases, the calibration, the reports' model and
+    the other detectors."""
+    ours, lines = summary["thresholds_n_per_mm"], []
     paired = summary["paired"]
     if paired:
         lines.append(
@@ -292,6 +321,12 @@ def format_experiment(summary: dict[str, Any]) -> str:
         lines.append(
             "  ratio with other detector measures (each fitted on raw): " + ", ".join(ratios)
         )
+    return lines
+
+
+def _run_lines(summary: dict[str, Any]) -> list[str]:
+    """The failed trials and the timing."""
+    lines = []
     if summary["failed_trials"]:
         lines.append(
             f"  FAILED TRIALS: {len(summary['failed_trials'])} (their subjects have no "
@@ -304,7 +339,7 @@ def format_experiment(summary: dict[str, Any]) -> str:
             f"overhead {100 * summary['overhead_vs_floor']:.0f}%"
         )
     lines.append(timing)
-    return "\n".join(lines)
+    return lines
 
 
 def _mean_se(fit: dict[str, Any]) -> str:

@@ -113,28 +113,49 @@ def summarize_experiment(result: ExperimentResult) -> dict[str, Any]:
             if raw_mean and entry["mean"] is not None
             else None
         )
-    conditions = list(thresholds)
-    summary["ratio"] = None
-    summary["ratio_mle"] = None
-    summary["paired"] = None
-    if {"raw", "smoother"} <= set(conditions):
-        raw = np.array([r.value for r in thresholds["raw"]])
-        smooth = np.array([r.value for r in thresholds["smoother"]])
-        both = np.isfinite(raw) & np.isfinite(smooth)
-        mean_raw = summary["thresholds_n_per_mm"]["raw"]["mean"]
-        mean_smooth = summary["thresholds_n_per_mm"]["smoother"]["mean"]
-        summary["ratio"] = (
+    summary |= comparison_summary(result, summary["thresholds_n_per_mm"])
+    summary["paper"] = {c: {"mean": m, "sem": s} for c, (m, s) in PAPER_TABLE_2.items()} | {
+        "ratio": PAPER_TABLE_2["smoother"][0] / PAPER_TABLE_2["raw"][0]
+    }
+    summary["calibration"] = calibration_summary(result)
+    summary["psychometric"] = {
+        "shape": cfg.panel.psychometric,
+        "width_db": None if cfg.panel.psychometric == "step" else cfg.panel.psychometric_width_db,
+        "how": (
+            "each report a seeded random event, reported when its uniform draw is below "
+            "p_report (trials.csv), the psychometric function of the felt measure"
+        ),
+    }
+    summary["population"] = fit_population_of(result).to_dict()
+    summary["noise_free"] = noise_free_summary(result)
+    summary["other_detectors"] = result.other_detectors
+    # The ratio's predictive interval over the unknowns: filled by a prior study
+    # (``--prior``, see ``prior_study``); None when none was run.
+    summary["prediction_interval"] = None
+    return summary | run_summary(result)
+
+
+def comparison_summary(result: ExperimentResult, conditions: dict[str, Any]) -> dict[str, Any]:
+    """``ratio``, ``ratio_mle`` and ``paired``: smoother against raw (None without both)."""
+    thresholds, grid = result.thresholds, result.cfg.protocol.stiffness_grid()
+    if not {"raw", "smoother"} <= set(thresholds):
+        return {"ratio": None, "ratio_mle": None, "paired": None}
+    raw = np.array([r.value for r in thresholds["raw"]])
+    smooth = np.array([r.value for r in thresholds["smoother"]])
+    both = np.isfinite(raw) & np.isfinite(smooth)
+    mean_raw, mean_smooth = conditions["raw"]["mean"], conditions["smoother"]["mean"]
+    mle_raw, mle_smooth = conditions["raw"]["mle"]["mean"], conditions["smoother"]["mle"]["mean"]
+    difference = smooth[both] - raw[both]
+    test = wilcoxon_signed_rank(difference)
+    d_mean, d_sem, _ = mean_sem(difference)
+    return {
+        "ratio": (
             finite_or_none(mean_smooth / mean_raw) if mean_raw and mean_smooth is not None else None
-        )
-        mle_raw = summary["thresholds_n_per_mm"]["raw"]["mle"]["mean"]
-        mle_smooth = summary["thresholds_n_per_mm"]["smoother"]["mle"]["mean"]
-        summary["ratio_mle"] = (
+        ),
+        "ratio_mle": (
             finite_or_none(mle_smooth / mle_raw) if mle_raw and mle_smooth is not None else None
-        )
-        difference = smooth[both] - raw[both]
-        test = wilcoxon_signed_rank(difference)
-        d_mean, d_sem, _ = mean_sem(difference)
-        summary["paired"] = {
+        ),
+        "paired": {
             "test": (
                 "Wilcoxon signed-rank, two-sided, zero differences dropped "
                 "(scipy.stats.wilcoxon: exact without ties; with tied magnitudes, all 2^n "
@@ -150,71 +171,63 @@ def summarize_experiment(result: ExperimentResult) -> dict[str, Any]:
             "subjects_smoother_at_least_raw": int(np.count_nonzero(difference >= 0)),
             "subjects_compared": int(both.sum()),
             "mle_difference": paired_mle(thresholds["raw"], thresholds["smoother"], grid),
-        }
-    summary["paper"] = {c: {"mean": m, "sem": s} for c, (m, s) in PAPER_TABLE_2.items()} | {
-        "ratio": PAPER_TABLE_2["smoother"][0] / PAPER_TABLE_2["raw"][0]
+        },
     }
-    summary["calibration"] = {
+
+
+def calibration_summary(result: ExperimentResult) -> dict[str, Any]:
+    """``calibration``: the annoyance level, and how (and to what estimand) it was fitted."""
+    annoyance, fitted = result.cfg.annoyance, result.level_fitted
+    return {
         "constant": (
             "annoyance level [N of sensation-weighted force ripple]"
-            if cfg.annoyance.measure == "felt"
-            else f"annoyance level [the {cfg.annoyance.measure} detector's measure]"
+            if annoyance.measure == "felt"
+            else f"annoyance level [the {annoyance.measure} detector's measure]"
         ),
         "value": result.level_n,
-        "fitted": result.level_fitted,
+        "fitted": fitted,
         "how": (
             f"fitted on the raw condition only, so that the raw mean threshold "
-            f"({_ESTIMATORS[cfg.annoyance.calibrate_estimator]}) is the nearest "
-            f"achievable to {cfg.annoyance.calibrate_to_n_per_mm} N/mm (the paper's); "
+            f"({_ESTIMATORS[annoyance.calibrate_estimator]}) is the nearest "
+            f"achievable to {annoyance.calibrate_to_n_per_mm} N/mm (the paper's); "
             f"the smoother condition is a prediction"
         )
-        if result.level_fitted
+        if fitted
         else "given in the experiment file (annoyance.level_n)",
-        "estimator": cfg.annoyance.calibrate_estimator if result.level_fitted else None,
+        "estimator": annoyance.calibrate_estimator if fitted else None,
         # What the target is a value of: the paper's 0.525 N/mm is a mean of rule
         # thresholds, so "rule" aims at the same quantity (the default).
-        "estimand": _ESTIMATORS[cfg.annoyance.calibrate_estimator] if result.level_fitted else None,
-        "estimand_matches_paper": cfg.annoyance.calibrate_estimator == "rule"
-        if result.level_fitted
-        else None,
-        "tie": cfg.annoyance.calibrate_tie if result.level_fitted else None,
-        "measure": cfg.annoyance.measure,
+        "estimand": _ESTIMATORS[annoyance.calibrate_estimator] if fitted else None,
+        "estimand_matches_paper": annoyance.calibrate_estimator == "rule" if fitted else None,
+        "tie": annoyance.calibrate_tie if fitted else None,
+        "measure": annoyance.measure,
     }
-    summary["psychometric"] = {
-        "shape": cfg.panel.psychometric,
-        "width_db": None if cfg.panel.psychometric == "step" else cfg.panel.psychometric_width_db,
-        "how": (
-            "each report a seeded random event, reported when its uniform draw is below "
-            "p_report (trials.csv), the psychometric function of the felt measure"
-        ),
-    }
-    summary["population"] = fit_population_of(result).to_dict()
-    summary["noise_free"] = noise_free_summary(result)
-    summary["other_detectors"] = result.other_detectors
-    # The ratio's predictive interval over the unknowns: filled by a prior study
-    # (``--prior``, see ``prior_study``); None when none was run.
-    summary["prediction_interval"] = None
-    summary["failed_trials"] = [
-        {
-            **f.to_dict(),
-            "subject": result.trials[f.trial].subject,
-            "condition": result.trials[f.trial].condition,
-            "stiffness_n_per_mm": result.trials[f.trial].stiffness_n_per_mm,
-        }
-        for f in result.measures.failures
-    ]
+
+
+def run_summary(result: ExperimentResult) -> dict[str, Any]:
+    """The failed trials, the timing, the subjects and the resolved configuration."""
     measures = result.measures
-    summary["trials"] = len(result.trials)
-    summary["wall_time_s"] = measures.wall_time_s
-    summary["floor_wall_time_s"] = measures.floor_wall_time_s
-    summary["overhead_vs_floor"] = (
-        measures.wall_time_s / measures.floor_wall_time_s - 1
-        if measures.floor_wall_time_s
-        else None
-    )
-    summary["subjects"] = [dataclasses.asdict(s) for s in result.subjects]
-    summary["resolved"] = resolved_dict(cfg)
-    return summary
+    return {
+        "failed_trials": [
+            {
+                **f.to_dict(),
+                "subject": result.trials[f.trial].subject,
+                "condition": result.trials[f.trial].condition,
+                "stiffness_n_per_mm": result.trials[f.trial].stiffness_n_per_mm,
+            }
+            for f in measures.failures
+        ],
+        "trials": len(result.trials),
+        "wall_time_s": measures.wall_time_s,
+        "floor_wall_time_s": measures.floor_wall_time_s,
+        "overhead_vs_floor": (
+            measures.wall_time_s / measures.floor_wall_time_s - 1
+            if measures.floor_wall_time_s
+            else None
+        ),
+        "subjects": [dataclasses.asdict(s) for s in result.subjects],
+        "resolved": resolved_dict(result.cfg),
+    }
 
 
 def noise_free_summary(result: ExperimentResult) -> dict[str, Any]:

@@ -19,7 +19,8 @@ from typing import Any
 
 import numpy as np
 
-from mhi_mujoco.outputs.files import csv_cell, json_writer, run_and_write
+from mhi_mujoco.core.tables import csv_cell
+from mhi_mujoco.outputs.files import json_writer, run_and_write
 from mhi_mujoco.studies.prior.study import (
     PAPER,
     PriorStudyCfg,

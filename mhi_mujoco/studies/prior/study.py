@@ -49,16 +49,15 @@ import dataclasses
 import math
 import time
 from collections.abc import Callable, Sequence
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
 import numpy as np
 from scipy.stats import qmc
 
 from mhi_mujoco.core.config import convert
 from mhi_mujoco.core.errors import ScenarioError
-from mhi_mujoco.core.resources import find
-from mhi_mujoco.core.validation import require_name, require_one_line
-from mhi_mujoco.loop.scenario import read_toml
+from mhi_mujoco.core.files import read_file
+from mhi_mujoco.core.validation import Name, OneLine, check_fields
 from mhi_mujoco.perception.noise_free import felt_ratio, true_midpoints
 from mhi_mujoco.perception.thresholds import ANNOYED_AT_LOWEST, NEVER_ANNOYED, mean_sem
 from mhi_mujoco.studies.executors import Executor
@@ -243,8 +242,8 @@ class PriorStudyCfg:
       sem_within_factor: its tolerance on each s.e.m. (a factor either way).
     """
 
-    name: str = "prior"
-    description: str = ""
+    name: Annotated[str, Name()] = "prior"
+    description: Annotated[str, OneLine()] = ""
     experiment: str = "paper_table2"
     priors: tuple[Prior, ...] = ()
     draws: int = 240
@@ -255,8 +254,7 @@ class PriorStudyCfg:
     sem_within_factor: float = 2.0
 
     def __post_init__(self) -> None:
-        require_name("name", self.name)
-        require_one_line("description", self.description)
+        check_fields(self, "")
         if not self.priors:
             raise ScenarioError("the study draws nothing: give at least one [[prior]]")
         names = [p.name for p in self.priors]
@@ -285,11 +283,6 @@ class PriorStudyCfg:
             )
 
 
-def is_prior_study(name_or_path: str) -> bool:
-    """Whether a sweep file is a prior study (it has ``[[prior]]`` tables)."""
-    return "prior" in read_toml(find("sweep", name_or_path))
-
-
 def split_overrides(overrides: Sequence[str]) -> tuple[list[str], list[str]]:
     """``--set`` strings of the study's own keys (``draws=20``), and the rest, which apply
     to every experiment of it (``protocol.subjects=4``)."""
@@ -303,8 +296,7 @@ def load_prior_study(name_or_path: str, overrides: Sequence[str] = ()) -> PriorS
     ``overrides``: ``--set`` strings of the study's own keys (``draws=20``; see
     ``split_overrides``).
     """
-    path = find("sweep", name_or_path)
-    data = read_toml(path, overrides)
+    path, data = read_file(name_or_path, "prior", overrides)
     for key in data:
         if key not in _STUDY_KEYS:
             raise ScenarioError(

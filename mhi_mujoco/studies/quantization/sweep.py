@@ -19,6 +19,7 @@ from typing import Any
 
 import numpy as np
 
+from mhi_mujoco.core.tables import csv_cell
 from mhi_mujoco.loop.metrics import GROWTH_RATE_MIN_PER_S
 from mhi_mujoco.studies.quantization.analysis import loop_for, predict_limit_cycle
 from mhi_mujoco.studies.sweep.grid import SweepPlan
@@ -99,7 +100,7 @@ def _csv(rows: list[dict[str, Any]], path: Path) -> None:
         writer = csv.writer(handle, lineterminator="\n")
         writer.writerow(names)
         for row in rows:
-            writer.writerow(["" if row[k] is None else row[k] for k in names])
+            writer.writerow([csv_cell(row[k]) for k in names])
 
 
 def quantization_figure(plan: SweepPlan, rows: list[dict[str, Any]], path: Path) -> None:

@@ -12,7 +12,8 @@ from typing import Any
 
 import numpy as np
 
-from mhi_mujoco.outputs.files import csv_cell, json_writer, run_and_write
+from mhi_mujoco.core.tables import csv_cell
+from mhi_mujoco.outputs.files import json_writer, run_and_write
 from mhi_mujoco.studies.experiment.protocol import PAPER_TABLE_2
 from mhi_mujoco.studies.sensitivity.study import (
     PAPER_RATIO,

@@ -50,14 +50,13 @@ import json
 import math
 from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Any
+from typing import Annotated, Any
 
 import numpy as np
 
 from mhi_mujoco.core.errors import ScenarioError
-from mhi_mujoco.core.resources import find
-from mhi_mujoco.core.validation import require_name, require_one_line
-from mhi_mujoco.loop.scenario import read_toml
+from mhi_mujoco.core.files import read_file
+from mhi_mujoco.core.validation import Name, OneLine, check_fields
 from mhi_mujoco.studies.executors import Executor
 from mhi_mujoco.studies.experiment.protocol import (
     PAPER_TABLE_2,
@@ -99,14 +98,14 @@ class Unknown:
       in_interval: whether it counts towards the prediction interval (False: a probe).
     """
 
-    name: str
+    name: Annotated[str, OneLine()]
     variants: tuple[tuple[tuple[str, Any], ...], ...]
     labels: tuple[str, ...]
     source: str = ""
     in_interval: bool = True
 
     def __post_init__(self) -> None:
-        require_one_line("unknown.name", self.name)
+        check_fields(self, "unknown.")
         if not self.name:
             raise ScenarioError("unknown.name: empty; name what is varied")
         if not self.variants:
@@ -135,8 +134,8 @@ class StudyCfg:
       source_dir: the study file's folder (not a TOML key).
     """
 
-    name: str = "sensitivity"
-    description: str = ""
+    name: Annotated[str, Name()] = "sensitivity"
+    description: Annotated[str, OneLine()] = ""
     experiment: str = ""
     unknowns: tuple[Unknown, ...] = ()
     bootstrap: int = 2000
@@ -144,8 +143,7 @@ class StudyCfg:
     source_dir: Path | None = dataclasses.field(default=None, compare=False)
 
     def __post_init__(self) -> None:
-        require_name("name", self.name)
-        require_one_line("description", self.description)
+        check_fields(self, "")
         if not self.experiment:
             raise ScenarioError('experiment: missing; name the baseline, e.g. "paper_table2"')
         if not self.unknowns:
@@ -163,17 +161,9 @@ class StudyCfg:
         return sum(len(u.variants) for u in self.unknowns)
 
 
-def is_study(name_or_path: str) -> bool:
-    """Whether a sweep file is a sensitivity study (it names an ``experiment`` and has no
-    ``[[prior]]``, which makes it a prior study, see ``prior_study``)."""
-    data = read_toml(find("sweep", name_or_path))
-    return "experiment" in data and "prior" not in data
-
-
 def load_study(name_or_path: str) -> StudyCfg:
     """Read and check a study file (see the module docstring)."""
-    path = find("sweep", name_or_path)
-    data = read_toml(path)
+    path, data = read_file(name_or_path, "sensitivity")
     for key in data:
         if key not in _STUDY_KEYS:
             raise ScenarioError(

@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from mhi_mujoco.studies.sweep.grid import GAIN_KEYS, PlotCfg, SweepPlan, resolved_plot
+from mhi_mujoco.studies.sweep.grid import PlotCfg, SweepPlan, gain_keys, resolved_plot
 
 # Axis labels and the factor from SI to the unit shown.
 _LABELS: dict[str, tuple[str, float]] = {
@@ -35,11 +35,12 @@ _LABELS: dict[str, tuple[str, float]] = {
     "platform.max_speed_m_per_s": ("VM, platform max speed [m/s]", 1.0),
     "wall.stiffness_n_per_mm": ("wall stiffness [N/mm]", 1.0),
     "estimator.name": ("estimator", 1.0),
-    **{key: ("smoother gain K", 1.0) for key in GAIN_KEYS},
 }
 
 
 def _label(name: str) -> tuple[str, float]:
+    if name in gain_keys():
+        return "smoother gain K", 1.0
     return _LABELS.get(name, (name, 1.0))
 
 
@@ -104,7 +105,7 @@ def sweep_figure(
 
     plot = resolved_plot(plan.cfg)
     table = dict(table)
-    if plot.x in GAIN_KEYS:  # the K each trial ran with: 0 means equation 3's
+    if plot.x in gain_keys():  # the K each trial ran with: 0 means equation 3's
         table[plot.x] = [
             k if k is not None else v for k, v in zip(table["gain_K"], table[plot.x], strict=True)
         ]
@@ -170,7 +171,7 @@ def _lines(plt, plot: PlotCfg, table, sampled: set[str], summary):
                     zorder=5,
                     label=f"lowest at {_text(rows[best][0], xscale)}",
                 )
-        if reference and plot.x in GAIN_KEYS:
+        if reference and plot.x in gain_keys():
             ax.axvline(
                 reference["gain_K"],
                 color="black",
@@ -195,14 +196,12 @@ def _lines(plt, plot: PlotCfg, table, sampled: set[str], summary):
 
 def _heatmap(plt, plot: PlotCfg, table, sampled: set[str], summary):
     """One row of panels per metric of ``z``, one column per value of ``hue``."""
-    from matplotlib.colors import LogNorm, Normalize
-    from matplotlib.ticker import FuncFormatter, NullFormatter
-
     ykey = plot.y[0]
     xs, ys = _order(table[plot.x]), _order(table[ykey])
     hues = _order(table[plot.hue]) if plot.hue else [None]
     xlabel, xscale = _label(plot.x)
     ylabel, yscale = _label(ykey)
+    xticks, yticks = [_text(x, xscale) for x in xs], [_text(y, yscale) for y in ys]
     scatter = plot.x in sampled or ykey in sampled
     nrows, ncols = len(plot.z), len(hues)
     fig, axes = plt.subplots(
@@ -215,69 +214,93 @@ def _heatmap(plt, plot: PlotCfg, table, sampled: set[str], summary):
     by = [plot.x, ykey] + ([plot.hue] if plot.hue else [])
     for row, metric in enumerate(plot.z):
         label, scale = _label(metric)
-        groups = _means(table, by, metric)
-        cells = {k: v.mean() * scale for k, v in groups.items()}
-        finite = [v for v in cells.values() if np.isfinite(v)]
-        if finite and min(finite) > 0 and max(finite) / min(finite) > 10:
-            norm = LogNorm(min(finite), max(finite))
-        else:
-            norm = Normalize(min(finite, default=0.0), max(finite, default=1.0))
+        cells = {k: v.mean() * scale for k, v in _means(table, by, metric).items()}
+        norm = _norm(cells)
         image = None
         for col, hue in enumerate(hues):
             ax = axes[row][col]
-
-            def key(x, y, hue=hue):
-                return (x, y, hue) if plot.hue else (x, y)
-
+            hue_key = (hue,) if plot.hue else ()  # the end of this panel's cell keys
             if scatter:
-                points = [(k[0], k[1], v) for k, v in cells.items() if k[2:] == key(0, 0)[2:]]
-                image = ax.scatter(
-                    [p[0] * xscale for p in points],
-                    [p[1] * yscale for p in points],
-                    c=[p[2] for p in points],
-                    norm=norm,
-                    cmap="viridis",
-                    s=25,
-                )
+                image = _draw_points(ax, cells, hue_key, norm, xscale, yscale)
             else:
-                grid = np.full((len(ys), len(xs)), np.nan)
-                for i, y in enumerate(ys):
-                    for j, x in enumerate(xs):
-                        grid[i, j] = cells.get(key(x, y), np.nan)
-                image = ax.imshow(grid, origin="lower", aspect="auto", norm=norm, cmap="viridis")
-                for i in range(len(ys)):
-                    for j in range(len(xs)):
-                        if np.isfinite(grid[i, j]):
-                            rgba = image.cmap(image.norm(grid[i, j]))
-                            dark = 0.299 * rgba[0] + 0.587 * rgba[1] + 0.114 * rgba[2] < 0.5
-                            ax.text(
-                                j,
-                                i,
-                                f"{grid[i, j]:.3g}",
-                                ha="center",
-                                va="center",
-                                fontsize=7,
-                                color="white" if dark else "black",
-                            )
-                ax.set_xticks(range(len(xs)), [_text(x, xscale) for x in xs])
-                ax.set_yticks(range(len(ys)), [_text(y, yscale) for y in ys])
+                grid = _cell_grid(cells, xs, ys, hue_key)
+                image = _draw_cells(ax, grid, norm, xticks, yticks)
             if row == 0 and hue is not None:
-                hlabel, hscale = _label(plot.hue)
-                ax.set_title(
-                    _text(hue, hscale)
-                    if plot.hue == "estimator.name"
-                    else f"{hlabel} = {_text(hue, hscale)}",
-                    fontsize=10,
-                )
+                ax.set_title(_hue_title(plot.hue, hue), fontsize=10)
             if row == nrows - 1:
                 ax.set_xlabel(xlabel)
             if col == 0:
                 ax.set_ylabel(ylabel)
         if image is not None:
-            bar = fig.colorbar(image, ax=list(axes[row]), label=label, shrink=0.9, pad=0.02)
-            plain = FuncFormatter(lambda v, _: _tick(v))
-            bar.ax.yaxis.set_major_formatter(plain)
-            bar.ax.yaxis.set_minor_formatter(
-                plain if isinstance(norm, LogNorm) else NullFormatter()
-            )
+            _colour_bar(fig, image, list(axes[row]), label, norm)
     return fig, f"each cell: the mean over {_seeds(summary['seeds'])}"
+
+
+def _norm(cells: dict[tuple, float]):
+    """A metric's colour scale: logarithmic where its values are positive over a decade."""
+    from matplotlib.colors import LogNorm, Normalize
+
+    finite = [v for v in cells.values() if np.isfinite(v)]
+    if finite and min(finite) > 0 and max(finite) / min(finite) > 10:
+        return LogNorm(min(finite), max(finite))
+    return Normalize(min(finite, default=0.0), max(finite, default=1.0))
+
+
+def _draw_points(ax, cells: dict[tuple, float], hue_key: tuple, norm, xscale, yscale):
+    """A sampled sweep's panel: a dot per point, coloured by its mean."""
+    points = [(k[0], k[1], v) for k, v in cells.items() if k[2:] == hue_key]
+    return ax.scatter(
+        [p[0] * xscale for p in points],
+        [p[1] * yscale for p in points],
+        c=[p[2] for p in points],
+        norm=norm,
+        cmap="viridis",
+        s=25,
+    )
+
+
+def _cell_grid(cells: dict[tuple, float], xs: list, ys: list, hue_key: tuple) -> np.ndarray:
+    """A panel's means, (y, x), NaN where no trial finished."""
+    grid = np.full((len(ys), len(xs)), np.nan)
+    for i, y in enumerate(ys):
+        for j, x in enumerate(xs):
+            grid[i, j] = cells.get((x, y, *hue_key), np.nan)
+    return grid
+
+
+def _draw_cells(ax, grid: np.ndarray, norm, xticks: list[str], yticks: list[str]):
+    """A grid sweep's panel: a cell per point, coloured by its mean and labelled with it."""
+    image = ax.imshow(grid, origin="lower", aspect="auto", norm=norm, cmap="viridis")
+    for i, j in np.ndindex(grid.shape):
+        if np.isfinite(grid[i, j]):
+            red, green, blue, _ = image.cmap(image.norm(grid[i, j]))
+            dark = 0.299 * red + 0.587 * green + 0.114 * blue < 0.5
+            ax.text(
+                j,
+                i,
+                f"{grid[i, j]:.3g}",
+                ha="center",
+                va="center",
+                fontsize=7,
+                color="white" if dark else "black",
+            )
+    ax.set_xticks(range(len(xticks)), xticks)
+    ax.set_yticks(range(len(yticks)), yticks)
+    return image
+
+
+def _hue_title(key: str, value: Any) -> str:
+    """A column's title: an estimator by its name, another key as key = value."""
+    label, scale = _label(key)
+    return _text(value, scale) if key == "estimator.name" else f"{label} = {_text(value, scale)}"
+
+
+def _colour_bar(fig, image, axes: list, label: str, norm) -> None:
+    """A row's colour bar, with plain numbers (at 1, 2 and 5 × 10^k on a log scale)."""
+    from matplotlib.colors import LogNorm
+    from matplotlib.ticker import FuncFormatter, NullFormatter
+
+    bar = fig.colorbar(image, ax=axes, label=label, shrink=0.9, pad=0.02)
+    plain = FuncFormatter(lambda v, _: _tick(v))
+    bar.ax.yaxis.set_major_formatter(plain)
+    bar.ax.yaxis.set_minor_formatter(plain if isinstance(norm, LogNorm) else NullFormatter())

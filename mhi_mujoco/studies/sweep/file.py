@@ -37,15 +37,16 @@ import json
 import math
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
+from typing import Annotated, Any
 
 import numpy as np
 
+from mhi_mujoco.core.components import params_type_of
 from mhi_mujoco.core.errors import ScenarioError
-from mhi_mujoco.core.resources import find
-from mhi_mujoco.core.validation import require_name, require_one_line
+from mhi_mujoco.core.files import parse_override, read_file
+from mhi_mujoco.core.validation import Name, OneLine, check_fields
+from mhi_mujoco.estimators.registry import ESTIMATORS
 from mhi_mujoco.loop.metrics import METRIC_NAMES
-from mhi_mujoco.loop.scenario import parse_override, read_toml
 
 LABEL_PREFIX = "label."  # a swept key that only names points
 # The columns of a trial's results after the swept keys, seed and trial id: the metrics
@@ -53,8 +54,20 @@ LABEL_PREFIX = "label."  # a swept key that only names points
 # smoother gain K the trial ran with (None where its estimator has none).
 RESULT_METRICS = (*METRIC_NAMES, "felt_vibration_n", "gain_K")
 DEFAULT_METRICS = ("felt_vibration_n", "estimate_error_rms_m")
+
+
 # Keys naming the smoother gain K, whose 0 means "equation 3".
-GAIN_KEYS = ("estimator.gain", "estimator.smoother.gain", "estimator.smoother_predict.gain")
+def gain_keys() -> tuple[str, ...]:
+    """The keys that set a smoother gain K: ``estimator.gain``, and ``estimator.<name>.gain``
+    of every registered estimator whose parameters take one (built-ins and plug-ins)."""
+    takes = [
+        name
+        for name in ESTIMATORS.names()
+        if (params := params_type_of(ESTIMATORS.get(name))) is not None
+        and any(f.name == "gain" for f in dataclasses.fields(params))
+    ]
+    return ("estimator.gain", *(f"estimator.{name}.gain" for name in takes))
+
 
 _TOP_KEYS = (
     "name", "description", "base", "seeds", "set", "grid", "zip", "sample", "zwidth",
@@ -192,8 +205,8 @@ class SweepCfg:
       source_dir: the sweep file's folder (not a TOML key).
     """
 
-    name: str = "sweep"
-    description: str = ""
+    name: Annotated[str, Name()] = "sweep"
+    description: Annotated[str, OneLine()] = ""
     base: str = ""
     seeds: tuple[int, ...] = (0,)
     fixed: tuple[tuple[str, Any], ...] = ()
@@ -206,8 +219,7 @@ class SweepCfg:
     source_dir: Path | None = dataclasses.field(default=None, compare=False)
 
     def __post_init__(self) -> None:
-        require_name("name", self.name)
-        require_one_line("description", self.description)
+        check_fields(self, "")
         if not self.base:
             raise ScenarioError(
                 'base: missing; name the scenario to sweep, e.g. base = "wall_slide"'
@@ -426,18 +438,7 @@ def load_sweep(name_or_path: str, overrides: Sequence[str] = ()) -> SweepCfg:
     Raises:
       ScenarioError: a syntax error, an unknown key, a wrong type or a bad value.
     """
-    path = find("sweep", name_or_path)
-    data = read_toml(path)
-    if "base" not in data and "protocol" in data:
-        raise ScenarioError(
-            f"{path} is an experiment protocol, not a sweep; run it with: mhi-mujoco experiment "
-            f"{path}"
-        )
-    if "base" not in data and not set(data) <= set(_TOP_KEYS):
-        raise ScenarioError(
-            f"{path} is a scenario, not a sweep (a sweep names its scenario in base = ...); "
-            f"run it with: mhi-mujoco run {path}"
-        )
+    path, data = read_file(name_or_path, "sweep")
     data.setdefault("name", path.stem)
     return sweep_from_dict(data, overrides, source_dir=path.resolve().parent)
 

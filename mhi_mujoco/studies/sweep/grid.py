@@ -25,16 +25,15 @@ from typing import Any
 import numpy as np
 
 from mhi_mujoco.core.errors import MhiError, ScenarioError, SimulationError
-from mhi_mujoco.core.resources import find
+from mhi_mujoco.core.files import read_file, set_key
 from mhi_mujoco.estimators.bank import check_estimators
-from mhi_mujoco.loop.engine import ClosedLoop, batch_key
+from mhi_mujoco.loop.engine import batch_key, build_loop
 from mhi_mujoco.loop.metrics import METRIC_NAMES, force_magnitude
-from mhi_mujoco.loop.scenario import Scenario, read_toml, scenario_from_dict, set_key
+from mhi_mujoco.loop.scenario import Scenario, scenario_from_dict
 from mhi_mujoco.perception.annoyance import AnnoyanceCfg, felt_vibration
 from mhi_mujoco.physics.model import MhiLayout, model_key, scenario_model
 from mhi_mujoco.studies.sweep.file import (  # noqa: F401 - the sweep API in one place
     DEFAULT_METRICS,
-    GAIN_KEYS,
     LABEL_PREFIX,
     MAX_HUES,
     RESULT_METRICS,
@@ -42,6 +41,7 @@ from mhi_mujoco.studies.sweep.file import (  # noqa: F401 - the sweep API in one
     SampleCfg,
     SweepCfg,
     ZwidthCfg,
+    gain_keys,
     is_number,
     latin_hypercube,
     load_sweep,
@@ -158,10 +158,11 @@ class _Payloads(Sequence):
 def base_scenario(cfg: SweepCfg) -> tuple[Scenario, dict[str, Any]]:
     """The base scenario with the ``[set]`` overrides, and its data (plain TOML data)."""
     local = None if cfg.source_dir is None else cfg.source_dir / cfg.base
-    path = local if local is not None and local.is_file() else find("scenario", cfg.base)
-    data = read_toml(path)
-    if "protocol" in data:
-        raise ScenarioError(f"base = {cfg.base!r}: an experiment protocol, not a scenario")
+    name = str(local) if local is not None and local.is_file() else cfg.base
+    try:
+        path, data = read_file(name, "scenario")
+    except ScenarioError as error:
+        raise ScenarioError(f"base = {cfg.base!r}: {error}") from None
     data.setdefault("name", path.stem)
     for key, value in cfg.fixed:
         set_key(data, key.split("."), copy.deepcopy(value), f"[set] {key}")
@@ -233,19 +234,7 @@ def plan_sweep(cfg: SweepCfg, chunk_trials: int = 400) -> SweepPlan:
             return value
 
     def point_error(pairs, error: ScenarioError) -> ScenarioError:
-        """The message for a point that failed: the value alone, where it fails alone."""
-        for key, value in pairs:
-            try:
-                _build(base_data, [(key, value)], base.source_dir)
-            except ScenarioError as alone_error:
-                if str(alone_error) == str(error):
-                    drawn = ranges.get(key)
-                    return ScenarioError(
-                        f"[{tables[key]}] {error}"
-                        + ("" if drawn is None else f" (drawn from the range {list(drawn)})")
-                    )
-        where = ", ".join(sorted({f"[{tables[k]}]" for k, _ in pairs}))
-        return ScenarioError(f"{where} the point {_describe(pairs)}: {error}")
+        return _point_error(pairs, error, base_data, base.source_dir, tables, ranges)
 
     axes = _axes(cfg)
     for axis in axes[: len(cfg.grid) + bool(cfg.zipped)]:
@@ -274,10 +263,43 @@ def plan_sweep(cfg: SweepCfg, chunk_trials: int = 400) -> SweepPlan:
         point_order[index] = estimator_keys.setdefault(
             scenario.estimator.group_key(), len(estimator_keys)
         )
+    groups, chunks, group_of_chunk = _chunked(
+        cfg, point_group, point_order, len(group_keys), chunk_trials
+    )
+    return dataclasses.replace(
+        plan, groups=tuple(groups), chunks=tuple(chunks), group_of_chunk=tuple(group_of_chunk)
+    )
+
+
+def _point_error(pairs, error: ScenarioError, base_data, source_dir, tables, ranges):
+    """The message for a point that failed: the value alone, where it fails alone."""
+    for key, value in pairs:
+        try:
+            _build(base_data, [(key, value)], source_dir)
+        except ScenarioError as alone_error:
+            if str(alone_error) == str(error):
+                drawn = ranges.get(key)
+                return ScenarioError(
+                    f"[{tables[key]}] {error}"
+                    + ("" if drawn is None else f" (drawn from the range {list(drawn)})")
+                )
+    where = ", ".join(sorted({f"[{tables[k]}]" for k, _ in pairs}))
+    return ScenarioError(f"{where} the point {_describe(pairs)}: {error}")
+
+
+def _chunked(
+    cfg: SweepCfg,
+    point_group: np.ndarray,
+    point_order: np.ndarray,
+    ngroups: int,
+    chunk_trials: int,
+) -> tuple[list, list, list]:
+    """Each batch group's trials, its chunks of at most ``chunk_trials`` (near-equal),
+    and the group of every chunk."""
     nseeds = len(cfg.seeds)
     trials = np.arange(cfg.ntrials)
     groups, chunks, group_of_chunk = [], [], []
-    for g in range(len(group_keys)):
+    for g in range(ngroups):
         members = trials[point_group[trials // nseeds] == g]
         # A chunk's trials of one estimator are consecutive: each estimator object then
         # reads views of the batch's arrays, with nothing gathered per tick.
@@ -287,9 +309,7 @@ def plan_sweep(cfg: SweepCfg, chunk_trials: int = 400) -> SweepPlan:
         for part in np.array_split(members, count):  # near-equal chunks
             chunks.append(part)
             group_of_chunk.append(g)
-    return dataclasses.replace(
-        plan, groups=tuple(groups), chunks=tuple(chunks), group_of_chunk=tuple(group_of_chunk)
-    )
+    return groups, chunks, group_of_chunk
 
 
 def _check_model(scenario: Scenario) -> None:
@@ -337,7 +357,7 @@ def run_chunk(chunk: SweepChunk, nthread: int, shared: dict | None = None) -> di
         # A task on another node may have no model file where the driver has it: the
         # model comes compiled, by the key the driver gave the chunk.
         model = (shared or {}).get(chunk.model_key)
-        loop = ClosedLoop(chunk.scenarios, nthread=nthread, model=model)
+        loop = build_loop(chunk.scenarios, nthread=nthread, model=model)
         trace = loop.run(metrics=True, keep=("force",))
     except SimulationError as error:  # every trial of the batch diverged
         failed, causes = [True] * n, [str(error)] * n

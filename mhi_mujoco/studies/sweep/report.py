@@ -21,19 +21,20 @@ from typing import Any
 import numpy as np
 
 from mhi_mujoco.core.errors import OutputError
+from mhi_mujoco.core.files import dump_toml
+from mhi_mujoco.core.tables import csv_cell
 from mhi_mujoco.core.versions import versions
 from mhi_mujoco.loop.metrics import FLAG_METRICS
-from mhi_mujoco.loop.scenario import dump_toml
 from mhi_mujoco.outputs.checkpoint import checkpoint_folder, read_chunk, write_chunk
-from mhi_mujoco.outputs.files import csv_cell, json_writer, prepare_folder, write_all
+from mhi_mujoco.outputs.files import json_writer, prepare_folder, write_all
 from mhi_mujoco.studies.executors import Executor
 from mhi_mujoco.studies.sweep.addons import enabled_addons
 from mhi_mujoco.studies.sweep.grid import (
-    GAIN_KEYS,
     RESULT_METRICS,
     SweepPlan,
     compiled_models,
     equation_3_gain,
+    gain_keys,
     resolved_plot,
     run_chunk,
 )
@@ -85,7 +86,7 @@ def result_table(plan: SweepPlan, chunks: dict[int, dict[str, Any]]) -> dict[str
 
 def write_csv(table: dict[str, list], path: Path) -> None:
     """results.csv: floats as Python writes them (shortest round trip), lists as JSON,
-    None as an empty cell (``outputs.csv_cell``)."""
+    None as an empty cell (``core.tables.csv_cell``)."""
     names = list(table)
     with path.open("w", newline="", encoding="utf-8") as handle:
         writer = csv.writer(handle, lineterminator="\n")
@@ -140,7 +141,7 @@ def equation_3_reference(plan: SweepPlan, table: dict[str, list]) -> dict[str, A
     """For a sweep over the smoother gain: equation 3's K for the base scenario, and the
     metrics (means over seeds) of the points that ran with it (gain 0 or that K)."""
     x = resolved_plot(plan.cfg).x
-    if x not in GAIN_KEYS:
+    if x not in gain_keys():
         return None
     gain = equation_3_gain(plan.base)
     if gain is None:
@@ -255,7 +256,8 @@ def run_sweep_files(
         )
         chunks = {}
         for index, trials in enumerate(plan.chunks):
-            kept = read_chunk(checkpoint, index)
+            stored = read_chunk(checkpoint, index)
+            kept = None if stored is None else stored[0]
             if kept is not None:
                 if kept["trials"] != [int(t) for t in trials]:
                     raise OutputError(

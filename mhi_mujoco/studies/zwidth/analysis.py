@@ -47,15 +47,22 @@ import dataclasses
 import math
 from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Any
+from typing import Annotated, Any
 
 import numpy as np
 
 from mhi_mujoco.analysis.boundary_fit import logistic_boundary, wilson_interval
 from mhi_mujoco.analysis.sampled_data import exact_kmax_curve
 from mhi_mujoco.core.errors import ScenarioError
-from mhi_mujoco.core.validation import as_array, require_non_negative, require_positive
-from mhi_mujoco.outputs.files import csv_cell
+from mhi_mujoco.core.tables import csv_cell
+from mhi_mujoco.core.validation import (
+    NonNegative,
+    Positive,
+    as_array,
+    check_fields,
+    require_non_negative,
+    require_positive,
+)
 
 
 def colgate_schenkel_kmax(
@@ -226,16 +233,16 @@ class ZwidthTheory:
     """
 
     physical_damping_n_s_per_m: float | None = None
-    coulomb_friction_n: float = 0.0
-    delay_samples: float = 0.0
-    haptic_period_s: float = 0.001
-    platform_period_s: float = 0.01
-    encoder_quantum_m: float = 1e-5
-    odometry_quantum_m: float = 1e-3
+    coulomb_friction_n: Annotated[float, NonNegative()] = 0.0
+    delay_samples: Annotated[float, NonNegative()] = 0.0
+    haptic_period_s: Annotated[float, Positive()] = 0.001
+    platform_period_s: Annotated[float, Positive()] = 0.01
+    encoder_quantum_m: Annotated[float, NonNegative()] = 1e-5
+    odometry_quantum_m: Annotated[float, NonNegative()] = 1e-3
     delay_period_s: float | None = None
     device_damping_n_s_per_m: float | None = None
-    hand_damping_n_s_per_m: float = 0.0
-    hand_stiffness_n_per_m: float = 0.0
+    hand_damping_n_s_per_m: Annotated[float, NonNegative()] = 0.0
+    hand_stiffness_n_per_m: Annotated[float, NonNegative()] = 0.0
     mass_kg: float | None = None
 
     def __post_init__(self) -> None:
@@ -249,7 +256,7 @@ class ZwidthTheory:
             require_non_negative("physical_damping_n_s_per_m", total)
         if own is not None:
             require_non_negative("device_damping_n_s_per_m", own)
-        require_non_negative("hand_damping_n_s_per_m", self.hand_damping_n_s_per_m)
+        check_fields(self, "")
         hand = self.hand_damping_n_s_per_m
         if total is not None and own is None and hand > total:
             raise ScenarioError(
@@ -265,15 +272,8 @@ class ZwidthTheory:
                 f"physical_damping_n_s_per_m = {total!r}: must be device_damping_n_s_per_m "
                 f"+ hand_damping_n_s_per_m = {own + hand!r} (or leave it out)"
             )
-        require_non_negative("coulomb_friction_n", self.coulomb_friction_n)
-        require_non_negative("delay_samples", self.delay_samples)
-        require_positive("haptic_period_s", self.haptic_period_s)
-        require_positive("platform_period_s", self.platform_period_s)
-        require_non_negative("encoder_quantum_m", self.encoder_quantum_m)
-        require_non_negative("odometry_quantum_m", self.odometry_quantum_m)
         if self.delay_period_s is not None:
             require_positive("delay_period_s", self.delay_period_s)
-        require_non_negative("hand_stiffness_n_per_m", self.hand_stiffness_n_per_m)
         if self.mass_kg is not None:
             require_positive("mass_kg", self.mass_kg)
 
@@ -552,13 +552,49 @@ def zwidth_boundary(
     if not 0.0 < confidence < 1.0:
         raise ScenarioError(f"confidence = {confidence!r}: must be in (0, 1)")
     n = _require_columns(table, [stiffness_key, damping_key, *group_keys, unstable_column])
+    failed = _failed_column(table, n)
+    cells = _tally(table, failed, stiffness_key, damping_key, group_keys, unstable_column)
+    rows = []
+    for group in _order([g for g, _ in cells]):
+        for damping in _order([d for g, d in cells if g == group]):
+            rows.append(
+                {
+                    **dict(zip(group_keys, group, strict=True)),
+                    damping_key: damping,
+                    **_row_fields(
+                        cells[(group, damping)],
+                        stiffness_key,
+                        damping_key,
+                        unstable_fraction,
+                        confidence,
+                    ),
+                }
+            )
+    return rows
+
+
+def _failed_column(table: Mapping[str, Sequence[Any]], n: int) -> Sequence[Any]:
+    """The table's ``failed`` column (all False when it has none), n entries."""
     failed = table.get("failed")
     failed = [False] * n if failed is None else failed
     if len(failed) != n:
         raise ScenarioError(f"results table: 'failed' has {len(failed)} entries, not {n}")
-    # (group, damping) -> stiffness -> [votes, unstable votes, trials, failed, undefined]
+    return failed
+
+
+def _tally(
+    table: Mapping[str, Sequence[Any]],
+    failed: Sequence[Any],
+    stiffness_key: str,
+    damping_key: str,
+    group_keys: Sequence[str],
+    unstable_column: str,
+) -> dict[tuple, dict[Any, list[int]]]:
+    """Every trial's vote (:func:`_verdict`) counted in its cell: (group, damping) ->
+    stiffness -> [votes, unstable votes, trials, failed, undefined], cells and stiffness
+    values in order of first appearance."""
     cells: dict[tuple, dict[Any, list[int]]] = {}
-    for t in range(n):
+    for t in range(len(failed)):
         stiffness, damping = table[stiffness_key][t], table[damping_key][t]
         if stiffness is None or damping is None:
             raise ScenarioError(f"results table: trial {t} has no {stiffness_key} or {damping_key}")
@@ -572,31 +608,36 @@ def zwidth_boundary(
         else:
             counts[0] += 1
             counts[1] += verdict
-    rows = []
-    for group in _order([g for g, _ in cells]):
-        for damping in _order([d for g, d in cells if g == group]):
-            by_stiffness = cells[(group, damping)]
-            grid = [k for k in sorted(by_stiffness) if by_stiffness[k][0] > 0]
-            verdicts = [by_stiffness[k][1] / by_stiffness[k][0] >= unstable_fraction for k in grid]
-            totals = np.sum(list(by_stiffness.values()), axis=0)
-            votes = [[k, c[2], c[3], c[0], c[1]] for k, c in sorted(by_stiffness.items())]
-            rows.append(
-                {
-                    **dict(zip(group_keys, group, strict=True)),
-                    damping_key: damping,
-                    **_boundary(grid, verdicts),
-                    "n_stiffness": len(grid),
-                    "n_trials": int(totals[2]),
-                    "n_failed": int(totals[3]),
-                    "n_undefined": int(totals[4]),
-                    "stiffness_key": stiffness_key,
-                    "damping_key": damping_key,
-                    **_fitted(votes, confidence),
-                    "n_seeds_min": min(v[3] for v in votes),
-                    "votes": votes,
-                }
-            )
-    return rows
+    return cells
+
+
+def _row_fields(
+    by_stiffness: Mapping[Any, list[int]],
+    stiffness_key: str,
+    damping_key: str,
+    unstable_fraction: float,
+    confidence: float,
+) -> dict[str, Any]:
+    """A boundary row's fields after its group and damping values (``ROW_FIELDS`` up to
+    ``votes``; the sweep adds the exact boundary), from its cell of :func:`_tally`: the
+    grid's bracket from majority verdicts (:func:`_boundary`), the counts, and the
+    logistic boundary over every vote (:func:`_fitted`)."""
+    grid = [k for k in sorted(by_stiffness) if by_stiffness[k][0] > 0]
+    verdicts = [by_stiffness[k][1] / by_stiffness[k][0] >= unstable_fraction for k in grid]
+    totals = np.sum(list(by_stiffness.values()), axis=0)
+    votes = [[k, c[2], c[3], c[0], c[1]] for k, c in sorted(by_stiffness.items())]
+    return {
+        **_boundary(grid, verdicts),
+        "n_stiffness": len(grid),
+        "n_trials": int(totals[2]),
+        "n_failed": int(totals[3]),
+        "n_undefined": int(totals[4]),
+        "stiffness_key": stiffness_key,
+        "damping_key": damping_key,
+        **_fitted(votes, confidence),
+        "n_seeds_min": min(v[3] for v in votes),
+        "votes": votes,
+    }
 
 
 def points_of(rows: Sequence[Mapping[str, Any]], confidence: float = 0.95) -> list[dict[str, Any]]:
@@ -777,7 +818,7 @@ def _write_csv(rows: Sequence[Mapping[str, Any]], path: Path, empty: Sequence[st
 
 def boundary_csv(rows: Sequence[Mapping[str, Any]], path: Path) -> None:
     """Write the boundary rows as CSV: one column per field, None as an empty cell,
-    lists as JSON (``outputs.csv_cell``)."""
+    lists as JSON (``core.tables.csv_cell``)."""
     _write_csv(rows, path, ROW_FIELDS)
 
 

@@ -186,10 +186,6 @@ def zwidth_panels(
 
 def _draw(ax, rows, theory: ZwidthTheory, title: str, stiffness_label, damping_label):
     """One panel: the curves, the groups' boundaries; returns its legend entries."""
-    import matplotlib.pyplot as plt
-    from matplotlib.lines import Line2D
-    from matplotlib.ticker import FuncFormatter
-
     if not rows:
         raise ScenarioError("zwidth figure: no boundary rows to draw")
     stiffness_key, damping_key = rows[0]["stiffness_key"], rows[0]["damping_key"]
@@ -197,7 +193,6 @@ def _draw(ax, rows, theory: ZwidthTheory, title: str, stiffness_label, damping_l
         raise ScenarioError("zwidth figure: the rows come from different stiffness or damping keys")
     k_unit, k_si = _unit(stiffness_key)
     b_unit, b_si = _unit(damping_key)
-    keys = group_keys_of(rows[0])
 
     damping = np.array([r[damping_key] for r in rows], dtype=float)
     b_low, b_high = _b_range(damping, theory.coupled_damping_n_s_per_m / b_si)
@@ -205,7 +200,25 @@ def _draw(ax, rows, theory: ZwidthTheory, title: str, stiffness_label, damping_l
     curves = {
         label: k / k_si for label, k in theory.curves(b_grid * b_si).items()
     }  # [stiffness unit] over b_grid [damping unit]
-    simulated = np.array(
+    k_low, k_high = _k_range(_simulated_stiffness(rows), list(curves.values()))
+
+    _draw_bounds(ax, b_grid, curves, k_low, k_high)
+    seen = _draw_groups(ax, rows, damping_key, b_high - b_low, k_low, k_high)
+    handles, labels = _panel_legend(ax, seen)
+    _format_axes(
+        ax,
+        (b_low, b_high),
+        (k_low, k_high),
+        damping_label or f"virtual damping B [{b_unit}]",
+        stiffness_label or f"virtual stiffness K [{k_unit}]",
+    )
+    ax.set_title((f"{title}\n" if title else "") + _panel_note(theory, rows), fontsize=8)
+    return handles, labels
+
+
+def _simulated_stiffness(rows) -> np.ndarray:
+    """Every stiffness the rows report (grid brackets, estimates and their intervals)."""
+    return np.array(
         [
             v
             for r in rows
@@ -217,8 +230,10 @@ def _draw(ax, rows, theory: ZwidthTheory, title: str, stiffness_label, damping_l
         ],
         dtype=float,
     )  # fmt: skip
-    k_low, k_high = _k_range(simulated, list(curves.values()))
 
+
+def _draw_bounds(ax, b_grid: np.ndarray, curves: dict[str, np.ndarray], k_low, k_high) -> None:
+    """The analytic curves, each labelled where it repeats another or lies off the axes."""
     drawn: dict[str, np.ndarray] = {}
     for label, k in curves.items():
         style = _style(label)
@@ -237,9 +252,14 @@ def _draw(ax, rows, theory: ZwidthTheory, title: str, stiffness_label, damping_l
         # Clipped just past the axes, so a curve leaves the plot at its edge.
         ax.plot(b_grid, np.clip(shown, k_low / 2, k_high * 2), label=label, **style)
 
+
+def _draw_groups(ax, rows, damping_key: str, span: float, k_low, k_high) -> set[str]:
+    """Each group's brackets and estimates, side by side; returns the kinds of marker drawn."""
+    import matplotlib.pyplot as plt
+
+    keys = group_keys_of(rows[0])
     palette = plt.get_cmap("tab10")
     groups = list(dict.fromkeys(tuple(r[k] for k in keys) for r in rows))
-    span = b_high - b_low
     seen: set[str] = set()
     for g, values in enumerate(groups):
         mine = sorted(
@@ -247,30 +267,40 @@ def _draw(ax, rows, theory: ZwidthTheory, title: str, stiffness_label, damping_l
         )
         rgb = _group_colour(keys, values, g, palette)
         x = np.array([r[damping_key] for r in mine], dtype=float)
-        low = np.array(
-            [np.nan if r["stable_max"] is None else r["stable_max"] for r in mine], dtype=float
-        )
-        high = np.array(
-            [np.nan if r["unstable_min"] is None else r["unstable_min"] for r in mine], dtype=float
-        )
-        status = [r["status"] for r in mine]
-        bracketed = np.array([s == "bracketed" for s in status])
-        ax.fill_between(
-            x, low, high, where=bracketed, color=rgb, alpha=0.22, lw=0, interpolate=False
-        )
         # Groups side by side, not on top of one another.
         xs = x + (g - (len(groups) - 1) / 2) * 0.012 * span
-        ax.plot([], [], color=rgb, lw=6, alpha=0.5, label=_group_label(keys, values))
-        for i, s in enumerate(status):
-            if s == "bracketed":
-                ax.plot(xs[i], low[i], "o", ms=3.5, color=rgb, alpha=0.7)
-                ax.plot(xs[i], high[i], "o", ms=3.5, color=rgb, mfc="white", alpha=0.7)
-            elif s == "below_grid":
-                ax.plot(xs[i], high[i], "v", ms=8, color=rgb, mfc="white")
-            elif s == "above_grid":
-                ax.plot(xs[i], low[i], "^", ms=8, color=rgb, mfc="white")
-            seen.add(s)
+        seen |= _draw_brackets(ax, mine, x, xs, rgb, _group_label(keys, values))
         seen |= _estimates(ax, mine, xs, rgb, k_low, k_high)
+    return seen
+
+
+def _draw_brackets(ax, rows, x: np.ndarray, xs: np.ndarray, rgb, label: str) -> set[str]:
+    """A group's grid brackets: a band over them, a marker at each end; returns the statuses."""
+    low = np.array(
+        [np.nan if r["stable_max"] is None else r["stable_max"] for r in rows], dtype=float
+    )
+    high = np.array(
+        [np.nan if r["unstable_min"] is None else r["unstable_min"] for r in rows], dtype=float
+    )
+    status = [r["status"] for r in rows]
+    bracketed = np.array([s == "bracketed" for s in status])
+    ax.fill_between(x, low, high, where=bracketed, color=rgb, alpha=0.22, lw=0, interpolate=False)
+    ax.plot([], [], color=rgb, lw=6, alpha=0.5, label=label)
+    for i, s in enumerate(status):
+        if s == "bracketed":
+            ax.plot(xs[i], low[i], "o", ms=3.5, color=rgb, alpha=0.7)
+            ax.plot(xs[i], high[i], "o", ms=3.5, color=rgb, mfc="white", alpha=0.7)
+        elif s == "below_grid":
+            ax.plot(xs[i], high[i], "v", ms=8, color=rgb, mfc="white")
+        elif s == "above_grid":
+            ax.plot(xs[i], low[i], "^", ms=8, color=rgb, mfc="white")
+    return set(status)
+
+
+def _panel_legend(ax, seen: set[str]) -> tuple[list, list[str]]:
+    """The panel's legend entries: its curves and groups, then the kinds of marker drawn."""
+    from matplotlib.lines import Line2D
+
     markers = {
         "logistic": [_estimate_marker(Line2D, "estimate (logistic 50 %) and 95 % interval")],
         "separated": [
@@ -290,18 +320,28 @@ def _draw(ax, rows, theory: ZwidthTheory, title: str, stiffness_label, damping_l
         if s in seen:
             handles += extra
             labels += [h.get_label() for h in extra]
+    return handles, labels
+
+
+def _format_axes(ax, b_range: tuple, k_range: tuple, xlabel: str, ylabel: str) -> None:
+    """The panel's axes: B linear, K logarithmic with plain-number ticks, and a grid."""
+    from matplotlib.ticker import FuncFormatter
 
     ax.set_yscale("log")
-    ax.set_ylim(k_low, k_high)
+    ax.set_ylim(*k_range)
     ax.yaxis.set_major_formatter(FuncFormatter(lambda v, _: _tick(v, (1,))))
     ax.yaxis.set_minor_formatter(FuncFormatter(lambda v, _: _tick(v, (2, 5))))
-    ax.set_xlim(b_low, b_high)
-    ax.set_xlabel(damping_label or f"virtual damping B [{b_unit}]")
-    ax.set_ylabel(stiffness_label or f"virtual stiffness K [{k_unit}]")
+    ax.set_xlim(*b_range)
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
     ax.grid(alpha=0.3, which="both")
+
+
+def _panel_note(theory: ZwidthTheory, rows) -> str:
+    """The panel's subtitle: the device and rates the curves are drawn for."""
     non_monotone = sum(r["non_monotone"] for r in rows)
     mass = "" if theory.mass_kg is None else f"m = {theory.mass_kg:.3g} kg, "
-    note = (
+    return (
         f"b = {theory.own_damping_n_s_per_m:.3g} (device) + "
         f"{theory.hand_damping_n_s_per_m:.3g} (hand) N·s/m, {mass}"
         f"k_h = {theory.hand_stiffness_n_per_m:g} N/m, f_c = {theory.coulomb_friction_n:g} N\n"
@@ -309,8 +349,6 @@ def _draw(ax, rows, theory: ZwidthTheory, title: str, stiffness_label, damping_l
         f"δH = {theory.encoder_quantum_m * 1e3:g} mm, δM = {theory.odometry_quantum_m * 1e3:g} mm"
         + (f"; {non_monotone} non-monotone grid value(s)" if non_monotone else "")
     )
-    ax.set_title((f"{title}\n" if title else "") + note, fontsize=8)
-    return handles, labels
 
 
 def _estimates(ax, rows, xs: np.ndarray, rgb, k_low: float, k_high: float) -> set[str]:
