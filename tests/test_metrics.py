@@ -118,3 +118,37 @@ def test_a_trace_without_the_heading_has_no_observer_metrics():
     (row,) = summarize(simulate([load_scenario("wall_tap")], keep=keep))
     assert row["wall_energy_max_j"] is None and row["non_passive"] is None
     assert row["unstable"] is False and row["force_max_n"] > 1.0
+
+
+def test_the_replayed_reductions_equal_numpy_on_the_whole_trace():
+    # summarize replays the trace through the streaming reducer; the same quantities
+    # computed on the whole recorded series with numpy (the series the recording and the
+    # events draw) are an independent reference.
+    from mhi_mujoco.loop.engine import simulate
+    from mhi_mujoco.loop.metrics import (
+        estimate_error,
+        force_jump_max,
+        force_magnitude,
+        quantization_error_bound,
+        summarize,
+        trace_wall_energy,
+    )
+    from mhi_mujoco.loop.scenario import load_scenario
+
+    for name, overrides in [("wall_slide", ["duration_s=3"]), ("room_tour", ["duration_s=8"])]:
+        trace = simulate([load_scenario(name, overrides).with_estimator("raw")])
+        (row,) = summarize(trace)
+        error = estimate_error(trace)[0]
+        reference = {
+            "estimate_error_max_m": error.max(),
+            "estimate_error_rms_m": np.sqrt((error**2).mean()),
+            "estimate_error_quantization_m": quantization_error_bound(trace)[0],
+            "penetration_max_m": trace.depth_true[0].max(),
+            "rendered_penetration_max_m": trace.depth_estimate[0].max(),
+            "force_max_n": force_magnitude(trace.force)[0].max(),
+            "force_jump_max_n": force_jump_max(trace.force)[0],
+            "wall_energy_max_j": trace_wall_energy(trace)[0].max(),
+        }
+        for key, value in reference.items():
+            assert row[key] == pytest.approx(value, rel=1e-9, abs=1e-15), (name, key)
+        assert row["force_max_n"] > 1.0

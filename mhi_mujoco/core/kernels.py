@@ -212,6 +212,21 @@ def equation_2_rows(y, odometry, gain, heading, out):
 
 
 @numba.njit(cache=True)
+def jump_rows(force, last, jump_max, started):
+    """The largest |F − F(previous tick)| so far of each row of ``force`` (n, 3), into
+    ``jump_max`` (n,), in place (from the second tick on, ``started``); ``force`` is
+    kept in ``last`` for the next tick. A NaN makes the maximum NaN, as numpy's would."""
+    for i in range(force.shape[0]):
+        if started:
+            d0 = force[i, 0] - last[i, 0]
+            d1 = force[i, 1] - last[i, 1]
+            d2 = force[i, 2] - last[i, 2]
+            jump_max[i] = maximum(jump_max[i], np.sqrt(d0 * d0 + d1 * d1 + d2 * d2))
+        for j in range(3):
+            last[i, j] = force[i, j]
+
+
+@numba.njit(cache=True)
 def magnitude_rows(vectors, out):
     """|v| of each row of ``vectors`` (n, 3), into ``out`` (n,)."""
     for i in range(vectors.shape[0]):

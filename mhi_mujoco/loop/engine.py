@@ -804,6 +804,7 @@ class _Recorder:
                 tick, self._ee, self._ee_true, self._pose_true, self._renderer.depth,
                 self._magnitude, device_force=self._device_force,
                 holding=self._holds[script.phase[:, script.k]], depth_true=self._true_depth,
+                force=self._renderer.force,
             )  # fmt: skip
         if self.frames is not None and self.frames.due(tick):
             self.frames.record()

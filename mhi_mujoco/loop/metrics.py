@@ -70,7 +70,7 @@ from typing import Any
 
 import numpy as np
 
-from mhi_mujoco.core.kernels import fold_tick, magnitude_rows
+from mhi_mujoco.core.kernels import fold_tick, jump_rows, magnitude_rows
 from mhi_mujoco.core.pose import rotate_cs
 from mhi_mujoco.loop.trace import Trace
 
@@ -770,34 +770,30 @@ _VERDICT_INPUTS = ("growth_rate_per_s", "cycle_amplitude_n", "airtime_share", "m
 def summarize(trace: Trace) -> list[dict[str, float | bool | None]]:
     """The headline metrics of every trial, as JSON-ready dicts (NaN becomes None).
 
+    The recorded trace is replayed, tick by tick, through :class:`StreamingMetrics`, the
+    reducer the loop runs with ``metrics=True``: every metric has one implementation.
     Needs the trace's ``ee_estimate``, ``ee_true``, ``platform_true``, ``depth_*`` and
     ``force``. Without ``estimate`` the passivity observer's metrics are None (the
     device's command needs the heading it used); without ``phase`` no tick holds.
     """
-    error = estimate_error(trace)
-    n, nticks = error.shape
-    if trace.estimate is None:
-        energy_max = np.full(n, np.nan)
-    else:
-        energy_max = trace_wall_energy(trace).max(axis=1)
-    held = (
-        np.zeros((n, nticks), dtype=bool)
-        if trace.phase is None
-        else holding(trace.phase, trace.phase_names)
-    )
-    rows = _metric_rows(
-        trace.scenarios,
-        error_max=error.max(axis=1),
-        error_rms=np.sqrt((error**2).mean(axis=1)),
-        quantization=quantization_error_bound(trace),
-        depth_true_max=trace.depth_true.max(axis=1),
-        depth_rendered_max=trace.depth_estimate.max(axis=1),
-        force_n=force_magnitude(trace.force),
-        jump=force_jump_max(trace.force),
-        energy_max=energy_max,
-        depth_true=trace.depth_true,
-        holding=held,
-    )
+    nticks = trace.force.shape[1]
+    reducer = StreamingMetrics(trace.scenarios, nticks, trace.wall_point, trace.wall_normal)
+    magnitude = force_magnitude(trace.force)
+    command = None if trace.estimate is None else device_force(trace.force, trace.estimate[..., 2])
+    held = None if trace.phase is None else holding(trace.phase, trace.phase_names)
+    # An environment's true penetration is the proxy's, recorded; the flat wall's comes
+    # from the true end-effector, as the reducer computes it.
+    depth_true = trace.depth_true if trace.environment is not None else None
+    for k in range(nticks):
+        reducer.update(
+            k, trace.ee_estimate[:, k], trace.ee_true[:, k], trace.platform_true[:, k],
+            trace.depth_estimate[:, k], magnitude[:, k],
+            device_force=None if command is None else command[:, k],
+            holding=None if held is None else held[:, k],
+            depth_true=None if depth_true is None else depth_true[:, k],
+            force=trace.force[:, k],
+        )  # fmt: skip
+    rows = reducer.finish()
     failed = {f.trial for f in trace.failures}  # their data from the failure on is NaN
     return [{k: None for k in row} if i in failed else row for i, row in enumerate(rows)]
 
@@ -840,6 +836,9 @@ class StreamingMetrics:
         self._observed = True
         self._ticks = 0
         self._depth_true = np.full(n, -np.inf)  # its maximum, when given
+        # The largest step of the force vector, when it is given at every tick.
+        self._jump_max, self._force_last = np.zeros(n), np.zeros((n, 3))
+        self._vector_force = True
 
     def update(
         self,
@@ -853,6 +852,7 @@ class StreamingMetrics:
         device_force: np.ndarray | None = None,
         holding: np.ndarray | None = None,
         depth_true: np.ndarray | None = None,
+        force: np.ndarray | None = None,
     ) -> None:
         """Fold in one tick (all arrays are the trials' current values).
 
@@ -875,9 +875,16 @@ class StreamingMetrics:
           depth_true: the true penetration, (n,) [m], where it is not the flat wall's
             (an environment's, from the proxy on the true xE); given at every tick or
             at none.
+          force: the force on the hand, (n, 3) [N] (after the safety), for the largest
+            step of the force vector (without it, at any tick, the step is that of |F|,
+            the same for a flat wall, whose force keeps its direction).
         """
         if device_force is None:
             self._observed = False
+        if force is None:
+            self._vector_force = False
+        else:
+            jump_rows(force, self._force_last, self._jump_max, self._ticks > 0)
         fold_tick(
             ee_estimate, ee_true, platform_pose, depth_rendered, self.normal, self.wall_offset,
             self.error_sq_sum, self.error_sq_max, self.depth_true_max, self.depth_rendered_max,
@@ -896,8 +903,13 @@ class StreamingMetrics:
     def finish(self) -> list[dict[str, float | bool | None]]:
         """The per-trial metrics, as :func:`summarize` gives them."""
         force_n = self.force_n[: self._ticks].T
-        # The force keeps its direction (−n), so its change between ticks is that of |F|.
-        jump = np.abs(np.diff(force_n, axis=1)).max(axis=1, initial=0.0)
+        jump = (
+            self._jump_max
+            if self._vector_force
+            # Without the vectors: the flat wall's force keeps its direction (−n), so its
+            # change between ticks is that of |F|.
+            else np.abs(np.diff(force_n, axis=1)).max(axis=1, initial=0.0)
+        )
         return _metric_rows(
             self.scenarios,
             error_max=np.sqrt(self.error_sq_max),
