@@ -138,7 +138,6 @@ class ControllerBank:
     each over its own trials.
 
     Args:
-      scenarios: the batch's trials.
       names: each trial's controller name.
       make_context: ``make_context(name, trials)`` -> its :class:`ControllerContext`.
     """

@@ -6,7 +6,7 @@ Every kind of component is configured the same way as the estimator is::
     name = "passive_wall"          # a registered renderer (built-in or plug-in)
 
     [renderer.passive_wall]        # that renderer's own Params, checked at load
-    alpha_max_n_s_per_m = 50.0
+    max_damping_n_s_per_m = 50.0
 
 A table's own keys (``name`` and any field of its configuration class) are read by the
 field's type; every other key must be a table named after a registered component of the

@@ -22,7 +22,7 @@ the measure equals the panel's annoyance level times the subject's sensitivity f
 one seeded uniform draw u: reported when u < p. Since p rises with the measure, that is
 the measure exceeding the subject's level times ``report_quantile(u)``, which is how the
 level's fit sees it. The level is the one free constant of the detector, fitted on the
-``raw`` condition only (``experiment.fit_level``); the ``smoother`` condition is then a
+``raw`` condition only (``experiment.protocol.fit_level``); the ``smoother`` condition is then a
 prediction.
 """
 
@@ -48,7 +48,7 @@ from mhi_mujoco.perception.detectors import DETECTORS, DetectorInput
 
 # Estimators of the raw condition's mean threshold that the level can be fitted to.
 CALIBRATION_ESTIMATORS = ("rule", "mle")
-# Which level of the fit's plateau is taken (see ``experiment.plateau_level``).
+# Which level of the fit's plateau is taken (see ``experiment.protocol.plateau_level``).
 CALIBRATION_TIES = ("middle", "lowest", "highest")
 # ln 4 / ln(4/3): the Weibull's x^β from 25 % to 75 %, so that β = 20·log10(this) / width.
 _WEIBULL_QUARTILE_RATIO = math.log(4.0) / math.log(4.0 / 3.0)

@@ -5,7 +5,7 @@ the smoother's effect the first-report rule and the 30-step grid keep:
 
 - **The per-trial felt-vibration ratio** (``felt_ratio``): the detector's measure of a raw
   trial over that of the smoothed trial with the same subject, stiffness and touch (the
-  two share their seed, see ``experiment.plan_trials``). It is a property of the filter
+  two share their seed, see ``experiment.protocol.plan_trials``). It is a property of the filter
   under the detector's weighting and of nothing the panel decides.
 - **The subjects' true 50 % points** (``true_midpoints``): for each subject and
   condition, the stiffness at which the felt measure equals the subject's own level
@@ -59,7 +59,7 @@ def felt_ratio(
     """The per-trial ratio of the felt measure, ``reference`` over ``other``.
 
     Args:
-      trials: the experiment's trials (``experiment.Trial``).
+      trials: the experiment's trials (``experiment.protocol.Trial``).
       measure: the detector's measure per trial [N]; NaN for a failed trial.
       nsubjects, nstiffness: the panel's and the grid's size.
       reference, other: the conditions compared.

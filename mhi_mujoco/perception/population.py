@@ -56,13 +56,13 @@ method), with q the t quantile of S − 1 degrees of freedom, S the subjects wit
 (2.093 for 20) rather than the normal 1.96; the means' intervals the same on ln(mean).
 The log ratio's spread comes from the between-subject σ, estimated from S subjects, and
 its observed-information error is up to about 20 % small with 20 subjects (as maximum
-likelihood's are), so 1.96 undercovered. Measured with ``population_coverage``'s four
+likelihood's are), so 1.96 undercovered. Measured with ``studies.coverage``'s four
 default cases (raw 0.5 N/mm, smoother 0.85–0.9, σ 0.5–0.6, ρ 0.8 or 0, w 0.3–0.35, λ 0
 or 0.05), 20 subjects, the share of intervals holding the true ratio over 500 panels per
 case (seed 0: 200 panels, seed 1: 300), with q = 2.093: 0.964, 0.978, 0.944, 0.948; with
 1.96: 0.950, 0.964, 0.930, 0.934. Profile-likelihood intervals were not tried: they need
 some 15 constrained refits per panel, and the t quantile already lands in 0.94–0.98. The
-per-case numbers are in ``population_coverage``'s docstring.
+per-case numbers are in ``studies.coverage``'s docstring.
 
 One fit of a 20-subject, two-condition, 30-stiffness panel takes about 0.1 s on a shared
 two-core machine (0.09 s a fit over the 800 fits of the default coverage study).

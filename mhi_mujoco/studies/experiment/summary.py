@@ -130,7 +130,7 @@ def summarize_experiment(result: ExperimentResult) -> dict[str, Any]:
     summary["noise_free"] = noise_free_summary(result)
     summary["other_detectors"] = result.other_detectors
     # The ratio's predictive interval over the unknowns: filled by a prior study
-    # (``--prior``, see ``prior_study``); None when none was run.
+    # (``--prior``, see ``studies.prior.study``); None when none was run.
     summary["prediction_interval"] = None
     return summary | run_summary(result)
 

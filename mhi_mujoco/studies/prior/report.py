@@ -57,7 +57,7 @@ def write_prior_csv(study: PriorStudyCfg, rows: Sequence[dict[str, Any]], path: 
 
 
 def prior_writers(result: PriorStudyResult, out: Path) -> tuple[dict[str, Any], dict]:
-    """``prior.json``'s data, and the study's four files for ``outputs.write_all``."""
+    """``prior.json``'s data, and the study's four files for ``outputs.files.write_all``."""
     summary = plain(study_summary(result))
     return summary, {
         out / "prior.json": json_writer(summary),

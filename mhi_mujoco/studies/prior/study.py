@@ -31,7 +31,7 @@ question) which draws reproduce the paper's numbers. A study file::
 at once) instead of a ``key`` and ``values``; ``weights`` give its probabilities.
 
 Sharing simulations. An unknown that only the analysis reads (the weighting curve, which
-is applied to each trial's stored force series, ``experiment.reweighted``; the panel's
+is applied to each trial's stored force series, ``experiment.protocol.reweighted``; the panel's
 sensitivity spread, its psychometric function; the calibration) needs no new simulation.
 The simulation-level unknowns are drawn ``simulations`` times (a Latin hypercube, so that a
 discrete prior's shares are kept exactly), the analysis-level ones ``draws`` times (a

@@ -52,7 +52,7 @@ def write_study_csv(rows: Sequence[dict[str, Any]], path: Path) -> None:
 
 
 def study_writers(result: StudyResult, out: Path) -> dict[Path, Any]:
-    """The study's three files, for ``outputs.write_all``."""
+    """The study's three files, for ``outputs.files.write_all``."""
     return {
         out / "sensitivity.csv": lambda path: write_study_csv(result.rows, path),
         out / "sensitivity.json": json_writer(study_summary(result)),

@@ -30,7 +30,7 @@ with ``in_interval = false`` is a probe: run and reported, but not part of the i
 
 Variants that differ from each other only in what is analysed after the simulation (the
 panel's sensitivity spread and psychometric function, the detector) share one
-simulation (``experiment.analyse``): the study simulates each distinct set of trials
+simulation (``experiment.protocol.analyse``): the study simulates each distinct set of trials
 once.
 
 The interval. Each unknown's swing is the distance from the baseline ratio to the
@@ -75,7 +75,7 @@ from mhi_mujoco.studies.sweep.file import plain_data
 # The paper's ratio of the two Table-2 means.
 PAPER_RATIO = PAPER_TABLE_2["smoother"][0] / PAPER_TABLE_2["raw"][0]
 _CALIBRATION_KEYS = ("level_n", "calibrate_to_n_per_mm", "calibrate_estimator", "calibrate_tie")
-# Keys of an experiment that only the analysis reads (see ``experiment.analyse``).
+# Keys of an experiment that only the analysis reads (see ``experiment.protocol.analyse``).
 _ANALYSIS_KEYS = {
     "panel": ("sensitivity_spread_db", "psychometric", "psychometric_width_db"),
     "protocol": ("recorded_subjects",),

@@ -94,7 +94,7 @@ def sweep_figure(
 
     Args:
       plan: the sweep.
-      table: its results by column (``sweep_report.result_table``).
+      table: its results by column (``studies.sweep.report.result_table``).
       summary: its ``sweep.json`` (for equation 3's K and the title).
       path: the file to write.
     """

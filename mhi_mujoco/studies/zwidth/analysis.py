@@ -513,7 +513,7 @@ def zwidth_boundary(
     50 % crossing, whatever ``unstable_fraction`` is).
 
     Args:
-      table: results by column, one entry per trial (``sweep_report.result_table``);
+      table: results by column, one entry per trial (``studies.sweep.report.result_table``);
         a missing ``failed`` column means no trial failed.
       stiffness_key: the swept stiffness column, e.g. ``wall.stiffness_n_per_mm``.
       damping_key: the swept damping column, e.g. ``wall.damping_n_s_per_mm``.
