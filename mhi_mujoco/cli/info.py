@@ -9,7 +9,7 @@ import argparse
 import tomllib
 
 from mhi_mujoco.core.errors import ScenarioError
-from mhi_mujoco.core.files import file_kind
+from mhi_mujoco.core.files import FILE_KINDS, file_kind
 from mhi_mujoco.core.resources import bundled_dirs, bundled_names, find
 from mhi_mujoco.estimators.gain import smoother_gain
 from mhi_mujoco.estimators.registry import ESTIMATORS
@@ -59,12 +59,6 @@ def _describe(path) -> str:
             data = tomllib.load(handle)
     except (OSError, tomllib.TOMLDecodeError):
         return "(invalid: not readable as TOML)"
-    kind = file_kind(data, path)
-    label = {
-        "experiment": "experiment",
-        "prior": "prior study",
-        "coverage": "coverage study",
-        "sensitivity": "sensitivity study",
-    }
-    prefix = f"({label[kind]}) " if kind in label else ""
+    listed = FILE_KINDS[file_kind(data, path)].listed
+    prefix = f"({listed}) " if listed else ""
     return prefix + str(data.get("description", ""))

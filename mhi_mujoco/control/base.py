@@ -19,13 +19,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from mhi_mujoco.core.components import (
-    check_factory,
-    check_params,
-    component_from_table,
-    conforming,
-)
-from mhi_mujoco.core.components import parse_params as _parse
+from mhi_mujoco.core.components import ComponentTable, TrialColumns, check_factory, conforming
 from mhi_mujoco.core.errors import MhiError
 from mhi_mujoco.core.registry import Registry
 
@@ -35,7 +29,7 @@ class ControllerError(MhiError):
 
 
 @dataclasses.dataclass(frozen=True)
-class ControllerContext:
+class ControllerContext(TrialColumns):
     """What a platform controller is made from: its trials of one batch.
 
     Attributes:
@@ -59,10 +53,6 @@ class ControllerContext:
     batch: Any
     model: Any
     params: tuple[Any, ...]
-
-    def column(self, get: Callable[[Any], float]) -> np.ndarray:
-        """One value per trial of this controller, (k,)."""
-        return np.array([get(s) for s in self.scenarios], dtype=float)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -106,7 +96,7 @@ CONTROLLERS: Registry[Callable[[ControllerContext], PlatformController]] = Regis
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
-class ControllerCfg:
+class ControllerCfg(ComponentTable):
     """The ``[platform.controller]`` table: which controller, and each one's parameters.
 
     Attributes:
@@ -118,19 +108,13 @@ class ControllerCfg:
     name: str = ""
     params: dict[str, dict[str, Any]] = dataclasses.field(default_factory=dict, hash=False)
 
+    registry = CONTROLLERS
+    prefix = "platform.controller."
+
     def __post_init__(self) -> None:
         if self.name:
             CONTROLLERS.require("platform.controller.name", self.name)
-        checked = check_params(CONTROLLERS, "platform.controller.", self.params)
-        object.__setattr__(self, "params", checked)
-
-    @classmethod
-    def from_table(cls, data: dict[str, Any], prefix: str = "platform.controller.") -> Any:
-        return component_from_table(cls, CONTROLLERS, data, prefix)
-
-    def parsed_params(self, name: str) -> Any:
-        """Controller ``name``'s ``Params`` from its table (None for one without)."""
-        return _parse(CONTROLLERS, "platform.controller.", name, self.params.get(name, {}))
+        self._check_params()
 
 
 class ControllerBank:

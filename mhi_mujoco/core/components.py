@@ -18,12 +18,51 @@ from __future__ import annotations
 
 import dataclasses
 import typing
-from collections.abc import Mapping
-from typing import Any
+from collections.abc import Callable, Mapping, Sequence
+from typing import Any, ClassVar
+
+import numpy as np
 
 from mhi_mujoco.core.config import build_config, convert, unknown_key
 from mhi_mujoco.core.errors import ScenarioError
 from mhi_mujoco.core.registry import Registry
+
+
+class TrialColumns:
+    """A component's context: ``column`` reads one value per trial of its ``scenarios``."""
+
+    scenarios: Sequence[Any]
+
+    def column(self, get: Callable[[Any], float]) -> np.ndarray:
+        """One value per trial, (n,): ``get(scenario)`` for each of ``scenarios``."""
+        return np.array([get(s) for s in self.scenarios], dtype=float)
+
+
+class ComponentTable:
+    """What every configuration table holding components' parameters shares: reading it
+    from TOML, checking and copying its ``params`` field, and parsing one component's.
+
+    A subclass (a frozen dataclass with a ``params`` field) sets ``registry`` (the kind's
+    registry) and ``prefix`` (its dotted table, ``"renderer."``) and calls
+    ``self._check_params()`` in its ``__post_init__``.
+    """
+
+    registry: ClassVar[Registry]
+    prefix: ClassVar[str]
+
+    @classmethod
+    def from_table(cls, data: dict[str, Any], prefix: str | None = None) -> Any:
+        """Build from the parsed TOML table (see :func:`component_from_table`)."""
+        return component_from_table(cls, cls.registry, data, prefix or cls.prefix)
+
+    def _check_params(self) -> None:
+        # Copies: a table the caller keeps editing does not change this configuration
+        # (the dicts themselves stay plain, so that scenarios pickle for Ray tasks).
+        object.__setattr__(self, "params", check_params(self.registry, self.prefix, self.params))
+
+    def parsed_params(self, name: str) -> Any:
+        """Component ``name``'s ``Params`` from its table (None for one without)."""
+        return parse_params(self.registry, self.prefix, name, self.params.get(name, {}))
 
 
 def component_from_table(cls: type, registry: Registry, data: dict[str, Any], prefix: str) -> Any:

@@ -32,20 +32,27 @@ class FileKind:
       folder: the bundled folder its names are looked up in (``core.resources``).
       command: the command that runs it.
       marks: the top-level keys only its kind has (none: recognised by elimination).
+      listed: how ``mhi-mujoco list`` labels it in a folder of several kinds (None: the
+        folder's own kind, unlabelled).
     """
 
     what: str
     folder: str
     command: str
     marks: tuple[str, ...] = ()
+    listed: str | None = None
 
 
 # In the order a file without ``kind`` is recognised by its mark.
 FILE_KINDS = {
-    "experiment": FileKind("an experiment protocol", "scenario", "experiment", ("protocol",)),
-    "prior": FileKind("a prior study", "sweep", "sweep", ("prior",)),
-    "coverage": FileKind("a coverage study", "sweep", "sweep", ("coverage",)),
-    "sensitivity": FileKind("a sensitivity study", "sweep", "sweep", ("experiment",)),
+    "experiment": FileKind(
+        "an experiment protocol", "scenario", "experiment", ("protocol",), "experiment"
+    ),
+    "prior": FileKind("a prior study", "sweep", "sweep", ("prior",), "prior study"),
+    "coverage": FileKind("a coverage study", "sweep", "sweep", ("coverage",), "coverage study"),
+    "sensitivity": FileKind(
+        "a sensitivity study", "sweep", "sweep", ("experiment",), "sensitivity study"
+    ),
     "sweep": FileKind("a sweep", "sweep", "sweep", ("base", "grid", "zip", "sample")),
     "scenario": FileKind("a scenario", "scenario", "run"),
 }

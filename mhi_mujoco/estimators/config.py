@@ -23,13 +23,13 @@ import json
 from collections.abc import Mapping
 from typing import Any
 
-from mhi_mujoco.core.components import check_params, component_from_table
+from mhi_mujoco.core.components import ComponentTable
 from mhi_mujoco.estimators.gain import validate_gain
 from mhi_mujoco.estimators.registry import ESTIMATORS, get_estimator
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
-class EstimatorCfg:
+class EstimatorCfg(ComponentTable):
     """Which estimator feeds the impedance controller, and the estimators' parameters.
 
     Attributes:
@@ -45,18 +45,14 @@ class EstimatorCfg:
     # equal, since they share name and gain.
     params: Mapping[str, Mapping[str, Any]] = dataclasses.field(default_factory=dict, hash=False)
 
+    registry = ESTIMATORS
+    prefix = "estimator."
+
     def __post_init__(self) -> None:
         ESTIMATORS.require("estimator.name", self.name)
         if self.gain != 0.0:
             validate_gain(self.gain, "estimator.gain")
-        # Copies: a table the caller keeps editing does not change this configuration
-        # (the dicts themselves stay plain, so that scenarios pickle for Ray tasks).
-        object.__setattr__(self, "params", check_params(ESTIMATORS, "estimator.", self.params))
-
-    @classmethod
-    def from_table(cls, data: dict[str, Any], prefix: str = "estimator.") -> EstimatorCfg:
-        """Build from the parsed ``[estimator]`` table (see the module doc)."""
-        return component_from_table(cls, ESTIMATORS, data, prefix)
+        self._check_params()
 
     def params_for(self, name: str | None = None) -> dict[str, Any]:
         """The parameters estimator ``name`` (default: the selected one) runs with."""

@@ -34,7 +34,7 @@ import numpy as np
 
 from mhi_mujoco.control.base import ControllerBank, ControllerContext
 from mhi_mujoco.control.platform import controller_name
-from mhi_mujoco.core.components import conforming
+from mhi_mujoco.core.components import TrialColumns, conforming
 from mhi_mujoco.core.errors import ModelError, ScenarioError, SimulationError
 from mhi_mujoco.core.kernels import compose_rows, magnitude_rows, rotate_back_rows
 from mhi_mujoco.core.pose import compose
@@ -170,7 +170,7 @@ def build_loop(
     return ClosedLoop(scenarios, nthread=nthread, model=model)
 
 
-class ClosedLoop:
+class ClosedLoop(TrialColumns):
     """The batch of trials with its sensors, estimators, controllers and operator.
 
     Args:
@@ -222,10 +222,6 @@ class ClosedLoop:
         )
         self._build_estimators()
 
-    def _column(self, get) -> np.ndarray:
-        """One value per trial, (nsim,): ``get(scenario)`` for each."""
-        return np.array([get(s) for s in self.scenarios], dtype=float)
-
     def _model(self, model: mujoco.MjModel | None) -> mujoco.MjModel:
         """The batch's model: the scenarios' (or the one handed over, copied), with the
         timestep, the integrator and the platform's speed limits set."""
@@ -250,14 +246,14 @@ class ClosedLoop:
             )
         model.opt.timestep = timing.physics_timestep_s
         model.opt.integrator = INTEGRATOR_ENUM[timing.physics_integrator]
-        self.max_speed = self._column(lambda s: s.platform.max_speed_m_per_s)
+        self.max_speed = self.column(lambda s: s.platform.max_speed_m_per_s)
         for k in layout.platform_actuators[:2]:
             model.actuator_ctrlrange[k] = (-self.max_speed.max(), self.max_speed.max())
         return model
 
     def _set_hand(self) -> None:
         """The operator's hand, per trial: its mass and the arm's servo K_h, B_h."""
-        batch, layout, column = self.batch, self.layout, self._column
+        batch, layout, column = self.batch, self.layout, self.column
         arm_k = column(lambda s: s.operator.arm_stiffness_n_per_m)
         arm_b = column(lambda s: s.operator.arm_damping_n_s_per_m)
         gainprm, biasprm = batch.expand("actuator_gainprm"), batch.expand("actuator_biasprm")
@@ -281,8 +277,8 @@ class ClosedLoop:
         self.hand_ctrl = self.ctrl[:, _span(layout.hand_actuators)]
         self.start_pose = np.array([s.platform.start_pose for s in scenarios], dtype=float)
         self.normal = np.array([s.wall.normal for s in scenarios])
-        self.stiffness = self._column(lambda s: s.wall.stiffness_n_per_m)
-        self.distance = self._column(lambda s: s.wall.distance_m)
+        self.stiffness = self.column(lambda s: s.wall.stiffness_n_per_m)
+        self.distance = self.column(lambda s: s.wall.distance_m)
         self.seeds = np.array([s.seed for s in scenarios])
         self.nticks = self.timing.ticks(scenarios[0].duration_s)
 
@@ -350,7 +346,7 @@ class ClosedLoop:
         """The device's imperfections, per trial (:mod:`mhi_mujoco.physics.device`): end-effector
         friction and damping as joint values through the lever arms, the mount's springs.
         Nothing is touched for the ideal device, whose model stays as written."""
-        layout, batch, column = self.layout, self.batch, self._column
+        layout, batch, column = self.layout, self.batch, self.column
         friction = column(lambda s: s.device.friction_n)
         damping = column(lambda s: s.device.damping_n_s_per_m)
         dofs, lever = layout.arm_dofs, layout.arm_lever

@@ -17,7 +17,7 @@ from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 
-from mhi_mujoco.core.components import check_factory
+from mhi_mujoco.core.components import TrialColumns, check_factory
 from mhi_mujoco.core.errors import MhiError
 from mhi_mujoco.core.registry import Registry
 
@@ -34,7 +34,7 @@ class OperatorError(MhiError):
 
 
 @dataclasses.dataclass(frozen=True)
-class OperatorContext:
+class OperatorContext(TrialColumns):
     """What an operator is made from, for the trials of one batch.
 
     Attributes:
@@ -60,10 +60,6 @@ class OperatorContext:
     environment: Environment | None
     seeds: np.ndarray
     params: tuple[Any, ...]
-
-    def column(self, get: Callable[[Any], float]) -> np.ndarray:
-        """One value per trial, (n,): ``get(scenario)`` for each."""
-        return np.array([get(s) for s in self.scenarios], dtype=float)
 
 
 class Operator(Protocol):

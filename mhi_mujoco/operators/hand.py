@@ -36,7 +36,7 @@ from typing import Annotated, Any, Literal
 
 import numpy as np
 
-from mhi_mujoco.core.components import check_params, component_from_table, parse_params
+from mhi_mujoco.core.components import ComponentTable
 from mhi_mujoco.core.errors import ScenarioError
 from mhi_mujoco.core.validation import (
     Range,
@@ -55,7 +55,7 @@ MIN_PRESS_FORCE_N = 0.1
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
-class OperatorCfg:
+class OperatorCfg(ComponentTable):
     """The operator's hand and script.
 
     Attributes:
@@ -104,10 +104,13 @@ class OperatorCfg:
     name: str = ""
     params: dict[str, dict[str, Any]] = dataclasses.field(default_factory=dict, hash=False)
 
+    registry = OPERATORS
+    prefix = "operator."
+
     def __post_init__(self) -> None:
         if self.name:
             OPERATORS.require("operator.name", self.name)
-        object.__setattr__(self, "params", check_params(OPERATORS, "operator.", self.params))
+        self._check_params()
         if not self.phases:
             raise ScenarioError(f"operator.phases = []: give at least one of {', '.join(PHASES)}")
         for phase in self.phases:
@@ -115,14 +118,6 @@ class OperatorCfg:
         check_fields(self, "operator.")
         if not 1 <= self.tap_count <= 10_000:
             raise ScenarioError(f"operator.tap_count = {self.tap_count}: must be in [1, 10000]")
-
-    @classmethod
-    def from_table(cls, data: dict[str, Any], prefix: str = "operator.") -> OperatorCfg:
-        return component_from_table(cls, OPERATORS, data, prefix)
-
-    def parsed_params(self, name: str) -> Any:
-        """Operator ``name``'s ``Params`` from its table (None for one without)."""
-        return parse_params(OPERATORS, "operator.", name, self.params.get(name, {}))
 
     def script(self) -> tuple[str, ...]:
         """The phases as the script runs them: each ``tap`` as its segments."""

@@ -35,7 +35,7 @@ from typing import Annotated, Any
 import numpy as np
 from scipy import special
 
-from mhi_mujoco.core.components import check_params, component_from_table, parse_params
+from mhi_mujoco.core.components import ComponentTable
 from mhi_mujoco.core.validation import Choice, Range, check_fields
 from mhi_mujoco.loop.metrics import (
     CONTACT_EDGE_S,
@@ -57,7 +57,7 @@ _NORMAL_QUARTILE = float(special.ndtri(0.75))
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
-class AnnoyanceCfg:
+class AnnoyanceCfg(ComponentTable):
     """The detector.
 
     Attributes:
@@ -92,18 +92,13 @@ class AnnoyanceCfg:
     measure: str = "felt"
     params: dict[str, dict[str, Any]] = dataclasses.field(default_factory=dict, hash=False)
 
+    registry = DETECTORS
+    prefix = "annoyance."
+
     def __post_init__(self) -> None:
         check_fields(self, "annoyance.")
         DETECTORS.require("annoyance.measure", self.measure)
-        object.__setattr__(self, "params", check_params(DETECTORS, "annoyance.", self.params))
-
-    @classmethod
-    def from_table(cls, data: dict[str, Any], prefix: str = "annoyance.") -> AnnoyanceCfg:
-        return component_from_table(cls, DETECTORS, data, prefix)
-
-    def parsed_params(self, name: str) -> Any:
-        """Detector ``name``'s ``Params`` from its table (None for one without)."""
-        return parse_params(DETECTORS, "annoyance.", name, self.params.get(name, {}))
+        self._check_params()
 
 
 def threshold_db(freq_hz: np.ndarray, cfg: AnnoyanceCfg) -> np.ndarray:

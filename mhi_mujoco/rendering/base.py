@@ -17,8 +17,7 @@ from typing import TYPE_CHECKING, Any, ClassVar, Protocol
 
 import numpy as np
 
-from mhi_mujoco.core.components import check_factory, check_params, component_from_table
-from mhi_mujoco.core.components import parse_params as _parse
+from mhi_mujoco.core.components import ComponentTable, TrialColumns, check_factory
 from mhi_mujoco.core.errors import MhiError
 from mhi_mujoco.core.registry import Registry
 
@@ -31,7 +30,7 @@ class RendererError(MhiError):
 
 
 @dataclasses.dataclass(frozen=True)
-class RendererContext:
+class RendererContext(TrialColumns):
     """What a renderer is made from, for the trials of one batch.
 
     Attributes:
@@ -51,10 +50,6 @@ class RendererContext:
     normal: np.ndarray
     environment: Environment | None
     params: tuple[Any, ...]
-
-    def column(self, get: Callable[[Any], float]) -> np.ndarray:
-        """One value per trial, (n,): ``get(scenario)`` for each."""
-        return np.array([get(s) for s in self.scenarios], dtype=float)
 
 
 class Renderer(Protocol):
@@ -107,7 +102,7 @@ RENDERERS: Registry[Callable[[RendererContext], Renderer]] = Registry(
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
-class RendererCfg:
+class RendererCfg(ComponentTable):
     """The ``[renderer]`` table: which renderer, and each renderer's parameters.
 
     Attributes:
@@ -119,15 +114,10 @@ class RendererCfg:
     name: str = ""
     params: dict[str, dict[str, Any]] = dataclasses.field(default_factory=dict, hash=False)
 
+    registry = RENDERERS
+    prefix = "renderer."
+
     def __post_init__(self) -> None:
         if self.name:
             RENDERERS.require("renderer.name", self.name)
-        object.__setattr__(self, "params", check_params(RENDERERS, "renderer.", self.params))
-
-    @classmethod
-    def from_table(cls, data: dict[str, Any], prefix: str = "renderer.") -> RendererCfg:
-        return component_from_table(cls, RENDERERS, data, prefix)
-
-    def parsed_params(self, name: str) -> Any:
-        """Renderer ``name``'s ``Params`` from its table (None for one without)."""
-        return _parse(RENDERERS, "renderer.", name, self.params.get(name, {}))
+        self._check_params()
