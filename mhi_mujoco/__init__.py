@@ -6,9 +6,12 @@ The public API (a contract: these names and their signatures stay):
   overrides) into a frozen :class:`Scenario`;
 - :func:`simulate` runs scenarios as the trials of one ``mujoco.batch`` batch and returns
   the :class:`Trace` (:func:`build_loop` composes that loop of registered components,
-  to run it yourself); :func:`summarize` reduces a trace to each trial's metrics;
+  to run it yourself); :func:`summarize` reduces a trace to each trial's metrics, the
+  leaderboard's felt vibration and lag included (``Scenario.with_seed`` and
+  ``Scenario.with_estimator`` vary a trial);
 - :func:`load_experiment` and :func:`run_experiment` run a perceptual experiment (the
-  paper's Table 2); :func:`fit_population` fits the population psychometric model to
+  paper's Table 2), :func:`write_experiment` writes its files (``results.json``, …) as
+  the ``experiment`` command does; :func:`fit_population` fits the population psychometric model to
   every report of one (a (subjects, conditions, stiffnesses) table: 1, 0, or −1 for none);
 - :class:`Estimator` is the contract of an estimator of the platform pose, fed an
   :class:`EstimatorInput` every haptic tick; :func:`register_estimator` makes a class
@@ -33,9 +36,10 @@ _EXPORTS = {
     "simulate": "mhi_mujoco.loop.engine",
     "build_loop": "mhi_mujoco.loop.engine",
     "Trace": "mhi_mujoco.loop.trace",
-    "summarize": "mhi_mujoco.loop.metrics",
+    "summarize": "mhi_mujoco.analysis.leaderboard",
     "load_experiment": "mhi_mujoco.studies.experiment.protocol",
     "run_experiment": "mhi_mujoco.studies.experiment.protocol",
+    "write_experiment": "mhi_mujoco.studies.experiment.report",
     "fit_population": "mhi_mujoco.perception.population",
     "Estimator": "mhi_mujoco.estimators",
     "EstimatorBase": "mhi_mujoco.estimators",
@@ -60,6 +64,7 @@ __all__ = [  # noqa: RUF022 - in the order of the docstring
     "summarize",
     "load_experiment",
     "run_experiment",
+    "write_experiment",
     "fit_population",
     "Estimator",
     "EstimatorBase",
@@ -75,6 +80,7 @@ __all__ = [  # noqa: RUF022 - in the order of the docstring
 ]
 
 if TYPE_CHECKING:
+    from mhi_mujoco.analysis.leaderboard import summarize
     from mhi_mujoco.analysis.tour_metrics import tour_metrics
     from mhi_mujoco.core.errors import MhiError
     from mhi_mujoco.estimators import (
@@ -87,13 +93,13 @@ if TYPE_CHECKING:
         registered_estimators,
     )
     from mhi_mujoco.loop.engine import build_loop, simulate
-    from mhi_mujoco.loop.metrics import summarize
     from mhi_mujoco.loop.scenario import Scenario, load_scenario
     from mhi_mujoco.loop.trace import Trace
     from mhi_mujoco.perception.population import fit_population
     from mhi_mujoco.rendering.environment import load_environment
     from mhi_mujoco.rendering.proxy import ProxyRenderer
     from mhi_mujoco.studies.experiment.protocol import load_experiment, run_experiment
+    from mhi_mujoco.studies.experiment.report import write_experiment
 
 
 def __getattr__(name: str) -> Any:

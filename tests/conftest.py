@@ -1,12 +1,28 @@
+import os
+import shutil
+import tempfile
 from pathlib import Path
 
 import pytest
 
-from mhi_mujoco.loop.engine import simulate
-from mhi_mujoco.loop.metrics import summarize
-from mhi_mujoco.loop.scenario import load_scenario
+# The suite runs in a home of its own, set before anything reads it, so that nothing a
+# test or a library writes there (Ray's auth token, matplotlib's font cache) lands in
+# the user's home; subprocesses inherit it. It goes at the end of the session.
+USER_HOME = Path.home()
+SUITE_HOME = Path(tempfile.mkdtemp(prefix="mhi-mujoco-tests-home-"))
+os.environ["HOME"] = str(SUITE_HOME)
+
+from mhi_mujoco.loop.engine import simulate  # noqa: E402 - after HOME is set
+from mhi_mujoco.loop.metrics import summarize  # noqa: E402 - after HOME is set
+from mhi_mujoco.loop.scenario import load_scenario  # noqa: E402 - after HOME is set
 
 ROOT = Path(__file__).parent.parent
+
+
+@pytest.fixture(scope="session", autouse=True)
+def a_home_of_the_suites_own():
+    yield SUITE_HOME
+    shutil.rmtree(SUITE_HOME, ignore_errors=True)
 
 
 @pytest.fixture(scope="session", autouse=True)

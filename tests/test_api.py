@@ -5,6 +5,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 import mhi_mujoco
 
 README = Path(__file__).parent.parent / "README.md"
@@ -36,6 +38,7 @@ def test_exports_are_the_implementations_themselves():
     assert mhi_mujoco.register_estimator is register_estimator
 
 
+@pytest.mark.slow
 def test_the_readme_python_api_example_runs_as_written():
     section = README.read_text().split("## Python API", 1)[1]
     code = re.search(r"```python\n(.*?)```", section, re.S).group(1)
@@ -48,6 +51,7 @@ def test_the_readme_python_api_example_runs_as_written():
     assert lines == printed.rstrip("\n").splitlines()
 
 
+@pytest.mark.slow
 def test_the_readme_proxy_example_prints_what_its_comment_says():
     section = README.read_text().split("## Python API", 1)[1]
     code = re.findall(r"```python\n(.*?)```", section, re.S)[1]

@@ -1,8 +1,11 @@
 import json
 
+import pytest
+
 from mhi_mujoco.cli import main
 
 
+@pytest.mark.slow
 def test_bench_runs_with_tiny_sizes_and_writes_its_json(tmp_path, capsys):
     path = tmp_path / "bench.json"
     assert (
@@ -26,6 +29,7 @@ def test_bench_rejects_bad_sizes(capsys):
     assert "--sizes '0': every value must be >= 1" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_bench_repeat_reports_the_median_and_spread(tmp_path, capsys):
     import statistics
 

@@ -19,6 +19,7 @@ def run_cli(*args: str) -> int:
     return main(list(args))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("scenario", ["wall_press", "wall_slide", "free_walk", "faults"])
 def test_every_scenario_runs_and_its_recording_reads_back(tmp_path, capsys, scenario):
     out = tmp_path / "out"
@@ -188,9 +189,34 @@ def test_existing_results_are_kept_unless_forced(tmp_path, capsys):
     )
     assert json.loads((out / "summary.json").read_text())["scenario"] == "wall_slide"
     assert (out / "notes.txt").read_text() == "mine"
-    assert sorted(p.name for p in out.iterdir()) == ["notes.txt", "run.rrd", "summary.json"]
+    assert sorted(p.name for p in out.iterdir()) == [
+        ".mhi-mujoco-files.json",
+        "notes.txt",
+        "run.rrd",
+        "summary.json",
+    ]
 
 
+def test_force_removes_what_an_earlier_run_wrote_and_nothing_else(tmp_path):
+    """A leaderboard's files do not stay beside a plain run's results that replace them
+    (the folder's manifest lists what each run wrote); the user's own file does."""
+    out = tmp_path / "out"
+    short = ("--set", "duration_s=0.2", "--out", str(out))
+    assert run_cli("run", "wall_slide", "--estimator", "raw,smoother", *short) == 0
+    assert (out / "leaderboard.json").exists() and (out / "pareto.png").exists()
+    (out / "notes.txt").write_text("mine")
+    assert run_cli("run", "wall_slide", "--estimator", "raw", *short, "--force") == 0
+    assert sorted(p.name for p in out.iterdir()) == [
+        ".mhi-mujoco-files.json",
+        "notes.txt",
+        "run.rrd",
+        "summary.json",
+    ]
+    manifest = json.loads((out / ".mhi-mujoco-files.json").read_text())
+    assert manifest["files"] == ["run.rrd", "summary.json"]
+
+
+@pytest.mark.slow
 def test_console_script_reports_errors_without_traceback(tmp_path):
     result = subprocess.run(
         [
@@ -221,6 +247,7 @@ def comparison(tmp_path_factory):
     return out
 
 
+@pytest.mark.slow
 def test_comparison_writes_one_recording_with_a_subtree_per_estimator(comparison):
     series = read_series(comparison / "run.rrd")
     for label in ("raw", "smoother"):
@@ -365,6 +392,7 @@ def test_an_empty_scenario_file_runs_the_defaults_and_says_so(tmp_path, capsys):
     assert (out / "summary.json").is_file()
 
 
+@pytest.mark.slow
 def test_estimator_all_writes_the_leaderboard_with_every_estimator(tmp_path, capsys):
     from mhi_mujoco.estimators import registered_estimators
 
@@ -428,3 +456,42 @@ def test_a_condition_censored_above_for_every_subject_prints_as_a_lower_bound():
     assert threshold_cell({"mean": 0.9, "sem": 0.08, "n": 20, "censored_above": 2}) == (
         "0.900 ± 0.080"
     )
+
+
+def test_a_cold_kernel_cache_is_reported_and_a_warm_one_is_not(tmp_path):
+    """numba's cache decides whether the first run compiles: an empty cache folder lists
+    every kernel of the loop; this checkout's cache, after a run, none."""
+    code = "from mhi_mujoco.core import kernels; print(' '.join(kernels.uncompiled()))"
+    cold = subprocess.run(
+        [sys.executable, "-c", code],
+        env={**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "empty")},
+        capture_output=True,
+        text=True,
+        check=True,
+    )
+    from mhi_mujoco.core import kernels
+
+    assert cold.stdout.split() == list(kernels.LOOP_KERNELS)
+    assert (
+        run_cli("run", "wall_press", "--set", "duration_s=0.1", "--out", str(tmp_path / "a")) == 0
+    )
+    assert kernels.uncompiled() == ()
+
+
+def test_the_first_run_says_it_compiles_and_what_that_does_to_its_speed(
+    tmp_path, capsys, monkeypatch
+):
+    from mhi_mujoco.core import kernels
+
+    monkeypatch.setattr(kernels, "uncompiled", lambda names: names[:1])  # a cold cache
+    assert run_cli("run", "wall_press", "--set", "duration_s=0.1", "--out", str(tmp_path)) == 0
+    captured = capsys.readouterr()
+    assert "mhi-mujoco: note: compiling the loop's kernels once" in captured.err
+    assert "the real-time factor includes compiling the kernels" in captured.out
+    monkeypatch.setattr(kernels, "uncompiled", lambda names: ())  # a warm one
+    assert (
+        run_cli("run", "wall_press", "--set", "duration_s=0.1", "--out", str(tmp_path), "--force")
+        == 0
+    )
+    captured = capsys.readouterr()
+    assert "compiling" not in captured.err + captured.out

@@ -60,13 +60,33 @@ class Incomplete:
         return None
 
 
+class Faulty(Ghost):
+    """A renderer with a bug of its own: it raises when made, or after 0.05 s."""
+
+    where = "render"
+
+    def __init__(self, context):
+        if self.where == "init":
+            raise ValueError("no wall given")
+        super().__init__(context)
+        self.ticks = 0
+
+    def render(self, ee_estimate):
+        self.ticks += 1
+        if self.ticks > 50:
+            raise ZeroDivisionError("division by zero")
+        return super().render(ee_estimate)
+
+
 @pytest.fixture
 def registered():
     RENDERERS.register("ghost", Ghost)
     RENDERERS.register("incomplete", Incomplete)
+    RENDERERS.register("faulty_render", type("F", (Faulty,), {"where": "render"}))
+    RENDERERS.register("faulty_init", type("F", (Faulty,), {"where": "init"}))
     yield
-    RENDERERS.unregister("ghost")
-    RENDERERS.unregister("incomplete")
+    for name in ("ghost", "incomplete", "faulty_render", "faulty_init"):
+        RENDERERS.unregister(name)
 
 
 def test_a_script_registered_renderer_renders_the_loop(registered):
@@ -87,6 +107,35 @@ def test_a_renderer_off_its_contract_is_one_line_naming_what_it_lacks(registered
     assert "no reset, force, depth, series, renders_truth" in message
 
 
+@pytest.mark.parametrize(
+    ("name", "message"),
+    [
+        (
+            "faulty_init",
+            "mhi-mujoco: error: renderer 'faulty_init' (test_components.F) raised ValueError: "
+            "no wall given",
+        ),
+        (
+            "faulty_render",
+            "mhi-mujoco: error: renderer 'faulty_render' raised ZeroDivisionError: "
+            "division by zero",
+        ),
+    ],
+)
+def test_a_plugin_raising_anything_is_one_line_naming_it(
+    registered, tmp_path, capsys, name, message
+):
+    """Whatever a plug-in raises, when made or while the loop runs, the command says so in
+    one line naming the plug-in, exits 1 and writes nothing."""
+    from mhi_mujoco.cli import main
+
+    out = tmp_path / "out"
+    args = ["run", "wall_press", "--set", "duration_s=0.2", "--set", f"renderer.name={name}"]
+    assert main([*args, "--out", str(out)]) == 1
+    assert capsys.readouterr().err == message + "\n"
+    assert not out.exists()
+
+
 def test_trials_of_two_controllers_share_a_batch_as_if_run_apart():
     # The bank gives each controller its own trials: a mixed batch is each trial's own run.
     velocity = load_scenario("wall_tap", ["duration_s=1.0", "estimator.name=raw"])
@@ -101,6 +150,7 @@ def test_trials_of_two_controllers_share_a_batch_as_if_run_apart():
     assert not np.array_equal(mixed.platform_true[0], mixed.platform_true[1])
 
 
+@pytest.mark.slow
 def test_build_loop_makes_every_component_through_its_registry():
     loop = build_loop([load_scenario("corridor_tour", ["duration_s=0.5"])])
     loop.run(keep=())

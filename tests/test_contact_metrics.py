@@ -207,6 +207,7 @@ def test_the_applied_force_is_the_command_turned_by_the_true_heading():
 # --- the streaming reduction, fed synthetic ticks ---
 
 
+@pytest.mark.slow
 def test_streaming_metrics_reduce_chatter_and_energy_as_the_pure_functions():
     scenario = load_scenario("wall_slide")
     nticks, yaw = 2000, 0.3
@@ -263,6 +264,7 @@ def test_without_the_device_force_the_observer_has_no_value():
 # --- the unstable flag on MuJoCo runs (the measure itself: tests/test_stability.py) ---
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     "overrides, expected",
     [

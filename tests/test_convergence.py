@@ -8,6 +8,7 @@ from mhi_mujoco.sensing.timing import TimingCfg, boundary_bias
 from mhi_mujoco.studies.convergence import ONE_DOF_MASS_KG, OneDofCfg, one_dof_critical_stiffness
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("damping", [1.0, 4.0, 10.0])
 def test_the_default_physics_puts_a_held_springs_boundary_where_the_theory_does(damping):
     # RK4 at TH (one physics step per haptic tick) against the exact sampled-data
@@ -18,6 +19,7 @@ def test_the_default_physics_puts_a_held_springs_boundary_where_the_theory_does(
     assert one_dof_critical_stiffness(cfg) == pytest.approx(exact, rel=0.03)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("timestep", [0.0005, 0.0002])
 def test_a_semi_implicit_step_moves_the_boundary_by_its_predicted_bias(timestep):
     # implicitfast leads the held force by dt/2: the boundary is 2b/(TH − dt), +100 % at

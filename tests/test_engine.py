@@ -69,6 +69,7 @@ def test_wall_slide_puts_odometry_steps_along_the_wall_normal_in_contact(wall_sl
     assert np.count_nonzero(along_normal > 0.25 * delta_m) > 100
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("estimator", ["raw", "smoother"])
 @pytest.mark.parametrize("name", ["wall_slide", "free_walk"])
 def test_estimate_error_stays_within_the_papers_bound(name, estimator):

@@ -103,6 +103,7 @@ def test_bad_environment_and_tour_settings_are_one_line_errors():
         simulate([far])
 
 
+@pytest.mark.slow
 def test_a_tour_walks_touches_and_measures_what_the_tracker_buys():
     # The first three legs of the room tour: walk to the south wall, approach, touch.
     scenario = load_scenario("room_tour", ["duration_s=6.0"])
@@ -132,6 +133,7 @@ def room_tour(tmp_path_factory):
     return out
 
 
+@pytest.mark.slow
 def test_the_room_tour_writes_its_summary_figure_and_recording(room_tour):
     assert {p.name for p in room_tour.iterdir()} >= {
         "summary.json", "run.rrd", "tour.png", "tour.csv", "leaderboard.json",
@@ -159,6 +161,7 @@ def test_the_room_tour_writes_its_summary_figure_and_recording(room_tour):
     assert {r.split(",")[0] for r in rows[1:]} == {"raw", "smoother", "fusion"}
 
 
+@pytest.mark.slow
 def test_the_room_tour_recording_shows_the_room_the_path_and_the_proxy(room_tour):
     path = room_tour / "run.rrd"
     entities = entity_paths(path)
@@ -175,6 +178,7 @@ def test_the_room_tour_recording_shows_the_room_the_path_and_the_proxy(room_tour
     assert error.max() < 0.05
 
 
+@pytest.mark.slow
 def test_streamed_metrics_of_a_tour_are_those_of_its_trace():
     # The metrics reduced while running (sweeps) take the environment's true
     # penetration, not the flat wall's plane, as the trace's summary does.

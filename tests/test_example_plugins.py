@@ -82,6 +82,7 @@ def test_every_example_declares_one_entry_point_of_its_kind():
     assert sorted(found) == sorted(GROUPS.items())
 
 
+@pytest.mark.slow
 def test_an_unknown_name_lists_the_registered_ones_plugins_included(env, tmp_path):
     for key, listed in [
         ("renderer.name", "wall, proxy, passive_wall"),
@@ -98,6 +99,7 @@ def test_an_unknown_name_lists_the_registered_ones_plugins_included(env, tmp_pat
     assert done.returncode == 1
 
 
+@pytest.mark.slow
 def test_the_passive_wall_dissipates_what_the_sampled_wall_generates(env, tmp_path):
     # Past the sampled wall's own boundary (about 20 N/mm with the true pose) the held
     # force generates energy; the controller, observing it at x̂E, takes most of it out.
@@ -119,6 +121,7 @@ def test_the_passive_wall_dissipates_what_the_sampled_wall_generates(env, tmp_pa
     assert passive["metrics"]["cycle_amplitude_n"] < 0.5 * wall["cycle_amplitude_n"]
 
 
+@pytest.mark.slow
 def test_the_deadband_keeps_the_platform_still_and_press_hold_drives_the_hand(env, tmp_path):
     default = run_metrics(env, tmp_path, "default")["metrics"]
     # Without a deadband it is the velocity law, bit for bit; with 0.2 m the tap stays
@@ -144,6 +147,7 @@ def test_the_deadband_keeps_the_platform_still_and_press_hold_drives_the_hand(en
     assert 0.0 < shallow["force_max_n"] < deep["force_max_n"]
 
 
+@pytest.mark.slow
 def test_a_sweep_zips_the_plugins_with_the_builtins(env, tmp_path):
     sweep = tmp_path / "plugins.toml"
     sweep.write_text(

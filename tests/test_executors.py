@@ -50,6 +50,16 @@ def cluster():
     executor.shutdown()
 
 
+def test_ray_writes_its_auth_token_into_the_suites_home_not_the_users(cluster):
+    """A started Ray instance keeps a token in ``~/.ray``: the suite's own home, which
+    goes when the session ends (the conftest sets HOME before anything reads it)."""
+    from conftest import SUITE_HOME, USER_HOME
+
+    assert Path.home() == SUITE_HOME != USER_HOME
+    assert os.environ["HOME"] == str(SUITE_HOME)
+    assert (SUITE_HOME / ".ray" / "auth_token").is_file()
+
+
 def _chunks():
     base = load_scenario("wall_press", ["duration_s=0.2"])
     return [
@@ -66,6 +76,7 @@ def test_the_local_executor_runs_the_chunks_in_order_with_its_thread_count():
     assert {r["nthread"] for _, r in seen} == {1}
 
 
+@pytest.mark.slow
 def test_ray_gives_the_same_numbers_as_local(cluster):
     chunks = _chunks()
     local, remote = {}, {}
@@ -129,6 +140,7 @@ def test_unknown_executors_and_misplaced_addresses_are_one_line_errors():
     assert issubclass(ExecutorError, MhiError)
 
 
+@pytest.mark.slow
 def test_the_experiment_on_ray_gives_the_local_numbers(cluster):
     from mhi_mujoco.studies.experiment.protocol import load_experiment, run_experiment
 
@@ -212,6 +224,7 @@ def test_a_sweep_on_ray_writes_the_local_results_bit_for_bit(cluster, tmp_path):
     assert {k for k in a if a[k] != b[k]} <= timing and a["executor"]["executor"] == "local"
 
 
+@pytest.mark.slow
 def test_a_sweep_whose_workers_die_finishes_with_every_row_once(cluster, tmp_path):
     from mhi_mujoco.studies.sweep.report import run_sweep_files
 
@@ -225,6 +238,7 @@ def test_a_sweep_whose_workers_die_finishes_with_every_row_once(cluster, tmp_pat
     assert (tmp_path / "killed" / "results.csv").read_bytes() == clean
 
 
+@pytest.mark.slow
 def test_the_experiment_command_takes_the_ray_executor(cluster, tmp_path):
     import json
 
@@ -260,6 +274,7 @@ def test_an_address_where_no_cluster_answers_fails_at_once(address, error, messa
         _probe(address)
 
 
+@pytest.mark.slow
 def test_a_prior_study_on_ray_writes_the_local_draws_bit_for_bit(cluster, tmp_path):
     from mhi_mujoco.cli import main
 

@@ -44,6 +44,7 @@ def small_result():
     return run_experiment(load_experiment(PROTOCOL, SMALL))
 
 
+@pytest.mark.slow
 def test_small_panel_is_deterministic(small_result):
     again = run_experiment(load_experiment(PROTOCOL, SMALL))
     np.testing.assert_array_equal(
@@ -130,6 +131,7 @@ def test_calibration_uses_the_raw_condition_only(small_result):
     assert summary["calibration"]["estimand_matches_paper"] is True
 
 
+@pytest.mark.slow
 def test_experiment_command_writes_its_files_and_table(tmp_path, capsys):
     out = tmp_path / "exp"
     args = ["experiment", PROTOCOL, "--out", str(out)]
@@ -213,6 +215,7 @@ def _experiment_args(out, *extra):
     return [*args, *extra]
 
 
+@pytest.mark.slow
 def test_resume_continues_an_interrupted_run_to_the_same_numbers(tmp_path, monkeypatch, capsys):
     import mhi_mujoco.studies.experiment.protocol as experiment
 
@@ -275,6 +278,7 @@ def test_resume_refuses_another_configuration(tmp_path, monkeypatch, capsys):
     assert "holds no interrupted run" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_an_experiment_with_a_failed_trial_lists_it_and_exits_3(tmp_path, capsys, monkeypatch):
     from mhi_mujoco.loop import engine
 
@@ -307,6 +311,7 @@ def test_an_experiment_with_a_failed_trial_lists_it_and_exits_3(tmp_path, capsys
     assert entry["n"] == 2
 
 
+@pytest.mark.slow
 def test_any_registered_estimator_can_be_a_condition(tmp_path, capsys):
     # Conditions beyond the paper's: the detector is still fitted on raw alone, and the
     # thresholds of raw and smoother keep their keys.
@@ -364,3 +369,16 @@ def test_taps_move_the_platform_along_the_normal_and_the_walk_along_the_wall():
     assert along > 0.03 and across < 1e-3 * along
     along, across = _platform_travel_in_contact("paper_table2")
     assert across > 10 * along
+
+
+def test_the_report_has_no_line_without_a_value(small_result):
+    """Detector ratios that could not be fitted leave no dangling heading behind."""
+    from mhi_mujoco.studies.experiment.report import format_experiment
+
+    summary = summarize_experiment(small_result)
+    assert summary["other_detectors"]  # the bundled protocol compares other detectors
+    assert "ratio with other detector measures" in format_experiment(summary)
+    unfitted = {k: {**v, "ratio": None} for k, v in summary["other_detectors"].items()}
+    text = format_experiment({**summary, "other_detectors": unfitted})
+    assert "ratio with other detector measures" not in text
+    assert not any(line.rstrip().endswith(":") for line in text.splitlines())

@@ -38,6 +38,7 @@ def test_dropped_samples_leave_the_held_odometry_unchanged():
         np.testing.assert_array_equal(samples[j], samples[j - 1])
 
 
+@pytest.mark.slow
 def test_stale_odometry_fades_the_force_to_zero_during_an_outage(faulty):
     scenario = faulty.scenarios[0]
     start, end = scenario.faults.odometry_outage_s
@@ -87,6 +88,7 @@ def test_delayed_odometry_reports_the_pose_of_the_delay_ago():
     assert trace.odometry_age[0].max() == pytest.approx(0.02 + 0.009, abs=1e-9)
 
 
+@pytest.mark.slow
 def test_wheel_slip_shifts_the_odometry_by_the_slip():
     trace = simulate(
         [

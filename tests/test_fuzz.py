@@ -100,6 +100,7 @@ def _one_line_project_error(call) -> None:
         assert message and "\n" not in message, message
 
 
+@pytest.mark.slow
 @FUZZ
 @given(documents)
 def test_any_structured_document_loads_or_fails_with_one_line(data):
@@ -132,6 +133,7 @@ overrides = st.one_of(
 )
 
 
+@pytest.mark.slow
 @FUZZ
 @given(st.lists(overrides, max_size=4))
 def test_any_set_overrides_load_or_fail_with_one_line(sets):

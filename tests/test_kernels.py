@@ -3,6 +3,7 @@
 import math
 
 import numpy as np
+import pytest
 
 from mhi_mujoco.core import kernels
 
@@ -12,6 +13,7 @@ def test_maximum_keeps_nan_as_numpy_does():
     assert math.isnan(kernels.maximum(1.0, np.nan)) and math.isnan(kernels.maximum(np.nan, 1.0))
 
 
+@pytest.mark.slow
 def test_a_nan_tick_makes_the_folded_maxima_nan():
     n = 2
     zeros3, zeros = np.zeros((n, 3)), np.zeros(n)

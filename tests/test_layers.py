@@ -77,6 +77,7 @@ def test_the_layers_are_folders():
     assert top == ["__init__.py", "__main__.py"]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("args", [["--help"], ["list"], ["gain"], ["run", "--help"]])
 def test_the_quick_commands_import_neither_numba_scipy_nor_rerun(args):
     probe = (

@@ -154,6 +154,23 @@ def test_rows_carry_the_metrics_in_order(wall_slide_trio):
     json.dumps(rows, allow_nan=False)  # JSON-ready: no NaN, no numpy scalars
 
 
+def test_an_offset_along_the_motion_is_no_lag():
+    """Built to fool the search: odometry 4 ticks late whose error along the motion
+    wanders by ±15 mm about a 3 mm bias (slip that comes and goes, as over a corridor
+    tour). The bias tilts the cost towards a negative lag (an estimate 21 ms "ahead" of
+    the truth, which no hold can be); the cost has no valley, so the lag is undefined
+    rather than that. The same delay without the offset is found."""
+    truth = _ramp()
+    late = np.roll(truth, 4, axis=1)
+    late[0, :4] = truth[0, 0]
+    assert estimate_lag(late, truth, TH)[0] == pytest.approx(4 * TH, abs=0.1 * TH)
+    t = np.arange(NTICKS) * TH
+    along = np.array([0.1, -0.05]) / np.hypot(0.1, 0.05)
+    slipping = late.copy()
+    slipping[0, :, :2] += (3e-3 + 15e-3 * np.sin(2 * np.pi * t))[:, None] * along
+    assert np.isnan(estimate_lag(slipping, truth, TH)[0])
+
+
 def test_lags_on_the_wall_slide(wall_slide_trio):
     trace, _, rows = wall_slide_trio
     raw, smoother, oracle = (row["lag_s"] for row in rows)

@@ -50,6 +50,7 @@ def test_no_contact_means_no_vibration_value():
     assert np.isnan(vibration_rms(np.zeros((1, 1000)), PERIOD)[0])
 
 
+@pytest.mark.slow
 def test_streaming_metrics_equal_the_metrics_of_the_full_trace():
     from mhi_mujoco.loop.engine import simulate
     from mhi_mujoco.loop.metrics import METRIC_NAMES, summarize
@@ -89,6 +90,7 @@ def test_streaming_metrics_equal_the_metrics_of_the_full_trace():
                 assert streamed[key] == pytest.approx(value, rel=1e-9, abs=1e-12), key
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("overrides", [[], ["device.mount_stiffness_n_per_m=2e5"]])
 def test_streaming_metrics_of_taps_equal_those_of_the_full_trace(overrides):
     from mhi_mujoco.loop.engine import simulate
@@ -120,6 +122,7 @@ def test_a_trace_without_the_heading_has_no_observer_metrics():
     assert row["unstable"] is False and row["force_max_n"] > 1.0
 
 
+@pytest.mark.slow
 def test_the_replayed_reductions_equal_numpy_on_the_whole_trace():
     # summarize replays the trace through the streaming reducer; the same quantities
     # computed on the whole recorded series with numpy (the series the recording and the

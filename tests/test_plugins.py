@@ -50,6 +50,19 @@ class Scaled(Throwaway):
     Params = ScaledParams
 
 
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class PickyParams:
+    window: int = 3
+
+    def __post_init__(self):
+        if self.window < 1:
+            raise ValueError("window must be positive")  # not the project's own error
+
+
+class Picky(Throwaway):
+    Params = PickyParams
+
+
 class NoUpdate:
     def __init__(self, context):
         pass
@@ -92,11 +105,13 @@ def plugin_env(tmp_path_factory):
             "scaled": "throwaway_estimator:Scaled",
             "broken": "throwaway_estimator_missing:Nothing",
             "no_update": "throwaway_estimator:NoUpdate",
+            "picky": "throwaway_estimator:Picky",
             "raw": "throwaway_estimator:Throwaway",
         },
     )
 
 
+@pytest.mark.slow
 def test_an_installed_plugin_runs_from_the_cli_and_equals_raw(plugin_env, tmp_path):
     out = tmp_path / "run"
     done = cli(
@@ -113,6 +128,7 @@ def test_an_installed_plugin_runs_from_the_cli_and_equals_raw(plugin_env, tmp_pa
     assert (out / "pareto.png").stat().st_size > 0
 
 
+@pytest.mark.slow
 def test_an_unknown_name_lists_the_installed_plugins_too(plugin_env, tmp_path):
     out = tmp_path / "unused"
     done = cli(plugin_env, "run", "wall_slide", "--estimator", "kalmn", "--out", str(out))
@@ -121,6 +137,7 @@ def test_an_unknown_name_lists_the_installed_plugins_too(plugin_env, tmp_path):
     assert not out.exists()
 
 
+@pytest.mark.slow
 def test_a_plugins_parameters_are_validated_by_its_own_dataclass(plugin_env, tmp_path):
     done = cli(
         plugin_env,
@@ -134,6 +151,7 @@ def test_a_plugins_parameters_are_validated_by_its_own_dataclass(plugin_env, tmp
     assert not (tmp_path / "x").exists()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     ("name", "message"),
     [
@@ -151,14 +169,54 @@ def test_a_broken_plugin_is_one_line_naming_it_and_writes_nothing(
     assert not out.exists()
 
 
+def _listed(stdout: str, heading: str) -> str:
+    (line,) = [line for line in stdout.splitlines() if line.startswith(heading)]
+    return line.removeprefix(heading).strip()
+
+
 def test_list_shows_the_plugins_and_the_entry_points_it_ignores(plugin_env):
     done = cli(plugin_env, "list")
     assert done.returncode == 0
-    assert "plug-ins:   broken, no_update, scaled, throwaway" in done.stdout
+    # Other plug-ins the user has installed may be listed too: these are among them.
+    plugins = _listed(done.stdout, "plug-ins:").split(", ")
+    assert {"broken", "no_update", "picky", "scaled", "throwaway"} <= set(plugins)
+    assert plugins == sorted(plugins)
     # A plug-in cannot take a built-in's name: raw stays the built-in, and list says so.
-    assert "ignored:    raw (throwaway_estimator:Throwaway: the name is already taken)" in (
-        done.stdout
+    assert "raw (throwaway_estimator:Throwaway: the name is already taken)" in _listed(
+        done.stdout, "ignored:"
     )
+
+
+def test_a_plugins_params_raising_any_error_is_one_line_naming_it(plugin_env, tmp_path):
+    out = tmp_path / "x"
+    done = cli(
+        plugin_env,
+        "run", "wall_slide", "--set", "estimator.name=picky", "--set",
+        "estimator.picky.window=0", "--out", str(out),
+    )  # fmt: skip
+    assert done.returncode == 1
+    assert done.stderr.strip() == (
+        "mhi-mujoco: error: estimator.picky = {'window': 0}: refused by the Params of "
+        "estimator 'picky' (throwaway_estimator.PickyParams): ValueError: window must be "
+        "positive"
+    )
+    assert not out.exists()
+
+
+def test_estimator_all_skips_a_broken_plugin_with_a_warning(plugin_env, tmp_path):
+    out = tmp_path / "all"
+    done = cli(
+        plugin_env,
+        "run", "wall_press", "--estimator", "all", "--set", "duration_s=0.2", "--out", str(out),
+    )  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    warnings = [line for line in done.stderr.splitlines() if "warning" in line]
+    assert len(warnings) == 2, done.stderr
+    assert "--estimator all skips 'broken': estimator 'broken': its entry point" in warnings[0]
+    assert "--estimator all skips 'no_update'" in warnings[1]
+    run = [t["estimator"] for t in json.loads((out / "summary.json").read_text())["trials"]]
+    assert {"raw", "smoother", "fusion", "picky", "scaled", "throwaway"} <= set(run)
+    assert "broken" not in run and "no_update" not in run
 
 
 def test_a_plugin_installed_while_python_runs_joins_after_refresh(tmp_path, monkeypatch):

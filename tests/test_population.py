@@ -158,6 +158,7 @@ def large_fit():
     return truth, fit_population(reports, GRID)
 
 
+@pytest.mark.slow
 def test_large_panel_recovers_the_parameters_within_three_standard_errors(large_fit):
     truth, fit = large_fit
     assert fit.converged and fit.n_subjects == 300 and fit.n_reports == 300 * 2 * 30
@@ -200,6 +201,7 @@ def coverage():
     return run_coverage(CoverageCfg(panels=40, cases=DEFAULT_CASES[:1]))
 
 
+@pytest.mark.slow
 def test_ratio_interval_covers_at_the_nominal_rate(coverage):
     ratio = coverage["cases"][0]["ratio"]
     assert ratio["failed"] == 0
@@ -224,6 +226,7 @@ def test_ratio_is_nearly_unbiased(coverage):
     assert abs(ratio["median_bias"]) < 0.1
 
 
+@pytest.mark.slow
 def test_same_seed_same_coverage():
     cfg = CoverageCfg(panels=2, subjects=10, cases=DEFAULT_CASES[:2])
     assert run_coverage(cfg) == run_coverage(cfg)
@@ -231,6 +234,7 @@ def test_same_seed_same_coverage():
     assert other != run_coverage(cfg)  # the seed is used
 
 
+@pytest.mark.slow
 def test_standard_errors_match_the_spread_of_repeated_fits():
     fits = [
         fit_population(simulate_reports(TYPICAL, GRID, 60, np.random.default_rng((9, i))), GRID)

@@ -120,6 +120,7 @@ def test_split_overrides_sends_the_studys_keys_to_the_study():
     assert own == ["draws=4", "accept.sem_within_factor=3"] and rest == ["protocol.subjects=3"]
 
 
+@pytest.mark.slow
 def test_reweighting_stored_force_with_the_simulated_curve_gives_the_simulated_measure():
     cfg = load_experiment(PAPER_PROTOCOL, SMALL_PANEL)
     subjects, trials = plan_trials(cfg)
@@ -173,6 +174,7 @@ def test_the_inverse_question_accepts_exactly_the_draws_within_the_tolerances():
     assert "no region of these priors reproduces" in out["statement"]
 
 
+@pytest.mark.slow
 def test_a_small_study_writes_its_distribution_and_holds_its_own_median(tmp_path):
     from mhi_mujoco.cli import main
 
@@ -201,6 +203,7 @@ def test_a_study_without_both_conditions_is_refused_before_anything_runs():
         plan_prior_study(study, ['protocol.conditions=["raw","kalman"]'])
 
 
+@pytest.mark.slow
 def test_the_experiment_with_a_prior_study_takes_its_predictive_interval(tmp_path):
     from mhi_mujoco.cli import main
 

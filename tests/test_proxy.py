@@ -44,6 +44,7 @@ def _walk(renderer, start, end, steps):
     return force[0]
 
 
+@pytest.mark.slow
 def test_on_one_plane_the_proxy_is_the_walls_law_to_1e_9():
     rng = np.random.default_rng(3)
     n = 6

@@ -84,6 +84,7 @@ def small():
     return run_experiment(load_experiment(PROTOCOL, SMALL))
 
 
+@pytest.mark.slow
 def test_a_report_is_its_draw_below_its_probability(small):
     draws = np.array([t.report_draw for t in small.trials])
     ok = np.isfinite(small.report_probability)
@@ -94,6 +95,7 @@ def test_a_report_is_its_draw_below_its_probability(small):
     assert [r["p_report"] for r in rows] == pytest.approx(list(small.report_probability))
 
 
+@pytest.mark.slow
 def test_trials_csv_gains_p_report(tmp_path):
     from mhi_mujoco.cli import main
 
@@ -108,6 +110,7 @@ def test_trials_csv_gains_p_report(tmp_path):
     assert np.all((p >= 0) & (p <= 1)) and 0 < p.min() < p.max() < 1
 
 
+@pytest.mark.slow
 def test_the_mle_calibration_is_the_nearest_of_every_candidate(small):
     # The bisection of fit_level against a brute force over every candidate level.
     cfg, trials = small.cfg, small.trials

@@ -19,6 +19,7 @@ def _loop(stiffness: float, period: float) -> QuantizationLoop:
     )  # fmt: skip
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("stiffness", [250.0, 500.0, 1000.0, 2000.0])
 @pytest.mark.parametrize("period", [0.005, 0.01, 0.02])
 def test_the_describing_function_predicts_the_relay_loops_cycle(stiffness, period):

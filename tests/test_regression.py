@@ -39,6 +39,7 @@ def _differs(expected, actual) -> bool:
     return not np.isclose(actual, expected, rtol=RELATIVE_TOLERANCE, atol=1e-12)
 
 
+@pytest.mark.slow
 def test_headline_metrics_match_the_pinned_values():
     now = measured()
     if os.environ.get("MHI_UPDATE_REGRESSION"):

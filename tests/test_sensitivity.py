@@ -62,6 +62,7 @@ def studied(study_file):
     return run_study(load_study(str(study_file)), SMALL)
 
 
+@pytest.mark.slow
 def test_variants_that_change_only_the_analysis_share_a_simulation(study_file, studied):
     planned = plan_study(load_study(str(study_file)), SMALL)
     keys = [simulation_key(v.cfg) for v in planned]
@@ -101,6 +102,7 @@ def test_bootstrap_keeps_each_subjects_pair(studied):
     assert pairs.min() - 1e-9 <= low <= high <= pairs.max() + 1e-9  # a mean of pairs' means
 
 
+@pytest.mark.slow
 def test_sweep_command_writes_the_study_files(study_file, tmp_path, capsys):
     out = tmp_path / "study"
     args = ["sweep", str(study_file), "--out", str(out)]
@@ -119,6 +121,7 @@ def test_sweep_command_writes_the_study_files(study_file, tmp_path, capsys):
     assert main(args) != 0
 
 
+@pytest.mark.slow
 def test_experiment_with_a_study_puts_the_interval_in_results(study_file, tmp_path):
     out = tmp_path / "exp"
     args = ["experiment", "paper_table2", "--out", str(out), "--sensitivity", str(study_file)]
@@ -136,6 +139,7 @@ def test_experiment_with_a_study_puts_the_interval_in_results(study_file, tmp_pa
         assert (out / name).is_file()
 
 
+@pytest.mark.slow
 def test_experiment_without_a_study_has_no_interval(tmp_path):
     out = tmp_path / "exp"
     args = ["experiment", "paper_table2", "--out", str(out)]

@@ -183,6 +183,7 @@ def test_a_trial_without_a_hold_is_assessed_over_its_settled_contact():
     assert all(np.isnan(free[name][0]) for name in (*STABILITY_MEASURES, "unstable"))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("share, expected", [(0.8, False), (1.25, True)])
 def test_mujoco_runs_either_side_of_the_exact_boundary_get_their_verdict(share, expected):
     # wall_press with the oracle and 1 µm odometry (no quantization), a medium grip

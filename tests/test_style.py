@@ -5,6 +5,7 @@ import subprocess
 import sys
 
 import numpy as np
+import pytest
 
 from mhi_mujoco.estimators import builtin_estimators
 from mhi_mujoco.outputs.recording.style import BOUND, ESTIMATOR_COLORS, TRUE, color
@@ -58,6 +59,7 @@ def test_every_label_gets_a_valid_rgb():
         assert len(rgb) == 3 and all(isinstance(c, int) and 0 <= c <= 255 for c in rgb)
 
 
+@pytest.mark.slow
 def test_colours_are_the_same_in_another_process():
     code = (
         "import json; from mhi_mujoco.outputs.recording.style import color; "

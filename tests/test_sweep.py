@@ -59,6 +59,7 @@ def _rows(out: Path) -> list[dict[str, str]]:
 # --- parsing ---
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     ("name", "trials", "groups"),
     # TM × δM batches apart; K shares one; a compliant mount has a model of its own
@@ -290,6 +291,7 @@ def test_chunks_are_near_equal_and_depend_on_chunk_trials_only():
 # --- running ---
 
 
+@pytest.mark.slow
 def test_rows_equal_the_summary_of_the_same_run(tmp_path):
     path = _file(tmp_path, TINY)
     assert _sweep(path, tmp_path / "sweep") == 0
@@ -355,6 +357,7 @@ def test_results_have_the_documented_columns_in_trial_order(tmp_path):
     assert (out / "sweep.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
+@pytest.mark.slow
 def test_the_batch_threads_do_not_change_a_single_bit(tmp_path):
     path = _file(tmp_path, TINY)
     assert _sweep(path, tmp_path / "one", "--nthread", "1") == 0
@@ -364,6 +367,7 @@ def test_the_batch_threads_do_not_change_a_single_bit(tmp_path):
     ).read_bytes()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     "extra",
     [
@@ -384,6 +388,7 @@ def test_every_kind_of_figure_is_written(tmp_path, extra):
         assert "wall.damping_n_s_per_mm" in _rows(out)[0]  # a column for a sampled key
 
 
+@pytest.mark.slow
 def test_resume_continues_an_interrupted_sweep_to_the_same_bytes(tmp_path, monkeypatch, capsys):
     import mhi_mujoco.studies.sweep.report as report
 
@@ -443,6 +448,7 @@ def test_a_chunk_that_diverges_whole_is_a_chunk_of_failed_trials(tmp_path, monke
     assert "8 of 8 trials failed" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_a_zwidth_sweep_writes_the_boundary_table_and_figure(tmp_path, capsys):
     # Taps on walls of 0.5 and 16 N/mm held by a light grip: the soft wall is stable,
     # the stiff one chatters; the rows say which boundaries the grid brackets.

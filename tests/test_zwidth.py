@@ -200,6 +200,7 @@ def _polynomial_kmax(m, b, period, hand, delay, damping) -> float:
     return math.sqrt(low * high)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("damping", [0.0, 3.0])
 @pytest.mark.parametrize("delay", [0, 1])
 @pytest.mark.parametrize("hand", [0.0, 300.0])
@@ -667,6 +668,7 @@ def test_wilson_without_verdicts_is_the_whole_range():
         wilson_interval(3, 2)
 
 
+@pytest.mark.slow
 def test_the_logistic_fit_recovers_a_known_boundary():
     # Votes drawn from a known logistic: K₅₀ = 2 N/mm, β = 4 per unit of ln K, 10 seeds
     # at 9 stiffness values from 0.5 to 8 N/mm, 200 repetitions.
@@ -768,6 +770,27 @@ def test_format_zwidth_warns_of_few_seeds():
     assert "seeds per point" not in format_zwidth(many)
     # The table shows the estimate and its interval beside the grid's bracket.
     assert "0.5916 (0.5 – 0.7)" in format_boundary(many)
+
+
+def test_a_large_study_prints_a_line_per_group_not_the_whole_table():
+    """The bundled Z-width sweep has 96 boundary rows: the terminal gets one line per
+    group (here 8 estimators × 6 dampings = 48 rows), each short, and where the table is."""
+    names = [f"estimator_{i}" for i in range(8)]
+    trials = [
+        t
+        for name in names
+        for damping in (0.0, 0.001, 0.002, 0.003, 0.004, 0.005)
+        for t in _one([False, False, True, True], name=name, damping=damping, seeds=8)
+    ]
+    rows = zwidth_boundary(_table(trials), K_KEY, B_KEY, group_keys=("estimator.name",))
+    assert len(rows) == 48
+    lines = format_zwidth(rows).splitlines()
+    assert len(lines) == 1 + 8
+    assert "the table is in zwidth.csv" in lines[0]
+    assert max(map(len, lines)) <= 120
+    assert lines[1].startswith("  estimator.name=estimator_0: boundary 0.592–0.592 N/mm over ")
+    assert lines[1].endswith("; 6 of 6 bracketed")
+    assert len(format_zwidth(rows[:6]).splitlines()) == 2 + 6  # a small one: the table
 
 
 # --- the figure ----------------------------------------------------------------------

@@ -72,6 +72,7 @@ def test_the_theory_has_the_three_named_curves():
     assert tuple(curves)[:3] == (DEVICE_PASSIVITY, COUPLED_BOUND, EXACT_BOUNDARY)
 
 
+@pytest.mark.slow
 def test_the_figure_draws_the_curves_and_the_estimates(tmp_path, legend_texts):
     rows = _rows()
     fits = {r["fit"] for r in rows}
@@ -90,6 +91,7 @@ def test_the_figure_draws_the_curves_and_the_estimates(tmp_path, legend_texts):
     assert {"raw", "smoother"} <= set(legend_texts)
 
 
+@pytest.mark.slow
 def test_the_figure_draws_old_rows_without_an_estimate(tmp_path, legend_texts):
     # Rows written before the fit (no boundary fields) still draw, as brackets only.
     rows = [

@@ -21,6 +21,7 @@ import numpy as np
 from mhi_mujoco.core.errors import MhiError
 from mhi_mujoco.core.tables import csv_cell
 from mhi_mujoco.loop.metrics import force_magnitude
+from mhi_mujoco.loop.metrics import summarize as trial_metrics
 from mhi_mujoco.loop.trace import Trace
 from mhi_mujoco.perception.annoyance import AnnoyanceCfg, felt_vibration
 
@@ -41,6 +42,9 @@ _ORACLE_LABEL = "oracle (bound)"
 
 # The lag search's reach [s]: five odometry periods of the paper's TM either way.
 MAX_LAG_S = 0.05
+# A lag is reported only where the cost at the best lag is at most (1 − MIN_DEPTH) of the
+# worst lag's in reach: elsewhere an offset (drift, slip) sets the minimum, not a delay.
+MIN_DEPTH = 0.5
 
 
 def estimate_lag(
@@ -67,8 +71,10 @@ def estimate_lag(
     Returns:
       The lag per trial [s], positive when the estimate is late. A minimum at the
       edge of the search reads as ±max_lag_s (the lag is at least that). NaN for a
-      trial whose data hold a NaN or Inf (a failed trial) or whose true position
-      never moves (no delay to see).
+      trial whose data hold a NaN or Inf (a failed trial), whose true position never
+      moves (no delay to see), or where the cost has no valley: the best lag's cost is
+      more than (1 − :data:`MIN_DEPTH`) of the worst lag's in reach (an offset along
+      the motion, drift or slip, would otherwise read as a lag, even a negative one).
 
     Raises:
       MhiError: the arrays are not both (n, T, 3), or the search spans less than a tick.
@@ -113,7 +119,14 @@ def estimate_lag(
     )
     at_edge = best != inner
     ticks = np.where(at_edge, lags[best], lags[inner] + offset)
-    return np.where(undefined, np.nan, ticks * period_s)
+    # A delay makes the cost a valley: the best lag far below the worst in reach. An
+    # offset along the motion (drift, slip) tilts a shallow cost instead, whose minimum
+    # is no delay (a raw odometry "34 ms early" on a corridor tour).
+    worst = cost.max(axis=1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        depth = np.where(worst > 0.0, 1.0 - cost[rows, best] / worst, 0.0)
+    unexplained = depth < MIN_DEPTH
+    return np.where(undefined | unexplained, np.nan, ticks * period_s)
 
 
 def leaderboard_rows(
@@ -149,10 +162,7 @@ def leaderboard_rows(
             f"leaderboard: {len(metrics)} metrics rows for {trace.nsim} trials; "
             "give one per trial, in trial order"
         )
-    timing = trace.scenarios[0].timing
-    felt = felt_vibration(force_magnitude(trace.force), timing.haptic_period_s, annoyance_cfg)
-    lag = estimate_lag(trace.estimate, trace.platform_true, timing.haptic_period_s)
-    failed = {f.trial for f in trace.failures}
+    headline = headline_measures(trace, annoyance_cfg)
     rows: list[Row] = []
     for k, scenario in enumerate(trace.scenarios):
         row: Row = {
@@ -161,10 +171,47 @@ def leaderboard_rows(
             "gain_K": _json_float(trace.gain[k]),
         }
         row.update(metrics[k])
-        row["felt_vibration_n"] = None if k in failed else _json_float(felt[k])
-        row["lag_s"] = None if k in failed else _json_float(lag[k])
+        row.update(headline[k])
         rows.append(row)
     return rows
+
+
+def headline_measures(
+    trace: Trace, annoyance_cfg: AnnoyanceCfg | None = None
+) -> list[dict[str, float | None]]:
+    """The leaderboard's two headline numbers per trial: ``felt_vibration_n`` (the
+    detector of ``annoyance_cfg``, by default the Table-2 experiment's) [N] and ``lag_s``
+    (:func:`estimate_lag`) [s]; None for a failed trial, or where the trace lacks the
+    series a number needs (``force``; ``estimate`` and ``platform_true``)."""
+    n, period_s = trace.nsim, trace.scenarios[0].timing.haptic_period_s
+    felt, lag = np.full(n, np.nan), np.full(n, np.nan)
+    if trace.force is not None:
+        cfg = annoyance_cfg or AnnoyanceCfg()
+        felt = felt_vibration(force_magnitude(trace.force), period_s, cfg)
+    if trace.estimate is not None and trace.platform_true is not None:
+        lag = estimate_lag(trace.estimate, trace.platform_true, period_s)
+    failed = {f.trial for f in trace.failures}
+    return [
+        {
+            "felt_vibration_n": None if k in failed else _json_float(felt[k]),
+            "lag_s": None if k in failed else _json_float(lag[k]),
+        }
+        for k in range(n)
+    ]
+
+
+def summarize(
+    trace: Trace, annoyance_cfg: AnnoyanceCfg | None = None
+) -> list[dict[str, float | bool | None]]:
+    """Every trial's metrics, as in ``summary.json`` (:func:`mhi_mujoco.loop.metrics.summarize`),
+    with the leaderboard's headline numbers ``felt_vibration_n`` and ``lag_s``
+    (:func:`headline_measures`): what ``mhi_mujoco.summarize`` returns."""
+    return [
+        {**metrics, **headline}
+        for metrics, headline in zip(
+            trial_metrics(trace), headline_measures(trace, annoyance_cfg), strict=True
+        )
+    ]
 
 
 def format_leaderboard(rows: list[Row]) -> str:
@@ -200,6 +247,11 @@ def format_leaderboard(rows: list[Row]) -> str:
             "  ".join(
                 [name.ljust(name_width)] + [c.rjust(w) for c, w in zip(line, widths, strict=True)]
             )
+        )
+    if any(row.get("lag_s") is None and row.get("force_max_n") is not None for row in rows):
+        lines.append(
+            "lag –: no delay explains the estimate's error here (an offset along the motion, "
+            "drift or slip, dominates it)"
         )
     return "\n".join(lines) + "\n"
 

@@ -99,6 +99,19 @@ def main(argv: Sequence[str] | None = None) -> int:
         with contextlib.suppress(OSError, ValueError):
             os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 0
+    except Exception as error:
+        # A plug-in's own bug, raised while it runs: one line naming it. Any other
+        # exception is mhi-mujoco's own bug, and keeps its traceback.
+        from mhi_mujoco.core.registry import one_line, plugin_raising
+
+        plugin = plugin_raising(error)
+        if plugin is None:
+            raise
+        print(
+            f"mhi-mujoco: error: {plugin} raised {type(error).__name__}: {one_line(error)}",
+            file=sys.stderr,
+        )
+        return 1
 
 
 if __name__ == "__main__":

@@ -28,6 +28,24 @@ def report_failures(failures: list[dict], total: int) -> int:
     return EXIT_FAILED_TRIALS
 
 
+def compile_notice(environment: bool = False) -> bool:
+    """Say so, on stderr, when the loop's compiled kernels (with an ``environment``'s)
+    are not in numba's cache yet (the first run after an install or an update compiles
+    them); return whether."""
+    from mhi_mujoco.core import kernels
+
+    names = kernels.LOOP_KERNELS + (kernels.ENVIRONMENT_KERNELS if environment else ())
+    missing = kernels.uncompiled(names)
+    if missing:
+        print(
+            "mhi-mujoco: note: compiling the loop's kernels once (the first run after an "
+            "install or an update; up to a minute); later runs load them from numba's cache",
+            file=sys.stderr,
+            flush=True,
+        )
+    return bool(missing)
+
+
 def executor_factory(args: argparse.Namespace):
     """What makes the executor the options ask for, once the outputs are checked."""
 

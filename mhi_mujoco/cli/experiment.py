@@ -8,7 +8,12 @@ import sys
 import time
 from pathlib import Path
 
-from mhi_mujoco.cli.common import check_executor_options, executor_factory, report_failures
+from mhi_mujoco.cli.common import (
+    check_executor_options,
+    compile_notice,
+    executor_factory,
+    report_failures,
+)
 from mhi_mujoco.core.errors import ScenarioError
 from mhi_mujoco.studies.experiment.protocol import load_experiment
 from mhi_mujoco.studies.experiment.report import (
@@ -45,6 +50,7 @@ def experiment_command(args: argparse.Namespace) -> int:
         companions.append(PriorCompanion(prior, args.overrides))
     # Recorded in args: an interruption's message names what this folder kept.
     out = args.out = args.out if args.out is not None else Path("out") / cfg.name
+    compile_notice()
     started = time.perf_counter()
     check_executor_options(args)
     summary = run_experiment_files(

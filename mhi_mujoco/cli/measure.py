@@ -6,6 +6,7 @@ from __future__ import annotations
 import argparse
 import sys
 
+from mhi_mujoco.cli.common import compile_notice
 from mhi_mujoco.core.errors import ScenarioError
 from mhi_mujoco.outputs.files import json_writer, prepare_folder, write_all
 
@@ -37,6 +38,7 @@ def bench_command(args: argparse.Namespace) -> int:
     )
     if args.json is not None:
         prepare_folder(args.json.parent, (), force=True)  # fail before the run, not after
+    compile_notice()
     report = run_bench(cfg, progress=lambda line: print(line, file=sys.stderr, flush=True))
     print(format_bench(report))
     if args.json is not None:
@@ -71,7 +73,8 @@ def convergence_command(args: argparse.Namespace) -> int:
             paths[0]: json_writer(report),
             paths[1]: lambda path: convergence_csv(report, path),
             paths[2]: lambda path: convergence_figure(report, path),
-        }
+        },
+        folder=args.out,
     )
     print(f"wrote {', '.join(str(p) for p in paths)}")
     return 0

@@ -8,12 +8,12 @@ import sys
 import time
 from pathlib import Path
 
-from mhi_mujoco.cli.common import report_failures
-from mhi_mujoco.core.errors import ScenarioError
+from mhi_mujoco.cli.common import compile_notice, report_failures
+from mhi_mujoco.core.errors import MhiError, ScenarioError
 from mhi_mujoco.core.files import read_toml
 from mhi_mujoco.core.resources import find
 from mhi_mujoco.estimators.bank import check_estimators
-from mhi_mujoco.estimators.registry import registered_estimators
+from mhi_mujoco.estimators.registry import builtin_estimators, registered_estimators
 from mhi_mujoco.loop.scenario import Scenario, load_scenario
 from mhi_mujoco.outputs.recording.scene import SceneCfg
 from mhi_mujoco.outputs.viewer import check_can_spawn, serve, spawn, viewer_executable
@@ -54,7 +54,27 @@ def resolve_run_scenarios(args: argparse.Namespace) -> list[Scenario]:
         )
     if args.estimator is None:
         return [scenario]
+    if args.estimator.strip() == "all":
+        return _every_estimator(scenario)
     return [scenario.with_estimator(name) for name in estimator_names(args.estimator)]
+
+
+def _every_estimator(scenario: Scenario) -> list[Scenario]:
+    """``--estimator all``: the scenario once per registered estimator; an installed
+    plug-in that cannot be loaded or built is skipped with a warning naming it (a
+    built-in's failure is an error)."""
+    trials = []
+    for name in registered_estimators():
+        try:
+            trial = scenario.with_estimator(name)
+            check_estimators([trial])
+        except MhiError as error:
+            if name in builtin_estimators():
+                raise
+            print(f"mhi-mujoco: warning: --estimator all skips {name!r}: {error}", file=sys.stderr)
+            continue
+        trials.append(trial)
+    return trials
 
 
 def run_command(args: argparse.Namespace) -> int:
@@ -66,10 +86,13 @@ def run_command(args: argparse.Namespace) -> int:
     elif args.serve:
         viewer_executable()
     out = args.out if args.out is not None else Path("out") / scenarios[0].name
+    compiling = compile_notice(environment=bool(scenarios[0].environment.file))
     started = time.perf_counter()
     summary = run_scenarios(scenarios, out, args.force, args.nthread, scene)
     recording = out / RECORDING_FILE
     print(format_summary(summary))
+    if compiling:
+        print("  (the real-time factor includes compiling the kernels: later runs are faster)")
     written = [
         out / name for name in run_files(len(scenarios), bool(scenarios[0].environment.file))
     ]

@@ -11,6 +11,7 @@ from mhi_mujoco.cli.common import (
     EXIT_FAILED_TRIALS,
     check_executor_options,
     check_max_trials,
+    compile_notice,
     executor_factory,
 )
 from mhi_mujoco.core.errors import ScenarioError
@@ -39,6 +40,7 @@ def sweep_command(args: argparse.Namespace) -> int:
     plan = plan_sweep(cfg, args.chunk_trials)
     print(format_plan(plan, args.executor), file=sys.stderr, flush=True)
     out = args.out = args.out if args.out is not None else Path("out") / cfg.name
+    compile_notice()
     started = time.perf_counter()
     summary = run_sweep_files(
         plan,

@@ -136,7 +136,7 @@ class ControllerBank:
         for name in dict.fromkeys(names):
             trials = np.array([k for k, n in enumerate(names) if n == name], dtype=np.int64)
             rows: Any = slice(None) if len(trials) == len(names) else trials
-            made = CONTROLLERS.get(name)(make_context(name, trials))
+            made = CONTROLLERS.make(name, make_context(name, trials))
             conforming("platform controller", name, made, ("reset", "command"), "its protocol")
             self.groups.append((made, rows))
 

@@ -24,8 +24,8 @@ from typing import Any, ClassVar
 import numpy as np
 
 from mhi_mujoco.core.config import build_config, convert, unknown_key
-from mhi_mujoco.core.errors import ScenarioError
-from mhi_mujoco.core.registry import Registry
+from mhi_mujoco.core.errors import MhiError, ScenarioError
+from mhi_mujoco.core.registry import Registry, describe, one_line
 
 
 class TrialColumns:
@@ -115,7 +115,15 @@ def parse_params(registry: Registry, prefix: str, name: str, table: Mapping[str,
                 f"{prefix}{name}: takes no parameters, got {', '.join(sorted(table))}"
             )
         return None
-    return build_config(params_type, dict(table), f"{prefix}{name}.")
+    try:
+        return build_config(params_type, dict(table), f"{prefix}{name}.")
+    except MhiError:
+        raise
+    except Exception as error:  # a plug-in's own check raising, say, ValueError
+        raise ScenarioError(
+            f"{prefix}{name} = {dict(table)!r}: refused by the Params of {registry.kind} "
+            f"{name!r} ({describe(params_type)}): {type(error).__name__}: {one_line(error)}"
+        ) from None
 
 
 def params_type_of(component: Any) -> type | None:

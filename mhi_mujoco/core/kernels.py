@@ -15,6 +15,8 @@ writable numba uses a per-user folder, or the folder named by ``NUMBA_CACHE_DIR`
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numba
 import numpy as np
 
@@ -839,3 +841,36 @@ def environment_distance_rows(points, kinds, pos, rot, size, count, distance, wh
         distance[r], which[r] = environment_distance(
             kinds, pos, rot, size, count, points[r, 0], points[r, 1], points[r, 2]
         )
+
+
+# ---- the cache -----------------------------------------------------------------------
+
+
+# The kernels a flat wall's closed loop calls each tick (those they call compile with
+# them), and those an environment's proxy adds.
+LOOP_KERNELS = (
+    "compose_rows",
+    "rotate_back_rows",
+    "render_rows",
+    "slew_rows",
+    "quantize_rows",
+    "equation_2_rows",
+    "jump_rows",
+    "magnitude_rows",
+    "fold_tick",
+)
+ENVIRONMENT_KERNELS = ("proxy_rows", "proxy_force_rows", "environment_distance_rows")
+
+
+def uncompiled(names: tuple[str, ...] = LOOP_KERNELS) -> tuple[str, ...]:
+    """The kernels of ``names`` with no compiled copy in numba's cache yet: the first
+    run that calls them compiles them (seconds to a minute), later runs load them."""
+    missing = []
+    for name in names:
+        try:  # numba's cache file (a stable attribute since numba 0.4x)
+            index = Path(globals()[name]._cache._cache_file._index_path)
+        except AttributeError:  # pragma: no cover - another numba: say nothing
+            continue
+        if not index.exists():
+            missing.append(name)
+    return tuple(missing)

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import importlib.metadata
 import re
+import traceback
 from collections.abc import Callable, Mapping
 from typing import Any, Generic, TypeVar
 
@@ -28,6 +29,9 @@ T = TypeVar("T")
 
 # Lower-case words joined by '_': a valid TOML bare key, file name and entity path.
 NAME = re.compile(r"[a-z][a-z0-9_]{0,47}")
+
+# Every registry made, for :func:`plugin_raising`.
+_REGISTRIES: list[Registry] = []
 
 
 class Registry(Generic[T]):
@@ -60,6 +64,7 @@ class Registry(Generic[T]):
         self._entry_points: dict[str, importlib.metadata.EntryPoint] | None = None
         self._ignored: dict[str, str] = {}
         self._loaded: dict[str, T] = {}
+        _REGISTRIES.append(self)
 
     # --- joining ---
 
@@ -125,6 +130,25 @@ class Registry(Generic[T]):
         self._loaded[name] = obj
         return obj
 
+    def make(self, name: str, *args: Any) -> Any:
+        """Component ``name`` called with ``args`` (a class or factory made from its
+        context; a detector's function on its inputs).
+
+        Raises:
+          error: the component raised while being made: one line naming it (the
+            project's own errors, such as a bad parameter's, pass as they are).
+        """
+        factory = self.get(name)
+        try:
+            return factory(*args)
+        except MhiError:
+            raise
+        except Exception as error:  # a plug-in's own bug: one line, naming it
+            raise self.error(
+                f"{self.kind} {name!r} ({describe(factory)}) raised "
+                f"{type(error).__name__}: {one_line(error)}"
+            ) from None
+
     def require(self, field: str, name: object) -> str:
         """``name`` if a component has it, else a ScenarioError listing them all."""
         if not isinstance(name, str) or name not in self.names():
@@ -156,6 +180,11 @@ class Registry(Generic[T]):
         self._plugins()
         return dict(self._ignored)
 
+    def added(self) -> dict[str, T]:
+        """The components in use that are not built-ins: loaded plug-ins and scripts'."""
+        scripts = {k: v for k, v in self._registered.items() if k not in self._builtins}
+        return {**self._loaded, **scripts}
+
     def _plugins(self) -> dict[str, importlib.metadata.EntryPoint]:
         if self._entry_points is None:
             found: dict[str, importlib.metadata.EntryPoint] = {}
@@ -183,13 +212,46 @@ class Registry(Generic[T]):
         try:
             obj = entry.load()
         except Exception as error:  # a broken plug-in: say which, and why, in one line
-            message = " ".join(str(error).split())
             raise self.error(
                 f"{self.kind} {name!r}: its entry point {entry.value!r} (group {self.group}) "
-                f"cannot be loaded: {type(error).__name__}: {message}"
+                f"cannot be loaded: {type(error).__name__}: {one_line(error)}"
             ) from None
         self.check(name, obj, where)
         return obj
+
+
+def plugin_raising(error: BaseException) -> str | None:
+    """Which plug-in ``error`` was raised in (``"renderer 'passive_wall'"``), from the
+    innermost frame of its traceback in the code of a component that is not a built-in:
+    the component whose class is the frame's ``self``, else the one its module holds, else
+    its package's. None when no plug-in's code is on the traceback."""
+    ours = __name__.partition(".")[0]
+    owners: list[tuple[str, Any, str]] = []  # (label, class, module)
+    for registry in _REGISTRIES:
+        for name, obj in registry.added().items():
+            owner = getattr(obj, "__self__", obj)  # a bound classmethod's class
+            module = str(getattr(owner, "__module__", "") or "")
+            if module and module.partition(".")[0] != ours:
+                owners.append((f"{registry.kind} {name!r}", owner, module))
+    if not owners:
+        return None
+    for frame, _ in reversed(list(traceback.walk_tb(error.__traceback__))):
+        module = str(frame.f_globals.get("__name__", ""))
+        cls = type(frame.f_locals["self"]) if "self" in frame.f_locals else None
+        package = module.partition(".")[0]
+        for labels in (
+            {label for label, owner, _ in owners if owner is cls},
+            {label for label, _, m in owners if m == module},
+            {label for label, _, m in owners if m.partition(".")[0] == package},
+        ):
+            if labels:  # several components sharing the code are all named
+                return " or ".join(sorted(labels))
+    return None
+
+
+def one_line(error: BaseException, limit: int = 300) -> str:
+    """An exception's message on one line, at most ``limit`` characters."""
+    return " ".join(str(error).split())[:limit]
 
 
 def describe(obj: object) -> str:

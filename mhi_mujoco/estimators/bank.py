@@ -143,6 +143,10 @@ class EstimatorBank:
             self.groups.append(_Group(name, trials, index, estimator, inputs, buffers, truth))
         self._out = np.zeros((self.nsim, 3))
         self._whole = len(self.groups) == 1
+        # Trials whose estimator broke while running (trial -> cause), until the engine
+        # takes them; their group is not called again and hands the odometry on.
+        self.failed: dict[int, str] = {}
+        self._broken: set[int] = set()  # indices into groups
 
     @property
     def output(self) -> np.ndarray:
@@ -170,13 +174,17 @@ class EstimatorBank:
     def update(self, time_s: float) -> np.ndarray:
         """Every trial's estimated pose at this tick, (nsim, 3), in ``output``."""
         out = self._out
-        for group in self.groups:
+        for g, group in enumerate(self.groups):
+            if self._broken and g in self._broken:
+                out[group.index] = self.sources.odometry[group.index]
+                continue
             self._gather(group, time_s)
             try:
                 pose = group.estimator.update(group.inputs)
-            except Exception as error:  # a plug-in's own bug: one line, naming it
-                raise _broken(group.name, "update()", error, time_s) from None
-            pose = check_output(group.name, pose, len(group.trials), time_s)
+                pose = check_output(group.name, pose, len(group.trials), time_s)
+            except Exception as error:  # a plug-in's own bug: its trials fail, naming it
+                self._break(g, str(_broken(group.name, "update()", error, time_s)))
+                continue
             if self._whole:
                 out[:] = pose
             else:
@@ -186,6 +194,20 @@ class EstimatorBank:
             self._non_finite(time_s)
         return out
 
+    def take_failures(self) -> dict[int, str]:
+        """The trials whose estimator broke since the last call, with the cause."""
+        failed = dict(self.failed)
+        self.failed.clear()
+        return failed
+
+    def _break(self, g: int, cause: str) -> None:
+        """Group ``g``'s estimator broke: its trials fail with ``cause``; from now on the
+        group hands the odometry on (a finite value the engine never uses)."""
+        group = self.groups[g]
+        self._broken.add(g)
+        self.failed.update({int(k): cause for k in group.trials})
+        self._out[group.index] = self.sources.odometry[group.index]
+
     def _gather(self, group: _Group, time_s: float) -> None:
         group.inputs.time_s = time_s
         if group.buffers:
@@ -194,10 +216,10 @@ class EstimatorBank:
                     np.take(getattr(self.sources, field), group.trials, axis=0, out=buffer)
 
     def _non_finite(self, time_s: float) -> None:
-        for group in self.groups:
+        for g, group in enumerate(self.groups):
             pose = self._out[group.index]
             if not np.isfinite(pose).all():
-                raise EstimatorError(non_finite_error(group.name, pose, time_s, group.trials))
+                self._break(g, non_finite_error(group.name, pose, time_s, group.trials))
 
     def uses_ground_truth(self, trial: int) -> bool:
         """Whether trial ``trial``'s estimator reads the true pose (a bound)."""

@@ -223,5 +223,5 @@ def non_finite_error(name: str, pose: np.ndarray, time_s: float, trials: np.ndar
     bad = np.flatnonzero(~np.isfinite(pose).all(axis=1))
     return (
         f"estimator {name!r}: update() returned a non-finite pose at t = {time_s:.4f} s "
-        f"(trial {int(trials[bad[0]])}: {pose[bad[0]].tolist()}); the run was stopped"
+        f"(trial {int(trials[bad[0]])}: {pose[bad[0]].tolist()})"
     )

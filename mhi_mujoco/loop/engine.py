@@ -35,7 +35,7 @@ import numpy as np
 from mhi_mujoco.control.base import ControllerBank, ControllerContext
 from mhi_mujoco.control.platform import controller_name
 from mhi_mujoco.core.components import TrialColumns, conforming
-from mhi_mujoco.core.errors import ModelError, ScenarioError, SimulationError
+from mhi_mujoco.core.errors import EstimatorError, ModelError, ScenarioError, SimulationError
 from mhi_mujoco.core.kernels import compose_rows, magnitude_rows, rotate_back_rows
 from mhi_mujoco.core.pose import compose
 from mhi_mujoco.core.resources import find
@@ -427,7 +427,11 @@ class ClosedLoop(TrialColumns):
             params=tuple(s.renderer.parsed_params(name) for s in scenarios),
         )
         return conforming(
-            "renderer", name, RENDERERS.get(name)(context), _RENDERER, "rendering.base.RendererBase"
+            "renderer",
+            name,
+            RENDERERS.make(name, context),
+            _RENDERER,
+            "rendering.base.RendererBase",
         )
 
     def _operator(self) -> Operator:
@@ -448,7 +452,11 @@ class ClosedLoop(TrialColumns):
             params=tuple(s.operator.parsed_params(name) for s in scenarios),
         )
         return conforming(
-            "operator", name, OPERATORS.get(name)(context), _OPERATOR, "operators.base.OperatorBase"
+            "operator",
+            name,
+            OPERATORS.make(name, context),
+            _OPERATOR,
+            "operators.base.OperatorBase",
         )
 
     def _compose(self, pose: np.ndarray, cos_sin=None) -> np.ndarray:
@@ -535,6 +543,7 @@ class ClosedLoop(TrialColumns):
         sense_wheel = self.wheel.sense
         sense_tracker = self.tracker.sense if run.tracked else None
         estimate_pose, render = self.estimators.update, self.renderer.render
+        estimator_failed, take_failures = self.estimators.failed, self.estimators.take_failures
         true_render = None if self.true_renderer is None else self.true_renderer.render
         protect, protect_true = self.safety.protect, self.true_safety.protect
         reading, ee, ee_true = self.encoders.reading, self.ee, run.ee_true
@@ -554,6 +563,8 @@ class ClosedLoop(TrialColumns):
             if sense_tracker is not None:
                 sense_tracker(i, t, pose)
             estimate = estimate_pose(t)  # estimate
+            if estimator_failed:  # an estimator broke: its trials fail, the others go on
+                self._fail(take_failures(), i, t, source="estimator")
             # compose: x̂E = pose ∘ (arm offset + x̂H), and the heading's cos, sin
             compose_rows(estimate, height, reading, arm_base, cos, sin, ee, False)
             force = render(ee)  # render
@@ -660,18 +671,20 @@ class ClosedLoop(TrialColumns):
             message = " ".join(str(error).split())
             self._fail({int(k): f"MuJoCo error: {message}" for k in error.ids}, tick, t)
 
-    def _fail(self, causes: dict[int, str], tick: int, t: float) -> None:
+    def _fail(self, causes: dict[int, str], tick: int, t: float, source: str = "physics") -> None:
         """Mark newly failed trials, park them (reset, zero controls, no more steps)."""
         new = [k for k in sorted(causes) if self._active[k]]
         if not new:
             return
         for k in new:
-            self._failures.append(Failure(k, tick, float(t), causes[k]))
+            self._failures.append(Failure(k, tick, float(t), causes[k], source))
         self._active[new] = False
         self.batch.reset(ids=np.array(new))  # a finite, quiet state that is never stepped
         self.ctrl[new] = 0.0
         if not self._active.any():
             first = self._failures[0]
+            if first.source == "estimator":  # the estimator's own one-line message
+                raise EstimatorError(first.cause)
             raise SimulationError(first.message(self.scenarios[first.trial].name))
         self._active_ids = np.flatnonzero(self._active)
 

@@ -139,6 +139,15 @@ class Scenario:
         """The same scenario with another estimator (its gain setting kept)."""
         return dataclasses.replace(self, estimator=dataclasses.replace(self.estimator, name=name))
 
+    def with_seed(self, seed: int) -> Scenario:
+        """The same scenario with another seed (the operator's variability, the noise):
+        ``load_scenario(name, ["seed=3"])`` and ``--seed 3`` do the same.
+
+        Raises:
+          ScenarioError: a seed outside [0, 2**63).
+        """
+        return dataclasses.replace(self, seed=seed)
+
     def to_dict(self) -> dict[str, Any]:
         """The scenario as plain data (TOML/JSON-ready), without ``source_dir``."""
         data = {

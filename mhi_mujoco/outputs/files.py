@@ -3,6 +3,11 @@
 Every file is first written to a temporary file in its destination folder and then
 renamed over the destination, which is atomic on POSIX file systems: a reader sees
 the old file or the new one, never a part.
+
+A results folder keeps a manifest of the files the last command wrote there
+(:data:`MANIFEST`), so that a run replacing it (``--force``) also removes what the
+earlier run wrote and this one does not (a tour's ``tour.png`` beside a plain run's
+``summary.json``), and nothing else.
 """
 
 from __future__ import annotations
@@ -15,6 +20,10 @@ from pathlib import Path
 from typing import Any
 
 from mhi_mujoco.core.errors import OutputError
+from mhi_mujoco.core.versions import __version__
+
+# The files the last command wrote into a results folder (names relative to it).
+MANIFEST = ".mhi-mujoco-files.json"
 
 
 def prepare_folder(folder: Path, names: tuple[str, ...], force: bool) -> bool:
@@ -55,11 +64,14 @@ def _file_mode() -> int:
     return 0o666 & ~umask
 
 
-def write_all(writers: dict[Path, Callable[[Path], None]]) -> None:
+def write_all(writers: dict[Path, Callable[[Path], None]], folder: Path | None = None) -> None:
     """Write several files, each atomically; on a failure, none of the new ones stays.
 
     Args:
       writers: destination → function writing a complete file at the path it is given.
+      folder: the results folder the files make up, if they make one: once they are in
+        place, the files its manifest lists from an earlier command and these do not
+        replace are removed, and the manifest lists these.
     """
     staged: list[tuple[Path, Path]] = []
     try:
@@ -76,6 +88,32 @@ def write_all(writers: dict[Path, Callable[[Path], None]]) -> None:
     for tmp, path in staged:
         os.chmod(tmp, mode)
         os.replace(tmp, path)
+    if folder is not None:
+        _replace_manifest(folder, list(writers))
+
+
+def written_files(folder: Path) -> tuple[str, ...]:
+    """The files (relative names) the last command wrote into ``folder``, from its
+    manifest; () for a folder without one."""
+    try:
+        data = json.loads((folder / MANIFEST).read_text(encoding="utf-8"))
+        files = data["files"]
+    except (OSError, ValueError, KeyError, TypeError):
+        return ()
+    return tuple(f for f in files if isinstance(f, str))
+
+
+def _replace_manifest(folder: Path, paths: list[Path]) -> None:
+    """Remove what the earlier manifest lists and ``paths`` do not; list ``paths``."""
+    root = folder.resolve()
+    new = sorted(os.path.relpath(path.resolve(), root) for path in paths)
+    for name in set(written_files(folder)) - set(new):
+        stale = (root / name).resolve()
+        # Only a file this project wrote inside the folder, never anything outside it.
+        if stale.is_relative_to(root) and stale != root and stale.is_file():
+            stale.unlink()
+    manifest = {"written_by": f"mhi-mujoco {__version__}", "files": new}
+    write_all({folder / MANIFEST: json_writer(manifest)})
 
 
 def run_and_write(
@@ -108,7 +146,7 @@ def run_and_write(
         finally:
             if executor is not None:
                 executor.shutdown()
-        write_all(writers)
+        write_all(writers, folder=out)
     except BaseException:
         if created and not any(out.iterdir()):
             out.rmdir()

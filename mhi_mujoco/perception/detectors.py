@@ -93,7 +93,7 @@ def detect(name: str, inputs: DetectorInput, failed: np.ndarray | None = None) -
       DetectorError: the detector returned another shape or a non-finite value.
     """
     n = len(inputs.force_n)
-    measure = np.asarray(DETECTORS.get(name)(inputs), dtype=float)
+    measure = np.asarray(DETECTORS.make(name, inputs), dtype=float)
     if measure.shape != (n,):
         raise DetectorError(
             f"detector {name!r}: returned shape {measure.shape}, expected ({n},) (one "

@@ -28,14 +28,18 @@ MAX_SPEED = 100.0
 
 @dataclasses.dataclass(frozen=True)
 class Failure:
-    """A trial that stopped: its index, the tick and instant [s], and the cause."""
+    """A trial that stopped: its index, the tick and instant [s], the cause, and what
+    failed (``physics``: the state diverged; ``estimator``: its estimator broke)."""
 
     trial: int
     tick: int
     time_s: float
     cause: str
+    source: str = "physics"
 
     def message(self, name: str) -> str:
+        if self.source != "physics":
+            return f"trial {self.trial} ({name}) failed at t = {self.time_s:.3f} s: {self.cause}"
         return (
             f"trial {self.trial} ({name}) diverged by t = {self.time_s:.3f} s: "
             f"{self.cause}; try a smaller timing.physics_timestep_s or a softer wall"

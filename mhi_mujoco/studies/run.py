@@ -294,7 +294,7 @@ def run_scenarios(
             summary = {**summary, "leaderboard": rows}
         if environment:
             writers |= _tour_writers(trace, summary, out)
-        write_all(writers)
+        write_all(writers, folder=out)
     except BaseException:
         if created and not any(out.iterdir()):
             out.rmdir()

@@ -157,8 +157,33 @@ def run_experiment_files(
         for companion in companions:
             extra |= companion.add_to(summary, out)
 
-        write_all(_experiment_writers(result, summary, out) | extra)
+        write_all(_experiment_writers(result, summary, out) | extra, folder=out)
         shutil.rmtree(checkpoint)
+    except BaseException:
+        if created and not any(out.iterdir()):
+            out.rmdir()
+        raise
+    return summary
+
+
+def write_experiment(result, out: Path, force: bool = False) -> dict[str, Any]:
+    """Write the files of a finished :func:`run_experiment` into ``out``, as the
+    ``experiment`` command does: ``results.json`` (the returned summary),
+    ``trials.csv``, ``thresholds.png`` and ``experiment.rrd``, all or none.
+
+    Args:
+      result: what :func:`~mhi_mujoco.studies.experiment.protocol.run_experiment` returned.
+      out: the output folder (created if missing).
+      force: replace an earlier run's files there.
+
+    Raises:
+      OutputError: ``out`` already holds results and ``force`` is not set, or cannot
+        be written.
+    """
+    created = prepare_folder(out, EXPERIMENT_FILES, force)
+    summary = summarize_experiment(result)
+    try:
+        write_all(_experiment_writers(result, summary, out), folder=out)
     except BaseException:
         if created and not any(out.iterdir()):
             out.rmdir()

@@ -24,7 +24,7 @@ from typing import Any
 
 import numpy as np
 
-from mhi_mujoco.core.errors import MhiError, ScenarioError, SimulationError
+from mhi_mujoco.core.errors import EstimatorError, MhiError, ScenarioError, SimulationError
 from mhi_mujoco.core.files import read_file, set_key
 from mhi_mujoco.estimators.bank import check_estimators
 from mhi_mujoco.loop.engine import batch_key, build_loop
@@ -359,7 +359,7 @@ def run_chunk(chunk: SweepChunk, nthread: int, shared: dict | None = None) -> di
         model = (shared or {}).get(chunk.model_key)
         loop = build_loop(chunk.scenarios, nthread=nthread, model=model)
         trace = loop.run(metrics=True, keep=("force",))
-    except SimulationError as error:  # every trial of the batch diverged
+    except (SimulationError, EstimatorError) as error:  # every trial of the batch failed
         failed, causes = [True] * n, [str(error)] * n
     else:
         period = chunk.scenarios[0].timing.haptic_period_s

@@ -287,7 +287,7 @@ def run_sweep_files(
         }
         for _, addon, rows in analysed:
             addon.write(plan, rows, writers)
-        write_all(writers)
+        write_all(writers, folder=out)
         shutil.rmtree(checkpoint)
     except BaseException:
         if checkpoint is not None and checkpoint.is_dir() and not any(checkpoint.glob("chunk_*")):

@@ -38,6 +38,7 @@ from mhi_mujoco.studies.zwidth.analysis import (
     ZwidthTheory,
     boundary_csv,
     format_boundary,
+    group_keys_of,
     key_unit,
     points_csv,
     points_of,
@@ -207,10 +208,15 @@ def zwidth_summary(plan: SweepPlan, rows: list[dict[str, Any]]) -> dict[str, Any
     }
 
 
+# Above this many boundary rows the terminal gets one line per group, not the table.
+TERMINAL_ROWS = 24
+
+
 def format_zwidth(rows: list[dict[str, Any]]) -> str:
-    """The boundary table for the terminal, with a line on unbracketed boundaries and
-    one on boundaries read from few seeds."""
-    text = format_boundary(rows)
+    """The boundary table for the terminal (one line per group of rows when there are
+    more than :data:`TERMINAL_ROWS`: the table is in ``zwidth.csv``), with a line on
+    unbracketed boundaries and one on boundaries read from few seeds."""
+    text = format_boundary(rows) if len(rows) <= TERMINAL_ROWS else format_groups(rows)
     edges = sum(r["status"] in ("below_grid", "above_grid") for r in rows)
     if edges:
         text += (
@@ -225,6 +231,36 @@ def format_zwidth(rows: list[dict[str, Any]]) -> str:
             f"per point: the interval is wide (fewest verdicts at a stiffness: {min(few)})"
         )
     return text
+
+
+def format_groups(rows: list[dict[str, Any]]) -> str:
+    """One line per group of boundary rows (its keys' values): the fitted boundary's
+    range over the damping values and how many the grid brackets."""
+    groups: dict[str, list[dict[str, Any]]] = {}
+    for row in rows:
+        label = ", ".join(f"{k}={_short(row[k])}" for k in group_keys_of(row)) or "all"
+        groups.setdefault(label, []).append(row)
+    first = rows[0]
+    unit = (key_unit(first["stiffness_key"]) or ("",))[0]
+    damping = first["damping_key"]
+    lines = [
+        f"{len(rows)} boundaries ({len(groups)} groups × {damping}); the table is in "
+        "zwidth.csv, the picture in zwidth.png"
+    ]
+    for label, members in groups.items():
+        fitted = [r["boundary"] for r in members if r.get("boundary") is not None]
+        span = f"{min(fitted):.3g}–{max(fitted):.3g} {unit}".rstrip() if fitted else "none fitted"
+        values = [r[damping] for r in members]
+        bracketed = sum(r["status"] == "bracketed" for r in members)
+        lines.append(
+            f"  {label}: boundary {span} over {damping} {min(values):g}–{max(values):g}; "
+            f"{bracketed} of {len(members)} bracketed"
+        )
+    return "\n".join(lines)
+
+
+def _short(value: Any) -> str:
+    return f"{value:.4g}" if isinstance(value, float) else str(value)
 
 
 def _plain(value: Any) -> Any:
