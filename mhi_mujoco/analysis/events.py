@@ -30,6 +30,7 @@ def trial_events(trace: Trace, trial: int) -> list[Event]:
     """Phase changes, contact make and break, force saturation, bound violations."""
     scenario = trace.scenarios[trial]
     events: list[Event] = []
+    assert trace.phase is not None and trace.force is not None
     phase = trace.phase[trial]
     for tick in np.flatnonzero(np.diff(phase) != 0) + 1:
         events.append(Event(int(tick), "INFO", f"phase: {trace.phase_names[phase[tick]]}"))

@@ -88,7 +88,7 @@ def estimate_lag(
         )
     # Keep at least two ticks of overlap, and a neighbour either side of every lag.
     max_lag = min(round(max_lag_s / period_s), nticks - 2)
-    broken = ~(np.isfinite(est).all(axis=(1, 2)) & np.isfinite(true).all(axis=(1, 2)))
+    broken = ~(np.all(np.isfinite(est), axis=(1, 2)) & np.all(np.isfinite(true), axis=(1, 2)))
     est = np.where(broken[:, None, None], 0.0, est)  # computed, then replaced by NaN
     true = np.where(broken[:, None, None], 0.0, true)
     undefined = broken | (np.ptp(true, axis=1).max(axis=1) == 0.0)
@@ -144,6 +144,8 @@ def leaderboard_rows(
             f"leaderboard: the trace lacks {', '.join(missing)}; "
             "simulate with keep=None or a keep that includes them"
         )
+    assert trace.estimate is not None and trace.platform_true is not None  # checked above
+    assert trace.force is not None
     if len(metrics) != trace.nsim:
         raise MhiError(
             f"leaderboard: {len(metrics)} metrics rows for {trace.nsim} trials; "
@@ -177,11 +179,13 @@ def format_leaderboard(rows: list[Row]) -> str:
     names = [_ORACLE_LABEL if row["oracle"] else str(row["estimator"]) for row in rows]
 
     def cell(row: Row, key: str, scale: float, fmt: str) -> str:
-        if row.get(key) is None:
+        value = row.get(key)
+        if value is None:
             return "–"
-        text = fmt.format(float(row[key]) * scale)
-        if key == "lag_s" and abs(float(row[key])) >= MAX_LAG_S * (1 - 1e-9):
-            return ("≥" if float(row[key]) > 0 else "≤") + text
+        number = float(value)
+        text = fmt.format(number * scale)
+        if key == "lag_s" and abs(number) >= MAX_LAG_S * (1 - 1e-9):
+            return ("≥" if number > 0 else "≤") + text
         return text
 
     cells = [[cell(row, key, scale, fmt) for _, key, scale, fmt in _COLUMNS] for row in rows]
@@ -236,9 +240,9 @@ def pareto_front(
     if not candidates:
         return []
     points = np.array([[rows[i][x], rows[i][y]] for i in candidates], dtype=np.float64)  # (m, 2)
-    no_worse = (points[None, :, :] <= points[:, None, :]).all(axis=2)  # [i, j]: j ≤ i on both
-    better = (points[None, :, :] < points[:, None, :]).any(axis=2)  # [i, j]: j < i on one
-    dominated = (no_worse & better).any(axis=1)
+    no_worse = np.all(points[None, :, :] <= points[:, None, :], axis=2)  # [i, j]: j ≤ i on both
+    better = np.any(points[None, :, :] < points[:, None, :], axis=2)  # [i, j]: j < i on one
+    dominated = np.any(no_worse & better, axis=1)
     return [i for i, d in zip(candidates, dominated, strict=True) if not d]
 
 

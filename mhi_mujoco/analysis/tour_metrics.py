@@ -88,7 +88,7 @@ def tour_metrics(trace: Trace, bin_m: float = BIN_M) -> list[dict[str, Any] | No
     if trace.environment is None or trace.proxy is None:
         raise ValueError("tour metrics need a trace of an environment, rendered by the proxy")
     signals = _tour_signals(trace)
-    out = []
+    out: list[dict[str, Any] | None] = []
     failed = {f.trial for f in trace.failures}  # their data from the failure on is NaN
     for k in range(trace.nsim):
         if k in failed:
@@ -136,6 +136,12 @@ class _TourSignals:
 
 def _tour_signals(trace: Trace) -> _TourSignals:
     """The :class:`_TourSignals` of a trace of an environment, rendered by the proxy."""
+    assert trace.environment is not None and trace.proxy is not None
+    assert trace.proxy_true is not None and trace.platform_true is not None
+    assert trace.ee_estimate is not None and trace.ee_true is not None
+    assert trace.depth_true is not None and trace.phase is not None
+    assert trace.force is not None and trace.force_true is not None
+    assert trace.contacts is not None
     primitives = trace.environment.primitives
     dt = trace.scenarios[0].timing.haptic_period_s
     proxy_distance, _ = signed_distance(primitives, trace.proxy)
@@ -184,6 +190,8 @@ def _touch(trace: Trace, signals: _TourSignals, k: int, begin: int, end: int) ->
     force error, and whether x̂E went deeper than the thinnest surface's half thickness
     (``penalty_pop``)."""
     primitives = signals.primitives
+    assert trace.proxy is not None and trace.proxy_true is not None
+    assert trace.ee_estimate is not None and trace.phase is not None
     ticks = slice(int(begin), int(end))
     middle = (int(begin) + int(end)) // 2
     which = int(signals.touched_true[k, middle])
@@ -214,6 +222,8 @@ def _trial_metrics(
 ) -> dict[str, Any]:
     """The metrics of trial ``k`` with its ``touches`` (:func:`_touch`)."""
     walked, error = signals.walked[k], signals.error[k]
+    assert trace.odometry is not None and trace.platform_true is not None
+    assert trace.contacts is not None
     starts, means = error_by_distance(walked, error, bin_m)
     odometry = trace.odometry[k, -1] - trace.platform_true[k, -1]
     total = float(walked[-1])

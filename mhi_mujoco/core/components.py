@@ -49,6 +49,7 @@ class ComponentTable:
 
     registry: ClassVar[Registry]
     prefix: ClassVar[str]
+    params: Mapping[str, Mapping[str, Any]]  # component name -> its table
 
     @classmethod
     def from_table(cls, data: dict[str, Any], prefix: str | None = None) -> Any:
@@ -122,7 +123,7 @@ def params_type_of(component: Any) -> type | None:
     """A component's ``Params`` dataclass (on its class, or on the class a factory
     method belongs to), or None."""
     owner = getattr(component, "__self__", component)  # a bound classmethod's class
-    params = getattr(owner, "Params", None)
+    params: type | None = getattr(owner, "Params", None)
     if params is not None and not dataclasses.is_dataclass(params):
         raise ScenarioError(f"{component!r}: its Params must be a dataclass, not {params!r}")
     return params

@@ -73,7 +73,7 @@ def type_name(hint: Any) -> str:
 def convert(hint: Any, value: Any, field: str) -> Any:
     """Check and convert one value to the type ``hint`` names; ``field`` is its dotted key."""
     origin = get_origin(hint)
-    if dataclasses.is_dataclass(hint):
+    if isinstance(hint, type) and dataclasses.is_dataclass(hint):
         return build_config(hint, value, field + ".")
     if origin in (typing.Union, types.UnionType):
         options = [a for a in get_args(hint) if a is not type(None)]

@@ -308,7 +308,7 @@ _FACE_MARGIN_M = 1e-9
 
 
 @numba.njit(cache=True)
-def to_local(pos, rot, x0, x1, x2):
+def to_local(pos, rot, x0, x1, x2) -> tuple[float, float, float]:
     """World point → the primitive's frame: l = rotᵀ (x − pos)."""
     d0, d1, d2 = x0 - pos[0], x1 - pos[1], x2 - pos[2]
     return (

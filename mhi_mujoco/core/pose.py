@@ -12,17 +12,28 @@ these very functions without allocating. The rotation and the composition are co
 
 from __future__ import annotations
 
+from typing import overload
+
 import numpy as np
 
 from mhi_mujoco.core.kernels import compose_rows, rotate_rows, wrap
 
 
-def wrap_angle(angle: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+@overload
+def wrap_angle(angle: float, out: None = None) -> float: ...
+@overload
+def wrap_angle(angle: np.ndarray, out: np.ndarray | None = None) -> np.ndarray: ...
+
+
+def wrap_angle(angle: np.ndarray | float, out: np.ndarray | None = None) -> np.ndarray | float:
     """Angles wrapped to (−π, π] [rad]; an angle already inside is returned unchanged.
 
     Args:
       angle: any shape [rad].
       out: optional buffer of the same shape.
+
+    Returns:
+      The wrapped angles, a float for a scalar ``angle`` (``out`` when given).
     """
     if out is None:
         if np.ndim(angle) == 0:

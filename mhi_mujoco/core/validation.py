@@ -168,7 +168,7 @@ def field_checks(cls: type) -> tuple[tuple[str, tuple[Any, ...]], ...]:
     hints = typing.get_type_hints(cls, include_extras=True)
     out = []
     for field in dataclasses.fields(cls):
-        hint = hints.get(field.name)
+        hint: Any = hints.get(field.name)
         if typing.get_origin(hint) is typing.Annotated:
             checks = tuple(m for m in hint.__metadata__ if isinstance(m, CHECKS))
             if checks:
@@ -182,7 +182,8 @@ def check_fields(cfg: Any, prefix: str) -> None:
     Raises:
       ScenarioError: the first field whose value a check refuses, in field order.
     """
-    for name, checks in field_checks(type(cfg)):
+    cls: type = type(cfg)
+    for name, checks in field_checks(cls):
         value = getattr(cfg, name)
         for check in checks:
             check(f"{prefix}{name}", value)

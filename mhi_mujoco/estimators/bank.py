@@ -18,6 +18,7 @@ import numpy as np
 
 from mhi_mujoco.core.errors import EstimatorError, MhiError
 from mhi_mujoco.estimators.base import (
+    Estimator,
     EstimatorContext,
     EstimatorInput,
     check_output,
@@ -74,7 +75,7 @@ class _Group:
     name: str
     trials: np.ndarray  # (n,) batch indices
     index: slice | np.ndarray  # a slice when the trials are consecutive
-    estimator: object
+    estimator: Estimator
     inputs: EstimatorInput
     buffers: dict[str, np.ndarray]  # gathered copies, for a non-consecutive group
     truth: bool

@@ -192,7 +192,8 @@ class ClosedLoop(TrialColumns):
         nthread: int = 0,
         model: mujoco.MjModel | None = None,
     ):
-        self.scenarios = scenarios = tuple(scenarios)
+        self.scenarios: tuple[Scenario, ...] = tuple(scenarios)
+        scenarios = self.scenarios
         _check_shared(scenarios)
         first = scenarios[0]
         self.timing, self.sensing = first.timing, first.sensing

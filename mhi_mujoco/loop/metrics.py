@@ -180,6 +180,7 @@ Weight = Callable[[np.ndarray], np.ndarray]
 
 def estimate_error(trace: Trace) -> np.ndarray:
     """|x̂E − xE| per tick, (n, T) [m]."""
+    assert trace.ee_estimate is not None and trace.ee_true is not None
     return np.linalg.norm(trace.ee_estimate - trace.ee_true, axis=2)
 
 
@@ -216,6 +217,7 @@ def estimate_error_bound(trace: Trace) -> np.ndarray:
 
 def quantization_error_bound(trace: Trace) -> np.ndarray:
     """:func:`quantization_terms` of a trace's trials, (n,) [m]."""
+    assert trace.ee_true is not None and trace.platform_true is not None
     lever = np.linalg.norm(trace.ee_true[..., :2] - trace.platform_true[..., :2], axis=2).max(1)
     return quantization_terms(trace.scenarios, lever)
 
@@ -495,6 +497,8 @@ def wall_energy(force: np.ndarray, position: np.ndarray) -> np.ndarray:
 def trace_wall_energy(trace: Trace) -> np.ndarray:
     """:func:`wall_energy` of a trace's trials: the force the device applied (its command,
     R(−ψ̂)F, turned by the true heading) over the true end-effector motion, (n, T) [J]."""
+    assert trace.force is not None and trace.estimate is not None
+    assert trace.platform_true is not None and trace.ee_true is not None
     command = device_force(trace.force, trace.estimate[..., 2])
     return wall_energy(applied_force(command, trace.platform_true[..., 2]), trace.ee_true)
 
@@ -747,15 +751,15 @@ def stability(
             measure = {name: float(values[i]) for name, values in rows.items()}
             measure["unstable"] = float(verdicts[i])
             measured.setdefault(k, []).append((a, measure))
-    for k, stretches in measured.items():
+    for k, found in measured.items():
         # The trial's first unstable stretch, else its largest cycle against its force.
-        stretches.sort(key=lambda pair: pair[0])
-        unstable = [m for _, m in stretches if m["unstable"]]
+        found.sort(key=lambda pair: pair[0])
+        unstable = [m for _, m in found if m["unstable"]]
         best = (
             unstable[0]
             if unstable
             else max(
-                (m for _, m in stretches),
+                (m for _, m in found),
                 key=lambda m: m["cycle_amplitude_n"] / max(m["mean_force_n"], 1e-12),
             )
         )
@@ -776,6 +780,9 @@ def summarize(trace: Trace) -> list[dict[str, float | bool | None]]:
     ``force``. Without ``estimate`` the passivity observer's metrics are None (the
     device's command needs the heading it used); without ``phase`` no tick holds.
     """
+    assert trace.force is not None and trace.ee_estimate is not None
+    assert trace.ee_true is not None and trace.platform_true is not None
+    assert trace.depth_estimate is not None
     nticks = trace.force.shape[1]
     reducer = StreamingMetrics(trace.scenarios, nticks, trace.wall_point, trace.wall_normal)
     magnitude = force_magnitude(trace.force)

@@ -10,6 +10,9 @@ import numpy as np
 
 if TYPE_CHECKING:
     from mhi_mujoco.loop.scenario import Scenario
+    from mhi_mujoco.physics.failures import Failure
+    from mhi_mujoco.rendering.environment import Environment
+    from mhi_mujoco.sensing.faults import FaultPlan
 
 
 # The per-tick series the engine can record, with their shapes after (n, T).
@@ -141,11 +144,11 @@ class Trace:
     contacts: np.ndarray | None = None
     proxy_true: np.ndarray | None = None
     force_true: np.ndarray | None = None
-    environment: object = None  # environment.Environment, or None for the flat wall
+    environment: Environment | None = None  # None for the flat wall
     frames: Frames | None = None
     metrics: list[dict[str, float | None]] | None = None  # reduced while running
-    failures: tuple = ()  # failures.Failure of the trials that diverged
-    fault_plan: object = None  # faults.FaultPlan, when faults were injected
+    failures: tuple[Failure, ...] = ()  # the trials that diverged
+    fault_plan: FaultPlan | None = None  # when faults were injected
 
     @property
     def nsim(self) -> int:

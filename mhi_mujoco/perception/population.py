@@ -74,7 +74,7 @@ import dataclasses
 import functools
 import math
 from collections.abc import Sequence
-from typing import Annotated
+from typing import Annotated, Any
 
 import numpy as np
 import scipy.optimize
@@ -389,9 +389,9 @@ class _Panel:
     def bounds(self) -> list[tuple[float, float]]:
         c = self.ncond
         mu = (self.x[0] - _MU_MARGIN, self.x[-1] + _MU_MARGIN)
-        sigma = tuple(math.log(b) for b in _SIGMA_BOUNDS)
+        sigma = (math.log(_SIGMA_BOUNDS[0]), math.log(_SIGMA_BOUNDS[1]))
         rho = [(-math.atanh(_RHO_MAX), math.atanh(_RHO_MAX))] if c == 2 else []
-        width = tuple(math.log(b) for b in _WIDTH_BOUNDS)
+        width = (math.log(_WIDTH_BOUNDS[0]), math.log(_WIDTH_BOUNDS[1]))
         return [mu] * c + [sigma] * c + rho + [width, (0.0, _LAPSE_MAX)]
 
     def on_boundary(self, theta, bounds) -> np.ndarray | None:
@@ -748,13 +748,13 @@ def _summarise(panel, theta, covariance, fixed, loglik) -> PopulationFit:
 def _failed(panel: _Panel) -> PopulationFit:
     """A fit without a finite optimum: every estimate NaN, per condition where it is one."""
     nan = (math.nan,) * panel.ncond
-    given = {
+    given: dict[str, Any] = {
         "conditions": panel.conditions,
         "converged": False,
         "n_reports": panel.n_reports,
         "n_subjects": panel.n_subjects,
     }
-    estimates = {
+    estimates: dict[str, Any] = {
         f.name: nan if f.type.startswith("tuple") else math.nan
         for f in dataclasses.fields(PopulationFit)
         if f.name not in given and f.name != "interval_method"

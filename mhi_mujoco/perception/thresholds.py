@@ -166,8 +166,8 @@ class IntervalFit:
 
 
 def fit_interval_censored(
-    lower: Sequence[float],
-    upper: Sequence[float],
+    lower: Sequence[float] | np.ndarray,
+    upper: Sequence[float] | np.ndarray,
     distribution: Distribution = "normal",
     *,
     standard_error: bool = True,

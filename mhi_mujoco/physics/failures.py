@@ -47,7 +47,7 @@ class Failure:
 
 def warned(warning: np.ndarray) -> np.ndarray:
     """Trials with any MuJoCo warning counted, (nsim,) bool."""
-    return warning[:, :, WARNING_COUNT].any(axis=1)
+    return np.any(warning[:, :, WARNING_COUNT], axis=1)
 
 
 def divergence_causes(qpos: np.ndarray, qvel: np.ndarray, warning: np.ndarray) -> dict[int, str]:

@@ -120,9 +120,11 @@ def wall_push(
     """
     depth = np.asarray(depth_m, dtype=float)
     n = depth.shape[0]
-    undamped = damping_n_s_per_m is None or depth_rate_m_per_s is None
-    damping = np.zeros(n) if undamped else np.broadcast_to(damping_n_s_per_m, (n,))
-    rate = np.zeros(n) if undamped else np.broadcast_to(depth_rate_m_per_s, (n,))
+    if damping_n_s_per_m is None or depth_rate_m_per_s is None:  # an undamped wall
+        damping, rate = np.zeros(n), np.zeros(n)
+    else:
+        damping = np.broadcast_to(damping_n_s_per_m, (n,))
+        rate = np.broadcast_to(depth_rate_m_per_s, (n,))
     out = np.empty(n) if out is None else out
     if out.shape != (n,):
         raise ValueError(f"out: shape {out.shape}, expected ({n},)")
