@@ -38,7 +38,7 @@ def _interrupted_message(args: argparse.Namespace) -> str:
 
     out = _checkpointed_out(args)
     partial = None if out is None else out / PARTIAL
-    if partial is not None and partial.is_dir() and any(partial.iterdir()):
+    if out is not None and partial is not None and partial.is_dir() and any(partial.iterdir()):
         return (
             f"mhi-mujoco: interrupted; no results were written, but {finished_chunks(out)} "
             f"finished chunk(s) are kept in {partial}; continue with the same command and "

@@ -13,6 +13,7 @@ from mhi_mujoco.core.errors import ScenarioError
 from mhi_mujoco.studies.experiment.protocol import load_experiment
 from mhi_mujoco.studies.experiment.report import (
     EXPERIMENT_FILES,
+    Companion,
     format_experiment,
     run_experiment_files,
 )
@@ -21,7 +22,7 @@ from mhi_mujoco.studies.experiment.report import (
 def experiment_command(args: argparse.Namespace) -> int:
 
     cfg = load_experiment(args.protocol, args.overrides)
-    companions = []
+    companions: list[Companion] = []
     if args.sensitivity is not None:
         from mhi_mujoco.studies.sensitivity.report import SensitivityCompanion
         from mhi_mujoco.studies.sensitivity.study import load_study

@@ -79,9 +79,12 @@ def write_chunk(
     """Keep one finished chunk, atomically: plain JSON-ready ``data`` (floats read back
     bit for bit) and named ``arrays`` (as they are), in one ``.npz`` file."""
 
+    # Typed loosely: numpy's stub would read a name in ``arrays`` as its allow_pickle flag.
+    named: dict[str, Any] = dict(arrays or {})
+
     def write(path: Path) -> None:
         with path.open("wb") as handle:
-            np.savez(handle, data=np.array(json.dumps(data)), **(arrays or {}))
+            np.savez(handle, data=np.array(json.dumps(data)), **named)
 
     write_all({chunk_path(folder, index): write})
 

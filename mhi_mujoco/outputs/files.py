@@ -45,7 +45,11 @@ def prepare_folder(folder: Path, names: tuple[str, ...], force: bool) -> bool:
 def json_writer(data: Any) -> Callable[[Path], None]:
     """A writer for :func:`write_all` putting ``data`` as indented JSON (NaN refused)."""
     text = json.dumps(data, indent=2, allow_nan=False) + "\n"
-    return lambda path: path.write_text(text, encoding="utf-8")
+
+    def write(path: Path) -> None:
+        path.write_text(text, encoding="utf-8")
+
+    return write
 
 
 def _file_mode() -> int:

@@ -29,11 +29,16 @@ def pareto_figure(rows: list[Row], path: Path, title: str) -> None:
     import matplotlib.pyplot as plt
 
     x_key, y_key = "felt_vibration_n", "estimate_error_rms_m"
-    shown = [i for i, row in enumerate(rows) if row[x_key] is not None and row[y_key] is not None]
-    x_mn = {i: float(rows[i][x_key]) * 1e3 for i in shown}
-    y_mm = {i: float(rows[i][y_key]) * 1e3 for i in shown}
+    x_mn: dict[int, float] = {}
+    y_mm: dict[int, float] = {}
+    for i, row in enumerate(rows):
+        x, y = row[x_key], row[y_key]
+        if x is not None and y is not None:
+            x_mn[i], y_mm[i] = float(x) * 1e3, float(y) * 1e3
+    shown = list(x_mn)
     fig, ax = plt.subplots(figsize=(9, 5))
-    labels, seen = [], {}  # unique per trial, as ``recording.trial_labels`` makes them
+    labels: list[str] = []  # unique per trial, as ``recording.trial_labels`` makes them
+    seen: dict[str, int] = {}
     for row in rows:
         name = str(row["estimator"])
         seen[name] = seen.get(name, 0) + 1

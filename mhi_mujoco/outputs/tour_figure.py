@@ -52,6 +52,8 @@ def tour_figure(trace: Trace, tours: list[dict[str, Any]], labels: list[str], pa
     fig, (plan, errors, touches) = plt.subplots(
         1, 3, figsize=(16, 5.2), width_ratios=[1.25, 1, 1.1]
     )
+    assert trace.environment is not None and trace.ee_true is not None
+    assert trace.platform_true is not None and trace.ee_estimate is not None
     draw_plan(plan, trace.environment.primitives, float(trace.ee_true[0, 0, 2]))
     plan.plot(*trace.ee_true[0, :, :2].T, color="0.35", lw=2.5, label="hand (true)")
     plan.plot(*trace.platform_true[0, :, :2].T, color="0.6", lw=1, ls="--", label="platform (true)")

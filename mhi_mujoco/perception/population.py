@@ -160,7 +160,7 @@ class PopulationParams:
 
 def simulate_reports(
     params: PopulationParams,
-    grid_n_per_mm: Sequence[float],
+    grid_n_per_mm: Sequence[float] | np.ndarray,
     subjects: int,
     rng: np.random.Generator,
 ) -> np.ndarray:
@@ -274,7 +274,7 @@ class PopulationFit:
 
 def fit_population(
     reports: np.ndarray,
-    grid_n_per_mm: Sequence[float],
+    grid_n_per_mm: Sequence[float] | np.ndarray,
     *,
     conditions: Sequence[str] = ("raw", "smoother"),
 ) -> PopulationFit:
@@ -315,7 +315,7 @@ def fit_population(
 def subject_log_likelihood(
     params: PopulationParams,
     reports: np.ndarray,
-    grid_n_per_mm: Sequence[float],
+    grid_n_per_mm: Sequence[float] | np.ndarray,
     *,
     z_step: float | None = None,
 ) -> np.ndarray:

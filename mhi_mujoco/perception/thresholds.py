@@ -64,7 +64,9 @@ class Threshold(NamedTuple):
     cases: tuple[str, ...]  # the edge cases that applied (see the module docstring)
 
 
-def stiffness_threshold(stiffness: Sequence[float], annoyed: Sequence[bool]) -> Threshold:
+def stiffness_threshold(
+    stiffness: Sequence[float] | np.ndarray, annoyed: Sequence[bool] | np.ndarray
+) -> Threshold:
     """The threshold of one subject in one condition.
 
     Args:
@@ -106,7 +108,9 @@ def spread(values: Sequence[float]) -> tuple[float, float]:
     return median, sd
 
 
-def threshold_interval(threshold: Threshold, stiffness: Sequence[float]) -> tuple[float, float]:
+def threshold_interval(
+    threshold: Threshold, stiffness: Sequence[float] | np.ndarray
+) -> tuple[float, float]:
     """The interval [lower, upper) that holds the subject's true tolerance [N/mm].
 
     The rule's threshold is the largest stiffness below the first one reported annoying,

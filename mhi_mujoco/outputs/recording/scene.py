@@ -122,7 +122,8 @@ def log_geometry(rec: rr.RecordingStream, model: mujoco.MjModel, root: str) -> N
         rec.log(
             path,
             rr.Transform3D(
-                translation=model.geom_pos[geom], quaternion=wxyz_to_xyzw(model.geom_quat[geom])
+                translation=model.geom_pos[geom],
+                quaternion=rr.Quaternion(xyzw=wxyz_to_xyzw(model.geom_quat[geom])),
             ),
             static=True,
         )
@@ -153,6 +154,8 @@ def log_markers(
     """True and estimated end-effector, their magnified difference, and the force arrow."""
     frames = trace.frames
     assert frames is not None
+    assert trace.ee_true is not None and trace.ee_estimate is not None
+    assert trace.force is not None
     ticks, index = frames.tick, [time_column(frames.time_s)]
     true, estimate = trace.ee_true[trial, ticks], trace.ee_estimate[trial, ticks]
     n = len(ticks)

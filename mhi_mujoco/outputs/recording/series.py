@@ -95,6 +95,10 @@ class _Series(NamedTuple):
 def _axis_series(trace: Trace, k: int, label: str) -> list[_Series]:
     """Trial ``k``'s lines with one entity per axis: poses, end effector, force, reference."""
     own = color(label)
+    assert trace.platform_true is not None and trace.odometry is not None
+    assert trace.estimate is not None and trace.ee_true is not None
+    assert trace.ee_estimate is not None and trace.force is not None
+    assert trace.reference is not None
     pose = (  # entity, values (T, 3), colour, legend prefix, step
         ("platform/true", trace.platform_true[k], TRUE, "true", False),
         ("platform/odometry", trace.odometry[k], color("raw"), "x̂M", True),
@@ -117,6 +121,9 @@ def _axis_series(trace: Trace, k: int, label: str) -> list[_Series]:
 def _along_normal_series(trace: Trace, k: int, label: str) -> list[_Series]:
     """Trial ``k``'s lines along the wall normal, where odometry steps reach the force."""
     own = color(label)
+    assert trace.platform_true is not None and trace.odometry is not None
+    assert trace.estimate is not None and trace.depth_true is not None
+    assert trace.depth_estimate is not None
     origin, normal = trace.platform_true[k, 0, :2], trace.wall_normal[k, :2]
 
     def along(pose: np.ndarray) -> np.ndarray:
@@ -144,6 +151,8 @@ def _scalar_series(
 ) -> list[_Series]:
     """Trial ``k``'s other lines: contact, energy, error, operator phase and safety."""
     own = color(label)
+    assert trace.depth_true is not None and trace.depth_estimate is not None
+    assert trace.phase is not None
     depth = trace.depth_true[k]
     rendered = np.where(force_n[k] > 0, trace.depth_estimate[k], 0.0)
     series = [
@@ -184,6 +193,7 @@ def log_series(
 ) -> None:
     """Log the haptic-rate series of ``trials``, each under ``labels[trial]``."""
     t = time_column(trace.time_s)  # one column for every series on the trace's time axis
+    assert trace.force is not None
     error = estimate_error(trace)
     force_n = force_magnitude(trace.force)
     energy = trace_wall_energy(trace)

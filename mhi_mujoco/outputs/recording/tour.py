@@ -29,6 +29,7 @@ _PATH_STRIDE = 20
 def log_environment(rec: rr.RecordingStream, environment: Environment, root: str) -> None:
     """Every geom of the environment's model, static, at its world pose."""
     model = environment.model
+    assert model is not None
     data = mujoco.MjData(model)
     mujoco.mj_forward(model, data)
     for g in range(model.ngeom):
@@ -40,7 +41,9 @@ def log_environment(rec: rr.RecordingStream, environment: Environment, root: str
         mujoco.mju_mat2Quat(quat, data.geom_xmat[g])
         rec.log(
             path,
-            rr.Transform3D(translation=data.geom_xpos[g], quaternion=wxyz_to_xyzw(quat)),
+            rr.Transform3D(
+                translation=data.geom_xpos[g], quaternion=rr.Quaternion(xyzw=wxyz_to_xyzw(quat))
+            ),
             static=True,
         )
         rec.log(path, archetype, static=True)
@@ -51,8 +54,13 @@ def log_tour(
 ) -> None:
     """The proxy and the paths at the display frames, and the tour's series."""
     frames = trace.frames
+    assert trace.contacts is not None
+    assert trace.ee_estimate is not None and trace.ee_true is not None
+    assert trace.force is not None and trace.force_true is not None
+    assert trace.platform_true is not None
     rgb = color(label)
     if frames is not None:
+        assert trace.proxy is not None
         ticks, index = frames.tick, [time_column(frames.time_s)]
         proxy, estimate = trace.proxy[trial, ticks], trace.ee_estimate[trial, ticks]
         n = len(ticks)
@@ -79,6 +87,7 @@ def log_tour(
     _log_path(rec, f"{root}/markers/path", trace.ee_estimate[trial], rgb, f"x̂E {label}")
     touching = trace.contacts[trial] > 0
     if touching.any():  # where the proxy held x̂E on a surface, the whole tour
+        assert trace.proxy is not None
         where = trace.proxy[trial, touching][::_PATH_STRIDE]
         rec.log(
             f"{root}/markers/proxy_contacts",
