@@ -155,7 +155,7 @@ def load_warning() -> str | None:
     )
 
 
-def realtime_factors(scenario_name: str, repeat: int = 3) -> dict[str, float]:
+def realtime_factors(scenario_name: str, repeat: int = 3) -> dict[str, float | list[float]]:
     """Single-trial real-time factor of the full scenario, with and without recording:
     the best of ``repeat`` runs of each, and the median of the paired overheads."""
     from mhi_mujoco.loop.engine import simulate

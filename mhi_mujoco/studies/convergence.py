@@ -16,7 +16,7 @@ from __future__ import annotations
 import dataclasses
 import warnings
 from collections.abc import Callable, Sequence
-from typing import Annotated
+from typing import Annotated, cast
 
 import mujoco
 import mujoco.batch
@@ -27,7 +27,7 @@ from mhi_mujoco.core.tables import csv_cell
 from mhi_mujoco.core.validation import Positive, check_fields, require_choice, require_positive
 from mhi_mujoco.loop.engine import INTEGRATOR_ENUM
 from mhi_mujoco.physics.failures import mujoco_warnings_captured, warned
-from mhi_mujoco.sensing.timing import INTEGRATORS, TimingCfg
+from mhi_mujoco.sensing.timing import INTEGRATORS, Integrator, TimingCfg
 
 # The 1-DoF loop's mass: the arm's end-effector with the hand on it, along a wall's
 # normal (about 0.6 kg in models/mhi.xml) [kg].
@@ -75,7 +75,9 @@ class OneDofCfg:
         require_choice("integrator", self.timing.physics_integrator, INTEGRATORS)
 
 
-def one_dof_growth_rates(cfg: OneDofCfg, stiffness_n_per_m: Sequence[float]) -> np.ndarray:
+def one_dof_growth_rates(
+    cfg: OneDofCfg, stiffness_n_per_m: Sequence[float] | np.ndarray
+) -> np.ndarray:
     """The envelope growth rate of the 1-DoF loop at each stiffness, (k,) [1/s].
 
     Every stiffness is one trial of a single ``mujoco.batch`` batch, started 1 mm off
@@ -219,7 +221,8 @@ def setting_timing(integrator: str, fraction: int, base: TimingCfg | None = None
     return dataclasses.replace(
         base,
         physics_timestep_s=base.haptic_period_s / fraction,
-        physics_integrator=integrator,
+        # A name TimingCfg checks (against INTEGRATORS), as ConvergenceCfg did.
+        physics_integrator=cast(Integrator, integrator),
     )
 
 
@@ -280,6 +283,7 @@ def _zwidth_boundary(timing: TimingCfg, cfg: ConvergenceCfg, exact_n_per_m: floa
         for seed in range(cfg.boundary_seeds)
     ]
     trace = simulate(trials, keep=("force",), metrics=True)
+    assert trace.metrics is not None  # reduced while running
     failed = {f.trial for f in trace.failures}
     votes = np.array(
         [True if i in failed else bool(m["unstable"]) for i, m in enumerate(trace.metrics)]

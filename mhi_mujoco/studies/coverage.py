@@ -191,7 +191,8 @@ def run_coverage(
     for j, case in enumerate(cfg.cases):
         params = case.params
         conditions = CONDITIONS[: len(params.mu)]
-        ratio_rows, mean_rows = [], [[] for _ in conditions]
+        ratio_rows: list[tuple[float, float, float]] = []
+        mean_rows: list[list[tuple[float, float, float]]] = [[] for _ in conditions]
         for i in range(cfg.panels):
             rng = np.random.default_rng((cfg.seed, j, i))
             reports = simulate_reports(params, grid, cfg.subjects, rng)

@@ -51,7 +51,9 @@ class Executor(Protocol):
     """
 
     name: str
-    workers: int
+
+    @property
+    def workers(self) -> int: ...  # read-only: the executors compute it
 
     def run(
         self, work: ChunkFunction, payloads: Sequence[Any], on_done: OnDone, shared: Any = None
@@ -289,8 +291,15 @@ def _check_executor(name: str, cls: object, where: str) -> None:
         )
 
 
+class ExecutorClass(Protocol):
+    """What the registry holds: a class whose ``from_options`` classmethod makes its
+    executor from all of a command's options, as keywords (ignoring those it has no use for)."""
+
+    def from_options(self, **options: Any) -> Executor: ...
+
+
 # Where chunks can run; a cluster of another kind joins through the entry-point group.
-EXECUTORS: Registry[type] = Registry(
+EXECUTORS: Registry[ExecutorClass] = Registry(
     "executor",
     "mhi_mujoco.executors",
     check=_check_executor,

@@ -311,6 +311,7 @@ def _run_chunk(
     loop = build_loop([scenarios[i] for i in order], nthread=nthread, model=model)
     started = time.perf_counter()
     trace = loop.run(progress=progress, keep=("force",))
+    assert trace.force is not None  # kept
     wall = time.perf_counter() - started
     floor = loop.run_floor() if measure_floor else 0.0
     inverse = np.argsort(order)

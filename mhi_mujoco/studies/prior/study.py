@@ -49,7 +49,7 @@ import dataclasses
 import math
 import time
 from collections.abc import Callable, Sequence
-from typing import Annotated, Any, Literal
+from typing import Annotated, Any, Literal, cast
 
 import numpy as np
 from scipy.stats import qmc
@@ -222,7 +222,7 @@ class Prior:
         if self.distribution == "loguniform":
             return math.exp(math.log(self.low) + u * (math.log(self.high) - math.log(self.low)))
         edges = np.cumsum(self.weights)
-        return int(min(np.searchsorted(edges, u, side="right"), len(self.options) - 1))
+        return min(int(np.searchsorted(edges, u, side="right")), len(self.options) - 1)
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
@@ -323,7 +323,8 @@ def load_prior_study(name_or_path: str, overrides: Sequence[str] = ()) -> PriorS
         draws=convert(int, data.get("draws", 240), "draws"),
         simulations=convert(int, data.get("simulations", 12), "simulations"),
         seed=convert(int, data.get("seed", 0), "seed"),
-        sampling=str(data.get("sampling", "latin_hypercube")),
+        # A name PriorStudyCfg checks (against SAMPLINGS).
+        sampling=cast(Sampling, str(data.get("sampling", "latin_hypercube"))),
         mean_within_n_per_mm=convert(
             float, accept.get("mean_within_n_per_mm", 0.0414), "accept.mean_within_n_per_mm"
         ),
@@ -430,7 +431,8 @@ def _pairs(prior: Prior, u: float, base: dict[str, Any]) -> tuple[list[tuple[str
     """The overrides a prior's draw ``u`` gives, and the value to report."""
     value = prior.value(u)
     if prior.distribution == "choice":
-        return [(k, plain_data(v)) for k, v in prior.options[value]], prior.labels[value]
+        index = int(value)  # a choice's value is its index
+        return [(k, plain_data(v)) for k, v in prior.options[index]], prior.labels[index]
     if prior.scale:
         current = _base_value(base, prior.key)
         scaled = (
@@ -871,7 +873,7 @@ def study_summary(result: PriorStudyResult) -> dict[str, Any]:
 
 
 def _prior_dict(prior: Prior) -> dict[str, Any]:
-    out = {
+    out: dict[str, Any] = {
         "name": prior.name,
         "distribution": prior.distribution,
         "level": prior.level,

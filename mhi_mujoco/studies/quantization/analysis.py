@@ -42,6 +42,7 @@ trial has no equilibrium, and cycles, with probability g/(1 + g).
 from __future__ import annotations
 
 import dataclasses
+from typing import Any
 
 import numpy as np
 
@@ -118,7 +119,7 @@ class QuantizationLoop:
         """From the odometry u to the platform xM, the force F and the penetration xE,
         at z = e^(jθ), θ (k,) [rad per TM]: complex (k,) each."""
         phi, gamma, c_arm = self.matrices()
-        out = {"platform": [], "force": [], "depth": []}
+        out: dict[str, list[Any]] = {"platform": [], "force": [], "depth": []}
         for z in np.exp(1j * np.asarray(theta, dtype=float)):
             x = np.linalg.solve(z * np.eye(4) - phi, gamma)  # the state per unit u
             out["platform"].append(x[2])
@@ -156,8 +157,8 @@ def predict_limit_cycle(loop: QuantizationLoop, samples: int = 4000) -> LimitCyc
     g = response["platform"]
     static = max(-float(loop.frequency_response(np.zeros(1))["platform"][0].real), 0.0)
     share = static / (1.0 + static)
-    crossing = np.flatnonzero(np.sign(g.imag[:-1]) != np.sign(g.imag[1:]))
-    crossing = [i for i in crossing if (g.real[i] + g.real[i + 1]) > 0.0]
+    sign_changes = np.flatnonzero(np.sign(g.imag[:-1]) != np.sign(g.imag[1:]))
+    crossing = [i for i in sign_changes if (g.real[i] + g.real[i + 1]) > 0.0]
     if not crossing:
         return LimitCycle(None, None, None, None, None, share)
     i = crossing[0]
@@ -195,6 +196,7 @@ def loop_for(scenario) -> QuantizationLoop:
     moving = {model.body(name).id for name in ("arm_turret", "arm_upper", "arm_fore",
                                                "end_effector", "hand")}  # fmt: skip
     carried = [b for b in range(model.nbody) if _under(model, b, platform) and b not in moving]
+    assert theory.mass_kg is not None  # theory_for gives the effective mass
     return QuantizationLoop(
         stiffness_n_per_m=scenario.wall.stiffness_n_per_m,
         quantum_m=scenario.sensing.odometry_quantum_m,

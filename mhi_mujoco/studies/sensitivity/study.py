@@ -345,7 +345,7 @@ def _row(variant: Variant, summary: dict[str, Any]) -> dict[str, Any]:
     t = summary["thresholds_n_per_mm"]
     raw, smoother = t.get("raw", {}), t.get("smoother", {})
 
-    def get(entry: dict, *path: str) -> Any:
+    def get(entry: Any, *path: str) -> Any:
         for part in path:
             entry = entry.get(part) if isinstance(entry, dict) else None
         return entry
@@ -407,7 +407,7 @@ def prediction_interval(
     """``prediction_interval``: the rule's ratio, its swings and their combination
     (see the module docstring)."""
     base = rows[0]["ratio"]
-    swings = []
+    swings: list[dict[str, Any]] = []
     for unknown in study.unknowns:
         values = [
             r["ratio"]

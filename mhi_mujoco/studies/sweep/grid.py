@@ -53,7 +53,9 @@ from mhi_mujoco.studies.sweep.file import (  # noqa: F401 - the sweep API in one
 
 def _axes(cfg: SweepCfg) -> list[list[tuple[tuple[str, Any], ...]]]:
     """The sweep's axes: each a list of its rows, a row being (key, value) pairs."""
-    axes = [[((key, v),) for v in values] for key, values in cfg.grid]
+    axes: list[list[tuple[tuple[str, Any], ...]]] = [
+        [((key, v),) for v in values] for key, values in cfg.grid
+    ]
     if cfg.zipped:
         keys = [k for k, _ in cfg.zipped]
         axes.append([tuple(zip(keys, row, strict=True)) for row in zip_rows(cfg.zipped)])
@@ -352,7 +354,8 @@ def run_chunk(chunk: SweepChunk, nthread: int, shared: dict | None = None) -> di
     started = time.perf_counter()
     n = len(chunk.trials)
     columns: dict[str, list] = {name: [None] * n for name in RESULT_METRICS}
-    failed, causes = [False] * n, [None] * n
+    failed: list[bool] = [False] * n
+    causes: list[str | None] = [None] * n
     try:
         # A task on another node may have no model file where the driver has it: the
         # model comes compiled, by the key the driver gave the chunk.
@@ -362,6 +365,7 @@ def run_chunk(chunk: SweepChunk, nthread: int, shared: dict | None = None) -> di
     except SimulationError as error:  # every trial of the batch diverged
         failed, causes = [True] * n, [str(error)] * n
     else:
+        assert trace.force is not None and trace.metrics is not None  # kept, reduced
         period = chunk.scenarios[0].timing.haptic_period_s
         felt = felt_vibration(force_magnitude(trace.force), period, AnnoyanceCfg())
         for failure in trace.failures:

@@ -282,6 +282,7 @@ class ZwidthTheory:
         """b of the coupled question: the device's own damping plus the hand's [N·s/m]."""
         if self.physical_damping_n_s_per_m is not None:
             return self.physical_damping_n_s_per_m
+        assert self.device_damping_n_s_per_m is not None  # one of the two (__post_init__)
         return float(self.device_damping_n_s_per_m) + self.hand_damping_n_s_per_m
 
     @property
@@ -289,6 +290,7 @@ class ZwidthTheory:
         """b of the device-passivity question: the device's own damping [N·s/m]."""
         if self.device_damping_n_s_per_m is not None:
             return self.device_damping_n_s_per_m
+        assert self.physical_damping_n_s_per_m is not None  # one of the two (__post_init__)
         return float(self.physical_damping_n_s_per_m) - self.hand_damping_n_s_per_m
 
     @classmethod
