@@ -21,7 +21,7 @@ import importlib.metadata
 import re
 import traceback
 from collections.abc import Callable, Mapping
-from typing import Any, Generic, TypeVar
+from typing import Any, Generic, TypeVar, cast
 
 from mhi_mujoco.core.errors import MhiError, ScenarioError
 
@@ -138,7 +138,7 @@ class Registry(Generic[T]):
           error: the component raised while being made: one line naming it (the
             project's own errors, such as a bad parameter's, pass as they are).
         """
-        factory = self.get(name)
+        factory = cast(Callable[..., Any], self.get(name))  # a kind's components are called
         try:
             return factory(*args)
         except MhiError:

@@ -238,7 +238,7 @@ def format_groups(rows: list[dict[str, Any]]) -> str:
     range over the damping values and how many the grid brackets."""
     groups: dict[str, list[dict[str, Any]]] = {}
     for row in rows:
-        label = ", ".join(f"{k}={_short(row[k])}" for k in group_keys_of(row)) or "all"
+        label = ", ".join(f"{k}={_number(row[k])}" for k in group_keys_of(row)) or "all"
         groups.setdefault(label, []).append(row)
     first = rows[0]
     unit = (key_unit(first["stiffness_key"]) or ("",))[0]
@@ -259,7 +259,7 @@ def format_groups(rows: list[dict[str, Any]]) -> str:
     return "\n".join(lines)
 
 
-def _short(value: Any) -> str:
+def _number(value: Any) -> str:
     return f"{value:.4g}" if isinstance(value, float) else str(value)
 
 
