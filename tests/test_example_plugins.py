@@ -1,6 +1,7 @@
 """The example plug-ins of ``examples/plugins``, installed as a lab would install them.
 
-Each example is a small package with an entry point in its ``pyproject.toml``: a
+Each example is a small package with an entry point in its ``pyproject.toml``: an
+estimator (the midpoint of the last two odometry samples), a
 renderer (a wall with Hannaford and Ryu's passivity controller), a platform controller
 (a deadband), an operator (press and hold) and a detector (force jerk). The tests lay
 each one out as ``pip install`` would (its module and a ``*.dist-info`` holding the
@@ -20,6 +21,7 @@ import pytest
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples" / "plugins"
 GROUPS = {
+    "mhi_mujoco.estimators": "midpoint",
     "mhi_mujoco.renderers": "passive_wall",
     "mhi_mujoco.controllers": "deadband",
     "mhi_mujoco.operators": "press_hold",
@@ -80,6 +82,17 @@ def test_every_example_declares_one_entry_point_of_its_kind():
             (group, name) for group, entries in project["entry-points"].items() for name in entries
         ]
     assert sorted(found) == sorted(GROUPS.items())
+
+
+def test_the_midpoint_estimator_halves_the_odometrys_force_steps(env, tmp_path):
+    done = cli(
+        env, tmp_path, "run", "wall_slide", "--estimator", "raw,midpoint", "--set",
+        "duration_s=1.5", "--out", "midpoint",
+    )  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    raw, midpoint = json.loads((tmp_path / "midpoint" / "summary.json").read_text())["trials"]
+    assert midpoint["estimator"] == "midpoint"
+    assert midpoint["metrics"]["force_jump_max_n"] < 0.8 * raw["metrics"]["force_jump_max_n"]
 
 
 @pytest.mark.slow
