@@ -19,8 +19,7 @@ def test_the_default_physics_puts_a_held_springs_boundary_where_the_theory_does(
     assert one_dof_critical_stiffness(cfg) == pytest.approx(exact, rel=0.03)
 
 
-@pytest.mark.slow
-@pytest.mark.parametrize("timestep", [0.0005, 0.0002])
+@pytest.mark.parametrize("timestep", [0.0005, pytest.param(0.0002, marks=pytest.mark.slow)])
 def test_a_semi_implicit_step_moves_the_boundary_by_its_predicted_bias(timestep):
     # implicitfast leads the held force by dt/2: the boundary is 2b/(TH − dt), +100 % at
     # TH/2 and +25 % at TH/5 (measured: +98.8 % and +24.6 % at b = 4 N·s/m). 3 %: the

@@ -75,6 +75,7 @@ class NoUpdate:
 def install_plugin(folder: Path, entry_points: dict[str, str]) -> dict[str, str]:
     """Lay out the throwaway distribution in ``folder``; return the environment that
     puts it on a fresh interpreter's path."""
+    folder.mkdir(parents=True, exist_ok=True)
     (folder / "throwaway_estimator.py").write_text(textwrap.dedent(PLUGIN))
     info = folder / "throwaway_estimator-0.1.dist-info"
     info.mkdir()
@@ -96,10 +97,23 @@ def cli(env: dict[str, str], *args: str) -> subprocess.CompletedProcess:
     )
 
 
+def install_other_lab(folder: Path) -> None:
+    """Another lab's estimator, installed beside: whatever else a user has installed,
+    the tests' own plug-ins must behave the same."""
+    info = folder / "other_lab-1.0.dist-info"
+    info.mkdir()
+    (info / "METADATA").write_text("Metadata-Version: 2.1\nName: other-lab\nVersion: 1.0\n")
+    (info / "entry_points.txt").write_text(
+        "[mhi_mujoco.estimators]\naardvark = throwaway_estimator:Throwaway\n"
+    )
+
+
 @pytest.fixture(scope="module")
 def plugin_env(tmp_path_factory):
+    site = tmp_path_factory.mktemp("site")
+    install_other_lab(site)
     return install_plugin(
-        tmp_path_factory.mktemp("site"),
+        site,
         {
             "throwaway": "throwaway_estimator:Throwaway",
             "scaled": "throwaway_estimator:Scaled",
