@@ -1,13 +1,6 @@
-"""The public API: what ``import mhi_mujoco`` offers, and the README's example."""
-
-import re
-import subprocess
-import sys
-from pathlib import Path
+"""The public API: what ``import mhi_mujoco`` offers."""
 
 import mhi_mujoco
-
-README = Path(__file__).parent.parent / "README.md"
 
 CONTRACT = (
     "load_scenario",
@@ -36,24 +29,7 @@ def test_exports_are_the_implementations_themselves():
     assert mhi_mujoco.register_estimator is register_estimator
 
 
-def test_the_readme_python_api_example_runs_as_written():
-    section = README.read_text().split("## Python API", 1)[1]
-    code = re.search(r"```python\n(.*?)```", section, re.S).group(1)
-    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
-    assert done.returncode == 0, done.stderr
-    lines = done.stdout.rstrip("\n").splitlines()
-    assert [line.split(":")[0].strip() for line in lines] == ["raw", "smoother", "midpoint"]
-    # ... and prints what the README says it prints (deterministic, to its digits).
-    printed = re.search(r"It prints, for the 2 s run:\n\n```\n(.*?)```", section, re.S).group(1)
-    assert lines == printed.rstrip("\n").splitlines()
-
-
-def test_the_readme_proxy_example_prints_what_its_comment_says():
-    section = README.read_text().split("## Python API", 1)[1]
-    code = re.findall(r"```python\n(.*?)```", section, re.S)[1]
-    assert "ProxyRenderer" in code
-    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
-    assert done.returncode == 0, done.stderr
-    said = re.search(r"print\(proxy.*# (.*)$", code, re.M).group(1)
-    assert done.stdout.strip() == said.strip()
+def test_the_library_pieces_of_the_api_page_are_exported():
+    # The API page's examples (docs/reference/api.md) run, and print what the page says
+    # they print, in tests/test_docs.py.
     assert {"load_environment", "ProxyRenderer", "tour_metrics"} <= set(mhi_mujoco.__all__)
