@@ -4,6 +4,11 @@ docs_dir: docs
 # The reference generator and the hooks are code, not pages.
 exclude_docs: |
   *.py
+# Broken links and anchors fail the strict build.
+validation:
+  links:
+    not_found: warn
+    anchors: warn
 theme:
   name: material
   features:

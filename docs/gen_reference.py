@@ -30,6 +30,8 @@ if str(ROOT) not in sys.path:  # document this checkout's package
 
 # Field-name suffixes and their units, longest first (STYLE.md: the unit in the name).
 UNITS = (
+    ("_db_per_octave", "dB/octave"),
+    ("_db", "dB"),
     ("_n_s_per_mm", "N·s/mm"),
     ("_n_s_per_m", "N·s/m"),
     ("_n_per_mm", "N/mm"),
@@ -246,7 +248,9 @@ def experiment_keys() -> list[Key]:
 
 
 def _cell(text: str) -> str:
-    return text.replace("|", "\\|").replace("\n", " ")
+    """Docstring text as a Markdown table cell (reST literals and roles as code)."""
+    text = re.sub(r":(?:mod|func|class|meth|attr|data):`~?([^`]+)`", r"`\1`", text)
+    return text.replace("``", "`").replace("|", "\\|").replace("\n", " ")
 
 
 def _table(keys: list[Key]) -> list[str]:
@@ -330,13 +334,8 @@ def _option_rows(parser: argparse.ArgumentParser) -> list[str]:
             name += f" `{a.metavar or a.dest.upper()}`"
         if a.choices and a.option_strings:
             name += " (" + ", ".join(f"`{c}`" for c in a.choices) + ")"
-        default = (
-            ""
-            if a.default in (None, False, argparse.SUPPRESS) or not a.option_strings
-            else f"`{a.default}`"
-        )
-        if a.default == []:
-            default = ""
+        hidden = a.default is None or a.default is False or a.default == []
+        default = "" if hidden or not a.option_strings else f"`{a.default}`"
         text = (a.help or "").replace("%(prog)s", "mhi-mujoco") % {"default": a.default}
         rows.append(f"| {name} | {default} | {_cell(text)} |")
     return rows

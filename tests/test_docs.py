@@ -7,9 +7,10 @@ The blocks are read from the Markdown source. What each fence's language means:
   0. If the next block is a ``text`` block marked ``output`` (below), the block's stdout
   must be that block, line for line.
 - ``sh`` (also ``bash``, ``console``, ``shell``): every command line (``\\`` continues a
-  line; ``&&`` chains commands; a leading ``$ `` is dropped; ``#`` starts a comment) whose
-  program is ``mhi-mujoco`` (or ``.venv/bin/mhi-mujoco``, or ``python -m mhi_mujoco``) runs
-  with this checkout's package, and must exit 0. A comment ``# prints TEXT`` asks that its
+  line; ``&&`` chains commands; a leading ``$ `` and ``NAME=value`` assignments are
+  dropped; ``#`` starts a comment) whose program is ``mhi-mujoco`` (or
+  ``.venv/bin/mhi-mujoco``, or ``python -m mhi_mujoco``) runs with this checkout's
+  package, and must exit 0. A comment ``# prints TEXT`` asks that its
   stdout hold TEXT. Other programs are not run: ``pip``, ``python -m venv``, ``python -m
   pip``, ``python -m pytest`` (the suite itself), ``rerun`` (a viewer), ``ray`` (a
   cluster), ``mkdocs``, ``git``, ``.``/``source``; any other program is an error, so that
@@ -183,6 +184,8 @@ def mhi_arguments(argv: list[str]) -> list[str] | None:
     Raises:
       AssertionError: a program the convention does not know.
     """
+    while argv and re.fullmatch(r"[A-Z_][A-Z0-9_]*=\S*", argv[0]):
+        argv = argv[1:]  # an environment variable for the command
     program = Path(argv[0]).name
     if program == "mhi-mujoco":
         return argv[1:]
@@ -508,14 +511,16 @@ def test_an_unknown_program_in_a_shell_block_is_an_error(tmp_path):
 def test_shell_lines_split_into_commands():
     code = "python3 -m venv .venv && .venv/bin/pip install -e . && .venv/bin/mhi-mujoco list\n"
     code += "mhi-mujoco gain --th 0.001 \\\n  --tm 0.01   # prints 0.4507\n"
+    code += "MHI_UPDATE_REGRESSION=1 python -m pytest tests/test_regression.py\n"
     commands = command_lines(code)
     assert [mhi_arguments(argv) for argv, _ in commands] == [
         None,
         None,
         ["list"],
         ["gain", "--th", "0.001", "--tm", "0.01"],
+        None,
     ]
-    assert commands[-1][1] == "prints 0.4507"
+    assert commands[3][1] == "prints 0.4507"
 
 
 # --- the README ---
