@@ -647,7 +647,7 @@ def _documented_keys(page: str, heading: str) -> set[str]:
     section = page.split(heading, 1)[1].split("\n## ", 1)[0]
     keys = set()
     for row in re.findall(r"^\| (.*?) \|", section, re.M):
-        keys |= set(re.findall(r"`([a-z_0-9]+)`", row))
+        keys |= set(re.findall(r"`([A-Za-z_0-9]+)`", row))
     return keys
 
 
