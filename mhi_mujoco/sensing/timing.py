@@ -16,7 +16,8 @@ measured by ``mhi-mujoco convergence``: +100 % at dt = TH/2, +11 % at TH/10, a
 such lead and gives the exact boundary at dt = TH. That is the default
 (``physics_integrator = "rk4"``, ``physics_timestep_s = TH``), the cheapest setting
 within 3 % of the exact boundary and 2 % of the finest physics on the headline metrics
-(see the README's *Physics* section for the study and its costs).
+(see the documentation's Physics page, docs/concepts/physics.md, for the study and
+its costs).
 """
 
 from __future__ import annotations
