@@ -22,8 +22,9 @@ The blocks are read from the Markdown source. What each fence's language means:
   table) is only parsed; any other is loaded, as the kind of file it is (``kind``, or
   recognised from its tables), with that kind's loader, as a command would load it: a
   scenario, an experiment, a sweep, a study.
-- A line ``--8<-- "path"`` (pymdownx.snippets) in any block is replaced by the file it
-  includes (the path from the repository's root) before the block is tested.
+- A pymdownx.snippets block in any block (a line ``--8<--``, paths from the repository's
+  root one a line, a line ``--8<--``) is replaced by the files it includes before the
+  block is tested.
 - ``text`` or no language: not code (an equation, a tree, a command's printed output);
   not run.
 - Any other language is an error.
@@ -136,17 +137,20 @@ def read_blocks(text: str, page: Path = ROOT / "README.md") -> list[Block]:
 
 
 def include_snippets(code: str, where: str) -> str:
-    """A block with its ``--8<-- "path"`` lines (pymdownx.snippets, paths from the
-    repository's root) replaced by the files they include, as the site shows it."""
-    out = []
+    """A block with its pymdownx.snippets includes (a line ``--8<--``, the files' paths
+    from the repository's root one a line, a line ``--8<--``) replaced by the files, as
+    the site shows it. (The block form, because ruff's Markdown formatter leaves it be.)"""
+    out, inside = [], False
     for line in code.splitlines(keepends=True):
-        found = re.fullmatch(r'\s*--8<--\s+"([^"]+)"\s*', line)
-        if found:
-            path = ROOT / found.group(1)
-            assert path.is_file(), f"{where}: the snippet {found.group(1)} does not exist"
+        if line.strip() == "--8<--":
+            inside = not inside
+        elif inside and line.strip():
+            path = ROOT / line.strip()
+            assert path.is_file(), f"{where}: the snippet {line.strip()} does not exist"
             out.append(path.read_text())
-        else:
+        elif not inside:
             out.append(line)
+    assert not inside, f"{where}: a snippet block is not closed"
     return "".join(out)
 
 
