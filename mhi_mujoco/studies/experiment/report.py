@@ -166,7 +166,7 @@ def run_experiment_files(
     return summary
 
 
-def write_experiment(result, out: Path, force: bool = False) -> dict[str, Any]:
+def write_experiment(result, out: Path | str, force: bool = False) -> dict[str, Any]:
     """Write the files of a finished :func:`run_experiment` into ``out``, as the
     ``experiment`` command does: ``results.json`` (the returned summary),
     ``trials.csv``, ``thresholds.png`` and ``experiment.rrd``, all or none.
@@ -180,6 +180,7 @@ def write_experiment(result, out: Path, force: bool = False) -> dict[str, Any]:
       OutputError: ``out`` already holds results and ``force`` is not set, or cannot
         be written.
     """
+    out = Path(out)
     created = prepare_folder(out, EXPERIMENT_FILES, force)
     summary = summarize_experiment(result)
     try:
