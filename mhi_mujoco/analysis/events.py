@@ -26,8 +26,27 @@ def edges(flag: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return np.flatnonzero(change == 1), np.flatnonzero(change == -1)
 
 
+# Spells of a condition closer than this are one episode [s]: a bound crossed and
+# recrossed at every odometry update (10 ms) is one warning, not a hundred.
+EPISODE_GAP_S = 0.25
+
+
+def episodes(flag: np.ndarray, gap_ticks: int) -> tuple[np.ndarray, np.ndarray]:
+    """Episodes of a boolean series (T,): its spells with gaps under ``gap_ticks`` merged.
+
+    Returns:
+      The tick each episode starts and the tick after its last True one, as :func:`edges`.
+    """
+    on, off = edges(flag)
+    if len(on) < 2:
+        return on, off
+    keep = on[1:] - off[:-1] >= gap_ticks  # a gap long enough ends an episode
+    return on[np.concatenate([[True], keep])], off[np.concatenate([keep, [True]])]
+
+
 def trial_events(trace: Trace, trial: int) -> list[Event]:
-    """Phase changes, contact make and break, force saturation, bound violations."""
+    """Phase changes, contact make and break, force saturation, and the episodes of the
+    estimate error above its bound (one line as one starts, one as it ends)."""
     scenario = trace.scenarios[trial]
     events: list[Event] = []
     phase = trace.phase[trial]
@@ -50,11 +69,17 @@ def trial_events(trace: Trace, trial: int) -> list[Event]:
     ]
 
     bound = estimate_error_bound(trace)[trial] + quantization_error_bound(trace)[trial]
-    on, _ = edges(estimate_error(trace)[trial] > bound)
-    events += [
-        Event(int(t), "WARN", f"estimate error above VM·TM + quantization ({bound * 1e3:.2f} mm)")
-        for t in on
-    ]
+    error = estimate_error(trace)[trial]
+    gap = max(1, round(EPISODE_GAP_S / scenario.timing.haptic_period_s))
+    on, off = episodes(error > bound, gap)
+    for start, end in zip(on, off, strict=True):
+        text = f"estimate error above VM·TM + quantization ({bound * 1e3:.2f} mm)"
+        events.append(Event(int(start), "WARN", text))
+        if end < len(error):
+            duration_s = (end - start) * scenario.timing.haptic_period_s
+            peak_mm = np.nanmax(error[start:end]) * 1e3
+            text = f"estimate error back under the bound after {duration_s:.2f} s"
+            events.append(Event(int(end), "INFO", f"{text} (peak {peak_mm:.2f} mm)"))
     events += fault_events(trace, trial)
     for failure in trace.failures:
         if failure.trial == trial:
