@@ -55,14 +55,18 @@ def test_every_scenario_runs_and_its_recording_reads_back(tmp_path, capsys, scen
         "wall/force/magnitude",
     ):
         time, values = series[f"/{label}/{entity}"]
-        assert len(time) == 2000  # every haptic tick of 2 s at 1 kHz
-        np.testing.assert_allclose(np.diff(time), 0.001, atol=1e-9)
+        # On the haptic clock (1 kHz) from the first tick to the last of the 2 s, at
+        # the rate the series needs (tests/test_recording.py checks what they draw).
+        ticks = time / 0.001
+        np.testing.assert_allclose(ticks, np.round(ticks), atol=1e-6)
+        assert time[0] == 0.0 and time[-1] == pytest.approx(1.999, abs=1e-9)
         assert np.all(np.isfinite(values))
     _, force = series[f"/{label}/wall/force/magnitude"]
     assert force.max() == pytest.approx(metrics["force_max_n"], rel=1e-12)
-    _, odometry = series[f"/{label}/platform/odometry/x"]
-    # Held between odometry samples: constant within each 10-tick period.
-    assert np.all(odometry.reshape(-1, 10) == odometry.reshape(-1, 10)[:, :1])
+    time, odometry = series[f"/{label}/platform/odometry/x"]
+    # Held between odometry samples: it changes only at the start of a 10-tick period.
+    changes = np.round(time[1:][np.diff(odometry) != 0] / 0.001).astype(int)
+    assert len(changes) > 10 and np.all(changes % 10 == 0)
     assert "[wall]" in read_static_text(out / "run.rrd")["/scenario"]
 
 

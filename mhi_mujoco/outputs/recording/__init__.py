@@ -1,10 +1,12 @@
 """Rerun recordings of a trace: the only part of mhi-mujoco that imports ``rerun``.
 
-A recording holds, per trial, under the trial's label (its estimator's name):
-the haptic-rate series (``series``), the 3D scene read from the MJCF (``scene``), the
-events as text logs, and at the top level the paper's bound, the resolved scenario
-as a document, recording properties (scenario, estimators, K, seed) and the default
-layout (``blueprint``).
+A recording holds, per trial, under the trial's label (its estimator's name, in its
+colour: ``style``): the time series (``series``), each at the rate it needs
+(``rates``), the 3D scene read from the MJCF (``scene``; a tour's environment in place
+of the flat wall and floor: ``tour``), the events as text logs, and at the top level
+the paper's bound, the resolved scenario as a document, recording properties
+(scenario, estimators, K, seed) and the default layout (``blueprint``; a tour's eye
+frames its whole environment).
 """
 
 from __future__ import annotations
@@ -17,11 +19,11 @@ import rerun as rr
 
 from mhi_mujoco.analysis.events import trial_events
 from mhi_mujoco.loop.trace import Trace
-from mhi_mujoco.outputs.recording.blueprint import default_blueprint, tour_blueprint
+from mhi_mujoco.outputs.recording.blueprint import default_blueprint, framing_eye, tour_blueprint
 from mhi_mujoco.outputs.recording.scene import SceneCfg, log_body_poses, log_geometry, log_markers
 from mhi_mujoco.outputs.recording.series import log_series
-from mhi_mujoco.outputs.recording.style import APPLICATION_ID, time_column
-from mhi_mujoco.outputs.recording.tour import log_environment, log_tour
+from mhi_mujoco.outputs.recording.style import APPLICATION_ID, run_colors, time_column
+from mhi_mujoco.outputs.recording.tour import environment_bounds, log_environment, log_tour
 from mhi_mujoco.physics.model import scenario_model
 
 __all__ = ["APPLICATION_ID", "SceneCfg", "trial_labels", "write_recording"]
@@ -53,6 +55,19 @@ def _log_events(rec: rr.RecordingStream, trace: Trace, trial: int, label: str) -
     )
 
 
+def _tour_bounds(trace: Trace, trials: Sequence[int]) -> tuple[np.ndarray, np.ndarray]:
+    """The box around the environment and every path walked in it [m]: a tour may leave
+    the room (through its door)."""
+    lower, upper = environment_bounds(trace.environment)
+    for k in trials:
+        for path in (trace.ee_true[k], trace.platform_true[k]):
+            finite = path[np.isfinite(path).all(axis=1), :2]
+            if len(finite):
+                lower[:2] = np.minimum(lower[:2], finite.min(axis=0))
+                upper[:2] = np.maximum(upper[:2], finite.max(axis=0))
+    return lower, upper
+
+
 def _metadata(trace: Trace, trials: Sequence[int], labels: Sequence[str]) -> str:
     first = trace.scenarios[trials[0]]
     lines = [f"# `{first.name}`", "", "| trial | estimator | K | seed |", "|---|---|---|---|"]
@@ -82,10 +97,14 @@ def write_recording(
     trials = list(range(trace.nsim)) if trials is None else list(trials)
     labels = trial_labels(trace)
     chosen = [labels[k] for k in trials]
+    colors = run_colors(chosen)
     first = trace.scenarios[trials[0]]
     rec = rr.RecordingStream(APPLICATION_ID)
-    blueprint = tour_blueprint if trace.environment is not None else default_blueprint
-    rec.save(str(path), default_blueprint=blueprint(chosen))
+    if trace.environment is not None:
+        blueprint = tour_blueprint(chosen, framing_eye(*_tour_bounds(trace, trials)))
+    else:
+        blueprint = default_blueprint(chosen)
+    rec.save(str(path), default_blueprint=blueprint)
     rec.send_recording_name(f"{first.name}: {', '.join(chosen)}")
     rec.send_property(
         "mhi",
@@ -103,20 +122,20 @@ def write_recording(
         static=True,
     )
     rec.log("/", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
-    log_series(rec, trace, labels, trials)
+    log_series(rec, trace, labels, trials, colors, scene.display_rate_hz)
+    tour = trace.environment is not None
     if trace.frames is not None:
         model = scenario_model(trace.scenarios[0])
         for k in trials:
             root = f"{labels[k]}/scene"
-            log_geometry(rec, model, root)
-            log_body_poses(rec, model, trace, k, root)
-            log_markers(rec, trace, k, labels[k], root, scene)
-    if trace.environment is not None:
+            log_geometry(rec, model, root, environment=tour)
+            log_body_poses(rec, model, trace, k, root, environment=tour)
+            log_markers(rec, trace, k, colors[labels[k]], root, scene)
+    if tour:
+        log_environment(rec, trace.environment, f"{labels[trials[0]]}/scene")
         for k in trials:
-            root = f"{labels[k]}/scene"
-            if k == trials[0]:
-                log_environment(rec, trace.environment, root)
-            log_tour(rec, trace, k, labels[k], root, first=k == trials[0])
+            label = labels[k]
+            log_tour(rec, trace, k, label, colors[label], scene.display_rate_hz, k == trials[0])
     for k in trials:
         _log_events(rec, trace, k, labels[k])
     rec.flush()

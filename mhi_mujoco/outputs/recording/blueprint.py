@@ -13,11 +13,60 @@ and the events (phases, contact, saturation, warnings) under the 3D view.
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import NamedTuple
 
+import numpy as np
 import rerun.blueprint as rrb
 import rerun.blueprint.components as rrbc
 
 from mhi_mujoco.outputs.recording.style import TIMELINE
+
+# Rerun's vertical field of view of a 3D view's eye (re_view_spatial's
+# ``Eye::DEFAULT_FOV_Y``) [deg].
+EYE_FOV_Y_DEG = 55.0
+# The narrowest a tour's 3D view is, width over height, that its eye still frames the
+# whole environment in: the view takes 1.6/4 of the viewer's width and nearly all its
+# height, about 0.68 in a 1600 × 1000 window, 0.58 in a 1024 × 768 one.
+TOUR_VIEW_MIN_ASPECT = 0.58
+# How far below the horizon a tour's eye looks [deg], and the room it leaves around the
+# environment (a fraction of the distance that just frames it).
+_TOUR_PITCH_DEG = 60.0
+_TOUR_MARGIN = 1.05
+
+
+class Eye(NamedTuple):
+    """Where a 3D view's eye is [m]: its position and the point it looks at, +z up."""
+
+    position: np.ndarray  # (3,)
+    look_target: np.ndarray  # (3,)
+
+
+def framing_eye(lower: np.ndarray, upper: np.ndarray) -> Eye:
+    """An eye that sees the whole box ``lower``–``upper`` [m] in a tour's 3D view.
+
+    It looks at the box's centre along the box's longer horizontal side (which then runs
+    up the view, the tall way of the tour's layout), ``_TOUR_PITCH_DEG`` below the
+    horizon, from the nearest distance at which every corner lies inside the field of
+    view (vertical ``EYE_FOV_Y_DEG``, width over height ``TOUR_VIEW_MIN_ASPECT``).
+    """
+    lower, upper = np.asarray(lower, float), np.asarray(upper, float)
+    centre = (lower + upper) / 2
+    along = np.eye(3)[int(np.argmax((upper - lower)[:2]))]
+    pitch = np.radians(_TOUR_PITCH_DEG)
+    forward = np.cos(pitch) * along - np.sin(pitch) * np.array([0.0, 0.0, 1.0])
+    right = np.cross(forward, [0.0, 0.0, 1.0])
+    right /= np.linalg.norm(right)
+    up = np.cross(right, forward)
+    tan_y = np.tan(np.radians(EYE_FOV_Y_DEG) / 2)
+    tan_x = TOUR_VIEW_MIN_ASPECT * tan_y
+    corners = np.array(np.meshgrid(*zip(lower, upper, strict=True))).reshape(3, -1).T - centre
+    # A corner at (x, y) across the view and p·forward beyond the centre is inside for
+    # an eye at distance d when |x| ≤ (d + p·forward)·tan_x and likewise for y.
+    depth = corners @ forward
+    distance = np.max(
+        np.maximum(np.abs(corners @ right) / tan_x, np.abs(corners @ up) / tan_y) - depth
+    )
+    return Eye(centre - _TOUR_MARGIN * distance * forward, centre)
 
 
 def default_blueprint(labels: Sequence[str]) -> rrb.Blueprint:
@@ -90,10 +139,11 @@ def default_blueprint(labels: Sequence[str]) -> rrb.Blueprint:
     )
 
 
-def tour_blueprint(labels: Sequence[str]) -> rrb.Blueprint:
+def tour_blueprint(labels: Sequence[str], eye: Eye) -> rrb.Blueprint:
     """Layout for a tour of an environment: the events and (c) the distance walked, the
-    room from above with the paths and where the proxy touched, and (a) the estimation
-    error and (b) the force against the force perfect localization would render."""
+    room from above (seen by ``eye``, see :func:`framing_eye`) with the paths and where
+    the proxy touched, and (a) the estimation error and (b) the force against the force
+    perfect localization would render."""
     first = labels[0]
     scene = [f"+ /{first}/scene/**"] + [f"+ /{label}/scene/markers/**" for label in labels[1:]]
     view_3d = rrb.Spatial3DView(
@@ -102,8 +152,8 @@ def tour_blueprint(labels: Sequence[str]) -> rrb.Blueprint:
         contents=scene,
         eye_controls=rrb.EyeControls3D(
             kind=rrbc.Eye3DKind.Orbital,
-            position=[2.0, -0.4, 6.4],
-            look_target=[2.0, 1.5, 0.4],
+            position=eye.position,
+            look_target=eye.look_target,
             eye_up=[0, 0, 1],
         ),
     )

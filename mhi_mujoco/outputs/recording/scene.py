@@ -18,7 +18,7 @@ import numpy as np
 import rerun as rr
 
 from mhi_mujoco.loop.trace import DISPLAY_RATE_HZ, Trace
-from mhi_mujoco.outputs.recording.style import CONTACT, SATURATED, TRUE, color, time_column
+from mhi_mujoco.outputs.recording.style import CONTACT, RGB, SATURATED, TRUE, time_column
 
 # Length a plane is drawn with when MuJoCo's size says "infinite" (0) [m].
 _INFINITE_PLANE_HALF_SIZE_M = 5.0
@@ -65,6 +65,12 @@ def _rgba(model: mujoco.MjModel, geom: int) -> np.ndarray:
     return (np.clip(rgba, 0, 1) * 255).astype(np.uint8)
 
 
+def plane_half_size(model: mujoco.MjModel, geom: int) -> np.ndarray:
+    """Half lengths (2,) [m] a plane geom is drawn with (MuJoCo's 0: infinite)."""
+    size = model.geom_size[geom, :2]
+    return np.where(size > 0, size, _INFINITE_PLANE_HALF_SIZE_M)
+
+
 def geom_archetype(model: mujoco.MjModel, geom: int):
     """The Rerun archetype drawing one geom in its own frame, or None for an unknown type."""
     kind = mujoco.mjtGeom(model.geom_type[geom])
@@ -87,9 +93,8 @@ def geom_archetype(model: mujoco.MjModel, geom: int):
             lengths=[2 * size[1]], radii=[size[0]], colors=colors, fill_mode="solid"
         )
     if kind == g.mjGEOM_PLANE:
-        half = [s if s > 0 else _INFINITE_PLANE_HALF_SIZE_M for s in size[:2]]
         return rr.Boxes3D(
-            half_sizes=[[*half, _PLANE_HALF_THICKNESS_M]],
+            half_sizes=[[*plane_half_size(model, geom), _PLANE_HALF_THICKNESS_M]],
             centers=[[0, 0, -_PLANE_HALF_THICKNESS_M]],
             colors=colors,
             fill_mode="solid",
@@ -115,9 +120,26 @@ def visual_geoms(model: mujoco.MjModel) -> list[int]:
     ]
 
 
-def log_geometry(rec: rr.RecordingStream, model: mujoco.MjModel, root: str) -> None:
-    """Log every visual geom once, static, in its body's frame."""
+def drawn_bodies(model: mujoco.MjModel, environment: bool) -> list[int]:
+    """Bodies of the device model a recording draws: all of them; with an environment,
+    not the flat wall (the environment replaces it) nor the world body, whose floor the
+    environment has too (two coplanar floors z-fight)."""
+    if not environment:
+        return list(range(model.nbody))
+    wall = model.body("wall").id
+    return [
+        body for body in range(1, model.nbody) if body != wall and model.body_rootid[body] != wall
+    ]
+
+
+def log_geometry(
+    rec: rr.RecordingStream, model: mujoco.MjModel, root: str, environment: bool = False
+) -> None:
+    """Log every visual geom of the drawn bodies once, static, in its body's frame."""
+    bodies = set(drawn_bodies(model, environment))
     for geom in visual_geoms(model):
+        if model.geom_bodyid[geom] not in bodies:
+            continue
         path = geom_entity(model, root, geom)
         rec.log(
             path,
@@ -130,13 +152,18 @@ def log_geometry(rec: rr.RecordingStream, model: mujoco.MjModel, root: str) -> N
 
 
 def log_body_poses(
-    rec: rr.RecordingStream, model: mujoco.MjModel, trace: Trace, trial: int, root: str
+    rec: rr.RecordingStream,
+    model: mujoco.MjModel,
+    trace: Trace,
+    trial: int,
+    root: str,
+    environment: bool = False,
 ) -> None:
-    """Log each body's world pose at the frames of ``trace.frames``."""
+    """Log each drawn body's world pose at the frames of ``trace.frames``."""
     frames = trace.frames
     assert frames is not None
     index = [time_column(frames.time_s)]
-    for body in range(model.nbody):
+    for body in drawn_bodies(model, environment):
         rec.send_columns(
             f"{root}/bodies/{body_name(model, body)}",
             indexes=index,
@@ -148,9 +175,10 @@ def log_body_poses(
 
 
 def log_markers(
-    rec: rr.RecordingStream, trace: Trace, trial: int, label: str, root: str, cfg: SceneCfg
+    rec: rr.RecordingStream, trace: Trace, trial: int, rgb: RGB, root: str, cfg: SceneCfg
 ) -> None:
-    """True and estimated end-effector, their magnified difference, and the force arrow."""
+    """True and estimated end-effector (in ``rgb``), their magnified difference, and the
+    force arrow."""
     frames = trace.frames
     assert frames is not None
     ticks, index = frames.tick, [time_column(frames.time_s)]
@@ -167,15 +195,13 @@ def log_markers(
         f"{root}/markers/ee_estimate",
         indexes=index,
         columns=rr.Points3D.columns(
-            positions=estimate, radii=np.full(n, 0.006), colors=np.tile(color(label), (n, 1))
+            positions=estimate, radii=np.full(n, 0.006), colors=np.tile(rgb, (n, 1))
         ),
     )
     magnified = true + cfg.error_magnification * (estimate - true)
     rec.log(
         f"{root}/markers/estimate_error",
-        rr.LineStrips3D(
-            [], colors=[color(label)], labels=[f"x̂E − xE ×{cfg.error_magnification:g}"]
-        ),
+        rr.LineStrips3D([], colors=[rgb], labels=[f"x̂E − xE ×{cfg.error_magnification:g}"]),
         static=True,
     )
     rec.send_columns(
@@ -187,7 +213,7 @@ def log_markers(
     force = trace.force[trial, ticks]
     force_n = np.linalg.norm(force, axis=1)
     limit = trace.scenarios[trial].wall.force_limit_n
-    rgb = np.where(
+    arrow_rgb = np.where(
         (force_n >= limit * (1 - 1e-9))[:, None],
         SATURATED,
         np.where((force_n > 0)[:, None], CONTACT, TRUE),
@@ -196,6 +222,6 @@ def log_markers(
         f"{root}/markers/force",
         indexes=index,
         columns=rr.Arrows3D.columns(
-            vectors=force * cfg.force_arrow_m_per_n, origins=true, colors=rgb
+            vectors=force * cfg.force_arrow_m_per_n, origins=true, colors=arrow_rgb
         ),
     )

@@ -1,4 +1,4 @@
-"""Time series of a trace, at the haptic rate, sent in columns.
+"""Time series of a trace, sent in columns, each at the rate it needs (see rates.py).
 
 Per trial, under its label (the estimator's name):
 
@@ -14,11 +14,15 @@ Per trial, under its label (the estimator's name):
     {label}/operator/reference/{x,y,z}, operator/phase    the script
     {label}/odometry/age, wall/safety_gain                the safety behaviour (faults.py)
     bound/vm_tm, bound/vm_tm_plus_quantization            the paper's bound on the error
+
+A tour (a trace with an environment) leaves out what is measured along the flat wall's
+normal (``along_normal/``: it has no one wall; ``wall/penetration`` is the proxy's), and
+its ``tour/`` series stand for ``estimate_error`` and ``wall/force/magnitude``.
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from typing import NamedTuple
 
 import numpy as np
@@ -32,7 +36,8 @@ from mhi_mujoco.loop.metrics import (
     trace_wall_energy,
 )
 from mhi_mujoco.loop.trace import Trace
-from mhi_mujoco.outputs.recording.style import BOUND, TRUE, color, time_column
+from mhi_mujoco.outputs.recording.rates import Rate, Ticks
+from mhi_mujoco.outputs.recording.style import BOUND, RGB, TRUE, color, time_column
 
 _AXES = ("x", "y", "z")
 _POSE = ("x", "y", "yaw")
@@ -82,7 +87,7 @@ def _points(
     )
 
 
-class _Series(NamedTuple):
+class Series(NamedTuple):
     """One line of a trial's plots, on the trace's time axis."""
 
     path: str  # entity, under the trial's label
@@ -90,33 +95,32 @@ class _Series(NamedTuple):
     rgb: Sequence[int]
     name: str  # legend
     step: bool = False  # held between samples (odometry, phase) rather than joined
+    rate: Rate = "haptic"  # which ticks it keeps (rates.py)
 
 
-def _axis_series(trace: Trace, k: int, label: str) -> list[_Series]:
+def _axis_series(trace: Trace, k: int, label: str, own: RGB, raw: RGB) -> list[Series]:
     """Trial ``k``'s lines with one entity per axis: poses, end effector, force, reference."""
-    own = color(label)
-    pose = (  # entity, values (T, 3), colour, legend prefix, step
-        ("platform/true", trace.platform_true[k], TRUE, "true", False),
-        ("platform/odometry", trace.odometry[k], color("raw"), "x̂M", True),
-        ("platform/estimate", trace.estimate[k], own, label, False),
+    pose = (  # entity, values (T, 3), colour, legend prefix, step, rate
+        ("platform/true", trace.platform_true[k], TRUE, "true", False, "display"),
+        ("platform/odometry", trace.odometry[k], raw, "x̂M", True, "haptic"),
+        ("platform/estimate", trace.estimate[k], own, label, False, "contact"),
     )
     cartesian = (
-        ("end_effector/true", trace.ee_true[k], TRUE, "true", False),
-        ("end_effector/estimate", trace.ee_estimate[k], own, f"x̂E {label}", False),
-        ("wall/force", trace.force[k], own, f"F {label}", False),
-        ("operator/reference", trace.reference[k], TRUE, "reference", False),
+        ("end_effector/true", trace.ee_true[k], TRUE, "true", False, "display"),
+        ("end_effector/estimate", trace.ee_estimate[k], own, f"x̂E {label}", False, "contact"),
+        ("wall/force", trace.force[k], own, f"F {label}", False, "haptic"),
+        ("operator/reference", trace.reference[k], TRUE, "reference", False, "display"),
     )
     return [
-        _Series(f"{entity}/{axis}", values[:, j], rgb, f"{prefix} {axis}", step)
+        Series(f"{entity}/{axis}", values[:, j], rgb, f"{prefix} {axis}", step, rate)
         for axes, rows in ((_POSE, pose), (_AXES, cartesian))
         for j, axis in enumerate(axes)
-        for entity, values, rgb, prefix, step in rows
+        for entity, values, rgb, prefix, step, rate in rows
     ]
 
 
-def _along_normal_series(trace: Trace, k: int, label: str) -> list[_Series]:
+def _along_normal_series(trace: Trace, k: int, label: str, own: RGB, raw: RGB) -> list[Series]:
     """Trial ``k``'s lines along the wall normal, where odometry steps reach the force."""
-    own = color(label)
     origin, normal = trace.platform_true[k, 0, :2], trace.wall_normal[k, :2]
 
     def along(pose: np.ndarray) -> np.ndarray:
@@ -124,14 +128,17 @@ def _along_normal_series(trace: Trace, k: int, label: str) -> list[_Series]:
         return (pose[k, :, :2] - origin) @ normal
 
     estimate = {"raw": "x̂M (raw)", "smoother": "yM (smoother)"}.get(label, f"estimate ({label})")
-    rows = (  # entity under along_normal/, values, colour, legend, step
-        ("platform/true", along(trace.platform_true), TRUE, f"true ({label} trial)", False),
-        ("platform/odometry", along(trace.odometry), color("raw"), "x̂M (raw odometry)", True),
-        ("platform/estimate", along(trace.estimate), own, estimate, label == "raw"),
-        ("end_effector/true", trace.depth_true[k], TRUE, f"xE true ({label} trial)", False),
-        ("end_effector/estimate", trace.depth_estimate[k], own, f"x̂E {label}", False),
-    )
-    return [_Series(f"along_normal/{entity}", *row) for entity, *row in rows]
+    rows = (  # entity under along_normal/, values, colour, legend, step, rate
+        ("platform/true", along(trace.platform_true), TRUE, f"true ({label} trial)", False,
+         "display"),
+        ("platform/odometry", along(trace.odometry), raw, "x̂M (raw odometry)", True, "haptic"),
+        ("platform/estimate", along(trace.estimate), own, estimate, label == "raw", "contact"),
+        ("end_effector/true", trace.depth_true[k], TRUE, f"xE true ({label} trial)", False,
+         "contact"),
+        ("end_effector/estimate", trace.depth_estimate[k], own, f"x̂E {label}", False,
+         "contact"),
+    )  # fmt: skip
+    return [Series(f"along_normal/{entity}", *row) for entity, *row in rows]
 
 
 def _scalar_series(
@@ -141,25 +148,30 @@ def _scalar_series(
     error: np.ndarray,
     force_n: np.ndarray,
     energy: np.ndarray,
-) -> list[_Series]:
+    own: RGB,
+    tour: bool,
+) -> list[Series]:
     """Trial ``k``'s other lines: contact, energy, error, operator phase and safety."""
-    own = color(label)
     depth = trace.depth_true[k]
     rendered = np.where(force_n[k] > 0, trace.depth_estimate[k], 0.0)
     series = [
-        _Series("wall/penetration/true", np.maximum(depth, 0), TRUE, "true"),
-        _Series("wall/penetration/rendered", rendered, own, label),
-        _Series("wall/force/magnitude", force_n[k], own, f"|F| {label}"),
-        _Series("wall/energy", energy[k], own, f"E given to the hand ({label})"),
-        _Series("estimate_error", error[k], own, f"|x̂E − xE| {label}"),
-        _Series("operator/phase", trace.phase[k].astype(float), TRUE, "phase", step=True),
+        Series("wall/penetration/true", np.maximum(depth, 0), TRUE, "true", rate="contact"),
+        Series("wall/penetration/rendered", rendered, own, label),
+        Series("wall/energy", energy[k], own, f"E given to the hand ({label})"),
+        Series("operator/phase", trace.phase[k].astype(float), TRUE, "phase", step=True),
     ]
+    if not tour:  # a tour's tour/force and tour/estimate_error are these
+        series += [
+            Series("wall/force/magnitude", force_n[k], own, f"|F| {label}"),
+            Series("estimate_error", error[k], own, f"|x̂E − xE| {label}", rate="contact"),
+        ]
     if trace.odometry_age is not None:  # the safety behaviour (faults.py), where recorded
         age = trace.odometry_age[k]
-        series.append(_Series("odometry/age", age, own, f"odometry age {label} [s]", step=True))
+        legend = f"odometry age {label} [s]"
+        series.append(Series("odometry/age", age, own, legend))  # ramps: their ends suffice
     if trace.safety_gain is not None:
         gain = trace.safety_gain[k]
-        series.append(_Series("wall/safety_gain", gain, own, f"stale-odometry fade {label}"))
+        series.append(Series("wall/safety_gain", gain, own, f"stale-odometry fade {label}"))
     return series
 
 
@@ -180,31 +192,52 @@ def _log_bounds(rec: rr.RecordingStream, trace: Trace, trial: int) -> None:
 
 
 def log_series(
-    rec: rr.RecordingStream, trace: Trace, labels: Sequence[str], trials: Sequence[int]
+    rec: rr.RecordingStream,
+    trace: Trace,
+    labels: Sequence[str],
+    trials: Sequence[int],
+    colors: Mapping[str, RGB],
+    display_rate_hz: float,
 ) -> None:
-    """Log the haptic-rate series of ``trials``, each under ``labels[trial]``."""
-    t = time_column(trace.time_s)  # one column for every series on the trace's time axis
+    """Log the series of ``trials``, each under ``labels[trial]`` in ``colors[label]``.
+
+    Args:
+      display_rate_hz: rate of the series that need no more than the 3D scene's [Hz].
+    """
     error = estimate_error(trace)
     force_n = force_magnitude(trace.force)
     energy = trace_wall_energy(trace)
     updates = trace.odometry_update
     phases = ", ".join(f"{i} = {name}" for i, name in enumerate(trace.phase_names))
+    tour = trace.environment is not None
+    raw = colors.get("raw", color("raw"))
     for k in trials:
-        label = labels[k]
+        label, own = labels[k], colors[labels[k]]
+        ticks = Ticks(trace, k, display_rate_hz)
         lines = (
-            *_axis_series(trace, k, label),
-            *_along_normal_series(trace, k, label),
-            *_scalar_series(trace, k, label, error, force_n, energy),
+            *_axis_series(trace, k, label, own, raw),
+            *([] if tour else _along_normal_series(trace, k, label, own, raw)),
+            *_scalar_series(trace, k, label, error, force_n, energy, own, tour),
         )
         for line in lines:
-            _line(rec, f"{label}/{line.path}", t, line.values, line.rgb, line.name, step=line.step)
+            log_line(rec, f"{label}/{line.path}", trace.time_s, line, ticks)
+        # Where the force is rendered: a dot off contact would sit on the zero line.
+        dots = updates & (force_n[k] > 0)
         _points(
             rec,
             f"{label}/wall/force/odometry_updates",
-            trace.time_s[updates],
-            force_n[k, updates],
-            color(label),
+            trace.time_s[dots],
+            force_n[k, dots],
+            own,
             f"odometry update ({label})",
         )
         rec.log(f"{label}/operator/phases", rr.TextDocument(phases), static=True)
     _log_bounds(rec, trace, trials[0])
+
+
+def log_line(
+    rec: rr.RecordingStream, path: str, time_s: np.ndarray, line: Series, ticks: Ticks
+) -> None:
+    """One series, at the ticks its rate keeps."""
+    kept = ticks.kept(line.values, line.rate, line.step)
+    _line(rec, path, time_s[kept], line.values[kept], line.rgb, line.name, step=line.step)

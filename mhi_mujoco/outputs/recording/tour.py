@@ -17,9 +17,15 @@ import rerun as rr
 
 from mhi_mujoco.analysis.tour_metrics import distance_walked
 from mhi_mujoco.loop.trace import Trace
-from mhi_mujoco.outputs.recording.scene import geom_archetype, geom_name, wxyz_to_xyzw
-from mhi_mujoco.outputs.recording.series import _line
-from mhi_mujoco.outputs.recording.style import CONTACT, TRUE, color, time_column
+from mhi_mujoco.outputs.recording.rates import Ticks
+from mhi_mujoco.outputs.recording.scene import (
+    geom_archetype,
+    geom_name,
+    plane_half_size,
+    wxyz_to_xyzw,
+)
+from mhi_mujoco.outputs.recording.series import Series, log_line
+from mhi_mujoco.outputs.recording.style import CONTACT, RGB, TRUE, time_column
 from mhi_mujoco.rendering.environment import Environment
 
 # The path is drawn every this many haptic ticks.
@@ -46,12 +52,40 @@ def log_environment(rec: rr.RecordingStream, environment: Environment, root: str
         rec.log(path, archetype, static=True)
 
 
+def environment_bounds(environment: Environment) -> tuple[np.ndarray, np.ndarray]:
+    """The world box (lower, upper corner) [m] around every geom the recording draws of
+    the environment: its MuJoCo bounding box turned into the world, a plane as drawn."""
+    model = environment.model
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    lower, upper = np.full(3, np.inf), np.full(3, -np.inf)
+    for g in range(model.ngeom):
+        if geom_archetype(model, g) is None:
+            continue
+        centre, half = model.geom_aabb[g, :3], model.geom_aabb[g, 3:]
+        if model.geom_type[g] == mujoco.mjtGeom.mjGEOM_PLANE:
+            centre, half = np.zeros(3), np.append(plane_half_size(model, g), 0.0)
+        rotation = data.geom_xmat[g].reshape(3, 3)
+        world_centre = data.geom_xpos[g] + rotation @ centre
+        world_half = np.abs(rotation) @ half
+        lower = np.minimum(lower, world_centre - world_half)
+        upper = np.maximum(upper, world_centre + world_half)
+    return lower, upper
+
+
 def log_tour(
-    rec: rr.RecordingStream, trace: Trace, trial: int, label: str, root: str, first: bool
+    rec: rr.RecordingStream,
+    trace: Trace,
+    trial: int,
+    label: str,
+    rgb: RGB,
+    display_rate_hz: float,
+    first: bool,
 ) -> None:
-    """The proxy and the paths at the display frames, and the tour's series."""
+    """The proxy and the paths at the display frames, and the tour's series, under
+    ``{label}/scene`` and ``{label}/tour``, in ``rgb``."""
+    root = f"{label}/scene"
     frames = trace.frames
-    rgb = color(label)
     if frames is not None:
         ticks, index = frames.tick, [time_column(frames.time_s)]
         proxy, estimate = trace.proxy[trial, ticks], trace.ee_estimate[trial, ticks]
@@ -87,21 +121,18 @@ def log_tour(
         )
     if first:
         _log_path(rec, f"{root}/markers/path_true", trace.ee_true[trial], TRUE, "hand (true)")
-    t = time_column(trace.time_s)
+    ticks = Ticks(trace, trial, display_rate_hz)
     error = np.linalg.norm(trace.ee_estimate[trial] - trace.ee_true[trial], axis=-1)
-    _line(rec, f"{label}/tour/estimate_error", t, error, rgb, f"|x̂E − xE| {label}")
-    _line(
-        rec, f"{label}/tour/force", t, np.linalg.norm(trace.force[trial], axis=-1), rgb,
-        f"|F| {label}",
-    )  # fmt: skip
-    _line(
-        rec, f"{label}/tour/force_true", t, np.linalg.norm(trace.force_true[trial], axis=-1),
-        TRUE, f"|F| true xE ({label}'s run)",
-    )  # fmt: skip
-    _line(
-        rec, f"{label}/tour/distance_walked", t, distance_walked(trace.platform_true[trial]),
-        rgb, f"walked {label}",
-    )  # fmt: skip
+    force_true = np.linalg.norm(trace.force_true[trial], axis=-1)
+    walked = distance_walked(trace.platform_true[trial])
+    for path, values, line_rgb, name, rate in (
+        ("estimate_error", error, rgb, f"|x̂E − xE| {label}", "contact"),
+        ("force", np.linalg.norm(trace.force[trial], axis=-1), rgb, f"|F| {label}", "haptic"),
+        ("force_true", force_true, TRUE, f"|F| true xE ({label}'s run)", "haptic"),
+        ("distance_walked", walked, rgb, f"walked {label}", "display"),
+    ):
+        line = Series(path, values, line_rgb, name, rate=rate)
+        log_line(rec, f"{label}/tour/{path}", trace.time_s, line, ticks)
 
 
 def _log_path(rec, path: str, points: np.ndarray, rgb, name: str) -> None:

@@ -1,0 +1,104 @@
+"""The ticks each series of a recording keeps: its rate, chosen by what it shows.
+
+A trace holds every series at the haptic rate (1 kHz); logged so, a 42 s tour takes
+about 30 MB per estimator. A series is instead logged at one of three rates:
+
+    haptic    every tick: the forces (|F|, its axes, the force on the true xE), the
+              penetration the wall renders, the wall's energy, the held odometry and
+              the phase: what carries the vibration at the odometry rate, or steps
+    contact   every tick while the hand is within ``CONTACT_MARGIN_S`` of a contact,
+              the display rate elsewhere: the estimates (x̂M, x̂E) and their error,
+              whose ripple reaches the hand only through the force, in contact
+    display   the display rate of the 3D scene: the truth, the script, the distance
+              walked, which move no faster than the hand
+
+and then every series drops the samples that draw nothing: those of a line joining
+its neighbours straight (the force off contact, a constant gain, the odometry's age
+between updates), those of a held step equal to the one before (odometry held between
+updates, the phase), but for those of the display clock, which all keep: no gap
+between two samples is longer than a display frame. The first and the last tick are
+always kept.
+"""
+
+from __future__ import annotations
+
+from typing import Literal
+
+import numpy as np
+
+from mhi_mujoco.loop.trace import Trace, display_ticks
+
+Rate = Literal["haptic", "contact", "display"]
+
+# How long before a contact starts and after it ends the "contact" series keep every
+# tick [s]: the approach and the release are drawn at the haptic rate too.
+CONTACT_MARGIN_S = 0.05
+# A joined sample this close to the line between its neighbours, as a fraction of the
+# series' range, draws nothing the line does not (float rounding of a ramp, 1e-16).
+_COLLINEAR = 1e-9
+
+
+class Ticks:
+    """The tick masks of one trial for each rate, (T,) booleans.
+
+    Args:
+      trace: the trace the series come from.
+      trial: the trial's index.
+      display_rate_hz: rate of the "display" series [Hz].
+    """
+
+    def __init__(self, trace: Trace, trial: int, display_rate_hz: float) -> None:
+        period_s = trace.scenarios[trial].timing.haptic_period_s
+        nticks = len(trace.time_s)
+        display = np.zeros(nticks, dtype=bool)
+        display[display_ticks(nticks, period_s, display_rate_hz)] = True
+        display[[0, -1]] = True
+        touching = np.linalg.norm(trace.force[trial], axis=-1) > 0
+        if trace.force_true is not None:
+            touching |= np.linalg.norm(trace.force_true[trial], axis=-1) > 0
+        margin = max(1, round(CONTACT_MARGIN_S / period_s))
+        # A tick within ``margin`` of a touching one: a running count over a window.
+        window = np.convolve(touching.astype(np.int32), np.ones(2 * margin + 1, np.int32), "same")
+        self.masks: dict[Rate, np.ndarray] = {
+            "haptic": np.ones(nticks, dtype=bool),
+            "contact": display | (window > 0),
+            "display": display,
+        }
+
+    def kept(self, values: np.ndarray, rate: Rate, step: bool) -> np.ndarray:
+        """Indices of the ticks a series (T,) keeps at ``rate``, its runs collapsed.
+
+        Args:
+          values: the series at every tick.
+          rate: which ticks it is sampled at.
+          step: drawn held from one sample to the next (else joined by lines).
+        """
+        ticks = np.flatnonzero(self.masks[rate])
+        needed = _needed(values[ticks], ticks.astype(float), step)
+        # Never a gap longer than a display frame: Rerun averages the samples within a
+        # pixel's time, and a sample alone at the end of a long gap, averaged with its
+        # other neighbours, would draw the gap as a slope.
+        return ticks[needed | self.masks["display"][ticks]]
+
+
+def _needed(values: np.ndarray, times: np.ndarray, step: bool) -> np.ndarray:
+    """Which samples (n,) a plot needs: for a held series, the first of every run of
+    equal values; for a joined one, all but those on the straight line between their
+    neighbours (to ``_COLLINEAR`` of the series' range: a constant run, a ramp). The
+    first and the last sample stay."""
+    n = len(values)
+    keep = np.ones(n, dtype=bool)
+    if n <= 2:
+        return keep
+    if step:
+        same = (values[1:] == values[:-1]) | (np.isnan(values[1:]) & np.isnan(values[:-1]))
+        keep[1:-1] = ~same[:-1]  # held: a sample equal to the one before draws nothing
+        return keep
+    finite = values[np.isfinite(values)]
+    tolerance = _COLLINEAR * (np.ptp(finite) if len(finite) else 0.0)
+    before, here, after = values[:-2], values[1:-1], values[2:]
+    fraction = (times[1:-1] - times[:-2]) / (times[2:] - times[:-2])
+    off_line = np.abs(before + fraction * (after - before) - here)
+    both_nan = np.isnan(before) & np.isnan(here) & np.isnan(after)
+    keep[1:-1] = ~((off_line <= tolerance) | both_nan)
+    return keep
