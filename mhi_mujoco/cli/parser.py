@@ -66,7 +66,7 @@ def _run_parser(sub) -> None:
         type=float,
         default=DISPLAY_RATE_HZ,
         metavar="HZ",
-        help="rate of the 3D scene in the recording [Hz] (series stay at the haptic rate)",
+        help="rate of the 3D scene in the recording, and of the series that need no more [Hz]",
     )
     viewer = run.add_mutually_exclusive_group()
     viewer.add_argument("--spawn", action="store_true", help="open the Rerun viewer when done")

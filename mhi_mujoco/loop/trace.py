@@ -58,7 +58,7 @@ class Frames:
     mocap_quat: np.ndarray
 
 
-# The default rate of a recording's 3D scene [Hz] (its series stay at the haptic rate).
+# The default rate of a recording's 3D scene [Hz] (and of its slowest series).
 DISPLAY_RATE_HZ = 60.0
 
 

@@ -4,20 +4,21 @@ A trace holds every series at the haptic rate (1 kHz); logged so, a 42 s tour ta
 about 30 MB per estimator. A series is instead logged at one of three rates:
 
     haptic    every tick: the forces (|F|, its axes, the force on the true xE), the
-              penetration the wall renders, the wall's energy, the held odometry and
-              the phase: what carries the vibration at the odometry rate, or steps
-    contact   every tick while the hand is within ``CONTACT_MARGIN_S`` of a contact,
-              the display rate elsewhere: the estimates (x̂M, x̂E) and their error,
-              whose ripple reaches the hand only through the force, in contact
-    display   the display rate of the 3D scene: the truth, the script, the distance
-              walked, which move no faster than the hand
+              penetration the wall renders, the wall's energy, the safety fade, the
+              odometry (held) and its age, the phase: what carries the vibration at
+              the odometry rate, or steps
+    contact   every tick while the hand (its estimate or the true one) is within
+              ``CONTACT_MARGIN_S`` of a contact, the display rate elsewhere: the
+              estimates (x̂M, x̂E) and their error, the true penetration: their ripple
+              reaches the hand through the force, in contact
+    display   the display rate of the 3D scene: the truth (xM, xE), the script, the
+              distance walked, which move no faster than the hand
 
 and then every series drops the samples that draw nothing: those of a line joining
 its neighbours straight (the force off contact, a constant gain, the odometry's age
-between updates), those of a held step equal to the one before (odometry held between
-updates, the phase), but for those of the display clock, which all keep: no gap
-between two samples is longer than a display frame. The first and the last tick are
-always kept.
+between updates), those of a held step equal to the one before (odometry between
+updates, the phase); but every display tick stays, so that no gap between two samples
+is longer than a display frame. The first and the last tick are always kept.
 """
 
 from __future__ import annotations

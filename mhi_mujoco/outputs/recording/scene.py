@@ -30,7 +30,8 @@ class SceneCfg:
     """How the 3D scene is drawn.
 
     Attributes:
-      display_rate_hz: rate of the body poses and markers [Hz].
+      display_rate_hz: rate of the body poses and markers, and of the series at the
+        "display" rate (rates.py) [Hz].
       force_arrow_m_per_n: arrow length per newton of rendered force [m/N].
       error_magnification: factor the x̂E − xE segment is drawn with.
     """
