@@ -36,7 +36,8 @@ def contact_ticks(trace) -> np.ndarray:
         ("platform/odometry/x", "odometry", 0, True, "everywhere"),  # held between updates
         ("wall/force/y", "force", 1, False, "everywhere"),
         ("platform/estimate/y", "estimate", 1, False, "contact"),
-        ("end_effector/estimate/x", "ee_estimate", 0, False, "contact"),
+        ("end_effector/estimate/x", "ee_estimate", 0, False, "display"),
+        ("along_normal/end_effector/estimate", "depth_estimate", None, False, "contact"),
         ("platform/true/yaw", "platform_true", 2, False, "display"),
         ("end_effector/true/z", "ee_true", 2, False, "display"),
     ],
@@ -44,7 +45,7 @@ def contact_ticks(trace) -> np.ndarray:
 def test_logged_series_draw_the_trace(recorded, entity, field, column, held, where):
     trace, series, _ = recorded
     time, values = series[f"/smoother/{entity}"]
-    expected = getattr(trace, field)[0, :, column]
+    expected = getattr(trace, field)[0] if column is None else getattr(trace, field)[0, :, column]
     ticks = np.round(time / 1e-3).astype(int)  # TH = 1 ms
     np.testing.assert_allclose(time, trace.time_s[ticks], atol=1e-9)
     np.testing.assert_array_equal(values, expected[ticks])  # every sample is the trace's
@@ -109,3 +110,23 @@ def test_the_passivity_observer_is_logged(recorded):
 def test_recording_holds_the_resolved_scenario(recorded):
     trace, _, texts = recorded
     assert trace.scenarios[0].to_toml() in texts["/scenario"]
+
+
+@pytest.mark.parametrize("nticks", [3, 40, 2000])  # shorter and longer than the margin
+def test_contact_ticks_are_the_touching_ones_widened_by_the_margin(nticks):
+    from mhi_mujoco.outputs.recording.rates import CONTACT_MARGIN_S, Ticks
+
+    trace = simulate([load_scenario("wall_press", [f"duration_s={nticks * 1e-3}"])])
+    touching = np.linalg.norm(trace.force[0], axis=1) > 0
+    if trace.force_true is not None:
+        touching |= np.linalg.norm(trace.force_true[0], axis=1) > 0
+    if nticks == 2000:  # the press starts within the 2 s: both kinds of tick
+        assert touching.any() and not touching.all()
+    margin = round(CONTACT_MARGIN_S / 1e-3)
+    # Reference: every tick at most ``margin`` from a touching one, by brute force.
+    near = np.array([touching[max(0, i - margin) : i + margin + 1].any() for i in range(nticks)])
+    ticks = Ticks(trace, 0, DISPLAY_RATE_HZ)
+    assert len(ticks.masks["contact"]) == len(trace.time_s) == nticks
+    np.testing.assert_array_equal(
+        ticks.masks["contact"] & ~ticks.masks["display"], near & ~ticks.masks["display"]
+    )

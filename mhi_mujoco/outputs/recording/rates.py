@@ -9,10 +9,12 @@ about 30 MB per estimator. A series is instead logged at one of three rates:
               the odometry rate, or steps
     contact   every tick while the hand (its estimate or the true one) is within
               ``CONTACT_MARGIN_S`` of a contact, the display rate elsewhere: the
-              estimates (x̂M, x̂E) and their error, the true penetration: their ripple
-              reaches the hand through the force, in contact
+              estimate x̂M, the error |x̂E − xE|, the penetration of x̂E and of xE
+              along the wall's normal: their ripple reaches the hand through the
+              force, in contact
     display   the display rate of the 3D scene: the truth (xM, xE), the script, the
-              distance walked, which move no faster than the hand
+              distance walked, which move no faster than the hand, and x̂E's axes
+              (its depth, where it counts, is the rendered penetration)
 
 and then every series drops the samples that draw nothing: those of a line joining
 its neighbours straight (the force off contact, a constant gain, the odometry's age
@@ -58,11 +60,15 @@ class Ticks:
         if trace.force_true is not None:
             touching |= np.linalg.norm(trace.force_true[trial], axis=-1) > 0
         margin = max(1, round(CONTACT_MARGIN_S / period_s))
-        # A tick within ``margin`` of a touching one: a running count over a window.
-        window = np.convolve(touching.astype(np.int32), np.ones(2 * margin + 1, np.int32), "same")
+        # A tick within ``margin`` of a touching one: touching ticks counted in
+        # [i − margin, i + margin], from a running sum.
+        count = np.concatenate([[0], np.cumsum(touching)])
+        index = np.arange(nticks)
+        upper = count[np.minimum(index + margin + 1, nticks)]
+        near = upper - count[np.maximum(index - margin, 0)] > 0
         self.masks: dict[Rate, np.ndarray] = {
             "haptic": np.ones(nticks, dtype=bool),
-            "contact": display | (window > 0),
+            "contact": display | near,
             "display": display,
         }
 

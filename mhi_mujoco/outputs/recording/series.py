@@ -107,7 +107,9 @@ def _axis_series(trace: Trace, k: int, label: str, own: RGB, raw: RGB) -> list[S
     )
     cartesian = (
         ("end_effector/true", trace.ee_true[k], TRUE, "true", False, "display"),
-        ("end_effector/estimate", trace.ee_estimate[k], own, f"x̂E {label}", False, "contact"),
+        # x̂E follows x̂M (contact rate) through the arm: its depth, where it reaches the
+        # hand, is the rendered penetration (haptic rate); its axes at the display rate.
+        ("end_effector/estimate", trace.ee_estimate[k], own, f"x̂E {label}", False, "display"),
         ("wall/force", trace.force[k], own, f"F {label}", False, "haptic"),
         ("operator/reference", trace.reference[k], TRUE, "reference", False, "display"),
     )
