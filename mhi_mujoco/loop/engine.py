@@ -483,9 +483,10 @@ class ClosedLoop(TrialColumns):
             need no recorded series.
 
         Raises:
-          EstimatorError: an estimator broke its contract (wrong shape, NaN); nothing of
-            the run is returned.
-          SimulationError: every trial diverged.
+          EstimatorError: every trial failed, the first by its estimator breaking its
+            contract (raising, a wrong shape, NaN); an estimator that breaks in some of
+            the trials fails them alone (``Trace.failures``, source ``estimator``).
+          SimulationError: every trial failed, the first by diverging.
         """
         _check_run_options(keep, display_rate_hz)
         self._reset()
