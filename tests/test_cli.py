@@ -499,3 +499,36 @@ def test_the_first_run_says_it_compiles_and_what_that_does_to_its_speed(
     )
     captured = capsys.readouterr()
     assert "compiling" not in captured.err + captured.out
+
+
+@pytest.mark.parametrize(
+    "command",
+    [
+        ["run", "room_tour", "--estimator", "raw,smoother,fusion"],
+        ["experiment", "paper_table2", "--prior", "prior"],
+        ["sweep", "zwidth"],
+        ["sweep", "sensitivity"],
+        ["sweep", "population_coverage"],
+        ["convergence"],
+    ],
+    ids=lambda c: "-".join(c[:2]),
+)
+def test_a_dry_run_checks_everything_and_writes_nothing(command, tmp_path, capsys):
+    out = tmp_path / "out"
+    assert run_cli(*command, "--out", str(out), "--dry-run") == 0
+    said = capsys.readouterr().out
+    assert said.startswith("dry run: ") and "nothing was run or written" in said
+    assert not out.exists()
+
+
+def test_a_dry_run_fails_where_the_command_would_before_its_first_trial(tmp_path, capsys):
+    out = tmp_path / "out"
+    bad = ["--set", 'protocol.conditions=["smoother","kalman"]']
+    assert run_cli("experiment", "paper_table2", *bad, "--out", str(out), "--dry-run") == 1
+    assert "has no raw; add raw or give annoyance.level_n" in capsys.readouterr().err
+    out.mkdir()
+    (out / "results.csv").write_text("mine")
+    assert run_cli("sweep", "rates", "--out", str(out), "--dry-run") == 1
+    assert "already holds results.csv" in capsys.readouterr().err
+    assert run_cli("sweep", "rates", "--out", str(out), "--dry-run", "--force") == 0
+    assert (out / "results.csv").read_text() == "mine"

@@ -32,12 +32,11 @@ The blocks are read from the Markdown source. What each fence's language means:
 A marker comment on the line before a fence changes that:
 ``<!-- docs-test: WORD ... -->``, with the words
 
-- ``check``: the block's ``mhi-mujoco`` commands are not run but checked: parsed by the real
-  parser (``mhi_mujoco.cli.parser``) and their scenario, sweep, experiment or study file
-  loaded and validated with their ``--set`` overrides, their options checked and their
-  trials planned, exactly as the command does before its first trial (and an ``--out``
-  that holds results refused without ``--force``). For the long commands: experiments,
-  sweeps, studies, bench, convergence, tours.
+- ``check``: the block's ``mhi-mujoco`` commands are not run but checked: run with
+  ``--dry-run``, the command checks everything it checks before its first trial (its
+  file loaded with the ``--set`` overrides, the options, the trials planned, an ``--out``
+  that holds results refused without ``--force``) and stops, writing nothing. For the
+  long commands: experiments, sweeps, studies, bench, convergence, tours.
 - ``slow``: the block runs under ``pytest.mark.slow`` (it takes more than a few seconds).
 - ``plugins``: the example plug-ins of ``examples/plugins`` are installed for the block's
   commands, as ``pip install examples/plugins/...`` would (see
@@ -223,18 +222,12 @@ def run_shell(block: Block, folder: Path) -> None:
         arguments = mhi_arguments(argv)
         if arguments is None:
             continue
-        if "check" in block.words:
-            if plugins:
-                script = (
-                    "import sys; sys.path.insert(0, sys.argv[1]); import test_docs; "
-                    "test_docs.check_command(sys.argv[2:])"
-                )
-                argv_run = [sys.executable, "-c", script, str(ROOT / "tests"), *arguments]
-            else:
+        if "check" in block.words and arguments[0] in DRY_RUN:
+            arguments = [*arguments, "--dry-run"]
+            if not plugins:  # in this process: faster than a fresh interpreter each
                 check_command(arguments, folder)
                 continue
-        else:
-            argv_run = [sys.executable, "-m", "mhi_mujoco", *arguments]
+        argv_run = [sys.executable, "-m", "mhi_mujoco", *arguments]
         done = subprocess.run(
             argv_run, cwd=folder, env=env, capture_output=True, text=True, timeout=TIMEOUT_S
         )
@@ -246,119 +239,27 @@ def run_shell(block: Block, folder: Path) -> None:
             assert said in done.stdout, f"{block.id}: `{shlex.join(argv)}` printed {done.stdout!r}"
 
 
-def check_command(arguments: list[str], cwd: Path | None = None) -> None:
-    """Parse a command with the real parser and validate what it would run, as the command
-    does before its first trial; raise (or exit non-zero) where the command would fail."""
-    from mhi_mujoco.cli.parser import build_parser
+# The commands with --dry-run: everything checked before the first trial, nothing written.
+DRY_RUN = {"run", "experiment", "sweep", "bench", "convergence"}
 
-    if cwd is not None:
-        previous = Path.cwd()
-        os.chdir(cwd)
+
+def check_command(arguments: list[str], cwd: Path) -> None:
+    """Run a ``--dry-run`` command in this process, in ``cwd``: the command checks all it
+    checks before its first trial (files, ``--set``, options, the output folder) and
+    stops; a non-zero exit fails the block with what it printed."""
+    import contextlib
+    import io
+
+    from mhi_mujoco.cli import main
+
+    previous, err = Path.cwd(), io.StringIO()
+    os.chdir(cwd)
     try:
-        args = build_parser().parse_args(arguments)
-        CHECKS.get(args.command, lambda _: None)(args)
+        with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
+            code = main(arguments)
     finally:
-        if cwd is not None:
-            os.chdir(previous)
-
-
-def _refuse_results(out: Path | None, force: bool, resume: bool = False) -> None:
-    if out is not None and out.is_dir() and any(out.iterdir()) and not (force or resume):
-        raise AssertionError(f"--out {out} holds results: the command would refuse it")
-
-
-def _check_run(args: argparse.Namespace) -> None:
-    from mhi_mujoco.cli.run import resolve_run_scenarios
-    from mhi_mujoco.estimators.bank import check_estimators
-
-    scenarios = resolve_run_scenarios(args)
-    check_estimators(scenarios)
-    _refuse_results(args.out or Path("out") / scenarios[0].name, args.force)
-
-
-def _check_experiment(args: argparse.Namespace) -> None:
-    from mhi_mujoco.cli.common import check_executor_options
-    from mhi_mujoco.studies.experiment.protocol import load_experiment
-
-    cfg = load_experiment(args.protocol, args.overrides)
-    if args.sensitivity is not None:
-        from mhi_mujoco.studies.sensitivity.study import load_study, plan_study
-
-        plan_study(load_study(args.sensitivity), args.overrides)
-    if args.prior is not None:
-        from mhi_mujoco.studies.prior.study import load_prior_study, plan_prior_study
-
-        plan_prior_study(load_prior_study(args.prior), args.overrides)
-    check_executor_options(args)
-    _refuse_results(args.out or Path("out") / cfg.name, args.force, args.resume)
-
-
-def _check_sweep(args: argparse.Namespace) -> None:
-    from mhi_mujoco.cli.common import check_executor_options, check_max_trials
-    from mhi_mujoco.core.files import kind_of_file
-
-    kind = kind_of_file(args.file)
-    if kind == "coverage":
-        from mhi_mujoco.studies.coverage import load_coverage_file
-
-        name, _ = load_coverage_file(args.file, args.overrides)
-    elif kind == "prior":
-        from mhi_mujoco.studies.prior.study import (
-            load_prior_study,
-            plan_prior_study,
-            simulated_trials,
-            split_overrides,
-        )
-
-        own, rest = split_overrides(args.overrides)
-        study = load_prior_study(args.file, own)
-        check_executor_options(args)
-        sims, _ = plan_prior_study(study, rest)
-        check_max_trials(args, simulated_trials(sims), "study")
-        name = study.name
-    elif kind == "sensitivity":
-        from mhi_mujoco.studies.sensitivity.study import load_study, plan_study, simulated_trials
-
-        study = load_study(args.file)
-        check_executor_options(args)
-        check_max_trials(args, simulated_trials(plan_study(study, args.overrides)), "study")
-        name = study.name
-    else:
-        from mhi_mujoco.studies.sweep.grid import load_sweep, plan_sweep
-
-        cfg = load_sweep(args.file, args.overrides)
-        check_max_trials(args, cfg.ntrials, "sweep")
-        check_executor_options(args)
-        plan_sweep(cfg, args.chunk_trials)
-        name = cfg.name
-    _refuse_results(args.out or Path("out") / name, args.force, args.resume)
-
-
-def _check_bench(args: argparse.Namespace) -> None:
-    from mhi_mujoco.cli.measure import _numbers, _repeat
-
-    _numbers("sizes", args.sizes, int, 1)
-    _numbers("threads", args.threads, int, 0)
-    _numbers("duration", args.duration, float, 1e-3)
-    _repeat(args.repeat)
-
-
-def _check_convergence(args: argparse.Namespace) -> None:
-    from mhi_mujoco.cli.measure import _settings
-
-    if args.settings is not None:
-        _settings(args.settings)
-    assert args.seeds >= 1, f"--seeds {args.seeds}: must be at least 1"
-    _refuse_results(args.out, args.force)
-
-
-CHECKS = {
-    "run": _check_run,
-    "experiment": _check_experiment,
-    "sweep": _check_sweep,
-    "bench": _check_bench,
-    "convergence": _check_convergence,
-}
+        os.chdir(previous)
+    assert code == 0, f"`mhi-mujoco {shlex.join(arguments)}` exited {code}: {err.getvalue()}"
 
 
 # --- TOML and Python ---
@@ -483,9 +384,7 @@ def test_a_checked_command_with_a_bad_key_fails(tmp_path):
         "mhi-mujoco sweep rates --out out/r --set set.wall.stiffnes_n_per_mm=1\n```\n"
     )
     (block,) = read_blocks(text)
-    from mhi_mujoco.core.errors import MhiError
-
-    with pytest.raises(MhiError, match="stiffnes_n_per_mm"):
+    with pytest.raises(AssertionError, match="stiffnes_n_per_mm"):
         run_block(block, page_folder(tmp_path / "root"))
 
 
@@ -494,7 +393,7 @@ def test_a_checked_command_refuses_an_out_folder_with_results(tmp_path):
     (folder / "out" / "wall_slide").mkdir(parents=True)
     (folder / "out" / "wall_slide" / "summary.json").write_text("{}")
     (block,) = read_blocks("<!-- docs-test: check -->\n```sh\nmhi-mujoco run wall_slide\n```\n")
-    with pytest.raises(AssertionError, match="holds results"):
+    with pytest.raises(AssertionError, match=r"already holds summary\.json"):
         run_block(block, folder)
 
 

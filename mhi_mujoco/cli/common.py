@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 import sys
+from collections.abc import Sequence
+from pathlib import Path
 
 from mhi_mujoco.core.errors import ScenarioError
 
@@ -26,6 +28,37 @@ def report_failures(failures: list[dict], total: int) -> int:
         file=sys.stderr,
     )
     return EXIT_FAILED_TRIALS
+
+
+def dry_run(
+    args: argparse.Namespace,
+    what: str,
+    out: Path | None,
+    names: Sequence[str],
+    checkpointed: str | None = None,
+) -> int:
+    """``--dry-run``, once the command has checked everything it checks before its first
+    trial: check the output folder as the command would (touching nothing), say what would
+    run and where, and return 0.
+
+    Args:
+      what: what would run (``"wall_slide: 2 trials, one batch"``).
+      out: the output folder (None: the command writes none).
+      names: the files the command writes there.
+      checkpointed: the kind of run that keeps finished chunks there (``experiment``,
+        ``sweep``), or None.
+    """
+    from mhi_mujoco.outputs.checkpoint import check_checkpoint
+    from mhi_mujoco.outputs.files import check_folder
+
+    force, resume = getattr(args, "force", False), getattr(args, "resume", False)
+    if out is not None:
+        check_folder(out, tuple(names), force or resume)
+        if checkpointed is not None:
+            check_checkpoint(out, kind=checkpointed, force=force, resume=resume)
+    where = "" if out is None else f" into {out} ({', '.join(names)})"
+    print(f"dry run: {what}{where}; nothing was run or written")
+    return 0
 
 
 def compile_notice(environment: bool = False) -> bool:

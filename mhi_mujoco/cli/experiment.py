@@ -11,6 +11,7 @@ from pathlib import Path
 from mhi_mujoco.cli.common import (
     check_executor_options,
     compile_notice,
+    dry_run,
     executor_factory,
     report_failures,
 )
@@ -51,9 +52,16 @@ def experiment_command(args: argparse.Namespace) -> int:
         companions.append(PriorCompanion(prior, args.overrides))
     # Recorded in args: an interruption's message names what this folder kept.
     out = args.out = args.out if args.out is not None else Path("out") / cfg.name
+    check_executor_options(args)
+    if args.dry_run:
+        from mhi_mujoco.studies.experiment.protocol import plan_trials
+
+        subjects, trials = plan_trials(cfg)
+        files = [*EXPERIMENT_FILES, *(n for c in companions for n in c.files)]
+        what = f"{cfg.name}: {len(trials)} trials of {len(subjects)} subjects"
+        return dry_run(args, what, out, files, checkpointed="experiment")
     compile_notice()
     started = time.perf_counter()
-    check_executor_options(args)
     summary = run_experiment_files(
         cfg,
         out,

@@ -6,7 +6,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from mhi_mujoco.cli.common import compile_notice
+from mhi_mujoco.cli.common import compile_notice, dry_run
 from mhi_mujoco.core.errors import ScenarioError
 from mhi_mujoco.outputs.files import json_writer, prepare_folder, write_all
 
@@ -36,6 +36,10 @@ def bench_command(args: argparse.Namespace) -> int:
         durations_s=_numbers("duration", args.duration, float, 1e-3),
         repeat=_repeat(args.repeat),
     )
+    if args.dry_run:
+        cases = len(cfg.sizes) * len(cfg.threads) * len(cfg.durations_s)
+        what = f"bench: {cases} case(s), {cfg.repeat} time(s) each"
+        return dry_run(args, what, None if args.json is None else args.json.parent, ())
     if args.json is not None:
         prepare_folder(args.json.parent, (), force=True)  # fail before the run, not after
     compile_notice()
@@ -64,6 +68,9 @@ def convergence_command(args: argparse.Namespace) -> int:
     cfg = ConvergenceCfg(
         settings=settings, seeds=tuple(range(args.seeds)), boundary_seeds=args.boundary_seeds
     )
+    if args.dry_run:
+        what = f"convergence: {len(settings)} physics settings, {args.seeds} seed(s)"
+        return dry_run(args, what, args.out, CONVERGENCE_FILES)
     prepare_folder(args.out, CONVERGENCE_FILES, args.force)  # fail before the run, not after
     report = run_convergence(cfg, progress=lambda line: print(line, file=sys.stderr, flush=True))
     print(format_convergence(report))

@@ -68,6 +68,7 @@ def _run_parser(sub) -> None:
         metavar="HZ",
         help="rate of the 3D scene in the recording, and of the series that need no more [Hz]",
     )
+    _dry_run_argument(run)
     viewer = run.add_mutually_exclusive_group()
     viewer.add_argument("--spawn", action="store_true", help="open the Rerun viewer when done")
     viewer.add_argument(
@@ -119,6 +120,7 @@ def _experiment_parser(sub) -> None:
         "results.json's prediction_interval becomes its predictive interval, and prior.json, "
         "prior.csv, prior.png and prior_pairs.png are written beside it",
     )
+    _dry_run_argument(exp)
 
 
 def _sweep_parser(sub) -> None:
@@ -169,6 +171,7 @@ def _sweep_parser(sub) -> None:
         action="store_true",
         help="replace results (or an interrupted sweep) already in --out",
     )
+    _dry_run_argument(sweep)
 
 
 def _bench_parser(sub) -> None:
@@ -185,6 +188,7 @@ def _bench_parser(sub) -> None:
     bench.add_argument(
         "--json", type=Path, default=None, metavar="PATH", help="also write the report as JSON"
     )
+    _dry_run_argument(bench)
     bench.add_argument(
         "--repeat",
         type=int,
@@ -203,6 +207,7 @@ def _convergence_parser(sub) -> None:
     )
     conv.add_argument("--out", type=Path, default=Path("out/convergence"), help="output folder")
     conv.add_argument("--force", action="store_true", help="replace earlier results in --out")
+    _dry_run_argument(conv)
     conv.add_argument(
         "--settings",
         default=None,
@@ -219,6 +224,16 @@ def _convergence_parser(sub) -> None:
         default=4,
         metavar="N",
         help="seeds per stiffness of the Z-width boundary (4)",
+    )
+
+
+def _dry_run_argument(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--dry-run",
+        action="store_true",
+        help="check everything the command checks before its first trial (the files, every "
+        "--set, the options, the output folder), say what it would run, and stop: nothing "
+        "is run or written",
     )
 
 

@@ -8,7 +8,7 @@ import sys
 import time
 from pathlib import Path
 
-from mhi_mujoco.cli.common import compile_notice, report_failures
+from mhi_mujoco.cli.common import compile_notice, dry_run, report_failures
 from mhi_mujoco.core.errors import MhiError, ScenarioError
 from mhi_mujoco.core.files import read_toml
 from mhi_mujoco.core.resources import find
@@ -86,6 +86,10 @@ def run_command(args: argparse.Namespace) -> int:
     elif args.serve:
         viewer_executable()
     out = args.out if args.out is not None else Path("out") / scenarios[0].name
+    names = run_files(len(scenarios), bool(scenarios[0].environment.file))
+    if args.dry_run:
+        what = f"{scenarios[0].name}: {len(scenarios)} trial(s) in one batch"
+        return dry_run(args, what, out, names)
     compiling = compile_notice(environment=bool(scenarios[0].environment.file))
     started = time.perf_counter()
     summary = run_scenarios(scenarios, out, args.force, args.nthread, scene)

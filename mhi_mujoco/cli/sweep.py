@@ -12,6 +12,7 @@ from mhi_mujoco.cli.common import (
     check_executor_options,
     check_max_trials,
     compile_notice,
+    dry_run,
     executor_factory,
 )
 from mhi_mujoco.core.errors import ScenarioError
@@ -40,6 +41,9 @@ def sweep_command(args: argparse.Namespace) -> int:
     plan = plan_sweep(cfg, args.chunk_trials)
     print(format_plan(plan, args.executor), file=sys.stderr, flush=True)
     out = args.out = args.out if args.out is not None else Path("out") / cfg.name
+    if args.dry_run:
+        what = f"{cfg.name}: {cfg.ntrials} trials"
+        return dry_run(args, what, out, sweep_files(plan), checkpointed="sweep")
     compile_notice()
     started = time.perf_counter()
     summary = run_sweep_files(
@@ -94,6 +98,8 @@ def _study(args: argparse.Namespace) -> int:
     )
     check_max_trials(args, trials, "study")
     out = args.out = args.out if args.out is not None else Path("out") / study.name
+    if args.dry_run:
+        return dry_run(args, f"{study.name}: {trials} trials", out, SENSITIVITY_FILES)
     started = time.perf_counter()
     summary = run_study_files(
         study,
@@ -140,6 +146,9 @@ def _coverage(args: argparse.Namespace) -> int:
         flush=True,
     )
 
+    if args.dry_run:
+        return dry_run(args, f"{name}: {total} panels", out, COVERAGE_FILES)
+
     def progress(done: int, _: int) -> None:
         if done % cfg.panels == 0:
             print(f"  {done} of {total} panels fitted", file=sys.stderr, flush=True)
@@ -180,6 +189,8 @@ def _prior(args: argparse.Namespace) -> int:
     )
     check_max_trials(args, trials, "study")
     out = args.out = args.out if args.out is not None else Path("out") / study.name
+    if args.dry_run:
+        return dry_run(args, f"{study.name}: {trials} trials", out, PRIOR_FILES)
     started = time.perf_counter()
     summary = run_prior_files(
         study,

@@ -41,6 +41,7 @@ def checkpoint_folder(
     """
     partial = out / PARTIAL
     identity = json.loads(json.dumps(identity))  # as it reads back (tuples become lists)
+    check_checkpoint(out, kind=kind, force=force, resume=resume)
     if partial.exists():
         if resume:
             try:
@@ -55,17 +56,28 @@ def checkpoint_folder(
                     f"{kind} configuration; pass --force to start over"
                 )
             return partial
-        if not force:
-            raise OutputError(
-                f"--out {out}: holds an interrupted run; pass --resume to "
-                "continue it or --force to start over"
-            )
-        shutil.rmtree(partial)
-    elif resume:
-        raise OutputError(f"--resume: {out} holds no interrupted run to continue")
+        shutil.rmtree(partial)  # force: start over
     partial.mkdir(parents=True)
     write_all({partial / f"{kind}.json": json_writer(identity)})
     return partial
+
+
+def check_checkpoint(out: Path, *, kind: str, force: bool, resume: bool) -> None:
+    """Refuse what :func:`checkpoint_folder` would refuse whatever the configuration
+    (touching nothing): an interrupted run without ``resume`` or ``force``, ``resume``
+    without one.
+
+    Raises:
+      OutputError: as :func:`checkpoint_folder`.
+    """
+    partial = out / PARTIAL
+    if partial.exists() and not (resume or force):
+        raise OutputError(
+            f"--out {out}: holds an interrupted run; pass --resume to "
+            "continue it or --force to start over"
+        )
+    if resume and not partial.exists():
+        raise OutputError(f"--resume: {out} holds no interrupted run to continue")
 
 
 def chunk_path(folder: Path, index: int) -> Path:

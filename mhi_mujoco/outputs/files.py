@@ -26,12 +26,12 @@ from mhi_mujoco.core.versions import __version__
 MANIFEST = ".mhi-mujoco-files.json"
 
 
-def prepare_folder(folder: Path, names: tuple[str, ...], force: bool) -> bool:
-    """Make sure ``folder`` can take ``names``; return whether it was created.
+def check_folder(folder: Path, names: tuple[str, ...], force: bool) -> None:
+    """Refuse a ``folder`` that cannot take ``names`` (touching nothing).
 
     Raises:
-      OutputError: when the folder cannot be created or written, or would lose an
-        existing result and ``force`` is not set.
+      OutputError: the folder is a file, or would lose an existing result and ``force``
+        is not set.
     """
     if folder.exists() and not folder.is_dir():
         raise OutputError(f"--out {folder}: exists and is not a folder")
@@ -41,6 +41,16 @@ def prepare_folder(folder: Path, names: tuple[str, ...], force: bool) -> bool:
             f"--out {folder}: already holds {', '.join(existing)}; "
             "choose another folder or pass --force to replace them"
         )
+
+
+def prepare_folder(folder: Path, names: tuple[str, ...], force: bool) -> bool:
+    """Make sure ``folder`` can take ``names``; return whether it was created.
+
+    Raises:
+      OutputError: when the folder cannot be created or written, or would lose an
+        existing result and ``force`` is not set.
+    """
+    check_folder(folder, names, force)
     created = not folder.exists()
     try:
         folder.mkdir(parents=True, exist_ok=True)
