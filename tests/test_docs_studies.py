@@ -1,0 +1,187 @@
+"""The study pages against their data files: every number a page shows is read from a file
+a command wrote (``docs/data/*.json``, by ``docs/regenerate.py``), through the tokens of
+``docs/hooks/study_numbers.py``.
+
+- every token of every study page resolves (its file, its key, its format);
+- no study page types a decimal number outside a token, but for the paper's published
+  numbers (``docs/data/paper.json``) and the few stated inputs allowed below;
+- every data file names the commands that wrote it, and the version;
+- the quick commands (the gain, one seed of the room tour) are rerun and give the
+  numbers of their data file (the project is deterministic: same seed, same numbers).
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+STUDIES = ROOT / "docs" / "studies"
+DATA = ROOT / "docs" / "data"
+PAGES = sorted(STUDIES.glob("*.md"))
+DATA_FILES = sorted(DATA.glob("*.json"))
+
+
+def _hook():
+    spec = importlib.util.spec_from_file_location(
+        "study_numbers", ROOT / "docs/hooks/study_numbers.py"
+    )
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+hook = _hook()
+
+# Decimals a page may type: the paper's own numbers (also in docs/data/paper.json, with
+# its source) and inputs the scenario files set (not measurements). Each with its reason.
+ALLOWED_DECIMALS = {
+    "0.525",
+    "0.863",
+    "0.008",
+    "0.010",
+    "1.64",  # the paper's Table 2 (docs/data/paper.json)
+    "0.3",
+    "1.5",  # the paper's stiffness range [N/mm], and its grid's top
+    "0.1",  # the heading quantum [deg], a tap's dwell [s], speeds [m/s]: scenario inputs
+    "0.04",
+    "0.06",
+    "0.5",  # friction [N], device damping and added damping [N·s/m]: inputs
+}
+# A decimal: digits, a point, digits; or a power of ten written 10⁻ⁿ.
+DECIMAL = re.compile(r"(?<![\w.])\d+\.\d+(?![\w.]*\d)|\d·10[⁻⁰¹²³⁴⁵⁶⁷⁸⁹]+")
+FENCE = re.compile(r"^```.*?^```", re.S | re.M)
+CODE = re.compile(r"`[^`\n]*`")
+LINK = re.compile(r"\]\([^)]*\)")
+
+
+def _prose(text: str) -> str:
+    """A page without its tokens, code blocks, inline code and link targets."""
+    text = hook.TOKEN.sub(" ", text)
+    return LINK.sub("]", CODE.sub(" ", FENCE.sub(" ", text)))
+
+
+def test_there_are_study_pages_and_data_files():
+    assert {p.stem for p in PAGES} >= {
+        "index",
+        "table2",
+        "stability",
+        "environments",
+        "performance",
+        "reliability",
+    }
+    assert DATA_FILES, "docs/data holds no data file"
+
+
+@pytest.mark.parametrize("page", PAGES, ids=lambda p: p.name)
+def test_every_token_resolves_to_its_data_file(page):
+    text = page.read_text(encoding="utf-8")
+    tokens = list(hook.TOKEN.finditer(text))
+    cache: dict = {}
+    for match in tokens:
+        hook.render(match, DATA, cache)  # raises StudyNumberError when it cannot resolve
+    # a "{{" that is no well-formed token is a typo, which would print as it is
+    assert len(re.findall(r"(?<!\\)\{\{", text)) == len(tokens), f"{page.name}: a malformed token"
+
+
+def test_a_token_that_does_not_resolve_fails(tmp_path):
+    (tmp_path / "x.json").write_text(json.dumps({"a": {"b": 1.25, "s": "txt", "l": [1, 2]}}))
+    good = hook.TOKEN.search("{{ x:a.b*2:.1f }} ")
+    assert hook.render(good, tmp_path) == "2.5"
+    assert hook.render(hook.TOKEN.search("{{ x:a.l.1 }}"), tmp_path) == "2"
+    for bad, message in (
+        ("{{ y:a.b:.2f }}", "no data file"),
+        ("{{ x:a.c:.2f }}", "no key 'c'"),
+        ("{{ x:a.b:.2q }}", "format"),
+        ("{{ x:a.b }}", "give a format"),  # a float needs its format
+        ("{{ x:a.l.5 }}", "no index"),
+        ("{{ x:a.s*2 }}", "factor needs a number"),
+    ):
+        with pytest.raises(hook.StudyNumberError, match=message):
+            hook.render(hook.TOKEN.search(bad), tmp_path)
+
+
+@pytest.mark.parametrize("page", PAGES, ids=lambda p: p.name)
+def test_no_measured_decimal_outside_a_token(page):
+    prose = _prose(page.read_text(encoding="utf-8"))
+    typed = sorted({m[0] for m in DECIMAL.finditer(prose)} - ALLOWED_DECIMALS)
+    assert not typed, f"{page.name} types numbers that no data file holds: {typed}"
+
+
+def test_the_decimal_check_catches_a_typed_number():
+    assert DECIMAL.search(_prose("the ratio is 1.74 here")), "a typed number must be caught"
+    assert not DECIMAL.search(_prose("it is {{ table2:ratio:.2f }} and `--set a=0.8`"))
+    assert DECIMAL.search(_prose("agree to 4·10⁻¹⁰"))
+    assert not DECIMAL.search(_prose("see section 3.2's figure 3 and ![a](../a.png)"))
+    # version-like and dotted names are not numbers
+    assert not DECIMAL.search(_prose("mkdocs 1.6.1 and mhi_mujoco.core"))
+
+
+@pytest.mark.parametrize("path", DATA_FILES, ids=lambda p: p.name)
+def test_each_data_file_names_the_command_that_wrote_it(path):
+    data = json.loads(path.read_text(encoding="utf-8"))
+    provenance = data["_provenance"]
+    if path.stem == "paper":  # the paper's numbers: its source instead of a command
+        assert "Table 2" in provenance["source"]
+        return
+    commands = provenance["commands"]
+    assert commands and all(isinstance(c, str) and c.strip() for c in commands)
+    assert all(c.startswith("mhi-mujoco ") for c in commands), commands
+    assert provenance["version"]["mhi_mujoco"]
+    assert re.fullmatch(r"[0-9a-f]{40}", provenance["commit"])
+
+
+def _mhi(*args: str) -> str:
+    done = subprocess.run(
+        [sys.executable, "-m", "mhi_mujoco", *args],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        check=False,
+    )
+    assert done.returncode == 0, done.stderr
+    return done.stdout
+
+
+def _data(name: str) -> dict:
+    path = DATA / f"{name}.json"
+    if not path.is_file():
+        pytest.skip(f"no docs/data/{name}.json")
+    return json.loads(path.read_text(encoding="utf-8"))
+
+
+def test_the_gain_rerun_matches_its_data_file():
+    data = _data("table2")
+    assert _mhi("gain").strip() == data["stdout"]["gain"]
+    assert float(_mhi("gain")) == data["gain"]["K"]
+
+
+@pytest.mark.slow
+def test_a_room_tour_seed_rerun_matches_its_data_file(tmp_path):
+    data = _data("environments")
+    command = next(
+        c for c in data["_provenance"]["commands"] if "room_tour" in c and "--seed 0" in c
+    )
+    args = command.split()[1:]
+    args[args.index("--out") + 1] = str(tmp_path / "seed0")
+    _mhi(*args)
+    summary = json.loads((tmp_path / "seed0" / "summary.json").read_text())
+    room = data["room_tour"]
+    checked = 0
+    for trial in summary["trials"]:
+        tour = trial.get("tour", {})
+        for key in ("estimate_error_mean_m", "force_error_rms_n", "distance_walked_m"):
+            if key in tour and trial["estimator"] in room:
+                # deterministic: the same seed gives the same numbers (to the float's last bit
+                # but for the JSON round trip)
+                assert tour[key] == pytest.approx(
+                    room[trial["estimator"]][key]["seeds"][0], rel=1e-12
+                )
+                checked += 1
+    assert checked >= 6
