@@ -26,6 +26,7 @@ import csv
 import datetime as dt
 import json
 import math
+import re
 import shlex
 import statistics
 import subprocess
@@ -39,7 +40,7 @@ from typing import Any
 
 ROOT = Path(__file__).resolve().parent.parent
 DATA = ROOT / "docs" / "data"
-SEEDS = (0, 1, 2, 3, 4)
+SEEDS = (0, 1, 2)
 
 
 @dataclass(frozen=True)
@@ -108,11 +109,188 @@ def _table2(out: Path, stdout: dict[str, str]) -> dict[str, Any]:
     return data
 
 
+def _slug(value: Any) -> str:
+    return re.sub(r"[^A-Za-z0-9]+", "_", str(value)).strip("_")
+
+
+def _cell(row: dict[str, Any]) -> str:
+    """A boundary as the tables print it: estimate (95 % interval), ⁿ for a pocket."""
+    if row["status"] == "above_grid":
+        text = f"> {row['unstable_min'] or row['stable_max']:g}"
+    elif row["status"] == "below_grid":
+        text = f"< {row['unstable_min']:g}"
+    else:
+        text = f"{row['boundary']:#.3g} ({row['boundary_low']:#.3g}–{row['boundary_high']:#.3g})"
+    return text + (" ⁿ" if row.get("non_monotone") else "")
+
+
+def _boundaries(sweep: dict[str, Any]) -> dict[str, Any]:
+    """The Z-width rows of a sweep.json, keyed label → estimator → B<virtual damping N·s/m>."""
+    out: dict[str, Any] = {}
+    for row in sweep["zwidth"]["rows"]:
+        parts = [_slug(row[k]) for k in sorted(row) if k.startswith("label.")]
+        if "estimator.name" in row:
+            parts.append(row["estimator.name"])
+        parts.append(f"B{row['wall.damping_n_s_per_mm'] * 1000:g}")
+        node = out
+        for part in parts[:-1]:
+            node = node.setdefault(part, {})
+        node[parts[-1]] = {k: v for k, v in row.items() if k != "votes"} | {"cell": _cell(row)}
+    return out
+
+
+def _unstable_table(
+    rows: list[dict[str, str]],
+    row_keys: tuple[str, ...],
+    column: str,
+    label: Callable[[dict[str, str]], str],
+    head: Callable[[str], str],
+) -> str:
+    """A markdown table of unstable trials per point (summed over the seeds)."""
+    counts: dict[tuple, dict[str, int]] = {}
+    for r in rows:
+        key = tuple(r[k] for k in row_keys)
+        cell = counts.setdefault(key, {})
+        cell[r[column]] = cell.get(r[column], 0) + (r["unstable"] == "True")
+        cell.setdefault("_label", label(r))  # type: ignore[arg-type]
+    columns = sorted({r[column] for r in rows}, key=float)
+    lines = [
+        "| | " + " | ".join(head(c) for c in columns) + " |",
+        "|---" * (len(columns) + 1) + "|",
+    ]
+    for cell in counts.values():
+        lines.append(f"| {cell['_label']} | " + " | ".join(str(cell[c]) for c in columns) + " |")
+    return "\n".join(lines)
+
+
+def _quantization(out: Path) -> dict[str, Any]:
+    sweep = _json(out / "quantization" / "sweep.json")
+    rows = sweep["quantization"]["rows"]
+    low = [r for r in rows if r["wall.stiffness_n_per_mm"] <= 2.0]
+    high = [r for r in rows if r["wall.stiffness_n_per_mm"] > 2.0]
+
+    def ratios(rs, a, b):
+        return [r[a] / r[b] for r in rs if r[a] is not None and r[b]]
+
+    amp_low, amp_high = (
+        ratios(low, "amplitude_m", "predicted_amplitude_m"),
+        ratios(high, "amplitude_m", "predicted_amplitude_m"),
+    )
+    force = ratios(rows, "amplitude_n", "predicted_amplitude_n")
+    trials = _csv(out / "quantization" / "results.csv")
+    table = _unstable_table(
+        trials,
+        ("sensing.odometry_quantum_m", "timing.platform_period_s"),
+        "wall.stiffness_n_per_mm",
+        lambda r: (
+            f"{float(r['sensing.odometry_quantum_m']) * 1e3:g} mm, "
+            f"{float(r['timing.platform_period_s']) * 1e3:g} ms"
+        ),
+        lambda c: f"{float(c):g}",
+    )
+    at = {
+        f"{r['wall.stiffness_n_per_mm']:g}": r
+        for r in rows
+        if r["sensing.odometry_quantum_m"] == 1e-3 and r["timing.platform_period_s"] == 0.01
+    }
+    return {
+        "sweep": sweep,
+        "unstable_table": table,
+        "amplitude_ratio_k_le_2": {**_median_range(amp_low), "points": len(amp_low)},
+        "amplitude_ratio_k_gt_2": _median_range(amp_high),
+        "force_ratio": _median_range(force),
+        "predicted_frequency_hz": _median_range([r["predicted_frequency_hz"] for r in rows]),
+        "predicted_share": _median_range([r["predicted_share"] for r in rows]),
+        "share": _median_range([r["share"] for r in rows]),
+        "dm_1mm_tm_10ms": {k.replace(".", "_"): v for k, v in at.items()},
+        "computed": "medians and ranges over the sweep's points (quantization.csv rows in "
+        "sweep.json), and unstable trials summed over seeds from results.csv, by "
+        "docs/regenerate.py",
+    }
+
+
+def _onset(out: Path) -> dict[str, Any]:
+    sweep = _json(out / "zwidth_onset" / "sweep.json")
+    trials = _csv(out / "zwidth_onset" / "results.csv")
+    by: dict[str, dict[str, dict[str, list[float]]]] = {}
+    for r in trials:
+        k = f"{float(r['wall.stiffness_n_per_mm']):g}".replace(".", "_")
+        case = by.setdefault(_slug(r["label.case"]), {}).setdefault(k, {})
+        for metric in ("vibration_contact_rms_n", "cycle_amplitude_n", "unstable"):
+            value = 1.0 if r[metric] == "True" else 0.0 if r[metric] == "False" else r[metric]
+            if value not in ("", None):
+                case.setdefault(metric, []).append(float(value))
+    means = {
+        case: {
+            k: {m: statistics.fmean(v) for m, v in ms.items()}
+            | {"unstable_count": int(sum(ms.get("unstable", [])))}
+            for k, ms in ks.items()
+        }
+        for case, ks in by.items()
+    }
+    table = _unstable_table(
+        trials,
+        ("label.case",),
+        "wall.stiffness_n_per_mm",
+        lambda r: r["label.case"],
+        lambda c: f"{float(c):g}",
+    )
+    return {
+        "sweep": sweep,
+        "boundaries": _boundaries(sweep),
+        "by_stiffness": means,
+        "unstable_table": table,
+        "computed": "means over the seeds and unstable trials per stiffness (keys: the "
+        "stiffness in N/mm, _ for the point) from results.csv, by docs/regenerate.py",
+    }
+
+
+# The stability measure's stated thresholds, read from the code that applies them.
+_METRIC_CONSTANTS = (
+    "GROWTH_RATE_MIN_PER_S",
+    "BOUNCE_GROWTH_MIN_PER_S",
+    "CYCLE_FRACTION",
+    "AIRTIME_SHARE_MIN",
+    "MIN_HOLD_S",
+    "SETTLE_S",
+    "SETTLED_SHARE",
+    "HIGH_PASS_HZ",
+    "ENVELOPE_BIN_S",
+    "CHATTER_GAP_S",
+    "NON_PASSIVE_ENERGY_J",
+    "VIBRATION_BAND_HZ",
+)
+
+
+def _constants() -> dict[str, Any]:
+    code = (
+        "import json; from mhi_mujoco.loop import metrics as m; "
+        f"print(json.dumps({{k: getattr(m, k) for k in {list(_METRIC_CONSTANTS)!r}}}))"
+    )
+    done = subprocess.run(
+        [sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, check=True
+    )
+    return {"source": "mhi_mujoco/loop/metrics.py", **json.loads(done.stdout)}
+
+
+def _settings_rows(convergence: dict[str, Any]) -> list[dict[str, Any]]:
+    node = convergence
+    while "settings" not in node:  # the rows may sit one table down
+        node = next(v for v in node.values() if isinstance(v, dict) and "settings" in str(v))
+    return node["settings"]
+
+
 def _stability(out: Path, stdout: dict[str, str]) -> dict[str, Any]:
-    data: dict[str, Any] = {}
-    for name in ("zwidth_exact", "quantization", "zwidth_onset", "zwidth"):
-        data[name] = _json(out / name / "sweep.json")
-    data["convergence"] = _json(out / "convergence" / "convergence.json")
+    convergence = _json(out / "convergence" / "convergence.json")
+    data: dict[str, Any] = {"convergence": convergence}
+    # the settings keyed by their label (integrator and step, e.g. rk4_TH_2)
+    data["convergence_by"] = {_slug(r["label"]): r for r in _settings_rows(convergence)}
+    for name in ("zwidth_exact", "zwidth"):
+        sweep = _json(out / name / "sweep.json")
+        data[name] = {"sweep": sweep, "boundaries": _boundaries(sweep)}
+    data["constants"] = _constants()
+    data["quantization"] = _quantization(out)
+    data["zwidth_onset"] = _onset(out)
     return data
 
 
@@ -139,19 +317,81 @@ def _tour(folder: Path, estimators: tuple[str, ...]) -> dict[str, Any]:
     }
 
 
+_TOUR_ROWS = (  # (label, key, factor, format)
+    ("estimation error, mean [mm]", "estimate_error_mean_m", 1e3, ".1f"),
+    ("estimation error, max [mm]", "estimate_error_max_m", 1e3, ".1f"),
+    ("estimation error at the end [mm]", "estimate_error_end_m", 1e3, ".1f"),
+    ("force error in touch, rms [N]", "force_error_rms_n", 1.0, ".2f"),
+    ("vibration 20–500 Hz [N rms]", "vibration_rms_n", 1.0, ".3f"),
+    ("touches (true contact, per leg)", "touch_count", 1.0, "g"),
+    ("pop-throughs of the proxy", "pop_through_count", 1.0, "g"),
+    ("touches a penalty renderer pops", "penalty_pop_count", 1.0, "g"),
+)
+
+
+def _tour_table(columns: dict[str, dict[str, Any]]) -> str:
+    """A markdown table: per row a metric, per column an estimator, median (min–max)."""
+    lines = [
+        "| | " + " | ".join(f"`{c}`" for c in columns) + " |",
+        "|---" * (len(columns) + 1) + "|",
+    ]
+    for label, key, factor, fmt in _TOUR_ROWS:
+        cells = []
+        for table in columns.values():
+            m = table[key]
+            lo, mid, hi = (format(m[k] * factor, fmt) for k in ("min", "median", "max"))
+            cells.append(mid if lo == hi else f"{mid} ({lo}–{hi})")
+        lines.append(f"| {label} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
 def _environments(out: Path, stdout: dict[str, str]) -> dict[str, Any]:
     room = _tour(out / "room_tour", ("raw", "smoother", "fusion"))
     room["fusion_latency_ignored"] = _tour(out / "room_tour_ignore", ("fusion",))["fusion"]
+    corridor = _tour(out / "corridor_tour", ("raw", "smoother", "fusion"))
+    scenarios = {}
+    for name in ("room_tour", "corridor_tour"):
+        first = _json(out / name / f"seed{SEEDS[0]}" / "summary.json")
+        scenarios[name] = {
+            "duration_s": first["duration_s"],
+            "press_force_n": first["resolved_scenario"]["tour"]["press_force_n"],
+        }
+    columns = {
+        **{k: room[k] for k in ("raw", "smoother", "fusion")},
+        "fusion, latency ignored": room["fusion_latency_ignored"],
+    }
     return {
         "seeds": list(SEEDS),
+        "seeds_count": len(SEEDS),
         "summary": "median, min and max over the seeds, computed by docs/regenerate.py",
+        "scenarios": scenarios,
         "room_tour": room,
-        "corridor_tour": _tour(out / "corridor_tour", ("raw", "smoother", "fusion")),
+        "corridor_tour": corridor,
+        "tables": {"room_tour": _tour_table(columns), "corridor_tour": _tour_table(corridor)},
     }
 
 
 def _performance(out: Path, stdout: dict[str, str]) -> dict[str, Any]:
-    return {"bench": _json(out / "bench" / "bench.json")}
+    bench = _json(out / "bench" / "bench.json")
+    # per case, the bare physics' cost per trial and haptic tick (TH = 1 ms) [µs]
+    per_tick = {
+        f"n{c['nsim']}_t{c['nthread']}": {
+            "floor_us_per_trial_tick": c["floor_s"] / (c["nsim"] * c["duration_s"] * 1000) * 1e6,
+            "closed_loop_us_per_trial_tick": c["closed_loop_s"]
+            / (c["nsim"] * c["duration_s"] * 1000)
+            * 1e6,
+        }
+        for c in bench["cases"]
+    }
+    return {
+        "bench": bench,
+        "by_case": {f"n{c['nsim']}_t{c['nthread']}": c for c in bench["cases"]},
+        "derived": {
+            "per_tick": per_tick,
+            "computed": "times per trial and tick from the cases' floor_s and "
+            "closed_loop_s, by docs/regenerate.py",
+        },
+    }
 
 
 def _tour_steps(name: str, flags: str, folder: str) -> tuple[Step, ...]:
@@ -203,7 +443,12 @@ STUDIES = {
                     "sweep zwidth_exact --out {out}/zwidth_exact",
                     "zwidth_exact/sweep.json",
                 ),
-                Step("zwidth", "sweep zwidth --out {out}/zwidth", "zwidth/sweep.json"),
+                Step(
+                    "zwidth",
+                    "sweep zwidth --set grid.wall.damping_n_s_per_mm=[0.0] --set seeds=4"
+                    " --out {out}/zwidth",
+                    "zwidth/sweep.json",
+                ),
                 Step(
                     "quantization",
                     "sweep quantization --out {out}/quantization",
@@ -232,7 +477,13 @@ STUDIES = {
         ),
         Study(
             "performance",
-            (Step("bench", "bench --repeat 3 --json {out}/bench/bench.json", "bench/bench.json"),),
+            (
+                Step(
+                    "bench",
+                    "bench --repeat 3 --sizes 1,16,256 --json {out}/bench/bench.json",
+                    "bench/bench.json",
+                ),
+            ),
             _performance,
         ),
     )
@@ -340,7 +591,8 @@ def main(argv: list[str] | None = None) -> int:
     scratch = args.scratch or Path(tempfile.mkdtemp(prefix="mhi-studies-"))
     scratch.mkdir(parents=True, exist_ok=True)
     for name in names:
-        print(f"wrote {regenerate(STUDIES[name], scratch, args.reuse, not args.no_run).relative_to(ROOT)}")
+        path = regenerate(STUDIES[name], scratch, args.reuse, not args.no_run)
+        print(f"wrote {path.relative_to(ROOT)}")
     return 0
 
 

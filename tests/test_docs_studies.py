@@ -4,7 +4,8 @@ a command wrote (``docs/data/*.json``, by ``docs/regenerate.py``), through the t
 
 - every token of every study page resolves (its file, its key, its format);
 - no study page types a decimal number outside a token, but for the paper's published
-  numbers (``docs/data/paper.json``) and the few stated inputs allowed below;
+  numbers (``docs/data/paper.json``) and the inputs that the bundled scenario and sweep
+  files set;
 - every data file names the commands that wrote it, and the version;
 - the quick commands (the gain, one seed of the room tour) are rerun and give the
   numbers of their data file (the project is deterministic: same seed, same numbers).
@@ -14,9 +15,11 @@ from __future__ import annotations
 
 import importlib.util
 import json
+import math
 import re
 import subprocess
 import sys
+import tomllib
 from pathlib import Path
 
 import pytest
@@ -39,21 +42,45 @@ def _hook():
 
 hook = _hook()
 
-# Decimals a page may type: the paper's own numbers (also in docs/data/paper.json, with
-# its source) and inputs the scenario files set (not measurements). Each with its reason.
-ALLOWED_DECIMALS = {
-    "0.525",
-    "0.863",
-    "0.008",
-    "0.010",
-    "1.64",  # the paper's Table 2 (docs/data/paper.json)
-    "0.3",
-    "1.5",  # the paper's stiffness range [N/mm], and its grid's top
-    "0.1",  # the heading quantum [deg], a tap's dwell [s], speeds [m/s]: scenario inputs
-    "0.04",
-    "0.06",
-    "0.5",  # friction [N], device damping and added damping [N·s/m]: inputs
-}
+
+# Decimals a page may type besides its tokens: the paper's published numbers
+# (docs/data/paper.json, with their source) and the inputs that the bundled scenario and
+# sweep files set (a grid's stiffnesses, a friction, a speed: not measurements), in their
+# units or scaled by 1000 either way (m and mm, s and ms, N/m and N/mm).
+def _numbers(node) -> list[float]:
+    if isinstance(node, bool):
+        return []
+    if isinstance(node, int | float):
+        return [float(node)]
+    if isinstance(node, dict):
+        return [x for v in node.values() for x in _numbers(v)]
+    if isinstance(node, list):
+        return [x for v in node for x in _numbers(v)]
+    return []
+
+
+def _allowed() -> list[float]:
+    inputs = []
+    for path in sorted((ROOT / "scenarios").rglob("*.toml")):
+        inputs += _numbers(tomllib.loads(path.read_text(encoding="utf-8")))
+    paper = _numbers(
+        {
+            k: v
+            for k, v in json.loads((DATA / "paper.json").read_text()).items()
+            if k != "_provenance"
+        }
+    )
+    return sorted({x * f for x in inputs for f in (1.0, 1e3, 1e-3)} | set(paper))
+
+
+ALLOWED = _allowed()
+
+
+def _is_allowed(text: str) -> bool:
+    value = float(text)
+    return any(math.isclose(value, a, rel_tol=1e-9, abs_tol=1e-12) for a in ALLOWED)
+
+
 # A decimal: digits, a point, digits; or a power of ten written 10⁻ⁿ.
 DECIMAL = re.compile(r"(?<![\w.])\d+\.\d+(?![\w.]*\d)|\d·10[⁻⁰¹²³⁴⁵⁶⁷⁸⁹]+")
 FENCE = re.compile(r"^```.*?^```", re.S | re.M)
@@ -110,15 +137,17 @@ def test_a_token_that_does_not_resolve_fails(tmp_path):
 @pytest.mark.parametrize("page", PAGES, ids=lambda p: p.name)
 def test_no_measured_decimal_outside_a_token(page):
     prose = _prose(page.read_text(encoding="utf-8"))
-    typed = sorted({m[0] for m in DECIMAL.finditer(prose)} - ALLOWED_DECIMALS)
+    typed = sorted({m[0] for m in DECIMAL.finditer(prose) if "·" in m[0] or not _is_allowed(m[0])})
     assert not typed, f"{page.name} types numbers that no data file holds: {typed}"
 
 
 def test_the_decimal_check_catches_a_typed_number():
     assert DECIMAL.search(_prose("the ratio is 1.74 here")), "a typed number must be caught"
+    assert not _is_allowed("1.74") and not _is_allowed("2.26"), "measured values are no inputs"
+    assert _is_allowed("0.525") and _is_allowed("0.04"), "the paper's and an input's are"
     assert not DECIMAL.search(_prose("it is {{ table2:ratio:.2f }} and `--set a=0.8`"))
     assert DECIMAL.search(_prose("agree to 4·10⁻¹⁰"))
-    assert not DECIMAL.search(_prose("see section 3.2's figure 3 and ![a](../a.png)"))
+    assert not DECIMAL.search(_prose("the figure ![a](../fig_1.25.png)")), "a link is no number"
     # version-like and dotted names are not numbers
     assert not DECIMAL.search(_prose("mkdocs 1.6.1 and mhi_mujoco.core"))
 
