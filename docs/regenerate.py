@@ -151,7 +151,7 @@ def _unstable_table(
     for r in rows:
         key = tuple(r[k] for k in row_keys)
         cell = counts.setdefault(key, {})
-        cell[r[column]] = cell.get(r[column], 0) + (r["unstable"] == "True")
+        cell[r[column]] = cell.get(r[column], 0) + (r["unstable"].lower() == "true")
         cell.setdefault("_label", label(r))  # type: ignore[arg-type]
     columns = sorted({r[column] for r in rows}, key=float)
     lines = [
@@ -216,9 +216,16 @@ def _onset(out: Path) -> dict[str, Any]:
     for r in trials:
         k = f"{float(r['wall.stiffness_n_per_mm']):g}".replace(".", "_")
         case = by.setdefault(_slug(r["label.case"]), {}).setdefault(k, {})
-        for metric in ("vibration_contact_rms_n", "cycle_amplitude_n", "unstable"):
-            value = 1.0 if r[metric] == "True" else 0.0 if r[metric] == "False" else r[metric]
-            if value not in ("", None):
+        for metric in (
+            "vibration_contact_rms_n",
+            "cycle_amplitude_n",
+            "unstable",
+            "wall_energy_max_j",
+            "non_passive",
+        ):
+            text = r[metric].strip().lower()
+            value = {"true": "1", "false": "0"}.get(text, text)
+            if value not in ("", "none", "null", "nan"):
                 case.setdefault(metric, []).append(float(value))
     means = {
         case: {
