@@ -291,7 +291,10 @@ def _stability(out: Path, stdout: dict[str, str]) -> dict[str, Any]:
     convergence = _json(out / "convergence" / "convergence.json")
     data: dict[str, Any] = {"convergence": convergence}
     # the settings keyed by their label (integrator and step, e.g. rk4_TH_2)
-    data["convergence_by"] = {_slug(r["label"]): r for r in _settings_rows(convergence)}
+    data["convergence_by"] = {
+        _slug(r["label"]): r | {"one_dof_b": {f"b{float(b):g}": v for b, v in r["one_dof"].items()}}
+        for r in _settings_rows(convergence)
+    }
     for name in ("zwidth_exact", "zwidth"):
         sweep = _json(out / name / "sweep.json")
         data[name] = {"sweep": sweep, "boundaries": _boundaries(sweep)}
