@@ -277,7 +277,10 @@ def _constants() -> dict[str, Any]:
     done = subprocess.run(
         [sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, check=True
     )
-    return {"source": "mhi_mujoco/loop/metrics.py", **json.loads(done.stdout)}
+    constants = json.loads(done.stdout)
+    # the time the slowest decay the rule calls dying out takes to fall by e [s]
+    constants["GROWTH_RATE_MIN_E_FOLD_S"] = -1.0 / constants["GROWTH_RATE_MIN_PER_S"]
+    return {"source": "mhi_mujoco/loop/metrics.py", **constants}
 
 
 def _settings_rows(convergence: dict[str, Any]) -> list[dict[str, Any]]:

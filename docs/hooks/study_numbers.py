@@ -118,4 +118,8 @@ def on_page_markdown(markdown: str, page: Any = None, config: Any = None, files:
         return substitute(markdown)
     except StudyNumberError as exc:
         where = getattr(getattr(page, "file", None), "src_uri", "a page")
-        raise StudyNumberError(f"{where}: {exc}") from None
+        try:  # mkdocs prints a plugin's error in one line and stops the build
+            from mkdocs.exceptions import PluginError
+        except ImportError:  # pragma: no cover - called outside mkdocs
+            raise StudyNumberError(f"{where}: {exc}") from None
+        raise PluginError(f"{where}: {exc}") from None
