@@ -106,6 +106,14 @@ def _table2(out: Path, stdout: dict[str, str]) -> dict[str, Any]:
     # the first-order filter's corner at TH = 1 ms: -ln(1 - K) / (2 pi TH)
     data["gain"]["corner_hz"] = -math.log(1.0 - data["gain"]["K"]) / (2 * math.pi * 1e-3)
     data["coverage"] = _json(out / "coverage" / "coverage.json")
+    cases = data["coverage"]["cases"]
+    ratio = [c["ratio"]["share"] for c in cases]
+    means = [c["means"][k]["share"] for c in cases for k in ("raw", "smoother")]
+    data["derived"]["coverage"] = {
+        "ratio_share": {"min": min(ratio), "max": max(ratio)},
+        "means_share": {"min": min(means), "max": max(means)},
+        "cases": len(cases),
+    }
     return data
 
 
