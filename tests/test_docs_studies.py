@@ -214,3 +214,22 @@ def test_a_room_tour_seed_rerun_matches_its_data_file(tmp_path):
                 )
                 checked += 1
     assert checked >= 6
+
+
+# The page each data file's numbers appear on.
+PAGE_OF = {
+    "table2": "table2",
+    "stability": "stability",
+    "environments": "environments",
+    "performance": "performance",
+}
+
+
+@pytest.mark.parametrize("name", sorted(PAGE_OF))
+def test_each_page_shows_the_commands_behind_its_numbers(name):
+    data = _data(name)
+    page = (STUDIES / f"{PAGE_OF[name]}.md").read_text(encoding="utf-8")
+    for command in data["_provenance"]["commands"]:
+        # the command as a reader types it: without the scratch folder and the seed
+        shown = re.sub(r"\s--(out|json|seed)\s+\S+", "", command)
+        assert shown in page, f"{PAGE_OF[name]}.md does not show {shown!r}"
