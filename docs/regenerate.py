@@ -1,6 +1,6 @@
 """Rerun the commands behind the study pages and rewrite their data files.
 
-    python docs/regenerate.py                      # every study (about an hour and a half)
+    python docs/regenerate.py                      # every study (most of an hour)
     python docs/regenerate.py --only table2,environments
     python docs/regenerate.py --scratch DIR --reuse   # keep outputs already in DIR
     python docs/regenerate.py --scratch DIR --reuse --no-run   # only rewrite the data files
