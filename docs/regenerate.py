@@ -106,6 +106,7 @@ def _table2(out: Path, stdout: dict[str, str]) -> dict[str, Any]:
     # the first-order filter's corner at TH = 1 ms: -ln(1 - K) / (2 pi TH)
     data["gain"]["corner_hz"] = -math.log(1.0 - data["gain"]["K"]) / (2 * math.pi * 1e-3)
     data["coverage"] = _json(out / "coverage" / "coverage.json")
+    data["prior"] = _json(out / "prior" / "prior.json")
     cases = data["coverage"]["cases"]
     ratio = [c["ratio"]["share"] for c in cases]
     means = [c["means"][k]["share"] for c in cases for k in ("raw", "smoother")]
@@ -448,6 +449,7 @@ STUDIES = {
                     "sweep population_coverage --out {out}/coverage",
                     "coverage/coverage.json",
                 ),
+                Step("prior", "sweep prior --out {out}/prior", "prior/prior.json"),
             ),
             _table2,
         ),
