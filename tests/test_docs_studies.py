@@ -1,0 +1,235 @@
+"""The study pages against their data files: every number a page shows is read from a file
+a command wrote (``docs/data/*.json``, by ``docs/regenerate.py``), through the tokens of
+``docs/hooks/study_numbers.py``.
+
+- every token of every study page resolves (its file, its key, its format);
+- no study page types a decimal number outside a token, but for the paper's published
+  numbers (``docs/data/paper.json``) and the inputs that the bundled scenario and sweep
+  files set;
+- every data file names the commands that wrote it, and the version;
+- the quick commands (the gain, one seed of the room tour) are rerun and give the
+  numbers of their data file (the project is deterministic: same seed, same numbers).
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import math
+import re
+import subprocess
+import sys
+import tomllib
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+STUDIES = ROOT / "docs" / "studies"
+DATA = ROOT / "docs" / "data"
+PAGES = sorted(STUDIES.glob("*.md"))
+DATA_FILES = sorted(DATA.glob("*.json"))
+
+
+def _hook():
+    spec = importlib.util.spec_from_file_location(
+        "study_numbers", ROOT / "docs/hooks/study_numbers.py"
+    )
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+hook = _hook()
+
+
+# Decimals a page may type besides its tokens: the paper's published numbers
+# (docs/data/paper.json, with their source) and the inputs that the bundled scenario and
+# sweep files set (a grid's stiffnesses, a friction, a speed: not measurements), in their
+# units or scaled by 1000 either way (m and mm, s and ms, N/m and N/mm).
+def _numbers(node) -> list[float]:
+    if isinstance(node, bool):
+        return []
+    if isinstance(node, int | float):
+        return [float(node)]
+    if isinstance(node, dict):
+        return [x for v in node.values() for x in _numbers(v)]
+    if isinstance(node, list):
+        return [x for v in node for x in _numbers(v)]
+    return []
+
+
+def _allowed() -> list[float]:
+    inputs = []
+    for path in sorted((ROOT / "scenarios").rglob("*.toml")):
+        inputs += _numbers(tomllib.loads(path.read_text(encoding="utf-8")))
+    paper = _numbers(
+        {
+            k: v
+            for k, v in json.loads((DATA / "paper.json").read_text()).items()
+            if k != "_provenance"
+        }
+    )
+    return sorted({x * f for x in inputs for f in (1.0, 1e3, 1e-3)} | set(paper))
+
+
+ALLOWED = _allowed()
+
+
+def _is_allowed(text: str) -> bool:
+    value = float(text)
+    return any(math.isclose(value, a, rel_tol=1e-9, abs_tol=1e-12) for a in ALLOWED)
+
+
+# A decimal: digits, a point, digits; or a power of ten written 10⁻ⁿ.
+DECIMAL = re.compile(r"(?<![\w.])\d+\.\d+(?![\w.]*\d)|\d·10[⁻⁰¹²³⁴⁵⁶⁷⁸⁹]+")
+FENCE = re.compile(r"^```.*?^```", re.S | re.M)
+CODE = re.compile(r"`[^`\n]*`")
+LINK = re.compile(r"\]\([^)]*\)")
+
+
+def _prose(text: str) -> str:
+    """A page without its tokens, code blocks, inline code and link targets."""
+    text = hook.TOKEN.sub(" ", text)
+    return LINK.sub("]", CODE.sub(" ", FENCE.sub(" ", text)))
+
+
+def test_there_are_study_pages_and_data_files():
+    assert {p.stem for p in PAGES} >= {
+        "index",
+        "table2",
+        "stability",
+        "environments",
+        "performance",
+        "reliability",
+    }
+    assert DATA_FILES, "docs/data holds no data file"
+
+
+@pytest.mark.parametrize("page", PAGES, ids=lambda p: p.name)
+def test_every_token_resolves_to_its_data_file(page):
+    text = page.read_text(encoding="utf-8")
+    tokens = list(hook.TOKEN.finditer(text))
+    cache: dict = {}
+    for match in tokens:
+        hook.render(match, DATA, cache)  # raises StudyNumberError when it cannot resolve
+    # a "{{" that is no well-formed token is a typo, which would print as it is
+    assert len(re.findall(r"(?<!\\)\{\{", text)) == len(tokens), f"{page.name}: a malformed token"
+
+
+def test_a_token_that_does_not_resolve_fails(tmp_path):
+    (tmp_path / "x.json").write_text(json.dumps({"a": {"b": 1.25, "s": "txt", "l": [1, 2]}}))
+    good = hook.TOKEN.search("{{ x:a.b*2:.1f }} ")
+    assert hook.render(good, tmp_path) == "2.5"
+    assert hook.render(hook.TOKEN.search("{{ x:a.l.1 }}"), tmp_path) == "2"
+    for bad, message in (
+        ("{{ y:a.b:.2f }}", "no data file"),
+        ("{{ x:a.c:.2f }}", "no key 'c'"),
+        ("{{ x:a.b:.2q }}", "format"),
+        ("{{ x:a.b }}", "give a format"),  # a float needs its format
+        ("{{ x:a.l.5 }}", "no index"),
+        ("{{ x:a.s*2 }}", "factor needs a number"),
+    ):
+        with pytest.raises(hook.StudyNumberError, match=message):
+            hook.render(hook.TOKEN.search(bad), tmp_path)
+
+
+@pytest.mark.parametrize("page", PAGES, ids=lambda p: p.name)
+def test_no_measured_decimal_outside_a_token(page):
+    prose = _prose(page.read_text(encoding="utf-8"))
+    typed = sorted({m[0] for m in DECIMAL.finditer(prose) if "·" in m[0] or not _is_allowed(m[0])})
+    assert not typed, f"{page.name} types numbers that no data file holds: {typed}"
+
+
+def test_the_decimal_check_catches_a_typed_number():
+    assert DECIMAL.search(_prose("the ratio is 1.74 here")), "a typed number must be caught"
+    assert not _is_allowed("1.74") and not _is_allowed("2.26"), "measured values are no inputs"
+    assert _is_allowed("0.525") and _is_allowed("0.04"), "the paper's and an input's are"
+    assert not DECIMAL.search(_prose("it is {{ table2:ratio:.2f }} and `--set a=0.8`"))
+    assert DECIMAL.search(_prose("agree to 4·10⁻¹⁰"))
+    assert not DECIMAL.search(_prose("the figure ![a](../fig_1.25.png)")), "a link is no number"
+    # version-like and dotted names are not numbers
+    assert not DECIMAL.search(_prose("mkdocs 1.6.1 and mhi_mujoco.core"))
+
+
+@pytest.mark.parametrize("path", DATA_FILES, ids=lambda p: p.name)
+def test_each_data_file_names_the_command_that_wrote_it(path):
+    data = json.loads(path.read_text(encoding="utf-8"))
+    provenance = data["_provenance"]
+    if path.stem == "paper":  # the paper's numbers: its source instead of a command
+        assert "Table 2" in provenance["source"]
+        return
+    commands = provenance["commands"]
+    assert commands and all(isinstance(c, str) and c.strip() for c in commands)
+    assert all(c.startswith("mhi-mujoco ") for c in commands), commands
+    assert provenance["version"]["mhi_mujoco"]
+    assert re.fullmatch(r"[0-9a-f]{40}", provenance["commit"])
+
+
+def _mhi(*args: str) -> str:
+    done = subprocess.run(
+        [sys.executable, "-m", "mhi_mujoco", *args],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        check=False,
+    )
+    assert done.returncode == 0, done.stderr
+    return done.stdout
+
+
+def _data(name: str) -> dict:
+    path = DATA / f"{name}.json"
+    if not path.is_file():
+        pytest.skip(f"no docs/data/{name}.json")
+    return json.loads(path.read_text(encoding="utf-8"))
+
+
+def test_the_gain_rerun_matches_its_data_file():
+    data = _data("table2")
+    assert _mhi("gain").strip() == data["stdout"]["gain"]
+    assert float(_mhi("gain")) == data["gain"]["K"]
+
+
+@pytest.mark.slow
+def test_a_room_tour_seed_rerun_matches_its_data_file(tmp_path):
+    data = _data("environments")
+    command = next(
+        c for c in data["_provenance"]["commands"] if "room_tour" in c and "--seed 0" in c
+    )
+    args = command.split()[1:]
+    args[args.index("--out") + 1] = str(tmp_path / "seed0")
+    _mhi(*args)
+    summary = json.loads((tmp_path / "seed0" / "summary.json").read_text())
+    room = data["room_tour"]
+    checked = 0
+    for trial in summary["trials"]:
+        tour = trial.get("tour", {})
+        for key in ("estimate_error_mean_m", "force_error_rms_n", "distance_walked_m"):
+            if key in tour and trial["estimator"] in room:
+                # deterministic: the same seed gives the same numbers (to the float's last bit
+                # but for the JSON round trip)
+                assert tour[key] == pytest.approx(
+                    room[trial["estimator"]][key]["seeds"][0], rel=1e-12
+                )
+                checked += 1
+    assert checked >= 6
+
+
+# The page each data file's numbers appear on.
+PAGE_OF = {
+    "table2": "table2",
+    "stability": "stability",
+    "environments": "environments",
+    "performance": "performance",
+}
+
+
+@pytest.mark.parametrize("name", sorted(PAGE_OF))
+def test_each_page_shows_the_commands_behind_its_numbers(name):
+    data = _data(name)
+    page = (STUDIES / f"{PAGE_OF[name]}.md").read_text(encoding="utf-8")
+    for command in data["_provenance"]["commands"]:
+        # the command as a reader types it: without the scratch folder and the seed
+        shown = re.sub(r"\s--(out|json|seed)\s+\S+", "", command)
+        assert shown in page, f"{PAGE_OF[name]}.md does not show {shown!r}"
