@@ -71,6 +71,7 @@ def test_every_scenario_runs_and_its_recording_reads_back(tmp_path, capsys, scen
     assert "[wall]" in read_static_text(out / "run.rrd")["/scenario"]
 
 
+@pytest.mark.slow
 def test_rerun_verifies_the_recording(tmp_path):
     out = tmp_path / "out"
     assert run_cli("run", "wall_slide", "--out", str(out), "--set", "duration_s=0.5") == 0
@@ -462,6 +463,7 @@ def test_a_condition_censored_above_for_every_subject_prints_as_a_lower_bound():
     )
 
 
+@pytest.mark.slow
 def test_a_cold_kernel_cache_is_reported_and_a_warm_one_is_not(tmp_path):
     """numba's cache decides whether the first run compiles: an empty cache folder lists
     every kernel of the loop; this checkout's cache, after a run, none."""

@@ -37,7 +37,9 @@ A marker comment on the line before a fence changes that:
   file loaded with the ``--set`` overrides, the options, the trials planned, an ``--out``
   that holds results refused without ``--force``) and stops, writing nothing. For the
   long commands: experiments, sweeps, studies, bench, convergence, tours.
-- ``slow``: the block runs under ``pytest.mark.slow`` (it takes more than a few seconds).
+- ``slow``: the block runs under ``pytest.mark.slow`` (it takes more than a few seconds);
+  so does every shell block whose commands run (a fresh interpreter per command), which
+  leaves the fast path (``-m "not slow"``) the dry runs, the TOML and the Python blocks.
 - ``plugins``: the example plug-ins of ``examples/plugins`` are installed for the block's
   commands, as ``pip install examples/plugins/...`` would (see
   ``tests/test_example_plugins.py``).
@@ -356,7 +358,10 @@ def _params() -> list:
     for block in code_blocks():
         if block.lang in NOT_CODE and "skip" not in block.words:
             continue
-        marks = [pytest.mark.slow] if "slow" in block.words else []
+        # A shell block whose commands run starts a fresh interpreter per command
+        # (seconds each): the full suite's; a checked one is a dry run in this process.
+        runs = block.lang in SHELL and "check" not in block.words
+        marks = [pytest.mark.slow] if "slow" in block.words or runs else []
         out.append(pytest.param(block, id=block.id, marks=marks))
     return out
 

@@ -84,6 +84,7 @@ def test_every_example_declares_one_entry_point_of_its_kind():
     assert sorted(found) == sorted(GROUPS.items())
 
 
+@pytest.mark.slow
 def test_the_midpoint_estimator_halves_the_odometrys_force_steps(env, tmp_path):
     done = cli(
         env, tmp_path, "run", "wall_slide", "--estimator", "raw,midpoint", "--set",

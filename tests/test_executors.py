@@ -50,6 +50,7 @@ def cluster():
     executor.shutdown()
 
 
+@pytest.mark.slow
 def test_ray_writes_its_auth_token_into_the_suites_home_not_the_users(cluster):
     """A started Ray instance keeps a token in ``~/.ray``: the suite's own home, which
     goes when the session ends (the conftest sets HOME before anything reads it)."""
@@ -88,6 +89,7 @@ def test_ray_gives_the_same_numbers_as_local(cluster):
         assert remote[i]["nthread"] == 1  # the task's CPUs, never 0 (every core)
 
 
+@pytest.mark.slow
 def test_a_compiled_model_travels_once_through_the_object_store(cluster):
     from mhi_mujoco.physics.model import load_model
 
@@ -99,6 +101,7 @@ def test_a_compiled_model_travels_once_through_the_object_store(cluster):
     assert [with_model[i]["metrics"] for i in range(3)] == [without[i]["metrics"] for i in range(3)]
 
 
+@pytest.mark.slow
 def test_a_chunk_whose_worker_dies_is_retried_and_nothing_is_lost(cluster, tmp_path):
     payloads = [(str(tmp_path / f"marker_{i}"), i) for i in range(4)]
     results = {}
@@ -108,11 +111,13 @@ def test_a_chunk_whose_worker_dies_is_retried_and_nothing_is_lost(cluster, tmp_p
     assert all((tmp_path / f"marker_{i}").read_text() == "died once" for i in range(4))
 
 
+@pytest.mark.slow
 def test_an_error_of_the_chunk_itself_is_the_same_one_line_error(cluster):
     with pytest.raises(ScenarioError, match=r"^chunk 7: a bad value, as a chunk would say it$"):
         cluster.run(raise_project_error, [7], lambda i, r: None)
 
 
+@pytest.mark.slow
 def test_the_ray_executor_describes_its_workers(cluster):
     assert {n["NodeManagerAddress"] for n in ray.nodes()} == {LOOPBACK}
     described = cluster.describe()
@@ -205,6 +210,7 @@ def _tiny_plan(tmp_path):
     return plan_sweep(load_sweep(str(path)), chunk_trials=5)
 
 
+@pytest.mark.slow
 def test_a_sweep_on_ray_writes_the_local_results_bit_for_bit(cluster, tmp_path):
     from mhi_mujoco.cli import main
 
@@ -266,6 +272,7 @@ def test_the_experiment_command_takes_the_ray_executor(cluster, tmp_path):
         ("nonsense", ScenarioError, r"expected auto or HOST:PORT"),
     ],
 )
+@pytest.mark.slow
 def test_an_address_where_no_cluster_answers_fails_at_once(address, error, message):
     # Ray itself would wait minutes for the cluster; the executor asks first.
     from mhi_mujoco.studies.executors import _probe

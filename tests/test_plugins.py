@@ -201,6 +201,7 @@ def test_list_shows_the_plugins_and_the_entry_points_it_ignores(plugin_env):
     )
 
 
+@pytest.mark.slow
 def test_a_plugins_params_raising_any_error_is_one_line_naming_it(plugin_env, tmp_path):
     out = tmp_path / "x"
     done = cli(
@@ -217,6 +218,7 @@ def test_a_plugins_params_raising_any_error_is_one_line_naming_it(plugin_env, tm
     assert not out.exists()
 
 
+@pytest.mark.slow
 def test_estimator_all_skips_a_broken_plugin_with_a_warning(plugin_env, tmp_path):
     out = tmp_path / "all"
     done = cli(

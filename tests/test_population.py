@@ -214,11 +214,13 @@ def test_ratio_interval_covers_at_the_nominal_rate(coverage):
     assert ratio["median_interval_width"] < 1.5 * oracle
 
 
+@pytest.mark.slow
 def test_mean_intervals_cover_at_the_nominal_rate(coverage):
     for mean in coverage["cases"][0]["means"].values():
         assert mean["covered"] >= 33  # the binomial bound, as for the ratio
 
 
+@pytest.mark.slow
 def test_ratio_is_nearly_unbiased(coverage):
     ratio = coverage["cases"][0]["ratio"]
     # 40 panels: the median of estimates with a spread of about 0.17 (se_ratio) is known

@@ -45,6 +45,7 @@ def test_with_seed_changes_the_seed_as_the_seed_key_does():
         base.with_seed(-1)
 
 
+@pytest.mark.slow
 def test_write_experiment_writes_what_the_command_writes(tmp_path):
     result = mhi.run_experiment(mhi.load_experiment(PAPER_PROTOCOL, SMALL_PANEL))
     summary = mhi.write_experiment(result, tmp_path / "table2")

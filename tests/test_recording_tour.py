@@ -41,6 +41,7 @@ def corridor(tmp_path_factory):
     return _record(tmp_path_factory, "corridor_tour", 2.0)
 
 
+@pytest.mark.slow
 def test_a_room_tour_recording_of_three_estimators_stays_under_25_mb(room):
     trace, path = room
     full_s = load_scenario("room_tour").duration_s
@@ -48,6 +49,7 @@ def test_a_room_tour_recording_of_three_estimators_stays_under_25_mb(room):
     assert megabytes < 25.0, f"{megabytes:.1f} MB for the {full_s:g} s tour"
 
 
+@pytest.mark.slow
 def test_a_tour_draws_its_environment_alone(room):
     # The device model's flat wall and floor are not the room's: no wall panel, and the
     # room's floor the only one (a second one would z-fight with it).
@@ -77,6 +79,7 @@ def test_a_long_episode_is_one_start_and_one_end():
     np.testing.assert_array_equal(start, [1000, 2500])
 
 
+@pytest.mark.slow
 def test_the_events_of_a_tour_are_a_few_lines_per_episode(room):
     trace, path = room
     error = np.linalg.norm(trace.ee_estimate[0] - trace.ee_true[0], axis=-1)
@@ -125,7 +128,10 @@ def _environment_corners(name: str) -> np.ndarray:
     return np.array(np.meshgrid(*zip(lower, upper, strict=True))).reshape(3, -1).T
 
 
-@pytest.mark.parametrize(("fixture", "environment"), [("room", "room"), ("corridor", "corridor")])
+@pytest.mark.parametrize(
+    ("fixture", "environment"),
+    [pytest.param("room", "room", marks=pytest.mark.slow), ("corridor", "corridor")],
+)
 def test_the_tour_camera_sees_the_whole_environment(request, fixture, environment):
     _, path = request.getfixturevalue(fixture)
     position, target, up = _eye(path)

@@ -74,6 +74,7 @@ def test_variants_that_change_only_the_analysis_share_a_simulation(study_file, s
     ]  # fmt: skip
 
 
+@pytest.mark.slow
 def test_the_interval_adds_the_swings_and_the_sampling_in_quadrature(studied):
     iv = studied.interval
     base = studied.rows[0]["ratio"]
@@ -94,6 +95,7 @@ def test_the_interval_adds_the_swings_and_the_sampling_in_quadrature(studied):
     assert iv["envelope"][0] <= min([base, *spread, *heading]) + 1e-12
 
 
+@pytest.mark.slow
 def test_bootstrap_keeps_each_subjects_pair(studied):
     raw = np.array([r.value for r in studied.baseline.thresholds["raw"]])
     smoother = np.array([r.value for r in studied.baseline.thresholds["smoother"]])
