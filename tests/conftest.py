@@ -46,3 +46,15 @@ def wall_slide_pair():
     trace = simulate([base.with_estimator("smoother"), base.with_estimator("raw")])
     smoother, raw = summarize(trace)
     return trace, smoother, raw
+
+
+@pytest.fixture(scope="session")
+def room_tour_run(tmp_path_factory) -> Path:
+    """``mhi-mujoco run room_tour --estimator raw,smoother,fusion --seed 0`` (the
+    Environments page's seed-0 command), once for every test that reads its files."""
+    from mhi_mujoco.cli import main
+
+    out = tmp_path_factory.mktemp("tour") / "room_tour"
+    args = ["run", "room_tour", "--estimator", "raw,smoother,fusion", "--seed", "0"]
+    assert main([*args, "--out", str(out)]) == 0
+    return out

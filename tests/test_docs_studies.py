@@ -192,15 +192,16 @@ def test_the_gain_rerun_matches_its_data_file():
 
 
 @pytest.mark.slow
-def test_a_room_tour_seed_rerun_matches_its_data_file(tmp_path):
+def test_a_room_tour_seed_rerun_matches_its_data_file(room_tour_run):
     data = _data("environments")
     command = next(
         c for c in data["_provenance"]["commands"] if "room_tour" in c and "--seed 0" in c
     )
-    args = command.split()[1:]
-    args[args.index("--out") + 1] = str(tmp_path / "seed0")
-    _mhi(*args)
-    summary = json.loads((tmp_path / "seed0" / "summary.json").read_text())
+    # The session's run (tests/conftest.py) is that command, into another folder.
+    assert command.split("--out")[0].split() == [
+        "mhi-mujoco", "run", "room_tour", "--estimator", "raw,smoother,fusion", "--seed", "0",
+    ]  # fmt: skip
+    summary = json.loads((room_tour_run / "summary.json").read_text())
     room = data["room_tour"]
     checked = 0
     for trial in summary["trials"]:

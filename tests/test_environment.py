@@ -9,7 +9,6 @@ import textwrap
 import numpy as np
 import pytest
 from rrd import entity_paths, read_columns, read_series
-from test_cli import run_cli
 
 from mhi_mujoco.analysis.tour_metrics import distance_walked, error_by_distance, leg_of_phase
 from mhi_mujoco.core.errors import ModelError, ScenarioError
@@ -126,11 +125,8 @@ def test_a_tour_walks_touches_and_measures_what_the_tracker_buys():
 
 
 @pytest.fixture(scope="module")
-def room_tour(tmp_path_factory):
-    out = tmp_path_factory.mktemp("tour") / "room_tour"
-    code = run_cli("run", "room_tour", "--estimator", "raw,smoother,fusion", "--out", str(out))
-    assert code == 0
-    return out
+def room_tour(room_tour_run):
+    return room_tour_run
 
 
 @pytest.mark.slow

@@ -1,4 +1,4 @@
-"""Table 2's headline numbers, pinned: both protocols run whole (1,200 trials each).
+"""Table 2's headline numbers, pinned: the paper's protocol run whole (1,200 trials).
 
 After a deliberate change of behaviour, regenerate the file and review its diff:
 
@@ -16,7 +16,9 @@ from mhi_mujoco.studies.experiment.protocol import load_experiment, run_experime
 from mhi_mujoco.studies.experiment.summary import summarize_experiment
 
 PINNED = Path(__file__).parent / "regression" / "table2.json"
-PROTOCOLS = ("paper_table2", "paper_table2_taps")
+# The headline protocol (1,200 trials, about a minute); the taps protocol's numbers are
+# those of the Table 2 page's data file (docs/data/table2.json), which records the command.
+PROTOCOLS = ("paper_table2",)
 # Bit-for-bit on one machine; a little room for another CPU's floating point (and the
 # population model's optimiser, which stops at a tolerance of its own).
 RELATIVE_TOLERANCE = 1e-4
