@@ -492,7 +492,7 @@ def test_the_first_run_says_it_compiles_and_what_that_does_to_its_speed(
     monkeypatch.setattr(kernels, "uncompiled", lambda names: names[:1])  # a cold cache
     assert run_cli("run", "wall_press", "--set", "duration_s=0.1", "--out", str(tmp_path)) == 0
     captured = capsys.readouterr()
-    assert "mhi-mujoco: note: compiling the loop's kernels once" in captured.err
+    assert "mhi-mujoco: note: compiling the loop's kernels once" in captured.out
     assert "the real-time factor includes compiling the kernels" in captured.out
     monkeypatch.setattr(kernels, "uncompiled", lambda names: ())  # a warm one
     assert (

@@ -38,8 +38,8 @@ A marker comment on the line before a fence changes that:
   that holds results refused without ``--force``) and stops, writing nothing. For the
   long commands: experiments, sweeps, studies, bench, convergence, tours.
 - ``slow``: the block runs under ``pytest.mark.slow`` (it takes more than a few seconds);
-  so does every shell block whose commands run (a fresh interpreter per command), which
-  leaves the fast path (``-m "not slow"``) the dry runs, the TOML and the Python blocks.
+  so do every shell block whose commands run and every Python block (a fresh interpreter
+  each), which leaves the fast path (``-m "not slow"``) the dry runs and the TOML blocks.
 - ``plugins``: the example plug-ins of ``examples/plugins`` are installed for the block's
   commands, as ``pip install examples/plugins/...`` would (see
   ``tests/test_example_plugins.py``).
@@ -358,9 +358,10 @@ def _params() -> list:
     for block in code_blocks():
         if block.lang in NOT_CODE and "skip" not in block.words:
             continue
-        # A shell block whose commands run starts a fresh interpreter per command
-        # (seconds each): the full suite's; a checked one is a dry run in this process.
-        runs = block.lang in SHELL and "check" not in block.words
+        # A shell block whose commands run, and a Python block, start a fresh interpreter
+        # (a second or more each): the full suite's; a checked one is a dry run in this
+        # process, and a TOML block is loaded here.
+        runs = (block.lang in SHELL and "check" not in block.words) or block.lang in PYTHON
         marks = [pytest.mark.slow] if "slow" in block.words or runs else []
         out.append(pytest.param(block, id=block.id, marks=marks))
     return out

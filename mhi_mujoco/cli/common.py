@@ -62,9 +62,10 @@ def dry_run(
 
 
 def compile_notice(environment: bool = False) -> bool:
-    """Say so, on stderr, when the loop's compiled kernels (with an ``environment``'s)
-    are not in numba's cache yet (the first run after an install or an update compiles
-    them); return whether."""
+    """Say so when the loop's compiled kernels (with an ``environment``'s) are not in
+    numba's cache yet (the first run after an install or an update compiles them); return
+    whether. On stdout, with the command's report: stderr stays the one line of an error
+    the run may still end with."""
     from mhi_mujoco.core import kernels
 
     names = kernels.LOOP_KERNELS + (kernels.ENVIRONMENT_KERNELS if environment else ())
@@ -73,7 +74,6 @@ def compile_notice(environment: bool = False) -> bool:
         print(
             "mhi-mujoco: note: compiling the loop's kernels once (the first run after an "
             "install or an update; up to a minute); later runs load them from numba's cache",
-            file=sys.stderr,
             flush=True,
         )
     return bool(missing)

@@ -80,6 +80,8 @@ def _every_estimator(scenario: Scenario) -> list[Scenario]:
 def run_command(args: argparse.Namespace) -> int:
     scenarios = resolve_run_scenarios(args)
     check_estimators(scenarios)  # an impossible K fails here, before any output is touched
+    first = scenarios[0]
+    find("model", first.model, first.source_dir, field="model")  # a missing model too
     scene = SceneCfg(display_rate_hz=args.display_rate)
     if args.spawn:
         check_can_spawn()

@@ -17,6 +17,7 @@ import mujoco
 import numpy as np
 import rerun as rr
 
+from mhi_mujoco.core.errors import ScenarioError
 from mhi_mujoco.loop.trace import DISPLAY_RATE_HZ, Trace
 from mhi_mujoco.outputs.recording.style import CONTACT, RGB, SATURATED, TRUE, time_column
 
@@ -39,6 +40,12 @@ class SceneCfg:
     display_rate_hz: float = DISPLAY_RATE_HZ
     force_arrow_m_per_n: float = 0.02
     error_magnification: float = 20.0
+
+    def __post_init__(self) -> None:
+        if not 0 < self.display_rate_hz <= 1e4:  # the engine's own check, before any run
+            raise ScenarioError(
+                f"display rate = {self.display_rate_hz!r} Hz: must be in (0, 10000]"
+            )
 
 
 def wxyz_to_xyzw(quat: np.ndarray) -> np.ndarray:
