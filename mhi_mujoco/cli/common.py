@@ -35,7 +35,7 @@ def dry_run(
     what: str,
     out: Path | None,
     names: Sequence[str],
-    checkpointed: str | None = None,
+    checkpointed: bool = False,
 ) -> int:
     """``--dry-run``, once the command has checked everything it checks before its first
     trial: check the output folder as the command would (touching nothing), say what would
@@ -45,8 +45,8 @@ def dry_run(
       what: what would run (``"wall_slide: 2 trials, one batch"``).
       out: the output folder (None: the command writes none).
       names: the files the command writes there.
-      checkpointed: the kind of run that keeps finished chunks there (``experiment``,
-        ``sweep``), or None.
+      checkpointed: whether the command keeps finished chunks there (an experiment, a
+        sweep), so that an interrupted run is refused without --resume or --force.
     """
     from mhi_mujoco.outputs.checkpoint import check_checkpoint
     from mhi_mujoco.outputs.files import check_folder
@@ -54,8 +54,8 @@ def dry_run(
     force, resume = getattr(args, "force", False), getattr(args, "resume", False)
     if out is not None:
         check_folder(out, tuple(names), force or resume)
-        if checkpointed is not None:
-            check_checkpoint(out, kind=checkpointed, force=force, resume=resume)
+        if checkpointed:
+            check_checkpoint(out, force=force, resume=resume)
     where = "" if out is None else f" into {out} ({', '.join(names)})"
     print(f"dry run: {what}{where}; nothing was run or written")
     return 0

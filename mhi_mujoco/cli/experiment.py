@@ -59,7 +59,7 @@ def experiment_command(args: argparse.Namespace) -> int:
         subjects, trials = plan_trials(cfg)
         files = [*EXPERIMENT_FILES, *(n for c in companions for n in c.files)]
         what = f"{cfg.name}: {len(trials)} trials of {len(subjects)} subjects"
-        return dry_run(args, what, out, files, checkpointed="experiment")
+        return dry_run(args, what, out, files, checkpointed=True)
     compile_notice()
     started = time.perf_counter()
     summary = run_experiment_files(

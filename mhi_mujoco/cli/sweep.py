@@ -43,7 +43,7 @@ def sweep_command(args: argparse.Namespace) -> int:
     out = args.out = args.out if args.out is not None else Path("out") / cfg.name
     if args.dry_run:
         what = f"{cfg.name}: {cfg.ntrials} trials"
-        return dry_run(args, what, out, sweep_files(plan), checkpointed="sweep")
+        return dry_run(args, what, out, sweep_files(plan), checkpointed=True)
     compile_notice()
     started = time.perf_counter()
     summary = run_sweep_files(

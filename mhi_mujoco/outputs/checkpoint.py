@@ -41,7 +41,7 @@ def checkpoint_folder(
     """
     partial = out / PARTIAL
     identity = json.loads(json.dumps(identity))  # as it reads back (tuples become lists)
-    check_checkpoint(out, kind=kind, force=force, resume=resume)
+    check_checkpoint(out, force=force, resume=resume)
     if partial.exists():
         if resume:
             try:
@@ -62,7 +62,7 @@ def checkpoint_folder(
     return partial
 
 
-def check_checkpoint(out: Path, *, kind: str, force: bool, resume: bool) -> None:
+def check_checkpoint(out: Path, *, force: bool, resume: bool) -> None:
     """Refuse what :func:`checkpoint_folder` would refuse whatever the configuration
     (touching nothing): an interrupted run without ``resume`` or ``force``, ``resume``
     without one.
