@@ -1,5 +1,6 @@
 """The estimator bank, the registry and the ``[estimator]`` section."""
 
+import contextlib
 import dataclasses
 import json
 import re
@@ -324,29 +325,34 @@ def test_a_plugin_returning_nan_stops_the_cli_run_in_one_line(tmp_path, capsys):
         ESTIMATORS.unregister("test_broken")
 
 
+@contextlib.contextmanager
+def _registered(name: str, cls: type):
+    """``cls`` registered as ``name`` for the block, and gone after it."""
+    register_estimator(name, cls, replace=True)
+    try:
+        yield
+    finally:
+        ESTIMATORS.unregister(name)
+
+
 def test_an_estimator_raising_fails_its_trials_and_the_others_finish(tmp_path, capsys):
     """A plug-in's exception is a failed trial with its cause, as a diverging simulation
     is: the batch's other trials finish, the run writes its results and exits 3."""
     from mhi_mujoco.cli import main
 
-    register_estimator("test_raising", type("R", (_Raising,), {"where": "update"}), replace=True)
-    try:
-        out = tmp_path / "out"
-        args = ["run", "wall_press", "--set", "duration_s=0.2", "--estimator", "raw,test_raising"]
+    out = tmp_path / "out"
+    args = ["run", "wall_press", "--set", "duration_s=0.2", "--estimator", "raw,test_raising"]
+    with _registered("test_raising", type("R", (_Raising,), {"where": "update"})):
         assert main([*args, "--out", str(out)]) == 3
-        err = capsys.readouterr().err
-        assert "1 of 2 trials failed" in err and "raised ZeroDivisionError" in err
-        summary = json.loads((out / "summary.json").read_text())
-        raw, broken = summary["trials"]
-        assert raw["metrics"]["force_max_n"] is not None
-        assert all(v is None for v in broken["metrics"].values())
-        (failed,) = summary["failed_trials"]
-        assert failed["trial"] == 1 and failed["source"] == "estimator"
-        assert (
-            "'test_raising': update() raised ZeroDivisionError at t = 0.0100 s" in (failed["cause"])
-        )
-    finally:
-        ESTIMATORS.unregister("test_raising")
+    err = capsys.readouterr().err
+    assert "1 of 2 trials failed" in err and "raised ZeroDivisionError" in err
+    summary = json.loads((out / "summary.json").read_text())
+    raw, broken = summary["trials"]
+    assert raw["metrics"]["force_max_n"] is not None
+    assert all(v is None for v in broken["metrics"].values())
+    (failed,) = summary["failed_trials"]
+    assert failed["trial"] == 1 and failed["source"] == "estimator"
+    assert "'test_raising': update() raised ZeroDivisionError at t = 0.0100 s" in failed["cause"]
 
 
 def test_an_estimator_raising_in_a_sweep_is_a_failed_row(tmp_path, capsys):
@@ -354,21 +360,18 @@ def test_an_estimator_raising_in_a_sweep_is_a_failed_row(tmp_path, capsys):
 
     from mhi_mujoco.cli import main
 
-    register_estimator("test_raising", type("R", (_Raising,), {"where": "update"}), replace=True)
-    try:
-        sweep = tmp_path / "sweep.toml"
-        sweep.write_text(
-            'base = "wall_press"\nseeds = [0]\n[set]\nduration_s = 0.2\n'
-            '[grid]\n"estimator.name" = ["raw", "test_raising"]\n'
-        )
-        out = tmp_path / "out"
+    sweep = tmp_path / "sweep.toml"
+    sweep.write_text(
+        'base = "wall_press"\nseeds = [0]\n[set]\nduration_s = 0.2\n'
+        '[grid]\n"estimator.name" = ["raw", "test_raising"]\n'
+    )
+    out = tmp_path / "out"
+    with _registered("test_raising", type("R", (_Raising,), {"where": "update"})):
         assert main(["sweep", str(sweep), "--out", str(out)]) == 3
-        assert "1 of 2 trials failed" in capsys.readouterr().err
-        with (out / "results.csv").open(newline="") as handle:
-            rows = {r["estimator.name"]: r for r in csv.DictReader(handle)}
-        assert rows["raw"]["failed"] == "false"
-        assert rows["test_raising"]["failed"] == "true"
-        assert "raised ZeroDivisionError" in rows["test_raising"]["failure_cause"]
-        assert not (out / ".partial").exists()
-    finally:
-        ESTIMATORS.unregister("test_raising")
+    assert "1 of 2 trials failed" in capsys.readouterr().err
+    with (out / "results.csv").open(newline="") as handle:
+        rows = {r["estimator.name"]: r for r in csv.DictReader(handle)}
+    assert rows["raw"]["failed"] == "false"
+    assert rows["test_raising"]["failed"] == "true"
+    assert "raised ZeroDivisionError" in rows["test_raising"]["failure_cause"]
+    assert not (out / ".partial").exists()
