@@ -294,8 +294,7 @@ def scenario_reference() -> str:
         "## Scenario files",
         "",
     ]
-    for table, keys in _sections(scenario_keys()).items():
-        out += [f"### `[{table}]`" if table else "### Top level", "", *_table(keys), ""]
+    out += _section_tables(scenario_keys())
     out += [
         "## Experiment files",
         "",
@@ -303,9 +302,16 @@ def scenario_reference() -> str:
         "table that takes every scenario key above.",
         "",
     ]
-    for table, keys in _sections(experiment_keys()).items():
-        out += [f"### `[{table}]`" if table else "### Top level", "", *_table(keys), ""]
+    out += _section_tables(experiment_keys())
     return "\n".join(out)
+
+
+def _section_tables(keys) -> list[str]:
+    """A heading and a table per section (TOML table) of ``keys``."""
+    out: list[str] = []
+    for table, section in _sections(keys).items():
+        out += [f"### `[{table}]`" if table else "### Top level", "", *_table(section), ""]
+    return out
 
 
 def _subcommands(parser: argparse.ArgumentParser) -> dict[str, argparse.ArgumentParser]:

@@ -647,22 +647,13 @@ def test_the_main_job_writes_what_the_readme_says_and_force_replaces_it(tmp_path
     folder = page_folder(tmp_path / "root")
     ((argv, _),) = [c for c in command_lines(SETUP[0]) if mhi_arguments(c[0]) is not None]
     arguments = mhi_arguments(argv)
+    from test_example_plugins import cli
+
     env = environment(False, tmp_path / "site")
-
-    def main_job(*args: str) -> subprocess.CompletedProcess:
-        return subprocess.run(
-            [sys.executable, "-m", "mhi_mujoco", *args],
-            cwd=folder,
-            env=env,
-            capture_output=True,
-            text=True,
-            timeout=TIMEOUT_S,
-        )
-
     for _ in range(2):  # the second time over its own results
-        assert main_job(*arguments).returncode == 0
+        assert cli(env, folder, *arguments).returncode == 0
     for name in ("summary.json", "run.rrd"):
         assert (folder / "out" / "wall_slide" / name).is_file()
-    refused = main_job(*[a for a in arguments if a != "--force"])
+    refused = cli(env, folder, *[a for a in arguments if a != "--force"])
     assert refused.returncode == 1
     assert "--force" in refused.stderr

@@ -42,7 +42,7 @@ from mhi_mujoco.core.resources import find
 from mhi_mujoco.estimators.bank import EstimatorBank, EstimatorSources
 from mhi_mujoco.loop.metrics import StreamingMetrics, hold_phases
 from mhi_mujoco.loop.scenario import Scenario
-from mhi_mujoco.loop.trace import TRACE_FIELDS, Frames, Trace, display_ticks
+from mhi_mujoco.loop.trace import TRACE_FIELDS, Frames, Trace, check_display_rate, display_ticks
 from mhi_mujoco.operators.base import OPERATORS, Operator, OperatorContext
 from mhi_mujoco.physics.failures import (
     WARNING_COUNT,
@@ -696,8 +696,8 @@ def _check_run_options(keep, display_rate_hz: float | None) -> None:
         unknown = set(keep) - set(TRACE_FIELDS)
         if unknown:
             raise ValueError(f"keep: unknown series {sorted(unknown)}; valid: {TRACE_FIELDS}")
-    if display_rate_hz is not None and not (0 < display_rate_hz <= 1e4):
-        raise ScenarioError(f"display rate = {display_rate_hz!r} Hz: must be in (0, 10000]")
+    if display_rate_hz is not None:
+        check_display_rate(display_rate_hz)
 
 
 @dataclasses.dataclass

@@ -8,6 +8,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from mhi_mujoco.core.errors import ScenarioError
+
 if TYPE_CHECKING:
     from mhi_mujoco.loop.scenario import Scenario
     from mhi_mujoco.physics.failures import Failure
@@ -63,6 +65,16 @@ class Frames:
 
 # The default rate of a recording's 3D scene [Hz] (and of its slowest series).
 DISPLAY_RATE_HZ = 60.0
+
+
+def check_display_rate(display_rate_hz: float) -> None:
+    """Refuse a display rate outside (0, 10000] Hz.
+
+    Raises:
+      ScenarioError: naming the value and the range.
+    """
+    if not 0 < display_rate_hz <= 1e4:
+        raise ScenarioError(f"display rate = {display_rate_hz!r} Hz: must be in (0, 10000]")
 
 
 def display_ticks(nticks: int, haptic_period_s: float, display_rate_hz: float) -> np.ndarray:

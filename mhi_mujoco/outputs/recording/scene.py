@@ -17,8 +17,7 @@ import mujoco
 import numpy as np
 import rerun as rr
 
-from mhi_mujoco.core.errors import ScenarioError
-from mhi_mujoco.loop.trace import DISPLAY_RATE_HZ, Trace
+from mhi_mujoco.loop.trace import DISPLAY_RATE_HZ, Trace, check_display_rate
 from mhi_mujoco.outputs.recording.style import CONTACT, RGB, SATURATED, TRUE, time_column
 
 # Length a plane is drawn with when MuJoCo's size says "infinite" (0) [m].
@@ -42,10 +41,7 @@ class SceneCfg:
     error_magnification: float = 20.0
 
     def __post_init__(self) -> None:
-        if not 0 < self.display_rate_hz <= 1e4:  # the engine's own check, before any run
-            raise ScenarioError(
-                f"display rate = {self.display_rate_hz!r} Hz: must be in (0, 10000]"
-            )
+        check_display_rate(self.display_rate_hz)  # the engine's rule, before any run
 
 
 def wxyz_to_xyzw(quat: np.ndarray) -> np.ndarray:

@@ -38,7 +38,7 @@ from mhi_mujoco.studies.zwidth.analysis import (
     ZwidthTheory,
     boundary_csv,
     format_boundary,
-    group_keys_of,
+    format_groups,
     key_unit,
     points_csv,
     points_of,
@@ -231,36 +231,6 @@ def format_zwidth(rows: list[dict[str, Any]]) -> str:
             f"per point: the interval is wide (fewest verdicts at a stiffness: {min(few)})"
         )
     return text
-
-
-def format_groups(rows: list[dict[str, Any]]) -> str:
-    """One line per group of boundary rows (its keys' values): the fitted boundary's
-    range over the damping values and how many the grid brackets."""
-    groups: dict[str, list[dict[str, Any]]] = {}
-    for row in rows:
-        label = ", ".join(f"{k}={_number(row[k])}" for k in group_keys_of(row)) or "all"
-        groups.setdefault(label, []).append(row)
-    first = rows[0]
-    unit = (key_unit(first["stiffness_key"]) or ("",))[0]
-    damping = first["damping_key"]
-    lines = [
-        f"{len(rows)} boundaries ({len(groups)} groups × {damping}); the table is in "
-        "zwidth.csv, the picture in zwidth.png"
-    ]
-    for label, members in groups.items():
-        fitted = [r["boundary"] for r in members if r.get("boundary") is not None]
-        span = f"{min(fitted):.3g}–{max(fitted):.3g} {unit}".rstrip() if fitted else "none fitted"
-        values = [r[damping] for r in members]
-        bracketed = sum(r["status"] == "bracketed" for r in members)
-        lines.append(
-            f"  {label}: boundary {span} over {damping} {min(values):g}–{max(values):g}; "
-            f"{bracketed} of {len(members)} bracketed"
-        )
-    return "\n".join(lines)
-
-
-def _number(value: Any) -> str:
-    return f"{value:.4g}" if isinstance(value, float) else str(value)
 
 
 def _plain(value: Any) -> Any:
