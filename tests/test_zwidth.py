@@ -441,8 +441,12 @@ def test_the_effective_mass_of_the_bundled_scenarios(name, mass):
 def test_theory_for_a_scenario_keeps_device_and_hand_apart():
     scenario = load_scenario("wall_tap")
     theory = theory_for(scenario)
-    # The weakest joint: 0.002 N·m·s/rad over the shoulder's lever 0.13·√2 m.
-    assert theory.own_damping_n_s_per_m == pytest.approx(0.002 / (0.13**2 * 2), rel=1e-9)
+    # Along x (wall_tap's normal) at the workspace centre, the end-effector sits 0.13 m
+    # below the elbow and 0.13·√2 m from the shoulder: a pure x motion turns the elbow
+    # alone (the shoulder's would move it in z too), at v/0.13 rad/s, so the device's
+    # damping along n is 0.002 N·m·s/rad / 0.13² m², twice the weakest joint's
+    # 0.002/(0.13·√2)² that the theory used to take.
+    assert theory.own_damping_n_s_per_m == pytest.approx(0.002 / 0.13**2, rel=1e-6)
     assert theory.hand_damping_n_s_per_m == scenario.operator.arm_damping_n_s_per_m
     assert theory.hand_stiffness_n_per_m == scenario.operator.arm_stiffness_n_per_m
     # No odometry delay by default: Diolaiti's line has none (the hold is not counted twice).
@@ -459,7 +463,7 @@ def test_exact_boundary_for_a_scenario(hand):
     scenario = dataclasses.replace(
         base, operator=dataclasses.replace(base.operator, arm_damping_n_s_per_m=hand)
     )
-    b = 0.002 / (0.13**2 * 2) + hand  # the device's own and the hand's
+    b = 0.002 / 0.13**2 + hand  # the device's own along n (the elbow's) and the hand's
     found = exact_boundary_for(scenario)
     assert found == pytest.approx(
         exact_kmax(effective_mass_kg(scenario), b, 1e-3, hand_stiffness_n_per_m=300.0), rel=1e-9

@@ -259,3 +259,183 @@ def _profile_crossing(x, n, y, slope_range, threshold: float, bracket, xtol: flo
         return _profile_at(x, n, y, c, slope_range) - threshold
 
     return math.exp(scipy.optimize.brentq(excess, *bracket, xtol=xtol))
+
+
+# --- the boundary from the growth rate ---------------------------------------------------
+
+# The growth rate of the linear loop is a straight line in K near its boundary (the 1-DoF
+# loop's −(b − K·T/2)/2m; the full model's is straight to 0.05 % over 0.5–1.3 × its
+# boundary, :mod:`mhi_mujoco.analysis.linearized`): the fit takes the trials of the
+# stiffness values within GROWTH_SPAN of the crossing of the per-stiffness medians.
+GROWTH_SPAN = 2.0
+
+GrowthFit = Literal["growth_root", "bracket", "below_grid", "above_grid", "undefined"]
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class GrowthRoot:
+    """The boundary where the growth rate crosses zero (:func:`growth_root`).
+
+    Attributes:
+      boundary: the root K₀ of the fitted line, in the stiffness values' unit; the
+        bracket's geometric mean for ``bracket``; None otherwise.
+      low, high: its interval (Fieller's, or the bracket); None where open.
+      fit: ``growth_root`` (the line's root), ``bracket`` (too few trials in the linear
+        regime for a line: the grid's bracket), ``below_grid`` (every stiffness grows,
+        ``high`` the smallest), ``above_grid`` (every one decays, ``low`` the largest),
+        ``undefined`` (no growth rates, or the line does not rise with K).
+      slope: the line's slope [1/s per stiffness unit] (``growth_root`` only).
+      n_fit: the trials the line was fitted to.
+    """
+
+    boundary: float | None
+    low: float | None
+    high: float | None
+    fit: GrowthFit
+    slope: float | None = None
+    n_fit: int = 0
+
+
+def majority_grows(grows: Any, growth: Any) -> bool:
+    """Whether the trials of one stiffness grow: more than half of them do; half, by the
+    sign of the mean of their finite growth rates (none: not).
+
+    Args:
+      grows: each trial's side, (N,) bool.
+      growth: each trial's growth rate [1/s] (±inf, NaN allowed), (N,).
+    """
+    votes = np.asarray(grows, dtype=bool)
+    if 2 * votes.sum() != votes.size:
+        return bool(2 * votes.sum() > votes.size)
+    rates = np.asarray(growth, dtype=float)
+    finite = rates[np.isfinite(rates)]
+    return bool(finite.size) and float(finite.mean()) >= 0.0
+
+
+def growth_root(
+    stiffness: Any,
+    growth: Any,
+    linear: Any,
+    confidence: float = 0.95,
+    grows: Any = None,
+    spread: Any = None,
+) -> GrowthRoot:
+    """The stability boundary from the trials' growth rates: the root of a straight line
+    of growth rate against stiffness, with its interval from the seed-to-seed scatter.
+
+    1. Per stiffness, whether its trials grow (:func:`majority_grows` of ``grows``, by
+       default the growth rate's sign; a diverged trial's rate is +∞); the crossing is
+       bracketed by the first stiffness that grows and the one below it
+       (``below_grid`` / ``above_grid`` where none is).
+    2. The line g = α + β K is fitted by least squares to the trials in the linear
+       regime (``linear``: the contact held throughout the settled window; a trial
+       that bounces reads the growth of a clipped, saturating cycle) at stiffness
+       values within GROWTH_SPAN of the bracket's geometric mean, each weighted by
+       1/σᵢ² where its own growth rate's spread σᵢ is given (a ring near the encoders'
+       quantum reads its rate with a wide interval), else alike. K₀ = −α/β.
+    3. Its interval is Fieller's (Fieller, "Some problems in interval estimation",
+       J. R. Stat. Soc. B 16, 1954): the K with
+       (α + β K)² ≤ t² s² (1/W + (K − K̄)²/S_KK), with the weighted sums W = Σwᵢ,
+       K̄ = Σwᵢkᵢ/W, S_KK = Σwᵢ(kᵢ − K̄)², t Student's of n − 2 degrees of freedom and
+       s² = Σwᵢrᵢ²/(n − 2) the residual scatter (the seeds' spread about the line, so
+       that the weights set only the trials' shares); open on a side where β is not
+       significantly > 0.
+
+    Args:
+      stiffness: each trial's stiffness, > 0 (any one unit; the result is in it), (N,).
+      growth: each trial's growth rate [1/s], +inf for a diverged trial, (N,).
+      linear: whether each trial stayed in the linear regime, (N,) bool.
+      confidence: of the interval, in (0, 1).
+      grows: each trial's side for the bracket, (N,) bool (None: growth ≥ 0), e.g. from
+        its verdict where its growth rate reads noise.
+      spread: each trial's growth rate's standard error [1/s], (N,) (None, or NaN for
+        a trial: the others' median, or all alike).
+    """
+    if not 0.0 < confidence < 1.0:
+        raise ScenarioError(f"confidence = {confidence!r}: must be in (0, 1)")
+    k = as_array("stiffness", stiffness, "> 0").ravel()
+    g = np.asarray(growth, dtype=float).ravel()
+    lin = np.asarray(linear, dtype=bool).ravel()
+    side = g >= 0.0 if grows is None else np.asarray(grows, dtype=bool).ravel()
+    if not (k.shape == g.shape == lin.shape == side.shape):
+        raise ScenarioError(
+            f"stiffness, growth, linear and grows differ in length: {k.size}, {g.size}, "
+            f"{lin.size}, {side.size}"
+        )
+    if not k.size:
+        return GrowthRoot(boundary=None, low=None, high=None, fit="undefined")
+    values = np.unique(k)
+    if np.isnan(g).any():
+        raise ScenarioError("growth: NaN; leave out the trials without a growth rate")
+    growing = np.array([majority_grows(side[k == v], g[k == v]) for v in values])
+    if not growing.any():
+        return GrowthRoot(boundary=None, low=float(values[-1]), high=None, fit="above_grid")
+    first = int(np.argmax(growing))
+    if first == 0:
+        return GrowthRoot(boundary=None, low=None, high=float(values[0]), fit="below_grid")
+    below, above = float(values[first - 1]), float(values[first])
+    centre = math.sqrt(below * above)
+    use = lin & np.isfinite(g) & (k >= centre / GROWTH_SPAN) & (k <= centre * GROWTH_SPAN)
+    bracket = GrowthRoot(
+        boundary=centre, low=below, high=above, fit="bracket", n_fit=int(use.sum())
+    )
+    if use.sum() < 3 or np.unique(k[use]).size < 2:
+        return bracket
+    x, y, w = k[use], g[use], _weights(spread, k.size)[use]
+    n = x.size
+    total = float(w.sum())
+    mean_x, mean_y = float((w * x).sum() / total), float((w * y).sum() / total)
+    sxx = float((w * (x - mean_x) ** 2).sum())
+    if sxx <= 0.0:
+        return bracket
+    slope = float((w * (x - mean_x) * (y - mean_y)).sum() / sxx)
+    intercept = mean_y - slope * mean_x
+    if slope <= 0.0:
+        return GrowthRoot(boundary=None, low=None, high=None, fit="undefined", n_fit=n)
+    root = -intercept / slope
+    residual = y - (intercept + slope * x)
+    variance = float((w * residual**2).sum() / (n - 2)) if n > 2 else 0.0
+    t = float(scipy.stats.t.ppf(0.5 + confidence / 2, max(n - 2, 1)))
+    low, high = _fieller(intercept, slope, mean_x, sxx, total, variance, t)
+    return GrowthRoot(
+        boundary=float(root), low=low, high=high, fit="growth_root", slope=slope, n_fit=n
+    )
+
+
+def _weights(spread: Any, n: int) -> np.ndarray:
+    """1/σᵢ² per trial (relative), a missing σ taken as the others' median; all 1 where
+    none is given."""
+    if spread is None:
+        return np.ones(n)
+    sigma = np.asarray(spread, dtype=float).ravel()
+    if sigma.shape != (n,):
+        raise ScenarioError(f"spread: {sigma.size} values for {n} trials")
+    known = np.isfinite(sigma) & (sigma > 0)
+    if not known.any():
+        return np.ones(n)
+    sigma = np.where(known, sigma, np.median(sigma[known]))
+    return 1.0 / sigma**2
+
+
+def _fieller(
+    intercept: float,
+    slope: float,
+    mean_x: float,
+    sxx: float,
+    total: float,
+    variance: float,
+    t: float,
+) -> tuple[float | None, float | None]:
+    """Fieller's interval for the root of α + β K: the K where
+    (α + β K)² − t² s² (1/W + (K − K̄)²/S_KK) ≤ 0, a quadratic a K² + b K + c ≤ 0.
+    Bounded when β is significantly > 0 (a > 0); otherwise open (None, None)."""
+    q = t * t * variance
+    a = slope * slope - q / sxx
+    b = 2.0 * (intercept * slope + q * mean_x / sxx)
+    c = intercept * intercept - q * (1.0 / total + mean_x * mean_x / sxx)
+    if a <= 0.0:
+        return None, None
+    # ≥ 0 with a > 0 (the root itself satisfies the inequality): only rounding makes it
+    # negative, when there is no scatter.
+    half = math.sqrt(max(b * b - 4.0 * a * c, 0.0))
+    return float((-b - half) / (2 * a)), float((-b + half) / (2 * a))

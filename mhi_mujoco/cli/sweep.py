@@ -36,13 +36,14 @@ def sweep_command(args: argparse.Namespace) -> int:
         return study[kind](args)
     cfg = load_sweep(args.file, args.overrides)
     print(format_count(cfg), file=sys.stderr, flush=True)
-    check_max_trials(args, cfg.ntrials, "sweep")
+    check_max_trials(args, cfg.max_trials, "sweep")
     check_executor_options(args)
     plan = plan_sweep(cfg, args.chunk_trials)
     print(format_plan(plan, args.executor), file=sys.stderr, flush=True)
     out = args.out = args.out if args.out is not None else Path("out") / cfg.name
     if args.dry_run:
-        what = f"{cfg.name}: {cfg.ntrials} trials"
+        most = "at most " if cfg.max_trials != cfg.ntrials else ""
+        what = f"{cfg.name}: {most}{cfg.max_trials} trials"
         return dry_run(args, what, out, sweep_files(plan), checkpointed=True)
     compile_notice()
     started = time.perf_counter()

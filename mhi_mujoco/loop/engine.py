@@ -24,7 +24,7 @@ from __future__ import annotations
 import copy
 import dataclasses
 import time
-from collections.abc import Collection, Sequence
+from collections.abc import Callable, Collection, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -170,6 +170,54 @@ def build_loop(
     return ClosedLoop(scenarios, nthread=nthread, model=model)
 
 
+def set_trial_parameters(
+    expand: Callable[[str], np.ndarray],
+    model: mujoco.MjModel,
+    layout: MhiLayout,
+    scenarios: Sequence[Scenario],
+) -> None:
+    """Write each trial's model parameters: the operator's hand (its mass, the arm's
+    servo K_h, B_h) and the device's imperfections (:mod:`mhi_mujoco.physics.device`:
+    end-effector friction and damping as joint values through the lever arms, the
+    mount's springs). Nothing of the device is touched for the ideal one, whose model
+    stays as written.
+
+    Args:
+      expand: a model field's per-trial array by name, (n, ...), written in place:
+        ``Batch.expand`` for a batch, ``lambda name: getattr(model, name)[None]`` for
+        one ``MjModel`` (one trial).
+      model: the model the fields are of (for its joints' dof addresses).
+      layout: the model's :class:`MhiLayout`.
+      scenarios: one per trial.
+    """
+
+    def column(get: Callable[[Scenario], float]) -> np.ndarray:
+        return np.array([get(s) for s in scenarios], dtype=float)
+
+    arm_k = column(lambda s: s.operator.arm_stiffness_n_per_m)
+    arm_b = column(lambda s: s.operator.arm_damping_n_s_per_m)
+    gainprm, biasprm = expand("actuator_gainprm"), expand("actuator_biasprm")
+    for k in layout.hand_actuators:  # position servo: kp (ctrl − length) − kv velocity
+        gainprm[:, k, 0] = arm_k
+        biasprm[:, k, 1] = -arm_k
+        biasprm[:, k, 2] = -arm_b
+    expand("body_mass")[:, layout.hand_body] = column(lambda s: s.operator.hand_mass_kg)
+    friction = column(lambda s: s.device.friction_n)
+    damping = column(lambda s: s.device.damping_n_s_per_m)
+    dofs, lever = layout.arm_dofs, layout.arm_lever
+    if friction.any():
+        expand("dof_frictionloss")[:, dofs] = friction[:, None] * lever
+    if damping.any():
+        expand("dof_damping")[:, dofs] += damping[:, None] * lever**2
+    if layout.mount_joints is not None:
+        expand("jnt_stiffness")[:, layout.mount_joints] = column(
+            lambda s: s.device.mount_stiffness_n_per_m
+        )[:, None]
+        expand("dof_damping")[:, model.jnt_dofadr[layout.mount_joints]] = column(
+            lambda s: s.device.mount_damping_n_s_per_m
+        )[:, None]
+
+
 class ClosedLoop(TrialColumns):
     """The batch of trials with its sensors, estimators, controllers and operator.
 
@@ -200,7 +248,6 @@ class ClosedLoop(TrialColumns):
         model = self._model(model)
         self.batch = mujoco.batch.Batch(model, len(scenarios), nthread=nthread, persistent=True)
         self._set_hand()
-        self._set_device()
         self.controllers = ControllerBank(
             [controller_name(s.platform) for s in scenarios],
             lambda name, trials: ControllerContext(
@@ -253,16 +300,11 @@ class ClosedLoop(TrialColumns):
         return model
 
     def _set_hand(self) -> None:
-        """The operator's hand, per trial: its mass and the arm's servo K_h, B_h."""
-        batch, layout, column = self.batch, self.layout, self.column
-        arm_k = column(lambda s: s.operator.arm_stiffness_n_per_m)
-        arm_b = column(lambda s: s.operator.arm_damping_n_s_per_m)
-        gainprm, biasprm = batch.expand("actuator_gainprm"), batch.expand("actuator_biasprm")
-        for k in layout.hand_actuators:  # position servo: kp (ctrl − length) − kv velocity
-            gainprm[:, k, 0] = arm_k
-            biasprm[:, k, 1] = -arm_k
-            biasprm[:, k, 2] = -arm_b
-        batch.expand("body_mass")[:, layout.hand_body] = column(lambda s: s.operator.hand_mass_kg)
+        """The operator's hand and the device's imperfections, per trial
+        (:func:`set_trial_parameters`)."""
+        set_trial_parameters(self.batch.expand, self.batch.model, self.layout, self.scenarios)
+        arm_k = self.column(lambda s: s.operator.arm_stiffness_n_per_m)
+        arm_b = self.column(lambda s: s.operator.arm_damping_n_s_per_m)
         # The hand follows r + (B_h / K_h) ṙ, so that K_h (r − x) + B_h (ṙ − ẋ) is rendered.
         self.feedforward_s = (arm_b / arm_k)[:, None]
 
@@ -342,27 +384,6 @@ class ClosedLoop(TrialColumns):
         self.ground_truth = np.array([self.estimators.uses_ground_truth(k) for k in range(nsim)])
         self._local = np.empty((nsim, 3))  # arm offset + x̂H, the point x̂E composes
         self.ee = np.empty((nsim, 3))  # x̂E, (nsim, 3), the same array every tick
-
-    def _set_device(self) -> None:
-        """The device's imperfections, per trial (:mod:`mhi_mujoco.physics.device`): end-effector
-        friction and damping as joint values through the lever arms, the mount's springs.
-        Nothing is touched for the ideal device, whose model stays as written."""
-        layout, batch, column = self.layout, self.batch, self.column
-        friction = column(lambda s: s.device.friction_n)
-        damping = column(lambda s: s.device.damping_n_s_per_m)
-        dofs, lever = layout.arm_dofs, layout.arm_lever
-        if friction.any():
-            batch.expand("dof_frictionloss")[:, dofs] = friction[:, None] * lever
-        if damping.any():
-            batch.expand("dof_damping")[:, dofs] += damping[:, None] * lever**2
-        if layout.mount_joints is not None:
-            model = batch.model
-            batch.expand("jnt_stiffness")[:, layout.mount_joints] = column(
-                lambda s: s.device.mount_stiffness_n_per_m
-            )[:, None]
-            batch.expand("dof_damping")[:, model.jnt_dofadr[layout.mount_joints]] = column(
-                lambda s: s.device.mount_damping_n_s_per_m
-            )[:, None]
 
     def _reset(self) -> None:
         """Initial state: platform at its start pose, arm at its workspace centre, wall

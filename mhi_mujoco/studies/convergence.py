@@ -8,7 +8,8 @@ computed every TH from the sampled position and held (zero-order hold), and the
 convergence study (``mhi-mujoco convergence``) that measures, at each physics setting,
 the headline metrics, that loop's critical stiffness against the exact discrete-time
 value (:func:`mhi_mujoco.analysis.sampled_data.exact_kmax`), a Z-width boundary of the
-full model and the bare physics' cost.
+full model (the growth rate's root) against the full model's linearised one
+(:mod:`mhi_mujoco.analysis.linearized`, at the default step), and the bare physics' cost.
 """
 
 from __future__ import annotations
@@ -269,9 +270,11 @@ def boundary_scenario(cfg: ConvergenceCfg):
 def _zwidth_boundary(timing: TimingCfg, cfg: ConvergenceCfg, exact_n_per_m: float):
     """The simulated boundary of :func:`boundary_scenario` at ``timing`` [N/m], with its
     interval, from ``boundary_seeds`` seeds at 9 stiffness values 2^(1/8) apart around
-    the exact one."""
-    from mhi_mujoco.analysis.boundary_fit import logistic_boundary
+    the exact one: the growth rate's root, as a Z-width study reads it
+    (:func:`mhi_mujoco.studies.zwidth.analysis.zwidth_boundary`)."""
+    from mhi_mujoco.analysis.boundary_fit import GrowthRoot
     from mhi_mujoco.loop.engine import simulate
+    from mhi_mujoco.studies.zwidth.analysis import zwidth_boundary
 
     base = _with_timing(boundary_scenario(cfg), timing)
     grid = exact_n_per_m * 2.0 ** (np.arange(-4, 5) / 8)
@@ -285,11 +288,17 @@ def _zwidth_boundary(timing: TimingCfg, cfg: ConvergenceCfg, exact_n_per_m: floa
     trace = simulate(trials, keep=("force",), metrics=True)
     assert trace.metrics is not None  # reduced while running
     failed = {f.trial for f in trace.failures}
-    votes = np.array(
-        [True if i in failed else bool(m["unstable"]) for i, m in enumerate(trace.metrics)]
-    ).reshape(len(grid), cfg.boundary_seeds)
-    fit = logistic_boundary(grid, np.full(len(grid), cfg.boundary_seeds), votes.sum(axis=1))
-    return fit
+    table: dict[str, list] = {
+        "k": [float(t.wall.stiffness_n_per_m) for t in trials],
+        "b": [0.0] * len(trials),
+        "failed": [i in failed for i in range(len(trials))],
+    }
+    for name in trace.metrics[0]:
+        table[name] = [m[name] for m in trace.metrics]
+    (row,) = zwidth_boundary(table, "k", "b")
+    return GrowthRoot(
+        boundary=row["boundary"], low=row["boundary_low"], high=row["boundary_high"], fit=row["fit"]
+    )
 
 
 def _floor_us_per_ms(timing: TimingCfg, repeat: int) -> float:
@@ -323,12 +332,12 @@ def run_convergence(cfg: ConvergenceCfg, progress=None) -> dict:
       default's label and whether it is the chosen one.
     """
     from mhi_mujoco.analysis.sampled_data import exact_kmax
-    from mhi_mujoco.studies.zwidth.sweep import exact_boundary_for
+    from mhi_mujoco.studies.zwidth.sweep import exact_for
 
     say = progress or (lambda line: None)
     period = TimingCfg().haptic_period_s
     exact_1dof = {b: exact_kmax(ONE_DOF_MASS_KG, b, period) for b in ONE_DOF_DAMPING}
-    boundary_exact = exact_boundary_for(boundary_scenario(cfg))
+    boundary_exact = exact_for(boundary_scenario(cfg))[0].full
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", PhysicsWarning)  # the biased steps are the point
         rows = [
@@ -403,7 +412,7 @@ def _one_dof_errors(timing: TimingCfg, exact_1dof: dict[float, float]) -> dict[s
 
 
 def _boundary_error(fit, boundary_exact: float) -> dict:
-    """A :class:`~mhi_mujoco.analysis.boundary_fit.BoundaryFit` of the Z-width boundary
+    """A :class:`~mhi_mujoco.analysis.boundary_fit.GrowthRoot` of the Z-width boundary
     [N/m], JSON-ready, with its relative error from the exact one (None without one)."""
     return {
         "fit": fit.fit,

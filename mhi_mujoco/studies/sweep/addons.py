@@ -43,6 +43,30 @@ class SweepAddon(Protocol):
         """Its table for the terminal, from its part of ``sweep.json`` (None: none)."""
         ...
 
+    # Optional: ``design(plan) -> SweepDesign | None``, an adaptive design of the sweep's
+    # trials (:class:`SweepDesign`).
+
+
+class SweepDesign(Protocol):
+    """An adaptive design an add-on may give its sweep (``addon.design(plan)``, None for
+    the grid): the sweep runs its stages in turn, each a plan of the points the results
+    so far call for (``studies.sweep.grid.plan_points``), and the add-on reads the
+    union of their trials (a ``stage`` column numbers them from 0).
+
+    Attributes:
+      name: the design's name in ``sweep.json``.
+    """
+
+    name: str
+
+    def first(self, plan):
+        """The first stage's plan."""
+        ...
+
+    def next(self, plan, table: dict[str, list]):
+        """The next stage's plan from the results so far, or None: the sweep is done."""
+        ...
+
 
 SWEEP_ADDONS: Registry[SweepAddon] = Registry(
     "sweep add-on",

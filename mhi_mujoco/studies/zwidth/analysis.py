@@ -51,7 +51,7 @@ from typing import Annotated, Any
 
 import numpy as np
 
-from mhi_mujoco.analysis.boundary_fit import logistic_boundary, wilson_interval
+from mhi_mujoco.analysis.boundary_fit import growth_root, logistic_boundary, wilson_interval
 from mhi_mujoco.analysis.sampled_data import exact_kmax_curve
 from mhi_mujoco.core.errors import ScenarioError
 from mhi_mujoco.core.tables import csv_cell
@@ -394,9 +394,18 @@ ROW_FIELDS = (
     "boundary_low",
     "boundary_high",
     "fit",
+    "growth_slope",
+    "n_growth",
+    "boundary_votes",
+    "boundary_votes_low",
+    "boundary_votes_high",
+    "fit_votes",
     "n_seeds_min",
     "votes",
     "exact",
+    "exact_1dof",
+    "exact_platform_locked",
+    "exact_reference",
     "boundary_over_exact",
 )
 
@@ -413,6 +422,30 @@ POINT_FIELDS = (
     "stiffness_key",
     "damping_key",
 )
+
+# The per-trial columns the growth-rate boundary reads (the stability measure's,
+# :mod:`mhi_mujoco.loop.metrics`).
+GROWTH_COLUMN = "growth_rate_per_s"
+AIRTIME_COLUMN = "airtime_share"
+VERDICT_COLUMN = "verdict"
+# A trial is in the linear regime its growth rate's line needs while the hand stays on
+# the wall for all but LINEAR_AIRTIME_MAX of the settled window and its verdict is
+# neither ``forced`` (a random envelope: no growth rate of the loop's) nor
+# ``limit_cycle`` (a saturated cycle reads ≈ 0 whatever the loop's rate: wall_press at
+# b = 10 and 22.6 N/mm, 11 % above its boundary, cycles at 0.00 /s where the
+# linearisation gives +0.92). Measured on
+# wall_press (oracle, b = 4, 8 seeds): at 8.56 N/mm (4 % above the boundary) airtimes of
+# 0–0.05 read 0.09–0.13 /s against the linearisation's 0.128; airtimes of 0.12–0.14
+# read 0.06, and bouncing at 9.98 N/mm (airtime 0.36) 0.01–0.05 against 0.71.
+LINEAR_AIRTIME_MAX = 0.05
+NONLINEAR_VERDICTS = frozenset({"forced", "limit_cycle"})
+# The columns of each trial's growth-rate interval, and its level (the stability
+# measure's GROWTH_CONFIDENCE): the line's weights.
+GROWTH_INTERVAL_COLUMNS = ("growth_rate_low_per_s", "growth_rate_high_per_s")
+GROWTH_INTERVAL_CONFIDENCE = 0.95
+# The verdicts (:mod:`mhi_mujoco.loop.metrics`) that say which side a trial is on.
+GROWING_VERDICTS = frozenset({"unstable", "limit_cycle"})
+DECAYING_VERDICTS = frozenset({"stable", "forced"})
 
 # Seeds per stiffness below which format_zwidth warns that the intervals are wide.
 FEW_SEEDS = 8
@@ -476,10 +509,32 @@ def _fitted(votes: list[list], confidence: float) -> dict[str, Any]:
         [v[0] for v in usable], [v[3] for v in usable], [v[4] for v in usable], confidence
     )
     return {
+        "boundary_votes": fit.boundary,
+        "boundary_votes_low": fit.low,
+        "boundary_votes_high": fit.high,
+        "fit_votes": fit.fit,
+    }
+
+
+def _growth_fitted(trials: list[tuple], confidence: float) -> dict[str, Any]:
+    """The row's boundary from its trials' growth rates [(K, growth, linear, grows,
+    spread), ...] (:func:`growth_root`; stiffness values ≤ 0 take no part)."""
+    usable = [t for t in trials if isinstance(t[0], (int, float)) and t[0] > 0]
+    fit = growth_root(
+        [t[0] for t in usable],
+        [t[1] for t in usable],
+        [t[2] for t in usable],
+        confidence,
+        grows=[t[3] for t in usable],
+        spread=[t[4] for t in usable],
+    )
+    return {
         "boundary": fit.boundary,
         "boundary_low": fit.low,
         "boundary_high": fit.high,
         "fit": fit.fit,
+        "growth_slope": fit.slope,
+        "n_growth": fit.n_fit,
     }
 
 
@@ -556,23 +611,108 @@ def zwidth_boundary(
     n = _require_columns(table, [stiffness_key, damping_key, *group_keys, unstable_column])
     failed = _failed_column(table, n)
     cells = _tally(table, failed, stiffness_key, damping_key, group_keys, unstable_column)
+    growth = _growth_cells(table, failed, stiffness_key, damping_key, group_keys)
     rows = []
     for group in _order([g for g, _ in cells]):
         for damping in _order([d for g, d in cells if g == group]):
+            fields = _row_fields(
+                cells[(group, damping)], stiffness_key, damping_key, unstable_fraction, confidence
+            )
+            if growth is None:  # a table without growth rates: the votes' boundary
+                fields |= _votes_as_boundary(fields)
+            else:
+                fields |= _growth_fitted(growth.get((group, damping), []), confidence)
             rows.append(
                 {
                     **dict(zip(group_keys, group, strict=True)),
                     damping_key: damping,
-                    **_row_fields(
-                        cells[(group, damping)],
-                        stiffness_key,
-                        damping_key,
-                        unstable_fraction,
-                        confidence,
-                    ),
+                    **{name: fields.get(name) for name in ROW_FIELDS if name in fields},
                 }
             )
     return rows
+
+
+def _votes_as_boundary(fields: Mapping[str, Any]) -> dict[str, Any]:
+    return {
+        "boundary": fields["boundary_votes"],
+        "boundary_low": fields["boundary_votes_low"],
+        "boundary_high": fields["boundary_votes_high"],
+        "fit": fields["fit_votes"],
+        "growth_slope": None,
+        "n_growth": 0,
+    }
+
+
+def trial_grows(table: Mapping[str, Sequence[Any]], trial: int) -> bool:
+    """Which side of the boundary a trial is on: growing when it diverged or its verdict
+    is ``unstable`` or ``limit_cycle``, decaying when ``stable`` or ``forced`` (its
+    growth rate then reads noise); undecided, or in a table without verdicts, by the sign
+    of its growth rate, or else its vote."""
+    failed = table.get("failed")
+    if failed is not None and failed[trial]:
+        return True
+    verdict = table[VERDICT_COLUMN][trial] if VERDICT_COLUMN in table else None
+    if verdict in GROWING_VERDICTS or verdict in DECAYING_VERDICTS:
+        return verdict in GROWING_VERDICTS
+    value = _number(table[GROWTH_COLUMN][trial]) if GROWTH_COLUMN in table else None
+    if value is not None:
+        return value >= 0.0
+    return bool(table["unstable"][trial]) if "unstable" in table else False
+
+
+def _growth_cells(
+    table: Mapping[str, Sequence[Any]],
+    failed: Sequence[Any],
+    stiffness_key: str,
+    damping_key: str,
+    group_keys: Sequence[str],
+) -> dict[tuple, list[tuple[float, float, bool, bool]]] | None:
+    """Every trial's (stiffness, growth rate, linear, grows, spread) in its cell (group,
+    damping), None when the table has no GROWTH_COLUMN. A failed trial's growth is
+    +inf; a trial without a growth rate takes no part. Linear: see
+    LINEAR_AIRTIME_MAX; grows: :func:`trial_grows`; spread: the growth rate's standard
+    error from its interval (GROWTH_INTERVAL_COLUMNS, GROWTH_INTERVAL_CONFIDENCE), NaN
+    where the table has none."""
+    if GROWTH_COLUMN not in table:
+        return None
+    airtime = table.get(AIRTIME_COLUMN)
+    verdict = table.get(VERDICT_COLUMN, [None] * len(failed))
+    z = 2.0 * _normal_quantile(0.5 + GROWTH_INTERVAL_CONFIDENCE / 2)
+    low_column, high_column = (table.get(name) for name in GROWTH_INTERVAL_COLUMNS)
+    cells: dict[tuple, list[tuple]] = {}
+    for t in range(len(failed)):
+        value = math.inf if failed[t] else _number(table[GROWTH_COLUMN][t])
+        if value is None:
+            continue
+        share = None if airtime is None else _number(airtime[t])
+        linear = (
+            not failed[t]
+            and share is not None
+            and share <= LINEAR_AIRTIME_MAX
+            and verdict[t] not in NONLINEAR_VERDICTS
+        )
+        low = None if low_column is None else _number(low_column[t])
+        high = None if high_column is None else _number(high_column[t])
+        spread = math.nan if low is None or high is None else (high - low) / z
+        group = tuple(_hashable(table[key][t]) for key in group_keys)
+        cells.setdefault((group, table[damping_key][t]), []).append(
+            (table[stiffness_key][t], value, linear, trial_grows(table, t), spread)
+        )
+    return cells
+
+
+def _normal_quantile(p: float) -> float:
+    from scipy.stats import norm
+
+    return float(norm.ppf(p))
+
+
+def _number(value: Any) -> float | None:
+    """A table cell as a float, None where empty or NaN."""
+    if value is None or isinstance(value, bool):
+        return None
+    number = float(value)
+    return None if math.isnan(number) else number
 
 
 def _failed_column(table: Mapping[str, Sequence[Any]], n: int) -> Sequence[Any]:
@@ -734,20 +874,22 @@ def _bracket(row: Mapping[str, Any]) -> str:
     }.get(row["status"], "no verdict")
 
 
-def _estimate(row: Mapping[str, Any]) -> str:
-    """The fitted boundary with its interval, or where it lies when there is none."""
-    fit = row.get("fit")
+def _estimate(row: Mapping[str, Any], prefix: str = "") -> str:
+    """A fitted boundary with its interval (the growth rate's, or with ``prefix`` "votes"
+    the votes'), or where it lies when there is none."""
+    name = f"boundary_{prefix}" if prefix else "boundary"
+    fit = row.get(f"fit_{prefix}" if prefix else "fit")
     if fit is None:
         return "—"
     if fit == "below_grid":
-        return f"< {_cell(row['boundary_high'])}"
+        return f"< {_cell(row[f'{name}_high'])}"
     if fit == "above_grid":
-        return f"> {_cell(row['boundary_low'])}"
-    if row.get("boundary") is None:
+        return f"> {_cell(row[f'{name}_low'])}"
+    if row.get(name) is None:
         return "—"
-    low, high = row.get("boundary_low"), row.get("boundary_high")
+    low, high = row.get(f"{name}_low"), row.get(f"{name}_high")
     return (
-        f"{_cell(row['boundary'])} ({'open' if low is None else _cell(low)} – "
+        f"{_cell(row[name])} ({'open' if low is None else _cell(low)} – "
         f"{'open' if high is None else _cell(high)})"
     )
 
@@ -773,10 +915,10 @@ def format_boundary(rows: Sequence[Mapping[str, Any]]) -> str:
     header = [
         *group_keys_of(first),
         damping_key,
-        f"boundary{unit}",
-        f"estimate (95 % interval){unit}",
+        f"boundary (95 % interval){unit}",
         "fit",
-        "seeds",
+        f"votes' boundary{unit}",
+        f"grid's bracket{unit}",
         "status",
         "non-monotone",
         "trials",
@@ -784,20 +926,28 @@ def format_boundary(rows: Sequence[Mapping[str, Any]]) -> str:
     ]
     exact = any(row.get("exact") is not None for row in rows)
     if exact:
-        header += [f"exact 1-DoF{unit}", "estimate / exact"]
+        header += [f"exact{unit}", "boundary / exact", f"exact 1-DoF{unit}"]
     body = [
         [
             *(_cell(row[k]) for k in group_keys_of(row)),
             _cell(row[damping_key]),
-            _bracket(row),
             _estimate(row),
             str(row.get("fit", "—")),
-            _cell(row.get("n_seeds_min")),
+            _estimate(row, "votes"),
+            _bracket(row),
             row["status"],
             str(row["non_monotone"]),
             str(row["n_trials"]),
             str(row["n_failed"]),
-            *((_cell(row.get("exact")), _cell(row.get("boundary_over_exact"))) if exact else ()),
+            *(
+                (
+                    _cell(row.get("exact")),
+                    _cell(row.get("boundary_over_exact")),
+                    _cell(row.get("exact_1dof")),
+                )
+                if exact
+                else ()
+            ),
         ]
         for row in rows
     ]

@@ -8,11 +8,12 @@ of :mod:`mhi_mujoco.studies.zwidth.analysis` are computed in SI and converted on
 The curves answer two questions and are drawn apart: the device's passivity (its own
 damping, black), and the stability of the device coupled to the hand (b = device +
 hand: the Colgate–Schenkel estimate, blue dashed, and the exact boundary of the 1-DoF
-model, green); the other bounds (Abbott–Okamura, TM, Diolaiti) in grey and red. Each
-group's simulated boundary is its estimate (diamond: the 50 % crossing of the logistic
-fit, open where the votes separate and it is the bracket's geometric mean) with its
-95 % interval as an error bar, over a light band between the grid's largest stable and
-smallest unstable stiffness.
+model, green, with the full model's linearised boundary of each row as a green star);
+the other bounds (Abbott–Okamura, TM, Diolaiti) in grey and red. Each group's simulated
+boundary is its estimate (diamond: the growth rate's root, or the votes' 50 % crossing
+for a table without growth rates; open where it is a bracket's geometric mean) with
+its 95 % interval as an error bar, over a light band between the largest stable and
+smallest unstable stiffness that ran.
 """
 
 from __future__ import annotations
@@ -175,9 +176,9 @@ def zwidth_panels(
     for ax in list(axes.flat)[len(panels) :]:
         ax.set_visible(False)
     fig.suptitle(
-        "Z-width: simulated boundary (diamonds: 50 % crossing, 95 % interval; bands: grid "
-        "bracket)\nover the device's passivity (sufficient, not necessary)\nand the "
-        "device + hand boundary (exact for the 1-DoF model)",
+        "Z-width: simulated boundary (diamonds: the growth rate's root, 95 % interval; "
+        "bands: bracket)\nover the device's passivity (sufficient, not necessary)\nand the "
+        "device + hand boundary (exact: the 1-DoF model's line, the full model's stars)",
         fontsize=8,
     )
     fig.savefig(path, dpi=120 if len(panels) == 1 else 90, format="png")
@@ -271,6 +272,10 @@ def _draw_groups(ax, rows, damping_key: str, span: float, k_low, k_high) -> set[
         xs = x + (g - (len(groups) - 1) / 2) * 0.012 * span
         seen |= _draw_brackets(ax, mine, x, xs, rgb, _group_label(keys, values))
         seen |= _estimates(ax, mine, xs, rgb, k_low, k_high)
+        exact = np.array([_value(r, "exact") for r in mine])
+        if np.isfinite(exact).any():
+            ax.plot(x, exact, "*", ms=9, color="tab:green", mec="black", mew=0.5, zorder=4)
+            seen.add("exact")
     return seen
 
 
@@ -302,6 +307,27 @@ def _panel_legend(ax, seen: set[str]) -> tuple[list, list[str]]:
     from matplotlib.lines import Line2D
 
     markers = {
+        "growth_root": [
+            _estimate_marker(Line2D, "estimate (growth rate's root) and 95 % interval")
+        ],
+        "bracket": [
+            _estimate_marker(
+                Line2D, "no line of growth rates: bracket, its geometric mean", mfc="white"
+            )
+        ],
+        "exact": [
+            Line2D(
+                [],
+                [],
+                marker="*",
+                color="tab:green",
+                mec="black",
+                mew=0.5,
+                ls="",
+                ms=9,
+                label="full model, linearised (exact)",
+            )
+        ],
         "logistic": [_estimate_marker(Line2D, "estimate (logistic 50 %) and 95 % interval")],
         "separated": [
             _estimate_marker(Line2D, "votes separate: bracket, its geometric mean", mfc="white")
@@ -357,17 +383,21 @@ def _estimates(ax, rows, xs: np.ndarray, rgb, k_low: float, k_high: float) -> se
     drawn = set()
     for x, row in zip(xs, rows, strict=True):
         fit, estimate = row.get("fit"), _value(row, "boundary")
-        if fit not in ("logistic", "separated") or not np.isfinite(estimate):
+        if fit not in _ESTIMATES or not np.isfinite(estimate):
             continue
         low, high = _value(row, "boundary_low"), _value(row, "boundary_high")
         low = k_low / 2 if np.isnan(low) else low  # open: off the axis
         high = k_high * 2 if np.isnan(high) else high
         ax.errorbar(
             x, estimate, yerr=[[estimate - low], [high - estimate]], fmt="D", ms=5, color=rgb,
-            mfc=rgb if fit == "logistic" else "white", lw=1.4, capsize=3, zorder=3,
+            mfc=rgb if _ESTIMATES[fit] else "white", lw=1.4, capsize=3, zorder=3,
         )  # fmt: skip
         drawn.add(fit)
     return drawn
+
+
+# The fits drawn as an estimate, and whether filled (a fit) or open (a bracket's mean).
+_ESTIMATES = {"growth_root": True, "bracket": False, "logistic": True, "separated": False}
 
 
 def _estimate_marker(line2d, label: str, **style):

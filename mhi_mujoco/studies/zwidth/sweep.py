@@ -24,15 +24,25 @@ own half sample is in the bound already, and is not counted again as a delay.
 
 from __future__ import annotations
 
+import dataclasses
+import math
 from pathlib import Path
 from typing import Any
 
-import mujoco
 import numpy as np
 
+from mhi_mujoco.analysis.linearized import (
+    FULL_MODEL,
+    ExactBoundary,
+    OperatingPoint,
+    exact_boundary,
+    operating_point,
+    reduced_1dof,
+    trial_model,
+)
 from mhi_mujoco.loop.scenario import Scenario
-from mhi_mujoco.physics.model import MhiLayout, scenario_model
 from mhi_mujoco.studies.sweep.grid import LABEL_PREFIX, SweepPlan
+from mhi_mujoco.studies.zwidth.adaptive import AdaptiveDesign
 from mhi_mujoco.studies.zwidth.analysis import (
     FEW_SEEDS,
     ZwidthTheory,
@@ -50,33 +60,105 @@ ZWIDTH_FILES = ("zwidth.csv", "zwidth_points.csv", "zwidth.png")
 
 def zwidth_rows(plan: SweepPlan, table: dict[str, list]) -> list[dict[str, Any]]:
     """The boundary rows of a sweep with a [zwidth] table, grouped by every swept key
-    other than the stiffness and the damping."""
+    other than the stiffness and the damping, each with its exact references."""
     z = plan.cfg.zwidth
     groups = tuple(k for k in plan.keys if k not in (z.stiffness, z.damping))
     rows = zwidth_boundary(
         table, z.stiffness, z.damping, groups, unstable_fraction=z.unstable_fraction
     )
-    return [_with_exact(plan, row, groups) for row in rows]
+    points: dict[str, OperatingPoint] = {}
+    return [_with_exact(plan, row, groups, points) for row in rows]
 
 
-def _with_exact(plan: SweepPlan, row: dict[str, Any], groups: tuple[str, ...]) -> dict[str, Any]:
-    """The row with the exact 1-DoF boundary of its device and hand
-    (:func:`exact_boundary_for`, in the stiffness key's unit) and the estimate's ratio
-    to it; None where a key's unit cannot be read."""
+def _with_exact(
+    plan: SweepPlan, row: dict[str, Any], groups: tuple[str, ...], points: dict
+) -> dict[str, Any]:
+    """The row with the exact boundaries of its device and hand (:func:`exact_for`, in
+    the stiffness key's unit): ``exact`` the full model's, ``exact_1dof`` the 1-DoF
+    reduction's, ``exact_platform_locked`` the full model's with the platform held,
+    ``exact_reference`` what ``exact`` is; and the boundary's ratio to ``exact``. None
+    where a key's unit cannot be read. ``points`` caches the operating points (one run
+    per device and hand, whatever the estimator and stiffness)."""
     z = plan.cfg.zwidth
     stiffness_unit, damping_unit = key_unit(z.stiffness), key_unit(z.damping)
+    empty = dict.fromkeys(
+        ("exact", "exact_1dof", "exact_platform_locked", "exact_reference", "boundary_over_exact")
+    )
     if stiffness_unit is None or damping_unit is None:
-        return {**row, "exact": None, "boundary_over_exact": None}
+        return {**row, **empty}
     keys, values = (*groups, z.damping), (*(row[k] for k in groups), row[z.damping])
     point = next(i for i in range(plan.cfg.npoints) if _matches(plan, i, keys, values))
-    exact = exact_boundary_for(plan.point_scenario(point), row[z.damping] * damping_unit[1])
-    exact /= stiffness_unit[1]
+    scenario = plan.point_scenario(point)
+    scenario = dataclasses.replace(
+        scenario,
+        wall=dataclasses.replace(
+            scenario.wall, damping_n_s_per_mm=row[z.damping] * damping_unit[1] / 1e3
+        ),
+    )
+    exact, reference = exact_for(scenario, points)
+    unit = stiffness_unit[1]
     estimate = row.get("boundary")
     return {
         **row,
-        "exact": exact,
-        "boundary_over_exact": None if estimate is None or exact <= 0 else estimate / exact,
+        "exact": exact.full / unit,
+        "exact_1dof": exact.one_dof / unit,
+        "exact_platform_locked": exact.locked / unit,
+        "exact_reference": reference,
+        "boundary_over_exact": (
+            None
+            if estimate is None or not 0 < exact.full < math.inf
+            else estimate * unit / exact.full
+        ),
     }
+
+
+def exact_for(scenario: Scenario, points: dict | None = None) -> tuple[ExactBoundary, str]:
+    """The exact boundaries of a scenario's device, hand and rendered damping
+    (:func:`mhi_mujoco.analysis.linearized.exact_boundary`), and the name of the
+    reference ``exact`` is (``FULL_MODEL``, with what the linearisation leaves out of
+    this scenario: Coulomb friction, the platform's controller, the estimator's own law).
+
+    Args:
+      scenario: a trial of the row (its stiffness is not read).
+      points: a cache of operating points by device and hand, or None.
+    """
+    linear = _linearisable(scenario)
+    key = _point_key(linear)
+    point = None if points is None else points.get(key)
+    if point is None:
+        point = operating_point(linear)
+        if points is not None:
+            points[key] = point
+    left_out = []
+    if scenario.device.friction_n > 0:
+        left_out.append("Coulomb friction")
+    if scenario.platform.control != "velocity":
+        left_out.append(f"the platform's {scenario.platform.control} loop")
+    if scenario.estimator.name not in ("oracle",):
+        left_out.append(f"{scenario.estimator.name}'s odometry samples")
+    reference = FULL_MODEL + ("; leaves out " + ", ".join(left_out) if left_out else "")
+    return exact_boundary(linear, point), reference
+
+
+def _linearisable(scenario: Scenario) -> Scenario:
+    """The scenario as the linearisation takes it: no Coulomb friction (a stuck joint has
+    no derivative)."""
+    if scenario.device.friction_n == 0:
+        return scenario
+    return dataclasses.replace(
+        scenario, device=dataclasses.replace(scenario.device, friction_n=0.0)
+    )
+
+
+def _point_key(scenario: Scenario) -> str:
+    """What the operating point depends on: the scenario less its wall's stiffness and
+    damping and its estimator (the point's run sets them)."""
+    neutral = dataclasses.replace(
+        scenario,
+        wall=dataclasses.replace(scenario.wall, stiffness_n_per_mm=1.0, damping_n_s_per_mm=0.0),
+        estimator=dataclasses.replace(scenario.estimator, name="oracle", params={}),
+    )
+    return repr(neutral)
 
 
 def panel_keys(plan: SweepPlan) -> tuple[str, ...]:
@@ -84,52 +166,40 @@ def panel_keys(plan: SweepPlan) -> tuple[str, ...]:
     return tuple(k for k, _ in plan.cfg.zipped)
 
 
-def _effective_mass(model: mujoco.MjModel, layout: MhiLayout, normal: np.ndarray) -> float:
-    """1/(nᵀ J M⁻¹ Jᵀ n) over the arm's dofs at the model's initial configuration [kg]."""
-    data = mujoco.MjData(model)
-    mujoco.mj_forward(model, data)
-    mass_matrix = np.zeros((model.nv, model.nv))
-    mujoco.mj_fullM(model, data, mass_matrix)
-    jacobian = np.zeros((3, model.nv))
-    site = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, "ee")
-    mujoco.mj_jacSite(model, data, jacobian, None, site)
-    dofs = layout.arm_dofs
-    along = jacobian[:, dofs].T @ np.asarray(normal, dtype=float)  # Jᵀn, (3,)
-    return float(1.0 / (along @ np.linalg.solve(mass_matrix[np.ix_(dofs, dofs)], along)))
-
-
 def effective_mass_kg(scenario: Scenario) -> float:
-    """The mass the wall's force moves along its normal n [kg]: 1/(nᵀ J M⁻¹ Jᵀ n).
+    """The mass the wall's force moves along its normal n [kg]: 1/(nᵀ J M⁻¹ Jᵀ n)
+    (:func:`mhi_mujoco.analysis.linearized.reduced_1dof`).
 
     J is the translational Jacobian of the site ``ee`` over the arm's three dofs and M
-    their block of the mass matrix (armature included), at the initial configuration
-    of :func:`mhi_mujoco.physics.model.scenario_model` with the platform (and a compliant
-    mount) held fixed; the hand, welded to the end-effector, moves with it. The
-    platform yaw is 0 there, so n (world frame) is also the arm base's.
+    their block of the mass matrix (armature included), at the arm's workspace centre
+    (where the platform's controller keeps it during a hold) with the platform (and a
+    compliant mount) held fixed; the hand, welded to the end-effector, moves with it.
+    The platform yaw is 0 there, so n (world frame) is also the arm base's.
     """
-    model = scenario_model(scenario)
-    return _effective_mass(model, MhiLayout.of(model), scenario.wall.normal)
+    model, layout = trial_model(scenario)
+    return reduced_1dof(model, layout, scenario.wall.normal, np.zeros(3))[0]
 
 
 def theory_for(scenario: Scenario) -> ZwidthTheory:
     """The analytic curves' device and hand for one scenario (see the module docstring).
 
-    The device's own damping is the model's joint damping over each arm dof's lever
-    arm² (the weakest joint's) plus ``device.damping_n_s_per_m``; the hand's damping and
-    stiffness are the operator's arm impedance; the mass is :func:`effective_mass_kg`;
-    Diolaiti's delay is ``faults.odometry_delay_s`` in samples of TM.
+    The device's own damping is the model's along the wall's normal, nᵀ J⁻ᵀ D J⁻¹ n
+    (D the arm joints' damping with the scenario's ``device.damping_n_s_per_m`` through
+    the lever arms), and the mass 1/(nᵀ J M⁻¹ Jᵀ n), both at the workspace centre
+    (:func:`mhi_mujoco.analysis.linearized.reduced_1dof`); the hand's damping and
+    stiffness are the operator's arm impedance; Diolaiti's delay is
+    ``faults.odometry_delay_s`` in samples of TM.
     """
-    model = scenario_model(scenario)
-    layout = MhiLayout.of(model)
-    own = model.dof_damping[layout.arm_dofs] / layout.arm_lever**2
+    model, layout = trial_model(scenario)
+    mass, own = reduced_1dof(model, layout, scenario.wall.normal, np.zeros(3))
     timing = scenario.timing
     return ZwidthTheory.for_rates(
         timing,
         scenario.sensing,
-        device_damping_n_s_per_m=float(own.min()) + scenario.device.damping_n_s_per_m,
+        device_damping_n_s_per_m=own,
         hand_damping_n_s_per_m=scenario.operator.arm_damping_n_s_per_m,
         hand_stiffness_n_per_m=scenario.operator.arm_stiffness_n_per_m,
-        mass_kg=_effective_mass(model, layout, scenario.wall.normal),
+        mass_kg=mass,
         coulomb_friction_n=scenario.device.friction_n,
         delay_samples=scenario.faults.odometry_delay_s / timing.platform_period_s,
         delay_period_s=timing.platform_period_s,
@@ -215,21 +285,31 @@ TERMINAL_ROWS = 24
 def format_zwidth(rows: list[dict[str, Any]]) -> str:
     """The boundary table for the terminal (one line per group of rows when there are
     more than :data:`TERMINAL_ROWS`: the table is in ``zwidth.csv``), with a line on
-    unbracketed boundaries and one on boundaries read from few seeds."""
+    boundaries beyond the grid, one on boundaries without a line of growth rates, and
+    what ``exact`` is."""
     text = format_boundary(rows) if len(rows) <= TERMINAL_ROWS else format_groups(rows)
-    edges = sum(r["status"] in ("below_grid", "above_grid") for r in rows)
+    edges = sum(r["fit"] in ("below_grid", "above_grid") for r in rows)
     if edges:
         text += (
             f"\n{edges} of {len(rows)} boundaries lie outside the stiffness grid (shown as "
             "< or >): widen the grid to bracket them"
         )
-    few = [r["n_seeds_min"] for r in rows if r.get("n_seeds_min") is not None]
-    few = [n for n in few if n < FEW_SEEDS]
+    lineless = sum(r["fit"] in ("bracket", "undefined") for r in rows)
+    if lineless:
+        text += (
+            f"\n{lineless} of {len(rows)} boundaries have no line of growth rates near their "
+            "crossing (fit 'bracket': the trials there bounce, cycle or are driven by noise): "
+            "their interval is the grid's bracket"
+        )
+    few = [r["n_growth"] for r in rows if r["fit"] == "growth_root" and r["n_growth"] < FEW_SEEDS]
     if few:
         text += (
-            f"\n{len(few)} of {len(rows)} boundaries rest on fewer than {FEW_SEEDS} seeds "
-            f"per point: the interval is wide (fewest verdicts at a stiffness: {min(few)})"
+            f"\n{len(few)} of {len(rows)} boundaries rest on fewer than {FEW_SEEDS} trials in "
+            f"their line (fewest: {min(few)}): the interval is wide"
         )
+    references = sorted({r["exact_reference"] for r in rows if r.get("exact_reference")})
+    for reference in references:
+        text += f"\nexact: {reference}"
     return text
 
 
@@ -260,6 +340,9 @@ class ZwidthAddon:
 
     def format(self, summary: dict[str, Any]) -> str | None:
         return format_zwidth(summary["rows"])
+
+    def design(self, plan: SweepPlan) -> AdaptiveDesign | None:
+        return AdaptiveDesign() if plan.cfg.zwidth.design == "adaptive" else None
 
 
 ADDON = ZwidthAddon()
