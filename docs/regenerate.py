@@ -123,13 +123,22 @@ def _slug(value: Any) -> str:
 
 
 def _cell(row: dict[str, Any]) -> str:
-    """A boundary as the tables print it: estimate (95 % interval), ⁿ for a pocket."""
-    if row["status"] == "above_grid":
-        text = f"> {row['unstable_min'] or row['stable_max']:g}"
-    elif row["status"] == "below_grid":
-        text = f"< {row['unstable_min']:g}"
+    """A boundary as the tables print it: the growth rate's root (95 % interval), a
+    bracket's geometric mean marked ᵇ, beyond the grid < or >; ⁿ for a pocket."""
+    fit = row["fit"]
+    if fit == "above_grid":
+        text = f"> {row['boundary_low']:g}"
+    elif fit == "below_grid":
+        text = f"< {row['boundary_high']:g}"
+    elif row["boundary"] is None:
+        text = "—"
     else:
-        text = f"{row['boundary']:#.3g} ({row['boundary_low']:#.3g}–{row['boundary_high']:#.3g})"
+        low, high = row["boundary_low"], row["boundary_high"]
+        text = (
+            f"{row['boundary']:#.3g} ({'open' if low is None else format(low, '#.3g')}–"
+            f"{'open' if high is None else format(high, '#.3g')})"
+        )
+        text += " ᵇ" if fit == "bracket" else ""
     return text + (" ⁿ" if row.get("non_monotone") else "")
 
 
@@ -146,6 +155,33 @@ def _boundaries(sweep: dict[str, Any]) -> dict[str, Any]:
             node = node.setdefault(part, {})
         node[parts[-1]] = {k: v for k, v in row.items() if k != "votes"} | {"cell": _cell(row)}
     return out
+
+
+def _design_gain(adaptive: dict[str, Any], grid: dict[str, Any]) -> dict[str, Any]:
+    """The adaptive design against the grid on one study: trials, and per boundary the
+    intervals' widths and their ratio (computed by docs/regenerate.py)."""
+    rows = {}
+    for grip, node in adaptive["boundaries"].items():
+        a, g = node["B0"], grid["boundaries"][grip]["B0"]
+        widths = [
+            None if r["boundary_low"] is None or r["boundary_high"] is None
+            else r["boundary_high"] - r["boundary_low"]
+            for r in (a, g)
+        ]  # fmt: skip
+        rows[grip] = {
+            "adaptive_width": widths[0],
+            "grid_width": widths[1],
+            "width_ratio": None if None in widths else widths[0] / widths[1],
+        }
+    trials = adaptive["sweep"]["trials"], grid["sweep"]["trials"]
+    return {
+        "adaptive_trials": trials[0],
+        "grid_trials": trials[1],
+        "trial_ratio": trials[1] / trials[0],
+        "boundaries": rows,
+        "computed": "interval widths and ratios from the two sweep.json files, by "
+        "docs/regenerate.py",
+    }
 
 
 def _unstable_table(
@@ -275,6 +311,17 @@ _METRIC_CONSTANTS = (
     "CHATTER_GAP_S",
     "NON_PASSIVE_ENERGY_J",
     "VIBRATION_BAND_HZ",
+    "GROWTH_CONFIDENCE",
+    "GROWTH_RESOLUTION_PER_S",
+    "GROWTH_RESOLUTION_S",
+    "FORCE_JND_SHARE",
+    "CYCLE_JND_MIN",
+    "CV_RAYLEIGH",
+    "REGULAR_MIN",
+    "RANDOM_MAX",
+    "LINE_SHARE_MIN",
+    "SUSTAINED_RESOLUTIONS",
+    "BOUNCE_PARTS",
 )
 
 
@@ -289,6 +336,14 @@ def _constants() -> dict[str, Any]:
     constants = json.loads(done.stdout)
     # the time the slowest decay the rule calls dying out takes to fall by e [s]
     constants["GROWTH_RATE_MIN_E_FOLD_S"] = -1.0 / constants["GROWTH_RATE_MIN_PER_S"]
+    # the band a steady cycle's growth interval must lie in over a 3 s hold [1/s], and
+    # the time a decay at its edge takes to fall by e [s]
+    resolution = constants["GROWTH_RESOLUTION_PER_S"] * constants["GROWTH_RESOLUTION_S"]
+    band = constants["SUSTAINED_RESOLUTIONS"] * resolution / (3.0 * constants["SETTLED_SHARE"])
+    constants["SUSTAINED_BAND_3S_PER_S"] = band
+    constants["SUSTAINED_E_FOLD_S"] = 1.0 / band
+    # a limit cycle's least RMS, as a share of the held force
+    constants["CYCLE_RMS_SHARE_MIN"] = constants["CYCLE_JND_MIN"] * constants["FORCE_JND_SHARE"]
     return {"source": "mhi_mujoco/loop/metrics.py", **constants}
 
 
@@ -307,9 +362,10 @@ def _stability(out: Path, stdout: dict[str, str]) -> dict[str, Any]:
         _slug(r["label"]): r | {"one_dof_b": {f"b{float(b):g}": v for b, v in r["one_dof"].items()}}
         for r in _settings_rows(convergence)
     }
-    for name in ("zwidth_exact", "zwidth"):
+    for name in ("zwidth_exact", "zwidth_exact_grid", "zwidth"):
         sweep = _json(out / name / "sweep.json")
         data[name] = {"sweep": sweep, "boundaries": _boundaries(sweep)}
+    data["zwidth_exact_design"] = _design_gain(data["zwidth_exact"], data["zwidth_exact_grid"])
     data["constants"] = _constants()
     data["quantization"] = _quantization(out)
     data["zwidth_onset"] = _onset(out)
@@ -465,6 +521,11 @@ STUDIES = {
                     "zwidth_exact",
                     "sweep zwidth_exact --out {out}/zwidth_exact",
                     "zwidth_exact/sweep.json",
+                ),
+                Step(
+                    "zwidth_exact_grid",
+                    "sweep zwidth_exact --set zwidth.design=grid --out {out}/zwidth_exact_grid",
+                    "zwidth_exact_grid/sweep.json",
                 ),
                 Step(
                     "zwidth",

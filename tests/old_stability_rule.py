@@ -105,3 +105,27 @@ def _ripple(values: np.ndarray) -> float:
 def old_unstable(inside: np.ndarray, force_n: np.ndarray, holding: np.ndarray, period_s: float):
     """The old verdict, (n,) bool."""
     return late_chatter(inside, period_s) | held_oscillation(force_n, holding, period_s)
+
+
+# --- the threshold rule that followed it (issue 29 replaced it by a verdict with its
+# uncertainty): mhi_mujoco.loop.metrics.unstable_from as it was, with its constants ---
+
+GROWTH_RATE_MIN_PER_S = -0.1
+BOUNCE_GROWTH_MIN_PER_S = -0.5
+CYCLE_FRACTION = 0.1
+AIRTIME_SHARE_MIN = 0.02
+
+
+def threshold_unstable(growth_rate_per_s, cycle_amplitude_n, airtime_share, mean_force_n):
+    """The threshold verdict, broadcast over its arguments, (…) bool.
+
+    Unstable: a cycle (growth rate ≥ GROWTH_RATE_MIN_PER_S and an end amplitude of at
+    least CYCLE_FRACTION of the mean force) or a bounce (the hand off the wall for
+    AIRTIME_SHARE_MIN or more of the settled part, its growth rate ≥
+    BOUNCE_GROWTH_MIN_PER_S). NaN (nothing assessed) gives False.
+    """
+    growth = np.nan_to_num(np.asarray(growth_rate_per_s, dtype=float), nan=-np.inf)
+    large = np.asarray(cycle_amplitude_n) >= CYCLE_FRACTION * np.asarray(mean_force_n)
+    bouncing = np.nan_to_num(np.asarray(airtime_share, dtype=float)) >= AIRTIME_SHARE_MIN
+    cycle = (growth >= GROWTH_RATE_MIN_PER_S) & large
+    return cycle | ((growth >= BOUNCE_GROWTH_MIN_PER_S) & bouncing)

@@ -86,6 +86,8 @@ def test_streaming_metrics_equal_the_metrics_of_the_full_trace():
         for key, value in reference.items():
             if value is None or isinstance(value, bool):
                 assert streamed[key] is value, key
+            elif isinstance(value, str):  # the verdict's name and its reason
+                assert streamed[key] == value, key
             else:
                 assert streamed[key] == pytest.approx(value, rel=1e-9, abs=1e-12), key
 
@@ -107,6 +109,8 @@ def test_streaming_metrics_of_taps_equal_those_of_the_full_trace(overrides):
         for key, value in reference.items():
             if value is None or isinstance(value, bool):
                 assert streamed[key] is value, key
+            elif isinstance(value, str):  # the verdict's name and its reason
+                assert streamed[key] == value, key
             else:
                 assert streamed[key] == pytest.approx(value, rel=1e-9, abs=1e-12), key
 

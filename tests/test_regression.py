@@ -36,6 +36,8 @@ def measured() -> dict:
 def _differs(expected, actual) -> bool:
     if expected is None or actual is None:
         return expected is not actual
+    if isinstance(expected, str) or isinstance(actual, str):  # a verdict and its reason
+        return expected != actual
     return not np.isclose(actual, expected, rtol=RELATIVE_TOLERANCE, atol=1e-12)
 
 
@@ -52,7 +54,8 @@ def test_headline_metrics_match_the_pinned_values():
         for key in sorted(set(expected) | set(actual)):
             e, a = expected.get(key), actual.get(key)
             if _differs(e, a):
-                change = "" if e in (None, 0) or a is None else f"{(a - e) / abs(e):+.2%}"
+                numbers = all(isinstance(v, (int, float)) for v in (e, a)) and e != 0
+                change = f"{(a - e) / abs(e):+.2%}" if numbers else ""
                 rows.append(f"  {case:<22} {key:<32} pinned {e!s:>24}  now {a!s:>24}  {change}")
     assert not rows, "headline metrics drifted:\n" + "\n".join(rows)
 

@@ -11,7 +11,7 @@ from mhi_mujoco.core.errors import ScenarioError, SimulationError
 from mhi_mujoco.core.tables import csv_cell
 from mhi_mujoco.estimators.gain import smoother_gain
 from mhi_mujoco.loop.engine import batch_key, simulate
-from mhi_mujoco.loop.metrics import FLAG_METRICS, METRIC_NAMES, force_magnitude
+from mhi_mujoco.loop.metrics import FLAG_METRICS, METRIC_NAMES, TEXT_METRICS, force_magnitude
 from mhi_mujoco.loop.scenario import load_scenario
 from mhi_mujoco.perception.annoyance import AnnoyanceCfg, felt_vibration
 from mhi_mujoco.studies.sweep import grid as sweep_module
@@ -155,7 +155,8 @@ BASE = 'base = "wall_slide"\n'
         (BASE + '[grid]\nduration_s = [0.2]\n[plot]\nx = "wall"', r"plot.x = 'wall': not a swept"),
         (
             BASE + '[grid]\n"wall.stiffness_n_per_mm" = [0.5, 1.0]\n[zwidth]\nstifness = "a"',
-            r"zwidth.stifness: unknown key \(valid: stiffness, damping, unstable_fraction\)",
+            r"zwidth.stifness: unknown key \(valid: stiffness, damping, unstable_fraction, design, "
+            r"search_seeds, refine_steps, root_offsets\)",
         ),
         (
             BASE + '[grid]\n"wall.stiffness_n_per_mm" = [0.5, 1.0]\n[zwidth]\n'
@@ -204,6 +205,10 @@ BASE = 'base = "wall_slide"\n'
         (
             BASE + '[grid]\nduration_s = [0.2]\n[plot]\ny = "vibration"',
             r"plot.y = 'vibration': neither a metric nor a swept key",
+        ),
+        (  # the verdict's name is text: plot unstable instead
+            BASE + '[grid]\nduration_s = [0.2]\n[plot]\ny = "verdict"',
+            r"plot.y = 'verdict': a text metric .*not a number",
         ),
     ],
 )
@@ -313,6 +318,9 @@ def test_rows_equal_the_summary_of_the_same_run(tmp_path):
             continue
         if name in FLAG_METRICS:  # a flag: true or false in the CSV, as in the JSON
             assert row[name] == json.dumps(metrics[name]), name
+            continue
+        if name in TEXT_METRICS:  # a verdict's name or reason: the same text
+            assert row[name] == metrics[name], name
             continue
         # A batch of several trials differs from a one-trial run in the FFT's last bits.
         assert float(row[name]) == pytest.approx(metrics[name], rel=1e-9, abs=1e-15), name
@@ -487,10 +495,16 @@ damping = "wall.damping_n_s_per_mm"
             if r["label.device"] == row["label.device"]
             and r["wall.damping_n_s_per_mm"] == row["wall.damping_n_s_per_mm"]
         ]
-        flags = {float(r["wall.stiffness_n_per_mm"]): r["unstable"] == "true" for r in trials}
+        # An undecided trial (``unstable`` empty) has no vote: the grid's status is over
+        # the stiffness values that have one.
+        flags = {
+            float(r["wall.stiffness_n_per_mm"]): r["unstable"] == "true"
+            for r in trials
+            if r["unstable"] != ""
+        }
         if row["status"] == "bracketed":
             assert not flags[float(row["stable_max"])] and flags[float(row["unstable_min"])]
         elif row["status"] == "below_grid":
-            assert flags[0.25] and row["stable_max"] == ""
+            assert flags[min(flags)] and row["stable_max"] == ""
         else:
             assert not any(flags.values()) and row["unstable_min"] == ""

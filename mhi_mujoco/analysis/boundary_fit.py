@@ -381,7 +381,14 @@ def growth_root(
     )
     if use.sum() < 3 or np.unique(k[use]).size < 2:
         return bracket
-    x, y, w = k[use], g[use], _weights(spread, k.size)[use]
+    return _line_root(k[use], g[use], _weights(spread, k.size)[use], confidence, bracket)
+
+
+def _line_root(
+    x: np.ndarray, y: np.ndarray, w: np.ndarray, confidence: float, bracket: GrowthRoot
+) -> GrowthRoot:
+    """The weighted line's root with Fieller's interval (:func:`growth_root`'s steps 2
+    and 3), or ``bracket`` where the stiffness values do not spread."""
     n = x.size
     total = float(w.sum())
     mean_x, mean_y = float((w * x).sum() / total), float((w * y).sum() / total)
@@ -392,13 +399,12 @@ def growth_root(
     intercept = mean_y - slope * mean_x
     if slope <= 0.0:
         return GrowthRoot(boundary=None, low=None, high=None, fit="undefined", n_fit=n)
-    root = -intercept / slope
     residual = y - (intercept + slope * x)
     variance = float((w * residual**2).sum() / (n - 2)) if n > 2 else 0.0
     t = float(scipy.stats.t.ppf(0.5 + confidence / 2, max(n - 2, 1)))
     low, high = _fieller(intercept, slope, mean_x, sxx, total, variance, t)
     return GrowthRoot(
-        boundary=float(root), low=low, high=high, fit="growth_root", slope=slope, n_fit=n
+        boundary=-intercept / slope, low=low, high=high, fit="growth_root", slope=slope, n_fit=n
     )
 
 

@@ -204,7 +204,7 @@ def headline_measures(
 
 def summarize(
     trace: Trace, annoyance_cfg: AnnoyanceCfg | None = None
-) -> list[dict[str, float | bool | None]]:
+) -> list[dict[str, float | bool | str | None]]:
     """Every trial's metrics, as in ``summary.json`` (:func:`mhi_mujoco.loop.metrics.summarize`),
     with the leaderboard's headline numbers ``felt_vibration_n`` and ``lag_s``
     (:func:`headline_measures`): what ``mhi_mujoco.summarize`` returns."""

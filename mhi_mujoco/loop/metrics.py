@@ -39,9 +39,9 @@ frame, over the hand's true motion.
 Two flags, for two different things. ``non_passive``: the wall gave out more energy
 than sampling explains (NON_PASSIVE_ENERGY_J): what the passivity bounds of
 :mod:`mhi_mujoco.studies.zwidth.analysis` are about. ``unstable``: the contact's
-oscillation does not die out, derived from a continuous stability measure
-(:func:`stability`), read while
-the operator holds still (the script's holds; release and approach excluded; without a
+oscillation does not die out (True, False, or None: undecided), derived from a
+continuous stability measure with its uncertainty (:func:`stability`), read while the
+operator holds still (the script's holds; release and approach excluded; without a
 hold, each contact episode SETTLE_S in from its make and its break):
 
 - ``growth_rate_per_s``: the slope of the log envelope of the hand's penetration over
@@ -50,15 +50,32 @@ hold, each contact episode SETTLE_S in from its make and its break):
 - ``cycle_amplitude_n``, ``cycle_amplitude_m``: the oscillation's envelope at the end of
   the hold, of the force [N] and of the penetration [m];
 - ``cycle_frequency_hz``: its spectral peak over the settled part [Hz];
-- ``airtime_share``: the share of the settled part with the hand off the wall.
+- ``airtime_share``: the share of the settled part with the hand off the wall;
+- ``growth_rate_low_per_s``, ``growth_rate_high_per_s``: the growth rate's
+  GROWTH_CONFIDENCE (95 %) interval, from the log envelope's scatter about its line with
+  the scatter's autocorrelation counted, widened by what the window reads on a steady
+  sine (:func:`growth_interval`);
+- ``cycle_rms_n``: the RMS of the force's oscillation over the settled part [N];
+  ``cycle_rms_share`` that over the mean force, ``cycle_rms_over_jnd`` that over the
+  force JND (FORCE_JND_SHARE, 7 % of the mean force);
+- ``envelope_regularity``: 1 − CV/CV_RAYLEIGH of the penetration's envelope about its
+  trend: 1 constant (a cycle or a clean ring), 0 the Rayleigh envelope of noise.
 
-A trial is unstable when the oscillation does not die out and is not negligible: a
-cycle (growth ≥ GROWTH_RATE_MIN_PER_S, amplitude ≥ CYCLE_FRACTION of the mean force)
-or a bounce (airtime ≥ AIRTIME_SHARE_MIN, growth ≥ BOUNCE_GROWTH_MIN_PER_S). The
-cases built to fool a stability test (a release bounce, bouncing with long airtime, a
-sustained cycle after a larger ring, a slow stable decay, an isolated odometry step)
-are tests/test_stability.py's; the rule they fooled is kept there as
-``old_stability_rule``. The measure is a finite-time one, of what a user meets over
+The verdict (:func:`verdicts_from`) names the case, ``verdict``, with a reason,
+``verdict_reason``, and ``unstable`` follows from it: ``stable`` (the growth rate
+significantly below zero, or no oscillation: False), ``unstable`` (significantly above
+zero with an envelope that is not random: True), ``limit_cycle`` (a bouncing hand, or a
+regular cycle of at least CYCLE_JND_MIN JNDs RMS whose growth is shown to be within
+SUSTAINED_RESOLUTIONS resolutions of zero: True), ``forced`` (a random envelope, driven
+by noise or the operator, the loop not shown to sustain it: False), ``undecided``
+(None). A growth that cannot be told from zero is not read as either side: close to a
+stability boundary (±3 % in K at a light grip is ±0.03 /s) a trial is undecided rather
+than wrong. The cases built to fool a stability test (a release bounce, bouncing with long
+airtime, a sustained cycle after a larger ring, a slow stable decay, an isolated
+odometry step; cycles under a tenth of the force, slow growth, a beat, white noise, a
+loss of contact, a kick; MuJoCo runs either side of the boundary and a loop driven by
+odometry noise) are tests/test_stability.py's; the rules they fooled are kept in
+tests/old_stability_rule.py. The measure is a finite-time one, of what a user meets over
 a hold: the stability scenarios hold for at least 3 s so that its settled part comes
 after a lightly damped ring (2m/b ≈ 1.1 s with a light grip).
 """
@@ -113,20 +130,78 @@ ENVELOPE_BIN_S = 0.05
 # Bins past this many over a stretch grow longer: Theil–Sen takes every pair of bins.
 MAX_BINS = 240
 SETTLED_SHARE = 0.5
-# The verdict: a contact is unstable when its oscillation does not die out and is not
-# negligible. A cycle: growth rate ≥ GROWTH_RATE_MIN_PER_S (it would take over 10 s to
-# decay by e, far beyond any hold) with an amplitude at the end of at least
-# CYCLE_FRACTION of the mean force (about the force JND: 7 %, Jones 1989; 5–10 %, Pang,
-# Tan & Durlach 1991). A bounce: the hand off the wall for AIRTIME_SHARE_MIN or more of
-# the settled part, unless its envelope clearly decays (growth below
-# BOUNCE_GROWTH_MIN_PER_S): a bouncing limit cycle, saturated by the force limit, has an
-# envelope that wanders by ±0.2 /s (measured on wall_tap at 8 N/mm), so the cycle's
-# threshold would split such trials by chance, while a light grip's ring decays at
-# b/2m ≈ 0.9 /s.
+# The verdict of the rule before this one (growth ≥ GROWTH_RATE_MIN_PER_S with an end
+# amplitude of CYCLE_FRACTION of the force, or airtime ≥ AIRTIME_SHARE_MIN with growth ≥
+# BOUNCE_GROWTH_MIN_PER_S): kept for the studies that read a cycle by these thresholds
+# (the quantization study), no longer the verdict's (tests/old_stability_rule.py).
 GROWTH_RATE_MIN_PER_S = -0.1
 BOUNCE_GROWTH_MIN_PER_S = -0.5
 CYCLE_FRACTION = 0.1
 AIRTIME_SHARE_MIN = 0.02
+# The growth rate's confidence interval: GROWTH_CONFIDENCE two-sided, from the scatter of
+# the log envelope's bins about the fitted line, the slope's standard error inflated for
+# the residuals' lag-1 autocorrelation ρ by √((1 + ρ)/(1 − ρ)) and Student's t taken at
+# the effective n(1 − ρ)/(1 + ρ) − 2 degrees of freedom (at least 1), widened on either
+# side by what the measure reads on a clean steady sine of 5–30 Hz at any phase, a bias
+# no scatter shows, and the slow deterministic wiggles of a real ring (a second mode,
+# the operator's force loop) that its residuals understate (growth_resolution_per_s).
+# A steady sine reads max |growth| 0.0081, 0.0050, 0.0047, 0.0001 /s over settled parts
+# of 1, 1.25, 1.5, 2 s (holds of 2–4 s, 9 phases); GROWTH_RESOLUTION_PER_S ·
+# GROWTH_RESOLUTION_S / settled gives 0.015, 0.012, 0.010, 0.0075. The margin over the
+# sine's bias is wall_press's: with 0.010 /s at 1 s, the oracle's light grip ±3 % from
+# its boundary (true growth ±0.028 /s, 8 seeds each) read intervals of ±0.010 that held
+# the linear growth in 13 of 16 trials, with 0.015 in all 16. Checked on wall_press with
+# the oracle at ±3 % of the boundary (b = 1, 4, 10 N·s/m, 8 seeds each): the interval
+# held the linear growth 0.42 /s per N/mm · ΔK in 34 of the 40 trials whose loop stays
+# linear (the 8 of b = 10, +3 % saturate into a bouncing cycle), the misses at b = 4
+# and 10, where that linear rate is itself uncertain by about 0.02 /s.
+GROWTH_CONFIDENCE = 0.95
+GROWTH_RESOLUTION_PER_S = 0.015
+GROWTH_RESOLUTION_S = 1.0
+# The force JND: 7 % of the force (Jones, Exp. Brain Res. 77, 1989; 5–10 %, Pang, Tan
+# & Durlach, Percept. Psychophys. 49, 1991).
+FORCE_JND_SHARE = 0.07
+# A sustained cycle counts when its swing, peak to peak 2√2 · RMS for a sine, reaches
+# one JND: the force then moves between two levels a user can tell apart. That is an
+# RMS of CYCLE_JND_MIN = 1/(2√2) ≈ 0.35 JND, 2.5 % of the force (a sine of 3.5 % peak).
+# The RMS, not a peak, because the envelope's peak over a window is the largest of its
+# fluctuations and a noise-driven response's peaks are rare outliers of its level.
+CYCLE_JND_MIN = 1.0 / (2.0 * np.sqrt(2.0))
+# The envelope's regularity: 1 − CV/CV_RAYLEIGH, CV the coefficient of variation of the
+# penetration's Hilbert envelope (every tick of the settled part, its edges excluded)
+# about the fitted exponential trend: 1 for a constant or purely exponential envelope,
+# 0 for Gaussian noise through a filter (a Rayleigh envelope, CV = √(4/π − 1) = 0.523),
+# below 0 for bursts (a kick, a loss of contact). Measured on wall_press (8 seeds each):
+# rings and limit cycles of the oracle's wall (2–21 N/mm, b = 1–10 N·s/m) 0.88–1.00;
+# raw odometry at 2 N/mm with 0.4 mm noise −0.15 to 0.25, without the noise (a
+# quantization-driven response) −0.29 to 0.44.
+CV_RAYLEIGH = float(np.sqrt(4.0 / np.pi - 1.0))
+REGULAR_MIN = 0.7  # regular: CV ≤ 0.16
+RANDOM_MAX = 0.5  # random: CV ≥ 0.26
+# A spectrum of lines: this share of the penetration's oscillation power (Hann window,
+# above HIGH_PASS_HZ) within LINE_BINS bins of its peak (the window's main lobe). Two
+# sines closer than the resolution (a beat) are lines there although their envelope is
+# as irregular as noise's (|cos|: CV 0.48). Measured on wall_press: the oracle's rings
+# and cycles 1.00, raw odometry with 0.4 mm noise 0.30–0.92, without it 0.23–0.71.
+LINE_SHARE_MIN = 0.95
+LINE_BINS = 2
+# A regular cycle is self-sustained when its growth interval lies within
+# ±SUSTAINED_RESOLUTIONS resolutions (growth_resolution_per_s) of 0: shown to neither
+# grow nor decay beyond half a resolution more than the window's own bias allows. Over
+# a 3 s hold that is ±0.015 /s (decaying by e would take over a minute). A ring closer
+# to the boundary than that reads as a steady cycle: at a light grip (0.42 /s per N/mm)
+# within 0.015/0.42 = 0.036 N/mm, 1.6 % of its 2.2 N/mm boundary; one further away whose
+# interval merely holds 0 is not shown to be sustained: undecided.
+SUSTAINED_RESOLUTIONS = 1.5
+# A bouncing limit cycle: the hand off the wall for AIRTIME_SHARE_MIN of the settled
+# part and in each of its BOUNCE_PARTS parts (a single loss of contact is an event).
+BOUNCE_PARTS = 3
+# The verdicts, and what each makes ``unstable``: a noise- or operator-driven response
+# (``forced``) is not an unstable loop.
+VERDICTS = ("stable", "limit_cycle", "unstable", "forced", "undecided")
+VERDICT_UNSTABLE = {
+    "stable": 0.0, "limit_cycle": 1.0, "unstable": 1.0, "forced": 0.0, "undecided": np.nan
+}  # fmt: skip
 # The envelope's first and last EDGE_S of a stretch are not read: the Hilbert transform
 # there leans on the stretch's padding (a period of the slowest contact mode, 5 Hz).
 EDGE_S = 0.2
@@ -136,8 +211,9 @@ OSCILLATION_FLOOR_M = 1e-6
 # The share of an assessed stretch at its end over which the cycle's amplitude is read.
 CYCLE_END_SHARE = 0.2
 # The shortest stretch assessed [s]: over less, the envelope's growth reads a steady
-# cycle as decaying or growing by more than the verdict's margin (±0.14 /s over 1.5 s,
-# ±0.05 over 2 s, measured on sines of 5–30 Hz at every phase).
+# cycle as decaying or growing by more than the verdict allows for (±0.022 /s
+# over 1.5 s, ±0.008 over 2 s, measured on sines of 5–30 Hz at every phase; ±0.14 and
+# ±0.05 before the high-pass's padding took the level, not the end value).
 MIN_HOLD_S = 2.0
 # Without a hold in the script, each contact episode is assessed from SETTLE_S after its
 # make to SETTLE_S before its break (a touch and a release are deliberate transients).
@@ -149,6 +225,12 @@ STABILITY_MEASURES = (
     "cycle_amplitude_m",
     "cycle_frequency_hz",
     "airtime_share",
+    "growth_rate_low_per_s",
+    "growth_rate_high_per_s",
+    "cycle_rms_n",
+    "cycle_rms_share",
+    "cycle_rms_over_jnd",
+    "envelope_regularity",
 )
 # The per-trial metrics of ``summarize`` (and ``summary.json``), in their order.
 METRIC_NAMES = (
@@ -169,10 +251,14 @@ METRIC_NAMES = (
     "wall_energy_max_j",
     "non_passive",
     *STABILITY_MEASURES,
+    "verdict",
+    "verdict_reason",
     "unstable",
 )
 # The metrics that are flags: a bool per trial (None where undefined), not a float.
 FLAG_METRICS = frozenset({"non_passive", "unstable"})
+# The metrics that are text: a str per trial (None where undefined).
+TEXT_METRICS = frozenset({"verdict", "verdict_reason"})
 
 # A frequency weighting: gain per frequency [Hz] -> [1], 0 at 0 Hz.
 Weight = Callable[[np.ndarray], np.ndarray]
@@ -528,10 +614,20 @@ def oscillation(values: np.ndarray, period_s: float, cutoff_hz: float = HIGH_PAS
     centred = values - values.mean(axis=-1, keepdims=True)
     if values.shape[-1] <= 3 * (2 * len(sos) + 1):
         return centred
-    # A padding long enough for the filter's transient to settle (about 1/cutoff): odd
-    # (2·x(end) − x mirrored), continuing the stretch's value and slope.
-    padlen = min(values.shape[-1] - 1, round(2.0 / (cutoff_hz * period_s)))
-    return sosfiltfilt(sos, centred, axis=-1, padtype="odd", padlen=padlen)
+    # A padding long enough for the filter's transient to settle (about 1/cutoff): the
+    # stretch point-reflected about its level at each end, 2·m − x mirrored, m the
+    # mean of its first or last EDGE_S. About the end value itself (2·x(end) − x), a
+    # stretch that ends on a crest of its oscillation A would continue 2A off its level,
+    # a step whose high-pass transient reaches half a second in: steady sines of 5–30 Hz
+    # read a growth of up to 0.045 /s over a 2 s stretch that way, 0.008 /s this way.
+    n = values.shape[-1]
+    padlen = min(n - 1, round(2.0 / (cutoff_hz * period_s)))
+    width = max(1, min(n, round(EDGE_S / period_s)))
+    head = 2.0 * centred[..., :width].mean(axis=-1, keepdims=True) - centred[..., padlen:0:-1]
+    tail = 2.0 * centred[..., -width:].mean(axis=-1, keepdims=True)
+    tail = tail - centred[..., -2 : -padlen - 2 : -1]
+    extended = np.concatenate([head, centred, tail], axis=-1)
+    return sosfiltfilt(sos, extended, axis=-1, padtype=None)[..., padlen : padlen + n]
 
 
 def envelope(values: np.ndarray) -> np.ndarray:
@@ -606,24 +702,33 @@ def stretch_stability_rows(
     Each stretch is filtered on its own, padded at its ends: the trace around a hold
     holds the press and the release, deliberate motions whose corners a zero-phase
     filter would carry into the hold. Over a stretch of MIN_HOLD_S = 2 s a steady sine
-    of 5–30 Hz, at any phase, reads a growth within 0.05 /s and its amplitude within 7 %;
-    over 3 s, within 0.007 /s and 2 % (tests/test_stability.py).
+    of 5–30 Hz, at any phase, reads a growth within 0.009 /s and its amplitude within
+    1 %; over 3 s, within 0.005 /s and 0.4 % (tests/test_stability.py).
 
     Returns:
       ``growth_rate_per_s``: the slope of the log envelope over the stretch's settled
       part (SETTLED_SHARE at its end) [1/s]: < 0 dies out, 0 a limit cycle, > 0 grows;
+      ``growth_rate_low_per_s``, ``growth_rate_high_per_s``: its GROWTH_CONFIDENCE
+      interval (:func:`growth_interval`) [1/s];
       ``cycle_amplitude_n``, ``cycle_amplitude_m``: the envelope of the force [N] and of
       the penetration [m] over the last CYCLE_END_SHARE; ``cycle_frequency_hz``: the
       penetration's spectral peak over the settled part; ``airtime_share``: the
-      share of the settled part with the hand off the wall; ``mean_force_n``.
+      share of the settled part with the hand off the wall; ``cycle_rms_n``: the RMS of
+      the force's oscillation over the settled part [N], ``cycle_rms_share`` that over
+      the mean force, ``cycle_rms_over_jnd`` that over FORCE_JND_SHARE;
+      ``envelope_regularity`` (see REGULAR_MIN); ``line_share`` (see LINE_SHARE_MIN),
+      ``growth_resolution_per_s`` (:func:`growth_resolution_per_s`), ``bouncing`` (1.0
+      or 0.0, see BOUNCE_PARTS) and ``mean_force_n``, which the verdict reads.
     """
     length = force_n.shape[1]
     settled = length - max(int(SETTLED_SHARE * length), 2)
     motion = oscillation(depth_m, period_s)
+    force_motion = oscillation(force_n, period_s)
     # Bins of ENVELOPE_BIN_S, longer past MAX_BINS (Theil–Sen takes every pair of them).
     edges = _bin_edges(length, max(1, round(ENVELOPE_BIN_S / period_s), -(-length // MAX_BINS)))
-    force_bins = _bins(envelope(oscillation(force_n, period_s)), edges)  # (m, B)
-    depth_bins = _bins(envelope(motion), edges)
+    force_bins = _bins(envelope(force_motion), edges)  # (m, B)
+    depth_envelope = envelope(motion)  # (m, L)
+    depth_bins = _bins(depth_envelope, edges)
     times = 0.5 * (edges[:-1] + edges[1:]) * period_s  # the bins' centres [s]
     # The envelope leans on the stretch's padding over its first and last EDGE_S: not
     # read there.
@@ -635,33 +740,164 @@ def stretch_stability_rows(
     end_bins = inner & (times >= (1.0 - CYCLE_END_SHARE) * length * period_s)
     if not end_bins.any():
         end_bins = inner & (times >= times[inner].max())
-    # The growth is read on the penetration, which stays smooth where the force is
-    # clipped (the hand off the wall, the force limit), over the settled part's bins
-    # above OSCILLATION_FLOOR_M; where the oscillation has gone below it there, over the
-    # whole stretch's (how fast it died out); NaN if it never rose above it.
-    live = depth_bins > OSCILLATION_FLOOR_M
-    dead = (live & settled_bins).sum(axis=1) < 3
-    read = live & np.where(dead[:, None], inner, settled_bins)
-    with np.errstate(divide="ignore"):
-        growth = _theil_sen(np.where(read, np.log(depth_bins), np.nan), times)
+    log_envelope = _read_log_envelope(depth_bins, inner, settled_bins)
+    growth = _theil_sen(log_envelope, times)
+    resolution = growth_resolution_per_s((length - settled) * period_s)
+    low, high, intercept = growth_interval(log_envelope, times, growth, resolution)
     # The frequency of the hand's motion: a force kicked by odometry steps rings at the
     # contact's mode between them, the penetration follows the cycle's fundamental.
-    part = motion[:, settled:] * np.hanning(length - settled)
-    spectrum = np.abs(np.fft.rfft(part, axis=1))
-    freq = np.fft.rfftfreq(part.shape[1], d=period_s)
-    peak = (
-        freq[1 + np.argmax(spectrum[:, 1:], axis=1)]
-        if len(freq) > 1
-        else np.full(len(part), np.nan)
-    )
+    peak, line_share = _spectral_peak(motion[:, settled:], period_s)
+    # The settled part less the envelope's unread end: where the cycle is measured.
+    window = slice(settled, max(length - edge, settled + 2))
+    mean_force = force_n[:, settled:].mean(axis=1)
+    rms = np.sqrt(np.mean(force_motion[:, window] ** 2, axis=1))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        share = rms / mean_force
+    airtime, bouncing = _bounces(depth_m[:, settled:])
+    ticks_s = np.arange(window.start, window.stop) * period_s
+    regularity = envelope_regularity(depth_envelope[:, window], ticks_s, growth, intercept)
     return {
         "growth_rate_per_s": growth,
         "cycle_amplitude_n": np.median(force_bins[:, end_bins], axis=1),
         "cycle_amplitude_m": np.median(depth_bins[:, end_bins], axis=1),
         "cycle_frequency_hz": peak,
-        "airtime_share": (depth_m[:, settled:] <= 0.0).mean(axis=1),
-        "mean_force_n": force_n[:, settled:].mean(axis=1),
+        "airtime_share": airtime,
+        "growth_rate_low_per_s": low,
+        "growth_rate_high_per_s": high,
+        "cycle_rms_n": rms,
+        "cycle_rms_share": share,
+        "cycle_rms_over_jnd": share / FORCE_JND_SHARE,
+        "envelope_regularity": regularity,
+        "line_share": line_share,
+        "growth_resolution_per_s": np.full(len(growth), resolution),
+        "bouncing": bouncing.astype(float),
+        "mean_force_n": mean_force,
     }
+
+
+def _read_log_envelope(
+    depth_bins: np.ndarray, inner: np.ndarray, settled_bins: np.ndarray
+) -> np.ndarray:
+    """ln of the penetration's envelope bins (m, B) that the growth reads, NaN elsewhere.
+
+    The growth is read on the penetration, which stays smooth where the force is clipped
+    (the hand off the wall, the force limit), over the settled part's bins above
+    OSCILLATION_FLOOR_M; where the oscillation has gone below it there, over the whole
+    stretch's (``inner``: how fast it died out); NaN if it never rose above it.
+    """
+    live = depth_bins > OSCILLATION_FLOOR_M
+    dead = (live & settled_bins).sum(axis=1) < 3
+    read = live & np.where(dead[:, None], inner, settled_bins)
+    with np.errstate(divide="ignore"):
+        return np.where(read, np.log(depth_bins), np.nan)
+
+
+def _spectral_peak(part: np.ndarray, period_s: float) -> tuple[np.ndarray, np.ndarray]:
+    """The spectral peak of each row of an oscillation ``part`` (m, W) above HIGH_PASS_HZ
+    (a Hann window) [Hz], and the share of its power within LINE_BINS bins of it, (m,)
+    each."""
+    power = np.abs(np.fft.rfft(part * np.hanning(part.shape[1]), axis=1)) ** 2
+    freq = np.fft.rfftfreq(part.shape[1], d=period_s)
+    if len(freq) < 2:
+        return np.full(len(part), np.nan), np.full(len(part), np.nan)
+    power[:, freq < HIGH_PASS_HZ] = 0.0
+    peak_bin = 1 + np.argmax(power[:, 1:], axis=1)
+    near = np.abs(np.arange(len(freq))[None] - peak_bin[:, None]) <= LINE_BINS
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return freq[peak_bin], (power * near).sum(axis=1) / power.sum(axis=1)
+
+
+def _bounces(depth_m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The share of the settled part's ticks (m, W) with the hand off the wall, and
+    whether it bounces through it (AIRTIME_SHARE_MIN, off in each of BOUNCE_PARTS parts),
+    (m,) each."""
+    off = depth_m <= 0.0
+    airtime = off.mean(axis=1)
+    parts = np.array_split(off, BOUNCE_PARTS, axis=1)
+    return airtime, (airtime >= AIRTIME_SHARE_MIN) & np.all([p.any(axis=1) for p in parts], axis=0)
+
+
+def growth_resolution_per_s(settled_s: float) -> float:
+    """What the growth interval adds to its scatter's part over a settled part of
+    ``settled_s`` [s], on either side [1/s]: GROWTH_RESOLUTION_PER_S at
+    GROWTH_RESOLUTION_S, as 1/settled about it, a bound on what a steady sine reads with
+    the margin wall_press's rings call for (see GROWTH_RESOLUTION_PER_S)."""
+    return GROWTH_RESOLUTION_PER_S * GROWTH_RESOLUTION_S / settled_s
+
+
+def growth_interval(
+    log_envelope: np.ndarray,
+    times: np.ndarray,
+    growth: np.ndarray,
+    resolution_per_s: float,
+    confidence: float = GROWTH_CONFIDENCE,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The growth rate's confidence interval from the scatter of the log envelope about
+    its line, and that line's intercept, (m,) each.
+
+    The residuals r of the bins read (``log_envelope`` (m, B), NaN where not read) about
+    the line of slope ``growth`` through their median are autocorrelated (the envelope
+    is smooth over a period, a noise-driven one over its bandwidth's inverse): the
+    least-squares slope's standard error s/√Σ(t − t̄)² is inflated by √((1 + ρ)/(1 − ρ))
+    for their lag-1 autocorrelation ρ (clipped to [0, 0.95]; the trend regressor's own
+    autocorrelation is 1), and the t quantile taken at n(1 − ρ)/(1 + ρ) − 2 degrees of
+    freedom (at least 1). The interval is then widened by ``resolution_per_s`` (the
+    window's own bias, :func:`growth_resolution_per_s`) on each side. NaN where
+    ``growth`` is NaN.
+
+    Args:
+      log_envelope: ln of the envelope's bins, (m, B), NaN where not read.
+      times: the bins' centres, (B,) [s].
+      growth: the fitted slopes, (m,) [1/s].
+      resolution_per_s: the bias the window may read on a steady sine [1/s].
+      confidence: two-sided level.
+    """
+    from scipy.stats import t as student
+
+    ok = np.isfinite(log_envelope)  # (m, B)
+    n = ok.sum(axis=1)
+    intercept = np.full(len(growth), np.nan)
+    some = ok.any(axis=1) & np.isfinite(growth)
+    if some.any():
+        offsets = log_envelope[some] - growth[some, None] * times
+        intercept[some] = np.nanmedian(offsets, axis=1)
+    residual = np.where(ok, log_envelope - intercept[:, None] - growth[:, None] * times, 0.0)
+    t_mean = (ok * times).sum(axis=1) / np.maximum(n, 1)
+    spread = (ok * (times - t_mean[:, None]) ** 2).sum(axis=1)
+    scatter = (residual**2).sum(axis=1) / np.maximum(n - 2, 1)
+    pairs = ok[:, 1:] & ok[:, :-1]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        rho = (residual[:, 1:] * residual[:, :-1] * pairs).sum(axis=1) / (residual**2).sum(axis=1)
+    rho = np.clip(np.nan_to_num(rho), 0.0, 0.95)
+    inflation = (1.0 + rho) / (1.0 - rho)
+    dof = np.maximum(n / inflation - 2.0, 1.0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        se = np.sqrt(scatter * inflation / spread)
+    half = student.ppf(0.5 + confidence / 2.0, dof) * se + resolution_per_s
+    bad = ~np.isfinite(growth) | (n < 3)
+    half = np.where(bad, np.nan, half)
+    return growth - half, growth + half, intercept
+
+
+def envelope_regularity(
+    envelope_m: np.ndarray, times_s: np.ndarray, growth: np.ndarray, intercept: np.ndarray
+) -> np.ndarray:
+    """How regular an envelope is, 1 − CV/CV_RAYLEIGH per row, (m,).
+
+    CV is the coefficient of variation of ``envelope_m`` (m, W) divided by its fitted
+    exponential trend exp(intercept + growth·t): 0 for a constant or exponential
+    envelope (regularity 1), √(4/π − 1) for the Rayleigh envelope of Gaussian noise
+    through any filter (regularity 0). NaN where there is no trend (no growth rate).
+
+    Args:
+      envelope_m: the envelope over the window, (m, W).
+      times_s: the window's ticks' times, on the growth fit's clock, (W,) [s].
+      growth, intercept: the trend's slope [1/s] and intercept, (m,) each.
+    """
+    with np.errstate(over="ignore", invalid="ignore"):
+        ratio = envelope_m / np.exp(intercept[:, None] + growth[:, None] * times_s)
+        cv = ratio.std(axis=1) / ratio.mean(axis=1)
+    return 1.0 - cv / CV_RAYLEIGH
 
 
 def _theil_sen(values: np.ndarray, times: np.ndarray) -> np.ndarray:
@@ -690,25 +926,80 @@ def _bins(values: np.ndarray, edges: np.ndarray) -> np.ndarray:
     return np.add.reduceat(values, edges[:-1], axis=-1) / np.diff(edges)
 
 
-def unstable_from(
-    growth_rate_per_s: Any,
-    cycle_amplitude_n: Any,
-    airtime_share: Any,
-    mean_force_n: Any,
-) -> np.ndarray:
-    """The verdict ``unstable`` from the stability measure, with its stated thresholds.
+def verdicts_from(measure: dict[str, np.ndarray]) -> tuple[list[str | None], list[str | None]]:
+    """The verdict of each stretch from its measure (``stretch_stability_rows``'s
+    dict), and its reason, two lists of (m,) str (None where nothing was assessed).
 
-    Unstable: a cycle (growth rate ≥ GROWTH_RATE_MIN_PER_S and an amplitude of at least
-    CYCLE_FRACTION of the mean force) or a bounce (the hand off the wall for
-    AIRTIME_SHARE_MIN or more of the settled part, its growth rate ≥
-    BOUNCE_GROWTH_MIN_PER_S). All arguments broadcast; NaN (nothing assessed) gives
-    False.
+    In order:
+
+    - ``stable``: no oscillation above OSCILLATION_FLOOR_M, or a growth rate
+      significantly below zero (its interval's top < 0): the oscillation dies out;
+    - ``unstable``: a growth rate significantly above zero (its interval's bottom > 0)
+      of an envelope that is not random (regularity > RANDOM_MAX: a kick or a loss of
+      contact late in the settled part reads as growth, with an envelope far from its
+      exponential trend);
+    - ``limit_cycle``: neither, and a self-sustained cycle: a bouncing hand
+      (BOUNCE_PARTS), or a regular envelope (≥ REGULAR_MIN) of an RMS of at least
+      CYCLE_JND_MIN force JNDs whose growth interval lies within ±SUSTAINED_RESOLUTIONS
+      resolutions (:func:`growth_resolution_per_s`) of 0 (shown not to grow or decay:
+      a ring that merely cannot be told from a steady one is undecided);
+    - ``forced``: neither, and a random envelope (≤ RANDOM_MAX) that is not a spectrum
+      of lines (line share < LINE_SHARE_MIN): a response driven by noise or the
+      operator, the loop itself not shown to sustain it;
+    - ``undecided``: anything else (a regular cycle too small to count, an envelope
+      neither regular nor random, an irregular envelope of spectral lines: a beat).
     """
-    growth = np.nan_to_num(np.asarray(growth_rate_per_s, dtype=float), nan=-np.inf)
-    large = np.asarray(cycle_amplitude_n) >= CYCLE_FRACTION * np.asarray(mean_force_n)
-    bouncing = np.nan_to_num(np.asarray(airtime_share, dtype=float)) >= AIRTIME_SHARE_MIN
-    cycle = (growth >= GROWTH_RATE_MIN_PER_S) & large
-    return cycle | ((growth >= BOUNCE_GROWTH_MIN_PER_S) & bouncing)
+    growth, low, high = (
+        measure[k] for k in ("growth_rate_per_s", "growth_rate_low_per_s", "growth_rate_high_per_s")
+    )
+    jnd, regularity = measure["cycle_rms_over_jnd"], measure["envelope_regularity"]
+    verdicts: list[str | None] = []
+    reasons: list[str | None] = []
+    for i in range(len(growth)):
+        if not np.isfinite(measure["mean_force_n"][i]):
+            verdicts.append(None)
+            reasons.append(None)
+            continue
+        rate = f"growth {_signed(growth[i])} /s ({_signed(low[i])} to {_signed(high[i])})"
+        cycle = f"cycle {jnd[i]:.2f} JND RMS, regularity {regularity[i]:.2f}"
+        # Self-sustained: held by the contact's nonlinearity (the hand bouncing), or a
+        # regular cycle that neither grows nor decays, to within SUSTAINED_RESOLUTIONS.
+        band = SUSTAINED_RESOLUTIONS * measure["growth_resolution_per_s"][i]
+        steady = low[i] >= -band and high[i] <= band
+        sustained = measure["bouncing"][i] > 0 or (
+            steady and regularity[i] >= REGULAR_MIN and jnd[i] >= CYCLE_JND_MIN
+        )
+        if not np.isfinite(growth[i]):
+            verdict, why = "stable", "no oscillation above 1 µm"
+        elif high[i] < 0.0:
+            verdict, why = "stable", f"{rate}: dies out"
+        elif low[i] > 0.0 and regularity[i] > RANDOM_MAX:
+            verdict, why = "unstable", f"{rate}: grows"
+        elif low[i] > 0.0:  # a late kick or contact loss reads as growth: not shown
+            verdict, why = "undecided", f"{rate}, {cycle}: grows, but a random envelope"
+        elif sustained:
+            bounce = ", bouncing" if measure["bouncing"][i] > 0 else ""
+            verdict, why = "limit_cycle", f"{rate}, {cycle}{bounce}: sustained"
+        elif regularity[i] <= RANDOM_MAX and not measure["line_share"][i] >= LINE_SHARE_MIN:
+            verdict, why = "forced", f"{rate}, {cycle}: a random envelope"
+        else:
+            if regularity[i] >= REGULAR_MIN and jnd[i] >= CYCLE_JND_MIN:
+                what = "a regular cycle, shown neither to decay nor to be steady"
+            elif regularity[i] >= REGULAR_MIN:
+                what = "a regular cycle under the threshold"
+            elif measure["line_share"][i] >= LINE_SHARE_MIN:
+                what = "spectral lines in an irregular envelope"
+            else:
+                what = "an envelope neither regular nor random"
+            verdict, why = "undecided", f"{rate}, {cycle}: {what}"
+        verdicts.append(verdict)
+        reasons.append(why)
+    return verdicts, reasons
+
+
+def _signed(value: float) -> str:
+    """A rate with its sign, a minus sign for a minus (−0.31, +0.05)."""
+    return f"{value:+.2f}".replace("-", "\u2212")
 
 
 def stability(
@@ -720,9 +1011,10 @@ def stability(
     """The stability measure and the verdict of every trial, (n,) each.
 
     Each trial's assessed stretches (:func:`assessed_stretches`) are measured
-    (:func:`stretch_stability`); the trial reports its first unstable stretch, or, if
-    none is, the one whose cycle is largest against its force. NaN (and ``unstable``
-    NaN: no verdict) where nothing is assessed.
+    (:func:`stretch_stability_rows`) and judged (:func:`verdicts_from`); the trial
+    reports its first unstable stretch (``unstable`` or ``limit_cycle``), else its first
+    undecided one, else the one whose cycle is largest against its force. NaN (None for
+    the text) where nothing is assessed.
 
     Args:
       force_n: rendered force magnitude, (n, T) [N].
@@ -731,10 +1023,15 @@ def stability(
       period_s: haptic period [s].
 
     Returns:
-      Each of STABILITY_MEASURES and ``unstable`` (1.0, 0.0 or NaN), (n,) float.
+      Each of STABILITY_MEASURES, ``unstable`` (1.0, 0.0 or NaN), (n,) float, and
+      ``verdict``, ``verdict_reason``, (n,) object (str or None).
     """
     n = force_n.shape[0]
-    out = {name: np.full(n, np.nan) for name in (*STABILITY_MEASURES, "unstable")}
+    out: dict[str, np.ndarray] = {
+        name: np.full(n, np.nan) for name in (*STABILITY_MEASURES, "unstable")
+    }
+    out["verdict"] = np.full(n, None, dtype=object)
+    out["verdict_reason"] = np.full(n, None, dtype=object)
     finite = np.isfinite(depth_m) & np.isfinite(force_n)
     # Trials of one batch share the script: their stretches mostly share their ticks,
     # and each such group is measured as one array.
@@ -743,35 +1040,35 @@ def stability(
         for a, b in stretches:
             if finite[k, a:b].all():  # a failed trial's data is blanked from its failure on
                 groups.setdefault((a, b), []).append(k)
-    measured: dict[int, list[tuple[int, dict[str, float]]]] = {}
+    measured: dict[int, list[tuple[int, dict[str, Any]]]] = {}
     for (a, b), trials in groups.items():
         rows = stretch_stability_rows(force_n[trials, a:b], depth_m[trials, a:b], period_s)
-        verdicts = unstable_from(*(rows[name] for name in _VERDICT_INPUTS))
+        verdicts, reasons = verdicts_from(rows)
         for i, k in enumerate(trials):
-            measure = {name: float(values[i]) for name, values in rows.items()}
-            measure["unstable"] = float(verdicts[i])
+            measure: dict[str, Any] = {name: float(values[i]) for name, values in rows.items()}
+            measure["verdict"], measure["verdict_reason"] = verdicts[i], reasons[i]
+            verdict = verdicts[i]
+            measure["unstable"] = np.nan if verdict is None else VERDICT_UNSTABLE[verdict]
             measured.setdefault(k, []).append((a, measure))
     for k, found in measured.items():
-        # The trial's first unstable stretch, else its largest cycle against its force.
         found.sort(key=lambda pair: pair[0])
-        unstable = [m for _, m in found if m["unstable"]]
+        unstable = [m for _, m in found if m["unstable"] == 1.0]
+        undecided = [m for _, m in found if m["verdict"] == "undecided"]
+        first = unstable or undecided
         best = (
-            unstable[0]
-            if unstable
+            first[0]
+            if first
             else max(
                 (m for _, m in found),
                 key=lambda m: m["cycle_amplitude_n"] / max(m["mean_force_n"], 1e-12),
             )
         )
-        for name in (*STABILITY_MEASURES, "unstable"):
+        for name in (*STABILITY_MEASURES, "unstable", "verdict", "verdict_reason"):
             out[name][k] = best[name]
     return out
 
 
-_VERDICT_INPUTS = ("growth_rate_per_s", "cycle_amplitude_n", "airtime_share", "mean_force_n")
-
-
-def summarize(trace: Trace) -> list[dict[str, float | bool | None]]:
+def summarize(trace: Trace) -> list[dict[str, float | bool | str | None]]:
     """The headline metrics of every trial, as JSON-ready dicts (NaN becomes None).
 
     The recorded trace is replayed, tick by tick, through :class:`StreamingMetrics`, the
@@ -907,7 +1204,7 @@ class StreamingMetrics:
             np.maximum(self._depth_true, depth_true, out=self._depth_true)
         self._ticks += 1
 
-    def finish(self) -> list[dict[str, float | bool | None]]:
+    def finish(self) -> list[dict[str, float | bool | str | None]]:
         """The per-trial metrics, as :func:`summarize` gives them."""
         force_n = self.force_n[: self._ticks].T
         jump = (
@@ -963,7 +1260,7 @@ def _metric_rows(
     energy_max,
     depth_true,
     holding,
-) -> list[dict[str, float | bool | None]]:
+) -> list[dict[str, float | bool | str | None]]:
     """The metrics dicts from the per-trial reductions both paths compute, (n,) each
     (``force_n``: the whole force magnitude series, (n, T); ``energy_max``: the
     passivity observer's maximum, NaN where unknown; ``depth_true``: the hand's true
@@ -997,10 +1294,15 @@ def _metric_rows(
     return _rows(columns, len(scenarios))
 
 
-def _rows(columns: dict[str, np.ndarray], n: int) -> list[dict[str, float | bool | None]]:
-    """Per trial, every metric in the documented order: a float, a bool for the flags,
-    None for NaN."""
-    values = [(k, columns[k], bool if k in FLAG_METRICS else float) for k in METRIC_NAMES]
-    return [
-        {k: (None if np.isnan(v[i]) else kind(v[i])) for k, v, kind in values} for i in range(n)
-    ]
+def _rows(columns: dict[str, np.ndarray], n: int) -> list[dict[str, float | bool | str | None]]:
+    """Per trial, every metric in the documented order: a float, a bool for the flags, a
+    str for the text, None for NaN (and for text not given)."""
+
+    def cell(name: str, value: Any) -> float | bool | str | None:
+        if name in TEXT_METRICS:
+            return None if value is None else str(value)
+        if np.isnan(value):
+            return None
+        return bool(value) if name in FLAG_METRICS else float(value)
+
+    return [{k: cell(k, columns[k][i]) for k in METRIC_NAMES} for i in range(n)]

@@ -247,7 +247,13 @@ def _headline(timing: TimingCfg, cfg: ConvergenceCfg) -> list[dict[str, float | 
         for name in cfg.estimators
         for seed in cfg.seeds
     ]
-    return [{k: m[k] for k in HEADLINE} for m in summarize(simulate(trials))]
+    return [{k: _number(m[k]) for k in HEADLINE} for m in summarize(simulate(trials))]
+
+
+def _number(value: float | bool | str | None) -> float | None:
+    """A headline metric as a number (HEADLINE holds no text metric)."""
+    assert not isinstance(value, str)
+    return None if value is None else float(value)
 
 
 def boundary_scenario(cfg: ConvergenceCfg):

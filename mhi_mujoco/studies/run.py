@@ -218,14 +218,24 @@ def _stability(m: dict[str, Any]) -> str:
     )  # fmt: skip
     breaks = int(m["contact_breaks"])
     head = f"{breaks} contact break{'s' if breaks != 1 else ''}{passive}; "
-    if m["unstable"] is None:
+    if m["verdict"] is None:
         return head + "no verdict (no hold or contact of 2 s or more to assess)"
     measure = (
-        f"growth {m['growth_rate_per_s']:+.2f} /s, cycle {m['cycle_amplitude_n']:.3f} N at "
-        f"{m['cycle_frequency_hz']:.1f} Hz, airtime {m['airtime_share']:.0%}"
+        f"cycle {m['cycle_rms_over_jnd']:.2f} force JND RMS at {m['cycle_frequency_hz']:.1f} Hz, "
+        f"airtime {m['airtime_share']:.0%}"
     )
-    verdict = "UNSTABLE: the contact's oscillation does not die out" if m["unstable"] else "stable"
-    return f"{head}{measure}: {verdict}"
+    verdict = _VERDICT_TEXT[m["verdict"]]
+    return f"{head}{measure}: {verdict} ({m['verdict_reason']})"
+
+
+# How the summary reads each verdict (mhi_mujoco.loop.metrics.VERDICTS).
+_VERDICT_TEXT = {
+    "stable": "stable",
+    "unstable": "UNSTABLE: the contact's oscillation grows",
+    "limit_cycle": "UNSTABLE: the contact's oscillation is sustained",
+    "forced": "stable, its oscillation driven (noise or the operator)",
+    "undecided": "undecided",
+}
 
 
 def leaderboard(trace: Trace, summary: dict[str, Any]) -> dict[str, Any]:

@@ -46,7 +46,7 @@ from mhi_mujoco.core.errors import ScenarioError
 from mhi_mujoco.core.files import parse_override, read_file
 from mhi_mujoco.core.validation import Name, OneLine, check_fields
 from mhi_mujoco.estimators.registry import ESTIMATORS
-from mhi_mujoco.loop.metrics import METRIC_NAMES
+from mhi_mujoco.loop.metrics import METRIC_NAMES, TEXT_METRICS
 
 LABEL_PREFIX = "label."  # a swept key that only names points
 # The columns of a trial's results after the swept keys, seed and trial id: the metrics
@@ -147,16 +147,31 @@ class ZwidthCfg:
     ``zwidth_points.csv`` and ``zwidth.png`` (the boundary over the analytic bounds and
     the exact one of :mod:`mhi_mujoco.studies.zwidth.analysis`).
 
+    The design (:mod:`mhi_mujoco.studies.zwidth.adaptive`): ``grid`` runs every grid
+    stiffness with every seed; ``adaptive`` runs, per boundary, a bisection of the
+    grid's stiffness values on the sign of the response with ``search_seeds`` seeds,
+    ``refine_steps`` halvings of the bracket it finds, then every seed at two stiffness
+    values about the bracket's centre, at ``1 + root_offsets`` of it.
+
     Attributes:
       stiffness: the swept stiffness key (empty: no Z-width study).
       damping: the swept virtual-damping key.
       unstable_fraction: a stiffness is unstable when at least this share of its
         trials (over seeds) is.
+      design: ``grid`` or ``adaptive``.
+      search_seeds: the adaptive search's seeds per stiffness (the sweep's first ones).
+      refine_steps: the adaptive search's halvings of the grid's bracket (in log K).
+      root_offsets: where the adaptive design's last stage places its two stiffness
+        values, relative to the refined bracket's geometric mean.
     """
 
     stiffness: str = ""
     damping: str = ""
     unstable_fraction: float = 0.5
+    design: str = "grid"
+    search_seeds: int = 2
+    refine_steps: int = 2
+    root_offsets: tuple[float, float] = (-0.08, 0.0)
 
     @property
     def enabled(self) -> bool:
@@ -303,6 +318,20 @@ class SweepCfg:
         """Trials: points times seeds."""
         return self.npoints * len(self.seeds)
 
+    @property
+    def max_trials(self) -> int:
+        """The most trials the sweep runs: :attr:`ntrials`, or under an adaptive Z-width
+        design (:mod:`mhi_mujoco.studies.zwidth.adaptive`) per boundary its search's
+        ⌈log₂(n + 1)⌉ grid stages and ``refine_steps`` more, ``search_seeds`` each, and
+        its root's two stiffness values with every seed."""
+        z = self.zwidth
+        if not (z.enabled and z.design == "adaptive"):
+            return self.ntrials
+        grid = dict(self.grid)[z.stiffness]
+        boundaries = self.npoints // len(grid)
+        stages = math.ceil(math.log2(len(grid) + 1)) + z.refine_steps
+        return boundaries * (stages * z.search_seeds + 2 * len(self.seeds))
+
     def to_data(self) -> dict[str, Any]:
         """The resolved sweep as plain data, in the file's shape (a TOML document)."""
         data: dict[str, Any] = {"name": self.name, "base": self.base, "seeds": list(self.seeds)}
@@ -317,6 +346,7 @@ class SweepCfg:
             }
         if self.zwidth.enabled:
             data["zwidth"] = dataclasses.asdict(self.zwidth)
+            data["zwidth"]["root_offsets"] = list(self.zwidth.root_offsets)
         if self.quantization.enabled:
             data["quantization"] = dataclasses.asdict(self.quantization)
         plot = {k: v for k, v in dataclasses.asdict(self.plot).items() if v}
@@ -324,6 +354,9 @@ class SweepCfg:
             data["plot"] = {k: list(v) if isinstance(v, tuple) else v for k, v in plot.items()}
         return data
 
+
+# A Z-width study's designs (ZwidthCfg.design).
+ZWIDTH_DESIGNS = ("grid", "adaptive")
 
 # The unit suffixes a Z-width study's keys may carry (the figure converts from them).
 _STIFFNESS_UNITS = ("_n_per_m", "_n_per_mm")
@@ -361,6 +394,27 @@ def _check_zwidth(zwidth: ZwidthCfg, cfg: SweepCfg) -> None:
         raise ScenarioError(
             f"zwidth.unstable_fraction = {zwidth.unstable_fraction!r}: must be in (0, 1]"
         )
+    if zwidth.design not in ZWIDTH_DESIGNS:
+        raise ScenarioError(
+            f"zwidth.design = {zwidth.design!r}: must be one of {', '.join(ZWIDTH_DESIGNS)}"
+        )
+    if zwidth.design == "adaptive" and not 1 <= zwidth.search_seeds <= len(cfg.seeds):
+        raise ScenarioError(
+            f"zwidth.search_seeds = {zwidth.search_seeds!r}: must be in [1, {len(cfg.seeds)}] "
+            "(the sweep's seeds)"
+        )
+    if not 0 <= zwidth.refine_steps <= 10:
+        raise ScenarioError(f"zwidth.refine_steps = {zwidth.refine_steps!r}: must be in [0, 10]")
+    low, high = zwidth.root_offsets
+    if not (-1.0 < low < high and math.isfinite(high)):
+        raise ScenarioError(
+            f"zwidth.root_offsets = {list(zwidth.root_offsets)!r}: give two offsets "
+            "[low, high] with -1 < low < high"
+        )
+    if zwidth.design == "adaptive" and (cfg.sample.ranges or len(cfg.seeds) < 2):
+        raise ScenarioError(
+            "zwidth.design = 'adaptive': needs at least 2 seeds and no [sample] table"
+        )
 
 
 def zip_rows(zipped: tuple[tuple[str, tuple[Any, ...]], ...]) -> list[tuple[Any, ...]]:
@@ -389,6 +443,16 @@ def _check_distinct(table: str, key: str, values: tuple[Any, ...]) -> None:
             raise ScenarioError(f"{table}.{key}: {values[i]!r} appears twice; each value once")
 
 
+def _check_number(name: str, field: str) -> None:
+    """A plotted metric must be a number (a flag counts as 0 or 1), not text."""
+    if name in TEXT_METRICS:
+        raise ScenarioError(
+            f"plot.{field} = {name!r}: a text metric (one of "
+            f"{', '.join(sorted(TEXT_METRICS))}), not a number; plot unstable, or "
+            "growth_rate_per_s"
+        )
+
+
 def _check_plot(plot: PlotCfg, keys: tuple[str, ...]) -> None:
     swept = ", ".join(keys)
     metrics = ", ".join(RESULT_METRICS)
@@ -407,6 +471,7 @@ def _check_plot(plot: PlotCfg, keys: tuple[str, ...]) -> None:
                     f"plot.y = {name!r}: neither a metric nor a swept key; metrics: {metrics}; "
                     f"swept: {swept}"
                 )
+            _check_number(name, "y")
         if plot.z:
             raise ScenarioError(
                 "plot.z: only a heatmap has one; make plot.y a second swept key, or drop z"
@@ -414,6 +479,7 @@ def _check_plot(plot: PlotCfg, keys: tuple[str, ...]) -> None:
     for name in plot.z:
         if name not in RESULT_METRICS:
             raise ScenarioError(f"plot.z = {name!r}: not a metric; metrics: {metrics}")
+        _check_number(name, "z")
     if plot.hue and plot.hue == plot.x:
         raise ScenarioError(f"plot.hue = {plot.hue!r}: already the x axis")
 
@@ -564,16 +630,29 @@ def _range(key: str, value: Any) -> tuple[float, float]:
     return float(value[0]), float(value[1])
 
 
+_ZWIDTH_KEYS = (
+    "stiffness", "damping", "unstable_fraction", "design", "search_seeds", "refine_steps",
+    "root_offsets",
+)  # fmt: skip
+
+
 def _zwidth(table: dict[str, Any]) -> ZwidthCfg:
-    unknown = sorted(set(table) - {"stiffness", "damping", "unstable_fraction"})
+    unknown = sorted(set(table) - set(_ZWIDTH_KEYS))
     if unknown:
+        raise ScenarioError(f"zwidth.{unknown[0]}: unknown key (valid: {', '.join(_ZWIDTH_KEYS)})")
+    offsets = table.get("root_offsets", [-0.08, 0.0])
+    if not (isinstance(offsets, list) and len(offsets) == 2 and all(map(is_number, offsets))):
         raise ScenarioError(
-            f"zwidth.{unknown[0]}: unknown key (valid: stiffness, damping, unstable_fraction)"
+            f"zwidth.root_offsets = {offsets!r}: give two numbers [low, high], e.g. [-0.08, 0]"
         )
     return ZwidthCfg(
         stiffness=_typed(table, "stiffness", str, "", "zwidth.stiffness"),
         damping=_typed(table, "damping", str, "", "zwidth.damping"),
         unstable_fraction=_number(table, "unstable_fraction", 0.5, "zwidth.unstable_fraction"),
+        design=_typed(table, "design", str, "grid", "zwidth.design"),
+        search_seeds=_typed(table, "search_seeds", int, 2, "zwidth.search_seeds"),
+        refine_steps=_typed(table, "refine_steps", int, 2, "zwidth.refine_steps"),
+        root_offsets=(float(offsets[0]), float(offsets[1])),
     )
 
 

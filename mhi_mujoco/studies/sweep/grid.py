@@ -38,6 +38,7 @@ from mhi_mujoco.studies.sweep.file import (  # noqa: F401 - the sweep API in one
     MAX_HUES,
     RESULT_METRICS,
     PlotCfg,
+    QuantizationCfg,
     SampleCfg,
     SweepCfg,
     ZwidthCfg,
@@ -271,6 +272,37 @@ def plan_sweep(cfg: SweepCfg, chunk_trials: int = 400) -> SweepPlan:
     return dataclasses.replace(
         plan, groups=tuple(groups), chunks=tuple(chunks), group_of_chunk=tuple(group_of_chunk)
     )
+
+
+def plan_points(
+    plan: SweepPlan, points: Sequence[tuple[tuple[str, Any], ...]], seeds: Sequence[int]
+) -> SweepPlan:
+    """A stage of an adaptive design: the sweep's base and ``[set]`` at the given points
+    (each a (key, value) pair per swept key of ``plan``, in its column order), each run
+    with ``seeds``; its points are one [zip] table, and it asks for no add-on.
+
+    Args:
+      plan: the sweep the stage belongs to.
+      points: the stage's points, distinct.
+      seeds: the seeds of every point.
+    """
+    if not points:
+        raise ScenarioError("an adaptive stage needs at least one point")
+    keys = plan.keys
+    for pairs in points:
+        if tuple(k for k, _ in pairs) != keys:
+            raise ScenarioError(f"a stage's point must give the keys {keys}, in order")
+    zipped = tuple((key, tuple(p[i][1] for p in points)) for i, key in enumerate(keys))
+    cfg = dataclasses.replace(
+        plan.cfg,
+        seeds=tuple(seeds),
+        grid=(),
+        zipped=zipped,
+        sample=SampleCfg(),
+        zwidth=ZwidthCfg(),
+        quantization=QuantizationCfg(),
+    )
+    return plan_sweep(cfg, plan.chunk_trials)
 
 
 def _point_error(pairs, error: ScenarioError, base_data, source_dir, tables, ranges):

@@ -24,11 +24,11 @@ from mhi_mujoco.core.errors import OutputError
 from mhi_mujoco.core.files import dump_toml
 from mhi_mujoco.core.tables import csv_cell
 from mhi_mujoco.core.versions import versions
-from mhi_mujoco.loop.metrics import FLAG_METRICS
+from mhi_mujoco.loop.metrics import FLAG_METRICS, TEXT_METRICS
 from mhi_mujoco.outputs.checkpoint import checkpoint_folder, read_chunk, write_chunk
 from mhi_mujoco.outputs.files import json_writer, prepare_folder, write_all
 from mhi_mujoco.studies.executors import Executor
-from mhi_mujoco.studies.sweep.addons import enabled_addons
+from mhi_mujoco.studies.sweep.addons import SweepDesign, enabled_addons
 from mhi_mujoco.studies.sweep.grid import (
     RESULT_METRICS,
     SweepPlan,
@@ -38,6 +38,7 @@ from mhi_mujoco.studies.sweep.grid import (
     resolved_plot,
     run_chunk,
 )
+from mhi_mujoco.studies.sweep.grid import plain_data as plain
 
 SWEEP_FILES = ("results.parquet", "results.csv", "sweep.json", "sweep.png")
 
@@ -103,6 +104,8 @@ def write_parquet(table: dict[str, list], path: Path) -> None:
     def array(name: str, values: list) -> pa.Array:
         if name in FLAG_METRICS:
             return pa.array(values, type=pa.bool_())
+        if name in TEXT_METRICS or any(isinstance(v, str) for v in values):  # a verdict's name
+            return pa.array([None if v is None else str(v) for v in values], type=pa.string())
         if name in RESULT_METRICS:
             return pa.array(values, type=pa.float64())
         if all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in values):
@@ -119,21 +122,25 @@ def write_parquet(table: dict[str, list], path: Path) -> None:
 
 def best_points(plan: SweepPlan, table: dict[str, list], metrics: tuple[str, ...]) -> list:
     """For each metric: the point with the lowest mean over its seeds (failed trials
-    left out), as {metric, value, point}."""
-    nseeds, npoints = len(plan.cfg.seeds), plan.cfg.npoints
+    left out), as {metric, value, point}; the points are the table's (a grid's, or an
+    adaptive design's), in order of first appearance."""
+    points: dict[tuple, list[int]] = {}
+    for t in range(len(table["trial"])):
+        key = tuple(json.dumps(plain(table[k][t])) for k in plan.keys)
+        points.setdefault(key, []).append(t)
+    members = list(points.values())
     best = []
     for metric in metrics:
         values = np.array([np.nan if v is None else v for v in table[metric]], float)
-        with np.errstate(invalid="ignore"):
-            per_seed = values.reshape(npoints, nseeds)
-            counts = np.isfinite(per_seed).sum(axis=1)
-            means = np.where(
-                counts > 0, np.nansum(per_seed, axis=1) / np.maximum(counts, 1), np.nan
-            )
+        means = np.array(
+            [np.nanmean(values[m]) if np.isfinite(values[m]).any() else np.nan for m in members]
+        )
         if not np.isfinite(means).any():
             continue
         p = int(np.nanargmin(means))
-        best.append({"metric": metric, "value": float(means[p]), "point": dict(plan.point(p))})
+        first = members[p][0]
+        point = {k: table[k][first] for k in plan.keys}
+        best.append({"metric": metric, "value": float(means[p]), "point": point})
     return best
 
 
@@ -154,7 +161,7 @@ def equation_3_reference(plan: SweepPlan, table: dict[str, list]) -> dict[str, A
     metrics = {
         name: float(np.mean([table[name][t] for t in at]))
         for name in RESULT_METRICS
-        if at and all(table[name][t] is not None for t in at)
+        if name not in TEXT_METRICS and at and all(table[name][t] is not None for t in at)
     }
     return {"gain_K": gain, "trials": len(at), "metrics": metrics}
 
@@ -254,25 +261,21 @@ def run_sweep_files(
         checkpoint = checkpoint_folder(
             out, identity(plan), kind="sweep", force=force, resume=resume
         )
-        chunks = {}
-        for index, trials in enumerate(plan.chunks):
-            stored = read_chunk(checkpoint, index)
-            kept = None if stored is None else stored[0]
-            if kept is not None:
-                if kept["trials"] != [int(t) for t in trials]:
-                    raise OutputError(
-                        f"--resume: {checkpoint} holds a chunk {index} of other trials; "
-                        "pass --force to start over"
-                    )
-                chunks[index] = kept
-        pending = [i for i in range(len(plan.chunks)) if i not in chunks]
+        design = sweep_design(plan)
         executor = start_executor()
         try:
-            timing = _run_chunks(plan, executor, checkpoint, chunks, pending)
-            table = result_table(plan, chunks)
+            table, timing, stages = _run_stages(plan, design, executor, checkpoint)
             summary = sweep_summary(plan, table, executor, timing)
         finally:
             executor.shutdown()
+        if design is not None:
+            summary["trials"] = len(table["trial"])
+            summary["design"] = {
+                "kind": design.name,
+                "stages": stages,
+                "trials": len(table["trial"]),
+                "grid_trials": plan.ntrials,
+            }
 
         from mhi_mujoco.studies.sweep.figure import sweep_figure
 
@@ -298,24 +301,119 @@ def run_sweep_files(
     return summary
 
 
+# A stage's chunks are kept in ``.partial`` from index stage × STAGE_CHUNKS on.
+STAGE_CHUNKS = 100_000
+
+
+def sweep_design(plan: SweepPlan) -> SweepDesign | None:
+    """The adaptive design an add-on gives the sweep (the first that gives one), or None:
+    every point of the grid with every seed."""
+    for _, addon in enabled_addons(plan):
+        design = getattr(addon, "design", None)
+        found = None if design is None else design(plan)
+        if found is not None:
+            return found
+    return None
+
+
+def _run_stages(
+    plan: SweepPlan, design: SweepDesign | None, executor: Executor, checkpoint: Path
+) -> tuple[dict[str, list], dict[str, Any], list[dict[str, Any]]]:
+    """Run the sweep's stages: the whole plan without a design; with one, its stages in
+    turn, each chosen from the results so far. Returns the results table (with a
+    ``stage`` column under a design), the timing summed over the stages and a line per
+    stage (its trials and points)."""
+    table: dict[str, list] | None = None
+    timings: list[dict[str, Any]] = []
+    stages: list[dict[str, Any]] = []
+    stage_plan = plan if design is None else design.first(plan)
+    while stage_plan is not None:
+        offset = len(stages) * STAGE_CHUNKS
+        chunks = _stored_chunks(stage_plan, checkpoint, offset)
+        pending = [i for i in range(len(stage_plan.chunks)) if i not in chunks]
+        label = plan.cfg.name if design is None else f"{plan.cfg.name} stage {len(stages) + 1}"
+        timings.append(
+            _run_chunks(stage_plan, executor, checkpoint, chunks, pending, offset, label)
+        )
+        part = result_table(stage_plan, chunks)
+        stages.append({"trials": stage_plan.ntrials, "points": stage_plan.cfg.npoints})
+        if design is None:
+            table = part
+            break
+        table = _joined(table, part, len(stages) - 1)
+        stage_plan = design.next(plan, table)
+    assert table is not None
+    return table, _summed(timings), stages
+
+
+def _stored_chunks(plan: SweepPlan, checkpoint: Path, offset: int) -> dict[int, dict[str, Any]]:
+    """The chunks of ``plan`` kept in ``checkpoint`` (from index ``offset`` on)."""
+    chunks = {}
+    for index, trials in enumerate(plan.chunks):
+        stored = read_chunk(checkpoint, offset + index)
+        kept = None if stored is None else stored[0]
+        if kept is not None:
+            if kept["trials"] != [int(t) for t in trials]:
+                raise OutputError(
+                    f"--resume: {checkpoint} holds a chunk {offset + index} of other trials; "
+                    "pass --force to start over"
+                )
+            chunks[index] = kept
+    return chunks
+
+
+def _joined(table: dict[str, list] | None, part: dict[str, list], stage: int) -> dict[str, list]:
+    """A stage's results appended to the table so far: trials numbered on, a ``stage``
+    column after ``trial``."""
+    part = dict(part)
+    start = 0 if table is None else len(table["trial"])
+    part["trial"] = [start + t for t in part["trial"]]
+    names = list(part)
+    at = names.index("trial") + 1
+    part = {**{n: part[n] for n in names[:at]}, "stage": [stage] * len(part["trial"])} | {
+        n: part[n] for n in names[at:]
+    }
+    if table is None:
+        return part
+    return {name: table[name] + part[name] for name in table}
+
+
+def _summed(timings: list[dict[str, Any]]) -> dict[str, Any]:
+    """The stages' timing as one (sums; the rate over the whole)."""
+    if len(timings) == 1:
+        return timings[0]
+    wall = sum(t["wall_time_s"] for t in timings)
+    simulated = sum(t["simulated_trial_s"] for t in timings)
+    return {
+        "chunks_resumed": sum(t["chunks_resumed"] for t in timings),
+        "wall_time_s": wall,
+        "chunk_wall_time_s": sum(t["chunk_wall_time_s"] for t in timings),
+        "simulated_trial_s": simulated,
+        "trial_seconds_per_wall_second": simulated / wall if wall > 0 else None,
+    }
+
+
 def _run_chunks(
     plan: SweepPlan,
     executor: Executor,
     checkpoint: Path,
     chunks: dict[int, dict[str, Any]],
     pending: list[int],
+    offset: int = 0,
+    label: str | None = None,
 ) -> dict[str, Any]:
-    """Run the pending chunks, keeping each as it finishes; return the timing."""
+    """Run the pending chunks, keeping each as it finishes (at ``offset`` + its index);
+    return the timing."""
     total = plan.ntrials
     done = sum(len(plan.chunks[i]) for i in chunks)
-    bar = _progress(total, done, plan.cfg.name)
+    bar = _progress(total, done, label or plan.cfg.name)
     simulated, chunk_wall = 0.0, 0.0
     started = time.perf_counter()
 
     def on_done(position: int, result: dict[str, Any]) -> None:
         nonlocal done, simulated, chunk_wall
         index = pending[position]
-        write_chunk(checkpoint, index, result)
+        write_chunk(checkpoint, offset + index, result)
         chunks[index] = result
         done += len(result["trials"])
         simulated += result["simulated_s"]
@@ -363,11 +461,16 @@ def _progress(total: int, done: int, label: str) -> Callable[[int, int | None], 
 
 def format_count(cfg) -> str:
     """The first line of a sweep: its trial count (printed before anything is planned)."""
-    return f"{cfg.name}: {cfg.ntrials} trials ({cfg.npoints} points × {_seeds(len(cfg.seeds))})"
+    grid = f"{cfg.ntrials} trials ({cfg.npoints} points × {_seeds(len(cfg.seeds))})"
+    if cfg.max_trials == cfg.ntrials:
+        return f"{cfg.name}: {grid}"
+    return f"{cfg.name}: at most {cfg.max_trials} trials, an adaptive design over a grid of {grid}"
 
 
 def format_plan(plan: SweepPlan, executor_name: str) -> str:
     """The line printed once a sweep is planned, before it runs: groups and chunks."""
+    if plan.cfg.max_trials != plan.cfg.ntrials:
+        return f"  stages planned one at a time from the results so far; {executor_name} executor"
     return (
         f"  {len(plan.groups)} batch group(s), {len(plan.chunks)} chunk(s) of at most "
         f"{max(len(c) for c in plan.chunks)} trials; {executor_name} executor"

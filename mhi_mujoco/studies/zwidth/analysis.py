@@ -406,6 +406,8 @@ ROW_FIELDS = (
     "exact_1dof",
     "exact_platform_locked",
     "exact_reference",
+    "exact_mass_kg",
+    "exact_damping_n_s_per_m",
     "boundary_over_exact",
 )
 

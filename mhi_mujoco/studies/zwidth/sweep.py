@@ -56,6 +56,16 @@ from mhi_mujoco.studies.zwidth.analysis import (
 )
 
 ZWIDTH_FILES = ("zwidth.csv", "zwidth_points.csv", "zwidth.png")
+# The exact references' fields of a boundary row (:func:`_with_exact`).
+EXACT_FIELDS = (
+    "exact",
+    "exact_1dof",
+    "exact_platform_locked",
+    "exact_reference",
+    "exact_mass_kg",
+    "exact_damping_n_s_per_m",
+    "boundary_over_exact",
+)
 
 
 def zwidth_rows(plan: SweepPlan, table: dict[str, list]) -> list[dict[str, Any]]:
@@ -76,14 +86,14 @@ def _with_exact(
     """The row with the exact boundaries of its device and hand (:func:`exact_for`, in
     the stiffness key's unit): ``exact`` the full model's, ``exact_1dof`` the 1-DoF
     reduction's, ``exact_platform_locked`` the full model's with the platform held,
-    ``exact_reference`` what ``exact`` is; and the boundary's ratio to ``exact``. None
+    ``exact_reference`` what ``exact`` is, ``exact_mass_kg`` and
+    ``exact_damping_n_s_per_m`` the reduction's m and b (device along n + hand); and the
+    boundary's ratio to ``exact``. None
     where a key's unit cannot be read. ``points`` caches the operating points (one run
     per device and hand, whatever the estimator and stiffness)."""
     z = plan.cfg.zwidth
     stiffness_unit, damping_unit = key_unit(z.stiffness), key_unit(z.damping)
-    empty = dict.fromkeys(
-        ("exact", "exact_1dof", "exact_platform_locked", "exact_reference", "boundary_over_exact")
-    )
+    empty = dict.fromkeys(EXACT_FIELDS)
     if stiffness_unit is None or damping_unit is None:
         return {**row, **empty}
     keys, values = (*groups, z.damping), (*(row[k] for k in groups), row[z.damping])
@@ -104,6 +114,8 @@ def _with_exact(
         "exact_1dof": exact.one_dof / unit,
         "exact_platform_locked": exact.locked / unit,
         "exact_reference": reference,
+        "exact_mass_kg": exact.mass_kg,
+        "exact_damping_n_s_per_m": exact.damping_n_s_per_m,
         "boundary_over_exact": (
             None
             if estimate is None or not 0 < exact.full < math.inf
@@ -300,6 +312,13 @@ def format_zwidth(rows: list[dict[str, Any]]) -> str:
             f"\n{lineless} of {len(rows)} boundaries have no line of growth rates near their "
             "crossing (fit 'bracket': the trials there bounce, cycle or are driven by noise): "
             "their interval is the grid's bracket"
+        )
+    voted = [r["n_seeds_min"] for r in rows if r["fit"] in ("logistic", "separated")]
+    voted = [n for n in voted if n is not None and n < FEW_SEEDS]
+    if voted:  # a table without growth rates: the votes' boundary
+        text += (
+            f"\n{len(voted)} of {len(rows)} boundaries rest on fewer than {FEW_SEEDS} seeds "
+            f"per point: the interval is wide (fewest verdicts at a stiffness: {min(voted)})"
         )
     few = [r["n_growth"] for r in rows if r["fit"] == "growth_root" and r["n_growth"] < FEW_SEEDS]
     if few:
