@@ -159,26 +159,38 @@ def _boundaries(sweep: dict[str, Any]) -> dict[str, Any]:
 
 def _design_gain(adaptive: dict[str, Any], grid: dict[str, Any]) -> dict[str, Any]:
     """The adaptive design against the grid on one study: trials, and per boundary the
-    intervals' widths and their ratio (computed by docs/regenerate.py)."""
-    rows = {}
-    for grip, node in adaptive["boundaries"].items():
-        a, g = node["B0"], grid["boundaries"][grip]["B0"]
-        widths = [
-            None if r["boundary_low"] is None or r["boundary_high"] is None
-            else r["boundary_high"] - r["boundary_low"]
-            for r in (a, g)
-        ]  # fmt: skip
-        rows[grip] = {
-            "adaptive_width": widths[0],
-            "grid_width": widths[1],
-            "width_ratio": None if None in widths else widths[0] / widths[1],
-        }
+    intervals' widths and their ratio, with the median ratio over the boundaries both
+    bound (computed by docs/regenerate.py)."""
+
+    def width(row: dict[str, Any]) -> float | None:
+        low, high = row["boundary_low"], row["boundary_high"]
+        return None if low is None or high is None else high - low
+
+    def walk(a: dict[str, Any], g: dict[str, Any]) -> dict[str, Any]:
+        if "fit" in a:
+            widths = width(a), width(g)
+            return {
+                "adaptive_width": widths[0],
+                "grid_width": widths[1],
+                "width_ratio": None if None in widths else widths[0] / widths[1],
+            }
+        return {key: walk(a[key], g[key]) for key in a if key in g}
+
+    rows = walk(adaptive["boundaries"], grid["boundaries"])
+
+    def ratios(node: dict[str, Any]) -> list[float]:
+        if "width_ratio" in node:
+            return [] if node["width_ratio"] is None else [node["width_ratio"]]
+        return [r for child in node.values() for r in ratios(child)]
+
+    found = ratios(rows)
     trials = adaptive["sweep"]["trials"], grid["sweep"]["trials"]
     return {
         "adaptive_trials": trials[0],
         "grid_trials": trials[1],
         "trial_ratio": trials[1] / trials[0],
         "boundaries": rows,
+        "width_ratio": _median_range(found) | {"points": len(found)} if found else None,
         "computed": "interval widths and ratios from the two sweep.json files, by "
         "docs/regenerate.py",
     }
@@ -362,10 +374,11 @@ def _stability(out: Path, stdout: dict[str, str]) -> dict[str, Any]:
         _slug(r["label"]): r | {"one_dof_b": {f"b{float(b):g}": v for b, v in r["one_dof"].items()}}
         for r in _settings_rows(convergence)
     }
-    for name in ("zwidth_exact", "zwidth_exact_grid", "zwidth"):
+    for name in ("zwidth_exact", "zwidth_exact_grid", "zwidth", "zwidth_grid"):
         sweep = _json(out / name / "sweep.json")
         data[name] = {"sweep": sweep, "boundaries": _boundaries(sweep)}
     data["zwidth_exact_design"] = _design_gain(data["zwidth_exact"], data["zwidth_exact_grid"])
+    data["zwidth_design"] = _design_gain(data["zwidth"], data["zwidth_grid"])
     data["constants"] = _constants()
     data["quantization"] = _quantization(out)
     data["zwidth_onset"] = _onset(out)
@@ -532,6 +545,12 @@ STUDIES = {
                     "sweep zwidth --set grid.wall.damping_n_s_per_mm=[0.0] --set seeds=4"
                     " --out {out}/zwidth",
                     "zwidth/sweep.json",
+                ),
+                Step(
+                    "zwidth_grid",
+                    "sweep zwidth --set grid.wall.damping_n_s_per_mm=[0.0] --set seeds=4"
+                    " --set zwidth.design=grid --out {out}/zwidth_grid",
+                    "zwidth_grid/sweep.json",
                 ),
                 Step(
                     "quantization",

@@ -71,11 +71,12 @@ def test_the_eigenvalues_give_a_long_linear_simulation_s_growth_and_frequency(me
     for stiffness in (6000.0, 8245.0, 9000.0):
         matrix = loop.matrix(stiffness)
         # Start on the contact: a penetration offset, nothing else.
+        row = loop.normal @ loop.estimate  # dΔ per dx
         z = np.zeros(len(matrix))
-        z[: len(loop.depth)] = 1e-4 * loop.depth / (loop.depth @ loop.depth)
+        z[: len(row)] = 1e-4 * row / (row @ row)
         depth = np.empty(6000)
         for i in range(depth.size):
-            depth[i] = loop.depth @ z[: len(loop.depth)]
+            depth[i] = row @ z[: len(row)]
             z = matrix @ z
         # The envelope's slope from its peaks over the last two thirds (the faster modes
         # have died out there).
@@ -157,6 +158,27 @@ def test_the_full_model_s_boundary_and_its_1dof_reduction(hand, full):
     assert exact.one_dof == pytest.approx(exact.full, rel=0.01)
     # Holding the platform moves it by under 1 %.
     assert exact.locked == pytest.approx(exact.full, rel=0.01)
+
+
+@pytest.mark.parametrize("damping", [2.0, 5.0])
+def test_the_renderer_s_damper_in_the_full_model(damping):
+    # The wall's law is read from the registered renderer, its damper's memory (the
+    # last penetration) included: with B = 2 and 5 N·s/m (zwidth.toml's 0.002 and
+    # 0.005 N·s/mm) the full model stays within 1 % of its 1-DoF reduction.
+    scenario = _scenario(4.0, f"wall.damping_n_s_per_mm={damping / 1e3}")
+    exact = exact_boundary(scenario)
+    assert exact.one_dof == pytest.approx(
+        exact_kmax(
+            exact.mass_kg,
+            exact.damping_n_s_per_m,
+            1e-3,
+            hand_stiffness_n_per_m=300.0,
+            virtual_damping_n_s_per_m=damping,
+        )
+    )
+    assert exact.full == pytest.approx(exact.one_dof, rel=0.01)
+    # A damper widens the coupled boundary: b + B > K·TH/2.
+    assert exact.full > exact_boundary(_scenario(4.0)).full * 1.2
 
 
 def test_the_device_s_damping_along_n_is_the_jacobian_s():

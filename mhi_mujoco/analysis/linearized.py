@@ -10,12 +10,15 @@ contact's operating point.
 One tick. With the state x = (q, q̇) in MuJoCo's tangent space (2 nv), the physics of
 one tick with the device's command u held over it is, to first order,
 
-    x(i+1) = A x(i) + B u(i)          (A, B: mujoco.mjd_transitionFD, centred)
+    x(i+1) = A x(i) + B u(i)          (A, B: centred finite differences, :func:`transition`)
 
 and the wall (:mod:`mhi_mujoco.rendering.wall`) renders from the sample x(i):
 
     Δ(i) = nᵀ(x̂E(i) − p_wall),   F(i) = −(K Δ(i) + B_ve (Δ(i) − Δ(i−1))/T) n,
     u(i) = R(−ψ̂(i)) F(i)          (the device renders in its own frame),
+
+its law read from the scenario's registered renderer itself, by finite differences of
+its ``render`` (:func:`wall_law`: one implementation of the law),
 
 with x̂E = pose ∘ (arm offset + x̂H) and ψ̂ the estimated heading. The estimator here is
 the exact pose (the oracle's law; the others' linear laws sit on the odometry's slow,
@@ -44,6 +47,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Callable
 
 import mujoco
 import numpy as np
@@ -51,9 +55,11 @@ import scipy.optimize
 
 from mhi_mujoco.analysis.sampled_data import exact_kmax
 from mhi_mujoco.core.errors import ScenarioError
+from mhi_mujoco.core.pose import compose
 from mhi_mujoco.loop.engine import INTEGRATOR_ENUM, set_trial_parameters, simulate
 from mhi_mujoco.loop.scenario import Scenario
 from mhi_mujoco.physics.model import MhiLayout, scenario_model
+from mhi_mujoco.rendering.base import RENDERERS, RendererContext
 
 # Finite-difference step of mjd_transitionFD (centred): the state's and the command's.
 FD_EPS = 1e-6
@@ -63,7 +69,7 @@ NEUTRAL_TOL = 1e-6
 # The scan of the boundary: from _SCAN_FROM to _SCAN_TO times the 1-DoF stiffness scale
 # 2(b + |B_ve|)/T, in steps of _SCAN_STEP, then a root of ρ(K) − 1 between the first
 # pair that brackets it.
-_SCAN_FROM, _SCAN_TO, _SCAN_STEP = 0.05, 20.0, 1.02
+_SCAN_FROM, _SCAN_TO, _SCAN_STEP = 0.05, 8.0, 1.02
 # The reference the zwidth tables name in their ``exact_reference`` column.
 FULL_MODEL = "full model, linearised (platform free, exact pose)"
 ONE_DOF = "1-DoF (effective mass and damping along the normal)"
@@ -88,41 +94,43 @@ class OperatingPoint:
 
 @dataclasses.dataclass(frozen=True)
 class LinearLoop:
-    """The closed loop of one haptic tick, linear in the wall's stiffness.
+    """The closed loop of one haptic tick, as a function of the wall's stiffness.
 
     z(i+1) = M(K) z(i), z = (x, Δ(i−1)), x the model's state in its tangent space.
 
     Attributes:
       a: one tick of the physics with the command held, (nx, nx).
       b: the device's command (the arm actuators') into it, (nx, 3).
-      depth: the penetration of x̂E, dΔ = depth · dx, (nx,).
+      estimate: x̂E's rows, dx̂E = estimate · dx, (3, nx).
+      normal: the wall's inward normal n, (3,).
       heading: the estimated heading, dψ̂ = heading · dx, (nx,).
-      command: ∂u/∂|F| at the operating point: R(−ψ) (−n), (3,).
+      rotation: R(ψ) at the operating point: u = R(ψ̂)ᵀ F, (3, 3).
       turn: ∂u/∂ψ̂ at the operating point: the held force turned, (3,) [N/rad].
+      wall: the renderer's law at stiffness K, linearised (:func:`wall_law`): ∂F/∂x̂E
+        (3, 3) and ∂F/∂Δ(i−1) (3,).
       period_s: T, the haptic tick [s].
-      virtual_damping_n_s_per_m: B_ve [N·s/m].
     """
 
     a: np.ndarray
     b: np.ndarray
-    depth: np.ndarray
+    estimate: np.ndarray
+    normal: np.ndarray
     heading: np.ndarray
-    command: np.ndarray
+    rotation: np.ndarray
     turn: np.ndarray
+    wall: Callable[[float], tuple[np.ndarray, np.ndarray]]
     period_s: float
-    virtual_damping_n_s_per_m: float
 
     def matrix(self, stiffness_n_per_m: float) -> np.ndarray:
-        """M(K), (nx + 1, nx + 1): the wall's law of the module docstring closed on A, B."""
-        nx, period = len(self.a), self.period_s
-        damping = self.virtual_damping_n_s_per_m
+        """M(K), (nx + 1, nx + 1): the renderer's law closed on A, B."""
+        nx = len(self.a)
+        by_estimate, by_last = self.wall(stiffness_n_per_m)
         out = np.zeros((nx + 1, nx + 1))
-        # u = command · (K Δ + B_ve (Δ − Δ_prev)/T) + turn · ψ̂
-        gain = np.outer(self.command, (stiffness_n_per_m + damping / period) * self.depth)
-        gain += np.outer(self.turn, self.heading)
+        # u = R(ψ)ᵀ (∂F/∂x̂E · dx̂E + ∂F/∂Δ(i−1) · dΔ(i−1)) + turn · dψ̂
+        gain = self.rotation.T @ by_estimate @ self.estimate + np.outer(self.turn, self.heading)
         out[:nx, :nx] = self.a + self.b @ gain
-        out[:nx, nx] = self.b @ (-damping / period * self.command)
-        out[nx, :nx] = self.depth
+        out[:nx, nx] = self.b @ (self.rotation.T @ by_last)
+        out[nx, :nx] = self.normal @ self.estimate
         return out
 
     def eigenvalues(self, stiffness_n_per_m: float) -> np.ndarray:
@@ -145,7 +153,7 @@ class LinearLoop:
 
     def boundary(self, scale_n_per_m: float) -> float:
         """The smallest stiffness at which ρ(K) reaches 1 [N/m] (inf if none up to
-        _SCAN_TO × ``scale_n_per_m``).
+        _SCAN_TO × ``scale_n_per_m``, or up to the largest stiffness a scenario takes).
 
         Args:
           scale_n_per_m: the stiffness the scan is scaled by (the 1-DoF 2(b + |B|)/T).
@@ -154,8 +162,13 @@ class LinearLoop:
             math.log(_SCAN_FROM) / math.log(_SCAN_STEP),
             math.log(_SCAN_TO) / math.log(_SCAN_STEP),
         )
-        excess = [self.spectral_radius(k) - 1.0 for k in grid]
-        for i in range(1, len(grid)):
+        excess = []
+        for k in grid:
+            try:
+                excess.append(self.spectral_radius(k) - 1.0)
+            except ScenarioError:  # beyond the wall's range (wall.stiffness_n_per_mm)
+                break
+        for i in range(1, len(excess)):
             if excess[i - 1] < 0.0 <= excess[i]:
                 return float(
                     scipy.optimize.brentq(
@@ -163,6 +176,63 @@ class LinearLoop:
                     )
                 )
         return math.inf
+
+
+# The finite-difference step of the renderer's law [m].
+WALL_EPS = 1e-7
+
+
+def wall_law(
+    scenario: Scenario, stiffness_n_per_m: float, estimate: np.ndarray, force_n: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """The scenario's renderer, made through its registry as the engine makes it, at
+    stiffness K, linearised by centred finite differences of its ``render`` at the
+    operating point: ∂F/∂x̂E (3, 3) and ∂F/∂Δ(i−1) (3,), the latter through the
+    penetration its ``reset`` remembers (the wall's damper's memory).
+
+    The wall is placed where the renderer gives the held force: |F|/K inside x̂E along n.
+
+    Args:
+      scenario: the trial's scenario (its renderer, wall normal and damping, TH).
+      stiffness_n_per_m: K [N/m].
+      estimate: x̂E at the operating point, (3,) [m].
+      force_n: |F| there [N].
+    """
+    k = float(stiffness_n_per_m)
+    trial = dataclasses.replace(
+        scenario, wall=dataclasses.replace(scenario.wall, stiffness_n_per_mm=k / 1e3)
+    )
+    normal = np.asarray(trial.wall.normal, dtype=float)
+    name = trial.renderer_name()
+    renderer = RENDERERS.make(
+        name,
+        RendererContext(
+            name=name,
+            scenarios=(trial,),
+            period_s=trial.timing.haptic_period_s,
+            wall_point=(estimate - force_n / k * normal)[None],
+            normal=normal[None],
+            environment=None,
+            params=(trial.renderer.parsed_params(name),),
+        ),
+    )
+
+    def force(at: np.ndarray, last: np.ndarray) -> np.ndarray:
+        renderer.reset(last[None])
+        return np.array(renderer.render(at[None])[0], dtype=float)
+
+    step = WALL_EPS * np.eye(3)
+    by_estimate = np.column_stack(
+        [
+            (force(estimate + d, estimate) - force(estimate - d, estimate)) / (2 * WALL_EPS)
+            for d in step
+        ]
+    )
+    shift = WALL_EPS * normal  # moves the remembered penetration by WALL_EPS
+    by_last = (force(estimate, estimate + shift) - force(estimate, estimate - shift)) / (
+        2 * WALL_EPS
+    )
+    return by_estimate, by_last
 
 
 def contact_eigenvalues(values: np.ndarray) -> np.ndarray:
@@ -367,15 +437,17 @@ def linearise(
     heading = np.zeros(2 * nv)
     heading[platform_dofs[2]] = 1.0
     force = -point.force_n * normal  # F at the operating point, world frame
+    at = compose(point.pose[None], layout.platform_height_m, local[None])[0]  # x̂E
     loop = LinearLoop(
         a=a,
         b=b,
-        depth=normal @ ee_rows,
+        estimate=ee_rows,
+        normal=normal,
         heading=heading,
-        command=rot.T @ (-normal),
+        rotation=rot,
         turn=turn_rot.T @ force,
+        wall=lambda k: wall_law(scenario, k, at, point.force_n),
         period_s=timing.haptic_period_s,
-        virtual_damping_n_s_per_m=scenario.wall.damping_n_s_per_m,
     )
     return _locked(loop, platform_dofs, nv) if platform_locked else loop
 
@@ -393,7 +465,7 @@ def _locked(loop: LinearLoop, platform_dofs: np.ndarray, nv: int) -> LinearLoop:
         loop,
         a=loop.a[np.ix_(keep, keep)],
         b=loop.b[keep],
-        depth=loop.depth[keep],
+        estimate=loop.estimate[:, keep],
         heading=loop.heading[keep],
     )
 

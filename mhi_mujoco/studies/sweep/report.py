@@ -104,7 +104,7 @@ def write_parquet(table: dict[str, list], path: Path) -> None:
     def array(name: str, values: list) -> pa.Array:
         if name in FLAG_METRICS:
             return pa.array(values, type=pa.bool_())
-        if name in TEXT_METRICS or any(isinstance(v, str) for v in values):  # a verdict's name
+        if name in TEXT_METRICS:  # a verdict and its reason
             return pa.array([None if v is None else str(v) for v in values], type=pa.string())
         if name in RESULT_METRICS:
             return pa.array(values, type=pa.float64())

@@ -128,13 +128,12 @@ def _label(value: Any) -> str:
     return json.dumps(plain_data(value), sort_keys=True)
 
 
-def _trials_of(table: dict[str, list], pairs: Pairs) -> np.ndarray:
-    """The table's trials of a row."""
-    mine = np.ones(len(table["trial"]), dtype=bool)
-    for key, value in pairs:
-        label = _label(value)
-        mine &= np.array([_label(v) == label for v in table[key]])
-    return np.flatnonzero(mine)
+def _trials_by_row(table: dict[str, list], keys: tuple[str, ...]) -> dict[tuple, np.ndarray]:
+    """The table's trials of each row, by the labels of its ``keys``' values."""
+    rows: dict[tuple, list[int]] = {}
+    for t in range(len(table["trial"])):
+        rows.setdefault(tuple(_label(table[k][t]) for k in keys), []).append(t)
+    return {row: np.array(trials) for row, trials in rows.items()}
 
 
 def _rate(value: Any) -> float:
@@ -147,8 +146,10 @@ def _replayed(plan: SweepPlan, grid: list[float], table: dict[str, list] | None)
     if table is None:
         return rows
     stages = np.asarray(table["stage"])
+    keys = tuple(k for k, _ in rows[0].pairs)
+    by_row = _trials_by_row(table, keys)
     for row in rows:
-        trials = _trials_of(table, row.pairs)
+        trials = by_row.get(tuple(_label(v) for _, v in row.pairs), np.array([], dtype=int))
         for stage in sorted(set(stages[trials].tolist())):
             at = trials[stages[trials] == stage]
             up = majority_grows(
