@@ -68,6 +68,16 @@ def test_diverged_trials_grow_but_take_no_part_in_the_line():
         growth_root(k, np.where(linear, g, np.nan), linear)
 
 
+def test_a_root_far_from_where_the_trials_change_side_gives_the_bracket():
+    # Decaying rings whose rates hardly change with K (a tap's bouncing ring, wall_tap
+    # with the oracle): the line's root lands far below the stiffness where the trials
+    # start to grow.
+    k = np.repeat([8.0, 11.3, 16.0, 22.6], 4)
+    g = np.array([-0.30, -0.31, -0.29, -0.30, -0.28, -0.29, -0.27, -0.28] + [-0.26] * 4 + [0.3] * 4)
+    fit = growth_root(k, g, k < 20)
+    assert (fit.fit, fit.low, fit.high) == ("bracket", 16.0, 22.6)
+
+
 def test_where_the_growth_does_not_cross_zero_on_the_grid():
     k = np.array([1.0, 2.0, 3.0])
     assert growth_root(k, [-1.0, -0.5, -0.1], [True] * 3).fit == "above_grid"
@@ -78,13 +88,14 @@ def test_where_the_growth_does_not_cross_zero_on_the_grid():
     assert (bracket.fit, bracket.low, bracket.high) == ("bracket", 1.0, 2.0)
 
 
-def test_a_slope_not_significant_leaves_the_interval_open():
+def test_a_slope_not_significant_gives_the_bracket_not_a_root():
     # Means −0.05 and +0.05 /s 0.1 N/mm apart, seeds scattered by ±0.55 /s: the slope
-    # (1 /s per N/mm, its standard error 4.5) could be 0, and so the root anywhere.
+    # (1 /s per N/mm, its standard error 4.5) could be 0, and so the root anywhere:
+    # Fieller's interval is open, and what is known is where the trials change side.
     k = np.repeat([2.0, 2.1], 3)
     g = np.array([-0.6, -0.05, 0.5, -0.5, 0.05, 0.6])
     fit = growth_root(k, g, np.ones(6, bool))
-    assert fit.fit == "growth_root" and fit.low is None and fit.high is None
+    assert (fit.fit, fit.low, fit.high, fit.n_fit) == ("bracket", 2.0, 2.1, 6)
 
 
 def test_the_zwidth_table_takes_the_growth_boundary_and_keeps_the_votes():

@@ -281,9 +281,10 @@ class GrowthRoot:
         bracket's geometric mean for ``bracket``; None otherwise.
       low, high: its interval (Fieller's, or the bracket); None where open.
       fit: ``growth_root`` (the line's root), ``bracket`` (too few trials in the linear
-        regime for a line: the grid's bracket), ``below_grid`` (every stiffness grows,
+        regime for a line, a line whose slope the scatter cannot tell from 0, or a root
+        beyond GROWTH_SPAN of the bracket: the bracket), ``below_grid`` (every stiffness grows,
         ``high`` the smallest), ``above_grid`` (every one decays, ``low`` the largest),
-        ``undefined`` (no growth rates, or the line does not rise with K).
+        ``undefined`` (no growth rates).
       slope: the line's slope [1/s per stiffness unit] (``growth_root`` only).
       n_fit: the trials the line was fitted to.
     """
@@ -334,12 +335,14 @@ def growth_root(
        1/σᵢ² where its own growth rate's spread σᵢ is given (a ring near the encoders'
        quantum reads its rate with a wide interval), else alike. K₀ = −α/β.
     3. Its interval is Fieller's (Fieller, "Some problems in interval estimation",
-       J. R. Stat. Soc. B 16, 1954): the K with
+       J. R. Stat. Soc. B 16, 1954); where it is open (β not significantly > 0) or the
+       root lies beyond GROWTH_SPAN of the bracket, the bracket is returned instead
+       (``bracket``), and so where the line does not rise with K. Fieller's interval is
+       the K with
        (α + β K)² ≤ t² s² (1/W + (K − K̄)²/S_KK), with the weighted sums W = Σwᵢ,
        K̄ = Σwᵢkᵢ/W, S_KK = Σwᵢ(kᵢ − K̄)², t Student's of n − 2 degrees of freedom and
        s² = Σwᵢrᵢ²/(n − 2) the residual scatter (the seeds' spread about the line, so
-       that the weights set only the trials' shares); open on a side where β is not
-       significantly > 0.
+       that the weights set only the trials' shares).
 
     Args:
       stiffness: each trial's stiffness, > 0 (any one unit; the result is in it), (N,).
@@ -381,7 +384,16 @@ def growth_root(
     )
     if use.sum() < 3 or np.unique(k[use]).size < 2:
         return bracket
-    return _line_root(k[use], g[use], _weights(spread, k.size)[use], confidence, bracket)
+    line = _line_root(k[use], g[use], _weights(spread, k.size)[use], confidence, bracket)
+    near = (
+        line.boundary is not None and centre / GROWTH_SPAN <= line.boundary <= centre * GROWTH_SPAN
+    )
+    if line.fit != "growth_root" or line.low is None or line.high is None or not near:
+        # The line does not pin its root (a slope the scatter cannot tell from 0, or none
+        # rising), or puts it far from where the trials change side: the bracket is what
+        # is known.
+        return dataclasses.replace(bracket, n_fit=line.n_fit)
+    return line
 
 
 def _line_root(

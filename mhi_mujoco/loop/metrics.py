@@ -205,9 +205,17 @@ VERDICT_UNSTABLE = {
 # The envelope's first and last EDGE_S of a stretch are not read: the Hilbert transform
 # there leans on the stretch's padding (a period of the slowest contact mode, 5 Hz).
 EDGE_S = 0.2
-# An oscillation of the penetration below this has no growth rate: a tenth of the
-# encoders' quantum, nothing a hand or a sensor could feel [m].
-OSCILLATION_FLOOR_M = 1e-6
+# An oscillation of the penetration below this has no growth rate of the loop's: half the
+# encoders' quantum (δH = 10 µm), where what oscillates is the quantizer's own noise
+# driving the contact. Measured on wall_tap with the oracle and a firm grip, whose tap
+# ring dies out within the press: 2–9 µm left in the settled part at 2–8 N/mm, its
+# envelope's slope reading −0.2 to +0.65 /s where the loop decays at 5–7 /s (and one
+# seed in four at 8 N/mm then read "unstable") [m].
+OSCILLATION_FLOOR_M = 5e-6
+# The share of the settled part's envelope bins that must lie above the floor for the
+# growth to be read there; below it, the growth is read over the whole stretch (how fast
+# the oscillation died out).
+LIVE_SHARE_MIN = 0.5
 # The share of an assessed stretch at its end over which the cycle's amplitude is read.
 CYCLE_END_SHARE = 0.2
 # The shortest stretch assessed [s]: over less, the envelope's growth reads a steady
@@ -782,11 +790,15 @@ def _read_log_envelope(
 
     The growth is read on the penetration, which stays smooth where the force is clipped
     (the hand off the wall, the force limit), over the settled part's bins above
-    OSCILLATION_FLOOR_M; where the oscillation has gone below it there, over the whole
-    stretch's (``inner``: how fast it died out); NaN if it never rose above it.
+    OSCILLATION_FLOOR_M; where fewer than LIVE_SHARE_MIN of them (or 3) are above it,
+    over the whole stretch's (``inner``: how fast it died out); NaN if it never rose above
+    it.
     """
     live = depth_bins > OSCILLATION_FLOOR_M
-    dead = (live & settled_bins).sum(axis=1) < 3
+    settled = max(int(settled_bins.sum()), 1)
+    dead = ((live & settled_bins).sum(axis=1) < 3) | (
+        (live & settled_bins).sum(axis=1) < LIVE_SHARE_MIN * settled
+    )
     read = live & np.where(dead[:, None], inner, settled_bins)
     with np.errstate(divide="ignore"):
         return np.where(read, np.log(depth_bins), np.nan)

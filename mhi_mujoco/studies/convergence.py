@@ -514,7 +514,7 @@ def format_convergence(report: dict) -> str:
     lines = ["  ".join(c.ljust(w) for c, w in zip(r, widths, strict=True)) for r in [header, *body]]
     lines.insert(1, "  ".join("-" * w for w in widths))
     lines.append(
-        f"exact boundary of wall_press's 1-DoF model (hand damping "
+        f"exact boundary of wall_press, the full model linearised (hand damping "
         f"{report['boundary_damping_n_s_per_m']:g} N·s/m): {exact / 1e3:.3f} N/mm; "
         f"tolerances: {report['tolerances']['boundary']:.0%} on the 1-DoF boundary, "
         f"{report['tolerances']['metrics']:.0%} on the metrics (against {report['finest']})"

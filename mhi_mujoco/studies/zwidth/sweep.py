@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import typing
 from pathlib import Path
 from typing import Any
 
@@ -40,7 +41,9 @@ from mhi_mujoco.analysis.linearized import (
     reduced_1dof,
     trial_model,
 )
+from mhi_mujoco.core.validation import Range
 from mhi_mujoco.loop.scenario import Scenario
+from mhi_mujoco.rendering.wall import N_PER_MM, WallCfg
 from mhi_mujoco.studies.sweep.grid import LABEL_PREFIX, SweepPlan
 from mhi_mujoco.studies.zwidth.adaptive import AdaptiveDesign
 from mhi_mujoco.studies.zwidth.analysis import (
@@ -56,6 +59,13 @@ from mhi_mujoco.studies.zwidth.analysis import (
 )
 
 ZWIDTH_FILES = ("zwidth.csv", "zwidth_points.csv", "zwidth.png")
+# The largest wall stiffness a scenario takes (``wall.stiffness_n_per_mm``'s range) [N/m]:
+# the exact boundary's scan stops there.
+_WALL_RANGE_N_PER_M = N_PER_MM * next(
+    m.high
+    for m in typing.get_type_hints(WallCfg, include_extras=True)["stiffness_n_per_mm"].__metadata__
+    if isinstance(m, Range)
+)
 # The exact references' fields of a boundary row (:func:`_with_exact`).
 EXACT_FIELDS = (
     "exact",
@@ -108,11 +118,17 @@ def _with_exact(
     exact, reference = exact_for(scenario, points)
     unit = stiffness_unit[1]
     estimate = row.get("boundary")
+
+    def scaled(value: float) -> float | None:  # inf: stable up to the wall's range
+        return value / unit if math.isfinite(value) else None
+
+    if not math.isfinite(exact.full):
+        reference += f"; stable up to K = {_WALL_RANGE_N_PER_M / unit:g}, the wall's range"
     return {
         **row,
-        "exact": exact.full / unit,
-        "exact_1dof": exact.one_dof / unit,
-        "exact_platform_locked": exact.locked / unit,
+        "exact": scaled(exact.full),
+        "exact_1dof": scaled(exact.one_dof),
+        "exact_platform_locked": scaled(exact.locked),
         "exact_reference": reference,
         "exact_mass_kg": exact.mass_kg,
         "exact_damping_n_s_per_m": exact.damping_n_s_per_m,
@@ -326,9 +342,13 @@ def format_zwidth(rows: list[dict[str, Any]]) -> str:
             f"\n{len(few)} of {len(rows)} boundaries rest on fewer than {FEW_SEEDS} trials in "
             f"their line (fewest: {min(few)}): the interval is wide"
         )
-    references = sorted({r["exact_reference"] for r in rows if r.get("exact_reference")})
-    for reference in references:
-        text += f"\nexact: {reference}"
+    references = list(dict.fromkeys(r["exact_reference"] for r in rows if r.get("exact_reference")))
+    if len(references) == 1:
+        text += f"\nexact: {references[0]}"
+    elif references:
+        text += (
+            f"\nexact: {FULL_MODEL}; what it leaves out of each row: exact_reference in zwidth.csv"
+        )
     return text
 
 
