@@ -205,13 +205,14 @@ VERDICT_UNSTABLE = {
 # The envelope's first and last EDGE_S of a stretch are not read: the Hilbert transform
 # there leans on the stretch's padding (a period of the slowest contact mode, 5 Hz).
 EDGE_S = 0.2
-# An oscillation of the penetration below this has no growth rate of the loop's: half the
-# encoders' quantum (δH = 10 µm), where what oscillates is the quantizer's own noise
-# driving the contact. Measured on wall_tap with the oracle and a firm grip, whose tap
-# ring dies out within the press: 2–9 µm left in the settled part at 2–8 N/mm, its
-# envelope's slope reading −0.2 to +0.65 /s where the loop decays at 5–7 /s (and one
-# seed in four at 8 N/mm then read "unstable") [m].
-OSCILLATION_FLOOR_M = 5e-6
+# An oscillation of the penetration below this has no growth rate of the loop's: the
+# encoders' quantum (δH = 10 µm, Table 1), under which what oscillates is the quantizer's
+# own noise driving the contact, not the loop's mode. Measured on wall_press and wall_tap
+# with the oracle and a firm grip, whose press or tap ring dies out within the press:
+# 2–9 µm left in the settled part at 2–16 N/mm, the envelope's slope reading −0.4 to
+# +0.65 /s where the loop decays at 2–7 /s, and a seed or two in eight then read
+# "unstable" with a floor of 1 or 5 µm [m].
+OSCILLATION_FLOOR_M = 1e-5
 # The share of the settled part's envelope bins that must lie above the floor for the
 # growth to be read there; below it, the growth is read over the whole stretch (how fast
 # the oscillation died out).
