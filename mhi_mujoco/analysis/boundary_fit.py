@@ -297,17 +297,22 @@ class GrowthRoot:
     n_fit: int = 0
 
 
-def majority_grows(grows: Any, growth: Any) -> bool:
-    """Whether the trials of one stiffness grow: more than half of them do; half, by the
-    sign of the mean of their finite growth rates (none: not).
+def stiffness_grows(sides: Any, growth: Any) -> bool:
+    """Whether the trials of one stiffness are on the growing side of the boundary: any
+    of them decided growing (a verdict below a boundary has not been seen to call growth:
+    no trial of 8 seeds 3 % under it at three grips, ``tests/test_stability.py``, while a
+    cycle saturated within the hold may read as decaying above it); else, any decided
+    decaying, not; none decided, by the sign of the mean of their finite growth rates.
 
     Args:
-      grows: each trial's side, (N,) bool.
+      sides: each trial's side, (N,): 1 growing, 0 decaying, NaN undecided.
       growth: each trial's growth rate [1/s] (±inf, NaN allowed), (N,).
     """
-    votes = np.asarray(grows, dtype=bool)
-    if 2 * votes.sum() != votes.size:
-        return bool(2 * votes.sum() > votes.size)
+    side = np.asarray(sides, dtype=float)
+    if (side == 1.0).any():
+        return True
+    if (side == 0.0).any():
+        return False
     rates = np.asarray(growth, dtype=float)
     finite = rates[np.isfinite(rates)]
     return bool(finite.size) and float(finite.mean()) >= 0.0
@@ -318,14 +323,15 @@ def growth_root(
     growth: Any,
     linear: Any,
     confidence: float = 0.95,
-    grows: Any = None,
+    sides: Any = None,
     spread: Any = None,
 ) -> GrowthRoot:
     """The stability boundary from the trials' growth rates: the root of a straight line
     of growth rate against stiffness, with its interval from the seed-to-seed scatter.
 
-    1. Per stiffness, whether its trials grow (:func:`majority_grows` of ``grows``, by
-       default the growth rate's sign; a diverged trial's rate is +∞); the crossing is
+    1. Per stiffness, whether its trials grow (:func:`stiffness_grows` of ``sides``, by
+       default the sign of their mean growth rate; a diverged trial's rate is +∞); the
+       crossing is
        bracketed by the first stiffness that grows and the one below it
        (``below_grid`` / ``above_grid`` where none is).
     2. The line g = α + β K is fitted by least squares to the trials in the linear
@@ -349,8 +355,9 @@ def growth_root(
       growth: each trial's growth rate [1/s], +inf for a diverged trial, (N,).
       linear: whether each trial stayed in the linear regime, (N,) bool.
       confidence: of the interval, in (0, 1).
-      grows: each trial's side for the bracket, (N,) bool (None: growth ≥ 0), e.g. from
-        its verdict where its growth rate reads noise.
+      sides: each trial's side for the bracket, (N,): 1 growing, 0 decaying, NaN
+        undecided (None: every trial undecided, each stiffness's side the sign of its
+        mean growth rate), e.g. from its verdict where its growth rate reads noise.
       spread: each trial's growth rate's standard error [1/s], (N,) (None, or NaN for
         a trial: the others' median, or all alike).
     """
@@ -359,7 +366,7 @@ def growth_root(
     k = as_array("stiffness", stiffness, "> 0").ravel()
     g = np.asarray(growth, dtype=float).ravel()
     lin = np.asarray(linear, dtype=bool).ravel()
-    side = g >= 0.0 if grows is None else np.asarray(grows, dtype=bool).ravel()
+    side = np.full(g.shape, np.nan) if sides is None else np.asarray(sides, dtype=float).ravel()
     if not (k.shape == g.shape == lin.shape == side.shape):
         raise ScenarioError(
             f"stiffness, growth, linear and grows differ in length: {k.size}, {g.size}, "
@@ -367,10 +374,11 @@ def growth_root(
         )
     if not k.size:
         return GrowthRoot(boundary=None, low=None, high=None, fit="undefined")
+    side = np.where(np.isposinf(g), 1.0, side)  # a diverged trial grows
     values = np.unique(k)
     if np.isnan(g).any():
         raise ScenarioError("growth: NaN; leave out the trials without a growth rate")
-    growing = np.array([majority_grows(side[k == v], g[k == v]) for v in values])
+    growing = np.array([stiffness_grows(side[k == v], g[k == v]) for v in values])
     if not growing.any():
         return GrowthRoot(boundary=None, low=float(values[-1]), high=None, fit="above_grid")
     first = int(np.argmax(growing))

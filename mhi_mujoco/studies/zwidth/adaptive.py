@@ -4,9 +4,9 @@ current estimate instead of every value of the grid with every seed.
 Per boundary (each combination of the sweep's other keys, the damping included):
 
 1. **Search.** A bisection over the grid's stiffness values on the side of the
-   boundary its ``search_seeds`` seeds are on (:func:`majority_grows` of
-   :func:`trial_grows`: by their verdicts, undecided ones by their growth rates' sign;
-   the growth rate's root reads them alike): the first stage runs
+   boundary its ``search_seeds`` seeds are on (:func:`stiffness_grows` of their
+   :func:`trial_side`: any growing verdict, else any decaying one, else the sign of their
+   growth rates; the growth rate's root reads them alike): the first stage runs
    the middle value, each next one the middle of the bracket left, until two
    neighbours of the grid bracket the crossing (or it lies beyond an end). A grid of
    n values takes ⌈log₂(n + 1)⌉ stages.
@@ -35,9 +35,9 @@ from typing import Any
 
 import numpy as np
 
-from mhi_mujoco.analysis.boundary_fit import majority_grows
+from mhi_mujoco.analysis.boundary_fit import stiffness_grows
 from mhi_mujoco.studies.sweep.grid import SweepPlan, plain_data, plan_points
-from mhi_mujoco.studies.zwidth.analysis import GROWTH_COLUMN, trial_grows
+from mhi_mujoco.studies.zwidth.analysis import GROWTH_COLUMN, trial_side
 
 Pairs = tuple[tuple[str, Any], ...]
 
@@ -152,8 +152,8 @@ def _replayed(plan: SweepPlan, grid: list[float], table: dict[str, list] | None)
         trials = by_row.get(tuple(_label(v) for _, v in row.pairs), np.array([], dtype=int))
         for stage in sorted(set(stages[trials].tolist())):
             at = trials[stages[trials] == stage]
-            up = majority_grows(
-                [trial_grows(table, int(t)) for t in at],
+            up = stiffness_grows(
+                [trial_side(table, int(t)) for t in at],
                 [_rate(table[GROWTH_COLUMN][t]) for t in at],
             )
             if row.on_grid:

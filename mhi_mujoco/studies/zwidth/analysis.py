@@ -519,7 +519,7 @@ def _fitted(votes: list[list], confidence: float) -> dict[str, Any]:
 
 
 def _growth_fitted(trials: list[tuple], confidence: float) -> dict[str, Any]:
-    """The row's boundary from its trials' growth rates [(K, growth, linear, grows,
+    """The row's boundary from its trials' growth rates [(K, growth, linear, side,
     spread), ...] (:func:`growth_root`; stiffness values ≤ 0 take no part)."""
     usable = [t for t in trials if isinstance(t[0], (int, float)) and t[0] > 0]
     fit = growth_root(
@@ -527,7 +527,7 @@ def _growth_fitted(trials: list[tuple], confidence: float) -> dict[str, Any]:
         [t[1] for t in usable],
         [t[2] for t in usable],
         confidence,
-        grows=[t[3] for t in usable],
+        sides=[t[3] for t in usable],
         spread=[t[4] for t in usable],
     )
     return {
@@ -645,21 +645,21 @@ def _votes_as_boundary(fields: Mapping[str, Any]) -> dict[str, Any]:
     }
 
 
-def trial_grows(table: Mapping[str, Sequence[Any]], trial: int) -> bool:
-    """Which side of the boundary a trial is on: growing when it diverged or its verdict
-    is ``unstable`` or ``limit_cycle``, decaying when ``stable`` or ``forced`` (its
-    growth rate then reads noise); undecided, or in a table without verdicts, by the sign
-    of its growth rate, or else its vote."""
+def trial_side(table: Mapping[str, Sequence[Any]], trial: int) -> float:
+    """Which side of the boundary a trial is on: 1.0 growing (it diverged, or its verdict
+    is ``unstable`` or ``limit_cycle``), 0.0 decaying (``stable`` or ``forced``: its
+    growth rate then reads noise), NaN undecided; in a table without verdicts, its
+    vote (``unstable``), NaN without one."""
     failed = table.get("failed")
     if failed is not None and failed[trial]:
-        return True
-    verdict = table[VERDICT_COLUMN][trial] if VERDICT_COLUMN in table else None
-    if verdict in GROWING_VERDICTS or verdict in DECAYING_VERDICTS:
-        return verdict in GROWING_VERDICTS
-    value = _number(table[GROWTH_COLUMN][trial]) if GROWTH_COLUMN in table else None
-    if value is not None:
-        return value >= 0.0
-    return bool(table["unstable"][trial]) if "unstable" in table else False
+        return 1.0
+    if VERDICT_COLUMN in table:
+        verdict = table[VERDICT_COLUMN][trial]
+        if verdict in GROWING_VERDICTS or verdict in DECAYING_VERDICTS:
+            return float(verdict in GROWING_VERDICTS)
+        return math.nan
+    vote = table["unstable"][trial] if "unstable" in table else None
+    return math.nan if vote is None else float(bool(vote))
 
 
 def _growth_cells(
@@ -669,10 +669,10 @@ def _growth_cells(
     damping_key: str,
     group_keys: Sequence[str],
 ) -> dict[tuple, list[tuple[float, float, bool, bool]]] | None:
-    """Every trial's (stiffness, growth rate, linear, grows, spread) in its cell (group,
+    """Every trial's (stiffness, growth rate, linear, side, spread) in its cell (group,
     damping), None when the table has no GROWTH_COLUMN. A failed trial's growth is
     +inf; a trial without a growth rate takes no part. Linear: see
-    LINEAR_AIRTIME_MAX; grows: :func:`trial_grows`; spread: the growth rate's standard
+    LINEAR_AIRTIME_MAX; side: :func:`trial_side`; spread: the growth rate's standard
     error from its interval (GROWTH_INTERVAL_COLUMNS, GROWTH_INTERVAL_CONFIDENCE), NaN
     where the table has none."""
     if GROWTH_COLUMN not in table:
@@ -698,7 +698,7 @@ def _growth_cells(
         spread = math.nan if low is None or high is None else (high - low) / z
         group = tuple(_hashable(table[key][t]) for key in group_keys)
         cells.setdefault((group, table[damping_key][t]), []).append(
-            (table[stiffness_key][t], value, linear, trial_grows(table, t), spread)
+            (table[stiffness_key][t], value, linear, trial_side(table, t), spread)
         )
     return cells
 
