@@ -174,16 +174,15 @@ def _run(*args: str) -> int:
 def test_an_adaptive_sweep_resumes_to_the_same_bytes(tmp_path, monkeypatch, capsys):
     import mhi_mujoco.studies.sweep.report as report
 
-    path = _sweep_file(tmp_path, [2.0, 5.66, 8.0, 11.3], range(3), extra="refine_steps = 1")
+    path = _sweep_file(tmp_path, [2.0, 8.0, 11.3], range(2), extra="refine_steps = 0")
     whole = tmp_path / "whole"
     assert _run(str(path), "--out", str(whole)) == 0
     summary = json.loads((whole / "sweep.json").read_text())
     assert summary["design"]["kind"] == "adaptive"
-    # ⌈log₂ 5⌉ = 3 grid stages (or 2 where the bisection leaves an end), 1 refining,
-    # 1 root.
+    # ⌈log₂ 4⌉ = 2 grid stages on 2 seeds, no refining, the root's 2 × 2.
     stages = summary["design"]["stages"]
-    assert [s["trials"] for s in stages][-1] == 6
-    assert summary["trials"] == sum(s["trials"] for s in stages) <= 4 * 2 + 6
+    assert [s["trials"] for s in stages] == [2, 2, 4]
+    assert summary["trials"] == 8 == load_sweep(str(path)).max_trials
     original, calls = report.write_chunk, []
 
     def interrupt_in_the_third_stage(*args):

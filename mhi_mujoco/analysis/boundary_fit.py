@@ -374,17 +374,13 @@ def growth_root(
         )
     if not k.size:
         return GrowthRoot(boundary=None, low=None, high=None, fit="undefined")
-    side = np.where(np.isposinf(g), 1.0, side)  # a diverged trial grows
-    values = np.unique(k)
     if np.isnan(g).any():
         raise ScenarioError("growth: NaN; leave out the trials without a growth rate")
-    growing = np.array([stiffness_grows(side[k == v], g[k == v]) for v in values])
-    if not growing.any():
-        return GrowthRoot(boundary=None, low=float(values[-1]), high=None, fit="above_grid")
-    first = int(np.argmax(growing))
-    if first == 0:
-        return GrowthRoot(boundary=None, low=None, high=float(values[0]), fit="below_grid")
-    below, above = float(values[first - 1]), float(values[first])
+    side = np.where(np.isposinf(g), 1.0, side)  # a diverged trial grows
+    crossing = _crossing(k, g, side)
+    if isinstance(crossing, GrowthRoot):
+        return crossing
+    below, above = crossing
     centre = math.sqrt(below * above)
     use = lin & np.isfinite(g) & (k >= centre / GROWTH_SPAN) & (k <= centre * GROWTH_SPAN)
     bracket = GrowthRoot(
@@ -402,6 +398,19 @@ def growth_root(
         # is known.
         return dataclasses.replace(bracket, n_fit=line.n_fit)
     return line
+
+
+def _crossing(k: np.ndarray, g: np.ndarray, side: np.ndarray) -> tuple[float, float] | GrowthRoot:
+    """Where the trials change side (:func:`growth_root`'s step 1): the stiffness below
+    the first that grows and that one, or the row's result where none or the first does."""
+    values = np.unique(k)
+    growing = np.array([stiffness_grows(side[k == v], g[k == v]) for v in values])
+    if not growing.any():
+        return GrowthRoot(boundary=None, low=float(values[-1]), high=None, fit="above_grid")
+    first = int(np.argmax(growing))
+    if first == 0:
+        return GrowthRoot(boundary=None, low=None, high=float(values[0]), fit="below_grid")
+    return float(values[first - 1]), float(values[first])
 
 
 def _line_root(
