@@ -378,6 +378,18 @@ class ZwidthTheory:
 
 # --- the boundary a sweep finds ---------------------------------------------------------
 
+# The exact references' fields of a boundary row, the sweep's to fill
+# (``studies.zwidth.sweep._with_exact``).
+EXACT_FIELDS = (
+    "exact",
+    "exact_1dof",
+    "exact_platform_locked",
+    "exact_reference",
+    "exact_mass_kg",
+    "exact_damping_n_s_per_m",
+    "boundary_over_exact",
+)
+
 # Fields of a boundary row besides its group values and its damping value.
 ROW_FIELDS = (
     "stable_max",
@@ -402,13 +414,7 @@ ROW_FIELDS = (
     "fit_votes",
     "n_seeds_min",
     "votes",
-    "exact",
-    "exact_1dof",
-    "exact_platform_locked",
-    "exact_reference",
-    "exact_mass_kg",
-    "exact_damping_n_s_per_m",
-    "boundary_over_exact",
+    *EXACT_FIELDS,
 )
 
 # Fields of a points row (zwidth_points) besides its group, damping and stiffness values.

@@ -47,6 +47,7 @@ from mhi_mujoco.rendering.wall import N_PER_MM, WallCfg
 from mhi_mujoco.studies.sweep.grid import LABEL_PREFIX, SweepPlan
 from mhi_mujoco.studies.zwidth.adaptive import AdaptiveDesign
 from mhi_mujoco.studies.zwidth.analysis import (
+    EXACT_FIELDS,
     FEW_SEEDS,
     ZwidthTheory,
     boundary_csv,
@@ -65,16 +66,6 @@ _WALL_RANGE_N_PER_M = N_PER_MM * next(
     m.high
     for m in typing.get_type_hints(WallCfg, include_extras=True)["stiffness_n_per_mm"].__metadata__
     if isinstance(m, Range)
-)
-# The exact references' fields of a boundary row (:func:`_with_exact`).
-EXACT_FIELDS = (
-    "exact",
-    "exact_1dof",
-    "exact_platform_locked",
-    "exact_reference",
-    "exact_mass_kg",
-    "exact_damping_n_s_per_m",
-    "boundary_over_exact",
 )
 
 
