@@ -102,10 +102,19 @@ def _table2(out: Path, stdout: dict[str, str]) -> dict[str, Any]:
                 for c in ("raw", "smoother")
             }
         }
+    data["paper_table2_matched"] = matched = _json(out / "table2_matched" / "results.json")
+    errors = [(matched["thresholds_n_per_mm"][c], matched["paper"][c]) for c in ("raw", "smoother")]
+    data["derived"]["matched"] = {
+        "mean_error_max": max(abs(o["mean"] / p["mean"] - 1) for o, p in errors),
+        "sem_factor_max": max(max(o["sem"] / p["sem"], p["sem"] / o["sem"]) for o, p in errors),
+        "computed": "the largest relative error of the two means and the largest factor "
+        "between the two s.e.m.s and the paper's, by docs/regenerate.py",
+    }
     data["gain"] = {"K": float(stdout["gain"].split()[0])}
     # the first-order filter's corner at TH = 1 ms: -ln(1 - K) / (2 pi TH)
     data["gain"]["corner_hz"] = -math.log(1.0 - data["gain"]["K"]) / (2 * math.pi * 1e-3)
     data["coverage"] = _json(out / "coverage" / "coverage.json")
+    data["replication"] = _json(out / "replication" / "replication.json")
     data["prior"] = _json(out / "prior" / "prior.json")
     cases = data["coverage"]["cases"]
     ratio = [c["ratio"]["share"] for c in cases]
@@ -514,11 +523,21 @@ STUDIES = {
                     "table2_taps/results.json",
                 ),
                 Step(
+                    "paper_table2_matched",
+                    "experiment paper_table2_matched --out {out}/table2_matched",
+                    "table2_matched/results.json",
+                ),
+                Step(
                     "population_coverage",
                     "sweep population_coverage --out {out}/coverage",
                     "coverage/coverage.json",
                 ),
                 Step("prior", "sweep prior --out {out}/prior", "prior/prior.json"),
+                Step(
+                    "replication",
+                    "sweep replication --out {out}/replication",
+                    "replication/replication.json",
+                ),
             ),
             _table2,
         ),

@@ -1,5 +1,5 @@
 """A small version of the paper's Table-2 experiment, for tests: 3 subjects, 6 stiffnesses
-from 0.3 to 1.3 N/mm, 1.5 s trials (36 trials)."""
+from 0.3 to 1.3 N/mm, 1.5 s trials (36 trials), 20 re-drawn panels."""
 
 from pathlib import Path
 
@@ -10,4 +10,5 @@ SMALL_PANEL = [
     "protocol.trial_s=1.5",
     "protocol.recorded_subjects=1",
     "protocol.stiffness_max_n_per_mm=1.3",
+    "protocol.panels=20",
 ]

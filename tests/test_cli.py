@@ -102,16 +102,16 @@ def test_list_shows_every_scenario_with_one_line_then_the_estimators_and_sweeps(
     names = sorted(line.split()[0] for line in lines)
     assert estimators.splitlines()[0].startswith("estimators: raw, smoother, interpolate,")
     assert names == [
-        "corridor_tour", "faults", "free_walk", "paper_table2", "paper_table2_taps", "room_tour",
-        "wall_press", "wall_slide", "wall_tap",
+        "corridor_tour", "faults", "free_walk", "paper_table2", "paper_table2_matched",
+        "paper_table2_taps", "room_tour", "wall_press", "wall_slide", "wall_tap",
     ]  # fmt: skip
-    for experiment in ("paper_table2 ", "paper_table2_taps"):
+    for experiment in ("paper_table2 ", "paper_table2_matched", "paper_table2_taps"):
         assert "(experiment)" in next(line for line in lines if line.startswith(experiment))
     title, *sweep_lines = sweeps.splitlines()
     assert title.startswith("sweeps")
     assert [line.split()[0] for line in sweep_lines] == [
-        "gain", "population_coverage", "prior", "quantization", "rates", "sensitivity",
-        "zwidth", "zwidth_exact", "zwidth_onset",
+        "gain", "population_coverage", "prior", "quantization", "rates", "replication",
+        "sensitivity", "zwidth", "zwidth_exact", "zwidth_onset",
     ]  # fmt: skip
     assert all("invalid" not in line for line in sweep_lines)
 

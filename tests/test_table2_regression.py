@@ -12,13 +12,16 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from mhi_mujoco.studies.experiment.predictive import panel_predictive
 from mhi_mujoco.studies.experiment.protocol import load_experiment, run_experiment
 from mhi_mujoco.studies.experiment.summary import summarize_experiment
 
 PINNED = Path(__file__).parent / "regression" / "table2.json"
-# The headline protocol (1,200 trials, about a minute); the taps protocol's numbers are
-# those of the Table 2 page's data file (docs/data/table2.json), which records the command.
-PROTOCOLS = ("paper_table2",)
+# The headline protocol and the configuration that reproduces the paper (1,200 trials
+# each, about a minute); the taps protocol's numbers are those of the Table 2 page's data
+# file (docs/data/table2.json), which records the command.
+PROTOCOLS = ("paper_table2", "paper_table2_matched")
+PANELS = 100  # re-drawn panels per protocol (the experiment's default is 200)
 # Bit-for-bit on one machine; a little room for another CPU's floating point (and the
 # population model's optimiser, which stops at a tolerance of its own).
 RELATIVE_TOLERANCE = 1e-4
@@ -36,6 +39,9 @@ def headline(summary: dict) -> dict:
            "felt_ratio": summary["noise_free"]["felt_ratio_raw_over_smoother"]["median"],
            "true_ratio": summary["noise_free"]["true_midpoints"]["ratio"],
            "wilcoxon_p": summary["paired"]["p_value"]}  # fmt: skip
+    for key in ("ratio", "population_ratio"):
+        entry = summary["panel_predictive"]["quantities"][key]
+        out |= {f"{key}_panels_{q}": entry[q] for q in ("median", "p5", "p95")}
     for condition in ("raw", "smoother"):
         entry = thresholds[condition]
         out |= {f"{condition}_mean": entry["mean"], f"{condition}_sem": entry["sem"],
@@ -45,12 +51,18 @@ def headline(summary: dict) -> dict:
     return out
 
 
+def _summary(result):
+    return summarize_experiment(result, predictive=panel_predictive(result, PANELS))
+
+
+@pytest.fixture(scope="module")
+def summaries():
+    return {name: _summary(run_experiment(load_experiment(name))) for name in PROTOCOLS}
+
+
 @pytest.mark.slow
-def test_table2_headline_numbers_match_the_pinned_values():
-    now = {
-        name: headline(summarize_experiment(run_experiment(load_experiment(name))))
-        for name in PROTOCOLS
-    }
+def test_table2_headline_numbers_match_the_pinned_values(summaries):
+    now = {name: headline(summaries[name]) for name in PROTOCOLS}
     if os.environ.get("MHI_UPDATE_REGRESSION"):
         PINNED.write_text(json.dumps(now, indent=2, sort_keys=True) + "\n")
         pytest.skip(f"regenerated {PINNED.name}")
@@ -63,3 +75,29 @@ def test_table2_headline_numbers_match_the_pinned_values():
         or not np.isclose(value, pinned[name][key], rtol=RELATIVE_TOLERANCE, atol=1e-12)
     ]
     assert not rows, "Table-2 numbers drifted:\n" + "\n".join(rows)
+
+
+@pytest.mark.slow
+def test_the_headline_comes_with_the_distribution_it_was_drawn_from(summaries):
+    predictive = summaries["paper_table2"]["panel_predictive"]
+    assert predictive["n_panels"] >= 100
+    ratio = predictive["quantities"]["ratio"]
+    assert ratio["run"] == summaries["paper_table2"]["ratio"]
+    assert ratio["paper_percentile"] is not None and ratio["paper_percentile_se"] > 0
+    # The run is one panel of the same model; its rule ratio sits low in the panels'
+    # distribution (about the 2nd percentile, measured) but not outside every panel.
+    assert 0.5 <= ratio["run_percentile"] <= 99.5
+    for key in ("raw_mean", "smoother_mean", "raw_sem", "smoother_sem", "ratio_mle",
+                "population_ratio", "true_ratio"):  # fmt: skip
+        entry = predictive["quantities"][key]
+        assert entry["n_panels"] >= 100 and entry["p5"] <= entry["median"] <= entry["p95"]
+
+
+@pytest.mark.slow
+def test_the_matched_configuration_reproduces_all_four_of_the_papers_numbers(summaries):
+    thresholds = summaries["paper_table2_matched"]["thresholds_n_per_mm"]
+    paper = summaries["paper_table2_matched"]["paper"]
+    for condition in ("raw", "smoother"):
+        ours, theirs = thresholds[condition], paper[condition]
+        assert abs(ours["mean"] / theirs["mean"] - 1) <= 0.03, condition
+        assert 0.5 <= ours["sem"] / theirs["sem"] <= 2.0, condition

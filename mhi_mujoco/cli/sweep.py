@@ -1,4 +1,5 @@
-"""``mhi-mujoco sweep``: a sweep file, or a study file (sensitivity, prior, coverage)."""
+"""``mhi-mujoco sweep``: a sweep file, or a study file (sensitivity, prior, coverage,
+replication)."""
 
 from __future__ import annotations
 
@@ -30,7 +31,12 @@ def sweep_command(args: argparse.Namespace) -> int:
         sweep_files,
     )
 
-    study = {"prior": _prior, "coverage": _coverage, "sensitivity": _study}
+    study = {
+        "prior": _prior,
+        "coverage": _coverage,
+        "sensitivity": _study,
+        "replication": _replication,
+    }
     kind = kind_of_file(args.file)
     if kind in study:
         return study[kind](args)
@@ -213,4 +219,58 @@ def _prior(args: argparse.Namespace) -> int:
             file=sys.stderr,
         )
         return EXIT_FAILED_TRIALS
+    return 0
+
+
+def _replication(args: argparse.Namespace) -> int:
+    """``sweep`` on a replication study: the base experiment once, then each design's
+    simulated experiments; power.csv, power.png and replication.json. ``--set`` sets the
+    study's own keys (``experiments=200``; the base experiment's through
+    ``experiment_set``)."""
+    from mhi_mujoco.studies.replication.report import (
+        REPLICATION_FILES,
+        format_replication,
+        run_replication_files,
+    )
+    from mhi_mujoco.studies.replication.study import (
+        base_experiment,
+        base_trials,
+        load_replication,
+    )
+
+    cfg = load_replication(args.file, args.overrides)
+    if args.resume:
+        raise ScenarioError(f"--resume: {args.file} is a replication study, which runs whole")
+    if args.executor != "local":
+        raise ScenarioError(
+            f"--executor {args.executor}: a replication study runs its base experiment "
+            "here; use --executor local"
+        )
+    check_executor_options(args)
+    base = base_experiment(cfg)  # checked before anything runs
+    trials = base_trials(base, cfg)
+    print(
+        f"{cfg.name}: base experiment {base.name} ({trials} trials), then "
+        f"{len(cfg.designs)} designs x {len(cfg.trials_per_subject)} budgets x "
+        f"{cfg.experiments} experiments of {max(cfg.subjects)} subjects",
+        file=sys.stderr,
+        flush=True,
+    )
+    check_max_trials(args, trials, "study")
+    out = args.out = args.out if args.out is not None else Path("out") / cfg.name
+    if args.dry_run:
+        return dry_run(args, f"{cfg.name}: {trials} trials", out, REPLICATION_FILES)
+    compile_notice()
+    summary = run_replication_files(
+        cfg,
+        out,
+        force=args.force,
+        nthread=args.nthread,
+        progress=lambda line: print(line, file=sys.stderr, flush=True),
+    )
+    print(format_replication(summary))
+    print(
+        f"  wrote {', '.join(str(out / n) for n in REPLICATION_FILES)} "
+        f"in {summary['wall_time_s']:.1f} s"
+    )
     return 0

@@ -50,6 +50,8 @@ FILE_KINDS = {
     ),
     "prior": FileKind("a prior study", "sweep", "sweep", ("prior",), "prior study"),
     "coverage": FileKind("a coverage study", "sweep", "sweep", ("coverage",), "coverage study"),
+    # No mark of its own: a replication study names its kind.
+    "replication": FileKind("a replication study", "sweep", "sweep", (), "replication study"),
     "sensitivity": FileKind(
         "a sensitivity study", "sweep", "sweep", ("experiment",), "sensitivity study"
     ),

@@ -1,16 +1,25 @@
 """Stiffness thresholds from annoyance reports, and the statistics of the comparison.
 
-The rule (the paper's "stiffness threshold which did not cause annoying effects"): for
-one subject and condition, walk the stiffness grid upwards; the threshold is the largest
-stiffness below the first one reported annoying. Edge cases are reported, not hidden:
+The rule (the paper's "stiffness threshold which did not cause annoying effects") is a
+choice (``THRESHOLD_RULES``, ``protocol.threshold_rule``), since the paper's sentence
+reads two ways once a subject's reports are not monotonic:
 
-- ``annoyed_at_lowest``: already the smallest stiffness was annoying: the threshold lies
+- ``first_report`` (the default, the paper's procedure as a method of limits reads it):
+  walk the stiffness grid upwards; the threshold is the largest stiffness below the first
+  one reported annoying;
+- ``largest_unreported`` (the sentence read literally): the largest stiffness of the grid
+  that was not reported annoying, wherever the reports above or below it fell.
+
+The two agree on monotonic reports. Edge cases are reported, not hidden:
+
+- ``annoyed_at_lowest``: the rule's threshold lies below the grid (``first_report``: already
+  the smallest stiffness was annoying; ``largest_unreported``: every one was): it lies
   below the grid and is entered as one grid step below its lowest value (0 for a grid of
   one value), flagged;
 - ``never_annoyed``: nothing was annoying: the threshold is censored at the top of the
   grid (the largest stiffness), flagged;
 - ``non_monotonic``: some stiffness above the first annoying one was not annoying; the
-  first one decides;
+  rule decides which counts;
 - ``failed_trial`` (set by the experiment): one of the subject's trials in the condition
   diverged, so there is no threshold (NaN, left out of the mean and the paired test).
 
@@ -64,14 +73,45 @@ class Threshold(NamedTuple):
     cases: tuple[str, ...]  # the edge cases that applied (see the module docstring)
 
 
+ThresholdRule = Literal["first_report", "largest_unreported"]
+THRESHOLD_RULES: tuple[ThresholdRule, ...] = ("first_report", "largest_unreported")
+DEFAULT_THRESHOLD_RULE: ThresholdRule = "first_report"
+
+
+def threshold_index(annoyed: np.ndarray, rule: str = DEFAULT_THRESHOLD_RULE) -> np.ndarray:
+    """The grid index of the threshold along the last axis of ``annoyed`` (any leading
+    shape): −1 where it lies below the grid, the last index where nothing was annoying.
+
+    ``first_report``: one below the first annoying index; ``largest_unreported``: the
+    last index not annoying (module docstring).
+    """
+    a = np.asarray(annoyed, dtype=bool)
+    n = a.shape[-1]
+    if rule == "first_report":
+        return np.where(a.any(axis=-1), np.argmax(a, axis=-1) - 1, n - 1)
+    if rule == "largest_unreported":
+        return n - 1 - np.argmax(~a[..., ::-1], axis=-1) - a.all(axis=-1) * n
+    raise ValueError(f"threshold rule {rule!r}: must be one of {', '.join(THRESHOLD_RULES)}")
+
+
+def below_grid(stiffness: np.ndarray) -> float:
+    """The value entered for a threshold below the grid: one step below its lowest
+    stiffness (0 for a grid of one value, never negative)."""
+    k = np.asarray(stiffness, dtype=float)
+    return max(float(k[0] - (k[1] - k[0])) if k.size > 1 else 0.0, 0.0)
+
+
 def stiffness_threshold(
-    stiffness: Sequence[float] | np.ndarray, annoyed: Sequence[bool] | np.ndarray
+    stiffness: Sequence[float] | np.ndarray,
+    annoyed: Sequence[bool] | np.ndarray,
+    rule: str = DEFAULT_THRESHOLD_RULE,
 ) -> Threshold:
     """The threshold of one subject in one condition.
 
     Args:
       stiffness: the grid, strictly increasing [N/mm].
       annoyed: the report at each stiffness of the grid.
+      rule: which reading of the paper's rule (``THRESHOLD_RULES``).
     """
     k = np.asarray(stiffness, dtype=float)
     a = np.asarray(annoyed, dtype=bool)
@@ -79,14 +119,14 @@ def stiffness_threshold(
         raise ValueError("stiffness and annoyed must be non-empty and of equal length")
     if np.any(np.diff(k) <= 0):
         raise ValueError("the stiffness grid must be strictly increasing")
+    index = int(threshold_index(a, rule))
     if not a.any():
         return Threshold(float(k[-1]), (NEVER_ANNOYED,))
     first = int(np.argmax(a))
     cases = (NON_MONOTONIC,) if not a[first:].all() else ()
-    if first == 0:
-        below = float(k[0] - (k[1] - k[0])) if k.size > 1 else 0.0
-        return Threshold(max(below, 0.0), (ANNOYED_AT_LOWEST, *cases))
-    return Threshold(float(k[first - 1]), cases)
+    if index < 0:
+        return Threshold(below_grid(k), (ANNOYED_AT_LOWEST, *cases))
+    return Threshold(float(k[index]), cases)
 
 
 def mean_sem(values: Sequence[float]) -> tuple[float, float, int]:
@@ -131,7 +171,8 @@ def threshold_interval(
     if NEVER_ANNOYED in threshold.cases:
         return float(k[-1]), math.inf
     (index,) = np.flatnonzero(np.isclose(k, threshold.value, rtol=0.0, atol=1e-9))
-    return float(k[index]), float(k[index + 1])
+    # ``largest_unreported`` can put a threshold at the top with a report below it.
+    return float(k[index]), float(k[index + 1]) if index + 1 < k.size else math.inf
 
 
 def difference_interval(

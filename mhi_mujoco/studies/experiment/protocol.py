@@ -34,7 +34,14 @@ import numpy as np
 
 from mhi_mujoco.core.errors import ScenarioError
 from mhi_mujoco.core.files import read_file, set_key
-from mhi_mujoco.core.validation import Positive, Range, check_fields, finite_or_none, require_range
+from mhi_mujoco.core.validation import (
+    Choice,
+    Positive,
+    Range,
+    check_fields,
+    finite_or_none,
+    require_range,
+)
 from mhi_mujoco.estimators.registry import require_registered
 from mhi_mujoco.loop.engine import build_loop
 from mhi_mujoco.loop.scenario import Scenario, build_config, scenario_from_dict
@@ -51,10 +58,13 @@ from mhi_mujoco.perception.population import PopulationFit, fit_population
 from mhi_mujoco.perception.thresholds import (
     FAILED_TRIAL,
     PRIMARY_DISTRIBUTION,
+    THRESHOLD_RULES,
     Threshold,
+    below_grid,
     fit_tolerances,
     mean_sem,
     stiffness_threshold,
+    threshold_index,
     threshold_interval,
 )
 from mhi_mujoco.physics.failures import Failure
@@ -79,6 +89,12 @@ class ProtocolCfg:
       seed: seeds the panel, the presentation orders and every trial.
       recorded_subjects: subjects whose trials go into the recording.
       chunk_trials: trials per batch (the whole experiment in one batch by default).
+      threshold_rule: how a subject's reports make its threshold
+        (``thresholds.THRESHOLD_RULES``): ``first_report``, the paper's procedure (the
+        stiffness below the first annoying one) or ``largest_unreported``, its sentence
+        read literally; the calibration aims the chosen rule's mean.
+      panels: panels re-drawn for the predictive distribution of every headline number
+        (``predictive``; 0: none).
     """
 
     stiffness_min_n_per_mm: Annotated[float, Range(1e-3, 100)] = 0.3
@@ -90,6 +106,8 @@ class ProtocolCfg:
     seed: int = 0
     recorded_subjects: int = 2
     chunk_trials: int = 1200
+    threshold_rule: Annotated[str, Choice(THRESHOLD_RULES)] = "first_report"
+    panels: Annotated[int, Range(0, 100_000)] = 200
 
     def __post_init__(self) -> None:
         check_fields(self, "protocol.")
@@ -508,9 +526,15 @@ def _joined(cfg: ExperimentCfg, ordered: list[dict], period: float, floor: bool)
 
 
 def subject_thresholds(
-    trials: Sequence[Trial], reports: np.ndarray, grid: np.ndarray, condition: str, nsubjects: int
+    trials: Sequence[Trial],
+    reports: np.ndarray,
+    grid: np.ndarray,
+    condition: str,
+    nsubjects: int,
+    rule: str = "first_report",
 ) -> list:
-    """Threshold of every subject in one condition, from the per-trial reports.
+    """Threshold of every subject in one condition, from the per-trial reports, by
+    ``rule`` (``protocol.threshold_rule``).
 
     ``reports`` holds 1 (annoyed), 0 (not) or -1 (the trial failed: no report). A subject
     with a failed trial in the condition has no threshold there (NaN, case
@@ -523,7 +547,7 @@ def subject_thresholds(
     return [
         Threshold(math.nan, (FAILED_TRIAL,))
         if (row < 0).any()
-        else stiffness_threshold(grid, row > 0)
+        else stiffness_threshold(grid, row > 0, rule)
         for row in table
     ]
 
@@ -560,12 +584,13 @@ def raw_mean_threshold(
     grid: np.ndarray,
     nsubjects: int,
     estimator: str,
+    rule: str = "first_report",
 ) -> float:
     """The raw condition's mean threshold by ``estimator``: ``"rule"`` (the mean of the
     paper's rule, the edges imputed) or ``"mle"`` (the interval-censored maximum
     likelihood mean, ``PRIMARY_DISTRIBUTION``; where its likelihood has no maximum, the
     rule's mean stands in). NaN (``rule``) where no subject has a threshold."""
-    rows = subject_thresholds(trials, reports, grid, "raw", nsubjects)
+    rows = subject_thresholds(trials, reports, grid, "raw", nsubjects, rule)
     return _mean_threshold(rows, grid, estimator)
 
 
@@ -591,6 +616,7 @@ def fit_level(
     quantile: np.ndarray | None = None,
     estimator: str = "rule",
     tie: str = "lowest",
+    rule: str = "first_report",
 ) -> float:
     """The annoyance level whose raw-condition mean threshold is nearest the target.
 
@@ -614,10 +640,16 @@ def fit_level(
     critical = _critical_levels(trials, measure, sensitivity, q)
     candidates = np.concatenate([[critical[0] * 0.5], critical * (1 + 1e-9)])
     known: dict[tuple, float] = {}  # the mean by the subjects' thresholds: a fit is slow
+    if estimator == "rule":  # every candidate at once (``rule_means``)
+        means = rule_means(trials, measure / (sensitivity * q), failures, grid, candidates, rule)
+        finite = np.where(np.isfinite(means), means, math.inf)
+        by_level = dict(zip(candidates.tolist(), finite.tolist(), strict=True))
 
     def mean(level: float) -> float:
+        if estimator == "rule":
+            return by_level[float(level)]
         reports = _reports(measure, level, sensitivity, failures, q)
-        rows = subject_thresholds(trials, reports, grid, "raw", nsubjects)
+        rows = subject_thresholds(trials, reports, grid, "raw", nsubjects, rule)
         key = tuple(rows)
         if key not in known:
             value = _mean_threshold(rows, grid, estimator)
@@ -642,6 +674,43 @@ def fit_level(
     while last + 1 < len(candidates) and mean(candidates[last + 1]) == mean(candidates[best]):
         last += 1
     return plateau_level(critical, first, last, tie)
+
+
+def rule_means(
+    trials: Sequence[Trial],
+    critical: np.ndarray,
+    failures: Sequence[Failure],
+    grid: np.ndarray,
+    levels: np.ndarray,
+    rule: str,
+) -> np.ndarray:
+    """The raw condition's mean rule threshold at each of ``levels`` at once: what
+    ``raw_mean_threshold(..., "rule")`` gives for the reports at each level.
+
+    ``critical``: per trial, the level below which it is reported (its measure over its
+    subject's sensitivity and report quantile). A subject with a failed raw trial has no
+    threshold; a cell the protocol did not show is not reported; NaN where no subject has
+    a threshold.
+    """
+    subjects = 1 + max(t.subject for t in trials)
+    table = np.full((subjects, len(grid)), -np.inf)  # never reported
+    failed = np.zeros(subjects, dtype=bool)
+    failed_trials = {f.trial for f in failures}
+    for i, trial in enumerate(trials):
+        if trial.condition == "raw":
+            table[trial.subject, trial.stiffness_index] = critical[i]
+            failed[trial.subject] |= i in failed_trials
+    table = np.where(np.isnan(table), -np.inf, table)
+    step = max(1, 4_000_000 // table.size)  # candidates per block: a few MB at a time
+    means = np.full(len(levels), np.nan)
+    for start in range(0, len(levels), step):
+        block = np.asarray(levels[start : start + step], dtype=float)
+        index = threshold_index(table[None] > block[:, None, None], rule)
+        values = np.where(index >= 0, grid[index.clip(0)], below_grid(grid))
+        values = values[:, ~failed]
+        if values.shape[1]:
+            means[start : start + step] = values.mean(axis=1)
+    return means
 
 
 def _critical_levels(
@@ -749,13 +818,15 @@ def _detect(
             quantile=quantile,
             estimator=cfg.annoyance.calibrate_estimator,
             tie=cfg.annoyance.calibrate_tie,
+            rule=cfg.protocol.threshold_rule,
         )
         if fitted
         else cfg.annoyance.level_n
     )
     reports = _reports(measure, level, sensitivity, failures, quantile)
     thresholds = {
-        c: subject_thresholds(trials, reports, grid, c, nsubjects) for c in cfg.protocol.conditions
+        c: subject_thresholds(trials, reports, grid, c, nsubjects, cfg.protocol.threshold_rule)
+        for c in cfg.protocol.conditions
     }
     return level, fitted, reports, thresholds
 
@@ -767,10 +838,11 @@ def _other_detectors(
     sensitivity: np.ndarray,
     quantile: np.ndarray,
     nsubjects: int,
+    mle: bool = True,
 ) -> dict[str, dict[str, Any]]:
     """The same panel, reports and fit with each of the other built-in detectors (than
     ``annoyance.measure``), each fitted on raw: the rule's mean per condition
-    and the ratio, and the interval-censored ratio."""
+    and the ratio, and (``mle``) the interval-censored ratio."""
     out: dict[str, dict[str, Any]] = {}
     if "raw" not in cfg.protocol.conditions:
         return out
@@ -788,6 +860,8 @@ def _other_detectors(
         means, mles = {}, {}
         for condition, rows in thresholds.items():
             means[condition] = finite_or_none(mean_sem([r.value for r in rows])[0])
+            if not mle:
+                continue
             intervals = [threshold_interval(r, grid) for r in rows]
             fit = fit_tolerances(intervals, PRIMARY_DISTRIBUTION, standard_error=False)
             mles[condition] = finite_or_none(fit.mean)
@@ -795,8 +869,8 @@ def _other_detectors(
             "level": level,
             "mean_n_per_mm": means,
             "ratio": _ratio(means),
-            "mle_mean_n_per_mm": mles,
-            "ratio_mle": _ratio(mles),
+            "mle_mean_n_per_mm": mles if mle else None,
+            "ratio_mle": _ratio(mles) if mle else None,
         }
     return out
 
@@ -813,6 +887,8 @@ def analyse(
     recorded: Sequence[int] = (),
     *,
     other_detectors: bool = True,
+    subjects: Sequence[Subject] | None = None,
+    other_mle: bool = True,
 ) -> ExperimentResult:
     """Detect, calibrate and threshold an experiment's simulated trials.
 
@@ -824,9 +900,14 @@ def analyse(
     were). The felt measure's weighting curve (the other ``annoyance`` keys) is applied
     while simulating; ``reweighted`` applies another one to stored force series.
     ``other_detectors``: also fit the other measures (``other_detectors`` of the
-    result; a study that only needs this measure skips them).
+    result; a study that only needs this measure skips them; ``other_mle``: with their
+    interval-censored fits). ``subjects``: the panel
+    (their sensitivities), None for the one ``protocol.seed`` draws (a re-drawn panel,
+    ``predictive``, gives its own).
     """
-    subjects = draw_panel(cfg.panel, cfg.protocol.subjects, cfg.protocol.seed)
+    if subjects is None:
+        subjects = draw_panel(cfg.panel, cfg.protocol.subjects, cfg.protocol.seed)
+    subjects = list(subjects)
     by_index = {s.index: s for s in subjects}
     sensitivity = np.array([by_index[t.subject].sensitivity for t in trials])
     quantile = report_quantiles(cfg, trials)
@@ -839,7 +920,7 @@ def analyse(
     )
     probability[[f.trial for f in measures.failures]] = np.nan
     others = (
-        _other_detectors(cfg, trials, measures, sensitivity, quantile, len(subjects))
+        _other_detectors(cfg, trials, measures, sensitivity, quantile, len(subjects), other_mle)
         if other_detectors
         else {}
     )
@@ -950,3 +1031,13 @@ def representative_subjects(subjects: Sequence[Subject], count: int) -> list[int
         return sorted(int(i) for i in order)
     picks = np.linspace(0, len(order) - 1, count + 2)[1:-1]
     return sorted({int(order[round(p)]) for p in picks})
+
+
+def resolved_dict(cfg: ExperimentCfg) -> dict[str, Any]:
+    """The whole resolved experiment as plain data (what a checkpoint must match)."""
+    return {
+        "protocol": dataclasses.asdict(cfg.protocol),
+        "panel": dataclasses.asdict(cfg.panel),
+        "annoyance": dataclasses.asdict(cfg.annoyance),
+        "scenario": cfg.scenario.to_dict(),
+    }

@@ -22,6 +22,7 @@ from mhi_mujoco.outputs.checkpoint import checkpoint_folder
 from mhi_mujoco.outputs.files import json_writer, prepare_folder, write_all
 from mhi_mujoco.outputs.recording.experiment import write_experiment_recording
 from mhi_mujoco.studies.experiment.figure import thresholds_figure
+from mhi_mujoco.studies.experiment.predictive import panel_predictive
 from mhi_mujoco.studies.experiment.protocol import (
     ExperimentResult,
     run_experiment,
@@ -152,7 +153,7 @@ def run_experiment_files(
         finally:
             if executor is not None:
                 executor.shutdown()
-        summary = summarize_experiment(result)
+        summary = summarize_experiment(result, predictive=panel_predictive(result, progress=tty))
         extra: dict[Path, Any] = {}
         for companion in companions:
             extra |= companion.add_to(summary, out)
@@ -182,7 +183,7 @@ def write_experiment(result, out: Path | str, force: bool = False) -> dict[str, 
     """
     out = Path(out)
     created = prepare_folder(out, EXPERIMENT_FILES, force)
-    summary = summarize_experiment(result)
+    summary = summarize_experiment(result, predictive=panel_predictive(result))
     try:
         write_all(_experiment_writers(result, summary, out), folder=out)
     except BaseException:
@@ -239,19 +240,54 @@ def _table_lines(summary: dict[str, Any]) -> list[str]:
     """The rule's thresholds and ratio beside Table 2's."""
     ours, paper = summary["thresholds_n_per_mm"], summary["paper"]
     names = {"raw": "without smoothing (raw)", "smoother": "with smoothing (smoother)"}
+    predictive = (summary.get("panel_predictive") or {}).get("quantities", {})
     lines = [
         f"{summary['experiment']}: {summary['trials']} trials",
-        f"  {'STIFFNESS THRESHOLDS [N/mm]':<30}{'this simulation':>18}{'paper (Table 2)':>18}",
+        f"  {'STIFFNESS THRESHOLDS [N/mm]':<30}{'this simulation':>18}"
+        f"{'90 % of panels':>18}{'paper (Table 2)':>18}",
     ]
     for condition, d in ours.items():
         lines.append(
             f"  {names.get(condition, condition):<30}{threshold_cell(d):>18}"
+            f"{_range_cell(predictive.get(f'{condition}_mean'), 3):>18}"
             f"{threshold_cell(paper.get(condition)):>18}"
         )
     if summary["ratio"] is not None:
         lines.append(
-            f"  {'ratio with / without':<30}{summary['ratio']:>18.2f}{paper['ratio']:>18.2f}"
+            f"  {'ratio with / without':<30}{summary['ratio']:>18.2f}"
+            f"{_range_cell(predictive.get('ratio'), 2):>18}{paper['ratio']:>18.2f}"
         )
+    return lines + _predictive_lines(summary)
+
+
+def _range_cell(entry: dict[str, Any] | None, digits: int) -> str:
+    """A quantity's 5-95 % range over the re-drawn panels, or "" without them."""
+    if not entry or entry.get("p5") is None:
+        return ""
+    return f"{entry['p5']:.{digits}f}-{entry['p95']:.{digits}f}"
+
+
+def _predictive_lines(summary: dict[str, Any]) -> list[str]:
+    """Where the run and the paper fall among the re-drawn panels."""
+    predictive = summary.get("panel_predictive")
+    if not predictive:
+        return []
+    quantities = predictive["quantities"]
+    lines = [f"  over {predictive['n_panels']} re-drawn panels, median (5-95 %) and percentiles"]
+    names = {
+        "ratio": "rule ratio",
+        "ratio_mle": "interval-censored MLE ratio",
+        "population_ratio": "population model ratio",
+        "true_ratio": "true 50 % points' ratio",
+    }
+    for key, name in names.items():
+        d = quantities.get(key)
+        if not d or d.get("median") is None:
+            continue
+        where = f"this run {d['run']:.2f} at {d['run_percentile']:.0f}"
+        if d.get("paper_percentile") is not None:
+            where += f", the paper's {d['paper']:.2f} at {d['paper_percentile']:.1f}"
+        lines.append(f"    {name:<28} {d['median']:.2f} ({d['p5']:.2f}-{d['p95']:.2f}); {where}")
     return lines
 
 

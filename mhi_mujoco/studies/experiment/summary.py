@@ -26,13 +26,19 @@ from mhi_mujoco.perception.thresholds import (
 )
 from mhi_mujoco.studies.experiment.protocol import (
     PAPER_TABLE_2,
-    ExperimentCfg,
     ExperimentResult,
     detector_measure,
     finite_or_none,
     fit_population_of,
+    resolved_dict,
 )
 
+__all__ = ["resolved_dict", "summarize_experiment"]  # resolved_dict: protocol's, re-exported
+
+THRESHOLD_RULE_HOW = {
+    "first_report": "the largest stiffness below the first one reported annoying",
+    "largest_unreported": "the largest stiffness not reported annoying",
+}
 _ESTIMATORS = {
     "mle": f"the interval-censored maximum-likelihood mean, {PRIMARY_DISTRIBUTION}",
     "rule": "the mean of the paper's rule, the edges imputed",
@@ -94,8 +100,12 @@ def paired_mle(raw: list, smoother: list, grid) -> dict[str, Any]:
     return fit_dict(fit_interval_censored(lower, upper, "normal"))
 
 
-def summarize_experiment(result: ExperimentResult) -> dict[str, Any]:
-    """``results.json``: thresholds, ratio, paired comparison, the paper's values, timing."""
+def summarize_experiment(
+    result: ExperimentResult, *, predictive: dict[str, Any] | None = None
+) -> dict[str, Any]:
+    """``results.json``: thresholds, ratio, paired comparison, the paper's values, timing,
+    and ``predictive``, each headline's distribution over re-drawn panels
+    (``predictive.panel_predictive``, which the experiment's files run; None: none)."""
     cfg, thresholds = result.cfg, result.thresholds
     grid = cfg.protocol.stiffness_grid()
     summary: dict[str, Any] = {
@@ -126,12 +136,17 @@ def summarize_experiment(result: ExperimentResult) -> dict[str, Any]:
             "p_report (trials.csv), the psychometric function of the felt measure"
         ),
     }
+    summary["threshold_rule"] = {
+        "name": cfg.protocol.threshold_rule,
+        "how": THRESHOLD_RULE_HOW[cfg.protocol.threshold_rule],
+    }
     summary["population"] = fit_population_of(result).to_dict()
     summary["noise_free"] = noise_free_summary(result)
     summary["other_detectors"] = result.other_detectors
     # The ratio's predictive interval over the unknowns: filled by a prior study
     # (``--prior``, see ``studies.prior.study``); None when none was run.
     summary["prediction_interval"] = None
+    summary["panel_predictive"] = predictive
     return summary | run_summary(result)
 
 
@@ -262,13 +277,3 @@ def noise_free_summary(result: ExperimentResult) -> dict[str, Any]:
             counts["below" if point < low else "inside" if point < high else "above"] += 1
         entry["against_first_report_interval"] = counts
     return out
-
-
-def resolved_dict(cfg: ExperimentCfg) -> dict[str, Any]:
-    """The whole resolved experiment as plain data (what a checkpoint must match)."""
-    return {
-        "protocol": dataclasses.asdict(cfg.protocol),
-        "panel": dataclasses.asdict(cfg.panel),
-        "annoyance": dataclasses.asdict(cfg.annoyance),
-        "scenario": cfg.scenario.to_dict(),
-    }

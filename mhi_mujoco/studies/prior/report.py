@@ -1,10 +1,12 @@
-"""What a prior study leaves behind: ``prior.json``, ``prior.csv`` and two figures.
+"""What a prior study leaves behind: ``prior.json``, ``prior.csv`` and three figures.
 
 ``prior.png``: the predictive distributions of the ratio, the smoothed mean and both
 s.e.m.s with the paper's values and the 50 % and 90 % intervals, and the interval's
 convergence with the number of draws. ``prior_pairs.png``: the inverse question, every
 draw in the plane of each pair of numeric priors, the draws that reproduce the paper's
-means (and all four numbers) marked.
+means (and all four numbers) marked. ``posterior_pairs.png``: the ABC posterior given
+all four numbers (``inverse.abc``), every numeric unknown against every other, the
+accepted draws as drawn and as regression-adjusted, sized by their kernel weight.
 """
 
 from __future__ import annotations
@@ -21,6 +23,7 @@ import numpy as np
 
 from mhi_mujoco.core.tables import csv_cell
 from mhi_mujoco.outputs.files import json_writer, run_and_write
+from mhi_mujoco.studies.prior.posterior import draw_distances
 from mhi_mujoco.studies.prior.study import (
     PAPER,
     PriorStudyCfg,
@@ -48,12 +51,16 @@ def plain(value: Any) -> Any:
 
 
 def write_prior_csv(study: PriorStudyCfg, rows: Sequence[dict[str, Any]], path: Path) -> None:
-    columns = csv_columns(study)
+    """``prior.csv``: one row per draw, with its ABC distance to the paper's four numbers
+    (``abc_distance``, empty where a number is missing)."""
+    columns = [*csv_columns(study), "abc_distance"]
+    distance = draw_distances(study, rows, PAPER)
     with path.open("w", newline="", encoding="utf-8") as handle:
         writer = csv.DictWriter(handle, fieldnames=columns)
         writer.writeheader()
         for row in rows:
-            writer.writerow({k: csv_cell(plain(row[k])) for k in columns})
+            full = {**row, "abc_distance": distance.get(row["draw"], math.nan)}
+            writer.writerow({k: csv_cell(plain(full[k])) for k in columns})
 
 
 def prior_writers(result: PriorStudyResult, out: Path) -> tuple[dict[str, Any], dict]:
@@ -64,6 +71,7 @@ def prior_writers(result: PriorStudyResult, out: Path) -> tuple[dict[str, Any], 
         out / "prior.csv": lambda path: write_prior_csv(result.study, result.rows, path),
         out / "prior.png": lambda path: predictive_figure(summary, result, path),
         out / "prior_pairs.png": lambda path: pairs_figure(summary, result, path),
+        out / "posterior_pairs.png": lambda path: posterior_figure(summary, result, path),
     }
 
 
@@ -76,7 +84,7 @@ def run_prior_files(
     nthread: int = 0,
     start_executor=None,
 ) -> dict[str, Any]:
-    """Run a prior study and write its four files into ``out``, all or none."""
+    """Run a prior study and write its five files into ``out``, all or none."""
 
     def work(executor) -> tuple[dict[str, Any], dict]:
         result = run_prior_study(
@@ -114,6 +122,7 @@ def format_prior(summary: dict[str, Any]) -> str:
             f"{_interval(entry, 'interval_50', digits):>14}"
             f"{_interval(entry, 'interval_90', digits):>14}"
             + (f"{paper:>8.{digits}f}{entry['paper_percentile']:>6.1f}%" if paper else "")
+            + _percentile_error(entry)
         )
     between = summary["between_simulations"]
     if between["sd_between_simulation_means"] is not None:
@@ -122,8 +131,48 @@ def format_prior(summary: dict[str, Any]) -> str:
             f"{between['simulations']} simulations' means, {between['sd_within_simulations']:.3f}"
             " within them"
         )
-    lines.append(f"  inverse: {summary['inverse']['statement']}")
+    inv = summary["inverse"]
+    lines.append(f"  inverse: {inv['statement']}")
+    lines += _abc_lines(inv)
     return "\n".join(lines)
+
+
+def _percentile_error(entry: dict[str, Any]) -> str:
+    """`` ± s.e.`` of the paper's percentile (the larger of the two bootstraps)."""
+    found = [entry.get(f"paper_percentile_se_{k}") for k in ("draws", "simulations")]
+    errors = [float(e) for e in found if e is not None]
+    return f" ± {max(errors):.1f}" if errors and entry.get("paper") else ""
+
+
+def _abc_lines(inv: dict[str, Any]) -> list[str]:
+    """The tolerance scan and the ABC posterior, as terminal lines."""
+    lines = ["  rejection rule by tolerance (accepted ± MC s.e. over simulations):"]
+    for t in inv.get("tolerance_scan", []):
+        lines.append(
+            f"    x{t['factor']:g}: means within {t['mean_within_n_per_mm']:.3f} N/mm "
+            f"{t['means']['accepted']} ± {t['means'].get('accepted_se_simulations') or 0:.1f}; "
+            f"also s.e.m.s within x{t['sem_within_factor']:.3g} {t['joint']['accepted']} ± "
+            f"{t['joint'].get('accepted_se_simulations') or 0:.1f}"
+        )
+    post = inv.get("abc", {})
+    for q, fit in post.get("quantiles", {}).items():
+        s = fit["summaries"]
+        lines.append(
+            f"  ABC closest {float(q):.0%}: {fit['accepted']} draws, means {s['raw_mean']:.3f} /"
+            f" {s['smoother_mean']:.3f}, s.e.m.s {s['raw_sem']:.3f} / {s['smoother_sem']:.3f} "
+            f"N/mm{'' if fit['regressed'] else ' (too few to regress)'}"
+        )
+    main = post.get("quantiles", {}).get(f"{post.get('quantile', 0):g}")
+    for name, e in (main or {}).get("parameters", {}).items():
+        se = max(e.get("median_se_draws") or 0, e.get("median_se_simulations") or 0)
+        lines.append(
+            f"    {name[:40]:<41}{e['median']:>10.4g} ± {se:<9.2g}"
+            f"{e['interval_90'][0]:>10.4g} - {e['interval_90'][1]:<10.4g}"
+            f" prior {e['prior'][0]:.3g} - {e['prior'][1]:.3g}"
+        )
+    if "statement" in post:
+        lines.append(f"  posterior: {post['statement']}")
+    return lines
 
 
 def predictive_figure(summary: dict[str, Any], result: PriorStudyResult, path: Path) -> None:
@@ -164,7 +213,8 @@ def predictive_figure(summary: dict[str, Any], result: PriorStudyResult, path: P
                 color=colour if key == "sem" else "black",
                 lw=1.5,
                 ls="--",
-                label=f"paper {PAPER[k]:.3g} ({entry['paper_percentile']:.0f}th pctl)",
+                label=f"paper {PAPER[k]:.3g} ({entry['paper_percentile']:.0f}"
+                f"{_percentile_error(entry)}th pctl)",
             )
         if log:
             ax.set_xscale("log")
@@ -234,13 +284,7 @@ def pairs_figure(summary: dict[str, Any], result: PriorStudyResult, path: Path) 
                 ax.set_yscale("log")
                 ax.yaxis.set_major_formatter(matplotlib.ticker.ScalarFormatter())
                 ax.yaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
-            if i == n - 1:
-                ax.set_xlabel(px.name, fontsize=7)
-            else:
-                ax.set_xticklabels([])
-            if j == 0 and i != j:
-                ax.set_ylabel(py.name, fontsize=7)
-            ax.tick_params(labelsize=6)
+            _label_pair_axis(ax, i, j, n, px.name, py.name, 7)
     inv = summary["inverse"]
     fig.suptitle(
         f"blue: the {inv['means']['accepted']} of {inv['draws']} draws whose means match the "
@@ -250,6 +294,66 @@ def pairs_figure(summary: dict[str, Any], result: PriorStudyResult, path: Path) 
     )
     fig.tight_layout(rect=(0, 0, 1, 0.96))
     fig.savefig(path, dpi=100, format="png")
+    plt.close(fig)
+
+
+def posterior_figure(summary: dict[str, Any], result: PriorStudyResult, path: Path) -> None:
+    """The ABC posterior given all four numbers: a pair plot of every numeric unknown,
+    all draws grey, the accepted ones as drawn (orange) and regression-adjusted (blue,
+    sized by their Epanechnikov weight); the diagonal the prior's draws against the
+    weighted adjusted posterior."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    post = summary["inverse"]["abc"]
+    main = post.get("quantiles", {}).get(f"{post['quantile']:g}")
+    priors = [p for p in result.study.priors if p.distribution != "choice"]
+    n = max(1, len(priors))
+    fig, axes = plt.subplots(n, n, figsize=(1.5 * n + 1, 1.5 * n + 1), squeeze=False)
+    by_draw = {r["draw"]: r for r in result.rows}
+    accepted = [by_draw[d] for d in main["draws"]] if main else []
+    weights = np.array(main["weights"] if main else [])
+    size = 4 + 40 * weights / (weights.max() if weights.size and weights.max() > 0 else 1)
+    for i, py in enumerate(priors):
+        for j, px in enumerate(priors):
+            ax = axes[i, j]
+            x_all = np.array([r[px.name] for r in result.rows], dtype=float)
+            x_adj = np.array(main["adjusted"][px.name]) if main else np.array([])
+            if i == j:
+                bins = np.linspace(px.low, px.high, 13) if px.high > px.low else 5
+                ax.hist(x_all, bins=bins, color="lightgrey", density=True)
+                if x_adj.size:
+                    ax.hist(x_adj, bins=bins, weights=weights, color="tab:blue", density=True,
+                            alpha=0.7)  # fmt: skip
+            else:
+                y_all = np.array([r[py.name] for r in result.rows], dtype=float)
+                ax.scatter(x_all, y_all, s=3, color="lightgrey")
+                ax.scatter([r[px.name] for r in accepted], [r[py.name] for r in accepted],
+                           s=size, color="tab:orange", alpha=0.6)  # fmt: skip
+                if x_adj.size:
+                    ax.scatter(x_adj, main["adjusted"][py.name], s=size, color="tab:blue")
+            # The prior's range on each axis: the posterior is seen against it.
+            for scale, limit, prior, on in (
+                (ax.set_xscale, ax.set_xlim, px, True),
+                (ax.set_yscale, ax.set_ylim, py, i != j),
+            ):
+                if not on:
+                    continue
+                if prior.distribution == "loguniform":
+                    scale("log")
+                if prior.high > prior.low:
+                    limit(prior.low, prior.high)
+            _label_pair_axis(ax, i, j, n, px.name, py.name, 6)
+    fig.suptitle(
+        f"ABC posterior given all four numbers: the closest {post['quantile']:.0%} of "
+        f"{post['draws']} draws ({main['accepted'] if main else 0}); orange as drawn, blue "
+        "regression-adjusted (Beaumont et al. 2002), size: kernel weight",
+        fontsize=10,
+    )
+    fig.tight_layout(rect=(0, 0, 1, 0.97))
+    fig.savefig(path, dpi=80, format="png")
     plt.close(fig)
 
 
@@ -285,3 +389,15 @@ class PriorCompanion:
         summary["prediction_interval"] = prior_summary["prediction_interval"]
         summary["prior"] = prior_summary
         return writers
+
+
+def _label_pair_axis(ax, i: int, j: int, n: int, x_name: str, y_name: str, size: int) -> None:
+    """A pair plot's labels: the x name under the bottom row, the y name left of the first
+    column (not on the diagonal), tick labels elsewhere left off."""
+    if i == n - 1:
+        ax.set_xlabel(x_name, fontsize=size)
+    else:
+        ax.set_xticklabels([])
+    if j == 0 and i != j:
+        ax.set_ylabel(y_name, fontsize=size)
+    ax.tick_params(labelsize=size - 1)

@@ -30,6 +30,30 @@ question) which draws reproduce the paper's numbers. A study file::
 ``panel.slide_speed_m_per_s``). A ``choice`` may list ``variants`` (tables of several keys
 at once) instead of a ``key`` and ``values``; ``weights`` give its probabilities.
 
+``key = "panel.touch_spread"`` is a key of the study's own (a uniform or log-uniform prior
+on [0, 1], not scaled): a factor that shrinks each of the panel's hand and touch ranges
+(``TOUCH_RANGES``: hand mass, arm stiffness and damping, approach speed, press force,
+slide speed) towards its midpoint once every other prior has drawn them, the arm's
+stiffness (drawn log-uniformly) towards its geometric midpoint: 1 leaves them as they
+are, 0 makes every subject touch alike. With ``panel.trial_variability`` at 0 (each
+touch as the subject's own), ``panel.sensitivity_spread_db`` at 0 and
+``panel.psychometric = "step"``, the panel is homogeneous: its s.e.m.s are then scatter
+around one threshold, as the paper's may be.
+
+The inverse. ``[accept]`` is a rejection rule (means within a tolerance, s.e.m.s within a
+factor; its counts are also given with both tolerances scaled by 0.5, 1, 2 and 4). ``[abc]``
+is the ABC over all four numbers jointly (``posterior.py``, maths in ``abc.py``)::
+
+    [abc]
+    quantiles = [0.02, 0.05, 0.1]   # the closest shares of the draws accepted
+    quantile = 0.05                  # the one for the MC errors, the figure and the words
+    scale = "mad"                    # or "paper": each number's scale in the distance
+    bootstrap = 200                  # resamples of every Monte-Carlo error
+
+Every percentile, median and count the study reports carries its Monte-Carlo error: the
+bootstrap over the draws (``*_se_draws``) and over the simulations they share
+(``*_se_simulations``, the larger where a simulation-level unknown matters).
+
 Sharing simulations. An unknown that only the analysis reads (the weighting curve, which
 is applied to each trial's stored force series, ``experiment.protocol.reweighted``; the panel's
 sensitivity spread, its psychometric function; the calibration) needs no new simulation.
@@ -74,6 +98,8 @@ from mhi_mujoco.studies.experiment.protocol import (
     stored_force,
     trial_scenario,
 )
+from mhi_mujoco.studies.prior.abc import bootstrap_se
+from mhi_mujoco.studies.prior.posterior import abc_posterior
 from mhi_mujoco.studies.sweep.file import plain_data
 
 Distribution = Literal["uniform", "loguniform", "choice"]
@@ -98,6 +124,19 @@ ANALYSIS_KEYS = frozenset(
         "annoyance.calibrate_tie",
     }
 )
+# A pseudo-key the study reads itself: a factor in [0, 1] that shrinks each of the panel's
+# hand and touch ranges towards its midpoint (0: every subject touches alike; 1: the
+# ranges as they are). The arm's stiffness, drawn log-uniformly, shrinks in its log.
+TOUCH_SPREAD_KEY = "panel.touch_spread"
+TOUCH_RANGES = (
+    "panel.hand_mass_kg",
+    "panel.arm_stiffness_n_per_m",
+    "panel.arm_damping_n_s_per_m",
+    "panel.approach_speed_m_per_s",
+    "panel.press_force_n",
+    "panel.slide_speed_m_per_s",
+)
+_LOG_RANGES = frozenset({"panel.arm_stiffness_n_per_m"})
 # The paper's four numbers (Table 2) and the ratio of its means.
 PAPER = {
     "raw_mean": PAPER_TABLE_2["raw"][0],
@@ -127,6 +166,7 @@ _STUDY_KEYS = (
     "sampling",
     "prior",
     "accept",
+    "abc",
 )
 _PRIOR_KEYS = (
     "name",
@@ -142,6 +182,9 @@ _PRIOR_KEYS = (
     "source",
 )
 _ACCEPT_KEYS = ("mean_within_n_per_mm", "sem_within_factor")
+_ABC_KEYS = ("quantiles", "quantile", "scale", "bootstrap")
+AbcScale = Literal["mad", "paper"]
+ABC_SCALES = ("mad", "paper")
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
@@ -180,6 +223,10 @@ class Prior:
                 f"choose from {', '.join(DISTRIBUTIONS)}"
             )
         if self.distribution == "choice":
+            if any(k == TOUCH_SPREAD_KEY for o in self.options for k, _ in o):
+                raise ScenarioError(
+                    f"{where}: {TOUCH_SPREAD_KEY} takes a uniform or loguniform prior, not a choice"
+                )
             if not self.options:
                 raise ScenarioError(f"{where}: a choice needs values (with key) or variants")
             if len(self.weights) != len(self.options) or any(w < 0 for w in self.weights):
@@ -201,6 +248,11 @@ class Prior:
             )
         if self.distribution == "loguniform" and self.low <= 0:
             raise ScenarioError(f"{where}: low = {self.low!r}: a log-uniform prior needs low > 0")
+        if self.key == TOUCH_SPREAD_KEY and (self.scale or not 0 <= self.low <= self.high <= 1):
+            raise ScenarioError(
+                f"{where}: {TOUCH_SPREAD_KEY} low = {self.low!r}, high = {self.high!r}, "
+                f"scale = {self.scale!r}: a touch spread is a factor in [0, 1], not scaled"
+            )
 
     @property
     def keys(self) -> tuple[str, ...]:
@@ -240,6 +292,14 @@ class PriorStudyCfg:
       sampling: ``"latin_hypercube"`` or ``"random"``.
       mean_within_n_per_mm: the inverse question's tolerance on each mean [N/mm].
       sem_within_factor: its tolerance on each s.e.m. (a factor either way).
+      abc_quantiles: the shares of closest draws the ABC posterior is given at.
+      abc_quantile: the one of them the posterior's Monte-Carlo error, the pair plot and
+        the plain-words statement use.
+      abc_scale: each summary's scale in the ABC distance: ``"mad"``, its prior-predictive
+        median absolute deviation (at least the paper's sampling error), or ``"paper"``,
+        the paper's own sampling error (the s.e.m. for a mean, 1/sqrt(2 (n - 1)) in the
+        log for an s.e.m.).
+      bootstrap: resamples of every Monte-Carlo error.
     """
 
     name: Annotated[str, Name()] = "prior"
@@ -252,6 +312,10 @@ class PriorStudyCfg:
     sampling: Sampling = "latin_hypercube"
     mean_within_n_per_mm: float = 0.0414
     sem_within_factor: float = 2.0
+    abc_quantiles: tuple[float, ...] = (0.02, 0.05, 0.1)
+    abc_quantile: float = 0.05
+    abc_scale: AbcScale = "mad"
+    bootstrap: int = 200
 
     def __post_init__(self) -> None:
         check_fields(self, "")
@@ -281,6 +345,24 @@ class PriorStudyCfg:
             raise ScenarioError(
                 f"accept.sem_within_factor = {self.sem_within_factor!r}: must be > 1"
             )
+        self._check_abc()
+
+    def _check_abc(self) -> None:
+        if not self.abc_quantiles or not all(0 < q <= 1 for q in self.abc_quantiles):
+            raise ScenarioError(
+                f"abc.quantiles = {list(self.abc_quantiles)!r}: give shares in (0, 1]"
+            )
+        if self.abc_quantile not in self.abc_quantiles:
+            raise ScenarioError(
+                f"abc.quantile = {self.abc_quantile!r}: must be one of abc.quantiles = "
+                f"{list(self.abc_quantiles)!r}"
+            )
+        if self.abc_scale not in ABC_SCALES:
+            raise ScenarioError(
+                f"abc.scale = {self.abc_scale!r}: choose from {', '.join(ABC_SCALES)}"
+            )
+        if not 2 <= self.bootstrap <= 10_000:
+            raise ScenarioError(f"abc.bootstrap = {self.bootstrap}: must be in [2, 10000]")
 
 
 def split_overrides(overrides: Sequence[str]) -> tuple[list[str], list[str]]:
@@ -313,6 +395,15 @@ def load_prior_study(name_or_path: str, overrides: Sequence[str] = ()) -> PriorS
             raise ScenarioError(
                 f"accept: unknown key {key!r}; valid keys: {', '.join(_ACCEPT_KEYS)}"
             )
+    abc = data.get("abc", {})
+    if not isinstance(abc, dict):
+        raise ScenarioError("abc: must be a table, written [abc]")
+    for key in abc:
+        if key not in _ABC_KEYS:
+            raise ScenarioError(f"abc: unknown key {key!r}; valid keys: {', '.join(_ABC_KEYS)}")
+    quantiles = abc.get("quantiles", [0.02, 0.05, 0.1])
+    if not isinstance(quantiles, list):
+        raise ScenarioError(f"abc.quantiles = {quantiles!r}: must be a list of shares")
     experiment = str(data.get("experiment", "paper_table2"))
     local = path.resolve().parent / experiment
     return PriorStudyCfg(
@@ -331,6 +422,11 @@ def load_prior_study(name_or_path: str, overrides: Sequence[str] = ()) -> PriorS
         sem_within_factor=convert(
             float, accept.get("sem_within_factor", 2.0), "accept.sem_within_factor"
         ),
+        abc_quantiles=tuple(convert(float, q, "abc.quantiles") for q in quantiles),
+        abc_quantile=convert(float, abc.get("quantile", 0.05), "abc.quantile"),
+        # A name PriorStudyCfg checks (against ABC_SCALES).
+        abc_scale=cast(AbcScale, str(abc.get("scale", "mad"))),
+        bootstrap=convert(int, abc.get("bootstrap", 200), "abc.bootstrap"),
     )
 
 
@@ -442,6 +538,29 @@ def _pairs(prior: Prior, u: float, base: dict[str, Any]) -> tuple[list[tuple[str
     return [(prior.key, value)], value
 
 
+def shrink_range(
+    interval: Sequence[float], factor: float, log: bool = False
+) -> tuple[float, float]:
+    """A range shrunk towards its midpoint by ``factor`` (0: the midpoint twice; 1: as
+    it is); ``log``: towards its geometric midpoint, in the logarithm."""
+    a, b = (math.log(x) for x in interval) if log else (float(x) for x in interval)
+    mid = 0.5 * (a + b)
+    low, high = mid + factor * (a - mid), mid + factor * (b - mid)
+    return (math.exp(low), math.exp(high)) if log else (low, high)
+
+
+def touch_spread_pairs(
+    factor: float, pairs: Sequence[tuple[str, Any]], base: dict[str, Any]
+) -> list[tuple[str, Any]]:
+    """``pairs`` with each of the panel's hand and touch ranges (``TOUCH_RANGES``, as the
+    other priors left them, else the base experiment's) shrunk by ``factor``."""
+    current = dict(pairs)
+    for key in TOUCH_RANGES:
+        interval = current.get(key, _base_value(base, key))
+        current[key] = list(shrink_range(interval, factor, key in _LOG_RANGES))
+    return list(current.items())
+
+
 def plan_prior_study(
     study: PriorStudyCfg, overrides: Sequence[str] = ()
 ) -> tuple[list[ExperimentCfg], list[Draw]]:
@@ -456,7 +575,7 @@ def plan_prior_study(
       One configuration per simulation, and the draws (draw i re-analyses simulation
       i mod ``study.simulations``).
     """
-    from mhi_mujoco.studies.experiment.summary import resolved_dict
+    from mhi_mujoco.studies.experiment.protocol import resolved_dict
 
     sim_priors = [p for p in study.priors if p.level == "simulation"]
     analysis_priors = [p for p in study.priors if p.level == "analysis"]
@@ -488,12 +607,18 @@ def plan_prior_study(
             "scenario": base["scenario"],
             "protocol": base["protocol"],
         }
+        spread = None
         for d, prior in enumerate(sim_priors):
             if prior is protocol:
                 continue
             chosen, label = _pairs(prior, u_sim[j, d], base_data)
-            pairs += chosen
+            if prior.key == TOUCH_SPREAD_KEY:
+                spread = label  # applied once every other range is drawn
+            else:
+                pairs += chosen
             values[prior.name] = label
+        if spread is not None:
+            pairs = touch_spread_pairs(spread, pairs, base_data)
         sims.append((pairs, values))
     sim_cfgs = [load(pairs, f"simulation {j}") for j, (pairs, _) in enumerate(sims)]
     for cfg in sim_cfgs:
@@ -669,6 +794,36 @@ def predictive(values: Sequence[float], paper: float | None = None) -> dict[str,
     return out
 
 
+def predictive_errors(
+    rows: Sequence[dict[str, Any]], key: str, paper: float | None, study: PriorStudyCfg
+) -> dict[str, Any]:
+    """The Monte-Carlo s.e. of the predictive median and of the paper's percentile, by
+    bootstrap over the draws and over the simulations they share (the larger is the
+    honest one where the simulation-level unknowns matter)."""
+    values = np.array([np.nan if r[key] is None else r[key] for r in rows], dtype=float)
+    groups = np.array([r.get("simulation", r["draw"]) for r in rows])
+    keep = np.isfinite(values)
+    values, groups = values[keep], groups[keep]
+    out: dict[str, Any] = {}
+    if values.size < 2:
+        for what in ("median", "paper_percentile"):
+            out |= {f"{what}_se_draws": None, f"{what}_se_simulations": None}
+        return out
+
+    def statistic(idx: np.ndarray) -> np.ndarray:
+        v = values[idx]
+        rank = 100 * np.mean(v <= paper) if paper is not None else np.nan
+        return np.array([np.median(v), rank])
+
+    for name, by in (("draws", None), ("simulations", groups)):
+        se = bootstrap_se(
+            statistic, values.size, groups=by, resamples=study.bootstrap, seed=study.seed
+        )
+        out[f"median_se_{name}"] = float(se[0])
+        out[f"paper_percentile_se_{name}"] = None if paper is None else float(se[1])
+    return out
+
+
 def convergence(values: Sequence[float], steps: int = 8) -> dict[str, list]:
     """The median and the 90 % interval's ends over the first n draws, for n doubling
     up to all of them (how settled the interval is)."""
@@ -722,27 +877,30 @@ def inverse(study: PriorStudyCfg, rows: Sequence[dict[str, Any]]) -> dict[str, A
     """
     tol, factor = study.mean_within_n_per_mm, study.sem_within_factor
 
+    def log_miss(sem: float, paper: float) -> float:
+        # An s.e.m. of 0 (every subject at one threshold) is a draw, infinitely far.
+        return abs(math.log(sem / paper)) / math.log(factor) if sem > 0 else math.inf
+
     def misses(row: dict[str, Any]) -> np.ndarray:
         return np.array(
             [
                 abs(row["raw_mean"] - PAPER["raw_mean"]) / tol,
                 abs(row["smoother_mean"] - PAPER["smoother_mean"]) / tol,
-                abs(math.log(row["raw_sem"] / PAPER["raw_sem"])) / math.log(factor),
-                abs(math.log(row["smoother_sem"] / PAPER["smoother_sem"])) / math.log(factor),
+                log_miss(row["raw_sem"], PAPER["raw_sem"]),
+                log_miss(row["smoother_sem"], PAPER["smoother_sem"]),
             ]
         )
 
     usable = [
         r
         for r in rows
-        if all(
-            math.isfinite(r[k]) and r[k] > 0
-            for k in ("raw_mean", "smoother_mean", "raw_sem", "smoother_sem")
-        )
+        if all(math.isfinite(r[k]) and r[k] > 0 for k in ("raw_mean", "smoother_mean"))
+        and all(math.isfinite(r[k]) and r[k] >= 0 for k in ("raw_sem", "smoother_sem"))
     ]
     miss = np.array([misses(r) for r in usable]).reshape(-1, 4)
     means_ok = np.all(miss[:, :2] <= 1.0, axis=1)
     joint_ok = np.all(miss <= 1.0, axis=1)
+    groups = np.array([r.get("simulation", r["draw"]) for r in usable])
     out: dict[str, Any] = {
         "paper": {k: PAPER[k] for k in ("raw_mean", "smoother_mean", "raw_sem", "smoother_sem")},
         "mean_within_n_per_mm": tol,
@@ -756,7 +914,9 @@ def inverse(study: PriorStudyCfg, rows: Sequence[dict[str, Any]]) -> dict[str, A
             "share": len(accepted) / len(usable) if usable else None,
             "draws": [r["draw"] for r in accepted],
             "region": _region(study, accepted, rows),
+            **count_errors(ok, groups, study),
         }
+    out["tolerance_scan"] = tolerance_scan(miss, groups, study)
     if usable:
         worst = miss.max(axis=1)
         nearest = usable[int(np.argmin(worst))]
@@ -774,7 +934,54 @@ def inverse(study: PriorStudyCfg, rows: Sequence[dict[str, Any]]) -> dict[str, A
             "smoother": float(min(r["smoother_sem"] for r in usable)),
         }
     out["statement"] = inverse_statement(out)
+    out["abc"] = abc_posterior(study, rows, PAPER)
     return out
+
+
+def count_errors(ok: np.ndarray, groups: np.ndarray, study: PriorStudyCfg) -> dict[str, Any]:
+    """The Monte-Carlo s.e. of an accepted count (and its share) by bootstrap over the
+    draws and over the simulations they share."""
+    n = len(ok)
+    if n == 0:
+        return {"accepted_se_draws": None, "accepted_se_simulations": None}
+
+    def share(idx: np.ndarray) -> float:
+        return float(np.mean(ok[idx]))
+
+    by = {
+        "draws": bootstrap_se(share, n, resamples=study.bootstrap, seed=study.seed),
+        "simulations": bootstrap_se(
+            share, n, groups=groups, resamples=study.bootstrap, seed=study.seed
+        ),
+    }
+    return {
+        **{f"accepted_se_{k}": float(v * n) for k, v in by.items()},
+        **{f"share_se_{k}": float(v) for k, v in by.items()},
+    }
+
+
+# The rejection rule's tolerances scaled by these factors (the s.e.m. factor's log).
+TOLERANCE_FACTORS = (0.5, 1.0, 2.0, 4.0)
+
+
+def tolerance_scan(miss: np.ndarray, groups: np.ndarray, study: PriorStudyCfg) -> list[dict]:
+    """The rejection rule's accepted counts, with their Monte-Carlo s.e., as both
+    tolerances are scaled (the means' by a factor f, the s.e.m.s' factor to its f-th
+    power); ``miss`` is in units of the tolerances, (n, 4)."""
+    scan = []
+    for f in TOLERANCE_FACTORS:
+        means_ok = np.all(miss[:, :2] <= f, axis=1)
+        joint_ok = np.all(miss <= f, axis=1)
+        scan.append(
+            {
+                "factor": f,
+                "mean_within_n_per_mm": study.mean_within_n_per_mm * f,
+                "sem_within_factor": study.sem_within_factor**f,
+                "means": {"accepted": int(means_ok.sum()), **count_errors(means_ok, groups, study)},
+                "joint": {"accepted": int(joint_ok.sum()), **count_errors(joint_ok, groups, study)},
+            }
+        )
+    return scan
 
 
 def _region(study: PriorStudyCfg, accepted: Sequence[dict], rows: Sequence[dict]) -> dict:
@@ -800,18 +1007,34 @@ def _region(study: PriorStudyCfg, accepted: Sequence[dict], rows: Sequence[dict]
     return region
 
 
+def _count_error(entry: dict[str, Any]) -> str:
+    """`` (± s.e.)`` of an accepted count: the larger of its two bootstraps."""
+    found = [entry.get(f"accepted_se_{k}") for k in ("draws", "simulations")]
+    errors = [float(e) for e in found if e is not None and math.isfinite(e)]
+    return f" (± {max(errors):.1f})" if errors else ""
+
+
 def inverse_statement(inv: dict[str, Any]) -> str:
     """The inverse result in plain words, from its numbers."""
     n = inv["draws"]
     means, joint = inv["means"], inv["joint"]
     parts = [
-        f"{means['accepted']} of {n} draws put both means within "
+        f"{means['accepted']}{_count_error(means)} of {n} draws put both means within "
         f"{inv['mean_within_n_per_mm']:.3f} N/mm of the paper's"
     ]
     if joint["accepted"]:
         parts.append(
-            f"{joint['accepted']} of them also reproduce both s.e.m.s within a factor "
+            f"{joint['accepted']}{_count_error(joint)} of them also reproduce both s.e.m.s "
+            f"within a factor "
             f"{inv['sem_within_factor']:g}: a plausible region reproduces all four numbers"
+        )
+    elif _reaches_below(inv.get("smallest_sem", {}), inv["paper"]):
+        small = inv["smallest_sem"]
+        parts.append(
+            f"none also reproduces both s.e.m.s within a factor {inv['sem_within_factor']:g}, "
+            f"though the s.e.m.s drawn reach below the paper's (down to {small['raw']:.3f} and "
+            f"{small['smoother']:.3f} N/mm against 0.008 and 0.010): these priors hold panels "
+            "as alike as the paper's, but not with its means; see the ABC posterior"
         )
     else:
         small = inv.get("smallest_sem", {})
@@ -825,12 +1048,23 @@ def inverse_statement(inv: dict[str, Any]) -> str:
     return "; ".join(parts)
 
 
+def _reaches_below(small: dict[str, float], paper: dict[str, float]) -> bool:
+    return bool(small) and (
+        small["raw"] <= paper["raw_sem"] and small["smoother"] <= paper["smoother_sem"]
+    )
+
+
 def study_summary(result: PriorStudyResult) -> dict[str, Any]:
     """``prior.json``."""
     study, rows = result.study, result.rows
     column = {k: [r[k] for r in rows] for k in QUANTITIES}
     distribution = {
-        k: {"what": what, **predictive(column[k], PAPER.get(k))} for k, what in QUANTITIES.items()
+        k: {
+            "what": what,
+            **predictive(column[k], PAPER.get(k)),
+            **predictive_errors(rows, k, PAPER.get(k), study),
+        }
+        for k, what in QUANTITIES.items()
     }
     ratio = distribution["ratio"]
     interval = {
@@ -847,6 +1081,8 @@ def study_summary(result: PriorStudyResult) -> dict[str, Any]:
         "interval_50": ratio["interval_50"],
         "paper": PAPER["ratio"],
         "paper_percentile": ratio["paper_percentile"],
+        "paper_percentile_se_draws": ratio["paper_percentile_se_draws"],
+        "paper_percentile_se_simulations": ratio["paper_percentile_se_simulations"],
         "contains_paper": (
             ratio["interval_90"][0] <= PAPER["ratio"] <= ratio["interval_90"][1]
             if ratio["interval_90"]
@@ -920,4 +1156,4 @@ def csv_columns(study: PriorStudyCfg) -> list[str]:
 
 
 def output_names() -> tuple[str, ...]:
-    return ("prior.json", "prior.csv", "prior.png", "prior_pairs.png")
+    return ("prior.json", "prior.csv", "prior.png", "prior_pairs.png", "posterior_pairs.png")

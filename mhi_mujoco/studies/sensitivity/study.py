@@ -278,7 +278,7 @@ def simulation_key(cfg: ExperimentCfg) -> str:
     """What decides an experiment's simulated trials: its resolved configuration less
     the keys only the analysis reads (``_ANALYSIS_KEYS``; the felt measure's weighting
     curve is applied while simulating, so it stays)."""
-    from mhi_mujoco.studies.experiment.summary import resolved_dict
+    from mhi_mujoco.studies.experiment.protocol import resolved_dict
 
     data = copy.deepcopy(resolved_dict(cfg))
     for table, keys in _ANALYSIS_KEYS.items():
