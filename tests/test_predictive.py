@@ -75,3 +75,14 @@ def test_the_percentiles_and_their_errors_on_known_draws():
         distribution(rng.standard_normal(2000), 0.0, None, rng)["median_se"] for _ in range(8)
     ]
     assert np.mean(errors) == pytest.approx(1.2533 / np.sqrt(2000), rel=0.1)
+
+
+def test_the_report_prints_the_panels_and_a_run_without_a_value(small):
+    from mhi_mujoco.studies.experiment.report import format_experiment
+
+    predictive = panel_predictive(small, 6)
+    predictive["quantities"]["population_ratio"]["run"] = None
+    text = format_experiment(summarize_experiment(small, predictive=predictive))
+    assert "over 6 re-drawn panels" in text and "this run has none" in text
+    ratio = predictive["quantities"]["ratio"]
+    assert f"{ratio['p5']:.2f}-{ratio['p95']:.2f}" in text

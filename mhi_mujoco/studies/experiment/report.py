@@ -284,7 +284,11 @@ def _predictive_lines(summary: dict[str, Any]) -> list[str]:
         d = quantities.get(key)
         if not d or d.get("median") is None:
             continue
-        where = f"this run {d['run']:.2f} at {d['run_percentile']:.0f}"
+        where = (
+            "this run has none"
+            if d.get("run") is None
+            else f"this run {d['run']:.2f} at {d['run_percentile']:.0f}"
+        )
         if d.get("paper_percentile") is not None:
             where += f", the paper's {d['paper']:.2f} at {d['paper_percentile']:.1f}"
         lines.append(f"    {name:<28} {d['median']:.2f} ({d['p5']:.2f}-{d['p95']:.2f}); {where}")
