@@ -86,3 +86,16 @@ def test_the_report_prints_the_panels_and_a_run_without_a_value(small):
     assert "over 6 re-drawn panels" in text and "this run has none" in text
     ratio = predictive["quantities"]["ratio"]
     assert f"{ratio['p5']:.2f}-{ratio['p95']:.2f}" in text
+
+
+def test_a_third_condition_and_a_quantity_some_panels_lack(small):
+    rng = np.random.default_rng(1)
+    gaps = distribution(np.array([1.0, np.nan, 2.0, np.nan, 3.0]), 2.0, 1.5, rng)
+    assert gaps["n_panels"] == 3 and gaps["n_without"] == 2
+    empty = distribution(np.array([np.nan, np.nan]), 1.0, 1.5, rng)
+    assert empty["n_panels"] == 0 and empty["median"] is None and empty["paper"] == 1.5
+    assert empty["run_percentile"] is None and empty["paper_percentile"] is None
+    from mhi_mujoco.studies.experiment.predictive import _other
+
+    assert _other("kalman_mean") == ("mean of the kalman thresholds [N/mm]", None)
+    assert _other("ratio_force_step")[1] is not None

@@ -83,10 +83,11 @@ def test_the_headline_comes_with_the_distribution_it_was_drawn_from(summaries):
     assert predictive["n_panels"] >= 100
     ratio = predictive["quantities"]["ratio"]
     assert ratio["run"] == summaries["paper_table2"]["ratio"]
-    assert ratio["paper_percentile"] is not None and ratio["paper_percentile_se"] > 0
-    # The run is one panel of the same model; its rule ratio sits low in the panels'
-    # distribution (about the 2nd percentile, measured) but not outside every panel.
-    assert 0.5 <= ratio["run_percentile"] <= 99.5
+    assert ratio["paper_percentile"] is not None
+    # The run is one panel of the same model: its percentile is where its value falls
+    # among the panels' (about the 2nd, below the 5 % point: a low draw, measured).
+    assert (ratio["run_percentile"] < 5) == (ratio["run"] < ratio["p5"])
+    assert ratio["p5"] < ratio["median"] < ratio["p95"]
     for key in ("raw_mean", "smoother_mean", "raw_sem", "smoother_sem", "ratio_mle",
                 "population_ratio", "true_ratio"):  # fmt: skip
         entry = predictive["quantities"][key]

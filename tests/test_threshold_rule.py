@@ -103,22 +103,29 @@ def test_the_calibration_aims_the_chosen_rules_mean(small, rule):
 
 
 def test_rule_means_equal_the_per_level_reference(small):
+    """The vectorised calibration against the per-level reference it replaced, with report
+    quantiles, failed trials and a fourth subject who saw nothing."""
+    from mhi_mujoco.physics.failures import Failure
+    from mhi_mujoco.studies.experiment.protocol import _reports
+
     result = small
     grid = result.cfg.protocol.stiffness_grid()
     sensitivity = np.array([result.subjects[t.subject].sensitivity for t in result.trials])
-    measure = small.measures.felt_vibration_n
+    quantile = report_quantiles(result.cfg, result.trials)
+    measure = small.measures.felt_vibration_n.copy()
+    raw = [i for i, t in enumerate(result.trials) if t.condition == "raw"]
+    failed = [raw[3]]  # one subject without a threshold
+    measure[failed] = np.nan
+    failures = [Failure(trial=i, tick=0, time_s=0.0, cause="diverged") for i in failed]
     levels = np.geomspace(np.nanmin(measure) / 3, np.nanmax(measure) * 2, 25)
+    critical = measure / (sensitivity * quantile)
     for rule in THRESHOLD_RULES:
-        fast = rule_means(result.trials, measure / sensitivity, [], grid, levels, rule)
-        slow = [
-            raw_mean_threshold(
-                result.trials,
-                (measure > level * sensitivity).astype(np.int8),
-                grid,
-                3,
-                "rule",
-                rule,
-            )
-            for level in levels
-        ]
+        fast = rule_means(result.trials, critical, failures, grid, levels, rule, nsubjects=4)
+        slow = []
+        for level in levels:
+            reports = _reports(measure, level, sensitivity, failures, quantile)
+            slow.append(raw_mean_threshold(result.trials, reports, grid, 4, "rule", rule))
         np.testing.assert_allclose(fast, slow, rtol=1e-12)
+        # the fourth subject (no trials) counts as never annoyed: the top of the grid
+        three = rule_means(result.trials, critical, failures, grid, levels, rule)
+        assert np.all(fast >= three - 1e-12) and np.any(fast > three)

@@ -279,7 +279,7 @@ def _long_format(
 
 
 def _random_order(observers, grid, n, rng, settings):
-    passes = max(1, round(n / grid.size))
+    passes = max(1, min(round(n / grid.size), n // 2))  # at least two stiffnesses a pass
     points = n // passes
     stimuli_1 = grid if points == grid.size else np.linspace(grid[0], grid[-1], points)
     nsubjects, nconditions = observers.shape

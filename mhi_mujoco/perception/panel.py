@@ -111,6 +111,12 @@ class Subject:
     sensitivity: float  # multiplies the panel's annoyance level (1: the median subject)
 
 
+def sensitivity_of(z: float, spread_db: float) -> float:
+    """A subject's sensitivity factor from its standard normal draw ``z``: 10^(z·σ/20),
+    σ = ``spread_db`` (module docstring)."""
+    return float(10 ** (z * spread_db / 20))
+
+
 def draw_panel(cfg: PanelCfg, count: int, seed: int) -> list[Subject]:
     """Draw ``count`` subjects; subject i depends only on (seed, i)."""
     subjects = []
@@ -126,7 +132,7 @@ def draw_panel(cfg: PanelCfg, count: int, seed: int) -> list[Subject]:
                 approach_speed_m_per_s=float(rng.uniform(*cfg.approach_speed_m_per_s)),
                 press_force_n=float(rng.uniform(*cfg.press_force_n)),
                 slide_speed_m_per_s=float(rng.uniform(*cfg.slide_speed_m_per_s)),
-                sensitivity=float(10 ** (rng.standard_normal() * cfg.sensitivity_spread_db / 20)),
+                sensitivity=sensitivity_of(rng.standard_normal(), cfg.sensitivity_spread_db),
             )
         )
     return subjects

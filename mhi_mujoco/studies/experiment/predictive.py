@@ -33,6 +33,7 @@ from typing import Any
 import numpy as np
 
 from mhi_mujoco.perception.noise_free import felt_ratio, true_midpoints
+from mhi_mujoco.perception.panel import sensitivity_of
 from mhi_mujoco.perception.population import fit_population
 from mhi_mujoco.perception.thresholds import (
     PRIMARY_DISTRIBUTION,
@@ -84,9 +85,7 @@ def redraw_panel(result: ExperimentResult, panel: int) -> ExperimentResult:
     z = rng.standard_normal(count)
     spread = cfg.panel.sensitivity_spread_db
     subjects = [
-        dataclasses.replace(
-            result.subjects[s], index=j, sensitivity=float(10 ** (z[j] * spread / 20))
-        )
+        dataclasses.replace(result.subjects[s], index=j, sensitivity=sensitivity_of(z[j], spread))
         for j, s in enumerate(source)
     ]
     by_subject: dict[int, list[int]] = {}
@@ -170,7 +169,8 @@ def panel_predictive(
     """``results.json``'s ``panel_predictive``: each headline's distribution over
     ``panels`` re-drawn panels (``protocol.panels`` by default; None for 0).
 
-    Per quantity: ``median``, ``p5``, ``p95``, ``n_panels`` (the panels that had it),
+    Per quantity: ``median``, ``p5``, ``p95``, ``n_panels`` (the panels that had it;
+    ``n_without`` those that had not, e.g. a fit without a maximum),
     ``run`` (the run's own value), ``run_percentile``, ``paper`` and ``paper_percentile``
     (mid-rank percentiles in the distribution, with ``*_se`` their binomial Monte-Carlo
     errors), ``median_se`` (bootstrap over panels) and ``what``.
@@ -192,24 +192,37 @@ def panel_predictive(
     rng = np.random.default_rng([result.cfg.protocol.seed, 37])
     quantities: dict[str, Any] = {}
     for key in own:
-        what, paper = QUANTITIES.get(key, (_other_what(key), PAPER_RATIO))
+        what, paper = QUANTITIES.get(key) or _other(key)
         draws = np.array([r.get(key, math.nan) for r in rows], dtype=float)
         quantities[key] = distribution(draws, own[key], paper, rng) | {"what": what}
     return {"n_panels": count, "how": HOW, "quantities": quantities}
 
 
-def _other_what(key: str) -> str:
-    return f"ratio of the mean thresholds with the {key.removeprefix('ratio_')} detector"
+def _other(key: str) -> tuple[str, float | None]:
+    """What a quantity outside ``QUANTITIES`` is, and the paper's value of it: another
+    detector's rule ratio (the paper's ratio), or a third condition's mean or s.e.m.
+    (the paper has none)."""
+    if key.startswith("ratio_"):
+        name = key.removeprefix("ratio_")
+        return f"ratio of the mean thresholds with the {name} detector", PAPER_RATIO
+    condition, _, stat = key.rpartition("_")
+    return f"{'mean' if stat == 'mean' else 's.e.m.'} of the {condition} thresholds [N/mm]", None
 
 
 def distribution(
     draws: np.ndarray, run: float, paper: float | None, rng: np.random.Generator
 ) -> dict[str, Any]:
     """The summary of one quantity's draws (see ``panel_predictive``)."""
+    missing = int(np.count_nonzero(~np.isfinite(draws)))
     draws = draws[np.isfinite(draws)]
     n = int(draws.size)
     if n == 0:
-        return {"median": None, "p5": None, "p95": None, "n_panels": 0, "run": _num(run)}
+        empty = dict.fromkeys(("median", "median_se", "p5", "p95"))
+        return (
+            empty
+            | {"n_panels": 0, "n_without": missing, "run": _num(run), "paper": paper}
+            | (_placed("run", math.nan, draws) | _placed("paper", math.nan, draws))
+        )
     p5, median, p95 = np.percentile(draws, [5, 50, 95])
     boot = np.median(rng.choice(draws, (_BOOTSTRAP, n)), axis=1)
     out = {
@@ -218,6 +231,9 @@ def distribution(
         "p5": float(p5),
         "p95": float(p95),
         "n_panels": n,
+        # panels without the quantity (a fit with no maximum): the rest are conditional
+        # on having it
+        "n_without": missing,
         "run": _num(run),
     }
     out |= _placed("run", run, draws)

@@ -641,7 +641,8 @@ def fit_level(
     candidates = np.concatenate([[critical[0] * 0.5], critical * (1 + 1e-9)])
     known: dict[tuple, float] = {}  # the mean by the subjects' thresholds: a fit is slow
     if estimator == "rule":  # every candidate at once (``rule_means``)
-        means = rule_means(trials, measure / (sensitivity * q), failures, grid, candidates, rule)
+        per_trial = measure / (sensitivity * q)
+        means = rule_means(trials, per_trial, failures, grid, candidates, rule, nsubjects)
         finite = np.where(np.isfinite(means), means, math.inf)
         by_level = dict(zip(candidates.tolist(), finite.tolist(), strict=True))
 
@@ -683,6 +684,7 @@ def rule_means(
     grid: np.ndarray,
     levels: np.ndarray,
     rule: str,
+    nsubjects: int | None = None,
 ) -> np.ndarray:
     """The raw condition's mean rule threshold at each of ``levels`` at once: what
     ``raw_mean_threshold(..., "rule")`` gives for the reports at each level.
@@ -690,9 +692,10 @@ def rule_means(
     ``critical``: per trial, the level below which it is reported (its measure over its
     subject's sensitivity and report quantile). A subject with a failed raw trial has no
     threshold; a cell the protocol did not show is not reported; NaN where no subject has
-    a threshold.
+    a threshold. ``nsubjects``: the panel's size (None: the largest subject index + 1; a
+    subject without raw trials is never annoyed, at the top of the grid).
     """
-    subjects = 1 + max(t.subject for t in trials)
+    subjects = 1 + max(t.subject for t in trials) if nsubjects is None else nsubjects
     table = np.full((subjects, len(grid)), -np.inf)  # never reported
     failed = np.zeros(subjects, dtype=bool)
     failed_trials = {f.trial for f in failures}

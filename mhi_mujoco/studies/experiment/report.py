@@ -291,6 +291,8 @@ def _predictive_lines(summary: dict[str, Any]) -> list[str]:
         )
         if d.get("paper_percentile") is not None:
             where += f", the paper's {d['paper']:.2f} at {d['paper_percentile']:.1f}"
+        if d.get("n_without"):
+            where += f" ({d['n_without']} panels without it: a fit with no maximum)"
         lines.append(f"    {name:<28} {d['median']:.2f} ({d['p5']:.2f}-{d['p95']:.2f}); {where}")
     return lines
 

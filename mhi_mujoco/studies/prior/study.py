@@ -122,6 +122,8 @@ ANALYSIS_KEYS = frozenset(
         "annoyance.calibrate_to_n_per_mm",
         "annoyance.calibrate_estimator",
         "annoyance.calibrate_tie",
+        "protocol.threshold_rule",
+        "protocol.panels",
     }
 )
 # A pseudo-key the study reads itself: a factor in [0, 1] that shrinks each of the panel's
@@ -1032,16 +1034,19 @@ def inverse_statement(inv: dict[str, Any]) -> str:
         small = inv["smallest_sem"]
         parts.append(
             f"none also reproduces both s.e.m.s within a factor {inv['sem_within_factor']:g}, "
-            f"though the s.e.m.s drawn reach below the paper's (down to {small['raw']:.3f} and "
-            f"{small['smoother']:.3f} N/mm against 0.008 and 0.010): these priors hold panels "
-            "as alike as the paper's, but not with its means; see the ABC posterior"
+            f"though each condition's s.e.m. reaches below the paper's in some draw (down to "
+            f"{small['raw']:.3f} and {small['smoother']:.3f} N/mm against "
+            f"{inv['paper']['raw_sem']:.3f} and {inv['paper']['smoother_sem']:.3f}): these "
+            "priors hold panels as alike as the paper's, but not with its means; see the ABC "
+            "posterior"
         )
     else:
         small = inv.get("smallest_sem", {})
         parts.append(
             f"none also reproduces both s.e.m.s within a factor {inv['sem_within_factor']:g} "
             f"(the smallest s.e.m.s drawn are {small.get('raw', math.nan):.3f} and "
-            f"{small.get('smoother', math.nan):.3f} N/mm against the paper's 0.008 and 0.010): "
+            f"{small.get('smoother', math.nan):.3f} N/mm against the paper's "
+            f"{inv['paper']['raw_sem']:.3f} and {inv['paper']['smoother_sem']:.3f}): "
             "no region of these priors reproduces the paper's four numbers jointly; its panel "
             "was more alike, or its procedure other, than these priors allow"
         )

@@ -495,7 +495,7 @@ def false_positive_checks(rows: Sequence[dict], alpha: float) -> list[dict[str, 
                 "z": (row["power"] - alpha) / se,
                 "within_3se": abs(row["power"] - alpha) <= 3 * se,
                 "reverse_rate": row["reverse_rate"],
-                "bias_z": row["mean_ln_difference"] / row["mean_ln_difference_se"],
+                "bias_z": _z(row["mean_ln_difference"], row["mean_ln_difference_se"]),
             }
         )
     return out
@@ -614,3 +614,8 @@ def _summary(cfg, base, population, check, rows, timings) -> dict[str, Any]:
         "smallest_study": smallest_studies(rows, cfg),
         "design_time_s": timings,
     }
+
+
+def _z(value: float, se: float) -> float:
+    """``value`` in standard errors; NaN where the error is 0 (every experiment alike)."""
+    return value / se if se > 0 else math.nan

@@ -78,7 +78,7 @@ _CALIBRATION_KEYS = ("level_n", "calibrate_to_n_per_mm", "calibrate_estimator", 
 # Keys of an experiment that only the analysis reads (see ``experiment.protocol.analyse``).
 _ANALYSIS_KEYS = {
     "panel": ("sensitivity_spread_db", "psychometric", "psychometric_width_db"),
-    "protocol": ("recorded_subjects",),
+    "protocol": ("recorded_subjects", "threshold_rule", "panels"),
     "annoyance": (*_CALIBRATION_KEYS, "measure"),
 }
 _STUDY_KEYS = ("name", "description", "experiment", "unknown", "bootstrap", "seed")
