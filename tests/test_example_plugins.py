@@ -181,6 +181,7 @@ def test_a_sweep_zips_the_plugins_with_the_builtins(env, tmp_path):
 def test_an_experiment_runs_on_every_kind_of_plugin(env, tmp_path):
     overrides = [
         "protocol.subjects=2",
+        "protocol.panels=20",
         "annoyance.measure=force_jerk",
         "scenario.renderer.name=passive_wall",
         "scenario.platform.controller.name=deadband",

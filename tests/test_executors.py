@@ -253,6 +253,7 @@ def test_the_experiment_command_takes_the_ray_executor(cluster, tmp_path):
     small = [
         "--set", "protocol.subjects=2", "--set", "protocol.stiffness_count=3",
         "--set", "protocol.trial_s=0.5", "--set", "protocol.chunk_trials=4",
+        "--set", "protocol.panels=20",
     ]  # fmt: skip
     assert main(["experiment", "paper_table2", "--out", str(tmp_path / "l"), *small]) == 0
     ray_run = ["--executor", "ray", "--cpus-per-task", "1"]

@@ -25,6 +25,7 @@ SMALL = [
     "protocol.trial_s=1.0",
     "protocol.recorded_subjects=1",
     "protocol.stiffness_max_n_per_mm=1.3",
+    "protocol.panels=20",
 ]
 STUDY = f"""
 description = "a small study"

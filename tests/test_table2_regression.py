@@ -21,7 +21,7 @@ PINNED = Path(__file__).parent / "regression" / "table2.json"
 # each, about a minute); the taps protocol's numbers are those of the Table 2 page's data
 # file (docs/data/table2.json), which records the command.
 PROTOCOLS = ("paper_table2", "paper_table2_matched")
-PANELS = 100  # re-drawn panels per protocol (the experiment's default is 200)
+PANELS = 100  # re-drawn panels of the headline protocol (the experiment's default is 200)
 # Bit-for-bit on one machine; a little room for another CPU's floating point (and the
 # population model's optimiser, which stops at a tolerance of its own).
 RELATIVE_TOLERANCE = 1e-4
@@ -39,7 +39,7 @@ def headline(summary: dict) -> dict:
            "felt_ratio": summary["noise_free"]["felt_ratio_raw_over_smoother"]["median"],
            "true_ratio": summary["noise_free"]["true_midpoints"]["ratio"],
            "wilcoxon_p": summary["paired"]["p_value"]}  # fmt: skip
-    for key in ("ratio", "population_ratio"):
+    for key in ("ratio", "population_ratio") if summary["panel_predictive"] else ():
         entry = summary["panel_predictive"]["quantities"][key]
         out |= {f"{key}_panels_{q}": entry[q] for q in ("median", "p5", "p95")}
     for condition in ("raw", "smoother"):
@@ -52,7 +52,8 @@ def headline(summary: dict) -> dict:
 
 
 def _summary(result):
-    return summarize_experiment(result, predictive=panel_predictive(result, PANELS))
+    panels = PANELS if result.cfg.name == "paper_table2" else 0  # the matched one: its means
+    return summarize_experiment(result, predictive=panel_predictive(result, panels))
 
 
 @pytest.fixture(scope="module")
