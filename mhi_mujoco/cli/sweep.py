@@ -97,14 +97,11 @@ def _study(args: argparse.Namespace) -> int:
     check_executor_options(args)
     planned = plan_study(study, args.overrides)
     trials = simulated_trials(planned)
-    print(
+    line = (
         f"{study.name}: {len(planned)} experiments around {planned[0].cfg.name}, "
-        f"{trials} trials (variants that change only the analysis share a simulation)",
-        file=sys.stderr,
-        flush=True,
+        f"{trials} trials (variants that change only the analysis share a simulation)"
     )
-    check_max_trials(args, trials, "study")
-    out = args.out = args.out if args.out is not None else Path("out") / study.name
+    out = _study_out(args, study.name, line, trials)
     if args.dry_run:
         return dry_run(args, f"{study.name}: {trials} trials", out, SENSITIVITY_FILES)
     started = time.perf_counter()
@@ -249,15 +246,12 @@ def _replication(args: argparse.Namespace) -> int:
     check_executor_options(args)
     base = base_experiment(cfg)  # checked before anything runs
     trials = base_trials(base, cfg)
-    print(
+    line = (
         f"{cfg.name}: base experiment {base.name} ({trials} trials), then "
         f"{len(cfg.designs)} designs x {len(cfg.trials_per_subject)} budgets x "
-        f"{cfg.experiments} experiments of {max(cfg.subjects)} subjects",
-        file=sys.stderr,
-        flush=True,
+        f"{cfg.experiments} experiments of {max(cfg.subjects)} subjects"
     )
-    check_max_trials(args, trials, "study")
-    out = args.out = args.out if args.out is not None else Path("out") / cfg.name
+    out = _study_out(args, cfg.name, line, trials)
     if args.dry_run:
         return dry_run(args, f"{cfg.name}: {trials} trials", out, REPLICATION_FILES)
     compile_notice()
@@ -274,3 +268,12 @@ def _replication(args: argparse.Namespace) -> int:
         f"in {summary['wall_time_s']:.1f} s"
     )
     return 0
+
+
+def _study_out(args: argparse.Namespace, name: str, line: str, trials: int) -> Path:
+    """A study's plan said before it runs: ``line`` on stderr, its trial count checked
+    against ``--max-trials``; its output folder (``--out``, else ``out/<name>``)."""
+    print(line, file=sys.stderr, flush=True)
+    check_max_trials(args, trials, "study")
+    args.out = args.out if args.out is not None else Path("out") / name
+    return args.out

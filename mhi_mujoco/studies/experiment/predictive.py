@@ -75,8 +75,12 @@ HOW = (
 _BOOTSTRAP = 400  # resamples of the panels for the median's Monte-Carlo error
 
 
-def redraw_panel(result: ExperimentResult, panel: int) -> ExperimentResult:
-    """Panel number ``panel`` re-drawn from ``result`` (module docstring), analysed."""
+def redraw_panel(
+    result: ExperimentResult, panel: int, by_subject: dict[int, list[int]] | None = None
+) -> ExperimentResult:
+    """Panel number ``panel`` re-drawn from ``result`` (module docstring), analysed.
+    ``by_subject``: each subject's trial indices (``trials_by_subject``), computed once
+    for many panels."""
     cfg = result.cfg
     seed = cfg.protocol.seed
     rng = np.random.default_rng([seed, 31, panel])
@@ -88,9 +92,7 @@ def redraw_panel(result: ExperimentResult, panel: int) -> ExperimentResult:
         dataclasses.replace(result.subjects[s], index=j, sensitivity=sensitivity_of(z[j], spread))
         for j, s in enumerate(source)
     ]
-    by_subject: dict[int, list[int]] = {}
-    for i, trial in enumerate(result.trials):
-        by_subject.setdefault(trial.subject, []).append(i)
+    by_subject = trials_by_subject(result) if by_subject is None else by_subject
     order = [i for s in source for i in by_subject.get(int(s), [])]
     position: dict[int, list[int]] = {}  # a stored trial's new places (drawn twice: two)
     for new, old in enumerate(order):
@@ -103,6 +105,14 @@ def redraw_panel(result: ExperimentResult, panel: int) -> ExperimentResult:
     ]
     measures = _resampled(result.measures, order, position)
     return analyse(cfg, trials, measures, subjects=subjects, other_mle=False)
+
+
+def trials_by_subject(result: ExperimentResult) -> dict[int, list[int]]:
+    """Each subject's trial indices in ``result``, in trial order."""
+    by_subject: dict[int, list[int]] = {}
+    for i, trial in enumerate(result.trials):
+        by_subject.setdefault(trial.subject, []).append(i)
+    return by_subject
 
 
 def _resampled(
@@ -181,8 +191,9 @@ def panel_predictive(
     own = headline(result)
     rows = []
     bar = _bar(count, progress)
+    by_subject = trials_by_subject(result)
     for panel in range(count):
-        rows.append(headline(redraw_panel(result, panel)))
+        rows.append(headline(redraw_panel(result, panel, by_subject)))
         if bar is not None:
             bar.update()
         if on_panel is not None:
