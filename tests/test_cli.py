@@ -100,7 +100,12 @@ def test_list_shows_every_scenario_with_one_line_then_the_estimators_and_sweeps(
     scenarios, estimators, sweeps = capsys.readouterr().out.strip().split("\n\n")
     lines = scenarios.splitlines()
     names = sorted(line.split()[0] for line in lines)
-    assert estimators.splitlines()[0].startswith("estimators: raw, smoother, interpolate,")
+    kinds = {line.split(":")[0] for line in estimators.splitlines() if not line.startswith(" ")}
+    assert {"estimators", "renderers", "operators", "platform controllers", "detectors"} <= kinds
+    head = estimators.splitlines()[0]
+    assert head.startswith("estimators:") and head.split(":", 1)[1].strip().startswith(
+        "raw, smoother, interpolate,"
+    )
     assert names == [
         "corridor_tour", "faults", "free_walk", "paper_table2", "paper_table2_matched",
         "paper_table2_taps", "room_tour", "wall_press", "wall_slide", "wall_tap",

@@ -4,11 +4,13 @@ import contextlib
 import dataclasses
 import json
 import re
+from typing import Annotated
 
 import numpy as np
 import pytest
 
 from mhi_mujoco.core.errors import EstimatorError, ScenarioError
+from mhi_mujoco.core.validation import Range
 from mhi_mujoco.estimators import (
     EstimatorCfg,
     register_estimator,
@@ -375,3 +377,37 @@ def test_an_estimator_raising_in_a_sweep_is_a_failed_row(tmp_path, capsys):
     assert rows["test_raising"]["failed"] == "true"
     assert "raised ZeroDivisionError" in rows["test_raising"]["failure_cause"]
     assert not (out / ".partial").exists()
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class _GainNamedParams:
+    """A plug-in's own filter gain, declared with a range the framework checks, that merely
+    shares its name with the smoother's K."""
+
+    gain: Annotated[float, Range(1.0, 50.0)] = 10.0
+
+
+class _GainNamed(_Shaped):
+    Params = _GainNamedParams
+
+
+def test_a_parameter_named_gain_is_not_the_smoothers_k():
+    from mhi_mujoco.studies.sweep.file import gain_keys
+
+    with _registered("test_gain_named", _GainNamed):
+        keys = gain_keys()
+        assert "estimator.test_gain_named.gain" not in keys
+        assert {"estimator.smoother.gain", "estimator.fusion.gain"} <= set(keys)
+        # the older `estimator.gain` (the smoother's K) does not reach its table
+        cfg = EstimatorCfg(name="test_gain_named", gain=0.3)
+        assert cfg.params_for() == {}
+        # its declared range is checked under its full key without the plug-in asking
+        with pytest.raises(ScenarioError, match=r"estimator\.test_gain_named\.gain = 0\.5"):
+            scenario_from_dict(
+                {"estimator": {"name": "test_gain_named", "test_gain_named": {"gain": 0.5}}}
+            )
+
+
+def test_the_smoothers_k_is_checked_as_equation_3s():
+    with pytest.raises(ScenarioError, match=r"estimator\.smoother\.gain = 1\.5: K must be in"):
+        scenario_from_dict({"estimator": {"name": "smoother", "smoother": {"gain": 1.5}}})

@@ -84,6 +84,26 @@ def test_every_example_declares_one_entry_point_of_its_kind():
     assert sorted(found) == sorted(GROUPS.items())
 
 
+def test_list_names_every_installed_example_under_its_kind(env, tmp_path):
+    done = cli(env, tmp_path, "list")
+    assert done.returncode == 0, done.stderr
+    lines = done.stdout.splitlines()
+    under = {}
+    for i, line in enumerate(lines):
+        if line.startswith("  plug-ins:"):
+            kind = next(k for k in reversed(lines[:i]) if not k.startswith(" ")).split(":")[0]
+            under[kind] = line.removeprefix("  plug-ins:").split(", ")
+    heading = {
+        "mhi_mujoco.estimators": "estimators",
+        "mhi_mujoco.renderers": "renderers",
+        "mhi_mujoco.controllers": "platform controllers",
+        "mhi_mujoco.operators": "operators",
+        "mhi_mujoco.detectors": "detectors",
+    }
+    for group, name in GROUPS.items():
+        assert name in [n.strip() for n in under[heading[group]]], (group, done.stdout)
+
+
 @pytest.mark.slow
 def test_the_midpoint_estimator_halves_the_odometrys_force_steps(env, tmp_path):
     done = cli(

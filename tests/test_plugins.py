@@ -183,8 +183,16 @@ def test_a_broken_plugin_is_one_line_naming_it_and_writes_nothing(
     assert not out.exists()
 
 
-def _listed(stdout: str, heading: str) -> str:
-    (line,) = [line for line in stdout.splitlines() if line.startswith(heading)]
+def _listed(stdout: str, kind: str, heading: str) -> str:
+    """The ``heading`` line (``plug-ins:``, ``ignored:``) under ``kind``'s line of ``list``."""
+    lines = stdout.splitlines()
+    start = next(i for i, line in enumerate(lines) if line.startswith(f"{kind}:"))
+    below = []
+    for line in lines[start + 1 :]:
+        if not line.startswith("  "):
+            break
+        below.append(line.strip())
+    (line,) = [line for line in below if line.startswith(heading)]
     return line.removeprefix(heading).strip()
 
 
@@ -192,12 +200,12 @@ def test_list_shows_the_plugins_and_the_entry_points_it_ignores(plugin_env):
     done = cli(plugin_env, "list")
     assert done.returncode == 0
     # Other plug-ins the user has installed may be listed too: these are among them.
-    plugins = _listed(done.stdout, "plug-ins:").split(", ")
+    plugins = _listed(done.stdout, "estimators", "plug-ins:").split(", ")
     assert {"broken", "no_update", "picky", "scaled", "throwaway"} <= set(plugins)
     assert plugins == sorted(plugins)
     # A plug-in cannot take a built-in's name: raw stays the built-in, and list says so.
     assert "raw (throwaway_estimator:Throwaway: the name is already taken)" in _listed(
-        done.stdout, "ignored:"
+        done.stdout, "estimators", "ignored:"
     )
 
 

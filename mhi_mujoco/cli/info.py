@@ -1,6 +1,7 @@
 """``mhi-mujoco gain`` and ``list``: equation 3's K, and what is bundled and installed.
 
-Neither imports the simulation: ``list`` reads the bundled files' descriptions as TOML.
+Neither imports the simulation: ``list`` reads the bundled files' descriptions as TOML,
+and each component kind's registry (:data:`mhi_mujoco.plugins.KINDS`) for its names.
 """
 
 from __future__ import annotations
@@ -12,7 +13,7 @@ from mhi_mujoco.core.errors import ScenarioError
 from mhi_mujoco.core.files import FILE_KINDS, file_kind
 from mhi_mujoco.core.resources import bundled_dirs, bundled_names, find
 from mhi_mujoco.estimators.gain import smoother_gain
-from mhi_mujoco.estimators.registry import ESTIMATORS
+from mhi_mujoco.plugins import KINDS
 
 
 def gain_command(args: argparse.Namespace) -> int:
@@ -30,14 +31,30 @@ def list_command(args: argparse.Namespace) -> int:
             found = True
     if not found:
         raise ScenarioError("no bundled scenarios found")
-    builtin = ESTIMATORS.builtin()
-    plugins = [n for n in ESTIMATORS.names() if n not in builtin]
-    print(f"\nestimators: {', '.join(builtin)} (oracle: the true pose, a bound)")
-    print(f"plug-ins:   {', '.join(plugins) if plugins else '(none installed)'}")
-    for name, why in ESTIMATORS.ignored().items():
-        print(f"ignored:    {name} ({why})")
+    _list_components()
     _list_sweeps()
     return 0
+
+
+def _list_components() -> None:
+    """Each component kind's built-ins, then its installed plug-ins and the entry points
+    it ignores (with why), after a blank line."""
+    print()
+    installed = 0
+    for kind in KINDS.values():
+        registry = kind.load()
+        builtin = registry.builtin()
+        plugins = sorted(n for n in registry.names() if n not in builtin)
+        note = " (oracle: the true pose, a bound)" if kind.name == "estimator" else ""
+        print(f"{kind.plural + ':':<22}{', '.join(builtin)}{note}")
+        if plugins:
+            print(f"{'  plug-ins:':<22}{', '.join(plugins)}")
+        for name, why in registry.ignored().items():
+            print(f"{'  ignored:':<22}{name} ({why})")
+        installed += len(plugins)
+    if not installed:
+        print(f"{'plug-ins:':<22}(none installed; a package joins a kind through its group,")
+        print(f"{'':<22}e.g. mhi_mujoco.estimators, mhi_mujoco.renderers)")
 
 
 def _list_sweeps() -> None:

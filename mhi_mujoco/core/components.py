@@ -26,6 +26,7 @@ import numpy as np
 from mhi_mujoco.core.config import build_config, convert, unknown_key
 from mhi_mujoco.core.errors import MhiError, ScenarioError
 from mhi_mujoco.core.registry import Registry, describe, one_line
+from mhi_mujoco.core.validation import check_fields
 
 
 class TrialColumns:
@@ -117,7 +118,7 @@ def parse_params(registry: Registry, prefix: str, name: str, table: Mapping[str,
             )
         return None
     try:
-        return build_config(params_type, dict(table), f"{prefix}{name}.")
+        return params_from_table(params_type, table, f"{prefix}{name}.")
     except MhiError:
         raise
     except Exception as error:  # a plug-in's own check raising, say, ValueError
@@ -125,6 +126,20 @@ def parse_params(registry: Registry, prefix: str, name: str, table: Mapping[str,
             f"{prefix}{name} = {dict(table)!r}: refused by the Params of {registry.kind} "
             f"{name!r} ({describe(params_type)}): {type(error).__name__}: {one_line(error)}"
         ) from None
+
+
+def params_from_table(params_type: type, table: Mapping[str, Any], prefix: str) -> Any:
+    """A component's ``Params`` from its table: the keys and types (``build_config``), then
+    the checks declared beside its fields (``Annotated[float, Range(0, 1)]``) under the
+    full ``prefix`` (``renderer.passive_wall.``): the framework knows the prefix, so a
+    plug-in need not write it.
+
+    Raises:
+      ScenarioError: an unknown key, a wrong type or a value a declared check refuses.
+    """
+    params = build_config(params_type, dict(table), prefix)
+    check_fields(params, prefix)
+    return params
 
 
 def params_type_of(component: Any) -> type | None:

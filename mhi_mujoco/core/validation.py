@@ -94,12 +94,23 @@ def as_array(name: str, value: Any, allowed: Literal["> 0", ">= 0", "finite"]) -
 #
 #     max_speed_m_per_s: Annotated[float, Range(1e-6, 5.0)] = 0.4
 #
-# and run by ``check_fields(self, "platform.")`` in its ``__post_init__``: the range is
-# written once, beside the field, and the message names the full dotted key.
+# and run by ``check_fields(self, "platform.")`` in its ``__post_init__``, and by
+# ``core.components.params_from_table`` for every component's ``Params`` (a plug-in need
+# not call it): the range is written once, beside the field, and the message names the
+# full dotted key.
+
+
+class FieldCheck:
+    """A check declared beside a field: called with the field's dotted key and its value,
+    it raises :class:`ScenarioError` for a value it refuses. Subclass it for a check of
+    your own (a plug-in may); every ``FieldCheck`` in a field's ``Annotated`` is run."""
+
+    def __call__(self, field: str, value: Any) -> None:
+        raise NotImplementedError
 
 
 @dataclasses.dataclass(frozen=True)
-class Range:
+class Range(FieldCheck):
     """``low <= value <= high`` (and finite)."""
 
     low: float
@@ -110,7 +121,7 @@ class Range:
 
 
 @dataclasses.dataclass(frozen=True)
-class Positive:
+class Positive(FieldCheck):
     """``value > 0`` (and finite)."""
 
     def __call__(self, field: str, value: Any) -> None:
@@ -118,7 +129,7 @@ class Positive:
 
 
 @dataclasses.dataclass(frozen=True)
-class NonNegative:
+class NonNegative(FieldCheck):
     """``value >= 0`` (and finite)."""
 
     def __call__(self, field: str, value: Any) -> None:
@@ -126,7 +137,7 @@ class NonNegative:
 
 
 @dataclasses.dataclass(frozen=True)
-class Finite:
+class Finite(FieldCheck):
     """A finite number."""
 
     def __call__(self, field: str, value: Any) -> None:
@@ -134,7 +145,7 @@ class Finite:
 
 
 @dataclasses.dataclass(frozen=True)
-class Choice:
+class Choice(FieldCheck):
     """One of ``choices``."""
 
     choices: tuple[str, ...]
@@ -144,7 +155,7 @@ class Choice:
 
 
 @dataclasses.dataclass(frozen=True)
-class Name:
+class Name(FieldCheck):
     """A name that also names an output folder (see :func:`require_name`)."""
 
     def __call__(self, field: str, value: Any) -> None:
@@ -152,14 +163,14 @@ class Name:
 
 
 @dataclasses.dataclass(frozen=True)
-class OneLine:
+class OneLine(FieldCheck):
     """One line of at most 500 characters."""
 
     def __call__(self, field: str, value: Any) -> None:
         require_one_line(field, value)
 
 
-CHECKS = (Range, Positive, NonNegative, Finite, Choice, Name, OneLine)
+CHECKS = (Range, Positive, NonNegative, Finite, Choice, Name, OneLine)  # the built-in ones
 
 
 @functools.cache
@@ -170,7 +181,7 @@ def field_checks(cls: type) -> tuple[tuple[str, tuple[Any, ...]], ...]:
     for field in dataclasses.fields(cls):
         hint: Any = hints.get(field.name)
         if typing.get_origin(hint) is typing.Annotated:
-            checks = tuple(m for m in hint.__metadata__ if isinstance(m, CHECKS))
+            checks = tuple(m for m in hint.__metadata__ if isinstance(m, FieldCheck))
             if checks:
                 out.append((field.name, checks))
     return tuple(out)

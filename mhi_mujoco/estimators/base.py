@@ -33,7 +33,7 @@ from typing import TYPE_CHECKING, Any, ClassVar, Protocol, runtime_checkable
 
 import numpy as np
 
-from mhi_mujoco.core.config import build_config
+from mhi_mujoco.core.components import params_from_table
 from mhi_mujoco.core.errors import EstimatorError
 
 if TYPE_CHECKING:
@@ -196,7 +196,7 @@ def parse_params(params_type: type, context: EstimatorContext) -> Any:
 
 def validate_params(params_type: type, name: str, params: Mapping[str, Any]) -> Any:
     """``params`` (the table ``[estimator.<name>]``) as a ``params_type`` instance."""
-    return build_config(params_type, dict(params), f"estimator.{name}.")
+    return params_from_table(params_type, params, f"estimator.{name}.")
 
 
 def check_output(name: str, pose: Any, nsim: int, time_s: float) -> np.ndarray:

@@ -12,8 +12,9 @@ gain = 0.3                 # runs each with its own
 ```
 
 ``gain`` directly under ``[estimator]`` is the older spelling of the smoother gain K: it
-applies to every estimator whose parameters have a ``gain`` (``smoother``,
-``smoother_predict``) unless its own table sets one.
+applies to every estimator whose parameters mark a field as equation 3's K
+(:class:`~mhi_mujoco.estimators.gain.SmootherGain`: ``smoother``, ``smoother_predict``,
+``fusion``) unless its own table sets one.
 """
 
 from __future__ import annotations
@@ -24,7 +25,7 @@ from collections.abc import Mapping
 from typing import Any
 
 from mhi_mujoco.core.components import ComponentTable
-from mhi_mujoco.estimators.gain import validate_gain
+from mhi_mujoco.estimators.gain import smoother_gain_field, validate_gain
 from mhi_mujoco.estimators.registry import ESTIMATORS, get_estimator
 
 
@@ -58,12 +59,9 @@ class EstimatorCfg(ComponentTable):
         """The parameters estimator ``name`` (default: the selected one) runs with."""
         name = self.name if name is None else name
         table = dict(self.params.get(name, {}))
-        params_type = getattr(get_estimator(name), "Params", None)
-        takes_gain = params_type is not None and any(
-            f.name == "gain" for f in dataclasses.fields(params_type)
-        )
-        if self.gain and takes_gain and not table.get("gain"):
-            table["gain"] = self.gain
+        field = smoother_gain_field(getattr(get_estimator(name), "Params", None))
+        if self.gain and field is not None and not table.get(field):
+            table[field] = self.gain
         return table
 
     def group_key(self) -> tuple[str, str]:

@@ -37,7 +37,7 @@ from mhi_mujoco.estimators.base import (
     EstimatorInput,
     parse_params,
 )
-from mhi_mujoco.estimators.gain import validate_gain
+from mhi_mujoco.estimators.gain import SmootherGain
 from mhi_mujoco.estimators.smoother import resolve_gain
 from mhi_mujoco.estimators.smoothing import Smoother
 
@@ -54,14 +54,12 @@ class FusionParams:
       "ignore" (with the odometry now: the uncompensated case).
     """
 
-    gain: float = 0.0
+    gain: Annotated[float, SmootherGain()] = 0.0
     tracker_gain: Annotated[float, Range(1e-6, 1.0)] = 0.2
     history_s: Annotated[float, Range(0.01, 60.0)] = 1.0
     latency: Annotated[Literal["replay", "ignore"], Choice(("replay", "ignore"))] = "replay"
 
     def __post_init__(self) -> None:
-        if self.gain != 0.0:
-            validate_gain(self.gain, "estimator.fusion.gain")
         check_fields(self, "estimator.fusion.")
 
 

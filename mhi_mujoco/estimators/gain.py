@@ -15,9 +15,12 @@ The step of equation 2 is :mod:`mhi_mujoco.estimators.smoothing`.
 
 from __future__ import annotations
 
+import dataclasses
 import math
+from typing import Any
 
 from mhi_mujoco.core.errors import ScenarioError
+from mhi_mujoco.core.validation import FieldCheck, field_checks
 
 
 def smoother_gain(
@@ -72,3 +75,30 @@ def validate_gain(gain: float, field: str = "estimator.gain") -> float:
             "above 1 the smoother overshoots and above 2 it diverges)"
         )
     return gain
+
+
+@dataclasses.dataclass(frozen=True)
+class SmootherGain(FieldCheck):
+    """Marks a ``Params`` field as the smoother gain K of equation 3, and checks it: 0
+    means "from equation 3", anything else must lie in (0, 1].
+
+        gain: Annotated[float, SmootherGain()] = 0.0
+
+    What follows the mark, not the field's name: the older ``estimator.gain`` key, the
+    sweep's "smoother gain K" axis and its equation-3 line. A plug-in's own parameter
+    called ``gain`` (a filter's, a controller's) is left alone.
+    """
+
+    def __call__(self, field: str, value: Any) -> None:
+        if value != 0.0:
+            validate_gain(value, field)
+
+
+def smoother_gain_field(params_type: type | None) -> str | None:
+    """The field of ``params_type`` marked :class:`SmootherGain`, if any."""
+    if params_type is None or not dataclasses.is_dataclass(params_type):
+        return None
+    for name, checks in field_checks(params_type):
+        if any(isinstance(check, SmootherGain) for check in checks):
+            return name
+    return None

@@ -10,16 +10,18 @@ The law itself is in :mod:`mhi_mujoco.estimators.gain`; the heading's innovation
 from __future__ import annotations
 
 import dataclasses
+from typing import Annotated
 
 import numpy as np
 
+from mhi_mujoco.core.validation import check_fields
 from mhi_mujoco.estimators.base import (
     EstimatorBase,
     EstimatorContext,
     EstimatorInput,
     parse_params,
 )
-from mhi_mujoco.estimators.gain import smoother_gain, validate_gain
+from mhi_mujoco.estimators.gain import SmootherGain, smoother_gain
 from mhi_mujoco.estimators.smoothing import Smoother
 
 
@@ -30,11 +32,10 @@ class SmootherParams:
       and δH.
     """
 
-    gain: float = 0.0
+    gain: Annotated[float, SmootherGain()] = 0.0
 
     def __post_init__(self) -> None:
-        if self.gain != 0.0:
-            validate_gain(self.gain, "estimator.smoother.gain")
+        check_fields(self, "estimator.smoother.")
 
 
 def resolve_gain(gain: float, context: EstimatorContext) -> np.ndarray:

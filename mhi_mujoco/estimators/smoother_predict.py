@@ -32,7 +32,7 @@ from mhi_mujoco.estimators.base import (
     EstimatorInput,
     parse_params,
 )
-from mhi_mujoco.estimators.gain import validate_gain
+from mhi_mujoco.estimators.gain import SmootherGain
 from mhi_mujoco.estimators.predict import (
     VELOCITY_SOURCES,
     DeadReckoning,
@@ -52,12 +52,10 @@ class SmootherPredictParams:
       default) or ``"command"``.
     """
 
-    gain: float = 0.0
+    gain: Annotated[float, SmootherGain()] = 0.0
     velocity: Annotated[VelocitySource, Choice(VELOCITY_SOURCES)] = "wheel"
 
     def __post_init__(self) -> None:
-        if self.gain != 0.0:
-            validate_gain(self.gain, "estimator.smoother_predict.gain")
         check_fields(self, "estimator.smoother_predict.")
 
 

@@ -7,67 +7,26 @@ its measure exceeds their level (``annoyance.measure`` names the detector; its
 parameters are ``[annoyance.<name>]``). Built-ins: ``felt`` (the sensation-weighted force
 ripple, the default), ``flat_band_20_500hz``, ``above_100hz`` (the ripple in those bands)
 and ``force_step`` (the largest force jump between two ticks); installed packages join
-through the entry-point group ``mhi_mujoco.detectors``.
+through the entry-point group ``mhi_mujoco.detectors``. The contract and the registry are
+in :mod:`mhi_mujoco.perception.base` (re-exported here: plug-ins import either).
 """
 
 from __future__ import annotations
 
-import dataclasses
-from collections.abc import Callable
-from typing import Any
-
 import numpy as np
 
-from mhi_mujoco.core.components import check_factory
-from mhi_mujoco.core.errors import MhiError
-from mhi_mujoco.core.registry import Registry
 from mhi_mujoco.loop.metrics import (
     HIGH_BAND_HZ,
     VIBRATION_BAND_HZ,
     force_jump_max,
     vibration_rms,
 )
+from mhi_mujoco.perception.base import DETECTORS, Detector, DetectorError, DetectorInput
 
-
-class DetectorError(MhiError):
-    """A detector is unknown, badly configured, or broke its contract."""
-
-
-@dataclasses.dataclass(frozen=True)
-class DetectorInput:
-    """The force of a batch's trials, as a detector reads it.
-
-    Attributes:
-      force_n: the rendered force's magnitude per haptic tick, (n, T) [N] (after the
-        safety; contact is where it is > 0).
-      force: the rendered force per tick, (n, T, 3) [N].
-      period_s: TH, the haptic period [s].
-      annoyance: the experiment's ``[annoyance]`` table (the weighting curve).
-      params: the detector's ``Params`` (None for one without).
-    """
-
-    force_n: np.ndarray
-    force: np.ndarray
-    period_s: float
-    annoyance: Any
-    params: Any = None
-
-
-Detector = Callable[[DetectorInput], np.ndarray]
-
-DETECTORS: Registry[Detector] = Registry(
-    "detector",
-    "mhi_mujoco.detectors",
-    check=check_factory("detector", DetectorError),
-    builtins={
-        "felt": "mhi_mujoco.perception.annoyance:felt_detector",
-        "flat_band_20_500hz": "mhi_mujoco.perception.detectors:flat_band",
-        "above_100hz": "mhi_mujoco.perception.detectors:above_100hz",
-        "force_step": "mhi_mujoco.perception.detectors:force_step",
-    },
-    reserved=("name", "measure"),
-    error=DetectorError,
-)
+__all__ = [
+    "DETECTORS", "Detector", "DetectorError", "DetectorInput", "above_100hz", "detect",
+    "flat_band", "force_step",
+]  # fmt: skip
 
 
 def flat_band(inputs: DetectorInput) -> np.ndarray:

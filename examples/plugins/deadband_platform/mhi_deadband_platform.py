@@ -13,12 +13,12 @@ Select it with ``platform.controller.name = "deadband"``.
 from __future__ import annotations
 
 import dataclasses
+from typing import Annotated
 
 import numpy as np
 
-from mhi_mujoco.control.base import ControllerContext, ControllerInput
 from mhi_mujoco.control.platform import centring_error, velocity_command
-from mhi_mujoco.core.errors import ScenarioError
+from mhi_mujoco.plugins import ControllerContext, ControllerInput, Range
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
@@ -29,13 +29,7 @@ class Params:
       radius_m: the deadband's radius around the workspace centre [m].
     """
 
-    radius_m: float = 0.02
-
-    def __post_init__(self) -> None:
-        if not 0.0 <= self.radius_m <= 0.2:
-            raise ScenarioError(
-                f"platform.controller.deadband.radius_m = {self.radius_m!r}: must be in [0, 0.2]"
-            )
+    radius_m: Annotated[float, Range(0.0, 0.2)] = 0.02
 
 
 class Deadband:
@@ -44,8 +38,7 @@ class Deadband:
     Params = Params
 
     def __init__(self, context: ControllerContext):
-        params = [p if p is not None else Params() for p in context.params]
-        self.radius = np.array([p.radius_m for p in params])
+        self.radius = np.array([p.radius_m for p in context.params])
         self.centre = context.layout.workspace_centre
         self.gain = context.column(lambda s: s.platform.tracking_gain_per_s)
         self.yaw_gain = context.column(lambda s: s.platform.yaw_gain_per_s)

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from mhi_mujoco.perception.detectors import DetectorInput
+from mhi_mujoco.plugins import DetectorInput
 
 
 def force_jerk(inputs: DetectorInput) -> np.ndarray:

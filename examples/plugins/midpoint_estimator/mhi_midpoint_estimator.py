@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from mhi_mujoco import EstimatorBase, EstimatorContext, EstimatorInput
+from mhi_mujoco.plugins import EstimatorBase, EstimatorContext, EstimatorInput
 
 
 class Midpoint(EstimatorBase):

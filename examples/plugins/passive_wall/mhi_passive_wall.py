@@ -21,11 +21,11 @@ invisible to it (14 mJ either way).
 from __future__ import annotations
 
 import dataclasses
+from typing import Annotated
 
 import numpy as np
 
-from mhi_mujoco.core.errors import ScenarioError
-from mhi_mujoco.rendering.base import RendererBase, RendererContext
+from mhi_mujoco.plugins import Range, RendererBase, RendererContext
 from mhi_mujoco.rendering.wall import WallRenderer
 
 
@@ -37,14 +37,8 @@ class Params:
       max_damping_n_s_per_m: the largest damping the controller adds [N·s/m].
     """
 
-    max_damping_n_s_per_m: float = 200.0
-
-    def __post_init__(self) -> None:
-        if not 0.0 <= self.max_damping_n_s_per_m <= 1e4:
-            raise ScenarioError(
-                "renderer.passive_wall.max_damping_n_s_per_m = "
-                f"{self.max_damping_n_s_per_m!r}: must be in [0, 10000]"
-            )
+    # The framework checks the range and names the full key in its message.
+    max_damping_n_s_per_m: Annotated[float, Range(0.0, 1e4)] = 200.0
 
 
 class PassiveWall(RendererBase):
@@ -54,8 +48,7 @@ class PassiveWall(RendererBase):
 
     def __init__(self, context: RendererContext):
         self.wall = WallRenderer.from_context(context)
-        params = [p if p is not None else Params() for p in context.params]
-        self.max_damping = np.array([p.max_damping_n_s_per_m for p in params])
+        self.max_damping = np.array([p.max_damping_n_s_per_m for p in context.params])
         self.period = context.period_s
         n = len(context.scenarios)
         self.force = np.zeros((n, 3))

@@ -8,11 +8,11 @@ stability measures read). Select it with ``operator.name = "press_hold"``.
 from __future__ import annotations
 
 import dataclasses
+from typing import Annotated
 
 import numpy as np
 
-from mhi_mujoco.core.errors import ScenarioError
-from mhi_mujoco.operators.base import DONE, OperatorBase, OperatorContext
+from mhi_mujoco.plugins import DONE, OperatorBase, OperatorContext, Range
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
@@ -24,19 +24,8 @@ class Params:
       depth_m: how far behind the surface the reference stops [m].
     """
 
-    speed_m_per_s: float = 0.05
-    depth_m: float = 0.01
-
-    def __post_init__(self) -> None:
-        if not 1e-4 <= self.speed_m_per_s <= 1.0:
-            raise ScenarioError(
-                f"operator.press_hold.speed_m_per_s = {self.speed_m_per_s!r}: must be in "
-                "[0.0001, 1]"
-            )
-        if not 0.0 <= self.depth_m <= 0.1:
-            raise ScenarioError(
-                f"operator.press_hold.depth_m = {self.depth_m!r}: must be in [0, 0.1]"
-            )
+    speed_m_per_s: Annotated[float, Range(1e-4, 1.0)] = 0.05
+    depth_m: Annotated[float, Range(0.0, 0.1)] = 0.01
 
 
 class PressHold(OperatorBase):
@@ -46,7 +35,7 @@ class PressHold(OperatorBase):
     phases = ("approach", "hold", DONE)
 
     def __init__(self, context: OperatorContext):
-        params = [p if p is not None else Params() for p in context.params]
+        params = context.params  # each trial's Params, parsed and range-checked
         self.start, self.normal = context.start, context.normal
         self.speed = np.array([p.speed_m_per_s for p in params])
         self.travel = context.wall_distance_m + np.array([p.depth_m for p in params])

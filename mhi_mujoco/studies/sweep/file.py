@@ -45,6 +45,7 @@ from mhi_mujoco.core.components import params_type_of
 from mhi_mujoco.core.errors import ScenarioError
 from mhi_mujoco.core.files import parse_override, read_file
 from mhi_mujoco.core.validation import Name, OneLine, check_fields
+from mhi_mujoco.estimators.gain import smoother_gain_field
 from mhi_mujoco.estimators.registry import ESTIMATORS
 from mhi_mujoco.loop.metrics import METRIC_NAMES, TEXT_METRICS
 
@@ -58,15 +59,16 @@ DEFAULT_METRICS = ("felt_vibration_n", "estimate_error_rms_m")
 
 # Keys naming the smoother gain K, whose 0 means "equation 3".
 def gain_keys() -> tuple[str, ...]:
-    """The keys that set a smoother gain K: ``estimator.gain``, and ``estimator.<name>.gain``
-    of every registered estimator whose parameters take one (built-ins and plug-ins)."""
-    takes = [
-        name
+    """The keys that set a smoother gain K: ``estimator.gain``, and ``estimator.<name>.<field>``
+    of every registered estimator (built-in or plug-in) whose parameters mark a field
+    :class:`~mhi_mujoco.estimators.gain.SmootherGain`; a parameter that is merely called
+    ``gain`` is not one."""
+    fields = {
+        name: field
         for name in ESTIMATORS.names()
-        if (params := params_type_of(ESTIMATORS.get(name))) is not None
-        and any(f.name == "gain" for f in dataclasses.fields(params))
-    ]
-    return ("estimator.gain", *(f"estimator.{name}.gain" for name in takes))
+        if (field := smoother_gain_field(params_type_of(ESTIMATORS.get(name)))) is not None
+    }
+    return ("estimator.gain", *(f"estimator.{name}.{field}" for name, field in fields.items()))
 
 
 _TOP_KEYS = (
