@@ -472,7 +472,7 @@ def test_a_condition_censored_above_for_every_subject_prints_as_a_lower_bound():
 def test_a_cold_kernel_cache_is_reported_and_a_warm_one_is_not(tmp_path):
     """numba's cache decides whether the first run compiles: an empty cache folder lists
     every kernel of the loop; this checkout's cache, after a run, none."""
-    code = "from mhi_mujoco.core import kernels; print(' '.join(kernels.uncompiled()))"
+    code = "from mhi_mujoco import kernels; print(' '.join(kernels.uncompiled()))"
     cold = subprocess.run(
         [sys.executable, "-c", code],
         env={**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "empty")},
@@ -480,7 +480,7 @@ def test_a_cold_kernel_cache_is_reported_and_a_warm_one_is_not(tmp_path):
         text=True,
         check=True,
     )
-    from mhi_mujoco.core import kernels
+    from mhi_mujoco import kernels
 
     assert cold.stdout.split() == list(kernels.LOOP_KERNELS)
     assert (
@@ -492,7 +492,7 @@ def test_a_cold_kernel_cache_is_reported_and_a_warm_one_is_not(tmp_path):
 def test_the_first_run_says_it_compiles_and_what_that_does_to_its_speed(
     tmp_path, capsys, monkeypatch
 ):
-    from mhi_mujoco.core import kernels
+    from mhi_mujoco import kernels
 
     monkeypatch.setattr(kernels, "uncompiled", lambda names: names[:1])  # a cold cache
     assert run_cli("run", "wall_press", "--set", "duration_s=0.1", "--out", str(tmp_path)) == 0

@@ -12,8 +12,8 @@ from rrd import entity_paths, read_columns, read_series
 
 from mhi_mujoco.analysis.tour_metrics import distance_walked, error_by_distance, leg_of_phase
 from mhi_mujoco.core.errors import ModelError, ScenarioError
-from mhi_mujoco.core.kernels import BOX, CAPSULE, CYLINDER, PLANE
 from mhi_mujoco.core.resources import bundled_names
+from mhi_mujoco.kernels import BOX, CAPSULE, CYLINDER, PLANE
 from mhi_mujoco.loop.engine import simulate
 from mhi_mujoco.loop.scenario import load_scenario
 from mhi_mujoco.operators.tour import inward_normals

@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from mhi_mujoco.core import kernels
+from mhi_mujoco import kernels
 
 
 def test_maximum_keeps_nan_as_numpy_does():
@@ -42,3 +42,32 @@ def test_the_wall_force_points_out_of_the_wall_along_its_normal():
     force = np.empty((1, 3))
     kernels.wall_force_rows(push, normal, force)
     np.testing.assert_array_equal(force, [[-1.2, -1.6, -0.0]])
+
+
+def test_the_cache_is_keyed_over_every_kernel_file(tmp_path, monkeypatch):
+    """A change to any file of the kernels' folder moves the cache to a fresh folder (a
+    kernel calling a law of another file never keeps a stale copy), under the user's
+    ``NUMBA_CACHE_DIR`` when set; numba's own setting is left as it was for others."""
+    import os
+    import shutil
+    from pathlib import Path
+
+    import numba
+
+    real = kernels.cache_dir()
+    for kernel in (kernels.fold_tick, kernels.proxy_rows):
+        assert Path(kernel._cache._cache_path).is_relative_to(real)
+    assert os.environ.get("NUMBA_CACHE_DIR", "") == numba.config.CACHE_DIR
+
+    copy = tmp_path / "kernels"
+    shutil.copytree(
+        Path(kernels.laws.__file__).parent, copy, ignore=shutil.ignore_patterns("__pycache__")
+    )
+    monkeypatch.setattr(kernels, "_HERE", copy)
+    monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path / "cache"))
+    first = kernels.cache_dir()
+    assert first.parent == tmp_path / "cache" and first.is_dir()
+    assert first.name == real.name  # the same files, the same key
+    with open(copy / "proxy.py", "a") as handle:
+        handle.write("\n# an edit\n")
+    assert kernels.cache_dir().name != first.name

@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from mhi_mujoco.core.kernels import BOX, CAPSULE, CYLINDER, PLANE, STICK_SPEED_M_PER_S
+from mhi_mujoco.kernels import BOX, CAPSULE, CYLINDER, PLANE, STICK_SPEED_M_PER_S
 from mhi_mujoco.rendering.environment import Primitives, signed_distance, wall_plane
 from mhi_mujoco.rendering.proxy import ProxyRenderer
 from mhi_mujoco.rendering.wall import WallRenderer

@@ -21,8 +21,8 @@ from typing import Any
 
 import numpy as np
 
-from mhi_mujoco.core.kernels import BOX, CAPSULE, CYLINDER
 from mhi_mujoco.core.pose import wrap_angle
+from mhi_mujoco.kernels import BOX, CAPSULE, CYLINDER
 from mhi_mujoco.loop.metrics import contact_episodes, contact_stretches
 from mhi_mujoco.loop.trace import Trace
 from mhi_mujoco.rendering.environment import (

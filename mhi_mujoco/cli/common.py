@@ -66,7 +66,7 @@ def compile_notice(environment: bool = False) -> bool:
     numba's cache yet (the first run after an install or an update compiles them); return
     whether. On stdout, with the command's report: stderr stays the one line of an error
     the run may still end with."""
-    from mhi_mujoco.core import kernels
+    from mhi_mujoco import kernels
 
     names = kernels.LOOP_KERNELS + (kernels.ENVIRONMENT_KERNELS if environment else ())
     missing = kernels.uncompiled(names)

@@ -16,7 +16,7 @@ from typing import overload
 
 import numpy as np
 
-from mhi_mujoco.core.kernels import compose_rows, rotate_rows, wrap
+from mhi_mujoco.kernels import compose_rows, rotate_rows, wrap
 
 
 @overload

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from mhi_mujoco.core.kernels import equation_2_rows
+from mhi_mujoco.kernels import equation_2_rows
 
 
 def smoother_step(

@@ -36,10 +36,10 @@ from mhi_mujoco.control.base import ControllerBank, ControllerContext
 from mhi_mujoco.control.platform import controller_name
 from mhi_mujoco.core.components import TrialColumns, conforming
 from mhi_mujoco.core.errors import EstimatorError, ModelError, ScenarioError, SimulationError
-from mhi_mujoco.core.kernels import compose_rows, magnitude_rows, rotate_back_rows
 from mhi_mujoco.core.pose import compose
 from mhi_mujoco.core.resources import find
 from mhi_mujoco.estimators.bank import EstimatorBank, EstimatorSources
+from mhi_mujoco.kernels import compose_rows, magnitude_rows, rotate_back_rows
 from mhi_mujoco.loop.metrics import StreamingMetrics, hold_phases
 from mhi_mujoco.loop.scenario import Scenario
 from mhi_mujoco.loop.trace import TRACE_FIELDS, Frames, Trace, check_display_rate, display_ticks

@@ -87,8 +87,8 @@ from typing import Any
 
 import numpy as np
 
-from mhi_mujoco.core.kernels import fold_tick, jump_rows, magnitude_rows
 from mhi_mujoco.core.pose import rotate_cs
+from mhi_mujoco.kernels import fold_tick, jump_rows, magnitude_rows
 from mhi_mujoco.loop.trace import Trace
 
 VIBRATION_BAND_HZ = (20.0, 500.0)

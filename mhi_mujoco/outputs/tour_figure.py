@@ -8,7 +8,7 @@ from typing import Any
 
 import numpy as np
 
-from mhi_mujoco.core.kernels import BOX, CAPSULE, CYLINDER
+from mhi_mujoco.kernels import BOX, CAPSULE, CYLINDER
 from mhi_mujoco.loop.trace import Trace
 from mhi_mujoco.outputs.recording.style import rgb as _rgb
 from mhi_mujoco.rendering.environment import Primitives

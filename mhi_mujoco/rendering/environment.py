@@ -25,7 +25,9 @@ import mujoco
 import numpy as np
 
 from mhi_mujoco.core.errors import ModelError, ScenarioError
-from mhi_mujoco.core.kernels import (
+from mhi_mujoco.core.resources import find
+from mhi_mujoco.core.validation import Range, check_fields
+from mhi_mujoco.kernels import (
     BOX,
     CAPSULE,
     CYLINDER,
@@ -36,8 +38,6 @@ from mhi_mujoco.core.kernels import (
     signed_distance_local,
     to_local,
 )
-from mhi_mujoco.core.resources import find
-from mhi_mujoco.core.validation import Range, check_fields
 
 HAPTIC_BODY = "haptic"
 

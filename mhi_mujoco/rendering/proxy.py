@@ -25,7 +25,7 @@ stopped or reversed). So steady sliding holds μk, where re-testing the static c
 tick would stick and slip in turn, a sawtooth between μk and μs. The state is per trial
 (``sliding``) and starts sticking on every new contact. On one plane the renderer is the
 wall's law (:mod:`mhi_mujoco.rendering.wall`) to rounding. The geometry itself is in
-:mod:`mhi_mujoco.core.kernels`.
+:mod:`mhi_mujoco.kernels`.
 
 It is the registered renderer ``proxy`` (:class:`~mhi_mujoco.rendering.base.Renderer`):
 ``reset(ee_estimate)``, ``render(ee_estimate) -> force`` (n, 3), ``depth`` (n,); its
@@ -40,7 +40,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from mhi_mujoco.core.kernels import (
+from mhi_mujoco.kernels import (
     MAX_CONSTRAINTS,
     proxy_force_rows,
     proxy_rows,

@@ -16,13 +16,13 @@ from typing import Annotated
 
 import numpy as np
 
-from mhi_mujoco.core.kernels import depth_rows, push_rows, render_rows, wall_force_rows
 from mhi_mujoco.core.validation import (
     NonNegative,
     Positive,
     Range,
     check_fields,
 )
+from mhi_mujoco.kernels import depth_rows, push_rows, render_rows, wall_force_rows
 from mhi_mujoco.rendering.base import RendererBase, RendererContext
 
 N_PER_MM = 1e3  # [N/m] in one N/mm

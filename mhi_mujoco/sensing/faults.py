@@ -30,8 +30,8 @@ from typing import Annotated
 import numpy as np
 
 from mhi_mujoco.core.errors import ScenarioError
-from mhi_mujoco.core.kernels import slew_rows
 from mhi_mujoco.core.validation import Range, check_fields, require_range
+from mhi_mujoco.kernels import slew_rows
 from mhi_mujoco.sensing.base import sample_due
 
 

@@ -12,14 +12,14 @@ from typing import Annotated
 
 import numpy as np
 
-from mhi_mujoco.core.kernels import quantize as quantize_ufunc
-from mhi_mujoco.core.kernels import quantize_rows
 from mhi_mujoco.core.pose import wrap_angle
 from mhi_mujoco.core.validation import (
     Positive,
     Range,
     check_fields,
 )
+from mhi_mujoco.kernels import quantize as quantize_ufunc
+from mhi_mujoco.kernels import quantize_rows
 from mhi_mujoco.sensing.base import sample_due
 from mhi_mujoco.sensing.tracker import TrackerCfg
 
