@@ -20,6 +20,7 @@ import os
 import tempfile
 from collections.abc import Iterator
 from pathlib import Path
+from typing import Any
 
 import numba
 
@@ -48,12 +49,13 @@ def cache_dir() -> Path:
 def _caching_in(folder: Path) -> Iterator[None]:
     """numba's cache folder set to ``folder`` while the kernels are defined (numba fixes a
     function's cache location when it is decorated), then restored for everyone else."""
-    before = numba.config.CACHE_DIR
-    numba.config.CACHE_DIR = str(folder)
+    config: Any = numba.config  # its settings are set at import time: mypy cannot see them
+    before = config.CACHE_DIR
+    config.CACHE_DIR = str(folder)
     try:
         yield
     finally:
-        numba.config.CACHE_DIR = before
+        config.CACHE_DIR = before
 
 
 with _caching_in(cache_dir()):
