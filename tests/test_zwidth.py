@@ -9,6 +9,16 @@ import scipy.signal
 
 from mhi_mujoco import load_scenario
 from mhi_mujoco.analysis.boundary_fit import logistic_boundary, wilson_interval
+from mhi_mujoco.analysis.passivity import (
+    COUPLED_BOUND,
+    DEVICE_PASSIVITY,
+    EXACT_BOUNDARY,
+    ZwidthTheory,
+    abbott_okamura_kmax,
+    colgate_schenkel_kmax,
+    diolaiti_delay_kmax,
+    quantization_kmax,
+)
 from mhi_mujoco.analysis.sampled_data import (
     closed_loop_matrix,
     exact_kmax,
@@ -22,18 +32,10 @@ from mhi_mujoco.physics.model import MhiLayout, scenario_model
 from mhi_mujoco.sensing.sensors import SensingCfg
 from mhi_mujoco.sensing.timing import TimingCfg
 from mhi_mujoco.studies.zwidth.analysis import (
-    COUPLED_BOUND,
-    DEVICE_PASSIVITY,
-    EXACT_BOUNDARY,
-    ZwidthTheory,
-    abbott_okamura_kmax,
     boundary_csv,
-    colgate_schenkel_kmax,
-    diolaiti_delay_kmax,
     format_boundary,
     points_csv,
     points_of,
-    quantization_kmax,
     zwidth_boundary,
     zwidth_points,
 )

@@ -3,11 +3,13 @@ import matplotlib.image
 import numpy as np
 import pytest
 
-from mhi_mujoco.studies.zwidth.analysis import (
+from mhi_mujoco.analysis.passivity import (
     COUPLED_BOUND,
     DEVICE_PASSIVITY,
     EXACT_BOUNDARY,
     ZwidthTheory,
+)
+from mhi_mujoco.studies.zwidth.analysis import (
     zwidth_boundary,
 )
 from mhi_mujoco.studies.zwidth.figure import zwidth_figure, zwidth_panels

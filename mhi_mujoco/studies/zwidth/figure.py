@@ -24,12 +24,14 @@ from typing import Any
 
 import numpy as np
 
-from mhi_mujoco.core.errors import ScenarioError
-from mhi_mujoco.studies.zwidth.analysis import (
+from mhi_mujoco.analysis.passivity import (
     COUPLED_BOUND,
     DEVICE_PASSIVITY,
     EXACT_BOUNDARY,
     ZwidthTheory,
+)
+from mhi_mujoco.core.errors import ScenarioError
+from mhi_mujoco.studies.zwidth.analysis import (
     group_keys_of,
     key_unit,
 )

@@ -41,6 +41,9 @@ from mhi_mujoco.analysis.linearized import (
     reduced_1dof,
     trial_model,
 )
+from mhi_mujoco.analysis.passivity import (
+    ZwidthTheory,
+)
 from mhi_mujoco.core.validation import Range
 from mhi_mujoco.loop.scenario import Scenario
 from mhi_mujoco.rendering.wall import N_PER_MM, WallCfg
@@ -49,7 +52,6 @@ from mhi_mujoco.studies.zwidth.adaptive import AdaptiveDesign
 from mhi_mujoco.studies.zwidth.analysis import (
     EXACT_FIELDS,
     FEW_SEEDS,
-    ZwidthTheory,
     boundary_csv,
     format_boundary,
     format_groups,
