@@ -348,8 +348,9 @@ _METRIC_CONSTANTS = (
 
 def _constants() -> dict[str, Any]:
     code = (
-        "import json; from mhi_mujoco.loop import metrics as m; "
-        f"print(json.dumps({{k: getattr(m, k) for k in {list(_METRIC_CONSTANTS)!r}}}))"
+        "import json; from mhi_mujoco.signals import contact, energy, stability, vibration; "
+        "m = {**vars(contact), **vars(energy), **vars(stability), **vars(vibration)}; "
+        f"print(json.dumps({{k: m[k] for k in {list(_METRIC_CONSTANTS)!r}}}))"
     )
     done = subprocess.run(
         [sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, check=True

@@ -9,7 +9,7 @@ and at least 10 % of the force).
 
 import numpy as np
 
-from mhi_mujoco.loop.metrics import contact_stretches
+from mhi_mujoco.signals.contact import contact_stretches
 
 CHATTER_GAP_S = 0.1
 SETTLE_S = 0.5

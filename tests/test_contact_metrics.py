@@ -3,25 +3,19 @@
 import numpy as np
 import pytest
 
-from mhi_mujoco.loop.metrics import (
-    HIGH_BAND_HZ,
-    METRIC_NAMES,
-    VIBRATION_BAND_HZ,
-    StreamingMetrics,
-    applied_force,
-    band_weight,
-    contact_breaks,
-    contact_episodes,
-    contact_ripple,
-    device_force,
-    non_passive,
-    steady_contact,
-    vibration_contact_rms,
-    vibration_rms_bands,
-    wall_energy,
-)
+from mhi_mujoco.loop.metrics import METRIC_NAMES, StreamingMetrics
 from mhi_mujoco.loop.scenario import load_scenario
 from mhi_mujoco.perception.annoyance import AnnoyanceCfg, felt_vibration
+from mhi_mujoco.signals.contact import contact_breaks, contact_episodes, steady_contact
+from mhi_mujoco.signals.energy import applied_force, device_force, non_passive, wall_energy
+from mhi_mujoco.signals.vibration import (
+    HIGH_BAND_HZ,
+    VIBRATION_BAND_HZ,
+    band_weight,
+    contact_ripple,
+    vibration_contact_rms,
+    vibration_rms_bands,
+)
 
 PERIOD = 0.001  # 1 kHz haptic loop
 T = np.arange(3000) * PERIOD  # a 3 s trace
@@ -286,7 +280,7 @@ def test_the_tap_is_unstable_on_a_wall_too_stiff_for_the_grip(overrides, expecte
 
 
 def test_every_hold_of_the_script_holds():
-    from mhi_mujoco.loop.metrics import holding
+    from mhi_mujoco.signals.stability import holding
 
     phase = np.array([[0, 1, 2, 3, 2, -1]])
     names = ("approach", "press", "hold", "release", "done")

@@ -15,10 +15,11 @@ from mhi_mujoco.analysis.leaderboard import (
 )
 from mhi_mujoco.core.errors import MhiError
 from mhi_mujoco.loop.engine import simulate
-from mhi_mujoco.loop.metrics import force_magnitude, summarize
+from mhi_mujoco.loop.metrics import summarize
 from mhi_mujoco.loop.scenario import load_scenario
 from mhi_mujoco.perception.annoyance import AnnoyanceCfg, felt_vibration
 from mhi_mujoco.physics.failures import Failure
+from mhi_mujoco.signals.contact import force_magnitude
 
 TH = 0.001  # haptic period [s]
 TM = 0.010  # odometry period [s]

@@ -1,12 +1,8 @@
 import numpy as np
 import pytest
 
-from mhi_mujoco.loop.metrics import (
-    force_jump_max,
-    steady_contact,
-    vibration_rms,
-    vibration_rms_bands,
-)
+from mhi_mujoco.signals.contact import force_jump_max, steady_contact
+from mhi_mujoco.signals.vibration import vibration_rms, vibration_rms_bands
 
 PERIOD = 0.001  # 1 kHz haptic loop
 
@@ -134,13 +130,12 @@ def test_the_replayed_reductions_equal_numpy_on_the_whole_trace():
     from mhi_mujoco.loop.engine import simulate
     from mhi_mujoco.loop.metrics import (
         estimate_error,
-        force_jump_max,
-        force_magnitude,
         quantization_error_bound,
         summarize,
         trace_wall_energy,
     )
     from mhi_mujoco.loop.scenario import load_scenario
+    from mhi_mujoco.signals.contact import force_jump_max, force_magnitude
 
     for name, overrides in [("wall_slide", ["duration_s=3"]), ("room_tour", ["duration_s=8"])]:
         trace = simulate([load_scenario(name, overrides).with_estimator("raw")])

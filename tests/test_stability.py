@@ -10,7 +10,7 @@ from old_stability_rule import (
     threshold_unstable,
 )
 
-from mhi_mujoco.loop.metrics import (
+from mhi_mujoco.signals.stability import (
     CYCLE_JND_MIN,
     FORCE_JND_SHARE,
     STABILITY_MEASURES,

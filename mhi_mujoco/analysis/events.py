@@ -9,7 +9,11 @@ from typing import NamedTuple
 
 import numpy as np
 
-from mhi_mujoco.loop.metrics import estimate_error, estimate_error_bound, quantization_error_bound
+from mhi_mujoco.loop.metrics import (
+    estimate_error,
+    estimate_error_bound,
+    quantization_error_bound,
+)
 from mhi_mujoco.loop.trace import Trace
 
 

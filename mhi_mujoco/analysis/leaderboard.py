@@ -20,10 +20,10 @@ import numpy as np
 
 from mhi_mujoco.core.errors import MhiError
 from mhi_mujoco.core.tables import csv_cell
-from mhi_mujoco.loop.metrics import force_magnitude
 from mhi_mujoco.loop.metrics import summarize as trial_metrics
 from mhi_mujoco.loop.trace import Trace
 from mhi_mujoco.perception.annoyance import AnnoyanceCfg, felt_vibration
+from mhi_mujoco.signals.contact import force_magnitude
 
 Row = dict[str, str | bool | float | None]
 

@@ -23,7 +23,6 @@ import numpy as np
 
 from mhi_mujoco.core.pose import wrap_angle
 from mhi_mujoco.kernels import BOX, CAPSULE, CYLINDER
-from mhi_mujoco.loop.metrics import contact_episodes, contact_stretches
 from mhi_mujoco.loop.trace import Trace
 from mhi_mujoco.rendering.environment import (
     KIND_NAMES,
@@ -31,6 +30,7 @@ from mhi_mujoco.rendering.environment import (
     primitives_near,
     signed_distance,
 )
+from mhi_mujoco.signals.contact import contact_episodes, contact_stretches
 
 # A proxy this deep inside a solid has got through its surface [m].
 INSIDE_M = 1e-4

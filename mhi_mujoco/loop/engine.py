@@ -40,7 +40,7 @@ from mhi_mujoco.core.pose import compose
 from mhi_mujoco.core.resources import find
 from mhi_mujoco.estimators.bank import EstimatorBank, EstimatorSources
 from mhi_mujoco.kernels import compose_rows, magnitude_rows, rotate_back_rows
-from mhi_mujoco.loop.metrics import StreamingMetrics, hold_phases
+from mhi_mujoco.loop.metrics import StreamingMetrics
 from mhi_mujoco.loop.scenario import Scenario
 from mhi_mujoco.loop.trace import TRACE_FIELDS, Frames, Trace, check_display_rate, display_ticks
 from mhi_mujoco.operators.base import OPERATORS, Operator, OperatorContext
@@ -64,6 +64,7 @@ from mhi_mujoco.sensing.faults import (
 from mhi_mujoco.sensing.sensors import Encoders, Odometry, WheelVelocity
 from mhi_mujoco.sensing.timing import integer_ratio
 from mhi_mujoco.sensing.tracker import Tracker
+from mhi_mujoco.signals.stability import hold_phases
 
 # Fields every trial of one batch must share: they fix the model, the clock and the
 # sizes of the arrays.

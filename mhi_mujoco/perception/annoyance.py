@@ -37,14 +37,14 @@ from scipy import special
 
 from mhi_mujoco.core.components import ComponentTable
 from mhi_mujoco.core.validation import Choice, Range, check_fields
-from mhi_mujoco.loop.metrics import (
-    CONTACT_EDGE_S,
+from mhi_mujoco.perception.detectors import DETECTORS, DetectorInput
+from mhi_mujoco.signals.contact import CONTACT_EDGE_S
+from mhi_mujoco.signals.vibration import (
     VIBRATION_BAND_HZ,
     Weight,
     band_weight,
     steady_ripple_rms,
 )
-from mhi_mujoco.perception.detectors import DETECTORS, DetectorInput
 
 # Estimators of the raw condition's mean threshold that the level can be fitted to.
 CALIBRATION_ESTIMATORS = ("rule", "mle")

@@ -15,13 +15,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from mhi_mujoco.loop.metrics import (
-    HIGH_BAND_HZ,
-    VIBRATION_BAND_HZ,
-    force_jump_max,
-    vibration_rms,
-)
 from mhi_mujoco.perception.base import DETECTORS, Detector, DetectorError, DetectorInput
+from mhi_mujoco.signals.contact import force_jump_max
+from mhi_mujoco.signals.vibration import HIGH_BAND_HZ, VIBRATION_BAND_HZ, vibration_rms
 
 __all__ = [
     "DETECTORS", "Detector", "DetectorError", "DetectorInput", "above_100hz", "detect",

@@ -31,13 +31,13 @@ import rerun as rr
 from mhi_mujoco.loop.metrics import (
     estimate_error,
     estimate_error_bound,
-    force_magnitude,
     quantization_error_bound,
     trace_wall_energy,
 )
 from mhi_mujoco.loop.trace import Trace
 from mhi_mujoco.outputs.recording.rates import Rate, Ticks
 from mhi_mujoco.outputs.recording.style import BOUND, RGB, TRUE, color, time_column
+from mhi_mujoco.signals.contact import force_magnitude
 
 _AXES = ("x", "y", "z")
 _POSE = ("x", "y", "yaw")

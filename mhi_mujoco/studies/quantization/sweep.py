@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 
 from mhi_mujoco.core.tables import csv_cell
-from mhi_mujoco.loop.metrics import GROWTH_RATE_MIN_PER_S
+from mhi_mujoco.signals.stability import GROWTH_RATE_MIN_PER_S
 from mhi_mujoco.studies.quantization.analysis import loop_for, predict_limit_cycle
 from mhi_mujoco.studies.sweep.grid import SweepPlan
 

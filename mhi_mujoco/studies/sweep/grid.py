@@ -28,10 +28,11 @@ from mhi_mujoco.core.errors import EstimatorError, MhiError, ScenarioError, Simu
 from mhi_mujoco.core.files import read_file, set_key
 from mhi_mujoco.estimators.bank import check_estimators
 from mhi_mujoco.loop.engine import batch_key, build_loop
-from mhi_mujoco.loop.metrics import METRIC_NAMES, force_magnitude
+from mhi_mujoco.loop.metrics import METRIC_NAMES
 from mhi_mujoco.loop.scenario import Scenario, scenario_from_dict
 from mhi_mujoco.perception.annoyance import AnnoyanceCfg, felt_vibration
 from mhi_mujoco.physics.model import MhiLayout, model_key, scenario_model
+from mhi_mujoco.signals.contact import force_magnitude
 from mhi_mujoco.studies.sweep.file import (  # noqa: F401 - the sweep API in one place
     DEFAULT_METRICS,
     LABEL_PREFIX,
