@@ -10,7 +10,8 @@ from mhi_mujoco.cli import main
 from mhi_mujoco.core.errors import ScenarioError, SimulationError
 from mhi_mujoco.core.tables import csv_cell
 from mhi_mujoco.estimators.gain import smoother_gain
-from mhi_mujoco.loop.engine import batch_key, simulate
+from mhi_mujoco.loop.batch import batch_key
+from mhi_mujoco.loop.engine import simulate
 from mhi_mujoco.loop.metrics import FLAG_METRICS, METRIC_NAMES, TEXT_METRICS
 from mhi_mujoco.loop.scenario import load_scenario
 from mhi_mujoco.perception.annoyance import AnnoyanceCfg, felt_vibration

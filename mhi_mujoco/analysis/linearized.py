@@ -56,9 +56,10 @@ import scipy.optimize
 from mhi_mujoco.analysis.sampled_data import exact_kmax
 from mhi_mujoco.core.errors import ScenarioError
 from mhi_mujoco.core.pose import compose
-from mhi_mujoco.loop.engine import INTEGRATOR_ENUM, set_trial_parameters, simulate
+from mhi_mujoco.loop.batch import set_trial_parameters
+from mhi_mujoco.loop.engine import simulate
 from mhi_mujoco.loop.scenario import Scenario
-from mhi_mujoco.physics.model import MhiLayout, scenario_model
+from mhi_mujoco.physics.model import INTEGRATOR_ENUM, MhiLayout, scenario_model
 from mhi_mujoco.rendering.base import RENDERERS, RendererContext
 
 # Finite-difference step of mjd_transitionFD (centred): the state's and the command's.
@@ -245,7 +246,7 @@ def contact_eigenvalues(values: np.ndarray) -> np.ndarray:
 def trial_model(scenario: Scenario) -> tuple[mujoco.MjModel, MhiLayout]:
     """The compiled model of one trial as the engine runs it: the scenario's MJCF, its
     step and integrator, the hand's and the device's parameters
-    (:func:`mhi_mujoco.loop.engine.set_trial_parameters`)."""
+    (:func:`mhi_mujoco.loop.batch.set_trial_parameters`)."""
     model = scenario_model(scenario)
     layout = MhiLayout.of(model)
     model.opt.timestep = scenario.timing.physics_timestep_s

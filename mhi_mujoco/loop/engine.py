@@ -24,7 +24,7 @@ from __future__ import annotations
 import copy
 import dataclasses
 import time
-from collections.abc import Callable, Collection, Sequence
+from collections.abc import Collection, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -39,10 +39,11 @@ from mhi_mujoco.core.errors import EstimatorError, ModelError, ScenarioError, Si
 from mhi_mujoco.core.pose import compose
 from mhi_mujoco.core.resources import find
 from mhi_mujoco.estimators.bank import EstimatorBank, EstimatorSources
-from mhi_mujoco.kernels import compose_rows, magnitude_rows, rotate_back_rows
-from mhi_mujoco.loop.metrics import StreamingMetrics
+from mhi_mujoco.kernels import compose_rows, rotate_back_rows
+from mhi_mujoco.loop.batch import check_shared, set_trial_parameters
+from mhi_mujoco.loop.recorder import FrameRecorder, Recorder, ScriptBlocks, without_failed
 from mhi_mujoco.loop.scenario import Scenario
-from mhi_mujoco.loop.trace import TRACE_FIELDS, Frames, Trace, check_display_rate, display_ticks
+from mhi_mujoco.loop.trace import TRACE_FIELDS, Trace, check_display_rate, display_ticks
 from mhi_mujoco.operators.base import OPERATORS, Operator, OperatorContext
 from mhi_mujoco.physics.failures import (
     WARNING_COUNT,
@@ -50,7 +51,7 @@ from mhi_mujoco.physics.failures import (
     divergence_causes,
     mujoco_warnings_captured,
 )
-from mhi_mujoco.physics.model import MhiLayout, scenario_model
+from mhi_mujoco.physics.model import INTEGRATOR_ENUM, MhiLayout, scenario_model
 from mhi_mujoco.rendering.base import RENDERERS, Renderer, RendererContext
 from mhi_mujoco.rendering.environment import Environment, load_environment
 from mhi_mujoco.sensing.base import Sensor
@@ -64,58 +65,6 @@ from mhi_mujoco.sensing.faults import (
 from mhi_mujoco.sensing.sensors import Encoders, Odometry, WheelVelocity
 from mhi_mujoco.sensing.timing import integer_ratio
 from mhi_mujoco.sensing.tracker import Tracker
-from mhi_mujoco.signals.stability import hold_phases
-
-# Fields every trial of one batch must share: they fix the model, the clock and the
-# sizes of the arrays.
-_SHARED = (
-    "model", "duration_s", "timing", "sensing", "faults", "safety", "source_dir",
-    "environment", "tour",
-)  # fmt: skip
-
-
-def batch_key(scenario: Scenario) -> tuple:
-    """What ``scenario`` must share with every other trial of its batch: the fields of
-    ``_SHARED``, the operator's phases and the compiled model (a compliant mount has a
-    model of its own). Trials with equal keys can run as one batch (the key is
-    hashable)."""
-    return (
-        *(getattr(scenario, name) for name in _SHARED),
-        scenario.operator.script(),
-        scenario.device.model_mount_kg,
-        scenario.renderer_name(),
-        scenario.operator_name(),
-    )
-
-
-def _check_shared(scenarios: Sequence[Scenario]) -> None:
-    if not scenarios:
-        raise ScenarioError("a batch needs at least one trial")
-    first = scenarios[0]
-    for i, other in enumerate(scenarios[1:], start=1):
-        for name in _SHARED:
-            if getattr(other, name) != getattr(first, name):
-                raise ScenarioError(
-                    f"trial {i}: {name} = {getattr(other, name)!r} differs from trial 0's "
-                    f"{getattr(first, name)!r}; trials of one batch share {', '.join(_SHARED)}"
-                )
-        if other.operator.script() != first.operator.script():
-            raise ScenarioError(
-                f"trial {i}: operator.phases (or tap_count) differ from trial 0's; trials of "
-                "one batch share them"
-            )
-        for what in ("renderer", "operator"):
-            mine, theirs = getattr(other, f"{what}_name")(), getattr(first, f"{what}_name")()
-            if mine != theirs:
-                raise ScenarioError(
-                    f"trial {i}: its {what} {mine!r} differs from trial 0's {theirs!r}; trials "
-                    f"of one batch share the {what}"
-                )
-        if other.device.model_mount_kg != first.device.model_mount_kg:
-            raise ScenarioError(
-                f"trial {i}: its device mount (compliant or rigid, its mass) differs from "
-                "trial 0's; trials of one batch share the model"
-            )
 
 
 def _wall_quat(normal: np.ndarray) -> np.ndarray:
@@ -171,54 +120,6 @@ def build_loop(
     return ClosedLoop(scenarios, nthread=nthread, model=model)
 
 
-def set_trial_parameters(
-    expand: Callable[[str], np.ndarray],
-    model: mujoco.MjModel,
-    layout: MhiLayout,
-    scenarios: Sequence[Scenario],
-) -> None:
-    """Write each trial's model parameters: the operator's hand (its mass, the arm's
-    servo K_h, B_h) and the device's imperfections (:mod:`mhi_mujoco.physics.device`:
-    end-effector friction and damping as joint values through the lever arms, the
-    mount's springs). Nothing of the device is touched for the ideal one, whose model
-    stays as written.
-
-    Args:
-      expand: a model field's per-trial array by name, (n, ...), written in place:
-        ``Batch.expand`` for a batch, ``lambda name: getattr(model, name)[None]`` for
-        one ``MjModel`` (one trial).
-      model: the model the fields are of (for its joints' dof addresses).
-      layout: the model's :class:`MhiLayout`.
-      scenarios: one per trial.
-    """
-
-    def column(get: Callable[[Scenario], float]) -> np.ndarray:
-        return np.array([get(s) for s in scenarios], dtype=float)
-
-    arm_k = column(lambda s: s.operator.arm_stiffness_n_per_m)
-    arm_b = column(lambda s: s.operator.arm_damping_n_s_per_m)
-    gainprm, biasprm = expand("actuator_gainprm"), expand("actuator_biasprm")
-    for k in layout.hand_actuators:  # position servo: kp (ctrl − length) − kv velocity
-        gainprm[:, k, 0] = arm_k
-        biasprm[:, k, 1] = -arm_k
-        biasprm[:, k, 2] = -arm_b
-    expand("body_mass")[:, layout.hand_body] = column(lambda s: s.operator.hand_mass_kg)
-    friction = column(lambda s: s.device.friction_n)
-    damping = column(lambda s: s.device.damping_n_s_per_m)
-    dofs, lever = layout.arm_dofs, layout.arm_lever
-    if friction.any():
-        expand("dof_frictionloss")[:, dofs] = friction[:, None] * lever
-    if damping.any():
-        expand("dof_damping")[:, dofs] += damping[:, None] * lever**2
-    if layout.mount_joints is not None:
-        expand("jnt_stiffness")[:, layout.mount_joints] = column(
-            lambda s: s.device.mount_stiffness_n_per_m
-        )[:, None]
-        expand("dof_damping")[:, model.jnt_dofadr[layout.mount_joints]] = column(
-            lambda s: s.device.mount_damping_n_s_per_m
-        )[:, None]
-
-
 class ClosedLoop(TrialColumns):
     """The batch of trials with its sensors, estimators, controllers and operator.
 
@@ -243,7 +144,7 @@ class ClosedLoop(TrialColumns):
     ):
         self.scenarios: tuple[Scenario, ...] = tuple(scenarios)
         scenarios = self.scenarios
-        _check_shared(scenarios)
+        check_shared(scenarios)
         first = scenarios[0]
         self.timing, self.sensing = first.timing, first.sensing
         model = self._model(model)
@@ -538,7 +439,7 @@ class ClosedLoop(TrialColumns):
             if self.fault_plan is None
             else FaultInjector(self.fault_plan, self.pose_true, time_s, m)
         )
-        recorder = _Recorder(self, keep, display_rate_hz, metrics)
+        recorder = Recorder(self, keep, display_rate_hz, metrics)
         self.yaw_reference = self.start_pose[:, 2].copy()
         return _Run(
             time_s=time_s,
@@ -547,7 +448,7 @@ class ClosedLoop(TrialColumns):
             odometry=self.odometry if injector is None else FaultyOdometry(self.odometry, injector),
             tracked=self.tracker.cfg.enabled,
             recorder=recorder,
-            script=_ScriptBlocks(self.operator, time_s, self.feedforward_s),
+            script=ScriptBlocks(self.operator, time_s, self.feedforward_s),
             bar=_progress(nticks, self.scenarios[0].name) if progress else None,
             cos=np.empty(nsim),
             sin=np.empty(nsim),
@@ -627,7 +528,7 @@ class ClosedLoop(TrialColumns):
         """Mark the trials whose state diverged (or that MuJoCo warned about)."""
         self._fail(divergence_causes(self.qpos, self.qvel, self.batch.warning), tick, t)
 
-    def _trace(self, recorder: _Recorder, time_s, odometry_update, wall_time: float) -> Trace:
+    def _trace(self, recorder: Recorder, time_s, odometry_update, wall_time: float) -> Trace:
         """The trace of a finished run (failed trials' later data blanked)."""
         rec = recorder.rec
         for failure in self._failures:  # a failed trial's later data is not used
@@ -654,7 +555,7 @@ class ClosedLoop(TrialColumns):
             wall_time_s=wall_time,
             model_path=self.model_path,
             frames=None if frames is None else frames.finish(),
-            metrics=None if reducer is None else _without_failed(reducer.finish(), self._failures),
+            metrics=None if reducer is None else without_failed(reducer.finish(), self._failures),
             failures=tuple(self._failures),
             fault_plan=self.fault_plan,
             environment=self.environment,
@@ -677,9 +578,9 @@ class ClosedLoop(TrialColumns):
                 self.batch.step(nstep=substeps, stage=stage)
         return time.perf_counter() - started
 
-    def _frame_recorder(self, display_rate_hz: float) -> _FrameRecorder:
+    def frame_recorder(self, display_rate_hz: float) -> FrameRecorder:
         ticks = display_ticks(self.nticks, self.timing.haptic_period_s, display_rate_hz)
-        return _FrameRecorder(self.batch, ticks, self.timing.haptic_period_s)
+        return FrameRecorder(self.batch, ticks, self.timing.haptic_period_s)
 
     def _step(self, tick: int, t: float) -> None:
         """One haptic tick of physics for the trials still running; sensors are current at
@@ -731,8 +632,8 @@ class _Run:
     encoders: Sensor  # the encoders (with the fault plan's spikes)
     odometry: Sensor  # the odometry (through the fault plan)
     tracked: bool  # whether the tracker is on
-    recorder: _Recorder
-    script: _ScriptBlocks
+    recorder: Recorder
+    script: ScriptBlocks
     bar: Any  # the progress bar, or None
     cos: np.ndarray  # the estimated heading's cos and sin, (nsim,)
     sin: np.ndarray
@@ -743,161 +644,15 @@ class _Run:
     warning_counts: np.ndarray  # MuJoCo's warning counters, a view
 
 
-class _ScriptBlocks:
-    """The operator's open-loop script, computed a block of ticks at a time.
-
-    Attributes:
-      reference, velocity, phase: the current block's script, (nsim, B, ...).
-    """
-
-    def __init__(self, operator: Operator, time_s: np.ndarray, feedforward_s):
-        self._operator, self._time_s, self._feedforward = operator, time_s, feedforward_s
-        self._block = _OPERATOR_BLOCK_TICKS
-
-    def hand_target(self, tick: int) -> np.ndarray:
-        """Where the hand's servos pull at ``tick`` (computing a new block when due)."""
-        k = tick % self._block
-        if k == 0:
-            times = self._time_s[tick : tick + self._block]
-            self.reference, self.velocity, self.phase = self._operator.references(times)
-            # The hand follows r + (B_h / K_h) ṙ: see ClosedLoop.feedforward_s.
-            self._hand = self.reference + self._feedforward[:, None] * self.velocity
-            self._heading = self._operator.headings(times)
-        self.k = k
-        return self._hand[:, k]
-
-    def heading_target(self) -> np.ndarray | None:
-        """The platform's heading reference at the current tick (None: the start's)."""
-        return None if self._heading is None else self._heading[:, self.k]
-
-
-class _Recorder:
-    """What a run keeps: the per-tick series asked for, the streaming metrics and the
-    display frames.
-
-    Series are recorded time-major, (T, nsim, ...), so that each tick writes one
-    contiguous block; the trace gets (nsim, T, ...) views of them. The series whose
-    source arrays stay the same objects from tick to tick (views and buffers updated in
-    place) are copied through a fixed list of pairs.
-    """
-
-    def __init__(self, loop: ClosedLoop, keep, display_rate_hz: float | None, metrics: bool):
-        nsim, nticks = len(loop.scenarios), loop.nticks
-        names = TRACE_FIELDS if keep is None else keep
-        if loop.true_renderer is not None and "ee_true" in names:
-            names = (*dict.fromkeys((*names, "depth_true")),)  # the proxy's, not the plane's
-        self.rec = {n: np.zeros((nticks, nsim, *TRACE_FIELDS[n])) for n in names}
-        self.age = np.zeros(nsim)  # the odometry's age, filled by the loop when tracked
-        self._ee, self._ee_true = loop.ee, loop.sensordata[:, loop.layout.ee_world]
-        self._pose_true, self._renderer = loop.pose_true, loop.renderer
-        self._device_force = loop.arm_ctrl  # R(−ψ̂) F, the passivity observer's force
-        self._holds = hold_phases(loop.operator.phases)  # by phase index
-        sources = {
-            "platform_true": loop.pose_true,
-            "odometry": loop.odometry.held,
-            "arm_measured": loop.encoders.reading,
-            "ee_estimate": loop.ee,
-            "ee_true": self._ee_true,
-            "force": loop.renderer.force,
-            "depth_estimate": loop.renderer.depth,
-            "odometry_age": self.age,
-            "safety_gain": loop.safety.gain,
-            "estimate": loop.estimators.output,
-            **loop.renderer.series(),  # a proxy's proxy and contacts
-        }
-        if loop.true_renderer is not None:  # the same, rendered from the true xE
-            truth = loop.true_renderer
-            sources |= {f"{n}_true": s for n, s in truth.series().items()}
-            sources |= {"force_true": truth.force, "depth_true": truth.depth}
-        # The per-tick series without a source are what this renderer does not have,
-        # except the script's (recorded from the operator's blocks).
-        for name in [n for n in self.rec if n not in sources and n not in _SCRIPT_SERIES]:
-            del self.rec[name]
-        self._pairs = [(self.rec[n], source) for n, source in sources.items() if n in self.rec]
-        self._script = [n for n in _SCRIPT_SERIES if n in self.rec]
-        self.frames = None if display_rate_hz is None else loop._frame_recorder(display_rate_hz)
-        self.reducer = (
-            StreamingMetrics(loop.scenarios, nticks, loop.wall_point, loop.normal)
-            if metrics
-            else None
-        )
-        self._magnitude = np.empty(nsim)
-        # The true xE's depth on an environment (the flat wall's comes from xE itself).
-        self._true_depth = None if loop.true_renderer is None else loop.true_renderer.depth
-
-    def record(self, tick: int, script: _ScriptBlocks) -> None:
-        for target, source in self._pairs:
-            target[tick] = source
-        for name in self._script:
-            self.rec[name][tick] = getattr(script, name)[:, script.k]
-        if self.reducer is not None:
-            # |F| after the safety (applied in place)
-            magnitude_rows(self._renderer.force, self._magnitude)
-            self.reducer.update(
-                tick, self._ee, self._ee_true, self._pose_true, self._renderer.depth,
-                self._magnitude, device_force=self._device_force,
-                holding=self._holds[script.phase[:, script.k]], depth_true=self._true_depth,
-                force=self._renderer.force,
-            )  # fmt: skip
-        if self.frames is not None and self.frames.due(tick):
-            self.frames.record()
-
-
-class _FrameRecorder:
-    """Copies body poses (and what determines them) at the display ticks."""
-
-    def __init__(self, batch: mujoco.batch.Batch, ticks: np.ndarray, haptic_period_s: float):
-        self.ticks = ticks
-        self._due = np.zeros(ticks[-1] + 1, dtype=bool)
-        self._due[ticks] = True
-        self._sources = {
-            name: batch.bind(name) for name in ("xpos", "xquat", "qpos", "mocap_pos", "mocap_quat")
-        }
-        self._frames = {
-            name: np.zeros((batch.nsim, len(ticks), *src.shape[1:]))
-            for name, src in self._sources.items()
-        }
-        self._count = 0
-        self._period = haptic_period_s
-
-    def due(self, tick: int) -> bool:
-        return tick < len(self._due) and bool(self._due[tick])
-
-    def record(self) -> None:
-        for name, source in self._sources.items():
-            self._frames[name][:, self._count] = source
-        self._count += 1
-
-    def finish(self) -> Frames:
-        return Frames(tick=self.ticks, time_s=self.ticks * self._period, **self._frames)
-
-
-def _without_failed(metrics: list[dict], failures: Sequence[Failure]) -> list[dict]:
-    """Metrics with those of failed trials blanked (None): their data is not used."""
-    failed = {f.trial for f in failures}
-    return [{k: None for k in m} if i in failed else m for i, m in enumerate(metrics)]
-
-
-# The scenario's integrator names (timing.INTEGRATORS), as MuJoCo's enum.
-INTEGRATOR_ENUM = {
-    "rk4": mujoco.mjtIntegrator.mjINT_RK4,
-    "implicitfast": mujoco.mjtIntegrator.mjINT_IMPLICITFAST,
-    "implicit": mujoco.mjtIntegrator.mjINT_IMPLICIT,
-    "euler": mujoco.mjtIntegrator.mjINT_EULER,
-}
-
 # Where the flat wall's body goes when an environment replaces it [m].
 _PARKED_WALL = np.array([0.0, 0.0, -50.0])
 
+
 # What the loop uses of a renderer and of an operator (see their contracts).
 _RENDERER = ("reset", "render", "force", "depth", "series", "renders_truth")
+
+
 _OPERATOR = ("phases", "references", "headings")
-
-# The series recorded from the operator's script rather than from a source array.
-_SCRIPT_SERIES = ("reference", "phase")
-
-# Ticks of the operator's open-loop script computed at once.
-_OPERATOR_BLOCK_TICKS = 250
 
 
 def _span(indices: np.ndarray) -> slice:

@@ -26,8 +26,8 @@ import numpy as np
 from mhi_mujoco.core.errors import PhysicsWarning, ScenarioError
 from mhi_mujoco.core.tables import csv_cell
 from mhi_mujoco.core.validation import Positive, check_fields, require_choice, require_positive
-from mhi_mujoco.loop.engine import INTEGRATOR_ENUM
 from mhi_mujoco.physics.failures import mujoco_warnings_captured, warned
+from mhi_mujoco.physics.model import INTEGRATOR_ENUM
 from mhi_mujoco.sensing.timing import INTEGRATORS, Integrator, TimingCfg
 
 # The 1-DoF loop's mass: the arm's end-effector with the hand on it, along a wall's

@@ -27,7 +27,8 @@ import numpy as np
 from mhi_mujoco.core.errors import EstimatorError, MhiError, ScenarioError, SimulationError
 from mhi_mujoco.core.files import read_file, set_key
 from mhi_mujoco.estimators.bank import check_estimators
-from mhi_mujoco.loop.engine import batch_key, build_loop
+from mhi_mujoco.loop.batch import batch_key
+from mhi_mujoco.loop.engine import build_loop
 from mhi_mujoco.loop.metrics import METRIC_NAMES
 from mhi_mujoco.loop.scenario import Scenario, scenario_from_dict
 from mhi_mujoco.perception.annoyance import AnnoyanceCfg, felt_vibration
