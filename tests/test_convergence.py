@@ -4,7 +4,8 @@ spring goes unstable where the eigenvalues say it must, at the default physics."
 import pytest
 
 from mhi_mujoco.analysis.sampled_data import exact_kmax
-from mhi_mujoco.sensing.timing import TimingCfg, boundary_bias
+from mhi_mujoco.physics.integrators import boundary_bias
+from mhi_mujoco.sensing.timing import TimingCfg
 from mhi_mujoco.studies.convergence import ONE_DOF_MASS_KG, OneDofCfg, one_dof_critical_stiffness
 
 

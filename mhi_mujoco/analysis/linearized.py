@@ -59,7 +59,8 @@ from mhi_mujoco.core.pose import compose
 from mhi_mujoco.loop.batch import set_trial_parameters
 from mhi_mujoco.loop.engine import simulate
 from mhi_mujoco.loop.scenario import Scenario
-from mhi_mujoco.physics.model import INTEGRATOR_ENUM, MhiLayout, scenario_model
+from mhi_mujoco.physics.integrators import INTEGRATOR_ENUM
+from mhi_mujoco.physics.model import MhiLayout, scenario_model
 from mhi_mujoco.rendering.base import RENDERERS, RendererContext
 
 # Finite-difference step of mjd_transitionFD (centred): the state's and the command's.

@@ -6,14 +6,17 @@
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
+from typing import TYPE_CHECKING
 
 import mujoco
 import mujoco.batch
 import numpy as np
 
 from mhi_mujoco.core.errors import ScenarioError
-from mhi_mujoco.loop.scenario import Scenario
-from mhi_mujoco.physics.model import MhiLayout
+
+if TYPE_CHECKING:  # annotations only: the batch's rules read the scenarios' fields
+    from mhi_mujoco.loop.scenario import Scenario
+    from mhi_mujoco.physics.model import MhiLayout
 
 # Fields every trial of one batch must share: they fix the model, the clock and the
 # sizes of the arrays.

@@ -51,7 +51,8 @@ from mhi_mujoco.physics.failures import (
     divergence_causes,
     mujoco_warnings_captured,
 )
-from mhi_mujoco.physics.model import INTEGRATOR_ENUM, MhiLayout, scenario_model
+from mhi_mujoco.physics.integrators import INTEGRATOR_ENUM
+from mhi_mujoco.physics.model import MhiLayout, scenario_model
 from mhi_mujoco.rendering.base import RENDERERS, Renderer, RendererContext
 from mhi_mujoco.rendering.environment import Environment, load_environment
 from mhi_mujoco.sensing.base import Sensor

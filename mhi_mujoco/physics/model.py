@@ -169,12 +169,3 @@ class MhiLayout:
             mount_joints=np.array(mount_joints) if min(mount_joints) >= 0 else None,
             platform_inertia=mass_matrix[platform_dofs, platform_dofs].copy(),
         )
-
-
-# The scenario's integrator names (timing.INTEGRATORS), as MuJoCo's enum.
-INTEGRATOR_ENUM = {
-    "rk4": mujoco.mjtIntegrator.mjINT_RK4,
-    "implicitfast": mujoco.mjtIntegrator.mjINT_IMPLICITFAST,
-    "implicit": mujoco.mjtIntegrator.mjINT_IMPLICIT,
-    "euler": mujoco.mjtIntegrator.mjINT_EULER,
-}

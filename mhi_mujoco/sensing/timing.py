@@ -1,31 +1,19 @@
-"""The multirate clock: physics step and integrator, haptic period TH and platform period TM.
+"""The multirate clock: physics step and integrator, haptic period TH and platform period
+TM.
 
 Periods are given in seconds once and converted once to integer step counts: the
 haptic period must be an integer multiple of the physics timestep, and the platform
 period an integer multiple of the haptic period, so that every platform tick falls
 on a haptic tick and every haptic tick on a physics step.
 
-The physics moves stability boundaries. A wall's force is computed every TH and held
-(a zero-order hold), which delays it by TH/2 on average: the exact sampled-data
-boundary of a mass–damper with a held spring is K ≈ 2b/TH. MuJoCo's semi-implicit
-integrators (``euler``, ``implicit``, ``implicitfast``) update the velocity first and
-integrate the position with the new velocity, which leads the force by dt/2 and cancels
-part of the hold's delay: their boundary is 2b/(TH − dt) (:func:`boundary_bias`;
-measured by ``mhi-mujoco convergence``: +100 % at dt = TH/2, +11 % at TH/10, a
-1 ms step with one physics step per tick cancels the hold's delay entirely). RK4 has no
-such lead and gives the exact boundary at dt = TH. That is the default
-(``physics_integrator = "rk4"``, ``physics_timestep_s = TH``), the cheapest setting
-within 3 % of the exact boundary and 2 % of the finest physics on the headline metrics
-(see the documentation's Physics page, docs/concepts/physics.md, for the study and
-its costs).
+The physics step and integrator are set here with the clock (``timing.physics_*``); what
+they do to a sampled wall is :mod:`mhi_mujoco.physics.integrators`.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import math
-import typing
-from typing import Annotated, Literal
+from typing import Annotated
 
 from mhi_mujoco.core.errors import ScenarioError
 from mhi_mujoco.core.validation import (
@@ -34,13 +22,13 @@ from mhi_mujoco.core.validation import (
     Range,
     check_fields,
 )
-
-Integrator = Literal["rk4", "implicitfast", "implicit", "euler"]
-INTEGRATORS: tuple[str, ...] = typing.get_args(Integrator)
-# The integrators whose velocity-first update leads a held force by dt/2.
-SEMI_IMPLICIT: frozenset[str] = frozenset({"implicitfast", "implicit", "euler"})
-# The largest shift of a stability boundary a scenario's physics may make unwarned [1].
-BOUNDARY_BIAS_TOLERANCE = 0.03
+from mhi_mujoco.physics.integrators import (
+    BOUNDARY_BIAS_TOLERANCE,
+    INTEGRATORS,
+    Integrator,
+    boundary_bias,
+    finest_divisor,
+)
 
 # Relative tolerance on "is an integer multiple": periods typed in decimal seconds
 # (0.001, 0.0005) are not exact in binary floating point.
@@ -111,37 +99,9 @@ class TimingCfg:
             f"timing.physics_integrator = {self.physics_integrator!r} raises a sampled "
             f"wall's stability boundary by {bias:+.0%} (2b/(TH − dt) against the exact "
             f"2b/TH, TH = {self.haptic_period_s:g} s); use physics_integrator = 'rk4' or "
-            f"a step of at most TH/{_finest_divisor()} "
-            f"({self.haptic_period_s / _finest_divisor():.3g} s)"
+            f"a step of at most TH/{finest_divisor()} "
+            f"({self.haptic_period_s / finest_divisor():.3g} s)"
         )
-
-
-def boundary_bias(integrator: str, timestep_s: float, haptic_period_s: float) -> float:
-    """How far the physics moves a held spring's stability boundary, relative [1].
-
-    A semi-implicit step leads the force by dt/2 and cancels that much of the
-    zero-order hold's TH/2 delay: the critical stiffness of a mass–damper becomes
-    2b/(TH − dt) instead of 2b/TH, a bias of dt/(TH − dt) (infinite at dt = TH, where
-    the lead cancels the hold's delay entirely). RK4 evaluates the held force at
-    its stages without that lead: 0 (checked against the exact discrete-time boundary
-    by tests/test_convergence.py, within 3 % at dt = TH and TH/2).
-
-    Args:
-      integrator: one of INTEGRATORS.
-      timestep_s: the physics step dt [s].
-      haptic_period_s: TH [s].
-    """
-    if integrator not in SEMI_IMPLICIT:
-        return 0.0
-    if timestep_s >= haptic_period_s:
-        return float("inf")
-    return timestep_s / (haptic_period_s - timestep_s)
-
-
-def _finest_divisor() -> int:
-    """The smallest n for which a semi-implicit step TH/n, a step that divides TH, is
-    within BOUNDARY_BIAS_TOLERANCE: dt/(TH − dt) = 1/(n − 1) ≤ tol."""
-    return math.ceil(1.0 + 1.0 / BOUNDARY_BIAS_TOLERANCE)
 
 
 def integer_ratio(name: str, period: float, base_name: str, base: float) -> int:

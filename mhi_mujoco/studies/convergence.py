@@ -27,8 +27,8 @@ from mhi_mujoco.core.errors import PhysicsWarning, ScenarioError
 from mhi_mujoco.core.tables import csv_cell
 from mhi_mujoco.core.validation import Positive, check_fields, require_choice, require_positive
 from mhi_mujoco.physics.failures import mujoco_warnings_captured, warned
-from mhi_mujoco.physics.model import INTEGRATOR_ENUM
-from mhi_mujoco.sensing.timing import INTEGRATORS, Integrator, TimingCfg
+from mhi_mujoco.physics.integrators import INTEGRATOR_ENUM, INTEGRATORS, Integrator
+from mhi_mujoco.sensing.timing import TimingCfg
 
 # The 1-DoF loop's mass: the arm's end-effector with the hand on it, along a wall's
 # normal (about 0.6 kg in models/mhi.xml) [kg].
