@@ -62,3 +62,16 @@ def test_write_experiment_writes_what_the_command_writes(tmp_path):
     )
     with pytest.raises(mhi.MhiError, match="already holds"):
         mhi.write_experiment(result, tmp_path / "table2")
+
+
+def test_summary_json_holds_what_summarize_returns(tmp_path, pair):
+    """One set of per-trial metrics: ``summary.json`` writes ``mhi_mujoco.summarize``'s."""
+    from mhi_mujoco.cli import main
+
+    out = tmp_path / "run"
+    args = ["run", "wall_slide", "--estimator", "raw,smoother", "--set", "duration_s=1.5"]
+    assert main([*args, "--out", str(out)]) == 0
+    trials = json.loads((out / "summary.json").read_text())["trials"]
+    rows = mhi.summarize(pair)
+    assert [list(t["metrics"]) for t in trials] == [list(r) for r in rows]
+    assert [t["metrics"] for t in trials] == json.loads(json.dumps(rows))  # the same numbers

@@ -18,7 +18,7 @@ import numpy as np
 from mhi_mujoco.analysis.tour_metrics import tour_metrics
 from mhi_mujoco.core.versions import versions
 from mhi_mujoco.loop.engine import simulate
-from mhi_mujoco.loop.metrics import summarize
+from mhi_mujoco.analysis.leaderboard import summarize
 from mhi_mujoco.loop.scenario import Scenario
 from mhi_mujoco.loop.trace import Trace
 from mhi_mujoco.outputs.files import json_writer, prepare_folder, write_all
@@ -45,8 +45,10 @@ def run_summary(trace: Trace) -> dict[str, Any]:
     """The contents of ``summary.json``.
 
     The top-level ``estimator``, ``gain_K`` and ``metrics`` describe the first trial
-    (the only one of a plain run); ``trials`` lists every trial of a comparison. With
-    an environment each trial also has ``tour`` (:mod:`mhi_mujoco.analysis.tour_metrics`).
+    (the only one of a plain run); ``trials`` lists every trial of a comparison. Each
+    trial's ``metrics`` are :func:`mhi_mujoco.summarize`'s, the same keys (the metrics and
+    the leaderboard's ``felt_vibration_n`` and ``lag_s``). With an environment each trial
+    also has ``tour`` (:mod:`mhi_mujoco.analysis.tour_metrics`).
     """
     metrics = summarize(trace)
     tours = tour_metrics(trace) if trace.environment is not None else None
