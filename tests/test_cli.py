@@ -539,3 +539,11 @@ def test_a_dry_run_fails_where_the_command_would_before_its_first_trial(tmp_path
     assert "already holds results.csv" in capsys.readouterr().err
     assert run_cli("sweep", "rates", "--out", str(out), "--dry-run", "--force") == 0
     assert (out / "results.csv").read_text() == "mine"
+
+
+def test_run_refuses_an_unknown_measure_before_any_output(tmp_path, capsys):
+    out = tmp_path / "out"
+    assert run_cli("run", "wall_press", "--measure", "felt,nope", "--out", str(out)) == 1
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "--measure = 'nope': not a registered measure" in err
+    assert not out.exists()

@@ -26,6 +26,7 @@ GROUPS = {
     "mhi_mujoco.controllers": "deadband",
     "mhi_mujoco.operators": "press_hold",
     "mhi_mujoco.detectors": "force_jerk",
+    "mhi_mujoco.measures": "force_peak_to_peak",
 }
 
 
@@ -98,10 +99,31 @@ def test_list_names_every_installed_example_under_its_kind(env, tmp_path):
         "mhi_mujoco.renderers": "renderers",
         "mhi_mujoco.controllers": "platform controllers",
         "mhi_mujoco.operators": "operators",
-        "mhi_mujoco.detectors": "detectors",
+        "mhi_mujoco.detectors": "measures",  # the older group of the measure kind
+        "mhi_mujoco.measures": "measures",
     }
     for group, name in GROUPS.items():
         assert name in [n.strip() for n in under[heading[group]]], (group, done.stdout)
+
+
+@pytest.mark.slow
+def test_a_measure_plugin_adds_its_column_to_the_summary_and_the_leaderboard(env, tmp_path):
+    done = cli(
+        env, tmp_path, "run", "wall_slide", "--estimator", "raw,smoother", "--set",
+        "duration_s=2", "--measure", "force_peak_to_peak", "--measure", "force_jerk",
+        "--out", "p2p",
+    )  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    raw, smoother = json.loads((tmp_path / "p2p" / "summary.json").read_text())["trials"]
+    for trial in (raw, smoother):
+        assert list(trial["metrics"])[-2:] == ["force_peak_to_peak", "force_jerk"]
+        # a swing of the force in contact: more than its ripple's RMS, less than its peak
+        m = trial["metrics"]
+        assert m["vibration_rms_n"] < m["force_peak_to_peak"] < m["force_max_n"]
+    # the odometry's steps swing the raw force more than the smoothed one
+    assert raw["metrics"]["force_peak_to_peak"] > smoother["metrics"]["force_peak_to_peak"]
+    header = (tmp_path / "p2p" / "leaderboard.csv").read_text().splitlines()[0].split(",")
+    assert "force_peak_to_peak" in header and "force_jerk" in header
 
 
 @pytest.mark.slow

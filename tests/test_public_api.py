@@ -75,3 +75,26 @@ def test_summary_json_holds_what_summarize_returns(tmp_path, pair):
     rows = mhi.summarize(pair)
     assert [list(t["metrics"]) for t in trials] == [list(r) for r in rows]
     assert [t["metrics"] for t in trials] == json.loads(json.dumps(rows))  # the same numbers
+
+
+def test_summarize_adds_each_measure_by_name_as_the_run_does(pair):
+    rows = mhi.summarize(pair, measures=["force_step", "felt"])
+    for row in rows:
+        assert list(row)[-2:] == ["force_step", "felt"]
+        assert row["felt"] == row["felt_vibration_n"]  # one law, two names
+        # the measure and the streaming metric: the same largest jump between two ticks
+        assert row["force_step"] == pytest.approx(row["force_jump_max_n"], rel=1e-12)
+
+
+@pytest.mark.parametrize(
+    "measures, message",
+    [
+        (["nope"], r"measures = 'nope': not a registered measure; registered: felt,"),
+        (["felt", "felt"], r"measures = 'felt': given twice"),
+        (["lag_s"], r"measures = 'lag_s': not a registered measure"),
+    ],
+)
+def test_a_bad_measure_is_a_one_line_error(pair, measures, message):
+    with pytest.raises(mhi.MhiError, match=message) as caught:
+        mhi.summarize(pair, measures=measures)
+    assert "\n" not in str(caught.value)

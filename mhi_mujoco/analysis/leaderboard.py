@@ -15,11 +15,13 @@ from __future__ import annotations
 import csv
 import io
 import math
+from collections.abc import Sequence
 
 import numpy as np
 
 from mhi_mujoco.core.errors import MhiError
 from mhi_mujoco.core.tables import csv_cell
+from mhi_mujoco.loop.metrics import METRIC_NAMES
 from mhi_mujoco.loop.metrics import summarize as trial_metrics
 from mhi_mujoco.loop.trace import Trace
 from mhi_mujoco.perception.annoyance import AnnoyanceCfg, felt_vibration
@@ -178,6 +180,10 @@ def leaderboard_rows(
     return rows
 
 
+# The leaderboard's headline numbers, after the metrics in every summary.
+HEADLINE_KEYS = ("felt_vibration_n", "lag_s")
+
+
 def headline_measures(
     trace: Trace, annoyance_cfg: AnnoyanceCfg | None = None
 ) -> list[dict[str, float | None]]:
@@ -203,15 +209,25 @@ def headline_measures(
 
 
 def summarize(
-    trace: Trace, annoyance_cfg: AnnoyanceCfg | None = None
+    trace: Trace, annoyance_cfg: AnnoyanceCfg | None = None, measures: Sequence[str] = ()
 ) -> list[dict[str, float | bool | str | None]]:
-    """Every trial's metrics, as in ``summary.json`` (:func:`mhi_mujoco.loop.metrics.summarize`),
-    with the leaderboard's headline numbers ``felt_vibration_n`` and ``lag_s``
-    (:func:`headline_measures`): what ``mhi_mujoco.summarize`` returns."""
+    """Every trial's metrics, as in ``summary.json``: the metrics by name
+    (:func:`mhi_mujoco.loop.metrics.summarize`), the leaderboard's headline numbers
+    ``felt_vibration_n`` and ``lag_s`` (:func:`headline_measures`), then each registered
+    measure of ``measures`` under its own name (:func:`~mhi_mujoco.perception.measures.
+    measure_trace`): what ``mhi_mujoco.summarize`` returns.
+
+    Raises:
+      ScenarioError: a measure that is not registered, given twice, or named as a metric.
+    """
+    from mhi_mujoco.perception.measures import check_measures, measure_trace
+
+    names = check_measures(measures, (*METRIC_NAMES, *HEADLINE_KEYS), field="measures")
+    extra = measure_trace(trace, names, annoyance_cfg)
     return [
-        {**metrics, **headline}
-        for metrics, headline in zip(
-            trial_metrics(trace), headline_measures(trace, annoyance_cfg), strict=True
+        {**metrics, **headline, **more}
+        for metrics, headline, more in zip(
+            trial_metrics(trace), headline_measures(trace, annoyance_cfg), extra, strict=True
         )
     ]
 

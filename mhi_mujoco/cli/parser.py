@@ -58,6 +58,15 @@ def _run_parser(sub) -> None:
         "comma-separated list (raw,smoother), or 'all', to run them side by side as trials "
         "of one batch, with the same operator and seed, and write a leaderboard",
     )
+    run.add_argument(
+        "--measure",
+        action="append",
+        default=[],
+        metavar="NAME",
+        help="also report this registered measure (built-in or plug-in; a comma-separated "
+        "list, or repeat the option) for every trial: summary.json's metrics and the "
+        "leaderboard gain it under its name",
+    )
     run.add_argument("--seed", type=int, default=None, help="seed (overrides the scenario's)")
     run.add_argument("--force", action="store_true", help="replace results already in --out")
     run.add_argument("--nthread", type=thread_count, default=0, help="batch threads (0: all cores)")

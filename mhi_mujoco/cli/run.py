@@ -38,6 +38,17 @@ def estimator_names(option: str) -> list[str]:
     return names
 
 
+def run_measures(options: list[str]) -> tuple[str, ...]:
+    """The measures of ``--measure`` (each option a name or a comma-separated list),
+    checked before any trial runs."""
+    from mhi_mujoco.analysis.leaderboard import HEADLINE_KEYS
+    from mhi_mujoco.loop.metrics import METRIC_NAMES
+    from mhi_mujoco.perception.measures import check_measures
+
+    names = [name.strip() for option in options for name in option.split(",")]
+    return check_measures(names, (*METRIC_NAMES, *HEADLINE_KEYS))
+
+
 def resolve_run_scenarios(args: argparse.Namespace) -> list[Scenario]:
     """The trials of ``run``: the scenario with ``--set`` and ``--seed`` applied, once per
     estimator of ``--estimator`` (or with its own estimator)."""
@@ -80,6 +91,7 @@ def _every_estimator(scenario: Scenario) -> list[Scenario]:
 def run_command(args: argparse.Namespace) -> int:
     scenarios = resolve_run_scenarios(args)
     check_estimators(scenarios)  # an impossible K fails here, before any output is touched
+    measures = run_measures(args.measure)
     first = scenarios[0]
     find("model", first.model, first.source_dir, field="model")  # a missing model too
     scene = SceneCfg(display_rate_hz=args.display_rate)
@@ -94,7 +106,7 @@ def run_command(args: argparse.Namespace) -> int:
         return dry_run(args, what, out, names)
     compiling = compile_notice(environment=bool(scenarios[0].environment.file))
     started = time.perf_counter()
-    summary = run_scenarios(scenarios, out, args.force, args.nthread, scene)
+    summary = run_scenarios(scenarios, out, args.force, args.nthread, scene, measures)
     recording = out / RECORDING_FILE
     print(format_summary(summary))
     if compiling:

@@ -45,6 +45,8 @@ class Registry(Generic[T]):
       builtins: name -> ``"module:attribute"`` of the built-ins, in documented order.
       reserved: names a component may not take (keys of its TOML table).
       error: the exception for a bad registration or a broken plug-in.
+      legacy_groups: older entry-point groups still read, after ``group`` (a kind that
+        was renamed keeps its installed plug-ins).
     """
 
     def __init__(
@@ -55,8 +57,10 @@ class Registry(Generic[T]):
         builtins: Mapping[str, str] | None = None,
         reserved: tuple[str, ...] = (),
         error: type[MhiError] = MhiError,
+        legacy_groups: tuple[str, ...] = (),
     ) -> None:
         self.kind, self.group, self.error = kind, group, error
+        self.legacy_groups = legacy_groups
         self.reserved = reserved
         self._check = check
         self._builtins: dict[str, str] = dict(builtins or {})
@@ -189,7 +193,12 @@ class Registry(Generic[T]):
         if self._entry_points is None:
             found: dict[str, importlib.metadata.EntryPoint] = {}
             self._ignored.clear()
-            for entry in importlib.metadata.entry_points(group=self.group):
+            entries = [
+                entry
+                for group in (self.group, *self.legacy_groups)
+                for entry in importlib.metadata.entry_points(group=group)
+            ]
+            for entry in entries:
                 # A built-in or a script's registration comes first, then the first entry.
                 name = entry.name
                 if name in self._registered or name in self._builtins or name in found:

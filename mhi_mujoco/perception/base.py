@@ -1,11 +1,14 @@
-"""The detector kind: its contract and its registry, without the signal processing of
-the built-ins (:mod:`mhi_mujoco.perception.detectors`), so that naming the detectors
-(``mhi-mujoco list``) imports no filter.
+"""The measure kind: its contract and its registry, without the signal processing of
+the built-ins (:mod:`mhi_mujoco.perception.detectors`, :mod:`mhi_mujoco.perception.annoyance`),
+so that naming the measures (``mhi-mujoco list``) imports no filter.
 
-A detector (an annoyance or vibration measure) is a function called with a
-:class:`DetectorInput` for the trials of one batch; it returns its measure per trial
-(n,), 0 for a trial with nothing to feel. Installed packages join through the entry-point
-group ``mhi_mujoco.detectors``.
+A measure is a function called with a :class:`MeasureInput` for the trials of one batch;
+it returns one number per trial, (n,) (0 for a trial with nothing to measure). It is
+chosen by name everywhere: ``mhi-mujoco run --measure NAME`` adds it to ``summary.json``
+(and the leaderboard); an experiment's subjects report a trial when the measure named by
+``annoyance.measure`` exceeds their level (a measure used that way is what the older
+documents call a detector). Installed packages join through the entry-point group
+``mhi_mujoco.measures``; the older group ``mhi_mujoco.detectors`` is still read.
 """
 
 from __future__ import annotations
@@ -21,21 +24,23 @@ from mhi_mujoco.core.errors import MhiError
 from mhi_mujoco.core.registry import Registry
 
 
-class DetectorError(MhiError):
-    """A detector is unknown, badly configured, or broke its contract."""
+class MeasureError(MhiError):
+    """A measure is unknown, badly configured, or broke its contract."""
 
 
 @dataclasses.dataclass(frozen=True)
-class DetectorInput:
-    """The force of a batch's trials, as a detector reads it.
+class MeasureInput:
+    """The force of a batch's trials, as a measure reads it.
 
     Attributes:
       force_n: the rendered force's magnitude per haptic tick, (n, T) [N] (after the
         safety; contact is where it is > 0).
       force: the rendered force per tick, (n, T, 3) [N].
       period_s: TH, the haptic period [s].
-      annoyance: the experiment's ``[annoyance]`` table (the weighting curve).
-      params: the detector's ``Params`` (None for one without).
+      annoyance: the ``[annoyance]`` table (the weighting curve; its defaults in a run).
+      params: the measure's ``Params`` (None for one without).
+      trace: the whole :class:`~mhi_mujoco.loop.trace.Trace` where there is one (a run),
+        for a measure of more than the force; None in an experiment's batches.
     """
 
     force_n: np.ndarray
@@ -43,14 +48,15 @@ class DetectorInput:
     period_s: float
     annoyance: Any
     params: Any = None
+    trace: Any = None
 
 
-Detector = Callable[[DetectorInput], np.ndarray]
+Measure = Callable[[MeasureInput], np.ndarray]
 
-DETECTORS: Registry[Detector] = Registry(
-    "detector",
-    "mhi_mujoco.detectors",
-    check=check_factory("detector", DetectorError),
+MEASURES: Registry[Measure] = Registry(
+    "measure",
+    "mhi_mujoco.measures",
+    check=check_factory("measure", MeasureError),
     builtins={
         "felt": "mhi_mujoco.perception.annoyance:felt_detector",
         "flat_band_20_500hz": "mhi_mujoco.perception.detectors:flat_band",
@@ -58,5 +64,12 @@ DETECTORS: Registry[Detector] = Registry(
         "force_step": "mhi_mujoco.perception.detectors:force_step",
     },
     reserved=("name", "measure"),
-    error=DetectorError,
+    error=MeasureError,
+    legacy_groups=("mhi_mujoco.detectors",),
 )
+
+# The names the experiment's code and older plug-ins use: the same kind.
+DetectorError = MeasureError
+DetectorInput = MeasureInput
+Detector = Measure
+DETECTORS = MEASURES

@@ -15,13 +15,22 @@ from __future__ import annotations
 
 import numpy as np
 
-from mhi_mujoco.perception.base import DETECTORS, Detector, DetectorError, DetectorInput
+from mhi_mujoco.perception.base import (
+    DETECTORS,
+    MEASURES,
+    Detector,
+    DetectorError,
+    DetectorInput,
+    Measure,
+    MeasureError,
+    MeasureInput,
+)
 from mhi_mujoco.signals.contact import force_jump_max
 from mhi_mujoco.signals.vibration import HIGH_BAND_HZ, VIBRATION_BAND_HZ, vibration_rms
 
 __all__ = [
-    "DETECTORS", "Detector", "DetectorError", "DetectorInput", "above_100hz", "detect",
-    "flat_band", "force_step",
+    "DETECTORS", "MEASURES", "Detector", "DetectorError", "DetectorInput", "Measure",
+    "MeasureError", "MeasureInput", "above_100hz", "detect", "flat_band", "force_step",
 ]  # fmt: skip
 
 
@@ -51,10 +60,10 @@ def detect(name: str, inputs: DetectorInput, failed: np.ndarray | None = None) -
     measure = np.asarray(DETECTORS.make(name, inputs), dtype=float)
     if measure.shape != (n,):
         raise DetectorError(
-            f"detector {name!r}: returned shape {measure.shape}, expected ({n},) (one "
-            "measure per trial)"
+            f"measure {name!r}: returned shape {measure.shape}, expected ({n},) (one "
+            "value per trial)"
         )
     healthy = measure if failed is None else measure[~failed]
     if not np.isfinite(healthy).all():
-        raise DetectorError(f"detector {name!r}: returned a non-finite measure")
+        raise DetectorError(f"measure {name!r}: returned a non-finite value")
     return measure

@@ -64,7 +64,14 @@ if TYPE_CHECKING:
         OperatorContext,
         OperatorError,
     )
-    from mhi_mujoco.perception.base import Detector, DetectorError, DetectorInput
+    from mhi_mujoco.perception.base import (
+        Detector,
+        DetectorError,
+        DetectorInput,
+        Measure,
+        MeasureError,
+        MeasureInput,
+    )
     from mhi_mujoco.rendering.base import Renderer, RendererBase, RendererContext, RendererError
     from mhi_mujoco.studies.executors import Executor, ExecutorError
     from mhi_mujoco.studies.sweep.addons import SweepAddon
@@ -103,7 +110,7 @@ KINDS: dict[str, Kind] = {
             "mhi_mujoco.control.base:CONTROLLERS",
             "PlatformController",
         ),
-        Kind("detector", "detectors", "mhi_mujoco.perception.base:DETECTORS", "Detector"),
+        Kind("measure", "measures", "mhi_mujoco.perception.base:MEASURES", "Measure"),
         Kind("executor", "executors", "mhi_mujoco.studies.executors:EXECUTORS", "Executor"),
         Kind(
             "sweep_addon",
@@ -115,13 +122,17 @@ KINDS: dict[str, Kind] = {
 }
 
 
+# Older names of a kind: a detector is a measure (its group mhi_mujoco.detectors is read).
+_ALIASES = {"detector": "measure"}
+
+
 def registry(kind: str) -> Registry:
     """The registry of component ``kind`` (one of :data:`KINDS`).
 
     Raises:
       ScenarioError: an unknown kind, listing the kinds.
     """
-    found = KINDS.get(kind)
+    found = KINDS.get(_ALIASES.get(kind, kind))
     if found is None:
         from mhi_mujoco.core.errors import ScenarioError
 
@@ -179,6 +190,9 @@ _EXPORTS = {
     "ControllerContext": "mhi_mujoco.control.base",
     "ControllerInput": "mhi_mujoco.control.base",
     "ControllerError": "mhi_mujoco.control.base",
+    "Measure": "mhi_mujoco.perception.base",
+    "MeasureInput": "mhi_mujoco.perception.base",
+    "MeasureError": "mhi_mujoco.perception.base",
     "Detector": "mhi_mujoco.perception.base",
     "DetectorInput": "mhi_mujoco.perception.base",
     "DetectorError": "mhi_mujoco.perception.base",
@@ -224,6 +238,9 @@ __all__ = [  # noqa: RUF022 - the kinds, then by kind
     "ControllerContext",
     "ControllerInput",
     "ControllerError",
+    "Measure",
+    "MeasureInput",
+    "MeasureError",
     "Detector",
     "DetectorInput",
     "DetectorError",

@@ -15,10 +15,10 @@ from typing import Any
 
 import numpy as np
 
+from mhi_mujoco.analysis.leaderboard import summarize
 from mhi_mujoco.analysis.tour_metrics import tour_metrics
 from mhi_mujoco.core.versions import versions
 from mhi_mujoco.loop.engine import simulate
-from mhi_mujoco.analysis.leaderboard import summarize
 from mhi_mujoco.loop.scenario import Scenario
 from mhi_mujoco.loop.trace import Trace
 from mhi_mujoco.outputs.files import json_writer, prepare_folder, write_all
@@ -41,16 +41,17 @@ def run_files(ntrials: int, environment: bool = False) -> tuple[str, ...]:
     )
 
 
-def run_summary(trace: Trace) -> dict[str, Any]:
+def run_summary(trace: Trace, measures: Sequence[str] = ()) -> dict[str, Any]:
     """The contents of ``summary.json``.
 
     The top-level ``estimator``, ``gain_K`` and ``metrics`` describe the first trial
     (the only one of a plain run); ``trials`` lists every trial of a comparison. Each
     trial's ``metrics`` are :func:`mhi_mujoco.summarize`'s, the same keys (the metrics and
-    the leaderboard's ``felt_vibration_n`` and ``lag_s``). With an environment each trial
-    also has ``tour`` (:mod:`mhi_mujoco.analysis.tour_metrics`).
+    the leaderboard's ``felt_vibration_n`` and ``lag_s``, then each of ``measures`` by its
+    name). With an environment each trial also has ``tour``
+    (:mod:`mhi_mujoco.analysis.tour_metrics`).
     """
-    metrics = summarize(trace)
+    metrics = summarize(trace, measures=measures)
     tours = tour_metrics(trace) if trace.environment is not None else None
     trials = [
         {
@@ -264,6 +265,7 @@ def run_scenarios(
     force: bool,
     nthread: int = 0,
     scene: SceneCfg | None = None,
+    measures: Sequence[str] = (),
 ) -> dict[str, Any]:
     """Simulate the trials as one batch; write ``summary.json`` and ``run.rrd`` into
     ``out`` (and the leaderboard files for several estimators), all or none.
@@ -274,6 +276,7 @@ def run_scenarios(
       force: replace results already in ``out``.
       nthread: batch threads (0: all cores).
       scene: how the recording's 3D scene is drawn.
+      measures: registered measures to add to every trial's metrics (``--measure``).
     """
     scene = scene or SceneCfg()
     environment = bool(scenarios[0].environment.file)
@@ -285,7 +288,7 @@ def run_scenarios(
             progress=sys.stderr.isatty(),
             display_rate_hz=scene.display_rate_hz,
         )
-        summary = run_summary(trace)
+        summary = run_summary(trace, measures)
         writers = {
             out / RECORDING_FILE: lambda path: write_recording(trace, path, scene=scene),
             out / SUMMARY_FILE: json_writer(summary),

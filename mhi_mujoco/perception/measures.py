@@ -1,0 +1,80 @@
+"""Measures by name on a run's trace: what ``mhi-mujoco run --measure NAME`` adds to each
+trial's metrics in ``summary.json`` (and to the leaderboard), and what
+:func:`mhi_mujoco.summarize` adds with ``measures=``.
+
+Each is a registered measure (:data:`mhi_mujoco.perception.base.MEASURES`: the
+built-ins and installed plug-ins), called once on the whole batch with a
+:class:`~mhi_mujoco.perception.base.MeasureInput` holding the trace; its ``Params`` are
+its defaults (a run has no ``[annoyance]`` table), its weighting the default
+``[annoyance]``'s. A failed trial's value is None.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Sequence
+from typing import Any
+
+import numpy as np
+
+from mhi_mujoco.core.errors import ScenarioError
+from mhi_mujoco.loop.trace import Trace
+from mhi_mujoco.perception.annoyance import AnnoyanceCfg
+from mhi_mujoco.perception.base import MEASURES, MeasureInput
+from mhi_mujoco.perception.detectors import detect
+from mhi_mujoco.signals.contact import force_magnitude
+
+
+def check_measures(
+    names: Iterable[str], taken: Iterable[str] = (), field: str = "--measure"
+) -> tuple[str, ...]:
+    """The measures ``names`` (each registered, none twice, none a key already in
+    ``taken``, the metrics a summary has), in order.
+
+    Raises:
+      ScenarioError: an unknown name (listing the registered ones), a repeated one, or a
+        name that a summary's metrics already hold.
+    """
+    out: list[str] = []
+    used = set(taken)
+    for name in names:
+        MEASURES.require(field, name)
+        if name in out:
+            raise ScenarioError(f"{field} = {name!r}: given twice")
+        if name in used:
+            raise ScenarioError(
+                f"{field} = {name!r}: already a metric of every summary; name another measure"
+            )
+        out.append(name)
+    return tuple(out)
+
+
+def measure_trace(
+    trace: Trace, names: Sequence[str], annoyance: AnnoyanceCfg | None = None
+) -> list[dict[str, float | None]]:
+    """Each trial's value of every measure of ``names``, by name (None where the trial
+    failed, or where the trace has no force).
+
+    Raises:
+      MeasureError: a measure broke its contract (another shape, a non-finite value).
+    """
+    rows: list[dict[str, Any]] = [{} for _ in range(trace.nsim)]
+    if not names:
+        return rows
+    failed = np.zeros(trace.nsim, dtype=bool)
+    failed[[f.trial for f in trace.failures]] = True
+    cfg = annoyance or AnnoyanceCfg()
+    if trace.force is None:
+        return [dict.fromkeys(names) for _ in rows]
+    force = trace.force
+    inputs = {
+        "force_n": force_magnitude(force),
+        "force": force,
+        "period_s": trace.scenarios[0].timing.haptic_period_s,
+        "annoyance": cfg,
+        "trace": trace,
+    }
+    for name in names:
+        values = detect(name, MeasureInput(**inputs, params=cfg.parsed_params(name)), failed)
+        for k, row in enumerate(rows):
+            row[name] = None if failed[k] else float(values[k])
+    return rows
