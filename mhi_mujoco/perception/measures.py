@@ -66,15 +66,12 @@ def measure_trace(
     if trace.force is None:
         return [dict.fromkeys(names) for _ in rows]
     force = trace.force
-    inputs = {
-        "force_n": force_magnitude(force),
-        "force": force,
-        "period_s": trace.scenarios[0].timing.haptic_period_s,
-        "annoyance": cfg,
-        "trace": trace,
-    }
+    force_n, period_s = force_magnitude(force), trace.scenarios[0].timing.haptic_period_s
     for name in names:
-        values = detect(name, MeasureInput(**inputs, params=cfg.parsed_params(name)), failed)
+        inputs = MeasureInput(
+            force_n, force, period_s, cfg, params=cfg.parsed_params(name), trace=trace
+        )
+        values = detect(name, inputs, failed)
         for k, row in enumerate(rows):
             row[name] = None if failed[k] else float(values[k])
     return rows
