@@ -23,16 +23,10 @@ import numpy as np
 
 from mhi_mujoco.core.tables import csv_cell
 from mhi_mujoco.outputs.files import json_writer, run_and_write
+from mhi_mujoco.studies.prior.analysis import PAPER, csv_columns, output_names, study_summary
+from mhi_mujoco.studies.prior.draws import PriorStudyResult, run_prior_study
+from mhi_mujoco.studies.prior.file import PriorStudyCfg
 from mhi_mujoco.studies.prior.posterior import draw_distances
-from mhi_mujoco.studies.prior.study import (
-    PAPER,
-    PriorStudyCfg,
-    PriorStudyResult,
-    csv_columns,
-    output_names,
-    run_prior_study,
-    study_summary,
-)
 
 PRIOR_FILES = output_names()
 
