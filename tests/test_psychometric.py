@@ -9,8 +9,8 @@ from small_panel import PAPER_PROTOCOL, SMALL_PANEL
 from mhi_mujoco.core.errors import ScenarioError
 from mhi_mujoco.perception.annoyance import report_probability, report_quantile
 from mhi_mujoco.perception.panel import PanelCfg
+from mhi_mujoco.studies.experiment.calibration import _reports
 from mhi_mujoco.studies.experiment.protocol import (
-    _reports,
     fit_level,
     load_experiment,
     plan_trials,

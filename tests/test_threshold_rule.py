@@ -106,7 +106,7 @@ def test_rule_means_equal_the_per_level_reference(small):
     """The vectorised calibration against the per-level reference it replaced, with report
     quantiles, failed trials and a fourth subject who saw nothing."""
     from mhi_mujoco.physics.failures import Failure
-    from mhi_mujoco.studies.experiment.protocol import _reports
+    from mhi_mujoco.studies.experiment.calibration import _reports
 
     result = small
     grid = result.cfg.protocol.stiffness_grid()

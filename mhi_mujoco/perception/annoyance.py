@@ -48,7 +48,7 @@ from mhi_mujoco.signals.vibration import (
 
 # Estimators of the raw condition's mean threshold that the level can be fitted to.
 CALIBRATION_ESTIMATORS = ("rule", "mle")
-# Which level of the fit's plateau is taken (see ``experiment.protocol.plateau_level``).
+# Which level of the fit's plateau is taken (see ``experiment.calibration.plateau_level``).
 CALIBRATION_TIES = ("middle", "lowest", "highest")
 # ln 4 / ln(4/3): the Weibull's x^β from 25 % to 75 %, so that β = 20·log10(this) / width.
 _WEIBULL_QUARTILE_RATIO = math.log(4.0) / math.log(4.0 / 3.0)

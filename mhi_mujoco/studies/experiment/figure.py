@@ -7,7 +7,8 @@ from pathlib import Path
 import numpy as np
 
 from mhi_mujoco.outputs.recording.style import rgb as _rgb
-from mhi_mujoco.studies.experiment.protocol import PAPER_TABLE_2, ExperimentResult
+from mhi_mujoco.studies.experiment.analysis import ExperimentResult
+from mhi_mujoco.studies.experiment.config import PAPER_TABLE_2
 
 
 def _condition_label(condition: str) -> str:

@@ -41,15 +41,15 @@ from mhi_mujoco.perception.thresholds import (
     mean_sem,
     threshold_interval,
 )
-from mhi_mujoco.studies.experiment.protocol import (
-    PAPER_TABLE_2,
+from mhi_mujoco.studies.experiment.analysis import (
     ExperimentResult,
-    TrialMeasures,
     analyse,
     detector_measure,
     population_conditions,
     report_table,
 )
+from mhi_mujoco.studies.experiment.config import PAPER_TABLE_2
+from mhi_mujoco.studies.experiment.protocol import TrialMeasures
 
 PAPER_RATIO = PAPER_TABLE_2["smoother"][0] / PAPER_TABLE_2["raw"][0]
 # The quantities given as distributions, what each is, and the paper's value of it.

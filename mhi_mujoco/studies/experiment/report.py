@@ -21,12 +21,10 @@ from mhi_mujoco.core.tables import csv_cell
 from mhi_mujoco.outputs.checkpoint import checkpoint_folder
 from mhi_mujoco.outputs.files import json_writer, prepare_folder, write_all
 from mhi_mujoco.outputs.recording.experiment import write_experiment_recording
+from mhi_mujoco.studies.experiment.analysis import ExperimentResult
 from mhi_mujoco.studies.experiment.figure import thresholds_figure
 from mhi_mujoco.studies.experiment.predictive import panel_predictive
-from mhi_mujoco.studies.experiment.protocol import (
-    ExperimentResult,
-    run_experiment,
-)
+from mhi_mujoco.studies.experiment.protocol import run_experiment
 from mhi_mujoco.studies.experiment.summary import resolved_dict, summarize_experiment
 
 TRIAL_COLUMNS = (

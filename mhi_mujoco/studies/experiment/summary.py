@@ -1,5 +1,5 @@
 """An experiment's ``results.json``: the thresholds, their statistics and the population
-model, from a finished :class:`~mhi_mujoco.studies.experiment.protocol.ExperimentResult`."""
+model, from a finished :class:`~mhi_mujoco.studies.experiment.analysis.ExperimentResult`."""
 
 from __future__ import annotations
 
@@ -8,6 +8,7 @@ from typing import Any
 
 import numpy as np
 
+from mhi_mujoco.core.validation import finite_or_none
 from mhi_mujoco.estimators.registry import get_estimator
 from mhi_mujoco.perception.noise_free import felt_ratio, true_midpoints
 from mhi_mujoco.perception.thresholds import (
@@ -24,16 +25,14 @@ from mhi_mujoco.perception.thresholds import (
     threshold_interval,
     wilcoxon_signed_rank,
 )
-from mhi_mujoco.studies.experiment.protocol import (
-    PAPER_TABLE_2,
+from mhi_mujoco.studies.experiment.analysis import (
     ExperimentResult,
     detector_measure,
-    finite_or_none,
     fit_population_of,
-    resolved_dict,
 )
+from mhi_mujoco.studies.experiment.config import PAPER_TABLE_2, resolved_dict
 
-__all__ = ["resolved_dict", "summarize_experiment"]  # resolved_dict: protocol's, re-exported
+__all__ = ["resolved_dict", "summarize_experiment"]  # resolved_dict: config's, re-exported
 
 THRESHOLD_RULE_HOW = {
     "first_report": "the largest stiffness below the first one reported annoying",

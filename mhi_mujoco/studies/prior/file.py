@@ -29,7 +29,7 @@ at once) instead of a ``key`` and ``values``; ``weights`` give its probabilities
 
 ``key = "panel.touch_spread"`` is a key of the study's own (a uniform or log-uniform prior
 on [0, 1], not scaled): a factor that shrinks each of the panel's hand and touch ranges
-(``TOUCH_RANGES``: hand mass, arm stiffness and damping, approach speed, press force,
+(``draws.TOUCH_RANGES``: hand mass, arm stiffness and damping, approach speed, press force,
 slide speed) towards its midpoint once every other prior has drawn them, the arm's
 stiffness (drawn log-uniformly) towards its geometric midpoint: 1 leaves them as they
 are, 0 makes every subject touch alike. With ``panel.trial_variability`` at 0 (each
