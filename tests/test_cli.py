@@ -101,7 +101,7 @@ def test_list_shows_every_scenario_with_one_line_then_the_estimators_and_sweeps(
     lines = scenarios.splitlines()
     names = sorted(line.split()[0] for line in lines)
     kinds = {line.split(":")[0] for line in estimators.splitlines() if not line.startswith(" ")}
-    assert {"estimators", "renderers", "operators", "platform controllers", "detectors"} <= kinds
+    assert {"estimators", "renderers", "operators", "platform controllers", "measures"} <= kinds
     head = estimators.splitlines()[0]
     assert head.startswith("estimators:") and head.split(":", 1)[1].strip().startswith(
         "raw, smoother, interpolate,"

@@ -17,6 +17,7 @@ import pytest
 PACKAGE = Path(__file__).resolve().parents[1] / "mhi_mujoco"
 MAX_CHAIN = 12  # modules in the longest chain of imports
 MAX_FUNCTION_LINES = 80
+MAX_MODULE_LINES = 800
 
 
 @functools.cache
@@ -70,6 +71,24 @@ def test_no_function_is_longer_than_a_screen_and_a_half():
                 if lines > MAX_FUNCTION_LINES:
                     long.append(f"{path.relative_to(PACKAGE.parent)}:{node.lineno} {node.name}")
     assert not long, f"functions over {MAX_FUNCTION_LINES} lines:\n" + "\n".join(long)
+
+
+def test_no_module_is_longer_than_800_lines():
+    long = [
+        f"{path.relative_to(PACKAGE.parent)}: {n} lines"
+        for path in sorted(PACKAGE.rglob("*.py"))
+        if (n := len(path.read_text().splitlines())) > MAX_MODULE_LINES
+    ]
+    assert not long, f"modules over {MAX_MODULE_LINES} lines:\n" + "\n".join(long)
+
+
+def test_the_kernels_are_a_layer_of_their_own():
+    """The compiled laws live in ``kernels/`` (none in ``core``) and import nothing of the
+    package: they are its bottom floor."""
+    assert not list((PACKAGE / "core").glob("*kernel*"))
+    for module, deps in imports().items():
+        if module.startswith("mhi_mujoco.kernels"):
+            assert all(d.startswith("mhi_mujoco.kernels") for d in deps), (module, deps)
 
 
 def test_the_layers_are_folders():

@@ -6,7 +6,7 @@ computed a block of ticks at a time (:class:`ScriptBlocks`).
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import TYPE_CHECKING
+from typing import Any
 
 import mujoco
 import mujoco.batch
@@ -20,9 +20,6 @@ from mhi_mujoco.physics.failures import (
     Failure,
 )
 from mhi_mujoco.signals.stability import hold_phases
-
-if TYPE_CHECKING:
-    from mhi_mujoco.loop.engine import ClosedLoop
 
 
 class ScriptBlocks:
@@ -63,7 +60,9 @@ class Recorder:
     place) are copied through a fixed list of pairs.
     """
 
-    def __init__(self, loop: ClosedLoop, keep, display_rate_hz: float | None, metrics: bool):
+    def __init__(self, loop: Any, keep, display_rate_hz: float | None, metrics: bool):
+        # ``loop``: the engine's ClosedLoop, whose arrays (updated in place) it records; not
+        # imported here, so that the engine alone imports its recorder.
         nsim, nticks = len(loop.scenarios), loop.nticks
         names = TRACE_FIELDS if keep is None else keep
         if loop.true_renderer is not None and "ee_true" in names:

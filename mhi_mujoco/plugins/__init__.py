@@ -30,51 +30,8 @@ import dataclasses
 import importlib
 from typing import TYPE_CHECKING, Any
 
-if TYPE_CHECKING:
-    from mhi_mujoco.control.base import (
-        ControllerContext,
-        ControllerError,
-        ControllerInput,
-        PlatformController,
-    )
-    from mhi_mujoco.core.errors import EstimatorError, MhiError, ScenarioError
+if TYPE_CHECKING:  # the one annotation this module's own code needs
     from mhi_mujoco.core.registry import Registry
-    from mhi_mujoco.core.validation import (
-        Choice,
-        FieldCheck,
-        Finite,
-        Name,
-        NonNegative,
-        OneLine,
-        Positive,
-        Range,
-        check_fields,
-    )
-    from mhi_mujoco.estimators.base import (
-        Estimator,
-        EstimatorBase,
-        EstimatorContext,
-        EstimatorInput,
-    )
-    from mhi_mujoco.estimators.gain import SmootherGain
-    from mhi_mujoco.operators.base import (
-        DONE,
-        Operator,
-        OperatorBase,
-        OperatorContext,
-        OperatorError,
-    )
-    from mhi_mujoco.perception.base import (
-        Detector,
-        DetectorError,
-        DetectorInput,
-        Measure,
-        MeasureError,
-        MeasureInput,
-    )
-    from mhi_mujoco.rendering.base import Renderer, RendererBase, RendererContext, RendererError
-    from mhi_mujoco.studies.executors import Executor, ExecutorError
-    from mhi_mujoco.studies.sweep.addons import SweepAddon
 
 
 @dataclasses.dataclass(frozen=True)

@@ -31,8 +31,7 @@ from mhi_mujoco.studies.experiment.calibration import (
 
 if TYPE_CHECKING:  # annotations only: at run time they would lengthen the chains of imports
     from mhi_mujoco.studies.experiment.config import ExperimentCfg
-    from mhi_mujoco.studies.experiment.plan import Trial
-    from mhi_mujoco.studies.experiment.protocol import TrialMeasures
+    from mhi_mujoco.studies.experiment.plan import Trial, TrialMeasures
 
 
 def report_quantiles(cfg: ExperimentCfg, trials: Sequence[Trial]) -> np.ndarray:

@@ -16,6 +16,7 @@ from mhi_mujoco.loop.scenario import Scenario
 from mhi_mujoco.perception.panel import Subject, draw_panel
 
 if TYPE_CHECKING:  # for annotations only: at run time it would lengthen the chains of imports
+    from mhi_mujoco.physics.failures import Failure
     from mhi_mujoco.studies.experiment.config import ExperimentCfg
 
 
@@ -94,3 +95,41 @@ def representative_subjects(subjects: Sequence[Subject], count: int) -> list[int
         return sorted(int(i) for i in order)
     picks = np.linspace(0, len(order) - 1, count + 2)[1:-1]
     return sorted({int(order[round(p)]) for p in picks})
+
+
+@dataclasses.dataclass(frozen=True)
+class TrialMeasures:
+    """Per-trial measures of a whole experiment, (ntrials,) each.
+
+    Attributes:
+      detected: each measured detector's measure, by name (``measured_detectors``).
+      force_max_n: the largest force of each trial [N].
+    """
+
+    detected: dict[str, np.ndarray]
+    force_max_n: np.ndarray
+    force_n: dict[int, np.ndarray]  # |F| per tick (T,), float32, of the recorded trials only
+    period_s: float
+    wall_time_s: float
+    floor_wall_time_s: float | None
+    failures: list[Failure]  # trials that diverged (their measures are NaN)
+
+    @property
+    def felt_vibration_n(self) -> np.ndarray:
+        """The ``felt`` detector's measure [N, 250 Hz-equivalent]."""
+        return self.detected["felt"]
+
+    @property
+    def vibration_rms_n(self) -> np.ndarray:
+        """The ``flat_band_20_500hz`` detector's measure [N rms]."""
+        return self.detected["flat_band_20_500hz"]
+
+    @property
+    def vibration_above_100hz_rms_n(self) -> np.ndarray:
+        """The ``above_100hz`` detector's measure [N rms]."""
+        return self.detected["above_100hz"]
+
+    @property
+    def force_jump_max_n(self) -> np.ndarray:
+        """The ``force_step`` detector's measure [N]."""
+        return self.detected["force_step"]

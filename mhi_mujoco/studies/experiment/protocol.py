@@ -60,6 +60,7 @@ from mhi_mujoco.studies.experiment.config import (
 )
 from mhi_mujoco.studies.experiment.plan import (
     Trial,
+    TrialMeasures,
     plan_trials,
     report_draw,
     representative_subjects,
@@ -207,44 +208,6 @@ def _load_chunk(folder: Path, number: int) -> dict | None:
     done["failures"] = [Failure(**f) for f in meta["failures"]]
     done["wall_s"], done["floor_s"] = meta["wall_s"], meta["floor_s"]
     return done
-
-
-@dataclasses.dataclass(frozen=True)
-class TrialMeasures:
-    """Per-trial measures of a whole experiment, (ntrials,) each.
-
-    Attributes:
-      detected: each measured detector's measure, by name (``measured_detectors``).
-      force_max_n: the largest force of each trial [N].
-    """
-
-    detected: dict[str, np.ndarray]
-    force_max_n: np.ndarray
-    force_n: dict[int, np.ndarray]  # |F| per tick (T,), float32, of the recorded trials only
-    period_s: float
-    wall_time_s: float
-    floor_wall_time_s: float | None
-    failures: list[Failure]  # trials that diverged (their measures are NaN)
-
-    @property
-    def felt_vibration_n(self) -> np.ndarray:
-        """The ``felt`` detector's measure [N, 250 Hz-equivalent]."""
-        return self.detected["felt"]
-
-    @property
-    def vibration_rms_n(self) -> np.ndarray:
-        """The ``flat_band_20_500hz`` detector's measure [N rms]."""
-        return self.detected["flat_band_20_500hz"]
-
-    @property
-    def vibration_above_100hz_rms_n(self) -> np.ndarray:
-        """The ``above_100hz`` detector's measure [N rms]."""
-        return self.detected["above_100hz"]
-
-    @property
-    def force_jump_max_n(self) -> np.ndarray:
-        """The ``force_step`` detector's measure [N]."""
-        return self.detected["force_step"]
 
 
 def measure_trials(
