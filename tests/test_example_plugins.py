@@ -127,6 +127,21 @@ def test_a_measure_plugin_adds_its_column_to_the_summary_and_the_leaderboard(env
 
 
 @pytest.mark.slow
+@pytest.mark.parametrize("folder", sorted(p.name for p in EXAMPLES.iterdir()))
+def test_each_example_tests_itself_with_the_pytest_plugin(env, folder):
+    """Each package's own CI: its tests, run from its folder with the package installed,
+    check it against its pinned baseline through mhi-mujoco's pytest plug-in."""
+    package = EXAMPLES / folder
+    assert (package / "tests" / "baseline.json").is_file()
+    done = subprocess.run(
+        [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider"],
+        env=env, cwd=package, capture_output=True, text=True, timeout=600,
+    )  # fmt: skip
+    assert done.returncode == 0, done.stdout + done.stderr
+    assert "1 passed" in done.stdout
+
+
+@pytest.mark.slow
 def test_the_midpoint_estimator_halves_the_odometrys_force_steps(env, tmp_path):
     done = cli(
         env, tmp_path, "run", "wall_slide", "--estimator", "raw,midpoint", "--set",

@@ -1,5 +1,5 @@
 """The ``mhi-mujoco`` command line: ``run``, ``experiment``, ``sweep``, ``bench``,
-``convergence``, ``gain``, ``list``.
+``convergence``, ``check``, ``gain``, ``list``.
 
 ``main()`` parses and reports; each command lives in its own module of this package and
 is imported only when it runs, so that ``--help``, ``list`` and ``gain`` start quickly.
@@ -28,6 +28,7 @@ COMMANDS = {
     "convergence": "mhi_mujoco.cli.measure:convergence_command",
     "gain": "mhi_mujoco.cli.info:gain_command",
     "list": "mhi_mujoco.cli.info:list_command",
+    "check": "mhi_mujoco.cli.check:check_command",
 }
 
 

@@ -38,8 +38,54 @@ def build_parser() -> argparse.ArgumentParser:
     _sweep_parser(sub)
     _bench_parser(sub)
     _convergence_parser(sub)
-    sub.add_parser("list", help="list the bundled scenarios, experiments, estimators and sweeps")
+    _check_parser(sub)
+    sub.add_parser(
+        "list", help="list the bundled scenarios and sweeps, and every kind's components"
+    )
     return parser
+
+
+def _check_parser(sub) -> None:
+    check = sub.add_parser(
+        "check",
+        help="compare a fresh run with a pinned baseline of its headline numbers (a lab's CI); "
+        "--pin writes one",
+    )
+    check.add_argument("baseline", type=Path, help="the baseline file (JSON)")
+    check.add_argument(
+        "--pin",
+        metavar="SCENARIO",
+        default=None,
+        help="write the baseline instead: run this scenario (a file or a bundled name) on "
+        "every seed and pin its headline numbers with their seed-to-seed spread",
+    )
+    check.add_argument(
+        "--update",
+        action="store_true",
+        help="re-pin the baseline from its own configuration (after a change you meant)",
+    )
+    _set_argument(check, "--pin: override a scenario key, e.g. duration_s=2")
+    check.add_argument(
+        "--estimator", default=None, metavar="NAMES",
+        help="--pin: estimators side by side (comma-separated); default the scenario's",
+    )  # fmt: skip
+    check.add_argument(
+        "--measure", action="append", default=[], metavar="NAME",
+        help="--pin: a registered measure to pin too (comma-separated, or repeat)",
+    )  # fmt: skip
+    check.add_argument(
+        "--metric", action="append", default=[], metavar="NAME",
+        help="--pin: a headline number to pin (repeat; default felt_vibration_n, "
+        "vibration_rms_n, force_jump_max_n, estimate_error_rms_m, lag_s and the measures)",
+    )  # fmt: skip
+    check.add_argument(
+        "--seeds", type=int, default=5, metavar="N",
+        help="--pin: seeds 0 to N-1 (5; at least 2: the tolerance is their spread)",
+    )  # fmt: skip
+    check.add_argument("--force", action="store_true", help="--pin: replace an existing file")
+    check.add_argument(
+        "--nthread", type=thread_count, default=0, help="batch threads (0: all cores)"
+    )
 
 
 def _run_parser(sub) -> None:
