@@ -127,6 +127,48 @@ def _table2(out: Path, stdout: dict[str, str]) -> dict[str, Any]:
     return data
 
 
+# The seeds of the predictive's calibration check: fresh panels, none of them the bundled
+# experiment's 2009, chosen before any was run.
+CALIBRATION_SEEDS = tuple(range(10, 30))
+
+
+def _binomial_interval(k: int, n: int, z: float = 1.96) -> dict[str, float]:
+    """Wilson's 95 % interval of a share k/n."""
+    p = k / n
+    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
+    return {"share": p, "low": centre - half, "high": centre + half}
+
+
+def _table2_calibration(out: Path, stdout: dict[str, str]) -> dict[str, Any]:
+    """Each fresh seed's rule ratio against its own re-drawn panels: where the run falls."""
+    del stdout
+    runs = []
+    for seed in CALIBRATION_SEEDS:
+        ratio = _json(out / f"seed_{seed}" / "results.json")["panel_predictive"]
+        q = ratio["quantities"]["ratio"]
+        runs.append(
+            {
+                "seed": seed, "n_panels": ratio["n_panels"], "run": q["run"],
+                "median": q["median"], "p5": q["p5"], "p95": q["p95"],
+                "run_percentile": q["run_percentile"],
+            }
+        )  # fmt: skip
+    inside = sum(r["p5"] <= r["run"] <= r["p95"] for r in runs)
+    percentiles = [r["run_percentile"] for r in runs]
+    return {
+        "runs": runs,
+        "n_seeds": len(runs),
+        "inside_90": inside,
+        "outside_90": len(runs) - inside,
+        "coverage_90": _binomial_interval(inside, len(runs)),
+        "percentile_median": statistics.median(percentiles),
+        "run_ratio": _median_range([r["run"] for r in runs]),
+        "computed": "per seed, the run's rule ratio against the 5-95 % range of its own 100 "
+        "re-drawn panels; coverage with Wilson's 95 % interval, by docs/regenerate.py",
+    }
+
+
 def _slug(value: Any) -> str:
     return re.sub(r"[^A-Za-z0-9]+", "_", str(value)).strip("_")
 
@@ -509,6 +551,20 @@ def _tour_steps(name: str, flags: str, folder: str) -> tuple[Step, ...]:
 STUDIES = {
     s.name: s
     for s in (
+        Study(
+            "table2_calibration",
+            tuple(
+                Step(
+                    f"seed_{seed}",
+                    f"experiment paper_table2 --set protocol.seed={seed} --set "
+                    f"protocol.panels=100 --set protocol.recorded_subjects=0 "
+                    f"--out {{out}}/seed_{seed}",
+                    f"seed_{seed}/results.json",
+                )
+                for seed in CALIBRATION_SEEDS
+            ),
+            _table2_calibration,
+        ),
         Study(
             "table2",
             (
