@@ -143,7 +143,8 @@ def test_rows_carry_the_metrics_in_order(wall_slide_trio):
     trace, metrics, rows = wall_slide_trio
     assert [row["estimator"] for row in rows] == ["raw", "smoother", "oracle"]
     for row, trial_metrics in zip(rows, metrics, strict=True):
-        expected = ["estimator", "oracle", "gain_K", *trial_metrics, "felt_vibration_n", "lag_s"]
+        expected = ["estimator", "renderer", "oracle", "gain_K", *trial_metrics]
+        expected += ["felt_vibration_n", "lag_s"]
         assert list(row) == expected
         assert {k: row[k] for k in trial_metrics} == trial_metrics
     assert [row["oracle"] for row in rows] == [False, False, True]

@@ -142,10 +142,10 @@ def leaderboard_rows(
       annoyance_cfg: the detector whose felt vibration the rows report.
 
     Returns:
-      Dicts with keys, in order: ``estimator`` (name), ``oracle`` (the trial read the
-      true pose), ``gain_K`` (the smoother gain, or None), every key of the trial's
-      metrics, ``felt_vibration_n`` [N] and ``lag_s`` [s]. Values are str, bool,
-      float or None (None where a value is undefined, e.g. a failed trial).
+      Dicts with keys, in order: ``estimator`` (name), ``renderer`` (name), ``oracle``
+      (the trial read the true pose), ``gain_K`` (the smoother gain, or None), every key of
+      the trial's metrics, ``felt_vibration_n`` [N] and ``lag_s`` [s]. Values are str,
+      bool, float or None (None where a value is undefined, e.g. a failed trial).
 
     Raises:
       MhiError: a series the leaderboard needs was not recorded, or the metrics do
@@ -171,6 +171,7 @@ def leaderboard_rows(
     for k, scenario in enumerate(trace.scenarios):
         row: Row = {
             "estimator": scenario.estimator.name,
+            "renderer": scenario.renderer_name(),
             "oracle": bool(trace.ground_truth[k]),
             "gain_K": _json_float(trace.gain[k]),
         }
@@ -178,6 +179,20 @@ def leaderboard_rows(
         row.update(headline[k])
         rows.append(row)
     return rows
+
+
+def trial_names(rows: Sequence[Row]) -> list[str]:
+    """Each row's name: its estimator's, with its renderer's when the rows' renderers
+    differ (``raw · proxy``): what the tables, the figure and the recording call it."""
+    mixed = _mixed(rows)
+    return [
+        f"{row['estimator']} · {row['renderer']}" if mixed else str(row["estimator"])
+        for row in rows
+    ]
+
+
+def _mixed(rows: Sequence[Row]) -> bool:
+    return len({row.get("renderer") for row in rows}) > 1
 
 
 # The leaderboard's headline numbers, after the metrics in every summary.
@@ -239,7 +254,10 @@ def format_leaderboard(rows: list[Row]) -> str:
     the search as ``≥`` (or ``≤``) that edge: an offset that the lag cannot explain (wheel
     slip, drift) dominates the alignment then, and the lag means little.
     """
-    names = [_ORACLE_LABEL if row["oracle"] else str(row["estimator"]) for row in rows]
+    names = [
+        _ORACLE_LABEL if row["oracle"] and not _mixed(rows) else name
+        for row, name in zip(rows, trial_names(rows), strict=True)
+    ]
 
     def cell(row: Row, key: str, scale: float, fmt: str) -> str:
         value = row.get(key)

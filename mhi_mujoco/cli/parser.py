@@ -105,6 +105,14 @@ def _run_parser(sub) -> None:
         "of one batch, with the same operator and seed, and write a leaderboard",
     )
     run.add_argument(
+        "--renderer",
+        default=None,
+        metavar="NAMES",
+        help="renderer of the wall (any registered one), or a comma-separated list "
+        "(wall,proxy) to render the trials side by side in one batch; with --estimator, "
+        "every renderer with every estimator",
+    )
+    run.add_argument(
         "--measure",
         action="append",
         default=[],

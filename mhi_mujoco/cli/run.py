@@ -63,11 +63,29 @@ def resolve_run_scenarios(args: argparse.Namespace) -> list[Scenario]:
             + (" with the --set/--seed overrides" if overrides else ""),
             file=sys.stderr,
         )
+    renderers = (
+        [scenario]
+        if args.renderer is None
+        else [scenario.with_renderer(name) for name in renderer_names(args.renderer)]
+    )
     if args.estimator is None:
-        return [scenario]
+        return renderers
     if args.estimator.strip() == "all":
-        return _every_estimator(scenario)
-    return [scenario.with_estimator(name) for name in estimator_names(args.estimator)]
+        return [trial for s in renderers for trial in _every_estimator(s)]
+    names = estimator_names(args.estimator)
+    return [s.with_estimator(name) for s in renderers for name in names]
+
+
+def renderer_names(option: str) -> list[str]:
+    """Split ``--renderer wall,proxy`` into names, rejecting unknown and repeated ones."""
+    from mhi_mujoco.rendering.base import RENDERERS
+
+    names = [name.strip() for name in option.split(",")]
+    for name in names:
+        RENDERERS.require("--renderer", name)
+    if len(set(names)) != len(names):
+        raise ScenarioError(f"--renderer {option!r}: each renderer may appear once")
+    return names
 
 
 def _every_estimator(scenario: Scenario) -> list[Scenario]:

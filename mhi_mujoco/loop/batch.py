@@ -56,13 +56,12 @@ def check_shared(scenarios: Sequence[Scenario]) -> None:
                 f"trial {i}: operator.phases (or tap_count) differ from trial 0's; trials of "
                 "one batch share them"
             )
-        for what in ("renderer", "operator"):
-            mine, theirs = getattr(other, f"{what}_name")(), getattr(first, f"{what}_name")()
-            if mine != theirs:
-                raise ScenarioError(
-                    f"trial {i}: its {what} {mine!r} differs from trial 0's {theirs!r}; trials "
-                    f"of one batch share the {what}"
-                )
+        mine, theirs = other.operator_name(), first.operator_name()
+        if mine != theirs:
+            raise ScenarioError(
+                f"trial {i}: its operator {mine!r} differs from trial 0's {theirs!r}; trials "
+                "of one batch share the operator"
+            )
         if other.device.model_mount_kg != first.device.model_mount_kg:
             raise ScenarioError(
                 f"trial {i}: its device mount (compliant or rigid, its mass) differs from "

@@ -53,6 +53,7 @@ from mhi_mujoco.physics.failures import (
 )
 from mhi_mujoco.physics.integrators import INTEGRATOR_ENUM
 from mhi_mujoco.physics.model import MhiLayout, scenario_model
+from mhi_mujoco.rendering.bank import RendererBank, group_context, renderer_groups
 from mhi_mujoco.rendering.base import RENDERERS, Renderer, RendererContext
 from mhi_mujoco.rendering.environment import Environment, load_environment
 from mhi_mujoco.sensing.base import Sensor
@@ -338,23 +339,39 @@ class ClosedLoop(TrialColumns):
             self.true_renderer.reset(self.sensordata[:, layout.ee_world])
 
     def _renderer(self) -> Renderer:
-        """The renderer the scenarios name (``Scenario.renderer_name``), through its
-        registry, as a plug-in's would be made."""
+        """The renderer each trial's scenario names (``Scenario.renderer_name``), through
+        its registry, as a plug-in's would be made: one for the batch, or a bank of one
+        per renderer when the trials name several (:mod:`mhi_mujoco.rendering.bank`)."""
         scenarios = self.scenarios
-        name = scenarios[0].renderer_name()
+        names = [s.renderer_name() for s in scenarios]
         context = RendererContext(
-            name=name,
+            name=names[0],
             scenarios=scenarios,
             period_s=self.timing.haptic_period_s,
             wall_point=self.wall_point,
             normal=self.normal,
             environment=self.environment,
-            params=tuple(s.renderer.parsed_params(name) for s in scenarios),
+            params=tuple(
+                s.renderer.parsed_params(n) for s, n in zip(scenarios, names, strict=True)
+            ),
         )
+        groups = renderer_groups(names)
+        if len(groups) == 1:
+            return self._make_renderer(context)
+        return RendererBank(
+            [
+                (rows, self._make_renderer(group_context(context, name, rows)))
+                for name, rows in groups.items()
+            ],
+            len(scenarios),
+        )
+
+    @staticmethod
+    def _make_renderer(context: RendererContext) -> Renderer:
         return conforming(
             "renderer",
-            name,
-            RENDERERS.make(name, context),
+            context.name,
+            RENDERERS.make(context.name, context),
             _RENDERER,
             "rendering.base.RendererBase",
         )

@@ -139,6 +139,10 @@ class Scenario:
         """The same scenario with another estimator (its gain setting kept)."""
         return dataclasses.replace(self, estimator=dataclasses.replace(self.estimator, name=name))
 
+    def with_renderer(self, name: str) -> Scenario:
+        """The same scenario rendered by renderer ``name`` (its parameters' tables kept)."""
+        return dataclasses.replace(self, renderer=dataclasses.replace(self.renderer, name=name))
+
     def with_seed(self, seed: int) -> Scenario:
         """The same scenario with another seed (the operator's variability, the noise):
         ``load_scenario(name, ["seed=3"])`` and ``--seed 3`` do the same.

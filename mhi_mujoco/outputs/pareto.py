@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from mhi_mujoco.analysis.leaderboard import Row, pareto_front
+from mhi_mujoco.analysis.leaderboard import Row, pareto_front, trial_names
 from mhi_mujoco.outputs.recording.style import color
 
 
@@ -39,8 +39,7 @@ def pareto_figure(rows: list[Row], path: Path, title: str) -> None:
     fig, ax = plt.subplots(figsize=(9, 5))
     labels: list[str] = []  # unique per trial, as ``recording.trial_labels`` makes them
     seen: dict[str, int] = {}
-    for row in rows:
-        name = str(row["estimator"])
+    for name in trial_names(rows):
         seen[name] = seen.get(name, 0) + 1
         labels.append(name if seen[name] == 1 else f"{name}_{seen[name]}")
     for i in shown:

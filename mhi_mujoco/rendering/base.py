@@ -64,7 +64,7 @@ class Renderer(Protocol):
 
     force: np.ndarray
     depth: np.ndarray
-    renders_truth: ClassVar[bool]
+    renders_truth: bool
 
     def reset(self, ee_estimate: np.ndarray) -> None:
         """Start at the estimated end-effector position (n, 3)."""

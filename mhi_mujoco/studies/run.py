@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from mhi_mujoco.analysis.leaderboard import summarize
+from mhi_mujoco.analysis.leaderboard import summarize, trial_names
 from mhi_mujoco.analysis.tour_metrics import tour_metrics
 from mhi_mujoco.core.versions import versions
 from mhi_mujoco.loop.engine import simulate
@@ -56,6 +56,7 @@ def run_summary(trace: Trace, measures: Sequence[str] = ()) -> dict[str, Any]:
     trials = [
         {
             "estimator": s.estimator.name,
+            "renderer": s.renderer_name(),
             "gain_K": None if np.isnan(trace.gain[k]) else float(trace.gain[k]),
             "oracle": bool(trace.ground_truth[k]),
             "metrics": metrics[k],
@@ -101,7 +102,10 @@ _COMPARED = (
 def format_comparison(summary: dict[str, Any]) -> str:
     """The trials of a comparison side by side."""
     trials = summary["trials"]
-    names = [t["estimator"] + (f" K={t['gain_K']:.4f}" if t["gain_K"] else "") for t in trials]
+    names = [
+        name + (f" K={t['gain_K']:.4f}" if t["gain_K"] else "")
+        for t, name in zip(trials, trial_names(trials), strict=True)
+    ]
     width = max(14, *(len(n) for n in names))
     first = trials[0]["metrics"]
     lines = [
@@ -125,9 +129,12 @@ def format_leaderboard_summary(summary: dict[str, Any]) -> str:
     from mhi_mujoco.analysis.leaderboard import format_leaderboard
 
     first = summary["trials"][0]["metrics"]
+    trials = summary["trials"]
+    renderers = len({t["renderer"] for t in trials})
+    what = f"{len(trials)} estimators" if renderers == 1 else f"{len(trials)} trials"
     return "\n".join(
         [
-            f"{summary['scenario']}: {len(summary['trials'])} estimators, seed {summary['seed']}, "
+            f"{summary['scenario']}: {what}, seed {summary['seed']}, "
             f"{summary['duration_s']:.2f} s simulated at {summary['realtime_factor']:.1f}x real "
             "time (one batch, the same operator)",
             format_leaderboard(summary["leaderboard"]),
@@ -141,7 +148,7 @@ def format_leaderboard_summary(summary: dict[str, Any]) -> str:
 def format_tour(summary: dict[str, Any]) -> str:
     """The tour's numbers, one column per estimator."""
     trials = summary["trials"]
-    names = [t["estimator"] for t in trials]
+    names = trial_names(trials)
     width = max(12, *(len(n) for n in names))
     first = next((t["tour"] for t in trials if t["tour"] is not None), None)
     if first is None:

@@ -30,13 +30,16 @@ __all__ = ["APPLICATION_ID", "SceneCfg", "trial_labels", "write_recording"]
 
 
 def trial_labels(trace: Trace) -> list[str]:
-    """Entity subtree of each trial: its estimator's name, made unique if repeated."""
+    """Entity subtree of each trial: its estimator's name (``raw_proxy`` when the trials'
+    renderers differ), made unique if repeated."""
+    mixed = len({s.renderer_name() for s in trace.scenarios}) > 1
     labels: list[str] = []
     for s in trace.scenarios:
-        label, n = s.estimator.name, 1
+        base = f"{s.estimator.name}_{s.renderer_name()}" if mixed else s.estimator.name
+        label, n = base, 1
         while label in labels:
             n += 1
-            label = f"{s.estimator.name}_{n}"
+            label = f"{base}_{n}"
         labels.append(label)
     return labels
 
