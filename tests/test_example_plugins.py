@@ -3,7 +3,8 @@
 Each example is a small package with an entry point in its ``pyproject.toml``: an
 estimator (the midpoint of the last two odometry samples), a
 renderer (a wall with Hannaford and Ryu's passivity controller), a platform controller
-(a deadband), an operator (press and hold) and a detector (force jerk). The tests lay
+(a deadband), an operator (press and hold), a detector (force jerk), a measure (the
+force's swing) and a sensor with the estimator that reads it (optical flow). The tests lay
 each one out as ``pip install`` would (its module and a ``*.dist-info`` holding the
 entry points its ``pyproject.toml`` declares) on the path of a fresh process, and run
 the real command line there: ``run``, ``sweep`` and ``experiment`` take them by name.
@@ -20,14 +21,17 @@ from pathlib import Path
 import pytest
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples" / "plugins"
-GROUPS = {
-    "mhi_mujoco.estimators": "midpoint",
-    "mhi_mujoco.renderers": "passive_wall",
-    "mhi_mujoco.controllers": "deadband",
-    "mhi_mujoco.operators": "press_hold",
-    "mhi_mujoco.detectors": "force_jerk",
-    "mhi_mujoco.measures": "force_peak_to_peak",
-}
+# Every entry point the examples declare: (group, name).
+GROUPS = (
+    ("mhi_mujoco.estimators", "midpoint"),
+    ("mhi_mujoco.renderers", "passive_wall"),
+    ("mhi_mujoco.controllers", "deadband"),
+    ("mhi_mujoco.operators", "press_hold"),
+    ("mhi_mujoco.detectors", "force_jerk"),
+    ("mhi_mujoco.measures", "force_peak_to_peak"),
+    ("mhi_mujoco.sensors", "optical_flow"),
+    ("mhi_mujoco.estimators", "flow"),
+)
 
 
 def install_examples(site: Path) -> dict[str, str]:
@@ -82,7 +86,7 @@ def test_every_example_declares_one_entry_point_of_its_kind():
         found += [
             (group, name) for group, entries in project["entry-points"].items() for name in entries
         ]
-    assert sorted(found) == sorted(GROUPS.items())
+    assert sorted(found) == sorted(GROUPS)
 
 
 def test_list_names_every_installed_example_under_its_kind(env, tmp_path):
@@ -101,8 +105,9 @@ def test_list_names_every_installed_example_under_its_kind(env, tmp_path):
         "mhi_mujoco.operators": "operators",
         "mhi_mujoco.detectors": "measures",  # the older group of the measure kind
         "mhi_mujoco.measures": "measures",
+        "mhi_mujoco.sensors": "sensors",
     }
-    for group, name in GROUPS.items():
+    for group, name in GROUPS:
         assert name in [n.strip() for n in under[heading[group]]], (group, done.stdout)
 
 
@@ -139,6 +144,41 @@ def test_each_example_tests_itself_with_the_pytest_plugin(env, folder):
     )  # fmt: skip
     assert done.returncode == 0, done.stdout + done.stderr
     assert "1 passed" in done.stdout
+
+
+@pytest.mark.slow
+def test_a_sensor_plugin_reaches_an_estimator_and_leaves_the_others_alone(env, tmp_path):
+    common = ["--estimator", "raw,flow", "--set", "duration_s=2"]
+    sensor = ["--set", 'sensors.extra=["optical_flow"]']
+    done = cli(env, tmp_path, "run", "wall_slide", *common, *sensor, "--out", "flow")
+    assert done.returncode == 0, done.stderr
+    raw, flow = json.loads((tmp_path / "flow" / "summary.json").read_text())["trials"]
+    assert flow["estimator"] == "flow"
+    # 0.1 mm every 5 ms against the wheels' 1 mm every 10 ms: smaller steps, less error
+    assert flow["metrics"]["force_jump_max_n"] < 0.5 * raw["metrics"]["force_jump_max_n"]
+    assert flow["metrics"]["estimate_error_rms_m"] < 0.5 * raw["metrics"]["estimate_error_rms_m"]
+    # the extra sensor changes nothing of the trials that do not read it
+    done = cli(
+        env,
+        tmp_path,
+        "run",
+        "wall_slide",
+        "--set",
+        "duration_s=2",
+        "--estimator",
+        "raw",
+        "--out",
+        "raw",
+    )
+    assert done.returncode == 0, done.stderr
+    alone = json.loads((tmp_path / "raw" / "summary.json").read_text())["metrics"]
+    lag, lag_alone = raw["metrics"].pop("lag_s"), alone.pop("lag_s")
+    assert raw["metrics"] == alone
+    # the lag's cross-correlation runs over the batch's FFTs: equal to their rounding
+    assert lag == pytest.approx(lag_alone, rel=1e-9)
+    # the estimator without its sensor: one line naming what to add
+    done = cli(env, tmp_path, "run", "wall_slide", *common, "--out", "missing")
+    assert done.returncode != 0 and 'sensors.extra = ["optical_flow"]' in done.stderr
 
 
 @pytest.mark.slow

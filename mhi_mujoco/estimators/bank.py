@@ -12,7 +12,7 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 
 import numpy as np
 
@@ -21,6 +21,7 @@ from mhi_mujoco.estimators.base import (
     Estimator,
     EstimatorContext,
     EstimatorInput,
+    SensorReading,
     check_output,
     non_finite_error,
 )
@@ -57,6 +58,19 @@ class EstimatorSources:
     tracker: np.ndarray | None = None  # (nsim, 3)
     tracker_new: np.ndarray | None = None  # (nsim,) bool
     tracker_time_s: np.ndarray | None = None  # (nsim,)
+    # The extra sensors' arrays, by name: (reading (nsim, k), new (nsim,) bool).
+    sensors: Mapping[str, tuple[np.ndarray, np.ndarray]] = dataclasses.field(default_factory=dict)
+
+    def source(self, field: str) -> np.ndarray:
+        """The array behind an input field: one of _FIELDS, ``true_pose``, or an extra
+        sensor's ``<name>.reading`` / ``<name>.new``."""
+        if "." in field:
+            name, part = field.split(".")
+            return self.sensors[name][0 if part == "reading" else 1]
+        return getattr(self, field)
+
+    def sensor_fields(self) -> tuple[str, ...]:
+        return tuple(f"{n}.{part}" for n in self.sensors for part in ("reading", "new"))
 
     def __post_init__(self) -> None:
         n = len(self.odometry)
@@ -124,22 +138,25 @@ class EstimatorBank:
             consecutive = bool(np.array_equal(trials, np.arange(trials[0], trials[-1] + 1)))
             index = slice(int(trials[0]), int(trials[-1]) + 1) if consecutive else trials
             truth = bool(getattr(cls, "uses_ground_truth", False))
+            fields = (*_FIELDS, "true_pose", *sources.sensor_fields())
             buffers = {}
             if not consecutive:
                 buffers = {
                     f: np.empty(
-                        (len(trials), *getattr(sources, f).shape[1:]), getattr(sources, f).dtype
+                        (len(trials), *sources.source(f).shape[1:]), sources.source(f).dtype
                     )
-                    for f in (*_FIELDS, "true_pose")
+                    for f in fields
                 }
-            views = buffers if buffers else {f: getattr(sources, f)[index] for f in _FIELDS}
-            if not buffers:
-                views["true_pose"] = sources.true_pose[index]
+            views = buffers or {f: sources.source(f)[index] for f in fields}
             inputs = EstimatorInput(
                 **{f: views[f] for f in _FIELDS},
                 time_s=0.0,
                 dt=first.timing.haptic_period_s,
                 true_pose=views["true_pose"] if truth else None,
+                sensors={
+                    n: SensorReading(views[f"{n}.reading"], views[f"{n}.new"])
+                    for n in sources.sensors
+                },
             )
             self.groups.append(_Group(name, trials, index, estimator, inputs, buffers, truth))
         self._out = np.zeros((self.nsim, 3))
@@ -214,7 +231,7 @@ class EstimatorBank:
         if group.buffers:
             for field, buffer in group.buffers.items():
                 if field != "true_pose" or group.truth:
-                    np.take(getattr(self.sources, field), group.trials, axis=0, out=buffer)
+                    np.take(self.sources.source(field), group.trials, axis=0, out=buffer)
 
     def _non_finite(self, time_s: float) -> None:
         for g, group in enumerate(self.groups):

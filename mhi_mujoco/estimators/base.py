@@ -28,6 +28,7 @@ the smoother gain it used.
 from __future__ import annotations
 
 import dataclasses
+import types
 from collections.abc import Mapping
 from typing import TYPE_CHECKING, Any, ClassVar, Protocol, runtime_checkable
 
@@ -68,6 +69,24 @@ class EstimatorContext:
     trials: np.ndarray
 
 
+class SensorReading:
+    """An extra sensor's reading as an estimator sees it (read-only views).
+
+    Attributes:
+      reading: its held value, (n, k).
+      new: a sample arrived at this tick, (n,) bool.
+    """
+
+    __slots__ = ("new", "reading")
+
+    def __init__(self, reading: np.ndarray, new: np.ndarray):
+        self.reading = read_only(reading)
+        self.new = read_only(new)
+
+    def __repr__(self) -> str:
+        return f"SensorReading(shape={self.reading.shape})"
+
+
 class EstimatorInput:
     """What an estimator sees at one haptic tick (read-only: arrays are not writeable).
 
@@ -93,6 +112,8 @@ class EstimatorInput:
       dt: the haptic period TH [s].
       true_pose: the simulator's true platform pose, (n, 3), only for an estimator
         whose class sets ``uses_ground_truth = True``; None otherwise.
+      sensors: the scenario's extra sensors (``[sensors] extra``), by name: each a
+        :class:`SensorReading` (``reading`` (n, k), ``new`` (n,) bool); empty without.
     """
 
     __slots__ = (
@@ -102,6 +123,7 @@ class EstimatorInput:
         "odometry",
         "odometry_new",
         "odometry_time_s",
+        "sensors",
         "time_s",
         "tracker",
         "tracker_new",
@@ -127,8 +149,10 @@ class EstimatorInput:
         tracker: np.ndarray | None = None,
         tracker_new: np.ndarray | None = None,
         tracker_time_s: np.ndarray | None = None,
+        sensors: Mapping[str, SensorReading] | None = None,
     ):
         n = len(odometry)
+        self.sensors: Mapping[str, SensorReading] = types.MappingProxyType(dict(sensors or {}))
         self.odometry = read_only(odometry)
         self.odometry_new = read_only(odometry_new)
         self.odometry_time_s = read_only(odometry_time_s)

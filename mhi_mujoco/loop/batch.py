@@ -21,8 +21,8 @@ if TYPE_CHECKING:  # annotations only: the batch's rules read the scenarios' fie
 # Fields every trial of one batch must share: they fix the model, the clock and the
 # sizes of the arrays.
 _SHARED = (
-    "model", "duration_s", "timing", "sensing", "faults", "safety", "source_dir",
-    "environment", "tour",
+    "model", "duration_s", "timing", "sensing", "sensors", "faults", "safety",
+    "source_dir", "environment", "tour",
 )  # fmt: skip
 
 

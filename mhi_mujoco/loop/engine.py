@@ -56,7 +56,7 @@ from mhi_mujoco.physics.model import MhiLayout, scenario_model
 from mhi_mujoco.rendering.bank import RendererBank, group_context, renderer_groups
 from mhi_mujoco.rendering.base import RENDERERS, Renderer, RendererContext
 from mhi_mujoco.rendering.environment import Environment, load_environment
-from mhi_mujoco.sensing.base import Sensor
+from mhi_mujoco.sensing.base import SENSORS, Sensor, SensorContext
 from mhi_mujoco.sensing.faults import (
     FaultInjector,
     FaultyOdometry,
@@ -65,7 +65,6 @@ from mhi_mujoco.sensing.faults import (
     plan_faults,
 )
 from mhi_mujoco.sensing.sensors import Encoders, Odometry, WheelVelocity
-from mhi_mujoco.sensing.timing import integer_ratio
 from mhi_mujoco.sensing.tracker import Tracker
 
 
@@ -230,41 +229,31 @@ class ClosedLoop(TrialColumns):
         self.nticks = self.timing.ticks(scenarios[0].duration_s)
 
     def _build_sensors(self) -> None:
-        """The sensors (their held values are the arrays every estimator's inputs view)."""
-        timing, sensing, layout = self.timing, self.sensing, self.layout
-        self.wheel_ticks = integer_ratio(
-            "sensing.wheel_velocity_period_s",
-            sensing.wheel_period_s(timing),
-            "timing.haptic_period_s",
-            timing.haptic_period_s,
-        )
-        self.encoders = Encoders(
-            self.sensordata[:, layout.ee_in_arm_base], sensing.encoder_quantum_m
-        )
-        m = timing.ticks_per_platform_tick
-        faults = self.scenarios[0].faults
-        delayed = -(
-            -(faults.odometry_delay_s + faults.odometry_jitter_s) // timing.platform_period_s
-        )
-        self.odometry = Odometry(
-            sensing,
-            self.seeds,
-            self.start_pose,
-            -(-self.nticks // m),
-            int(delayed) + 2,
-            ticks_per_sample=m,
-        )
-        self.wheel = WheelVelocity(
-            sensing,
-            sensing.wheel_period_s(timing),
-            self.seeds,
-            self.start_pose,
-            -(-self.nticks // self.wheel_ticks),
-            ticks_per_sample=self.wheel_ticks,
-        )
-        self.tracker = Tracker(
-            sensing.tracker, timing.haptic_period_s, self.nticks, self.seeds, self.start_pose
-        )
+        """The sensors, each made through its registry as a plug-in's is: the loop's own
+        (their held values are the arrays every estimator's inputs view) and the extra
+        ones of ``[sensors] extra`` (``inputs.sensors``)."""
+        scenarios = self.scenarios
+
+        def make(name: str) -> Any:
+            context = SensorContext(
+                name=name,
+                scenarios=scenarios,
+                seeds=self.seeds,
+                start_pose=self.start_pose,
+                nticks=self.nticks,
+                arm_position=self.sensordata[:, self.layout.ee_in_arm_base],
+                params=tuple(s.sensors.parsed_params(name) for s in scenarios),
+            )
+            return SENSORS.make(name, context)
+
+        self.encoders: Encoders = make("encoders")
+        self.odometry: Odometry = make("odometry")
+        self.wheel: WheelVelocity = make("wheel_velocity")
+        self.tracker: Tracker = make("tracker")
+        self.extra_sensors = {
+            name: conforming("sensor", name, make(name), _SENSOR, "sensing.base.SensorBase")
+            for name in scenarios[0].sensors.extra
+        }
 
     def _build_estimators(self) -> None:
         """The estimator bank on the sensors' arrays, and the composed x̂E's buffers."""
@@ -283,6 +272,7 @@ class ClosedLoop(TrialColumns):
                 tracker=self.tracker.held,
                 tracker_new=self.tracker.new,
                 tracker_time_s=self.tracker.time_s,
+                sensors={n: (x.reading, x.new) for n, x in self.extra_sensors.items()},
             ),
         )
         self.ground_truth = np.array([self.estimators.uses_ground_truth(k) for k in range(nsim)])
@@ -322,6 +312,8 @@ class ClosedLoop(TrialColumns):
         # would give (the tour's force error), the true penetration and the true proxy.
         self.true_renderer = self._renderer() if self.renderer.renders_truth else None
         self.tracker.reset()
+        for sensor in self.extra_sensors.values():
+            sensor.reset(self.start_pose)
         safety = self.scenarios[0].safety
         # Healthy odometry is at most TM − TH old: it can only go stale with faults.
         self.can_go_stale = (
@@ -485,6 +477,7 @@ class ClosedLoop(TrialColumns):
         sense_encoders, sense_odometry = run.encoders.sense, run.odometry.sense
         sense_wheel = self.wheel.sense
         sense_tracker = self.tracker.sense if run.tracked else None
+        sense_extras = [sensor.sense for sensor in self.extra_sensors.values()]
         estimate_pose, render = self.estimators.update, self.renderer.render
         estimator_failed, take_failures = self.estimators.failed, self.estimators.take_failures
         true_render = None if self.true_renderer is None else self.true_renderer.render
@@ -505,6 +498,8 @@ class ClosedLoop(TrialColumns):
             sense_wheel(i, t, pose)
             if sense_tracker is not None:
                 sense_tracker(i, t, pose)
+            for sense_extra in sense_extras:  # [sensors] extra, in order
+                sense_extra(i, t, pose)
             estimate = estimate_pose(t)  # estimate
             if estimator_failed:  # an estimator broke: its trials fail, the others go on
                 self._fail(take_failures(), i, t, source="estimator")
@@ -668,6 +663,7 @@ _PARKED_WALL = np.array([0.0, 0.0, -50.0])
 
 # What the loop uses of a renderer and of an operator (see their contracts).
 _RENDERER = ("reset", "render", "force", "depth", "series", "renders_truth")
+_SENSOR = ("sense", "reset", "reading", "new")
 
 
 _OPERATOR = ("phases", "references", "headings")

@@ -33,6 +33,7 @@ from mhi_mujoco.physics.model import DEFAULT_MODEL
 from mhi_mujoco.rendering.base import RendererCfg
 from mhi_mujoco.rendering.environment import EnvironmentCfg
 from mhi_mujoco.rendering.wall import WallCfg
+from mhi_mujoco.sensing.base import SensorsCfg
 from mhi_mujoco.sensing.faults import FaultsCfg, SafetyCfg
 from mhi_mujoco.sensing.sensors import SensingCfg
 from mhi_mujoco.sensing.timing import TimingCfg, integer_ratio
@@ -56,6 +57,7 @@ class Scenario:
       device: the haptic device's imperfections (friction, damping, a compliant mount).
       environment: the virtual environment (an MJCF room).
       renderer: the renderer (``[renderer]``, by name; see :func:`renderer_name`).
+      sensors: the extra sensors every trial carries (``[sensors] extra``), by name.
       tour: a tour of the environment (``[[tour.leg]]``), replacing the operator's
         ``phases`` script when it has legs.
       source_dir: folder of the scenario file (not a TOML key), for ``model``.
@@ -77,6 +79,7 @@ class Scenario:
     device: DeviceCfg = dataclasses.field(default_factory=DeviceCfg)
     environment: EnvironmentCfg = dataclasses.field(default_factory=EnvironmentCfg)
     renderer: RendererCfg = dataclasses.field(default_factory=RendererCfg)
+    sensors: SensorsCfg = dataclasses.field(default_factory=SensorsCfg)
     tour: TourCfg = dataclasses.field(default_factory=TourCfg)
     source_dir: Path | None = dataclasses.field(default=None, compare=False)
 

@@ -4,13 +4,23 @@ Every sensor of the loop (the encoders, the odometry, the wheel velocity, the tr
 and the faults wrapped around them) is called the same way, once a tick and in that
 order, with the simulator's true platform pose; a sensor slower than the haptic loop
 samples on its own ticks, holds its value in between, and clears its own ``new`` flag.
+
+Sensors are a component kind (:data:`SENSORS`, entry-point group ``mhi_mujoco.sensors``):
+the loop's own are made through it as a plug-in's is, and a scenario's ``[sensors] extra``
+adds registered sensors whose readings every estimator sees (``inputs.sensors``).
 """
 
 from __future__ import annotations
 
-from typing import Protocol
+import dataclasses
+from collections.abc import Callable, Sequence
+from typing import Any, Protocol
 
 import numpy as np
+
+from mhi_mujoco.core.components import ComponentTable, TrialColumns, check_factory
+from mhi_mujoco.core.errors import MhiError
+from mhi_mujoco.core.registry import Registry
 
 
 class Sensor(Protocol):
@@ -30,3 +40,95 @@ def sample_due(tick: int, every: int, new: np.ndarray) -> bool:
     if (tick - 1) % every == 0:
         new[:] = False
     return False
+
+
+# --- the sensor kind: a registry, a context, a configuration table ---------------------
+
+
+class SensorError(MhiError):
+    """A sensor is unknown, badly configured, or broke its contract."""
+
+
+@dataclasses.dataclass(frozen=True)
+class SensorContext(TrialColumns):
+    """What a sensor is made from, for the trials of one batch.
+
+    Attributes:
+      name: the sensor's registered name.
+      scenarios: the trials' scenarios (their ``timing``, ``sensing`` and ``faults``).
+      seeds: each trial's seed, (n,): a sensor's noise is drawn per trial, so that it
+        does not depend on the batch's other trials.
+      start_pose: the platform's start pose, (n, 3) [m, m, rad].
+      nticks: the run's haptic ticks.
+      arm_position: the simulator's true end-effector in the device frame, (n, 3) [m],
+        a view that stays current (what the encoders read).
+      params: per trial, the sensor's ``Params`` (None for a sensor without).
+    """
+
+    name: str
+    scenarios: Sequence[Any]
+    seeds: np.ndarray
+    start_pose: np.ndarray
+    nticks: int
+    arm_position: np.ndarray
+    params: tuple[Any, ...] = ()
+
+
+class SensorBase:
+    """What an extra sensor (``[sensors] extra``) shows an estimator: ``reading`` (n, k)
+    and ``new`` (n,) bool, the same arrays always, updated in place by ``sense``; and
+    ``reset(start_pose)`` before a run (a default that does nothing)."""
+
+    reading: np.ndarray
+    new: np.ndarray
+
+    def reset(self, start_pose: np.ndarray) -> None:
+        del start_pose
+
+
+SENSORS: Registry[Callable[[SensorContext], Sensor]] = Registry(
+    "sensor",
+    "mhi_mujoco.sensors",
+    check=check_factory("sensor", SensorError),
+    builtins={
+        "encoders": "mhi_mujoco.sensing.sensors:Encoders.from_context",
+        "odometry": "mhi_mujoco.sensing.sensors:Odometry.from_context",
+        "wheel_velocity": "mhi_mujoco.sensing.sensors:WheelVelocity.from_context",
+        "tracker": "mhi_mujoco.sensing.tracker:Tracker.from_context",
+    },
+    reserved=("extra",),
+    error=SensorError,
+)
+# The loop's own sensors, always there; ``[sensors] extra`` adds others.
+BUILTIN_SENSORS = ("encoders", "odometry", "wheel_velocity", "tracker")
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class SensorsCfg(ComponentTable):
+    """The ``[sensors]`` table: the extra sensors every trial carries, beside the loop's
+    own (encoders, odometry, wheel velocity, tracker: ``[sensing]``), and each one's
+    parameters (``[sensors.<name>]``). Their readings reach every estimator as
+    ``inputs.sensors[name]`` (``.reading``, ``.new``).
+
+    Attributes:
+      extra: registered sensors (built-in or plug-in), by name, in the order they sense.
+      params: each sensor's own table, by name.
+    """
+
+    extra: tuple[str, ...] = ()
+    params: dict[str, dict[str, Any]] = dataclasses.field(default_factory=dict, hash=False)
+
+    registry = SENSORS
+    prefix = "sensors."
+
+    def __post_init__(self) -> None:
+        for i, name in enumerate(self.extra):
+            SENSORS.require(f"sensors.extra[{i}]", name)
+            if name in BUILTIN_SENSORS:
+                raise SensorError(
+                    f"sensors.extra[{i}] = {name!r}: the loop has it already ([sensing]); "
+                    "extra names other sensors"
+                )
+        if len(set(self.extra)) != len(self.extra):
+            raise SensorError(f"sensors.extra = {list(self.extra)!r}: each sensor once")
+        self._check_params()

@@ -8,7 +8,7 @@ between updates inside the haptic loop.
 from __future__ import annotations
 
 import dataclasses
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated
 
 import numpy as np
 
@@ -21,7 +21,11 @@ from mhi_mujoco.core.validation import (
 from mhi_mujoco.kernels import quantize as quantize_ufunc
 from mhi_mujoco.kernels import quantize_rows
 from mhi_mujoco.sensing.base import sample_due
+from mhi_mujoco.sensing.timing import integer_ratio
 from mhi_mujoco.sensing.tracker import TrackerCfg
+
+if TYPE_CHECKING:  # annotations only
+    from mhi_mujoco.sensing.base import SensorContext
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
@@ -120,6 +124,11 @@ class Encoders:
         self.quantum = quantum_m
         self.reading = np.empty(source.shape)  # x̂H, (nsim, 3) [m], the same object always
 
+    @classmethod
+    def from_context(cls, context: SensorContext) -> Encoders:
+        """The encoders of the trials' device (``sensing.encoder_quantum_m``)."""
+        return cls(context.arm_position, context.scenarios[0].sensing.encoder_quantum_m)
+
     def read(self) -> np.ndarray:
         """Sample now; return x̂H (``reading``)."""
         quantize_rows(self.source, self.quantum, self.reading)  # every tick: no ufunc layer
@@ -202,6 +211,23 @@ class Odometry:
         self._hold = SampleHold(self._report(pose))
         self.new = np.ones(len(seeds), dtype=bool)
         self.time_s = np.zeros(len(seeds))
+
+    @classmethod
+    def from_context(cls, context: SensorContext) -> Odometry:
+        """The platform's odometry every TM, with the history a delayed sample needs."""
+        first = context.scenarios[0]
+        timing, faults = first.timing, first.faults
+        m = timing.ticks_per_platform_tick
+        late = faults.odometry_delay_s + faults.odometry_jitter_s
+        delayed = -(-late // timing.platform_period_s)
+        return cls(
+            first.sensing,
+            context.seeds,
+            context.start_pose,
+            -(-context.nticks // m),
+            int(delayed) + 2,
+            ticks_per_sample=m,
+        )
 
     @property
     def held(self) -> np.ndarray:
@@ -330,6 +356,25 @@ class WheelVelocity:
       value: the held velocity (vx, vy, yaw rate), (nsim, 3) [m/s, m/s, rad/s].
       new: whether the last tick brought a sample, (nsim,).
     """
+
+    @classmethod
+    def from_context(cls, context: SensorContext) -> WheelVelocity:
+        """The wheel encoders every ``sensing.wheel_velocity_period_s`` (a multiple of TH)."""
+        timing, sensing = context.scenarios[0].timing, context.scenarios[0].sensing
+        ticks = integer_ratio(
+            "sensing.wheel_velocity_period_s",
+            sensing.wheel_period_s(timing),
+            "timing.haptic_period_s",
+            timing.haptic_period_s,
+        )
+        return cls(
+            sensing,
+            sensing.wheel_period_s(timing),
+            context.seeds,
+            context.start_pose,
+            -(-context.nticks // ticks),
+            ticks_per_sample=ticks,
+        )
 
     def __init__(
         self,

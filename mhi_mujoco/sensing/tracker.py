@@ -17,13 +17,16 @@ False; a scenario without a tracker (``rate_hz = 0``) never sets it.
 from __future__ import annotations
 
 import dataclasses
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated
 
 import numpy as np
 
 from mhi_mujoco.core.errors import ScenarioError
 from mhi_mujoco.core.pose import wrap_angle
 from mhi_mujoco.core.validation import Range, check_fields, require_range
+
+if TYPE_CHECKING:  # annotations only
+    from mhi_mujoco.sensing.base import SensorContext
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
@@ -79,6 +82,18 @@ class Tracker:
       new: a measurement arrived at this tick, (nsim,) bool.
       time_s: when the held measurement was taken, (nsim,) [s].
     """
+
+    @classmethod
+    def from_context(cls, context: SensorContext) -> Tracker:
+        """The tracker of ``[sensing.tracker]`` (off unless its rate is set)."""
+        first = context.scenarios[0]
+        return cls(
+            first.sensing.tracker,
+            first.timing.haptic_period_s,
+            context.nticks,
+            context.seeds,
+            context.start_pose,
+        )
 
     def __init__(self, cfg: TrackerCfg, haptic_period_s: float, nticks: int, seeds, start_pose):
         self.cfg = cfg
