@@ -510,3 +510,35 @@ damping = "wall.damping_n_s_per_mm"
             assert flags[min(flags)] and row["stable_max"] == ""
         else:
             assert not any(flags.values()) and row["unstable_min"] == ""
+
+
+def test_a_sweeps_measures_are_columns_of_its_results(tmp_path):
+    path = _file(tmp_path, 'measures = ["force_step", "felt"]\n' + TINY)
+    assert _sweep(path, tmp_path / "out") == 0
+    rows = _rows(tmp_path / "out")
+    header = list(rows[0])
+    assert header[header.index("gain_K") + 1 : header.index("failed")] == ["force_step", "felt"]
+    for row in rows:
+        # the measures and the metrics they repeat: one law each
+        assert float(row["force_step"]) == pytest.approx(float(row["force_jump_max_n"]), rel=1e-12)
+        assert float(row["felt"]) == pytest.approx(float(row["felt_vibration_n"]), rel=1e-12)
+    import pyarrow.parquet as pq
+
+    table = pq.read_table(tmp_path / "out" / "results.parquet")
+    assert str(table.schema.field("force_step").type) == "double"
+
+
+@pytest.mark.parametrize(
+    ("measures", "message"),
+    [
+        ('["nope"]', r"measures = 'nope': not a registered measure; registered: felt"),
+        ('["felt", "felt"]', r"measures = 'felt': given twice"),
+        ('"felt"', r"measures = 'felt': must be a list of names"),
+    ],
+)
+def test_a_bad_measure_of_a_sweep_is_a_one_line_error(tmp_path, capsys, measures, message):
+    path = _file(tmp_path, f"measures = {measures}\n" + TINY)
+    assert _sweep(path, tmp_path / "out") == 1
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and re.search(message, err), err
+    assert not (tmp_path / "out").exists()

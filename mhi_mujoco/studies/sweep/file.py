@@ -48,6 +48,7 @@ from mhi_mujoco.core.validation import Name, OneLine, check_fields
 from mhi_mujoco.estimators.gain import smoother_gain_field
 from mhi_mujoco.estimators.registry import ESTIMATORS
 from mhi_mujoco.loop.metrics import METRIC_NAMES, TEXT_METRICS
+from mhi_mujoco.perception.measures import check_measures
 
 LABEL_PREFIX = "label."  # a swept key that only names points
 # The columns of a trial's results after the swept keys, seed and trial id: the metrics
@@ -73,7 +74,7 @@ def gain_keys() -> tuple[str, ...]:
 
 _TOP_KEYS = (
     "name", "description", "base", "seeds", "set", "grid", "zip", "sample", "zwidth",
-    "quantization", "plot",
+    "quantization", "plot", "measures",
 )  # fmt: skip
 _TABLES = ("set", "grid", "zip", "sample", "zwidth", "quantization", "plot")
 _MAX_SEEDS = 1_000_000
@@ -219,6 +220,8 @@ class SweepCfg:
       plot: the ``[plot]`` table.
       zwidth: the ``[zwidth]`` table.
       quantization: the ``[quantization]`` table.
+      measures: registered measures added to every trial's row (``results.csv``
+        columns after the metrics), by name.
       source_dir: the sweep file's folder (not a TOML key).
     """
 
@@ -233,10 +236,12 @@ class SweepCfg:
     plot: PlotCfg = dataclasses.field(default_factory=PlotCfg)
     zwidth: ZwidthCfg = dataclasses.field(default_factory=ZwidthCfg)
     quantization: QuantizationCfg = dataclasses.field(default_factory=QuantizationCfg)
+    measures: tuple[str, ...] = ()
     source_dir: Path | None = dataclasses.field(default=None, compare=False)
 
     def __post_init__(self) -> None:
         check_fields(self, "")
+        check_measures(self.measures, RESULT_METRICS, field="measures")
         if not self.base:
             raise ScenarioError(
                 'base: missing; name the scenario to sweep, e.g. base = "wall_slide"'
@@ -284,13 +289,18 @@ class SweepCfg:
                     f"{key}: a label names the points of [grid] or [zip]; it cannot be set "
                     "or sampled"
                 )
-        _check_plot(self.plot, self.keys)
+        _check_plot(self.plot, self.keys, self.result_metrics)
         _check_zwidth(self.zwidth, self)
         if self.quantization.enabled and self.quantization.stiffness not in dict(self.grid):
             raise ScenarioError(
                 f"quantization.stiffness = {self.quantization.stiffness!r}: must name a [grid] "
                 f"key (grid: {', '.join(k for k, _ in self.grid) or 'none'})"
             )
+
+    @property
+    def result_metrics(self) -> tuple[str, ...]:
+        """Every trial's result columns after its keys: the metrics, then the measures."""
+        return (*RESULT_METRICS, *self.measures)
 
     def swept(self) -> list[tuple[str, str]]:
         """(table, key) of every swept key, in column order."""
@@ -339,6 +349,8 @@ class SweepCfg:
         data: dict[str, Any] = {"name": self.name, "base": self.base, "seeds": list(self.seeds)}
         if self.description:
             data["description"] = self.description
+        if self.measures:
+            data["measures"] = list(self.measures)
         for table, pairs in (("set", self.fixed), ("grid", self.grid), ("zip", self.zipped)):
             if pairs:
                 data[table] = {k: plain_data(v) for k, v in pairs}
@@ -455,9 +467,9 @@ def _check_number(name: str, field: str) -> None:
         )
 
 
-def _check_plot(plot: PlotCfg, keys: tuple[str, ...]) -> None:
+def _check_plot(plot: PlotCfg, keys: tuple[str, ...], results: tuple[str, ...]) -> None:
     swept = ", ".join(keys)
-    metrics = ", ".join(RESULT_METRICS)
+    metrics = ", ".join(results)
     for field in ("x", "hue"):
         value = getattr(plot, field)
         if value and value not in keys:
@@ -468,7 +480,7 @@ def _check_plot(plot: PlotCfg, keys: tuple[str, ...]) -> None:
             raise ScenarioError(f"plot.y = {plot.y[0]!r}: already on another axis of the plot")
     else:
         for name in plot.y:
-            if name not in RESULT_METRICS:
+            if name not in results:
                 raise ScenarioError(
                     f"plot.y = {name!r}: neither a metric nor a swept key; metrics: {metrics}; "
                     f"swept: {swept}"
@@ -479,7 +491,7 @@ def _check_plot(plot: PlotCfg, keys: tuple[str, ...]) -> None:
                 "plot.z: only a heatmap has one; make plot.y a second swept key, or drop z"
             )
     for name in plot.z:
-        if name not in RESULT_METRICS:
+        if name not in results:
             raise ScenarioError(f"plot.z = {name!r}: not a metric; metrics: {metrics}")
         _check_number(name, "z")
     if plot.hue and plot.hue == plot.x:
@@ -547,9 +559,16 @@ def sweep_from_dict(
         "plot": _plot(data.get("plot", {})),
         "zwidth": _zwidth(data.get("zwidth", {})),
         "quantization": _quantization(data.get("quantization", {})),
+        "measures": _names(data.get("measures", []), "measures"),
         "source_dir": source_dir,
     }
     return SweepCfg(**kwargs)
+
+
+def _names(value: Any, field: str) -> tuple[str, ...]:
+    if not isinstance(value, list) or not all(isinstance(v, str) for v in value):
+        raise ScenarioError(f'{field} = {value!r}: must be a list of names, e.g. ["felt"]')
+    return tuple(value)
 
 
 def _table(value: Any, name: str) -> dict[str, Any]:

@@ -32,6 +32,7 @@ from mhi_mujoco.loop.engine import build_loop
 from mhi_mujoco.loop.metrics import METRIC_NAMES
 from mhi_mujoco.loop.scenario import Scenario, scenario_from_dict
 from mhi_mujoco.perception.annoyance import AnnoyanceCfg, felt_vibration
+from mhi_mujoco.perception.measures import measure_trace
 from mhi_mujoco.physics.model import MhiLayout, model_key, scenario_model
 from mhi_mujoco.signals.contact import force_magnitude
 from mhi_mujoco.studies.sweep.file import (  # noqa: F401 - the sweep API in one place
@@ -82,6 +83,7 @@ class SweepChunk:
     trials: tuple[int, ...]
     scenarios: tuple[Scenario, ...]
     model_key: str = ""  # the compiled model's key in the chunk function's ``shared``
+    measures: tuple[str, ...] = ()  # the sweep's measures, each a column
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -139,8 +141,8 @@ class SweepPlan:
             if point not in built:
                 built = {point: self.point_scenario(point)}  # a point's seeds are adjacent
             scenarios.append(dataclasses.replace(built[point], seed=self.seed(trial)))
-        first = scenarios[0]
-        return SweepChunk(index, trials, tuple(scenarios), model_key(first))  # on the driver
+        first = scenarios[0]  # its model is compiled on the driver, by this key
+        return SweepChunk(index, trials, tuple(scenarios), model_key(first), self.cfg.measures)
 
     def payloads(self, indices: Sequence[int]) -> _Payloads:
         """The chunks ``indices``, each built only when an executor takes it."""
@@ -387,7 +389,7 @@ def run_chunk(chunk: SweepChunk, nthread: int, shared: dict | None = None) -> di
     """
     started = time.perf_counter()
     n = len(chunk.trials)
-    columns: dict[str, list] = {name: [None] * n for name in RESULT_METRICS}
+    columns: dict[str, list] = {name: [None] * n for name in (*RESULT_METRICS, *chunk.measures)}
     failed: list[bool] = [False] * n
     causes: list[str | None] = [None] * n
     try:
@@ -402,6 +404,7 @@ def run_chunk(chunk: SweepChunk, nthread: int, shared: dict | None = None) -> di
         assert trace.force is not None and trace.metrics is not None  # kept, reduced
         period = chunk.scenarios[0].timing.haptic_period_s
         felt = felt_vibration(force_magnitude(trace.force), period, AnnoyanceCfg())
+        extra = measure_trace(trace, chunk.measures)  # the sweep's measures, by name
         for failure in trace.failures:
             failed[failure.trial] = True
             causes[failure.trial] = f"{failure.cause} (at t = {failure.time_s:.3f} s)"
@@ -410,6 +413,9 @@ def run_chunk(chunk: SweepChunk, nthread: int, shared: dict | None = None) -> di
                 columns[name][k] = metrics[name]
             columns["felt_vibration_n"][k] = None if failed[k] else _finite(felt[k])
             columns["gain_K"][k] = _finite(trace.gain[k])
+            for name in chunk.measures:
+                value = extra[k][name]
+                columns[name][k] = None if failed[k] or value is None else _finite(value)
         del trace  # the force series: the only per-tick data, dropped before returning
     return {
         "trials": list(chunk.trials),

@@ -50,9 +50,9 @@ def sweep_files(plan: SweepPlan) -> tuple[str, ...]:
 
 def result_columns(plan: SweepPlan) -> tuple[str, ...]:
     """The columns of results.csv: every swept key (named as in the sweep file), seed,
-    trial, every metric of summary.json, ``felt_vibration_n``, ``gain_K``, ``failed``
-    and ``failure_cause``."""
-    return (*plan.keys, "seed", "trial", *RESULT_METRICS, "failed", "failure_cause")
+    trial, every metric of summary.json, ``felt_vibration_n``, ``gain_K``, the sweep's
+    ``measures`` by name, ``failed`` and ``failure_cause``."""
+    return (*plan.keys, "seed", "trial", *plan.cfg.result_metrics, "failed", "failure_cause")
 
 
 def identity(plan: SweepPlan) -> dict[str, Any]:
@@ -78,7 +78,7 @@ def result_table(plan: SweepPlan, chunks: dict[int, dict[str, Any]]) -> dict[str
     for index in range(len(plan.chunks)):
         done = chunks[index]
         for k, trial in enumerate(done["trials"]):
-            for name in RESULT_METRICS:
+            for name in plan.cfg.result_metrics:
                 table[name][trial] = done["columns"][name][k]
             table["failed"][trial] = done["failed"][k]
             table["failure_cause"][trial] = done["failure_cause"][k]
@@ -96,8 +96,9 @@ def write_csv(table: dict[str, list], path: Path) -> None:
             writer.writerow([csv_cell(v) for v in row])
 
 
-def write_parquet(table: dict[str, list], path: Path) -> None:
-    """results.parquet (pyarrow): a column per results.csv column, None as null."""
+def write_parquet(table: dict[str, list], path: Path, measures: tuple[str, ...] = ()) -> None:
+    """results.parquet (pyarrow): a column per results.csv column, None as null (the
+    metrics and the ``measures`` as float64)."""
     import pyarrow as pa
     import pyarrow.parquet as pq
 
@@ -106,7 +107,7 @@ def write_parquet(table: dict[str, list], path: Path) -> None:
             return pa.array(values, type=pa.bool_())
         if name in TEXT_METRICS:  # a verdict and its reason
             return pa.array([None if v is None else str(v) for v in values], type=pa.string())
-        if name in RESULT_METRICS:
+        if name in RESULT_METRICS or name in measures:
             return pa.array(values, type=pa.float64())
         if all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in values):
             kind = pa.int64() if all(isinstance(v, int) for v in values) else pa.float64()
@@ -283,7 +284,7 @@ def run_sweep_files(
         for name, addon, rows in analysed:
             summary[name] = addon.summary(plan, rows)
         writers = {
-            out / "results.parquet": lambda path: write_parquet(table, path),
+            out / "results.parquet": lambda path: write_parquet(table, path, plan.cfg.measures),
             out / "results.csv": lambda path: write_csv(table, path),
             out / "sweep.json": json_writer(summary),
             out / "sweep.png": lambda path: sweep_figure(plan, table, summary, path),
