@@ -4,7 +4,8 @@ Each example is a small package with an entry point in its ``pyproject.toml``: a
 estimator (the midpoint of the last two odometry samples), a
 renderer (a wall with Hannaford and Ryu's passivity controller), a platform controller
 (a deadband), an operator (press and hold), a detector (force jerk), a measure (the
-force's swing) and a sensor with the estimator that reads it (optical flow). The tests lay
+force's swing), a sensor with the estimator that reads it (optical flow) and a study
+(identifying the device from a trace or a log). The tests lay
 each one out as ``pip install`` would (its module and a ``*.dist-info`` holding the
 entry points its ``pyproject.toml`` declares) on the path of a fresh process, and run
 the real command line there: ``run``, ``sweep`` and ``experiment`` take them by name.
@@ -31,6 +32,7 @@ GROUPS = (
     ("mhi_mujoco.measures", "force_peak_to_peak"),
     ("mhi_mujoco.sensors", "optical_flow"),
     ("mhi_mujoco.estimators", "flow"),
+    ("mhi_mujoco.studies", "device_id"),
 )
 
 
@@ -106,6 +108,7 @@ def test_list_names_every_installed_example_under_its_kind(env, tmp_path):
         "mhi_mujoco.detectors": "measures",  # the older group of the measure kind
         "mhi_mujoco.measures": "measures",
         "mhi_mujoco.sensors": "sensors",
+        "mhi_mujoco.studies": "studies",
     }
     for group, name in GROUPS:
         assert name in [n.strip() for n in under[heading[group]]], (group, done.stdout)
@@ -135,15 +138,17 @@ def test_a_measure_plugin_adds_its_column_to_the_summary_and_the_leaderboard(env
 @pytest.mark.parametrize("folder", sorted(p.name for p in EXAMPLES.iterdir()))
 def test_each_example_tests_itself_with_the_pytest_plugin(env, folder):
     """Each package's own CI: its tests, run from its folder with the package installed,
-    check it against its pinned baseline through mhi-mujoco's pytest plug-in."""
+    use mhi-mujoco's pytest plug-in (a component's against its pinned baseline, the study
+    on a trace the plug-in runs)."""
     package = EXAMPLES / folder
-    assert (package / "tests" / "baseline.json").is_file()
+    tests = "".join(p.read_text() for p in (package / "tests").glob("test_*.py"))
+    assert "mhi_baseline" in tests or "mhi_trace" in tests
     done = subprocess.run(
         [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider"],
         env=env, cwd=package, capture_output=True, text=True, timeout=600,
     )  # fmt: skip
     assert done.returncode == 0, done.stdout + done.stderr
-    assert "1 passed" in done.stdout
+    assert " passed" in done.stdout and "failed" not in done.stdout
 
 
 @pytest.mark.slow
@@ -179,6 +184,32 @@ def test_a_sensor_plugin_reaches_an_estimator_and_leaves_the_others_alone(env, t
     # the estimator without its sensor: one line naming what to add
     done = cli(env, tmp_path, "run", "wall_slide", *common, "--out", "missing")
     assert done.returncode != 0 and 'sensors.extra = ["optical_flow"]' in done.stderr
+
+
+@pytest.mark.slow
+def test_a_study_plugin_runs_from_its_file_and_from_a_log(env, tmp_path):
+    study = EXAMPLES / "device_identification" / "device_id.toml"
+    done = cli(env, tmp_path, "sweep", str(study), "--out", "id")
+    assert done.returncode == 0, done.stderr
+    found = json.loads((tmp_path / "id" / "identified.json").read_text())
+    assert len(found["fits"]) == 3
+    for name, error in found["relative_error"].items():
+        assert abs(error) < 0.05, (name, error)  # against the model's own values
+    # the first fit's data as a real device's log: the same numbers from the CSV
+    log = tmp_path / "log.toml"
+    log.write_text('kind = "device_id"\n[source]\ncsv = "id/fit.csv"\n')
+    done = cli(env, tmp_path, "sweep", str(log), "--out", "from_log")
+    assert done.returncode == 0, done.stderr
+    again = json.loads((tmp_path / "from_log" / "identified.json").read_text())
+    first, logged = found["fits"][0], again["fits"][0]
+    assert logged["mass_kg"] == pytest.approx(first["mass_kg"], rel=1e-9)
+    assert again["reference"] is None  # a log has no model to check against
+    # a typo in its file: one line, nothing written
+    bad = tmp_path / "bad.toml"
+    bad.write_text('kind = "device_id"\n[source]\nscenario = "wall_tap"\n[fit]\nskip = 1\n')
+    done = cli(env, tmp_path, "sweep", str(bad), "--out", "bad")
+    assert done.returncode == 1 and "unknown key 'skip'" in done.stderr
+    assert done.stderr.count("\n") == 1 and not (tmp_path / "bad").exists()
 
 
 @pytest.mark.slow

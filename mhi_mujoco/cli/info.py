@@ -10,7 +10,7 @@ import argparse
 import tomllib
 
 from mhi_mujoco.core.errors import ScenarioError
-from mhi_mujoco.core.files import FILE_KINDS, file_kind
+from mhi_mujoco.core.files import file_kind, kind_info
 from mhi_mujoco.core.resources import bundled_dirs, bundled_names, find
 from mhi_mujoco.estimators.gain import smoother_gain
 from mhi_mujoco.plugins import KINDS
@@ -36,6 +36,14 @@ def list_command(args: argparse.Namespace) -> int:
     return 0
 
 
+_NOTES = {
+    "estimator": " (oracle: the true pose, a bound)",
+    # The bundled studies are files of their own kinds; a plug-in's names its kind.
+    "study": "(built-in: sweep, sensitivity, prior, coverage, replication; a plug-in's "
+    "file says kind = NAME; mhi-mujoco sweep FILE runs either)",
+}
+
+
 def _list_components() -> None:
     """Each component kind's built-ins, then its installed plug-ins and the entry points
     it ignores (with why), after a blank line."""
@@ -45,7 +53,7 @@ def _list_components() -> None:
         registry = kind.load()
         builtin = registry.builtin()
         plugins = sorted(n for n in registry.names() if n not in builtin)
-        note = " (oracle: the true pose, a bound)" if kind.name == "estimator" else ""
+        note = _NOTES.get(kind.name, "")
         print(f"{kind.plural + ':':<22}{', '.join(builtin)}{note}")
         if plugins:
             print(f"{'  plug-ins:':<22}{', '.join(plugins)}")
@@ -76,6 +84,6 @@ def _describe(path) -> str:
             data = tomllib.load(handle)
     except (OSError, tomllib.TOMLDecodeError):
         return "(invalid: not readable as TOML)"
-    listed = FILE_KINDS[file_kind(data, path)].listed
+    listed = kind_info(file_kind(data, path)).listed
     prefix = f"({listed}) " if listed else ""
     return prefix + str(data.get("description", ""))

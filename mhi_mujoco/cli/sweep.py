@@ -40,6 +40,8 @@ def sweep_command(args: argparse.Namespace) -> int:
     kind = kind_of_file(args.file)
     if kind in study:
         return study[kind](args)
+    if kind not in ("sweep", "scenario", "experiment"):  # a plug-in's study
+        return _plugin_study(args, kind)
     cfg = load_sweep(args.file, args.overrides)
     print(format_count(cfg), file=sys.stderr, flush=True)
     check_max_trials(args, cfg.max_trials, "sweep")
@@ -267,6 +269,25 @@ def _replication(args: argparse.Namespace) -> int:
         f"  wrote {', '.join(str(out / n) for n in REPLICATION_FILES)} "
         f"in {summary['wall_time_s']:.1f} s"
     )
+    return 0
+
+
+def _plugin_study(args: argparse.Namespace, kind: str) -> int:
+    """``sweep`` on a plug-in's study (``kind = "<name>"``, group ``mhi_mujoco.studies``):
+    its plan line, then its run and its files, all or none."""
+    from mhi_mujoco.studies.study import StudyContext, load_study, run_study
+
+    if args.resume:
+        raise ScenarioError(f"--resume: {args.file} is a {kind} study, which runs whole")
+    study, cfg = load_study(kind, args.file, args.overrides)
+    name = getattr(cfg, "name", None) or Path(args.file).stem
+    out = _study_out(args, name, f"{kind}: {study.describe(cfg)}", 0)
+    if args.dry_run:
+        return dry_run(args, f"{kind}: {study.describe(cfg)}", out, tuple(study.files))
+    context = StudyContext(out=out, nthread=args.nthread, overrides=tuple(args.overrides))
+    result, wall_s = run_study(study, cfg, out, force=args.force, context=context)
+    print(result.report)
+    print(f"  wrote {', '.join(str(out / n) for n in study.files)} in {wall_s:.1f} s")
     return 0
 
 

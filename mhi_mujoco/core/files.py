@@ -20,6 +20,7 @@ from typing import Any
 import tomli_w
 
 from mhi_mujoco.core.errors import ScenarioError
+from mhi_mujoco.core.registry import Registry
 from mhi_mujoco.core.resources import find
 
 
@@ -60,17 +61,31 @@ FILE_KINDS = {
 }
 
 
+# Studies a plug-in adds (entry-point group ``mhi_mujoco.studies``): a file names one by
+# its ``kind``, and ``mhi-mujoco sweep`` runs it (``mhi_mujoco.studies.study``).
+STUDIES: Registry[Any] = Registry("study", "mhi_mujoco.studies", reserved=tuple(FILE_KINDS))
+
+
+def kind_info(kind: str) -> FileKind:
+    """What a kind of file is: one of FILE_KINDS, or a plug-in study's (its ``what``)."""
+    if kind in FILE_KINDS:
+        return FILE_KINDS[kind]
+    what = str(getattr(STUDIES.get(kind), "what", f"a {kind} study"))
+    return FileKind(what, "sweep", "sweep", (), what.removeprefix("a ").removeprefix("an "))
+
+
 def file_kind(data: dict[str, Any], path: Path | str = "the file") -> str:
     """The kind of a parsed file: its ``kind`` key, else the first kind whose mark it has,
     else ``scenario``.
 
     Raises:
-      ScenarioError: a ``kind`` that is none of FILE_KINDS.
+      ScenarioError: a ``kind`` that is none of FILE_KINDS nor an installed study.
     """
     if "kind" in data:
         kind = data["kind"]
-        if kind not in FILE_KINDS:
-            raise ScenarioError(f"{path}: kind = {kind!r}: must be one of {', '.join(FILE_KINDS)}")
+        if kind not in FILE_KINDS and kind not in STUDIES:
+            kinds = ", ".join((*FILE_KINDS, *STUDIES.names()))
+            raise ScenarioError(f"{path}: kind = {kind!r}: must be one of {kinds}")
         return kind
     marked = (k for k, f in FILE_KINDS.items() if any(mark in data for mark in f.marks))
     return next(marked, "scenario")
@@ -86,13 +101,13 @@ def read_file(
       ScenarioError: no such file, not TOML, a bad override, or a file of another kind
         (the message names the command that runs it).
     """
-    path = find(FILE_KINDS[kind].folder, name_or_path)
+    path = find(kind_info(kind).folder, name_or_path)
     data = read_toml(path)
     found = file_kind(data, path)
     if found != kind:
-        other = FILE_KINDS[found]
+        other = kind_info(found)
         raise ScenarioError(
-            f"{path} is {other.what}, not {FILE_KINDS[kind].what}; run it with: "
+            f"{path} is {other.what}, not {kind_info(kind).what}; run it with: "
             f"mhi-mujoco {other.command} {path}"
         )
     data.pop("kind", None)

@@ -14,13 +14,13 @@ documents call a detector). Installed packages join through the entry-point grou
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from typing import Any
 
 import numpy as np
 
 from mhi_mujoco.core.components import check_factory
-from mhi_mujoco.core.errors import MhiError
+from mhi_mujoco.core.errors import MhiError, ScenarioError
 from mhi_mujoco.core.registry import Registry
 
 
@@ -67,6 +67,31 @@ MEASURES: Registry[Measure] = Registry(
     error=MeasureError,
     legacy_groups=("mhi_mujoco.detectors",),
 )
+
+
+def check_measures(
+    names: Iterable[str], taken: Iterable[str] = (), field: str = "--measure"
+) -> tuple[str, ...]:
+    """The measures ``names`` (each registered, none twice, none a key already in
+    ``taken``, the metrics a summary has), in order.
+
+    Raises:
+      ScenarioError: an unknown name (listing the registered ones), a repeated one, or a
+        name that a summary's metrics already hold.
+    """
+    out: list[str] = []
+    used = set(taken)
+    for name in names:
+        MEASURES.require(field, name)
+        if name in out:
+            raise ScenarioError(f"{field} = {name!r}: given twice")
+        if name in used:
+            raise ScenarioError(
+                f"{field} = {name!r}: already a metric of every summary; name another measure"
+            )
+        out.append(name)
+    return tuple(out)
+
 
 # The names the experiment's code and older plug-ins use: the same kind.
 DetectorError = MeasureError

@@ -11,41 +11,18 @@ its defaults (a run has no ``[annoyance]`` table), its weighting the default
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Sequence
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
 
-from mhi_mujoco.core.errors import ScenarioError
 from mhi_mujoco.loop.trace import Trace
 from mhi_mujoco.perception.annoyance import AnnoyanceCfg
-from mhi_mujoco.perception.base import MEASURES, MeasureInput
+from mhi_mujoco.perception.base import MeasureInput, check_measures
 from mhi_mujoco.perception.detectors import detect
 from mhi_mujoco.signals.contact import force_magnitude
 
-
-def check_measures(
-    names: Iterable[str], taken: Iterable[str] = (), field: str = "--measure"
-) -> tuple[str, ...]:
-    """The measures ``names`` (each registered, none twice, none a key already in
-    ``taken``, the metrics a summary has), in order.
-
-    Raises:
-      ScenarioError: an unknown name (listing the registered ones), a repeated one, or a
-        name that a summary's metrics already hold.
-    """
-    out: list[str] = []
-    used = set(taken)
-    for name in names:
-        MEASURES.require(field, name)
-        if name in out:
-            raise ScenarioError(f"{field} = {name!r}: given twice")
-        if name in used:
-            raise ScenarioError(
-                f"{field} = {name!r}: already a metric of every summary; name another measure"
-            )
-        out.append(name)
-    return tuple(out)
+__all__ = ["check_measures", "measure_trace"]
 
 
 def measure_trace(

@@ -69,6 +69,7 @@ KINDS: dict[str, Kind] = {
         ),
         Kind("measure", "measures", "mhi_mujoco.perception.base:MEASURES", "Measure"),
         Kind("sensor", "sensors", "mhi_mujoco.sensing.base:SENSORS", "Sensor"),
+        Kind("study", "studies", "mhi_mujoco.core.files:STUDIES", "Study"),
         Kind("executor", "executors", "mhi_mujoco.studies.executors:EXECUTORS", "Executor"),
         Kind(
             "sweep_addon",
@@ -163,6 +164,10 @@ _EXPORTS = {
     "Executor": "mhi_mujoco.studies.executors",
     "ExecutorError": "mhi_mujoco.studies.executors",
     "SweepAddon": "mhi_mujoco.studies.sweep.addons",
+    "Study": "mhi_mujoco.studies.study",
+    "StudyContext": "mhi_mujoco.studies.study",
+    "StudyResult": "mhi_mujoco.studies.study",
+    "StudyError": "mhi_mujoco.studies.study",
 }
 
 __all__ = [  # noqa: RUF022 - the kinds, then by kind
@@ -217,6 +222,10 @@ __all__ = [  # noqa: RUF022 - the kinds, then by kind
     "Executor",
     "ExecutorError",
     "SweepAddon",
+    "Study",
+    "StudyContext",
+    "StudyResult",
+    "StudyError",
 ]
 
 

@@ -12,6 +12,8 @@ components against the testbed with three fixtures.
 - ``mhi_run(scenario, overrides=(), estimators=(), measures=())``: one batch of the
   scenario's trials (one per estimator), each trial's metrics as ``mhi_mujoco.summarize``
   gives them.
+- ``mhi_trace(scenario, overrides=(), estimators=())``: the same batch's
+  :class:`~mhi_mujoco.loop.trace.Trace` (every series), for a test of one's own.
 
 A lab's test is then one line::
 
@@ -125,5 +127,26 @@ def mhi_run() -> Callable[..., list[dict[str, Any]]]:
         base = load_scenario(scenario, list(overrides))
         trials = [base.with_estimator(name) for name in estimators] or [base]
         return summarize(simulate(trials, nthread=nthread), measures=measures)
+
+    return run
+
+
+@pytest.fixture
+def mhi_trace() -> Callable[..., Any]:
+    """Run a scenario's trials as one batch and return the trace (see the module's
+    docstring)."""
+
+    def run(
+        scenario: str,
+        overrides: Sequence[str] = (),
+        estimators: Sequence[str] = (),
+        nthread: int = 1,
+    ) -> Any:
+        from mhi_mujoco.loop.engine import simulate
+        from mhi_mujoco.loop.scenario import load_scenario
+
+        base = load_scenario(scenario, list(overrides))
+        trials = [base.with_estimator(name) for name in estimators] or [base]
+        return simulate(trials, nthread=nthread)
 
     return run

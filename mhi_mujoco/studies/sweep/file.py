@@ -48,7 +48,7 @@ from mhi_mujoco.core.validation import Name, OneLine, check_fields
 from mhi_mujoco.estimators.gain import smoother_gain_field
 from mhi_mujoco.estimators.registry import ESTIMATORS
 from mhi_mujoco.loop.metrics import METRIC_NAMES, TEXT_METRICS
-from mhi_mujoco.perception.measures import check_measures
+from mhi_mujoco.perception.base import check_measures
 
 LABEL_PREFIX = "label."  # a swept key that only names points
 # The columns of a trial's results after the swept keys, seed and trial id: the metrics
