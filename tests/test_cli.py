@@ -419,7 +419,7 @@ def test_estimator_all_writes_the_leaderboard_with_every_estimator(tmp_path, cap
     assert rows["oracle"]["estimate_error_max_m"] <= 1e-5 * np.sqrt(3) / 2 * (1 + 1e-6)
     assert rows["raw"]["estimate_error_max_m"] > 100 * rows["oracle"]["estimate_error_max_m"]
     header = (out / "leaderboard.csv").read_text().splitlines()[0].split(",")
-    assert header[:3] == ["estimator", "oracle", "gain_K"] and header[-2:] == [
+    assert header[:4] == ["estimator", "renderer", "oracle", "gain_K"] and header[-2:] == [
         "felt_vibration_n",
         "lag_s",
     ]

@@ -5,9 +5,9 @@ scenarios' configuration through its registry, as a plug-in's would be), each do
 job over the trial axis. One haptic tick (every TH, ``ClosedLoop._tick``) reads as the
 list of their calls:
 
-    sense     every sensor (sensing.base.Sensor): the encoders (x̂H), every TM the
+    sense     every sensor (sensing.base.SENSORS): the encoders (x̂H), every TM the
               odometry (x̂M) and each trial's platform controller's command, the wheel
-              velocity, the tracker
+              velocity, the tracker, then the scenario's extra sensors ([sensors])
     estimate  the estimator bank: the platform pose each trial's estimator reports
     compose   x̂E = pose ∘ (arm offset + x̂H)                     (pose.compose)
     render    the force from x̂E: the scenario's renderer (rendering.base.RENDERERS:
