@@ -78,6 +78,7 @@ nav:
   - Reference:
       - Scenario keys: reference/scenario.md
       - Command line: reference/cli.md
+      - Components: reference/components.md
       - Output files: reference/outputs.md
       - Python API: reference/api.md
       - Layout: reference/layout.md

@@ -373,12 +373,48 @@ def cli_reference() -> str:
     return "\n".join(out)
 
 
+def components_reference() -> str:
+    """The Markdown of ``reference/components.md``: every component kind of
+    ``mhi_mujoco.plugins.KINDS``, its entry-point group, contract and built-ins."""
+    from mhi_mujoco import plugins
+    from mhi_mujoco.core.components import params_type_of
+
+    out = [
+        "# Components",
+        "",
+        "Generated from `mhi_mujoco.plugins.KINDS` when the site is built: every kind of",
+        "component, the entry-point group an installed package joins it through, the",
+        "contract it implements (importable from `mhi_mujoco.plugins`) and its built-ins,",
+        "registered as a plug-in is. `mhi-mujoco list` prints the same with the installed",
+        "plug-ins; [Write a plug-in](../guides/plugins.md) shows one of each.",
+        "",
+        "| kind | entry-point group | contract | built-ins |",
+        "|---|---|---|---|",
+    ]
+    for kind in plugins.KINDS.values():
+        registry = kind.load()
+        groups = ", ".join(f"`{g}`" for g in (registry.group, *registry.legacy_groups))
+        names = ", ".join(f"`{n}`" for n in registry.builtin()) or "(kinds of file)"
+        out.append(f"| {kind.name} | {groups} | `plugins.{kind.contract}` | {names} |")
+    out += ["", "## Built-ins with parameters", ""]
+    for kind in plugins.KINDS.values():
+        registry = kind.load()
+        for name in registry.builtin():
+            params = params_type_of(registry.get(name))
+            if params is None:
+                continue
+            fields = ", ".join(f"`{f.name}`" for f in dataclasses.fields(params))
+            out.append(f"- {kind.name} `{name}`: {fields}")
+    return "\n".join(out)
+
+
 def main() -> None:
     import mkdocs_gen_files
 
     for path, text in (
         ("reference/scenario.md", scenario_reference()),
         ("reference/cli.md", cli_reference()),
+        ("reference/components.md", components_reference()),
     ):
         with mkdocs_gen_files.open(path, "w") as f:
             f.write(text + "\n")

@@ -657,3 +657,14 @@ def test_the_main_job_writes_what_the_readme_says_and_force_replaces_it(tmp_path
     refused = cli(env, folder, *[a for a in arguments if a != "--force"])
     assert refused.returncode == 1
     assert "--force" in refused.stderr
+
+
+def test_the_components_reference_lists_every_kind_group_and_built_in():
+    from mhi_mujoco import plugins
+
+    page = _reference()["components_reference"]()
+    for kind in plugins.KINDS.values():
+        registry = kind.load()
+        assert f"| {kind.name} | `{registry.group}`" in page, kind.name
+        for name in registry.builtin():
+            assert f"`{name}`" in page, (kind.name, name)
