@@ -15,7 +15,7 @@ from __future__ import annotations
 import csv
 import io
 import math
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 
 import numpy as np
 
@@ -25,6 +25,7 @@ from mhi_mujoco.loop.metrics import METRIC_NAMES
 from mhi_mujoco.loop.metrics import summarize as trial_metrics
 from mhi_mujoco.loop.trace import Trace
 from mhi_mujoco.perception.annoyance import AnnoyanceCfg, felt_vibration
+from mhi_mujoco.perception.base import check_measures
 from mhi_mujoco.signals.contact import force_magnitude
 
 Row = dict[str, str | bool | float | None]
@@ -199,6 +200,12 @@ def _mixed(rows: Sequence[Row]) -> bool:
 HEADLINE_KEYS = ("felt_vibration_n", "lag_s")
 
 
+def summary_measures(names: Iterable[str], field: str = "measures") -> tuple[str, ...]:
+    """``names`` checked as measures a summary can add: registered, once each, none a key
+    it already has (the metrics, ``felt_vibration_n``, ``lag_s``)."""
+    return check_measures(names, (*METRIC_NAMES, *HEADLINE_KEYS), field=field)
+
+
 def headline_measures(
     trace: Trace, annoyance_cfg: AnnoyanceCfg | None = None
 ) -> list[dict[str, float | None]]:
@@ -235,9 +242,9 @@ def summarize(
     Raises:
       ScenarioError: a measure that is not registered, given twice, or named as a metric.
     """
-    from mhi_mujoco.perception.measures import check_measures, measure_trace
+    from mhi_mujoco.perception.measures import measure_trace
 
-    names = check_measures(measures, (*METRIC_NAMES, *HEADLINE_KEYS), field="measures")
+    names = summary_measures(measures)
     extra = measure_trace(trace, names, annoyance_cfg)
     return [
         {**metrics, **headline, **more}

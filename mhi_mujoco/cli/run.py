@@ -41,12 +41,10 @@ def estimator_names(option: str) -> list[str]:
 def run_measures(options: list[str]) -> tuple[str, ...]:
     """The measures of ``--measure`` (each option a name or a comma-separated list),
     checked before any trial runs."""
-    from mhi_mujoco.analysis.leaderboard import HEADLINE_KEYS
-    from mhi_mujoco.loop.metrics import METRIC_NAMES
-    from mhi_mujoco.perception.measures import check_measures
+    from mhi_mujoco.analysis.leaderboard import summary_measures
 
     names = [name.strip() for option in options for name in option.split(",")]
-    return check_measures(names, (*METRIC_NAMES, *HEADLINE_KEYS))
+    return summary_measures(names, field="--measure")
 
 
 def resolve_run_scenarios(args: argparse.Namespace) -> list[Scenario]:

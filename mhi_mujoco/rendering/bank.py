@@ -14,7 +14,7 @@ bank): a renderer's numbers do not depend on what else the batch renders.
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -57,14 +57,14 @@ class RendererBank:
         # Each group's extra series, gathered into arrays over every trial (NaN where a
         # trial's renderer has no such series).
         self._series: dict[str, np.ndarray] = {}
-        self._gathers: list[Callable[[], None]] = []
+        self._gathers: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []  # whole, rows, part
         for rows, renderer in self._groups:
             for name, values in renderer.series().items():
                 whole = self._series.get(name)
                 if whole is None:
                     whole = np.full((nsim, *np.shape(values)[1:]), np.nan)
                     self._series[name] = whole
-                self._gathers.append(_gather(whole, rows, values))
+                self._gathers.append((whole, rows, values))
 
     def reset(self, ee_estimate: np.ndarray) -> None:
         for rows, renderer in self._groups:
@@ -85,12 +85,5 @@ class RendererBank:
         for rows, renderer in self._groups:
             self.force[rows] = renderer.force
             self.depth[rows] = renderer.depth
-        for gather in self._gathers:
-            gather()
-
-
-def _gather(whole: np.ndarray, rows: np.ndarray, values: np.ndarray) -> Callable[[], None]:
-    def gather() -> None:
-        whole[rows] = values
-
-    return gather
+        for whole, rows, values in self._gathers:
+            whole[rows] = values

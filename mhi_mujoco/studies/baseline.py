@@ -31,7 +31,7 @@ from mhi_mujoco.analysis.leaderboard import summarize
 from mhi_mujoco.core.errors import MhiError, ScenarioError
 from mhi_mujoco.core.versions import versions
 from mhi_mujoco.loop.engine import simulate
-from mhi_mujoco.loop.scenario import load_scenario
+from mhi_mujoco.loop.scenario import Scenario, load_scenario
 
 KIND = "mhi-mujoco baseline"
 FORMAT = 1
@@ -92,6 +92,15 @@ class BaselineCfg:
             raise ScenarioError("metrics: pin at least one headline number")
 
 
+def batch_trials(
+    scenario: str, overrides: Sequence[str] = (), estimators: Sequence[str] = ()
+) -> list[Scenario]:
+    """The trials of one batch: the scenario with ``overrides``, once per estimator of
+    ``estimators`` (none: once, with its own)."""
+    base = load_scenario(scenario, list(overrides))
+    return [base.with_estimator(name) for name in estimators] or [base]
+
+
 def measure(cfg: BaselineCfg, nthread: int = 0) -> dict[str, dict[str, list[float | None]]]:
     """Each trial's headline numbers on every seed: ``{trial: {metric: [value per seed]}}``
     (a trial is named after its estimator). Every seed's trials run as one batch.
@@ -101,8 +110,7 @@ def measure(cfg: BaselineCfg, nthread: int = 0) -> dict[str, dict[str, list[floa
     """
     values: dict[str, dict[str, list[float | None]]] = {}
     for seed in cfg.seeds:
-        base = load_scenario(cfg.scenario, [*cfg.overrides, f"seed={seed}"])
-        trials = [base.with_estimator(name) for name in cfg.estimators] or [base]
+        trials = batch_trials(cfg.scenario, [*cfg.overrides, f"seed={seed}"], cfg.estimators)
         rows = summarize(simulate(trials, nthread=nthread), measures=cfg.measures)
         for trial, row in zip(trials, rows, strict=True):
             unknown = [m for m in cfg.metrics if m not in row]

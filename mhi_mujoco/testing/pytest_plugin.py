@@ -122,10 +122,9 @@ def mhi_run() -> Callable[..., list[dict[str, Any]]]:
     ) -> list[dict[str, Any]]:
         from mhi_mujoco.analysis.leaderboard import summarize
         from mhi_mujoco.loop.engine import simulate
-        from mhi_mujoco.loop.scenario import load_scenario
+        from mhi_mujoco.studies.baseline import batch_trials
 
-        base = load_scenario(scenario, list(overrides))
-        trials = [base.with_estimator(name) for name in estimators] or [base]
+        trials = batch_trials(scenario, overrides, estimators)
         return summarize(simulate(trials, nthread=nthread), measures=measures)
 
     return run
@@ -143,10 +142,8 @@ def mhi_trace() -> Callable[..., Any]:
         nthread: int = 1,
     ) -> Any:
         from mhi_mujoco.loop.engine import simulate
-        from mhi_mujoco.loop.scenario import load_scenario
+        from mhi_mujoco.studies.baseline import batch_trials
 
-        base = load_scenario(scenario, list(overrides))
-        trials = [base.with_estimator(name) for name in estimators] or [base]
-        return simulate(trials, nthread=nthread)
+        return simulate(batch_trials(scenario, overrides, estimators), nthread=nthread)
 
     return run

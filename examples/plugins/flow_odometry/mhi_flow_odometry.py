@@ -66,8 +66,17 @@ class OpticalFlow(SensorBase):
         quantum = np.array([p.quantum_m for p in params])  # (n,) on x and y
         self.quantized = quantum[:, None] > 0
         self.quantum = np.where(quantum > 0, quantum, 1.0)[:, None]
-        self.noise = np.array([[p.noise_m, p.noise_m, 0.0] for p in params])
-        self.rngs = [np.random.default_rng([int(seed), 7]) for seed in context.seeds]
+        # Every sample's noise drawn once, per trial (a trial's noise does not depend on
+        # the batch), so that sensing has no loop over trials; none without noise.
+        noise = np.array([[p.noise_m, p.noise_m, 0.0] for p in params])  # (n, 3)
+        samples = -(-context.nticks // self.every)
+        self.noise = None
+        if noise.any():
+            draws = [
+                np.random.default_rng([int(s), 7]).standard_normal((samples, 3))
+                for s in context.seeds
+            ]
+            self.noise = np.stack(draws, axis=1) * noise  # (samples, n, 3)
         self.reading = np.array(context.start_pose, dtype=float)  # (n, 3), held
         self.new = np.zeros(len(context.seeds), dtype=bool)
 
@@ -78,7 +87,7 @@ class OpticalFlow(SensorBase):
     def sense(self, tick: int, time_s: float, pose: np.ndarray) -> bool:
         if not sample_due(tick, self.every, self.new):
             return False
-        noisy = pose + self.noise * np.array([rng.standard_normal(3) for rng in self.rngs])
+        noisy = pose if self.noise is None else pose + self.noise[tick // self.every]
         xy = noisy[:, :2]
         self.reading[:, :2] = np.where(self.quantized, quantize(xy, self.quantum), xy)
         self.reading[:, 2] = noisy[:, 2]
