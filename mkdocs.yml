@@ -1,9 +1,12 @@
 site_name: mhi-mujoco
 site_description: A MuJoCo testbed for mobile haptic interfaces
 docs_dir: docs
-# The reference generator and the hooks are code, not pages.
+# The reference generator and the page renderer are code, not pages; the study pages'
+# templates (docs/templates/, rendered into docs/studies/ by docs/render_pages.py) are
+# no pages either.
 exclude_docs: |
   *.py
+  /templates/
 # Broken links and anchors fail the strict build.
 validation:
   links:
@@ -15,8 +18,6 @@ theme:
     - navigation.sections
     - navigation.indexes
     - content.code.copy
-hooks:
-  - docs/hooks/study_numbers.py
 plugins:
   - search
   - gen-files:
@@ -69,7 +70,7 @@ nav:
       - Recordings: guides/recordings.md
       - Tests and CI: guides/development.md
   - Studies:
-      - studies/index.md
+      - Studies: studies/index.md
       - "Table 2": studies/table2.md
       - Stability: studies/stability.md
       - Environments: studies/environments.md

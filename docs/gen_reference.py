@@ -373,6 +373,13 @@ def cli_reference() -> str:
     return "\n".join(out)
 
 
+def _name(text: str) -> str:
+    """A name as inline code that wraps only where the text around it does: the theme lets
+    inline code break anywhere, which in a narrow table column splits a name mid-word
+    (``attr_list`` gives the code element its style)."""
+    return f'`{text}`{{: style="white-space: nowrap" }}'
+
+
 def components_reference() -> str:
     """The Markdown of ``reference/components.md``: every component kind of
     ``mhi_mujoco.plugins.KINDS``, its entry-point group, contract and built-ins."""
@@ -393,9 +400,10 @@ def components_reference() -> str:
     ]
     for kind in plugins.KINDS.values():
         registry = kind.load()
-        groups = ", ".join(f"`{g}`" for g in (registry.group, *registry.legacy_groups))
-        names = ", ".join(f"`{n}`" for n in registry.builtin()) or "(kinds of file)"
-        out.append(f"| {kind.name} | {groups} | `plugins.{kind.contract}` | {names} |")
+        groups = ", ".join(_name(g) for g in (registry.group, *registry.legacy_groups))
+        names = ", ".join(_name(n) for n in registry.builtin()) or "(kinds of file)"
+        contract = _name(f"plugins.{kind.contract}")
+        out.append(f"| {kind.name} | {groups} | {contract} | {names} |")
     out += ["", "## Built-ins with parameters", ""]
     for kind in plugins.KINDS.values():
         registry = kind.load()
@@ -403,8 +411,8 @@ def components_reference() -> str:
             params = params_type_of(registry.get(name))
             if params is None:
                 continue
-            fields = ", ".join(f"`{f.name}`" for f in dataclasses.fields(params))
-            out.append(f"- {kind.name} `{name}`: {fields}")
+            fields = ", ".join(_name(f.name) for f in dataclasses.fields(params))
+            out.append(f"- {kind.name} {_name(name)}: {fields}")
     return "\n".join(out)
 
 

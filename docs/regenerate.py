@@ -4,15 +4,18 @@
     python docs/regenerate.py --only table2,environments
     python docs/regenerate.py --scratch DIR --reuse   # keep outputs already in DIR
     python docs/regenerate.py --scratch DIR --reuse --no-run   # only rewrite the data files
+    python docs/regenerate.py --pages              # only render the pages (runs nothing)
 
 Each study of ``docs/studies/`` reads its numbers from ``docs/data/<name>.json``
-(through the tokens that ``docs/hooks/study_numbers.py`` resolves). This script runs the
+(through the tokens of its template, ``docs/templates/studies/``, that
+``docs/render_pages.py`` resolves). This script runs the
 study's commands (``python -m mhi_mujoco ...``, one at a time) into a scratch folder,
 reads the files they wrote, and writes the data file: what the pages read, copied from
 those files (a few summaries over seeds are computed here and say so), and a
 ``_provenance`` table with the commands (``mhi-mujoco ...``, the scratch folder written
 ``OUT``), the package's version and commit, the versions it ran with, when, and each
-command's wall time and captured output.
+command's wall time and captured output. Then it renders the study pages again from
+their templates and the data files (``docs/render_pages.py``).
 
 ``--reuse`` takes a command's outputs from the scratch folder when its output file and
 its captured standard output (``<step>.stdout``) are already there, instead of running
@@ -24,6 +27,7 @@ from __future__ import annotations
 import argparse
 import csv
 import datetime as dt
+import importlib.util
 import json
 import math
 import re
@@ -523,6 +527,9 @@ def _performance(out: Path, stdout: dict[str, str]) -> dict[str, Any]:
             "closed_loop_us_per_trial_tick": c["closed_loop_s"]
             / (c["nsim"] * c["duration_s"] * 1000)
             * 1e6,
+            "python_us_per_trial_tick": c["python_closed_loop_s"]
+            / (c["nsim"] * c["duration_s"] * 1000)
+            * 1e6,
         }
         for c in bench["cases"]
     }
@@ -531,8 +538,8 @@ def _performance(out: Path, stdout: dict[str, str]) -> dict[str, Any]:
         "by_case": {f"n{c['nsim']}_t{c['nthread']}": c for c in bench["cases"]},
         "derived": {
             "per_tick": per_tick,
-            "computed": "times per trial and tick from the cases' floor_s and "
-            "closed_loop_s, by docs/regenerate.py",
+            "computed": "times per trial and tick from the cases' floor_s, "
+            "closed_loop_s and python_closed_loop_s, by docs/regenerate.py",
         },
     }
 
@@ -754,6 +761,15 @@ def regenerate(study: Study, scratch: Path, reuse: bool, run: bool = True) -> Pa
     return path
 
 
+def render_pages() -> int:
+    """Render the study pages from their templates and the data files; the exit status."""
+    spec = importlib.util.spec_from_file_location("render_pages", ROOT / "docs/render_pages.py")
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module  # its dataclasses look their module up
+    spec.loader.exec_module(module)
+    return module.main([])
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--only", help=f"comma-separated studies of {sorted(STUDIES)}")
@@ -762,7 +778,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--no-run", action="store_true", help="with --reuse: fail rather than run a command"
     )
+    parser.add_argument(
+        "--pages", action="store_true", help="only render the pages from the data files"
+    )
     args = parser.parse_args(argv)
+    if args.pages:
+        return render_pages()
     names = sorted(STUDIES) if args.only is None else args.only.split(",")
     unknown = [n for n in names if n not in STUDIES]
     if unknown:
@@ -772,7 +793,7 @@ def main(argv: list[str] | None = None) -> int:
     for name in names:
         path = regenerate(STUDIES[name], scratch, args.reuse, not args.no_run)
         print(f"wrote {path.relative_to(ROOT)}")
-    return 0
+    return render_pages()
 
 
 if __name__ == "__main__":

@@ -20,6 +20,8 @@ def test_bench_runs_with_tiny_sizes_and_writes_its_json(tmp_path, capsys):
     for case in report["cases"]:
         assert {"nsim", "nthread", "floor_s", "closed_loop_s", "ratio"} <= set(case)
         assert case["ratio"] == case["closed_loop_s"] / case["floor_s"]
+        assert case["tick"] == "compiled"  # every built-in of wall_slide offers its law
+        assert case["python_ratio"] == case["python_closed_loop_s"] / case["floor_s"]
     assert {"without_recording", "with_recording"} <= set(report["realtime_factor"])
     assert report["peak_rss_mb"] > 0 and report["machine"]["cores"] >= 1
 

@@ -354,8 +354,8 @@ def _one_trial_blows_up(monkeypatch, trial: int) -> None:
 
     original = engine.ClosedLoop.__init__
 
-    def init(self, scenarios, nthread=0, model=None):
-        original(self, scenarios, nthread=nthread, model=model)
+    def init(self, scenarios, nthread=0, model=None, **options):
+        original(self, scenarios, nthread=nthread, model=model, **options)
         if len(scenarios) > trial:
             self.batch.expand("actuator_gear")[trial, self.layout.hand_actuators[0], 0] = 1e30
 
@@ -547,3 +547,41 @@ def test_run_refuses_an_unknown_measure_before_any_output(tmp_path, capsys):
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "--measure = 'nope': not a registered measure" in err
     assert not out.exists()
+
+
+def test_a_misspelt_scenario_name_suggests_the_bundled_one(tmp_path, capsys):
+    out = tmp_path / "out"
+    assert run_cli("run", "wall_slid", "--out", str(out)) == 1
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "did you mean 'wall_slide'?" in err
+    assert not out.exists()
+
+
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [
+        ("[operator]\nhand_mas_kg = 0.5\n", "unknown key 'operator.hand_mas_kg'"),
+        ("[operator]\nhand_mass_kg = -1\n", "operator.hand_mass_kg = -1.0: must be in"),
+        ("[operator\nhand_mass_kg = 0.5\n", "not valid TOML"),
+    ],
+    ids=["unknown-key", "bad-value", "invalid-toml"],
+)
+def test_an_error_in_a_scenario_file_names_the_file(tmp_path, monkeypatch, capsys, text, message):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "scenarios").mkdir()
+    (tmp_path / "scenarios" / "x.toml").write_text(text)
+    assert run_cli("run", "scenarios/x.toml", "--set", "duration_s=1", "--dry-run") == 1
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1
+    assert err.startswith(f"mhi-mujoco: error: {Path('scenarios/x.toml')}: ") and message in err
+
+
+def test_an_error_of_an_override_does_not_blame_the_file(tmp_path, capsys):
+    scenario = tmp_path / "x.toml"
+    scenario.write_text("[operator]\nhand_mass_kg = 0.5\n")
+    bad = ["--set", "operator.hand_mass_kg=-1", "--dry-run"]
+    assert run_cli("run", str(scenario), *bad) == 1
+    err = capsys.readouterr().err
+    assert err == "mhi-mujoco: error: operator.hand_mass_kg = -1.0: must be in [0.01, 20]\n"
+    assert run_cli("run", "wall_slide", *bad) == 1
+    assert "wall_slide" not in capsys.readouterr().err

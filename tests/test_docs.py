@@ -65,7 +65,11 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-PAGES = sorted([ROOT / "README.md", *(ROOT / "docs").rglob("*.md")])
+# The study pages' templates are no pages: the pages rendered from them are tested.
+TEMPLATES = ROOT / "docs" / "templates"
+PAGES = sorted(
+    [ROOT / "README.md", *(p for p in (ROOT / "docs").rglob("*.md") if TEMPLATES not in p.parents)]
+)
 SHELL = {"sh", "bash", "console", "shell"}
 PYTHON = {"python", "py"}
 NOT_CODE = {"", "text"}
@@ -668,3 +672,12 @@ def test_the_components_reference_lists_every_kind_group_and_built_in():
         assert f"| {kind.name} | `{registry.group}`" in page, kind.name
         for name in registry.builtin():
             assert f"`{name}`" in page, (kind.name, name)
+
+
+def test_the_components_reference_names_do_not_wrap_mid_word():
+    # the theme breaks inline code anywhere; in the table's narrow columns that split names
+    page = _reference()["components_reference"]()
+    lines = [line for line in page.splitlines() if line.startswith(("| ", "- ")) and "`" in line]
+    nowrap = re.compile(r'`[^`]+`\{: style="white-space: nowrap" \}')
+    bare = [line for line in lines if "`" in nowrap.sub("", line)]
+    assert lines and not bare, bare

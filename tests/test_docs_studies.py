@@ -1,9 +1,11 @@
 """The study pages against their data files: every number a page shows is read from a file
 a command wrote (``docs/data/*.json``, by ``docs/regenerate.py``), through the tokens of
-``docs/hooks/study_numbers.py``.
+its template (``docs/templates/studies/``) that ``docs/render_pages.py`` resolves.
 
-- every token of every study page resolves (its file, its key, its format);
-- no study page types a decimal number outside a token, but for the paper's published
+- every token of every template resolves (its file, its key, its format);
+- every committed page is its template rendered from the current data files, byte for
+  byte, and holds no token;
+- no template types a decimal number outside a token, but for the paper's published
   numbers (``docs/data/paper.json``) and the inputs that the bundled scenario and sweep
   files set;
 - every data file names the commands that wrote it, and the version;
@@ -26,21 +28,22 @@ import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
 STUDIES = ROOT / "docs" / "studies"
+TEMPLATES = ROOT / "docs" / "templates" / "studies"
 DATA = ROOT / "docs" / "data"
 PAGES = sorted(STUDIES.glob("*.md"))
+TEMPLATE_FILES = sorted(TEMPLATES.glob("*.md"))
 DATA_FILES = sorted(DATA.glob("*.json"))
 
 
-def _hook():
-    spec = importlib.util.spec_from_file_location(
-        "study_numbers", ROOT / "docs/hooks/study_numbers.py"
-    )
+def _renderer():
+    spec = importlib.util.spec_from_file_location("render_pages", ROOT / "docs/render_pages.py")
     module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module  # its dataclasses look their module up
     spec.loader.exec_module(module)
     return module
 
 
-hook = _hook()
+renderer = _renderer()
 
 
 # Decimals a page may type besides its tokens: the paper's published numbers
@@ -89,8 +92,8 @@ LINK = re.compile(r"\]\([^)]*\)")
 
 
 def _prose(text: str) -> str:
-    """A page without its tokens, code blocks, inline code and link targets."""
-    text = hook.TOKEN.sub(" ", text)
+    """A template without its tokens, code blocks, inline code and link targets."""
+    text = renderer.TOKEN.sub(" ", text)
     return LINK.sub("]", CODE.sub(" ", FENCE.sub(" ", text)))
 
 
@@ -106,22 +109,83 @@ def test_there_are_study_pages_and_data_files():
     assert DATA_FILES, "docs/data holds no data file"
 
 
-@pytest.mark.parametrize("page", PAGES, ids=lambda p: p.name)
-def test_every_token_resolves_to_its_data_file(page):
-    text = page.read_text(encoding="utf-8")
-    tokens = list(hook.TOKEN.finditer(text))
+def test_every_page_has_its_template_and_every_template_its_page():
+    pages, templates = {p.name for p in PAGES}, {t.name for t in TEMPLATE_FILES}
+    assert pages == templates, (
+        f"pages without a template in docs/templates/studies: {sorted(pages - templates)}; "
+        f"templates without a page (run `{renderer.COMMAND}`): {sorted(templates - pages)}"
+    )
+
+
+@pytest.mark.parametrize("template", TEMPLATE_FILES, ids=lambda p: p.name)
+def test_every_token_resolves_to_its_data_file(template):
+    text = template.read_text(encoding="utf-8")
+    tokens = list(renderer.TOKEN.finditer(text))
     cache: dict = {}
     for match in tokens:
-        hook.render(match, DATA, cache)  # raises StudyNumberError when it cannot resolve
+        renderer.render(match, DATA, cache)  # raises StudyNumberError when it cannot resolve
     # a "{{" that is no well-formed token is a typo, which would print as it is
-    assert len(re.findall(r"(?<!\\)\{\{", text)) == len(tokens), f"{page.name}: a malformed token"
+    malformed = len(re.findall(r"(?<!\\)\{\{", text)) != len(tokens)
+    assert not malformed, f"{template.name}: a malformed token"
+
+
+def _first_difference(a: str, b: str) -> int:
+    """The first line (from 1) on which two texts differ."""
+    lines_a, lines_b = a.splitlines(keepends=True), b.splitlines(keepends=True)
+    pairs = enumerate(zip(lines_a, lines_b, strict=False), 1)
+    return next((n for n, (x, y) in pairs if x != y), min(len(lines_a), len(lines_b)) + 1)
+
+
+@pytest.mark.parametrize("template", TEMPLATE_FILES, ids=lambda p: p.name)
+def test_each_committed_page_is_its_template_rendered(template):
+    page = STUDIES / template.name
+    rendered = renderer.render_page(template, DATA)
+    committed = page.read_bytes() if page.is_file() else b""
+    same = committed == rendered.encode("utf-8")
+    line = _first_difference(rendered, committed.decode("utf-8", "replace"))
+    assert same, (
+        f"docs/studies/{template.name} is not docs/templates/studies/{template.name} "
+        f"rendered from the current docs/data files (stale or edited by hand; first "
+        f"difference on line {line}); regenerate it with `{renderer.COMMAND}`"
+    )
+
+
+@pytest.mark.parametrize("page", PAGES, ids=lambda p: p.name)
+def test_no_study_page_holds_a_token(page):
+    text = page.read_text(encoding="utf-8")
+    lines = [n for n, line in enumerate(text.splitlines(), 1) if "{{" in line]
+    assert not lines, f"{page.name} holds '{{{{' on lines {lines}; its template must not"
+    assert text.startswith("<!-- Generated from "), f"{page.name}: no generated-page comment"
+
+
+def test_a_page_is_rendered_with_its_comment_and_checked_for_staleness(tmp_path):
+    data, templates, pages = tmp_path / "data", tmp_path / "templates", tmp_path / "pages"
+    for folder in (data, templates, pages):
+        folder.mkdir()
+    (data / "x.json").write_text(json.dumps({"a": 1.25}))
+    (templates / "p.md").write_text("# P\n\nK is {{ x:a:.1f }}; <code>&#123;&#123;</code>\n")
+    (pages / "orphan.md").write_text("# O\n")
+    rendered = renderer.render_all(templates, pages, data)
+    assert [p.path for p in rendered] == [pages / "p.md"] and rendered[0].stale
+    text = rendered[0].text
+    assert text.startswith("<!-- Generated from docs/templates/studies/p.md and ")
+    assert "by `python docs/render_pages.py`: do not edit" in text.split("-->")[0]
+    assert text.endswith("# P\n\nK is 1.2; <code>&#123;&#123;</code>\n")
+    assert renderer.write(rendered) == [pages / "p.md"] and not rendered[0].stale
+    assert renderer.write(rendered) == []  # nothing stale, nothing written
+    (pages / "p.md").write_text(text.replace("1.2", "1.3"))  # edited by hand
+    assert rendered[0].stale
+    assert renderer.orphans(pages, templates) == [pages / "orphan.md"]
+    (templates / "q.md").write_text("{{ x:b:.1f }}")
+    with pytest.raises(renderer.StudyNumberError, match=r"q\.md: .*no key 'b'"):
+        renderer.render_all(templates, pages, data)
 
 
 def test_a_token_that_does_not_resolve_fails(tmp_path):
     (tmp_path / "x.json").write_text(json.dumps({"a": {"b": 1.25, "s": "txt", "l": [1, 2]}}))
-    good = hook.TOKEN.search("{{ x:a.b*2:.1f }} ")
-    assert hook.render(good, tmp_path) == "2.5"
-    assert hook.render(hook.TOKEN.search("{{ x:a.l.1 }}"), tmp_path) == "2"
+    good = renderer.TOKEN.search("{{ x:a.b*2:.1f }} ")
+    assert renderer.render(good, tmp_path) == "2.5"
+    assert renderer.render(renderer.TOKEN.search("{{ x:a.l.1 }}"), tmp_path) == "2"
     for bad, message in (
         ("{{ y:a.b:.2f }}", "no data file"),
         ("{{ x:a.c:.2f }}", "no key 'c'"),
@@ -130,15 +194,15 @@ def test_a_token_that_does_not_resolve_fails(tmp_path):
         ("{{ x:a.l.5 }}", "no index"),
         ("{{ x:a.s*2 }}", "factor needs a number"),
     ):
-        with pytest.raises(hook.StudyNumberError, match=message):
-            hook.render(hook.TOKEN.search(bad), tmp_path)
+        with pytest.raises(renderer.StudyNumberError, match=message):
+            renderer.render(renderer.TOKEN.search(bad), tmp_path)
 
 
-@pytest.mark.parametrize("page", PAGES, ids=lambda p: p.name)
-def test_no_measured_decimal_outside_a_token(page):
-    prose = _prose(page.read_text(encoding="utf-8"))
+@pytest.mark.parametrize("template", TEMPLATE_FILES, ids=lambda p: p.name)
+def test_no_measured_decimal_outside_a_token(template):
+    prose = _prose(template.read_text(encoding="utf-8"))
     typed = sorted({m[0] for m in DECIMAL.finditer(prose) if "·" in m[0] or not _is_allowed(m[0])})
-    assert not typed, f"{page.name} types numbers that no data file holds: {typed}"
+    assert not typed, f"{template.name} types numbers that no data file holds: {typed}"
 
 
 def test_the_decimal_check_catches_a_typed_number():

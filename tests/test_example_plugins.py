@@ -13,6 +13,7 @@ the real command line there: ``run``, ``sweep`` and ``experiment`` take them by 
 
 import json
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -328,3 +329,23 @@ def test_an_experiment_runs_on_every_kind_of_plugin(env, tmp_path):
     assert set(results["other_detectors"]) == {
         "felt", "flat_band_20_500hz", "above_100hz", "force_step",
     }  # fmt: skip
+
+
+@pytest.mark.slow
+def test_the_plugins_guide_gives_what_the_passive_walls_command_measures(env, tmp_path):
+    # The guide's command (the default passive_wall), and the same with the wall's law.
+    guide = " ".join((EXAMPLES.parents[1] / "docs" / "guides" / "plugins.md").read_text().split())
+    said = re.search(
+        r"from ([\d.]+) to ([\d.]+) mJ and the limit cycle's amplitude from ([\d.]+) to ([\d.]+) N",
+        guide,
+    )
+    assert said, "the guide's sentence on the passive wall moved"
+    stiff = "wall.stiffness_n_per_mm=25"
+    energy_mj, cycle_n = [], []
+    for name in ("wall", "passive_wall"):
+        metrics = run_metrics(
+            env, tmp_path, name, stiff, f"renderer.name={name}", estimator="oracle"
+        )
+        energy_mj.append(round(metrics["metrics"]["wall_energy_max_j"] * 1e3, 1))
+        cycle_n.append(round(metrics["metrics"]["cycle_amplitude_n"], 2))
+    assert [float(v) for v in said.groups()] == [*energy_mj, *cycle_n]

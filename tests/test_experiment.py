@@ -284,8 +284,8 @@ def test_an_experiment_with_a_failed_trial_lists_it_and_exits_3(tmp_path, capsys
 
     original = engine.ClosedLoop.__init__
 
-    def init(self, scenarios, nthread=0, model=None):
-        original(self, scenarios, nthread=nthread, model=model)
+    def init(self, scenarios, nthread=0, model=None, **options):
+        original(self, scenarios, nthread=nthread, model=model, **options)
         self.batch.expand("actuator_gear")[4, self.layout.hand_actuators[0], 0] = 1e30
 
     monkeypatch.setattr(engine.ClosedLoop, "__init__", init)

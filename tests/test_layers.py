@@ -62,9 +62,15 @@ def test_the_longest_chain_of_imports_is_short():
     assert len(longest) <= MAX_CHAIN, " -> ".join(longest)
 
 
+def sources() -> list[Path]:
+    """The package's own modules (not what it generates into its caches: the fused
+    ticks numba compiles are written beside the kernels' cache)."""
+    return sorted(p for p in PACKAGE.rglob("*.py") if "__pycache__" not in p.parts)
+
+
 def test_no_function_is_longer_than_a_screen_and_a_half():
     long = []
-    for path in sorted(PACKAGE.rglob("*.py")):
+    for path in sources():
         for node in ast.walk(ast.parse(path.read_text())):
             if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
                 lines = node.end_lineno - node.lineno + 1
@@ -76,7 +82,7 @@ def test_no_function_is_longer_than_a_screen_and_a_half():
 def test_no_module_is_longer_than_800_lines():
     long = [
         f"{path.relative_to(PACKAGE.parent)}: {n} lines"
-        for path in sorted(PACKAGE.rglob("*.py"))
+        for path in sources()
         if (n := len(path.read_text().splitlines())) > MAX_MODULE_LINES
     ]
     assert not long, f"modules over {MAX_MODULE_LINES} lines:\n" + "\n".join(long)

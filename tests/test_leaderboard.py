@@ -288,3 +288,35 @@ def test_a_lag_at_the_edge_of_the_search_is_shown_as_a_bound():
     lines = format_leaderboard(rows).splitlines()[2:]
     assert lines[0].endswith("≥50.00") and lines[1].endswith("≤-50.00")
     assert lines[2].endswith(" 4.50")
+
+
+def _annotations(rows):
+    import matplotlib.pyplot as plt
+
+    from mhi_mujoco.outputs.pareto import draw_pareto
+
+    fig = draw_pareto([{**row, "gain_K": None} for row in rows], "coinciding")
+    try:
+        (ax,) = fig.axes
+        legend = [t.get_text() for t in ax.get_legend().get_texts()]
+        return [t.get_text() for t in ax.texts], legend
+    finally:
+        plt.close(fig)
+
+
+def test_pareto_figure_names_coinciding_points_together():
+    rows = [
+        _row("raw", 0.004, 0.002),
+        _row("smoother", 0.001, 0.0005),
+        _row("fusion", 0.001, 0.0005),
+        _row("kalman", 0.0010001, 0.0005),  # within the tolerance: on the same spot
+        _row("oracle", 1e-5, 1e-6, oracle=True),
+    ]
+    texts, legend = _annotations(rows)
+    assert texts == ["smoother = fusion = kalman"]
+    assert {"raw", "smoother", "fusion", "kalman", "oracle (bound)"} <= set(legend)
+
+
+def test_pareto_figure_names_no_point_that_stands_alone():
+    rows = [_row("raw", 0.004, 0.002), _row("smoother", 0.001, 0.0005)]
+    assert _annotations(rows)[0] == []

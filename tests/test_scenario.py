@@ -3,7 +3,7 @@ from pathlib import Path
 
 import pytest
 
-from mhi_mujoco.core.errors import ScenarioError
+from mhi_mujoco.core.errors import MhiError, ScenarioError
 from mhi_mujoco.core.resources import find
 from mhi_mujoco.loop.scenario import Scenario, load_scenario, scenario_from_dict
 
@@ -135,3 +135,27 @@ def test_scenarios_vary_by_replace():
     assert other.seed == 3 and base.seed == 0
     with pytest.raises(dataclasses.FrozenInstanceError):
         base.seed = 1  # type: ignore[misc]
+
+
+@pytest.mark.parametrize(
+    ("kind", "name", "suggested"),
+    [("scenario", "wall_slid.toml", "wall_slide"), ("environment", "rooom", "room")],
+)
+def test_a_misspelt_bundled_name_suggests_the_closest(kind, name, suggested):
+    with pytest.raises(MhiError, match=f"did you mean '{suggested}'\\?"):
+        find(kind, name)
+
+
+def test_a_name_close_to_no_bundled_one_suggests_nothing():
+    with pytest.raises(ScenarioError) as error:
+        find("scenario", "xyzzy")
+    assert "did you mean" not in str(error.value)
+
+
+def test_an_error_in_a_file_fixed_by_an_override_is_gone_and_one_left_names_the_file(tmp_path):
+    path = tmp_path / "x.toml"
+    path.write_text("duration_s = -1\n[operator]\nhand_mass_kg = -1\n")
+    fixed = load_scenario(str(path), ["duration_s=1", "operator.hand_mass_kg=0.5"])
+    assert fixed.duration_s == 1.0
+    with pytest.raises(ScenarioError, match=r"x\.toml: operator\.hand_mass_kg = -1\.0"):
+        load_scenario(str(path), ["duration_s=1"])

@@ -51,15 +51,38 @@ def episodes(flag: np.ndarray, gap_ticks: int) -> tuple[np.ndarray, np.ndarray]:
 def trial_events(trace: Trace, trial: int) -> list[Event]:
     """Phase changes, contact make and break, force saturation, and the episodes of the
     estimate error above its bound (one line as one starts, one as it ends)."""
+    assert trace.phase is not None and trace.force is not None
+    bound = estimate_error_bound(trace)[trial] + quantization_error_bound(trace)[trial]
+    return series_events(
+        trace,
+        trial,
+        trace.phase[trial],
+        np.linalg.norm(trace.force[trial], axis=1),
+        estimate_error(trace)[trial],
+        bound,
+        None if trace.safety_gain is None else trace.safety_gain[trial] < 1.0,
+    )
+
+
+def series_events(
+    trace: Trace,
+    trial: int,
+    phase: np.ndarray,
+    force: np.ndarray,
+    error: np.ndarray,
+    bound: float,
+    faded: np.ndarray | None,
+) -> list[Event]:
+    """:func:`trial_events` from the trial's per-tick series, (T,) each: its phase, |F|
+    [N], the estimate error [m] and whether the safety faded the force (None: not
+    recorded), and its bound VM·TM + quantization [m]; of ``trace`` only the scenarios,
+    phase names, fault plan and failures are read (a chunked run's trace has no series)."""
     scenario = trace.scenarios[trial]
     events: list[Event] = []
-    assert trace.phase is not None and trace.force is not None
-    phase = trace.phase[trial]
     for tick in np.flatnonzero(np.diff(phase) != 0) + 1:
         events.append(Event(int(tick), "INFO", f"phase: {trace.phase_names[phase[tick]]}"))
     events.insert(0, Event(0, "INFO", f"phase: {trace.phase_names[phase[0]]}"))
 
-    force = np.linalg.norm(trace.force[trial], axis=1)
     on, off = edges(force > 0.0)
     events += [Event(int(t), "INFO", "contact start") for t in on]
     events += [Event(int(t), "INFO", "contact end") for t in off if t < len(force)]
@@ -73,8 +96,6 @@ def trial_events(trace: Trace, trial: int) -> list[Event]:
         Event(int(t), "INFO", "force below the device limit again") for t in off if t < len(force)
     ]
 
-    bound = estimate_error_bound(trace)[trial] + quantization_error_bound(trace)[trial]
-    error = estimate_error(trace)[trial]
     gap = max(1, round(EPISODE_GAP_S / scenario.timing.haptic_period_s))
     on, off = episodes(error > bound, gap)
     for start, end in zip(on, off, strict=True):
@@ -85,7 +106,7 @@ def trial_events(trace: Trace, trial: int) -> list[Event]:
             peak_mm = np.nanmax(error[start:end]) * 1e3
             text = f"estimate error back under the bound after {duration_s:.2f} s"
             events.append(Event(int(end), "INFO", f"{text} (peak {peak_mm:.2f} mm)"))
-    events += fault_events(trace, trial)
+    events += fault_events(trace, trial, faded)
     for failure in trace.failures:
         if failure.trial == trial:
             events.append(
@@ -98,8 +119,11 @@ def trial_events(trace: Trace, trial: int) -> list[Event]:
     return sorted(events, key=lambda e: e.tick)
 
 
-def fault_events(trace: Trace, trial: int) -> list[Event]:
-    """Injected faults and the safety behaviour they set off, for one trial."""
+def fault_events(trace: Trace, trial: int, faded: np.ndarray | None = None) -> list[Event]:
+    """Injected faults and the safety behaviour they set off, for one trial (``faded``:
+    the ticks where the safety faded the force, (T,); None: from ``trace.safety_gain``)."""
+    if faded is None and trace.safety_gain is not None:
+        faded = trace.safety_gain[trial] < 1.0
     events: list[Event] = []
     plan = trace.fault_plan
     if plan is not None:
@@ -121,12 +145,10 @@ def fault_events(trace: Trace, trial: int) -> list[Event]:
             for tick, k, v in plan.spikes
             if k == trial
         ]
-    if trace.safety_gain is not None:
-        on, off = edges(trace.safety_gain[trial] < 1.0)
+    if faded is not None:
+        on, off = edges(faded)
         events += [Event(int(t), "WARN", "odometry stale: force fading out") for t in on]
         events += [
-            Event(int(t), "INFO", "odometry fresh again: force back")
-            for t in off
-            if t < trace.safety_gain.shape[1]
+            Event(int(t), "INFO", "odometry fresh again: force back") for t in off if t < len(faded)
         ]
     return events

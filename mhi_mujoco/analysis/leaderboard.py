@@ -95,8 +95,7 @@ def estimate_lag(
             f"estimate_lag: max_lag_s = {max_lag_s} s over {nticks} ticks of "
             f"{period_s} s; search at least one tick over at least 4 ticks"
         )
-    # Keep at least two ticks of overlap, and a neighbour either side of every lag.
-    max_lag = min(round(max_lag_s / period_s), nticks - 2)
+    max_lag = lag_ticks(nticks, period_s, max_lag_s)
     broken = ~(np.all(np.isfinite(est), axis=(1, 2)) & np.all(np.isfinite(true), axis=(1, 2)))
     est = np.where(broken[:, None, None], 0.0, est)  # computed, then replaced by NaN
     true = np.where(broken[:, None, None], 0.0, true)
@@ -110,7 +109,19 @@ def estimate_lag(
         else:
             diff = est[:, : nticks + lag] - true[:, -lag:]
         cost[:, j] = np.einsum("ntk,ntk->n", diff, diff) / diff.shape[1]
+    return lag_of_cost(cost, undefined, period_s)
 
+
+def lag_ticks(nticks: int, period_s: float, max_lag_s: float = MAX_LAG_S) -> int:
+    """The lag search's reach in whole ticks, either way: at least two ticks of overlap,
+    and a neighbour either side of every lag."""
+    return min(round(max_lag_s / period_s), nticks - 2)
+
+
+def lag_of_cost(cost: np.ndarray, undefined: np.ndarray, period_s: float) -> np.ndarray:
+    """:func:`estimate_lag`'s lag per trial, (n,) [s], from its cost at every whole tick
+    lag −L … +L, (n, 2L + 1), and the trials where no lag is defined, (n,) bool."""
+    lags = np.arange(cost.shape[1]) - cost.shape[1] // 2
     best = np.argmin(cost, axis=1)  # (n,)
     inner = np.clip(best, 1, lags.size - 2)
     rows = np.arange(cost.shape[0])
@@ -133,14 +144,20 @@ def estimate_lag(
 
 
 def leaderboard_rows(
-    trace: Trace, metrics: list[dict[str, float | None]], annoyance_cfg: AnnoyanceCfg
+    trace: Trace,
+    metrics: list[dict[str, float | None]],
+    annoyance_cfg: AnnoyanceCfg,
+    headline: list[dict[str, float | None]] | None = None,
 ) -> list[Row]:
     """One JSON-ready row per trial, in trial order.
 
     Args:
-      trace: the batch; it must hold ``estimate``, ``platform_true`` and ``force``.
+      trace: the batch; it must hold ``estimate``, ``platform_true`` and ``force``
+        unless ``headline`` is given.
       metrics: the per-trial metrics of :func:`metrics.summarize` (or ``trace.metrics``).
       annoyance_cfg: the detector whose felt vibration the rows report.
+      headline: the trials' :func:`headline_measures`, already reduced (a chunked run's:
+        ``analysis.streaming``); None: computed from the trace.
 
     Returns:
       Dicts with keys, in order: ``estimator`` (name), ``renderer`` (name), ``oracle``
@@ -155,19 +172,18 @@ def leaderboard_rows(
     missing = [
         name for name in ("estimate", "platform_true", "force") if getattr(trace, name) is None
     ]
-    if missing:
+    if missing and headline is None:
         raise MhiError(
             f"leaderboard: the trace lacks {', '.join(missing)}; "
             "simulate with keep=None or a keep that includes them"
         )
-    assert trace.estimate is not None and trace.platform_true is not None  # checked above
-    assert trace.force is not None
     if len(metrics) != trace.nsim:
         raise MhiError(
             f"leaderboard: {len(metrics)} metrics rows for {trace.nsim} trials; "
             "give one per trial, in trial order"
         )
-    headline = headline_measures(trace, annoyance_cfg)
+    if headline is None:
+        headline = headline_measures(trace, annoyance_cfg)
     rows: list[Row] = []
     for k, scenario in enumerate(trace.scenarios):
         row: Row = {
@@ -220,7 +236,14 @@ def headline_measures(
         felt = felt_vibration(force_magnitude(trace.force), period_s, cfg)
     if trace.estimate is not None and trace.platform_true is not None:
         lag = estimate_lag(trace.estimate, trace.platform_true, period_s)
-    failed = {f.trial for f in trace.failures}
+    return headline_rows(felt, lag, trace.failures)
+
+
+def headline_rows(felt: np.ndarray, lag: np.ndarray, failures) -> list[dict[str, float | None]]:
+    """:func:`headline_measures`'s rows from the felt vibration and the lag, (n,) each:
+    None for a failed trial and where a number is not finite."""
+    n = len(felt)
+    failed = {f.trial for f in failures}
     return [
         {
             "felt_vibration_n": None if k in failed else _json_float(felt[k]),

@@ -16,6 +16,7 @@ from mhi_mujoco.cli.common import (
     report_failures,
 )
 from mhi_mujoco.core.errors import ScenarioError
+from mhi_mujoco.outputs.progress import SessionTimes
 from mhi_mujoco.studies.experiment.protocol import load_experiment
 from mhi_mujoco.studies.experiment.report import (
     EXPERIMENT_FILES,
@@ -62,6 +63,7 @@ def experiment_command(args: argparse.Namespace) -> int:
         return dry_run(args, what, out, files, checkpointed=True)
     compile_notice()
     started = time.perf_counter()
+    times = SessionTimes()
     summary = run_experiment_files(
         cfg,
         out,
@@ -71,6 +73,7 @@ def experiment_command(args: argparse.Namespace) -> int:
         args.resume,
         start_executor=executor_factory(args),
         companions=companions,
+        times=times,
     )
     print(format_experiment(summary))
     names = list(EXPERIMENT_FILES)
@@ -93,5 +96,6 @@ def experiment_command(args: argparse.Namespace) -> int:
             )
     failed = report_failures(summary["failed_trials"], summary["trials"])
     wrote = ", ".join(str(out / n) for n in names)
-    print(f"  wrote {wrote} in {time.perf_counter() - started:.1f} s")
+    print(f"  wrote {wrote}")
+    print(f"  {times.line(time.perf_counter() - started)}")
     return failed

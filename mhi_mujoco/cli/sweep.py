@@ -17,6 +17,7 @@ from mhi_mujoco.cli.common import (
     executor_factory,
 )
 from mhi_mujoco.core.errors import ScenarioError
+from mhi_mujoco.outputs.progress import SessionTimes, overall
 
 
 def sweep_command(args: argparse.Namespace) -> int:
@@ -55,22 +56,22 @@ def sweep_command(args: argparse.Namespace) -> int:
         return dry_run(args, what, out, sweep_files(plan), checkpointed=True)
     compile_notice()
     started = time.perf_counter()
+    times = SessionTimes()
     summary = run_sweep_files(
         plan,
         out,
         executor_factory(args),
         force=args.force,
         resume=args.resume,
+        times=times,
     )
     print(format_sweep(summary))
     for name, addon in enabled_addons(plan):
         table = addon.format(summary[name])
         if table is not None:
             print(table)
-    print(
-        f"  wrote {', '.join(str(out / n) for n in sweep_files(plan))} "
-        f"in {time.perf_counter() - started:.1f} s"
-    )
+    print(f"  wrote {', '.join(str(out / n) for n in sweep_files(plan))}")
+    print(f"  {times.line(time.perf_counter() - started)}")
     failed = summary["failed_trials"]
     if not failed:
         return 0
@@ -155,11 +156,8 @@ def _coverage(args: argparse.Namespace) -> int:
     if args.dry_run:
         return dry_run(args, f"{name}: {total} panels", out, COVERAGE_FILES)
 
-    def progress(done: int, _: int) -> None:
-        if done % cfg.panels == 0:
-            print(f"  {done} of {total} panels fitted", file=sys.stderr, flush=True)
-
-    summary = run_coverage_files(cfg, out, args.force, progress)
+    with overall(total, name, unit="panel", verb="fitted") as bar:
+        summary = run_coverage_files(cfg, out, args.force, bar.counter())
     print(format_coverage(summary))
     print(
         f"  wrote {', '.join(str(out / n) for n in COVERAGE_FILES)} in "

@@ -11,17 +11,22 @@ names the command that takes it.
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import tomllib
 import typing
+import warnings
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 import tomli_w
 
 from mhi_mujoco.core.errors import ScenarioError
 from mhi_mujoco.core.registry import Registry
 from mhi_mujoco.core.resources import find
+
+T = TypeVar("T")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -114,6 +119,52 @@ def read_file(
     for override in overrides:
         apply_override(data, override)
     return path, data
+
+
+def file_label(name_or_path: str, path: Path) -> str:
+    """How a message names a file: the path as the user gave it, or a bundled file's name
+    and where it was found (``wall_slide (…/scenarios/wall_slide.toml)``)."""
+    return name_or_path if Path(name_or_path) == path else f"{name_or_path} ({path})"
+
+
+def build_from_file(
+    build: Callable[[dict[str, Any]], T],
+    data: dict[str, Any],
+    overrides: typing.Sequence[str],
+    label: str,
+) -> T:
+    """``build(data)`` (the validation of a file's parsed data) with ``overrides`` applied.
+
+    An error the file's own data causes names the file (``label: operator.x = -1: ...``);
+    one that only the overrides cause (the file alone does not fail the same way) reads as
+    it is: it names the field and value given on the command line.
+
+    Raises:
+      ScenarioError: a bad override, or what ``build`` raises.
+    """
+    as_read = copy.deepcopy(data) if overrides else None
+    for override in overrides:
+        apply_override(data, override)
+    try:
+        return build(data)
+    except ScenarioError as error:
+        if as_read is not None and not _fails_alike(build, as_read, str(error)):
+            raise
+        raise ScenarioError(f"{label}: {error}") from None
+
+
+def _fails_alike(
+    build: Callable[[dict[str, Any]], Any], data: dict[str, Any], message: str
+) -> bool:
+    """Whether ``build(data)`` fails with ``message`` (its warnings unsaid: the run says
+    them once)."""
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            build(data)
+    except ScenarioError as error:
+        return str(error) == message
+    return False
 
 
 def kind_of_file(name_or_path: str, folder: str = "sweep") -> str:

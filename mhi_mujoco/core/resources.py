@@ -10,6 +10,7 @@ against the bundled folder of its kind.
 from __future__ import annotations
 
 import dataclasses
+import difflib
 from pathlib import Path
 
 from mhi_mujoco.core.errors import ModelError, ScenarioError
@@ -86,15 +87,25 @@ def find(kind: str, name: str, relative_to: Path | None = None, field: str | Non
 
     Raises:
       ModelError (models, environments) or ScenarioError (scenarios, sweeps): no such
-        file, naming what was tried and the bundled names.
+        file, naming what was tried and the bundled names (and the closest of them to a
+        misspelt name).
     """
     tried = candidates(kind, name, relative_to)
     for candidate in tried:
         if candidate.is_file():
             return candidate
-    bundled = ", ".join(bundled_names(kind)) or "(none)"
+    names = bundled_names(kind)
     what = f"{field} = {name!r}" if field else f"{kind} {name!r}"
     raise KINDS[kind].error(
         f"{what}: no such file or bundled {kind} (tried {', '.join(map(str, tried))}; "
-        f"bundled: {bundled})"
+        f"bundled: {', '.join(names) or '(none)'}){did_you_mean(name, names, KINDS[kind].suffix)}"
     )
+
+
+def did_you_mean(name: str, names: list[str], suffix: str = "") -> str:
+    """``; did you mean 'wall_slide'?`` for a misspelt bundled name (the closest one,
+    compared without ``suffix``), or nothing for a path or a name close to none."""
+    if len(Path(name).parts) != 1:
+        return ""
+    close = difflib.get_close_matches(name.removesuffix(suffix), names, n=1)
+    return f"; did you mean {close[0]!r}?" if close else ""

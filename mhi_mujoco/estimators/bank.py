@@ -26,6 +26,8 @@ from mhi_mujoco.estimators.base import (
     non_finite_error,
 )
 from mhi_mujoco.estimators.registry import get_estimator
+from mhi_mujoco.kernels import gather_flags_law, gather_law, scatter_law
+from mhi_mujoco.kernels.fuse import CompiledLaw
 
 # The engine's arrays an estimator may read, each (nsim, ...) and updated in place.
 _FIELDS = (
@@ -212,6 +214,31 @@ class EstimatorBank:
             self._non_finite(time_s)
         return out
 
+    def compiled_laws(self) -> tuple[list[CompiledLaw] | None, str]:
+        """``update`` as step laws of the compiled tick (after ``reset``): per group, the
+        gathering of its inputs (a group of trials that are not consecutive), its
+        estimator's law (``compiled_law``) and the copy of its pose into ``output``.
+        None, with the reason, when an estimator offers no law (or one broke)."""
+        laws: list[CompiledLaw] = []
+        for group in self.groups:
+            offer = getattr(group.estimator, "compiled_law", None)
+            law = None if offer is None or self._broken else offer(group.inputs)
+            if law is None:
+                return None, f"estimator {group.name!r} has no compiled law"
+            if law.output is None or np.shape(law.output) != (len(group.trials), 3):
+                raise EstimatorError(
+                    f"estimator {group.name!r}: compiled_law() must give an output of shape "
+                    f"({len(group.trials)}, 3), got {np.shape(law.output)}"
+                )
+            for field, buffer in group.buffers.items():
+                if field != "true_pose" or group.truth:
+                    source = self.sources.source(field)
+                    gather = gather_law if source.ndim == 2 else gather_flags_law
+                    laws.append(CompiledLaw(gather, (source, group.trials, buffer)))
+            laws.append(law)
+            laws.append(CompiledLaw(scatter_law, (law.output, group.trials, self._out)))
+        return laws, ""
+
     def take_failures(self) -> dict[int, str]:
         """The trials whose estimator broke since the last call, with the cause."""
         failed = dict(self.failed)
@@ -232,6 +259,11 @@ class EstimatorBank:
             for field, buffer in group.buffers.items():
                 if field != "true_pose" or group.truth:
                     np.take(self.sources.source(field), group.trials, axis=0, out=buffer)
+
+    def check_finite(self, time_s: float) -> None:
+        """Break every group whose pose in ``output`` is not finite (what ``update``
+        does after its estimators ran; the compiled tick's guard found one)."""
+        self._non_finite(time_s)
 
     def _non_finite(self, time_s: float) -> None:
         for g, group in enumerate(self.groups):

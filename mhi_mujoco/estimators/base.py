@@ -208,6 +208,21 @@ class EstimatorBase:
     uses_ground_truth: ClassVar[bool] = False
     gain_K: np.ndarray | float | None = None
 
+    def compiled_law(self, inputs: EstimatorInput) -> Any:
+        """``update`` as a step law of the compiled tick, or None (the default): the
+        Python path.
+
+        A ``kernels.fuse.CompiledLaw`` whose ``law`` is a ``numba.njit`` function of
+        ``(tick, time_s, *args)`` that does what ``update(inputs)`` does, in place, and
+        whose ``output`` is the (n, 3) array it leaves the pose in; ``args`` are the
+        arrays it reads (``inputs``' own, which stay current) and its state. Asked
+        once per run, after ``reset``. When every component of a batch offers one, the
+        whole tick runs as one compiled call; the traces are the Python path's, bit for
+        bit (a plug-in's tests should check that, as the built-ins' do).
+        """
+        del inputs
+        return None
+
 
 def parse_params(params_type: type, context: EstimatorContext) -> Any:
     """Build an estimator's ``Params`` dataclass from ``context.params``.

@@ -5,6 +5,8 @@ from __future__ import annotations
 import numpy as np
 
 from mhi_mujoco.estimators.base import EstimatorBase, EstimatorContext, EstimatorInput
+from mhi_mujoco.kernels import hold_law
+from mhi_mujoco.kernels.fuse import CompiledLaw
 
 
 class RawOdometry(EstimatorBase):
@@ -19,3 +21,8 @@ class RawOdometry(EstimatorBase):
 
     def update(self, inputs: EstimatorInput) -> np.ndarray:
         return inputs.odometry
+
+    def compiled_law(self, inputs: EstimatorInput) -> CompiledLaw:
+        """``update`` as a step law of the compiled tick (the estimator contract): nothing
+        to compute, its output is the held odometry."""
+        return CompiledLaw(hold_law, (), output=inputs.odometry)

@@ -23,6 +23,8 @@ from mhi_mujoco.estimators.base import (
 )
 from mhi_mujoco.estimators.gain import SmootherGain, smoother_gain
 from mhi_mujoco.estimators.smoothing import Smoother
+from mhi_mujoco.kernels import smoother_law
+from mhi_mujoco.kernels.fuse import CompiledLaw
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
@@ -66,9 +68,16 @@ class OdometrySmoother(EstimatorBase):
         params = parse_params(SmootherParams, context)
         self.gain_K = resolve_gain(params.gain, context)
         self._smoother = Smoother(self.gain_K)
+        self.gain_K_rows = self._smoother.gain  # K per trial, (n, 1)
 
     def reset(self, inputs: EstimatorInput) -> None:
         self._smoother.reset(inputs.odometry)
 
     def update(self, inputs: EstimatorInput) -> np.ndarray:
         return self._smoother.update(inputs.odometry)
+
+    def compiled_law(self, inputs: EstimatorInput) -> CompiledLaw:
+        """``update`` as a step law of the compiled tick (the estimator contract): equation
+        2 in place on the state ``reset`` started, which is its output."""
+        y = self._smoother.state
+        return CompiledLaw(smoother_law, (y, inputs.odometry, self.gain_K_rows), output=y)

@@ -84,6 +84,13 @@ class Smoother:
         """Start at ``pose`` (nsim, 3): the odometry's known initial pose (the paper's yM(0))."""
         self._y = np.array(pose, dtype=float)
 
+    @property
+    def state(self) -> np.ndarray:
+        """yM, (nsim, 3), updated in place by ``update`` (after ``reset``)."""
+        if self._y is None:
+            raise RuntimeError("Smoother.state read before reset")
+        return self._y
+
     def update(self, odometry: np.ndarray) -> np.ndarray:
         """Advance one haptic tick with the held odometry (nsim, 3); return yM(i + 1)."""
         if self._y is None:

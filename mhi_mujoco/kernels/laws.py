@@ -274,3 +274,225 @@ def fold_tick(
         force_prev[i, 0], force_prev[i, 1], force_prev[i, 2] = x, y, device_force[i, 2]
         for j in range(3):
             ee_prev[i, j] = ee_true[i, j]
+
+
+# ---- the step laws of one tick -------------------------------------------------------
+#
+# Each is ``law(tick, time_s, *args)``, where ``args`` are the arrays (and numbers) its
+# component bound once at the start of a run. The loop's compiled tick
+# (:mod:`mhi_mujoco.loop.compiled`) calls the laws of a run's components in the order of
+# the Python tick (``ClosedLoop._ticker``), in one compiled call; each calls the same
+# scalar laws and row loops as that component's Python method, in the same order, so
+# that both paths give the same bits. A plug-in's law (``compiled_law`` of a sensor, an
+# estimator or a renderer) has the same form.
+
+# ---- step laws: sensors --------------------------------------------------------------
+
+
+@numba.njit(cache=True)
+def due(tick, every, new):
+    """``sensing.base.sample_due``: whether a sensor sampling every ``every`` ticks
+    samples now; on the tick after a sample its ``new`` flags are cleared."""
+    if tick % every == 0:
+        return True
+    if (tick - 1) % every == 0:
+        new[:] = False
+    return False
+
+
+@numba.njit(cache=True)
+def quiet_law(tick, time_s, warnings):
+    """A guard: whether MuJoCo has warned about no trial since the last check (its
+    warning counters, (n, k), are all zero)."""
+    for i in range(warnings.shape[0]):
+        for j in range(warnings.shape[1]):
+            if warnings[i, j] != 0:
+                return False
+    return True
+
+
+@numba.njit(cache=True)
+def healthy(qpos, qvel, warnings, max_speed):
+    """Whether no trial diverged: every state finite, every speed at most
+    ``max_speed``, no MuJoCo warning counted (``physics.failures.divergence_causes``
+    finds none exactly then)."""
+    for i in range(qpos.shape[0]):
+        for j in range(qpos.shape[1]):
+            if not np.isfinite(qpos[i, j]):
+                return False
+        for j in range(qvel.shape[1]):
+            if not np.isfinite(qvel[i, j]) or abs(qvel[i, j]) > max_speed:
+                return False
+        for j in range(warnings.shape[1]):
+            if warnings[i, j] != 0:
+                return False
+    return True
+
+
+@numba.njit(cache=True)
+def encoders_law(tick, time_s, source, quantum, reading):
+    """``Encoders.sense``: x̂H, the arm's position quantized to δH, every tick."""
+    quantize_rows(source, quantum, reading)
+
+
+@numba.njit(cache=True)
+def next_draw(noise, count):
+    """The index of this sample's noise draw (a sensor's draws, (n, samples, 3), are
+    used in turn), −1 without noise; counts the sample."""
+    draw = count[0] % noise.shape[1] if noise.shape[1] > 0 else -1
+    count[0] += 1
+    return draw
+
+
+@numba.njit(cache=True)
+def odometry_law(
+    tick, time_s, every, pose, drift, noise, count, quantum, wrap_yaw, held, new, held_time
+):
+    """``Odometry.sense`` without dead reckoning: every ``every`` ticks, the true pose
+    plus its drift and its noise draw, quantized (the heading wrapped), held."""
+    if not due(tick, every, new):
+        return
+    draw = next_draw(noise, count)
+    for i in range(pose.shape[0]):
+        for j in range(3):
+            measured = pose[i, j] + drift[i, j] * time_s
+            if draw >= 0:
+                measured = measured + noise[i, draw, j]
+            held[i, j] = quantize_one(measured, quantum[j])
+        if wrap_yaw:
+            held[i, 2] = wrap(held[i, 2])
+        new[i] = True
+        held_time[i] = time_s
+
+
+@numba.njit(cache=True)
+def wheel_law(tick, time_s, every, pose, quantum, rate, counts, noise, count, value, new):
+    """``WheelVelocity.sense``: every ``every`` ticks, the change of the quantized
+    counts over the period (``rate`` = quantum / period), plus its noise draw, held."""
+    if not due(tick, every, new):
+        return
+    draw = next_draw(noise, count)
+    for i in range(pose.shape[0]):
+        for j in range(3):
+            now = np.rint(pose[i, j] / quantum[j])
+            value[i, j] = (now - counts[i, j]) * rate[j]
+            counts[i, j] = now
+            if draw >= 0:
+                value[i, j] = value[i, j] + noise[i, draw, j]
+        new[i] = True
+
+
+# ---- estimators ------------------------------------------------------------------------
+
+
+@numba.njit(cache=True)
+def hold_law(tick, time_s):
+    """``raw``: the held odometry as it is (its output is the odometry itself)."""
+
+
+@numba.njit(cache=True)
+def smoother_law(tick, time_s, y, odometry, gain):
+    """``smoother``: the paper's equation 2 in place, the heading the short way round."""
+    equation_2_rows(y, odometry, gain, 2, y)
+
+
+@numba.njit(cache=True)
+def gather_law(tick, time_s, source, trials, buffer):
+    """A group's rows of a source, copied into its buffer (``np.take``)."""
+    for k in range(trials.shape[0]):
+        for j in range(source.shape[1]):
+            buffer[k, j] = source[trials[k], j]
+
+
+@numba.njit(cache=True)
+def gather_flags_law(tick, time_s, source, trials, buffer):
+    """A group's entries of a per-trial flag or number, (n,), copied into its buffer."""
+    for k in range(trials.shape[0]):
+        buffer[k] = source[trials[k]]
+
+
+@numba.njit(cache=True)
+def scatter_law(tick, time_s, output, trials, out):
+    """A group's estimated poses into the bank's rows."""
+    for k in range(trials.shape[0]):
+        for j in range(output.shape[1]):
+            out[trials[k], j] = output[k, j]
+
+
+# ---- compose, render, protect, command -------------------------------------------------
+
+
+@numba.njit(cache=True)
+def compose_law(tick, time_s, estimate, height, reading, arm_base, cos, sin, ee):
+    """x̂E = pose ∘ (arm offset + x̂H), and the heading's cos and sin."""
+    compose_rows(estimate, height, reading, arm_base, cos, sin, ee, False)
+
+
+@numba.njit(cache=True)
+def wall_law(
+    tick, time_s, ee, normal, offset, stiffness, damping, limit, period, last, depth, push, force
+):
+    """``WallRenderer.render``: the flat wall's force on x̂E."""
+    render_rows(ee, normal, offset, stiffness, damping, limit, period, last, depth, push, force)
+
+
+@numba.njit(cache=True)
+def age_law(tick, time_s, held_time, age):
+    """How old the pose the held odometry reports is, per trial [s]."""
+    for i in range(age.shape[0]):
+        age[i] = time_s - held_time[i]
+
+
+@numba.njit(cache=True)
+def slew_law(tick, time_s, force, last, max_step):
+    """``Safety.protect`` with odometry that cannot go stale: the slew limit alone."""
+    slew_rows(force, last, max_step)
+
+
+@numba.njit(cache=True)
+def command_law(tick, time_s, force, cos, sin, arm_ctrl):
+    """The force in the device frame, R(−ψ̂) F, into the arm's controls."""
+    rotate_back_rows(force, cos, sin, arm_ctrl)
+
+
+@numba.njit(cache=True)
+def hand_law(tick, time_s, target, hand_ctrl):
+    """The hand's servos pull towards the operator's script at this tick."""
+    for i in range(target.shape[0]):
+        for j in range(target.shape[1]):
+            hand_ctrl[i, j] = target[i, j]
+
+
+# ---- record ----------------------------------------------------------------------------
+
+
+@numba.njit(cache=True)
+def metrics_law(
+    tick, time_s, force, magnitude, force_last, jump_max, ee, ee_true, pose, depth, normal,
+    wall_offset, error_sq_sum, error_sq_max, depth_true_max, depth_rendered_max,
+    lever_sq_max, depth_rows, force_rows, device_force, ee_prev, force_prev, energy,
+    energy_max, holds, phase, holding_rows,
+):  # fmt: skip
+    """``StreamingMetrics.update`` as the recorder calls it on a flat wall: |F|, the
+    force's largest step, the running sums (``fold_tick``) and the script's hold."""
+    magnitude_rows(force, magnitude)
+    started = tick > 0
+    jump_rows(force, force_last, jump_max, started)
+    fold_tick(
+        ee, ee_true, pose, depth, normal, wall_offset, error_sq_sum, error_sq_max,
+        depth_true_max, depth_rendered_max, lever_sq_max, depth_rows[tick], magnitude,
+        force_rows[tick], started, True, device_force, ee_prev, force_prev, energy, energy_max,
+    )  # fmt: skip
+    for i in range(phase.shape[0]):
+        holding_rows[tick, i] = holds[phase[i]]
+
+
+@numba.njit(cache=True)
+def finite_law(tick, time_s, values):
+    """A guard: whether every element of ``values`` (n, 3) is finite (one sum: a finite
+    array cannot sum to NaN or Inf)."""
+    total = 0.0
+    for i in range(values.shape[0]):
+        for j in range(values.shape[1]):
+            total += values[i, j]
+    return np.isfinite(total)

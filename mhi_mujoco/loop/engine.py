@@ -24,7 +24,7 @@ from __future__ import annotations
 import copy
 import dataclasses
 import time
-from collections.abc import Collection, Sequence
+from collections.abc import Callable, Collection, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -41,7 +41,15 @@ from mhi_mujoco.core.resources import find
 from mhi_mujoco.estimators.bank import EstimatorBank, EstimatorSources
 from mhi_mujoco.kernels import compose_rows, rotate_back_rows
 from mhi_mujoco.loop.batch import check_shared, set_trial_parameters
-from mhi_mujoco.loop.recorder import FrameRecorder, Recorder, ScriptBlocks, without_failed
+from mhi_mujoco.loop.compiled import TICK_MODES, compiled_tick, compiled_ticker
+from mhi_mujoco.loop.recorder import (
+    FrameRecorder,
+    Recorder,
+    ScriptBlocks,
+    blanked_series,
+    check_chunking,
+    without_failed,
+)
 from mhi_mujoco.loop.scenario import Scenario
 from mhi_mujoco.loop.trace import TRACE_FIELDS, Trace, check_display_rate, display_ticks
 from mhi_mujoco.operators.base import OPERATORS, Operator, OperatorContext
@@ -82,6 +90,7 @@ def simulate(
     display_rate_hz: float | None = None,
     keep: Collection[str] | None = None,
     metrics: bool = False,
+    tick: str = "auto",
 ) -> Trace:
     """Run every scenario as one trial of a single batch and record the trace.
 
@@ -93,18 +102,25 @@ def simulate(
       display_rate_hz: also record every body's pose at this rate, for the 3D scene.
       keep: the per-tick series to record (None: all of TRACE_FIELDS).
       metrics: also reduce the metrics while running (``Trace.metrics``).
+      tick: the haptic tick: "auto" (the compiled one where every component offers a
+        law, :mod:`mhi_mujoco.loop.compiled`), "python" or "compiled" (an error where it
+        cannot be).
 
     Raises:
       ScenarioError: trials that cannot share a batch, or an invalid smoother gain.
       ModelError: a missing or incomplete model.
       SimulationError: a trial diverged (NaN/Inf state or a MuJoCo warning).
     """
-    loop = build_loop(scenarios, nthread=nthread)
+    loop = build_loop(scenarios, nthread=nthread, tick=tick)
     return loop.run(progress=progress, display_rate_hz=display_rate_hz, keep=keep, metrics=metrics)
 
 
 def build_loop(
-    scenarios: Sequence[Scenario], *, nthread: int = 0, model: mujoco.MjModel | None = None
+    scenarios: Sequence[Scenario],
+    *,
+    nthread: int = 0,
+    model: mujoco.MjModel | None = None,
+    tick: str = "auto",
 ) -> ClosedLoop:
     """The closed loop of ``scenarios`` (one trial each, one batch), ready to ``run``.
 
@@ -117,8 +133,9 @@ def build_loop(
       scenarios: one per trial, sharing model, duration, timing and sensing.
       nthread: batch threads (0: all cores).
       model: the compiled model of ``scenarios[0].model``, when the caller has it.
+      tick: "auto", "python" or "compiled" (see :func:`simulate`).
     """
-    return ClosedLoop(scenarios, nthread=nthread, model=model)
+    return ClosedLoop(scenarios, nthread=nthread, model=model, tick=tick)
 
 
 class ClosedLoop(TrialColumns):
@@ -129,6 +146,9 @@ class ClosedLoop(TrialColumns):
       nthread: batch threads (0: all cores).
       model: the compiled model of ``scenarios[0].model``, when the caller has it (None:
         load it from its file).
+      tick: "auto", "python" or "compiled" (see :func:`simulate`), kept as ``tick_mode``
+        (which the next run reads); after a run, ``tick_used`` says which ran, and why
+        not the compiled one.
 
     Raises:
       ScenarioError: trials that cannot share a batch, an unknown estimator, bad
@@ -142,7 +162,11 @@ class ClosedLoop(TrialColumns):
         scenarios: Sequence[Scenario],
         nthread: int = 0,
         model: mujoco.MjModel | None = None,
+        tick: str = "auto",
     ):
+        if tick not in TICK_MODES:
+            raise ScenarioError(f"tick = {tick!r}: must be one of {TICK_MODES}")
+        self.tick_mode, self.tick_used = tick, ""
         self.scenarios: tuple[Scenario, ...] = tuple(scenarios)
         scenarios = self.scenarios
         check_shared(scenarios)
@@ -404,6 +428,8 @@ class ClosedLoop(TrialColumns):
         display_rate_hz: float | None = None,
         keep: Collection[str] | None = None,
         metrics: bool = False,
+        chunk_ticks: int | None = None,
+        on_chunk: Callable[[int, Trace], None] | None = None,
     ) -> Trace:
         """Simulate from the initial state to the end; return the recorded trace.
 
@@ -414,6 +440,15 @@ class ClosedLoop(TrialColumns):
             are None in the trace, which keeps large batches small.
           metrics: reduce the metrics while running (``Trace.metrics``), so that they
             need no recorded series.
+          chunk_ticks: with ``on_chunk``, record ``chunk_ticks`` ticks at a time: the
+            memory of the series and frames is then that of one chunk, whatever the
+            run's length.
+          on_chunk: called as ``on_chunk(start, chunk)`` after every chunk (the last one
+            may be shorter): ``chunk`` is the trace of ticks ``start`` on (its series,
+            ``time_s`` and frames those of the chunk, frame ticks counted from ``start``,
+            failed trials blanked as in the whole trace; views of buffers the next chunk
+            reuses: copy what is kept). The trace returned then has no series and no
+            frames, and its wall time leaves out the time spent in ``on_chunk``.
 
         Raises:
           EstimatorError: every trial failed, the first by its estimator breaking its
@@ -422,21 +457,52 @@ class ClosedLoop(TrialColumns):
           SimulationError: every trial failed, the first by diverging.
         """
         _check_run_options(keep, display_rate_hz)
+        check_chunking(chunk_ticks, on_chunk)
         self._reset()
-        run = self._start_run(keep, display_rate_hz, metrics, progress)
+        run = self._start_run(keep, display_rate_hz, metrics, progress, chunk_ticks)
         nticks, dt = self.nticks, self.timing.haptic_period_s
-        started = time.perf_counter()
+        started, handed = time.perf_counter(), 0.0
         with mujoco_warnings_captured():
             tick = self._ticker(run)
-            for i in range(nticks):
-                tick(i)
+            if on_chunk is None:
+                for i in range(nticks):
+                    tick(i)
+            else:
+                assert chunk_ticks is not None  # checked above
+                handed = self._run_chunks(tick, run, chunk_ticks, on_chunk)
             self._check(nticks, nticks * dt)
-        wall_time = time.perf_counter() - started
+        wall_time = time.perf_counter() - started - handed
         if run.bar is not None:
             run.bar.close()
+        if on_chunk is not None:  # the series and frames went to on_chunk
+            run.recorder.rec, run.recorder.frames = {}, None
         return self._trace(run.recorder, run.time_s, run.odometry_update, wall_time)
 
-    def _start_run(self, keep, display_rate_hz, metrics: bool, progress: bool) -> _Run:
+    def _run_chunks(self, tick, run: _Run, size: int, on_chunk) -> float:
+        """Run every tick, handing each chunk of ``size`` ticks to ``on_chunk``; the
+        time spent there [s]."""
+        handed, recorder = 0.0, run.recorder
+        for start in range(0, self.nticks, size):
+            stop = min(start + size, self.nticks)
+            for i in range(start, stop):
+                tick(i)
+            frames = None if recorder.frames is None else recorder.frames.take(start)
+            rec = {name: array[: stop - start] for name, array in recorder.rec.items()}
+            chunk = self._trace_of(
+                blanked_series(rec, self._failures, start, self.wall_point, self.normal),
+                run.time_s[start:stop],
+                run.odometry_update[start:stop],
+                frames=frames,
+            )
+            began = time.perf_counter()
+            on_chunk(start, chunk)
+            handed += time.perf_counter() - began
+            recorder.start = stop
+        return handed
+
+    def _start_run(
+        self, keep, display_rate_hz, metrics: bool, progress: bool, chunk_ticks: int | None = None
+    ) -> _Run:
         """What a run carries from tick to tick (after ``_reset``)."""
         nsim, nticks = len(self.scenarios), self.nticks
         self._failures: list[Failure] = []
@@ -449,7 +515,7 @@ class ClosedLoop(TrialColumns):
             if self.fault_plan is None
             else FaultInjector(self.fault_plan, self.pose_true, time_s, m)
         )
-        recorder = Recorder(self, keep, display_rate_hz, metrics)
+        recorder = Recorder(self, keep, display_rate_hz, metrics, chunk_ticks)
         self.yaw_reference = self.start_pose[:, 2].copy()
         return _Run(
             time_s=time_s,
@@ -472,7 +538,21 @@ class ClosedLoop(TrialColumns):
     def _ticker(self, run: _Run):
         """This run's haptic tick: one component's protocol call a step, sense, estimate,
         compose, render, protect, command, record, step (what it calls is bound once: it
-        runs every TH)."""
+        runs every TH). Where every component offers a compiled law (and ``tick`` allows
+        it), the compiled tick instead (:mod:`mhi_mujoco.loop.compiled`), which calls the
+        same laws in the same order."""
+        fused, why = (None, "tick = 'python'")
+        if self.tick_mode != "python":
+            fused, why = compiled_tick(self, run)
+        if fused is None and self.tick_mode == "compiled":
+            raise ScenarioError(f"tick = 'compiled': this run cannot take it ({why})")
+        self.tick_used = "compiled" if fused is not None else f"python ({why})"
+        if fused is not None:
+            return compiled_ticker(self, run, fused)
+        return self._python_ticker(run)
+
+    def _python_ticker(self, run: _Run):
+        """The Python tick: the components' protocol calls, in order (the reference)."""
         pose, dt, time_s = self.pose_true, self.timing.haptic_period_s, run.time_s
         sense_encoders, sense_odometry = run.encoders.sense, run.odometry.sense
         sense_wheel = self.wheel.sense
@@ -543,19 +623,21 @@ class ClosedLoop(TrialColumns):
 
     def _trace(self, recorder: Recorder, time_s, odometry_update, wall_time: float) -> Trace:
         """The trace of a finished run (failed trials' later data blanked)."""
-        rec = recorder.rec
-        for failure in self._failures:  # a failed trial's later data is not used
-            for name, array in rec.items():
-                # The phase (an index) becomes -1; every other series NaN.
-                array[failure.tick :, failure.trial] = -1 if name == "phase" else np.nan
-        rec = {name: array.swapaxes(0, 1) for name, array in rec.items()}
-        if "ee_true" in rec and "depth_true" not in rec:  # the flat wall's, from xE
-            rec["depth_true"] = np.einsum(
-                "ntj,nj->nt", rec["ee_true"] - self.wall_point[:, None], self.normal
-            )
-        if "phase" in rec:
-            rec["phase"] = rec["phase"].astype(np.int8)
+        rec = blanked_series(recorder.rec, self._failures, 0, self.wall_point, self.normal)
         frames, reducer = recorder.frames, recorder.reducer
+        return self._trace_of(
+            rec,
+            time_s,
+            odometry_update,
+            wall_time=wall_time,
+            frames=None if frames is None else frames.finish(),
+            metrics=None if reducer is None else without_failed(reducer.finish(), self._failures),
+        )
+
+    def _trace_of(
+        self, rec: dict, time_s, odometry_update, wall_time=0.0, frames=None, metrics=None
+    ) -> Trace:
+        """A trace of this run's trials with the series ``rec`` over ``time_s``."""
         return Trace(
             scenarios=self.scenarios,
             time_s=time_s,
@@ -567,8 +649,8 @@ class ClosedLoop(TrialColumns):
             ground_truth=self.ground_truth.copy(),
             wall_time_s=wall_time,
             model_path=self.model_path,
-            frames=None if frames is None else frames.finish(),
-            metrics=None if reducer is None else without_failed(reducer.finish(), self._failures),
+            frames=frames,
+            metrics=metrics,
             failures=tuple(self._failures),
             fault_plan=self.fault_plan,
             environment=self.environment,
@@ -605,9 +687,12 @@ class ClosedLoop(TrialColumns):
                 stage=mujoco.mjtStage.mjSTAGE_VEL,
             )
         except mujoco.batch.SimulationError as error:
-            # Those trials kept their previous state; the others completed the step.
-            message = " ".join(str(error).split())
-            self._fail({int(k): f"MuJoCo error: {message}" for k in error.ids}, tick, t)
+            self._step_failed(error, tick, t)
+
+    def _step_failed(self, error: mujoco.batch.SimulationError, tick: int, t: float) -> None:
+        """Those trials kept their previous state; the others completed the step."""
+        message = " ".join(str(error).split())
+        self._fail({int(k): f"MuJoCo error: {message}" for k in error.ids}, tick, t)
 
     def _fail(self, causes: dict[int, str], tick: int, t: float, source: str = "physics") -> None:
         """Mark newly failed trials, park them (reset, zero controls, no more steps)."""

@@ -13,7 +13,8 @@ from typing import Any
 
 import numpy as np
 
-from mhi_mujoco.kernels import fold_tick, jump_rows
+from mhi_mujoco.kernels import fold_tick, jump_rows, metrics_law
+from mhi_mujoco.kernels.fuse import CompiledLaw, PerCall
 from mhi_mujoco.loop.trace import Trace
 from mhi_mujoco.signals.contact import contact_breaks, force_magnitude
 from mhi_mujoco.signals.energy import applied_force, device_force, non_passive, wall_energy
@@ -246,6 +247,27 @@ class StreamingMetrics:
             self.depth_true[tick] = depth_true
             np.maximum(self._depth_true, depth_true, out=self._depth_true)
         self._ticks += 1
+
+    def compiled_law(
+        self, force, ee_estimate, ee_true, platform_pose, depth_rendered, device_force, holds
+    ) -> CompiledLaw:
+        """``update`` as a step law of the compiled tick, for a flat wall (the arrays
+        are the loop's, current at each call; ``holds``: whether each phase of the script
+        holds still, by phase index). The law folds in the tick it is called with; say
+        how many it folded with :meth:`folded`."""
+        n = len(self.scenarios)
+        args = (
+            force, np.empty(n), self._force_last, self._jump_max, ee_estimate, ee_true,
+            platform_pose, depth_rendered, self.normal, self.wall_offset, self.error_sq_sum,
+            self.error_sq_max, self.depth_true_max, self.depth_rendered_max, self.lever_sq_max,
+            self.depth_true, self.force_n, device_force, self._ee_prev, self._force_prev,
+            self.energy, self.energy_max, holds, PerCall("phase"), self.holding,
+        )  # fmt: skip
+        return CompiledLaw(metrics_law, args, "metrics")
+
+    def folded(self, ticks: int) -> None:
+        """The compiled law has folded in every tick before ``ticks``."""
+        self._ticks = ticks
 
     def finish(self) -> list[dict[str, float | bool | str | None]]:
         """The per-trial metrics, as :func:`summarize` gives them."""

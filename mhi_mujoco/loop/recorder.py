@@ -60,14 +60,24 @@ class Recorder:
     place) are copied through a fixed list of pairs.
     """
 
-    def __init__(self, loop: Any, keep, display_rate_hz: float | None, metrics: bool):
+    def __init__(
+        self,
+        loop: Any,
+        keep,
+        display_rate_hz: float | None,
+        metrics: bool,
+        chunk_ticks: int | None = None,
+    ):
         # ``loop``: the engine's ClosedLoop, whose arrays (updated in place) it records; not
-        # imported here, so that the engine alone imports its recorder.
+        # imported here, so that the engine alone imports its recorder. ``chunk_ticks``:
+        # the buffers hold that many ticks, from tick ``start`` on (None: the whole run).
         nsim, nticks = len(loop.scenarios), loop.nticks
+        rows = nticks if chunk_ticks is None else min(chunk_ticks, nticks)
         names = TRACE_FIELDS if keep is None else keep
         if loop.true_renderer is not None and "ee_true" in names:
             names = (*dict.fromkeys((*names, "depth_true")),)  # the proxy's, not the plane's
-        self.rec = {n: np.zeros((nticks, nsim, *TRACE_FIELDS[n])) for n in names}
+        self.rec = {n: np.zeros((rows, nsim, *TRACE_FIELDS[n])) for n in names}
+        self.start = 0  # the tick the buffers' first row holds
         self.age = np.zeros(nsim)  # the odometry's age, filled by the loop when tracked
         self._ee, self._ee_true = loop.ee, loop.sensordata[:, loop.layout.ee_world]
         self._pose_true, self._renderer = loop.pose_true, loop.renderer
@@ -97,6 +107,8 @@ class Recorder:
         self._pairs = [(self.rec[n], source) for n, source in sources.items() if n in self.rec]
         self._script = [n for n in _SCRIPT_SERIES if n in self.rec]
         self.frames = None if display_rate_hz is None else loop.frame_recorder(display_rate_hz)
+        if self.frames is not None and chunk_ticks is not None:
+            self.frames.chunked(chunk_ticks)
         self.reducer = (
             StreamingMetrics(loop.scenarios, nticks, loop.wall_point, loop.normal)
             if metrics
@@ -106,11 +118,18 @@ class Recorder:
         # The true xE's depth on an environment (the flat wall's comes from xE itself).
         self._true_depth = None if loop.true_renderer is None else loop.true_renderer.depth
 
+    def bare(self) -> bool:
+        """Whether nothing but the streaming metrics is kept: no per-tick series and no
+        display frames (what the compiled tick can record)."""
+        return not self._pairs and not self._script and self.frames is None
+
+    @property
+    def holds(self) -> np.ndarray:
+        """Whether each phase of the operator's script holds still, by phase index."""
+        return self._holds
+
     def record(self, tick: int, script: ScriptBlocks) -> None:
-        for target, source in self._pairs:
-            target[tick] = source
-        for name in self._script:
-            self.rec[name][tick] = getattr(script, name)[:, script.k]
+        self.record_kept(tick, script)
         if self.reducer is not None:
             # |F| after the safety (applied in place)
             magnitude_rows(self._renderer.force, self._magnitude)
@@ -120,6 +139,15 @@ class Recorder:
                 holding=self._holds[script.phase[:, script.k]], depth_true=self._true_depth,
                 force=self._renderer.force,
             )  # fmt: skip
+
+    def record_kept(self, tick: int, script: ScriptBlocks) -> None:
+        """The per-tick series and the display frames of ``tick``, without the metrics
+        (which the compiled tick folds itself)."""
+        row = tick - self.start
+        for target, source in self._pairs:
+            target[row] = source
+        for name in self._script:
+            self.rec[name][row] = getattr(script, name)[:, script.k]
         if self.frames is not None and self.frames.due(tick):
             self.frames.record()
 
@@ -151,6 +179,53 @@ class FrameRecorder:
 
     def finish(self) -> Frames:
         return Frames(tick=self.ticks, time_s=self.ticks * self._period, **self._frames)
+
+    def chunked(self, chunk_ticks: int) -> None:
+        """Keep only the frames of one chunk of ``chunk_ticks`` ticks at a time (see
+        :meth:`take`), in buffers sized for the fullest chunk."""
+        most = int(np.bincount(self.ticks // chunk_ticks).max())
+        self._frames = {
+            name: np.zeros((frames.shape[0], most, *frames.shape[2:]))
+            for name, frames in self._frames.items()
+        }
+        self._taken = 0
+
+    def take(self, start: int) -> Frames:
+        """The frames recorded since the last ``take`` (chunked), their ``tick`` counted
+        from ``start``; views of the buffers, valid until the next frame is recorded."""
+        ticks = self.ticks[self._taken : self._taken + self._count]
+        frames = {name: array[:, : self._count] for name, array in self._frames.items()}
+        self._taken += self._count
+        self._count = 0
+        return Frames(tick=ticks - start, time_s=ticks * self._period, **frames)
+
+
+def blanked_series(rec: dict, failures, start: int, wall_point, normal) -> dict[str, np.ndarray]:
+    """The trace's series from the recorder's time-major buffers (their first row tick
+    ``start``), as (nsim, T, ...) views: a failed trial's data from its failure on blanked
+    in place (the phase, an index, -1; every other series NaN), the flat wall's true
+    depth added from xE, the phase as int8."""
+    for failure in failures:  # a failed trial's later data is not used
+        for name, array in rec.items():
+            array[max(failure.tick - start, 0) :, failure.trial] = -1 if name == "phase" else np.nan
+    rec = {name: array.swapaxes(0, 1) for name, array in rec.items()}
+    if "ee_true" in rec and "depth_true" not in rec:  # the flat wall's, from xE
+        rec["depth_true"] = np.einsum("ntj,nj->nt", rec["ee_true"] - wall_point[:, None], normal)
+    if "phase" in rec:
+        rec["phase"] = rec["phase"].astype(np.int8)
+    return rec
+
+
+def check_chunking(chunk_ticks: int | None, on_chunk) -> None:
+    """Refuse a chunked run's options that do not go together.
+
+    Raises:
+      ValueError: ``chunk_ticks`` without ``on_chunk`` or the other way, or below 1.
+    """
+    if (chunk_ticks is None) != (on_chunk is None):
+        raise ValueError("chunk_ticks and on_chunk come together")
+    if chunk_ticks is not None and chunk_ticks < 1:
+        raise ValueError(f"chunk_ticks = {chunk_ticks}: must be at least 1")
 
 
 def without_failed(metrics: list[dict], failures: Sequence[Failure]) -> list[dict]:

@@ -10,6 +10,7 @@ they are checked the same way.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import typing
 import warnings
 from pathlib import Path
@@ -18,7 +19,7 @@ from typing import Annotated, Any
 from mhi_mujoco.control.platform import PlatformCfg
 from mhi_mujoco.core.config import build_config, unknown_key
 from mhi_mujoco.core.errors import PhysicsWarning, ScenarioError
-from mhi_mujoco.core.files import apply_override, dump_toml, read_file
+from mhi_mujoco.core.files import build_from_file, dump_toml, file_label, read_file
 from mhi_mujoco.core.validation import (
     Name,
     OneLine,
@@ -203,9 +204,8 @@ def load_scenario(name_or_path: str, overrides: typing.Sequence[str] = ()) -> Sc
     """
     path, data = read_file(name_or_path, "scenario")
     data.setdefault("name", path.stem)
-    for override in overrides:
-        apply_override(data, override)
-    return scenario_from_dict(data, source_dir=path.resolve().parent)
+    build = functools.partial(scenario_from_dict, source_dir=path.resolve().parent)
+    return build_from_file(build, data, overrides, file_label(name_or_path, path))
 
 
 def scenario_from_dict(data: dict[str, Any], source_dir: Path | None = None) -> Scenario:

@@ -1,1 +1,2 @@
-"""Outputs: files written atomically, checkpoints, Rerun recordings, figures and the viewer."""
+"""Outputs: files written atomically, checkpoints, Rerun recordings, figures, the viewer
+and the progress a long command shows."""

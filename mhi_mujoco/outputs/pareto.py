@@ -3,25 +3,47 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from mhi_mujoco.analysis.leaderboard import Row, pareto_front, trial_names
 from mhi_mujoco.outputs.recording.style import color
 
+if TYPE_CHECKING:
+    from matplotlib.axes import Axes
+    from matplotlib.figure import Figure
+
+# Points nearer one another than this fraction of the axes (on both, in their scale)
+# are drawn on top of one another: they are named together next to them.
+COINCIDE = 0.01
+
 
 def pareto_figure(rows: list[Row], path: Path, title: str) -> None:
+    """Write :func:`draw_pareto`'s figure of ``rows`` to the PNG ``path``."""
+    fig = draw_pareto(rows, title)
+    import matplotlib.pyplot as plt
+
+    fig.savefig(path, dpi=120, format="png")
+    plt.close(fig)
+
+
+def draw_pareto(rows: list[Row], title: str) -> Figure:
     """Felt vibration against estimation error, one point per leaderboard row.
 
     Each estimator is a point in its colour, named in the legend (a repeated name in
     a variant of the colour; the gain K where it has one), the Pareto front of the real
     estimators a dashed staircase (everything above and right of it is beaten), and
-    the oracle a hollow marker: a bound, not a contender. Rows without both values (a
-    failed trial) are left out. Both axes are logarithmic when every value is
-    positive, since the oracle sits orders of magnitude below the rest.
+    the oracle a hollow marker: a bound, not a contender. Points that coincide (within
+    COINCIDE of the axes) are also named together next to them (``smoother = fusion``),
+    since the last one drawn hides the others. Rows without both values (a failed
+    trial) are left out. Both axes are logarithmic when every value is positive, since
+    the oracle sits orders of magnitude below the rest.
 
     Args:
       rows: the rows of :func:`leaderboard.leaderboard_rows`.
-      path: the PNG to write.
       title: the figure's title.
+
+    Returns:
+      The matplotlib figure (headless; the caller saves and closes it).
     """
     import matplotlib
 
@@ -67,6 +89,7 @@ def pareto_figure(rows: list[Row], path: Path, title: str) -> None:
         ax.step(xs, ys, where="post", ls="--", lw=1, color="black", label="Pareto front")
         ax.set_xlim(right=x_end)
         ax.set_ylim(top=y_top)
+    _name_coinciding(ax, [(x_mn[i], y_mm[i]) for i in shown], [labels[i] for i in shown])
     if shown:
         # Outside the axes: points of similar estimators cluster, their labels would not.
         ax.legend(loc="upper left", bbox_to_anchor=(1.02, 1.0), fontsize=8, frameon=False)
@@ -76,5 +99,29 @@ def pareto_figure(rows: list[Row], path: Path, title: str) -> None:
     ax.set_title("lower-left is better: less felt vibration, smaller error", fontsize=9)
     ax.grid(alpha=0.3, which="both")
     fig.tight_layout()
-    fig.savefig(path, dpi=120, format="png")
-    plt.close(fig)
+    return fig
+
+
+def _name_coinciding(ax: Axes, points: list[tuple[float, float]], labels: list[str]) -> None:
+    """Name each group of points that sit on one another together, next to the group
+    (``smoother = fusion``): within COINCIDE of the axes' span on both axes, measured in
+    their scale (logarithmic or not) once their limits are set."""
+    if not points:
+        return
+    where = (ax.transScale + ax.transLimits).transform(points)  # axes fractions, (P, 2)
+    groups: list[list[int]] = []
+    for i, at in enumerate(where):
+        group = next((g for g in groups if (abs(where[g[0]] - at) <= COINCIDE).all()), None)
+        if group is None:
+            groups.append([i])
+        else:
+            group.append(i)
+    for group in groups:
+        if len(group) > 1:
+            ax.annotate(
+                " = ".join(labels[i] for i in group),
+                points[group[0]],
+                xytext=(7, 7),
+                textcoords="offset points",
+                fontsize=8,
+            )

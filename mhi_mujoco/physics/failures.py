@@ -15,6 +15,8 @@ import dataclasses
 import mujoco
 import numpy as np
 
+from mhi_mujoco.kernels import healthy
+
 # batch.warning is (nsim, mjNWARNING, 2): MjWarningStat's (lastinfo, number).
 WARNING_COUNT = 1
 WARNING_NAMES = tuple(
@@ -57,6 +59,8 @@ def warned(warning: np.ndarray) -> np.ndarray:
 def divergence_causes(qpos: np.ndarray, qvel: np.ndarray, warning: np.ndarray) -> dict[int, str]:
     """Trials that diverged, with the reason, from the batch's state and warning counters."""
     causes: dict[int, str] = {}
+    if healthy(qpos, qvel, warning[:, :, WARNING_COUNT], MAX_SPEED):  # the usual case, fast
+        return causes
     finite = np.isfinite(qpos).all(axis=1) & np.isfinite(qvel).all(axis=1)
     for trial in np.flatnonzero(~finite):
         causes[int(trial)] = "NaN or Inf in the state"

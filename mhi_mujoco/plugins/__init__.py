@@ -19,6 +19,12 @@ of your own) are refused in one line naming the full key
 (``estimator.midpoint.weight``), without the plug-in writing its prefix. The smoother's
 gain K is the field marked :class:`SmootherGain`, never a field merely called ``gain``.
 
+A sensor, an estimator or a renderer may also offer its per-tick work as a compiled law
+(``compiled_law`` returning a :class:`CompiledLaw`): when every component of a batch
+does, the whole haptic tick runs as one compiled call (``mhi_mujoco.loop.compiled``),
+the built-ins' laws and a plug-in's alike; the fixture ``mhi_compiled_tick`` checks that
+it gives the Python tick's traces bit for bit.
+
 :data:`KINDS` names every component kind, its entry-point group and its registry;
 ``mhi-mujoco list`` prints each kind's built-ins and installed plug-ins from it.
 Names are imported on first use, so that ``import mhi_mujoco.plugins`` stays cheap.
@@ -132,6 +138,8 @@ _EXPORTS = {
     "OneLine": "mhi_mujoco.core.validation",
     "check_fields": "mhi_mujoco.core.validation",
     "SmootherGain": "mhi_mujoco.estimators.gain",
+    "CompiledLaw": "mhi_mujoco.kernels.fuse",
+    "PerCall": "mhi_mujoco.kernels.fuse",
     "Sensor": "mhi_mujoco.sensing.base",
     "SensorBase": "mhi_mujoco.sensing.base",
     "SensorContext": "mhi_mujoco.sensing.base",

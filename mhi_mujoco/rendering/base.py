@@ -87,6 +87,15 @@ class RendererBase:
     def series(self) -> dict[str, np.ndarray]:
         return {}
 
+    def compiled_law(self, ee_estimate: np.ndarray) -> Any:
+        """``render(ee_estimate)`` as a step law of the compiled tick, or None (the
+        default): the Python path. A ``kernels.fuse.CompiledLaw`` of a ``numba.njit``
+        function of ``(tick, time_s, *args)`` that leaves ``force`` and ``depth`` as
+        ``render`` would; ``ee_estimate`` (n, 3) is the loop's x̂E, current at each call.
+        Asked once per run, after ``reset``."""
+        del ee_estimate
+        return None
+
 
 RENDERERS: Registry[Callable[[RendererContext], Renderer]] = Registry(
     "renderer",

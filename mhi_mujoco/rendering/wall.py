@@ -22,7 +22,8 @@ from mhi_mujoco.core.validation import (
     Range,
     check_fields,
 )
-from mhi_mujoco.kernels import depth_rows, push_rows, render_rows, wall_force_rows
+from mhi_mujoco.kernels import depth_rows, push_rows, render_rows, wall_force_rows, wall_law
+from mhi_mujoco.kernels.fuse import CompiledLaw
 from mhi_mujoco.rendering.base import RendererBase, RendererContext
 
 N_PER_MM = 1e3  # [N/m] in one N/mm
@@ -225,3 +226,12 @@ class WallRenderer(RendererBase):
             self.period, self._last_depth, self.depth, self.push, self.force,
         )  # fmt: skip
         return self.force
+
+    def compiled_law(self, ee_estimate: np.ndarray) -> CompiledLaw:
+        """``render`` of ``ee_estimate`` as a step law of the compiled tick (the renderer
+        contract)."""
+        args = (
+            ee_estimate, self.normal, self._offset, self.stiffness, self.damping, self.limit,
+            self.period, self._last_depth, self.depth, self.push, self.force,
+        )  # fmt: skip
+        return CompiledLaw(wall_law, args, "wall")

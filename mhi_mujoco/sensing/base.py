@@ -85,6 +85,15 @@ class SensorBase:
     def reset(self, start_pose: np.ndarray) -> None:
         del start_pose
 
+    def compiled_law(self, pose: np.ndarray) -> Any:
+        """``sense`` as a step law of the compiled tick, or None (the default): the
+        Python path. A ``kernels.fuse.CompiledLaw`` of a ``numba.njit`` function of
+        ``(tick, time_s, *args)`` that updates ``reading`` and ``new`` as ``sense(tick,
+        time_s, pose)`` would; ``pose`` (n, 3) is the true platform pose, current at
+        each call. Asked once per run, after ``reset``."""
+        del pose
+        return None
+
 
 SENSORS: Registry[Callable[[SensorContext], Sensor]] = Registry(
     "sensor",

@@ -31,7 +31,8 @@ import numpy as np
 
 from mhi_mujoco.core.errors import ScenarioError
 from mhi_mujoco.core.validation import Range, check_fields, require_range
-from mhi_mujoco.kernels import slew_rows
+from mhi_mujoco.kernels import slew_law, slew_rows
+from mhi_mujoco.kernels.fuse import CompiledLaw
 from mhi_mujoco.sensing.base import sample_due
 
 
@@ -282,3 +283,10 @@ class Safety:
             force *= self.gain[:, None]
         slew_rows(force, self._last, self.max_step)
         return force
+
+    def compiled_law(self, force: np.ndarray) -> CompiledLaw | None:
+        """``protect`` of ``force`` as a step law of the compiled tick; None where the
+        odometry can go stale (the fade stays in Python)."""
+        if self.can_go_stale:
+            return None
+        return CompiledLaw(slew_law, (force, self._last, self.max_step), "safety")

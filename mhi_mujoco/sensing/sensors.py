@@ -18,8 +18,9 @@ from mhi_mujoco.core.validation import (
     Range,
     check_fields,
 )
+from mhi_mujoco.kernels import encoders_law, odometry_law, quantize_rows, wheel_law
 from mhi_mujoco.kernels import quantize as quantize_ufunc
-from mhi_mujoco.kernels import quantize_rows
+from mhi_mujoco.kernels.fuse import CompiledLaw
 from mhi_mujoco.sensing.base import sample_due
 from mhi_mujoco.sensing.timing import integer_ratio
 from mhi_mujoco.sensing.tracker import TrackerCfg
@@ -139,6 +140,10 @@ class Encoders:
         quantize_rows(self.source, self.quantum, self.reading)
         return True
 
+    def compiled_law(self, pose: np.ndarray) -> CompiledLaw:
+        """``sense`` as a step law of the compiled tick (the sensor contract)."""
+        return CompiledLaw(encoders_law, (self.source, self.quantum, self.reading), "encoders")
+
 
 class SampleHold:
     """Zero-order hold: the last sample, constant until the next one."""
@@ -196,7 +201,9 @@ class Odometry:
             # (nsim, nsamples, 3), drawn once so the hot path has no per-trial loop.
             self._noise = np.stack([rng.standard_normal((nsamples, 3)) for rng in rngs])
             self._noise *= self._noise_std
-        self._count = 0
+        self._count = np.zeros(
+            1, dtype=np.int64
+        )  # samples taken (an array: the compiled law's too)
         self._drift = np.zeros((len(seeds), 3))
         self._drift[:, 0] = cfg.odometry_drift_m_per_s * np.cos(angle)
         self._drift[:, 1] = cfg.odometry_drift_m_per_s * np.sin(angle)
@@ -237,7 +244,7 @@ class Odometry:
     def reset(self, pose: np.ndarray) -> None:
         """Start again from the true pose ``pose`` (nsim, 3), with the same noise draws;
         every array keeps its identity."""
-        self._count = 0
+        self._count[0] = 0
         self._integrated[:] = pose
         self._last_true[:] = pose
         self._error_time[:] = -np.inf
@@ -268,8 +275,8 @@ class Odometry:
             pose = pose + self._error_at(np.broadcast_to(time_s, (len(pose),)))
         measured = pose + self._drift * np.reshape(time_s, (-1, 1))
         if self._noise is not None:
-            measured = measured + self._noise[:, self._count % self._noise.shape[1]]
-        self._count += 1
+            measured = measured + self._noise[:, self._count[0] % self._noise.shape[1]]
+        self._count[0] += 1
         value = self._report(measured)
         if missed is None:
             self.new[:] = True
@@ -288,6 +295,18 @@ class Odometry:
         self.advance(pose, time_s)
         self.sample(pose, time_s)
         return True
+
+    def compiled_law(self, pose: np.ndarray) -> CompiledLaw | None:
+        """``sense`` as a step law of the compiled tick (the sensor contract); None with
+        dead reckoning (scale or yaw-drift errors), which stays in Python."""
+        if self._dead_reckoned:
+            return None
+        noise = self._noise if self._noise is not None else np.zeros((len(self.new), 0, 3))
+        args = (
+            self.every, pose, self._drift, noise, self._count, self.quantum,
+            bool(self.cfg.odometry_yaw_wrap), self.held, self.new, self.time_s,
+        )  # fmt: skip
+        return CompiledLaw(odometry_law, args, "odometry")
 
     def advance(self, true_pose: np.ndarray, time_s: float) -> None:
         """Dead-reckon the platform's travel up to now (call every TM, before ``sample``,
@@ -408,14 +427,16 @@ class WheelVelocity:
         if std.any():
             rngs = [np.random.default_rng([int(s), 3]) for s in seeds]
             self._noise = np.stack([rng.standard_normal((nsamples, 3)) for rng in rngs]) * std
-        self._count = 0
+        self._count = np.zeros(
+            1, dtype=np.int64
+        )  # samples taken (an array: the compiled law's too)
 
     def reset(self, pose: np.ndarray) -> None:
         """Start again at the true pose ``pose`` (nsim, 3), at rest; arrays keep their identity."""
-        self._counts = np.round(np.asarray(pose, dtype=float) / self.quantum)
+        self._counts[...] = np.round(np.asarray(pose, dtype=float) / self.quantum)
         self.value[:] = 0.0
         self.new[:] = False
-        self._count = 0
+        self._count[0] = 0
 
     def sense(self, tick: int, time_s: float, pose: np.ndarray) -> bool:
         """On its ticks, a sample from the true ``pose`` (the
@@ -425,13 +446,22 @@ class WheelVelocity:
         self.sample(pose)
         return True
 
+    def compiled_law(self, pose: np.ndarray) -> CompiledLaw:
+        """``sense`` as a step law of the compiled tick (the sensor contract)."""
+        noise = self._noise if self._noise is not None else np.zeros((len(self.new), 0, 3))
+        args = (
+            self.every, pose, self.quantum, self.quantum / self.period_s, self._counts,
+            noise, self._count, self.value, self.new,
+        )  # fmt: skip
+        return CompiledLaw(wheel_law, args, "wheel_velocity")
+
     def sample(self, pose: np.ndarray) -> np.ndarray:
         """A new sample from the true pose now, (nsim, 3); returns ``value``."""
         counts = np.round(pose / self.quantum)
         np.multiply(counts - self._counts, self.quantum / self.period_s, out=self.value)
-        self._counts = counts
+        self._counts[...] = counts  # in place: the compiled law holds this array
         if self._noise is not None:
-            self.value += self._noise[:, self._count % self._noise.shape[1]]
-        self._count += 1
+            self.value += self._noise[:, self._count[0] % self._noise.shape[1]]
+        self._count[0] += 1
         self.new[:] = True
         return self.value

@@ -7,8 +7,10 @@ For the ``wall_slide`` model it measures, in one run on the user's machine:
   them from their cache, or compiling them after an install), then the bare-physics
   floor (the same batch stepped tick by tick with the same number of physics steps and
   frozen controls, ``ClosedLoop.run_floor``), the full closed loop (sensing, estimator,
-  controllers, operator, and the reduction to metrics), their ratio, and the process's
-  peak resident memory;
+  controllers, operator, and the reduction to metrics) on the tick it takes (``tick``:
+  the compiled one, :mod:`mhi_mujoco.loop.compiled`, or the Python one and why), their
+  ratio, the same batch on the Python tick, the reference (``python_ratio``), and the
+  process's peak resident memory;
 - a single trial's real-time factor with and without the Rerun recording.
 
 With ``repeat`` N, every case runs N times (each in a fresh process) and the report
@@ -35,6 +37,7 @@ from pathlib import Path
 from typing import Any
 
 from mhi_mujoco.core.versions import versions
+from mhi_mujoco.outputs.progress import overall
 
 BENCH_SCENARIO = "wall_slide"
 
@@ -79,7 +82,8 @@ def run_case(scenario_name: str, nsim: int, nthread: int, duration_s: float) -> 
     short = load_scenario(scenario_name, ["duration_s=0.01"])
     for count in (1, 2):
         warm = [dataclasses.replace(short, seed=i) for i in range(count)]
-        build_loop(warm, nthread=1).run(keep=(), metrics=True)
+        for tick in ("auto", "python"):
+            build_loop(warm, nthread=1, tick=tick).run(keep=(), metrics=True)
     warmup_s = time.perf_counter() - started
     base = load_scenario(scenario_name, [f"duration_s={duration_s}"])
     scenarios = [dataclasses.replace(base, seed=i) for i in range(nsim)]
@@ -88,6 +92,11 @@ def run_case(scenario_name: str, nsim: int, nthread: int, duration_s: float) -> 
     started = time.perf_counter()
     loop.run(keep=(), metrics=True)  # the metrics are reduced while the batch runs
     closed_s = time.perf_counter() - started
+    tick = loop.tick_used  # the compiled tick, or the Python one and why
+    loop.tick_mode = "python"  # the reference, on the same batch against the same floor
+    started = time.perf_counter()
+    loop.run(keep=(), metrics=True)
+    python_s = time.perf_counter() - started
     return {
         "nsim": nsim,
         "nthread": nthread or os.cpu_count(),
@@ -97,6 +106,9 @@ def run_case(scenario_name: str, nsim: int, nthread: int, duration_s: float) -> 
         "ratio": closed_s / floor_s,
         "peak_rss_mb": _peak_rss_mb(),
         "warmup_s": warmup_s,
+        "tick": tick,
+        "python_closed_loop_s": python_s,
+        "python_ratio": python_s / floor_s,
     }
 
 
@@ -136,6 +148,9 @@ def repeated_case(scenario: str, nsim: int, nthread: int, duration_s: float, rep
         "repeat": repeat,
         "peak_rss_mb": max(r["peak_rss_mb"] for r in runs),
         "warmup_s": statistics.median(r["warmup_s"] for r in runs),
+        "tick": runs[0]["tick"],
+        "python_closed_loop_s": statistics.median(r["python_closed_loop_s"] for r in runs),
+        "python_ratio": statistics.median(r["python_ratio"] for r in runs),
     }
 
 
@@ -200,19 +215,24 @@ def machine() -> dict[str, Any]:
 
 
 def run_bench(cfg: BenchCfg, progress=None) -> dict[str, Any]:
-    """Every case in its own process, then the real-time factors here."""
+    """Every case in its own process, then the real-time factors here. ``progress``:
+    called with a line per case (None: silent); with it, one overall bar of the cases
+    where stderr is a terminal (``outputs.progress``)."""
     warnings = [w for w in (load_warning(),) if w]
     cases = []
-    for duration in cfg.durations_s:
-        for nthread in cfg.threads:
-            for nsim in cfg.sizes:
-                if progress is not None:
+    runs = [(d, t, n) for d in cfg.durations_s for t in cfg.threads for n in cfg.sizes]
+    shown = None if progress is not None else False
+    with overall(len(runs), "bench", unit="case", verb="", progress=shown) as bar:
+        for duration, nthread, nsim in runs:
+            if progress is not None:
+                with bar.aside():
                     progress(
                         f"nsim {nsim:>5}, nthread {nthread or os.cpu_count()}, {duration:g} s"
                         + (f", {cfg.repeat} runs" if cfg.repeat > 1 else "")
                         + " ..."
                     )
-                cases.append(repeated_case(cfg.scenario, nsim, nthread, duration, cfg.repeat))
+            cases.append(repeated_case(cfg.scenario, nsim, nthread, duration, cfg.repeat))
+            bar.advance()
     largest = max(cases, key=lambda c: (c["nsim"], c["duration_s"]))
     realtime = realtime_factors(cfg.scenario, max(cfg.repeat, 3))
     return {
@@ -232,14 +252,22 @@ def format_bench(report: dict[str, Any]) -> str:
     median = " (medians)" if repeat > 1 else ""
     lines = [
         f"{'nsim':>6} {'nthread':>8} {'sim [s]':>8} {'floor [s]':>10} "
-        f"{'closed loop [s]':>16} {'ratio':>7} {'spread':>12} {'peak RSS [MB]':>14}{median}"
+        f"{'closed loop [s]':>16} {'ratio':>7} {'spread':>12} {'Python tick':>12} "
+        f"{'peak RSS [MB]':>14}{median}"
     ]
     for c in report["cases"]:
         spread = f"{c['ratio_min']:.2f}-{c['ratio_max']:.2f}" if repeat > 1 else ""
         lines.append(
             f"{c['nsim']:>6} {c['nthread']:>8} {c['duration_s']:>8g} "
             f"{c['floor_s']:>10.3f} {c['closed_loop_s']:>16.3f} {c['ratio']:>7.2f} "
-            f"{spread:>12} {c['peak_rss_mb']:>14.0f}"
+            f"{spread:>12} {c.get('python_ratio', float('nan')):>12.2f} "
+            f"{c['peak_rss_mb']:>14.0f}"
+        )
+    ticks = sorted({c["tick"] for c in report["cases"] if "tick" in c})
+    if ticks:
+        lines.append(
+            "haptic tick: " + ", ".join(ticks) + "; 'Python tick': the reference tick's ratio "
+            "on the same batch (mhi_mujoco.loop.compiled)"
         )
     warmups = [c["warmup_s"] for c in report["cases"] if "warmup_s" in c]
     if warmups:

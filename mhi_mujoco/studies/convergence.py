@@ -26,6 +26,7 @@ import numpy as np
 from mhi_mujoco.core.errors import PhysicsWarning, ScenarioError
 from mhi_mujoco.core.tables import csv_cell
 from mhi_mujoco.core.validation import Positive, check_fields, require_choice, require_positive
+from mhi_mujoco.outputs.progress import overall
 from mhi_mujoco.physics.failures import mujoco_warnings_captured, warned
 from mhi_mujoco.physics.integrators import INTEGRATOR_ENUM, INTEGRATORS, Integrator
 from mhi_mujoco.sensing.timing import TimingCfg
@@ -326,7 +327,8 @@ def run_convergence(cfg: ConvergenceCfg, progress=None) -> dict:
 
     Args:
       cfg: the study.
-      progress: called with a line per step (None: silent).
+      progress: called with a line per step (None: silent); with it, one overall bar
+        of the settings where stderr is a terminal (``outputs.progress``).
 
     Returns:
       JSON-ready: ``settings`` (one row each: ``integrator``, ``fraction``, ``timestep_s``,
@@ -344,12 +346,21 @@ def run_convergence(cfg: ConvergenceCfg, progress=None) -> dict:
     period = TimingCfg().haptic_period_s
     exact_1dof = {b: exact_kmax(ONE_DOF_MASS_KG, b, period) for b in ONE_DOF_DAMPING}
     boundary_exact = exact_for(boundary_scenario(cfg))[0].full
-    with warnings.catch_warnings():
+    shown = None if progress is not None else False
+    bar = overall(len(cfg.settings), "convergence", unit="setting", verb="", progress=shown)
+    with warnings.catch_warnings(), bar as settings_done:
         warnings.simplefilter("ignore", PhysicsWarning)  # the biased steps are the point
-        rows = [
-            _measure_setting(integrator, fraction, cfg, exact_1dof, boundary_exact, say)
-            for integrator, fraction in cfg.settings
-        ]
+
+        def above(line: str) -> None:
+            with settings_done.aside():
+                say(line)
+
+        rows = []
+        for integrator, fraction in cfg.settings:
+            rows.append(
+                _measure_setting(integrator, fraction, cfg, exact_1dof, boundary_exact, above)
+            )
+            settings_done.advance()
     finest = min(rows, key=lambda r: (r["timestep_s"], r["integrator"] != "rk4"))
     for row in rows:
         row.update(_against_tolerances(row, finest))

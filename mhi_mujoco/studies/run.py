@@ -8,7 +8,9 @@
 
 from __future__ import annotations
 
+import os
 import sys
+import tempfile
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -18,7 +20,7 @@ import numpy as np
 from mhi_mujoco.analysis.leaderboard import summarize, trial_names
 from mhi_mujoco.analysis.tour_metrics import tour_metrics
 from mhi_mujoco.core.versions import versions
-from mhi_mujoco.loop.engine import simulate
+from mhi_mujoco.loop.engine import build_loop, simulate
 from mhi_mujoco.loop.scenario import Scenario
 from mhi_mujoco.loop.trace import Trace
 from mhi_mujoco.outputs.files import json_writer, prepare_folder, write_all
@@ -41,17 +43,20 @@ def run_files(ntrials: int, environment: bool = False) -> tuple[str, ...]:
     )
 
 
-def run_summary(trace: Trace, measures: Sequence[str] = ()) -> dict[str, Any]:
+def run_summary(
+    trace: Trace, measures: Sequence[str] = (), metrics: list[dict[str, Any]] | None = None
+) -> dict[str, Any]:
     """The contents of ``summary.json``.
 
     The top-level ``estimator``, ``gain_K`` and ``metrics`` describe the first trial
     (the only one of a plain run); ``trials`` lists every trial of a comparison. Each
     trial's ``metrics`` are :func:`mhi_mujoco.summarize`'s, the same keys (the metrics and
     the leaderboard's ``felt_vibration_n`` and ``lag_s``, then each of ``measures`` by its
-    name). With an environment each trial also has ``tour``
-    (:mod:`mhi_mujoco.analysis.tour_metrics`).
+    name), or ``metrics`` where given (a chunked run's, reduced while it ran). With an
+    environment each trial also has ``tour`` (:mod:`mhi_mujoco.analysis.tour_metrics`).
     """
-    metrics = summarize(trace, measures=measures)
+    if metrics is None:
+        metrics = summarize(trace, measures=measures)
     tours = tour_metrics(trace) if trace.environment is not None else None
     trials = [
         {
@@ -248,12 +253,16 @@ _VERDICT_TEXT = {
 }
 
 
-def leaderboard(trace: Trace, summary: dict[str, Any]) -> dict[str, Any]:
-    """The contents of ``leaderboard.json``: one row per estimator."""
+def leaderboard(
+    trace: Trace, summary: dict[str, Any], headline: list[dict[str, Any]] | None = None
+) -> dict[str, Any]:
+    """The contents of ``leaderboard.json``: one row per estimator (``headline``: the
+    trials' felt vibration and lag where already reduced; None: from the trace)."""
     from mhi_mujoco.analysis.leaderboard import leaderboard_rows, pareto_front
     from mhi_mujoco.perception.annoyance import AnnoyanceCfg
 
-    rows = leaderboard_rows(trace, [t["metrics"] for t in summary["trials"]], AnnoyanceCfg())
+    metrics = [t["metrics"] for t in summary["trials"]]
+    rows = leaderboard_rows(trace, metrics, AnnoyanceCfg(), headline)
     return {
         "scenario": summary["scenario"],
         "seed": summary["seed"],
@@ -277,6 +286,12 @@ def run_scenarios(
     """Simulate the trials as one batch; write ``summary.json`` and ``run.rrd`` into
     ``out`` (and the leaderboard files for several estimators), all or none.
 
+    A run on the flat wall streams: the loop hands its trace over a chunk at a time
+    (``CHUNK_TICKS``), the recording is written as it goes (to a temporary file in
+    ``out``, renamed with the others at the end) and the summary is reduced as it goes,
+    so that memory does not grow with the simulated time. A tour (an environment) and a
+    run with ``measures`` (a measure reads the whole trace) keep the whole trace.
+
     Args:
       scenarios: one per trial (one for a plain run, one per estimator to compare).
       out: output folder; created if missing, and removed again on failure if so.
@@ -288,40 +303,107 @@ def run_scenarios(
     scene = scene or SceneCfg()
     environment = bool(scenarios[0].environment.file)
     created = prepare_folder(out, run_files(len(scenarios), environment), force)
+    streamed = None
     try:
-        trace = simulate(
-            scenarios,
-            nthread=nthread,
-            progress=sys.stderr.isatty(),
-            display_rate_hz=scene.display_rate_hz,
-        )
-        summary = run_summary(trace, measures)
-        writers = {
-            out / RECORDING_FILE: lambda path: write_recording(trace, path, scene=scene),
-            out / SUMMARY_FILE: json_writer(summary),
-        }
-        if len(scenarios) > 1:
-            from mhi_mujoco.analysis.leaderboard import leaderboard_csv
-            from mhi_mujoco.outputs.pareto import pareto_figure
-
-            board = leaderboard(trace, summary)
-            rows = board["estimators"]
-            title = f"{summary['scenario']}, seed {summary['seed']}: every estimator, one batch"
-            csv_text = leaderboard_csv(rows)
-            writers |= {
-                out / "leaderboard.json": json_writer(board),
-                out / "leaderboard.csv": lambda path: path.write_text(csv_text, encoding="utf-8"),
-                out / "pareto.png": lambda path: pareto_figure(rows, path, title),
-            }
-            summary = {**summary, "leaderboard": rows}
-        if environment:
-            writers |= _tour_writers(trace, summary, out)
+        if environment or measures:
+            summary, writers = _whole_run(scenarios, out, nthread, scene, measures)
+        else:
+            streamed = _staging(out, RECORDING_FILE)
+            summary, writers = _streamed_run(scenarios, out, nthread, scene, streamed)
         write_all(writers, folder=out)
     except BaseException:
+        if streamed is not None:
+            streamed.unlink(missing_ok=True)
         if created and not any(out.iterdir()):
             out.rmdir()
         raise
     return summary
+
+
+# Ticks a streamed run hands over at a time: 5 s at the paper's 1 kHz.
+CHUNK_TICKS = 5000
+
+
+def _staging(out: Path, name: str) -> Path:
+    """A new temporary file in ``out`` for the file ``name`` (as ``write_all`` names it)."""
+    fd, path = tempfile.mkstemp(prefix=f".{name}.", suffix=".tmp", dir=out)
+    os.close(fd)
+    return Path(path)
+
+
+def _streamed_run(scenarios, out: Path, nthread: int, scene: SceneCfg, streamed: Path):
+    """The summary and the writers of a run streamed chunk by chunk (the recording
+    written to ``streamed`` while it runs)."""
+    from mhi_mujoco.analysis.streaming import RunReduction
+    from mhi_mujoco.outputs.recording.stream import StreamedRecording
+
+    loop = build_loop(scenarios, nthread=nthread)
+    period_s = loop.timing.haptic_period_s
+    reduction = RunReduction(len(scenarios), loop.nticks, period_s)
+    recording = StreamedRecording(streamed, loop.nticks, scene)
+
+    def on_chunk(start: int, chunk: Trace) -> None:
+        reduction.update(start, chunk)
+        recording.add(start, chunk)
+
+    trace = loop.run(
+        progress=sys.stderr.isatty(),
+        display_rate_hz=scene.display_rate_hz,
+        metrics=True,
+        chunk_ticks=CHUNK_TICKS,
+        on_chunk=on_chunk,
+    )
+    recording.finish(trace, reduction)
+    headline = reduction.headline(trace)
+    assert trace.metrics is not None
+    metrics = [{**m, **h} for m, h in zip(trace.metrics, headline, strict=True)]
+    summary = run_summary(trace, metrics=metrics)
+    writers = {
+        out / RECORDING_FILE: lambda path: os.replace(streamed, path),
+        out / SUMMARY_FILE: json_writer(summary),
+    }
+    if len(scenarios) > 1:
+        summary, more = _leaderboard_writers(trace, summary, out, headline)
+        writers |= more
+    return summary, writers
+
+
+def _whole_run(scenarios, out: Path, nthread: int, scene: SceneCfg, measures: Sequence[str]):
+    """The summary and the writers of a run that keeps its whole trace."""
+    trace = simulate(
+        scenarios,
+        nthread=nthread,
+        progress=sys.stderr.isatty(),
+        display_rate_hz=scene.display_rate_hz,
+    )
+    summary = run_summary(trace, measures)
+    writers = {
+        out / RECORDING_FILE: lambda path: write_recording(trace, path, scene=scene),
+        out / SUMMARY_FILE: json_writer(summary),
+    }
+    if len(scenarios) > 1:
+        summary, more = _leaderboard_writers(trace, summary, out)
+        writers |= more
+    if scenarios[0].environment.file:
+        writers |= _tour_writers(trace, summary, out)
+    return summary, writers
+
+
+def _leaderboard_writers(trace: Trace, summary: dict[str, Any], out: Path, headline=None):
+    """The summary with its leaderboard, and the leaderboard's writers."""
+    from mhi_mujoco.analysis.leaderboard import leaderboard_csv
+    from mhi_mujoco.outputs.pareto import pareto_figure
+
+    board = leaderboard(trace, summary, headline)
+    rows = board["estimators"]
+    title = f"{summary['scenario']}, seed {summary['seed']}: every estimator, one batch"
+    csv_text = leaderboard_csv(rows)
+    writers = {
+        out / "leaderboard.json": json_writer(board),
+        out / "leaderboard.csv": lambda path: path.write_text(csv_text, encoding="utf-8"),
+        out / "pareto.png": lambda path: pareto_figure(rows, path, title),
+    }
+    return {**summary, "leaderboard": rows}, writers
 
 
 def _tour_writers(trace: Trace, summary: dict[str, Any], out: Path) -> dict:

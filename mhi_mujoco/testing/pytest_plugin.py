@@ -14,6 +14,10 @@ components against the testbed with three fixtures.
   gives them.
 - ``mhi_trace(scenario, overrides=(), estimators=())``: the same batch's
   :class:`~mhi_mujoco.loop.trace.Trace` (every series), for a test of one's own.
+- ``mhi_compiled_tick(scenario, overrides=(), estimators=())``: the same batch on the
+  compiled tick and on the Python tick (:mod:`mhi_mujoco.testing.ticks`); fails the test
+  when the batch does not take the compiled tick, or when any series, frame, metric or
+  failure differs by a bit. A component with a compiled law checks its promise with it.
 
 A lab's test is then one line::
 
@@ -147,3 +151,31 @@ def mhi_trace() -> Callable[..., Any]:
         return simulate(batch_trials(scenario, overrides, estimators), nthread=nthread)
 
     return run
+
+
+@pytest.fixture
+def mhi_compiled_tick() -> Callable[..., Any]:
+    """Check a batch's compiled tick against its Python tick (see the module's
+    docstring); returns the compiled run's trace."""
+
+    def check(
+        scenario: str,
+        overrides: Sequence[str] = (),
+        estimators: Sequence[str] = (),
+        nthread: int = 1,
+    ) -> Any:
+        from mhi_mujoco.studies.baseline import batch_trials
+        from mhi_mujoco.testing.ticks import tick_differences
+
+        used, differ, trace = tick_differences(
+            batch_trials(scenario, overrides, estimators), nthread=nthread
+        )
+        if used != "compiled":
+            pytest.fail(f"{scenario}: the batch kept the Python tick: {used}")
+        if differ:
+            pytest.fail(
+                f"{scenario}: the compiled tick is not the Python tick's: " + "; ".join(differ)
+            )
+        return trace
+
+    return check

@@ -16,8 +16,9 @@ from pathlib import Path
 
 import numpy as np
 import rerun as rr
+import rerun.blueprint as rrb
 
-from mhi_mujoco.analysis.events import trial_events
+from mhi_mujoco.analysis.events import Event, trial_events
 from mhi_mujoco.loop.trace import Trace
 from mhi_mujoco.outputs.recording.blueprint import default_blueprint, framing_eye, tour_blueprint
 from mhi_mujoco.outputs.recording.scene import SceneCfg, log_body_poses, log_geometry, log_markers
@@ -44,8 +45,15 @@ def trial_labels(trace: Trace) -> list[str]:
     return labels
 
 
-def _log_events(rec: rr.RecordingStream, trace: Trace, trial: int, label: str) -> None:
-    events = trial_events(trace, trial)
+def log_events(
+    rec: rr.RecordingStream,
+    trace: Trace,
+    trial: int,
+    label: str,
+    events: Sequence[Event] | None = None,
+) -> None:
+    """The trial's events (None: ``trial_events`` of ``trace``) as text logs."""
+    events = trial_events(trace, trial) if events is None else events
     if not events:
         return
     ticks = np.array([e.tick for e in events])
@@ -103,12 +111,41 @@ def write_recording(
     labels = trial_labels(trace)
     chosen = [labels[k] for k in trials]
     colors = run_colors(chosen)
-    first = trace.scenarios[trials[0]]
-    rec = rr.RecordingStream(APPLICATION_ID)
     if trace.environment is not None:
         blueprint = tour_blueprint(chosen, framing_eye(*_tour_bounds(trace, trials)))
     else:
         blueprint = default_blueprint(chosen)
+    rec = open_recording(trace, path, trials, blueprint)
+    log_series(rec, trace, labels, trials, colors, scene.display_rate_hz)
+    tour = trace.environment is not None
+    if trace.frames is not None:
+        model = scenario_model(trace.scenarios[0])
+        for k in trials:
+            root = f"{labels[k]}/scene"
+            log_geometry(rec, model, root, environment=tour)
+            log_body_poses(rec, model, trace, k, root, environment=tour)
+            log_markers(rec, trace, k, colors[labels[k]], root, scene)
+    if trace.environment is not None:
+        log_environment(rec, trace.environment, f"{labels[trials[0]]}/scene")
+        for k in trials:
+            label = labels[k]
+            log_tour(rec, trace, k, label, colors[label], scene.display_rate_hz, k == trials[0])
+    for k in trials:
+        log_events(rec, trace, k, labels[k])
+    rec.flush()
+    rec.disconnect()
+
+
+def open_recording(
+    trace: Trace, path: Path, trials: Sequence[int], blueprint: rrb.Blueprint
+) -> rr.RecordingStream:
+    """A recording of ``trials`` saving to ``path`` (its file sink open before anything
+    is logged: what follows streams to the file), with its name, properties, resolved
+    scenario and axes logged. ``trace`` may be a chunk of the run (its series unread)."""
+    labels = trial_labels(trace)
+    chosen = [labels[k] for k in trials]
+    first = trace.scenarios[trials[0]]
+    rec = rr.RecordingStream(APPLICATION_ID)
     rec.save(str(path), default_blueprint=blueprint)
     rec.send_recording_name(f"{first.name}: {', '.join(chosen)}")
     rec.send_property(
@@ -127,21 +164,4 @@ def write_recording(
         static=True,
     )
     rec.log("/", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
-    log_series(rec, trace, labels, trials, colors, scene.display_rate_hz)
-    tour = trace.environment is not None
-    if trace.frames is not None:
-        model = scenario_model(trace.scenarios[0])
-        for k in trials:
-            root = f"{labels[k]}/scene"
-            log_geometry(rec, model, root, environment=tour)
-            log_body_poses(rec, model, trace, k, root, environment=tour)
-            log_markers(rec, trace, k, colors[labels[k]], root, scene)
-    if trace.environment is not None:
-        log_environment(rec, trace.environment, f"{labels[trials[0]]}/scene")
-        for k in trials:
-            label = labels[k]
-            log_tour(rec, trace, k, label, colors[label], scene.display_rate_hz, k == trials[0])
-    for k in trials:
-        _log_events(rec, trace, k, labels[k])
-    rec.flush()
-    rec.disconnect()
+    return rec

@@ -60,18 +60,35 @@ class Ticks:
         touching = np.linalg.norm(trace.force[trial], axis=-1) > 0
         if trace.force_true is not None:
             touching |= np.linalg.norm(trace.force_true[trial], axis=-1) > 0
-        margin = max(1, round(CONTACT_MARGIN_S / period_s))
-        # A tick within ``margin`` of a touching one: touching ticks counted in
-        # [i − margin, i + margin], from a running sum.
-        count = np.concatenate([[0], np.cumsum(touching)])
-        index = np.arange(nticks)
-        upper = count[np.minimum(index + margin + 1, nticks)]
-        near = upper - count[np.maximum(index - margin, 0)] > 0
         self.masks: dict[Rate, np.ndarray] = {
             "haptic": np.ones(nticks, dtype=bool),
-            "contact": display | near,
+            "contact": display | _near(touching, contact_margin_ticks(period_s)),
             "display": display,
         }
+
+    @classmethod
+    def of_chunk(
+        cls, display: np.ndarray, touching: np.ndarray, before: np.ndarray, last: bool, margin: int
+    ) -> Ticks:
+        """The masks of one chunk of a run, (c,) each, recorded while the run goes.
+
+        Args:
+          display: the run's display ticks (with its first and last) within the chunk.
+          touching: where the hand (estimated or true) touches in the chunk.
+          before: ``touching`` over the up to ``margin`` ticks before the chunk.
+          last: the chunk ends the run; otherwise its last ``margin`` ticks, whose next
+            ones are not known yet, count as near a contact.
+          margin: ticks of ``CONTACT_MARGIN_S``.
+        """
+        after = np.ones(0 if last else margin, dtype=bool)
+        near = _near(np.concatenate([before, touching, after]), margin)
+        ticks = cls.__new__(cls)
+        ticks.masks = {
+            "haptic": np.ones(len(touching), dtype=bool),
+            "contact": display | near[len(before) : len(before) + len(touching)],
+            "display": display,
+        }
+        return ticks
 
     def kept(self, values: np.ndarray, rate: Rate, step: bool) -> np.ndarray:
         """Indices of the ticks a series (T,) keeps at ``rate``, its runs collapsed.
@@ -87,6 +104,21 @@ class Ticks:
         # pixel's time, and a sample alone at the end of a long gap, averaged with its
         # other neighbours, would draw the gap as a slope.
         return ticks[needed | self.masks["display"][ticks]]
+
+
+def contact_margin_ticks(period_s: float) -> int:
+    """``CONTACT_MARGIN_S`` in whole ticks (at least one)."""
+    return max(1, round(CONTACT_MARGIN_S / period_s))
+
+
+def _near(touching: np.ndarray, margin: int) -> np.ndarray:
+    """The ticks within ``margin`` of a touching one, (T,): touching ticks counted in
+    [i − margin, i + margin], from a running sum."""
+    nticks = len(touching)
+    count = np.concatenate([[0], np.cumsum(touching)])
+    index = np.arange(nticks)
+    upper = count[np.minimum(index + margin + 1, nticks)]
+    return upper - count[np.maximum(index - margin, 0)] > 0
 
 
 def _needed(values: np.ndarray, times: np.ndarray, step: bool) -> np.ndarray:

@@ -52,14 +52,16 @@ def _line(
     name: str,
     step: bool = False,
     width: float | None = None,
+    style: bool = True,
 ) -> None:
-    style = rr.SeriesLines(
-        colors=[rgb],
-        names=[name],
-        widths=None if width is None else [width],
-        interpolation_mode="StepAfter" if step else None,
-    )
-    rec.log(path, style, static=True)
+    if style:  # once per entity (a chunked recording sends its later chunks without)
+        lines = rr.SeriesLines(
+            colors=[rgb],
+            names=[name],
+            widths=None if width is None else [width],
+            interpolation_mode="StepAfter" if step else None,
+        )
+        rec.log(path, lines, static=True)
     rec.send_columns(
         path,
         indexes=[time_s if isinstance(time_s, rr.TimeColumn) else time_column(time_s)],
@@ -74,12 +76,14 @@ def _points(
     values: np.ndarray,
     rgb: Sequence[int],
     name: str,
+    style: bool = True,
 ) -> None:
-    rec.log(
-        path,
-        rr.SeriesPoints(colors=[rgb], names=[name], markers=["circle"], marker_sizes=[2.0]),
-        static=True,
-    )
+    if style:
+        rec.log(
+            path,
+            rr.SeriesPoints(colors=[rgb], names=[name], markers=["circle"], marker_sizes=[2.0]),
+            static=True,
+        )
     rec.send_columns(
         path,
         indexes=[time_s if isinstance(time_s, rr.TimeColumn) else time_column(time_s)],
@@ -129,12 +133,15 @@ def _axis_series(trace: Trace, k: int, label: str, own: RGB, raw: RGB) -> list[S
     ]
 
 
-def _along_normal_series(trace: Trace, k: int, label: str, own: RGB, raw: RGB) -> list[Series]:
-    """Trial ``k``'s lines along the wall normal, where odometry steps reach the force."""
+def _along_normal_series(
+    trace: Trace, k: int, label: str, own: RGB, raw: RGB, origin: np.ndarray
+) -> list[Series]:
+    """Trial ``k``'s lines along the wall normal, where odometry steps reach the force
+    (``origin``: where its platform started, (2,) [m])."""
     assert trace.platform_true is not None and trace.odometry is not None
     assert trace.estimate is not None and trace.depth_true is not None
     assert trace.depth_estimate is not None
-    origin, normal = trace.platform_true[k, 0, :2], trace.wall_normal[k, :2]
+    normal = trace.wall_normal[k, :2]
 
     def along(pose: np.ndarray) -> np.ndarray:
         """Trial ``k``'s displacement of ``pose`` from its start, along the wall normal."""
@@ -190,16 +197,16 @@ def _scalar_series(
     return series
 
 
-def _log_bounds(rec: rr.RecordingStream, trace: Trace, trial: int) -> None:
-    """The paper's bound on the estimate error of ``trial``: VM·TM, and with quantization."""
-    ends = trace.time_s[[0, -1]]
-    vm_tm = estimate_error_bound(trace)[trial]
-    quantization = quantization_error_bound(trace)[trial]
-    _line(rec, "bound/vm_tm", ends, np.full(2, vm_tm), BOUND, "VM·TM", width=2.0)
+def log_bounds(
+    rec: rr.RecordingStream, ends_s: np.ndarray, vm_tm: float, quantization: float
+) -> None:
+    """The paper's bound on the estimate error, over the run's first and last instant
+    ``ends_s``: VM·TM, and with quantization [m]."""
+    _line(rec, "bound/vm_tm", ends_s, np.full(2, vm_tm), BOUND, "VM·TM", width=2.0)
     _line(
         rec,
         "bound/vm_tm_plus_quantization",
-        ends,
+        ends_s,
         np.full(2, vm_tm + quantization),
         BOUND,
         "VM·TM + quantization",
@@ -219,41 +226,82 @@ def log_series(
     Args:
       display_rate_hz: rate of the series that need no more than the 3D scene's [Hz].
     """
-    assert trace.force is not None
-    error = estimate_error(trace)
-    force_n = force_magnitude(trace.force)
-    energy = trace_wall_energy(trace)
-    updates = trace.odometry_update
-    phases = ", ".join(f"{i} = {name}" for i, name in enumerate(trace.phase_names))
-    tour = trace.environment is not None
-    raw = colors.get("raw", color("raw"))
+    assert trace.force is not None and trace.platform_true is not None
+    per_tick = PerTick(
+        estimate_error(trace), force_magnitude(trace.force), trace_wall_energy(trace)
+    )
     for k in trials:
-        label, own = labels[k], colors[labels[k]]
         ticks = Ticks(trace, k, display_rate_hz)
-        lines = (
-            *_axis_series(trace, k, label, own, raw),
-            *([] if tour else _along_normal_series(trace, k, label, own, raw)),
-            *_scalar_series(trace, k, label, error, force_n, energy, own, tour),
-        )
-        for line in lines:
-            log_line(rec, f"{label}/{line.path}", trace.time_s, line, ticks)
-        # Where the force is rendered: a dot off contact would sit on the zero line.
-        dots = updates & (force_n[k] > 0)
-        _points(
-            rec,
-            f"{label}/wall/force/odometry_updates",
-            trace.time_s[dots],
-            force_n[k, dots],
-            own,
-            f"odometry update ({label})",
-        )
+        origin = trace.platform_true[k, 0, :2]
+        log_trial_series(rec, trace, k, labels[k], colors, per_tick, ticks, origin)
+    first = trials[0]
+    log_bounds(
+        rec,
+        trace.time_s[[0, -1]],
+        estimate_error_bound(trace)[first],
+        quantization_error_bound(trace)[first],
+    )
+
+
+class PerTick(NamedTuple):
+    """The derived series every trial's lines read, (n, T) each."""
+
+    error: np.ndarray  # |x̂E − xE| [m]
+    force_n: np.ndarray  # |F| [N]
+    energy: np.ndarray  # the passivity observer E [J]
+
+
+def log_trial_series(
+    rec: rr.RecordingStream,
+    trace: Trace,
+    k: int,
+    label: str,
+    colors: Mapping[str, RGB],
+    per_tick: PerTick,
+    ticks: Ticks,
+    origin: np.ndarray,
+    style: bool = True,
+) -> None:
+    """Log trial ``k``'s lines of ``trace`` (a whole run, or one chunk of it) under
+    ``label``, at the ticks ``ticks`` keeps (``origin``: where its platform started;
+    ``style``: also log each entity's static style, once per recording)."""
+    tour = trace.environment is not None
+    own, raw = colors[label], colors.get("raw", color("raw"))
+    lines = (
+        *_axis_series(trace, k, label, own, raw),
+        *([] if tour else _along_normal_series(trace, k, label, own, raw, origin)),
+        *_scalar_series(
+            trace, k, label, per_tick.error, per_tick.force_n, per_tick.energy, own, tour
+        ),
+    )
+    for line in lines:
+        log_line(rec, f"{label}/{line.path}", trace.time_s, line, ticks, style)
+    force_n = per_tick.force_n[k]
+    # Where the force is rendered: a dot off contact would sit on the zero line.
+    dots = trace.odometry_update & (force_n > 0)
+    _points(
+        rec,
+        f"{label}/wall/force/odometry_updates",
+        trace.time_s[dots],
+        force_n[dots],
+        own,
+        f"odometry update ({label})",
+        style,
+    )
+    if style:
+        phases = ", ".join(f"{i} = {name}" for i, name in enumerate(trace.phase_names))
         rec.log(f"{label}/operator/phases", rr.TextDocument(phases), static=True)
-    _log_bounds(rec, trace, trials[0])
 
 
 def log_line(
-    rec: rr.RecordingStream, path: str, time_s: np.ndarray, line: Series, ticks: Ticks
+    rec: rr.RecordingStream,
+    path: str,
+    time_s: np.ndarray,
+    line: Series,
+    ticks: Ticks,
+    style: bool = True,
 ) -> None:
     """One series, at the ticks its rate keeps."""
     kept = ticks.kept(line.values, line.rate, line.step)
-    _line(rec, path, time_s[kept], line.values[kept], line.rgb, line.name, step=line.step)
+    values = line.values[kept]
+    _line(rec, path, time_s[kept], values, line.rgb, line.name, step=line.step, style=style)

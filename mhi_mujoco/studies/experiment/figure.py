@@ -3,12 +3,16 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from mhi_mujoco.outputs.recording.style import rgb as _rgb
 from mhi_mujoco.studies.experiment.analysis import ExperimentResult
 from mhi_mujoco.studies.experiment.config import PAPER_TABLE_2
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
 
 
 def _condition_label(condition: str) -> str:
@@ -17,8 +21,18 @@ def _condition_label(condition: str) -> str:
 
 
 def thresholds_figure(result: ExperimentResult, summary: dict, path: Path) -> None:
+    """Write :func:`draw_thresholds`'s figure to the PNG ``path``."""
+    fig = draw_thresholds(result, summary)
+    import matplotlib.pyplot as plt
+
+    fig.savefig(path, dpi=120, format="png")
+    plt.close(fig)
+
+
+def draw_thresholds(result: ExperimentResult, summary: dict) -> Figure:
     """Two panels: thresholds (ours beside Table 2), and the detector's measure against
-    stiffness per condition (median and interquartile range over subjects)."""
+    stiffness per condition (median and interquartile range over subjects, in mN as the
+    annoyance level), as a headless matplotlib figure the caller saves and closes."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -35,8 +49,7 @@ def thresholds_figure(result: ExperimentResult, summary: dict, path: Path) -> No
     _label_thresholds(left, conditions, many)
     _draw_measures(right, result, conditions)
     fig.tight_layout()
-    fig.savefig(path, dpi=120, format="png")
-    plt.close(fig)
+    return fig
 
 
 def _population_interval(summary: dict, condition: str) -> tuple[float, float, float] | None:
@@ -126,17 +139,17 @@ def _label_thresholds(ax, conditions: list[str], many: bool) -> None:
 def _draw_measures(ax, result: ExperimentResult, conditions: list[str]) -> None:
     """The detector's measure over stiffness per condition, and the annoyance level."""
     grid = result.cfg.protocol.stiffness_grid()
-    measure = result.measures.felt_vibration_n
+    measure_mn = result.measures.felt_vibration_n * 1e3
     for condition in conditions:
         table = np.full((len(result.subjects), len(grid)), np.nan)
-        for trial, value in zip(result.trials, measure, strict=True):
+        for trial, value in zip(result.trials, measure_mn, strict=True):
             if trial.condition == condition:
                 table[trial.subject, trial.stiffness_index] = value
         q25, q50, q75 = np.nanpercentile(table, [25, 50, 75], axis=0)
         ax.plot(grid, q50, "-o", ms=3, color=_rgb(condition), label=condition)
         ax.fill_between(grid, q25, q75, color=_rgb(condition), alpha=0.2)
     ax.axhline(
-        result.level_n,
+        result.level_n * 1e3,
         color="black",
         lw=1,
         ls="--",
@@ -144,7 +157,7 @@ def _draw_measures(ax, result: ExperimentResult, conditions: list[str]) -> None:
         + ("(fitted on raw)" if result.level_fitted else "(given)"),
     )
     ax.set_xlabel("wall stiffness [N/mm]")
-    ax.set_ylabel("felt vibration [N, 250 Hz-equivalent]")
+    ax.set_ylabel("felt vibration [mN, 250 Hz-equivalent]")
     ax.set_title("detector measure per trial: median and IQR over subjects")
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3)

@@ -210,6 +210,12 @@ def _load_chunk(folder: Path, number: int) -> dict | None:
     return done
 
 
+def _kept_chunks(checkpoint: Path, count: int) -> dict[int, dict]:
+    """The chunks of ``count`` a checkpoint holds, by number."""
+    kept = {number: _load_chunk(checkpoint, number) for number in range(count)}
+    return {number: d for number, d in kept.items() if d is not None}
+
+
 def measure_trials(
     cfg: ExperimentCfg,
     scenarios: Sequence[Scenario],
@@ -221,6 +227,7 @@ def measure_trials(
     keep_force: Sequence[int] = (),
     checkpoint: Path | None = None,
     executor: Executor | None = None,
+    on_start=None,
 ) -> TrialMeasures:
     """Simulate every trial, in chunks, reducing each chunk to per-trial measures.
 
@@ -242,21 +249,18 @@ def measure_trials(
       checkpoint: folder for the finished chunks, or None.
       executor: where the chunks run (None: here, with ``nthread`` threads); the numbers
         do not depend on it.
+      on_start: called once before any chunk runs with (trials taken from the
+        checkpoint, chunks taken from it, trials in all).
     """
     executor = executor if executor is not None else LocalExecutor(nthread=nthread)
     chunk = cfg.protocol.chunk_trials
     period = cfg.scenario.timing.haptic_period_s
     keep = set(keep_force)
     starts = list(range(0, len(scenarios), chunk))
-    done: dict[int, dict] = {}
-
-    todo = []
-    for number in range(len(starts)):
-        kept = None if checkpoint is None else _load_chunk(checkpoint, number)
-        if kept is not None:
-            done[number] = kept
-        else:
-            todo.append(number)
+    done = {} if checkpoint is None else _kept_chunks(checkpoint, len(starts))
+    todo = [number for number in range(len(starts)) if number not in done]
+    if on_start is not None:
+        on_start(sum(len(d["max"]) for d in done.values()), len(done), len(scenarios))
     payloads = [
         ChunkPayload(
             cfg=cfg,
@@ -336,11 +340,13 @@ def run_experiment(
     on_chunk=None,
     checkpoint: Path | None = None,
     executor: Executor | None = None,
+    on_start=None,
 ) -> ExperimentResult:
     """Plan, simulate, detect and threshold: the whole experiment.
 
     ``checkpoint``: a folder where finished chunks are kept (see ``measure_trials``);
-    ``executor``: where the chunks run (None: here; see ``executors``).
+    ``executor``: where the chunks run (None: here; see ``executors``); ``on_chunk``
+    and ``on_start``: as ``measure_trials``'.
     """
     subjects, trials = plan_trials(cfg)
     by_index = {s.index: s for s in subjects}
@@ -356,5 +362,6 @@ def run_experiment(
         keep_force=[i for i, t in enumerate(trials) if t.subject in recorded],
         checkpoint=checkpoint,
         executor=executor,
+        on_start=on_start,
     )
     return analyse(cfg, trials, measures, recorded)

@@ -8,9 +8,10 @@ to), so that an interrupted run can be continued with ``--resume`` to the same n
 
 from __future__ import annotations
 
+import contextlib
 import csv
+import dataclasses
 import shutil
-import sys
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any, Protocol
@@ -20,6 +21,7 @@ import numpy as np
 from mhi_mujoco.core.tables import csv_cell
 from mhi_mujoco.outputs.checkpoint import checkpoint_folder
 from mhi_mujoco.outputs.files import json_writer, prepare_folder, write_all
+from mhi_mujoco.outputs.progress import Progress, SessionTimes, overall, say_resuming, shown
 from mhi_mujoco.outputs.recording.experiment import write_experiment_recording
 from mhi_mujoco.studies.experiment.analysis import ExperimentResult
 from mhi_mujoco.studies.experiment.figure import thresholds_figure
@@ -85,9 +87,12 @@ class Companion(Protocol):
 
     files: tuple[str, ...]
 
-    def run(self, cfg, *, executor, nthread: int, progress: bool) -> ExperimentResult | None:
-        """Run the study around ``cfg``; return the experiment's own result if the study
-        ran it as its baseline, else None."""
+    def run(
+        self, cfg, *, executor, nthread: int, progress: bool, times=None
+    ) -> ExperimentResult | None:
+        """Run the study around ``cfg`` (with an overall bar where ``progress``, adding
+        its trials to ``times``, an ``outputs.progress.SessionTimes``); return the
+        experiment's own result if the study ran it as its baseline, else None."""
         ...
 
     def add_to(self, summary: dict[str, Any], out: Path) -> dict[Path, Any]:
@@ -108,61 +113,98 @@ def run_experiment_files(
     resume: bool = False,
     start_executor=None,
     companions: Sequence[Companion] = (),
+    progress: bool | None = None,
+    times: SessionTimes | None = None,
 ) -> dict[str, Any]:
     """Run an experiment and write its four files into ``out``, all or none.
 
     Finished chunks are kept in ``out/.partial`` while it runs, so that an interrupted
-    run can be continued with ``resume``; the folder goes once the results are written.
-    ``start_executor`` makes the executor the chunks run on (None: here, with
-    ``nthread`` threads); it is called once the output folder has been checked and shut
-    down at the end. ``companions`` are studies run around the experiment, in order
-    (:class:`Companion`; a sensitivity study, a prior study): each adds its files
-    beside the experiment's and its keys to ``results.json``; the first that runs the
-    experiment itself as its baseline gives the result, else the experiment runs alone.
+    run can be continued with ``resume`` (which says first what it found there and what
+    is left); the folder goes once the results are written. ``start_executor`` makes the
+    executor the chunks run on (None: here, with ``nthread`` threads); it is called once
+    the output folder has been checked and shut down at the end. ``companions`` are
+    studies run around the experiment, in order (:class:`Companion`; a sensitivity
+    study, a prior study): each adds its files beside the experiment's and its keys to
+    ``results.json``; the first that runs the experiment itself as its baseline gives the
+    result, else the experiment runs alone. ``progress``: one overall bar of the trials
+    on stderr (None: where stderr is a terminal; ``outputs.progress``). ``times``: filled
+    with this session's parts (trials simulated now and from the checkpoint, the time
+    simulating and the time analysing and writing), for the command's last line.
     """
     names = (*EXPERIMENT_FILES, *(name for c in companions for name in c.files))
     created = prepare_folder(out, names, force or resume)
     checkpoint = checkpoint_folder(
         out, resolved_dict(cfg), kind="experiment", force=force, resume=resume
     )
-    tty = sys.stderr.isatty()
-
-    def on_chunk(done: int, total: int) -> None:
-        if not tty:
-            print(f"  {done} of {total} trials simulated", file=sys.stderr, flush=True)
-
+    show = shown(progress)
+    times = times if times is not None else SessionTimes()
     try:
         executor = None if start_executor is None else start_executor()
         try:
-            result = None
-            for companion in companions:
-                baseline = companion.run(cfg, executor=executor, nthread=nthread, progress=tty)
-                result = result if result is not None else baseline
-            if result is None:
-                result = run_experiment(
-                    cfg,
-                    nthread=nthread,
-                    progress=tty,
-                    measure_floor=measure_floor,
-                    on_chunk=on_chunk,
-                    checkpoint=checkpoint,
-                    executor=executor,
-                )
+            with times.simulating():
+                result = None
+                for companion in companions:
+                    baseline = companion.run(
+                        cfg, executor=executor, nthread=nthread, progress=show, times=times
+                    )
+                    result = result if result is not None else baseline
+                if result is None:
+                    run = _Run(out if resume else None, nthread, measure_floor, show, times)
+                    result = _simulated(cfg, checkpoint, executor, run)
         finally:
             if executor is not None:
                 executor.shutdown()
-        summary = summarize_experiment(result, predictive=panel_predictive(result, progress=tty))
-        extra: dict[Path, Any] = {}
-        for companion in companions:
-            extra |= companion.add_to(summary, out)
-
-        write_all(_experiment_writers(result, summary, out) | extra, folder=out)
+        with times.writing():
+            predictive = panel_predictive(result, progress=show)
+            summary = summarize_experiment(result, predictive=predictive)
+            extra: dict[Path, Any] = {}
+            for companion in companions:
+                extra |= companion.add_to(summary, out)
+            write_all(_experiment_writers(result, summary, out) | extra, folder=out)
         shutil.rmtree(checkpoint)
     except BaseException:
         if created and not any(out.iterdir()):
             out.rmdir()
         raise
     return summary
+
+
+@dataclasses.dataclass(frozen=True)
+class _Run:
+    """How :func:`_simulated` runs an experiment."""
+
+    resumed_from: Path | None  # the folder a resumed run continues (None: not resumed)
+    nthread: int
+    measure_floor: bool
+    progress: bool
+    times: SessionTimes
+
+
+def _simulated(cfg, checkpoint: Path, executor, run: _Run) -> ExperimentResult:
+    """The experiment run under one overall bar of its trials, which starts at those the
+    checkpoint holds; a resumed run says first what it found and what is left."""
+    with contextlib.ExitStack() as stack:
+        bars: list[Progress] = []
+
+        def on_start(done: int, chunks: int, total: int) -> None:
+            if run.resumed_from is not None:
+                say_resuming(run.resumed_from, done, total, chunks)
+            bar = overall(total, cfg.name, done=done, progress=run.progress, times=run.times)
+            bars.append(stack.enter_context(bar))
+
+        def on_chunk(done: int, total: int) -> None:
+            bars[0].advance(done - bars[0].done)
+
+        return run_experiment(
+            cfg,
+            nthread=run.nthread,
+            progress=run.progress,
+            measure_floor=run.measure_floor,
+            on_chunk=on_chunk,
+            checkpoint=checkpoint,
+            executor=executor,
+            on_start=on_start,
+        )
 
 
 def write_experiment(result, out: Path | str, force: bool = False) -> dict[str, Any]:
@@ -391,20 +433,19 @@ def _comparison_lines(summary: dict[str, Any]) -> list[str]:
 
 
 def _run_lines(summary: dict[str, Any]) -> list[str]:
-    """The failed trials and the timing."""
+    """The failed trials and the closed loop's overhead (the session's times are the
+    command's last line: ``outputs.progress.SessionTimes``)."""
     lines = []
     if summary["failed_trials"]:
         lines.append(
             f"  FAILED TRIALS: {len(summary['failed_trials'])} (their subjects have no "
             "threshold in that condition; see failed_trials in results.json)"
         )
-    timing = f"  simulated in {summary['wall_time_s']:.1f} s"
     if summary["floor_wall_time_s"]:
-        timing += (
-            f"; bare-physics floor {summary['floor_wall_time_s']:.1f} s, closed-loop "
-            f"overhead {100 * summary['overhead_vs_floor']:.0f}%"
+        lines.append(
+            f"  closed-loop overhead {100 * summary['overhead_vs_floor']:.0f}% over the "
+            "bare-physics floor (the same batches stepped with frozen controls)"
         )
-    lines.append(timing)
     return lines
 
 

@@ -26,6 +26,7 @@ import numpy as np
 from scipy.stats import qmc
 
 from mhi_mujoco.core.errors import ScenarioError
+from mhi_mujoco.outputs.progress import SessionTimes, overall
 from mhi_mujoco.perception.noise_free import felt_ratio, true_midpoints
 from mhi_mujoco.perception.thresholds import ANNOYED_AT_LOWEST, NEVER_ANNOYED, mean_sem
 from mhi_mujoco.studies.executors import Executor
@@ -282,8 +283,11 @@ def run_prior_study(
     progress: bool = False,
     on_step: Callable[[str], None] | None = None,
     executor: Executor | None = None,
+    times: SessionTimes | None = None,
 ) -> PriorStudyResult:
-    """Simulate each simulation once, analyse every draw of it, and collect the rows.
+    """Simulate each simulation once, analyse every draw of it, and collect the rows,
+    under one overall bar of the study's trials (``outputs.progress``; its counts added
+    to ``times``).
 
     The force series of one simulation are held while its draws are analysed (about
     15 MB for 1,200 trials of 3 s), then dropped.
@@ -291,28 +295,34 @@ def run_prior_study(
     started = time.perf_counter()
     sim_cfgs, draws = plan_prior_study(study, overrides)
     rows: dict[int, dict[str, Any]] = {}
-    for j, sim_cfg in enumerate(sim_cfgs):
-        if on_step is not None:
-            on_step(f"simulation {j + 1} of {len(sim_cfgs)}: {sim_cfg.name}")
-        subjects, trials = plan_trials(sim_cfg)
-        by_index = {s.index: s for s in subjects}
-        scenarios = [trial_scenario(sim_cfg, by_index[t.subject], t) for t in trials]
-        measures = measure_trials(
-            sim_cfg,
-            scenarios,
-            nthread=nthread,
-            progress=progress,
-            keep_force=range(len(trials)),
-            executor=executor,
-        )
-        force = stored_force(measures)  # once: every draw of the simulation re-weights it
-        for draw in draws[j :: study.simulations]:
-            measured = reweighted(measures, draw.cfg.annoyance, force)
-            result = analyse(draw.cfg, trials, measured, other_detectors=False)
-            rows[draw.index] = draw_row(draw, result)
-        if on_step is not None:
-            done = len(rows)
-            on_step(f"  {done} of {len(draws)} draws analysed")
+    total = simulated_trials(sim_cfgs)
+    with overall(total, study.name, progress=progress, times=times) as bar:
+
+        def say(line: str) -> None:
+            if on_step is not None:
+                with bar.aside():
+                    on_step(line)
+
+        for j, sim_cfg in enumerate(sim_cfgs):
+            say(f"simulation {j + 1} of {len(sim_cfgs)}: {sim_cfg.name}")
+            subjects, trials = plan_trials(sim_cfg)
+            by_index = {s.index: s for s in subjects}
+            scenarios = [trial_scenario(sim_cfg, by_index[t.subject], t) for t in trials]
+            measures = measure_trials(
+                sim_cfg,
+                scenarios,
+                nthread=nthread,
+                progress=progress,
+                keep_force=range(len(trials)),
+                executor=executor,
+                on_chunk=bar.counter(),
+            )
+            force = stored_force(measures)  # once: every draw of the simulation re-weights it
+            for draw in draws[j :: study.simulations]:
+                measured = reweighted(measures, draw.cfg.annoyance, force)
+                result = analyse(draw.cfg, trials, measured, other_detectors=False)
+                rows[draw.index] = draw_row(draw, result)
+            say(f"  {len(rows)} of {len(draws)} draws analysed")
     ordered = [rows[i] for i in range(len(draws))]
     return PriorStudyResult(
         study,

@@ -367,7 +367,7 @@ class PriorCompanion:
     files: tuple[str, ...] = PRIOR_FILES
     result: PriorStudyResult | None = None
 
-    def run(self, cfg, *, executor, nthread: int, progress: bool) -> None:
+    def run(self, cfg, *, executor, nthread: int, progress: bool, times=None) -> None:
         self.result = run_prior_study(
             self.study,
             self.overrides,
@@ -375,6 +375,7 @@ class PriorCompanion:
             progress=progress,
             on_step=lambda line: print(f"  {line}", file=sys.stderr, flush=True),
             executor=executor,
+            times=times,
         )
 
     def add_to(self, summary: dict[str, Any], out: Path) -> dict[Path, Any]:

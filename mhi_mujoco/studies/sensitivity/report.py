@@ -230,7 +230,7 @@ class SensitivityCompanion:
     files: tuple[str, ...] = SENSITIVITY_FILES
     result: StudyResult | None = None
 
-    def run(self, cfg, *, executor, nthread: int, progress: bool):
+    def run(self, cfg, *, executor, nthread: int, progress: bool, times=None):
         self.result = run_study(
             self.study,
             self.overrides,
@@ -239,6 +239,7 @@ class SensitivityCompanion:
             progress=progress,
             on_variant=print_variant,
             executor=executor,
+            times=times,
         )
         return self.result.baseline
 

@@ -57,6 +57,7 @@ import numpy as np
 from mhi_mujoco.core.errors import ScenarioError
 from mhi_mujoco.core.files import read_file
 from mhi_mujoco.core.validation import Name, OneLine, check_fields
+from mhi_mujoco.outputs.progress import SessionTimes, overall
 from mhi_mujoco.studies.executors import Executor
 from mhi_mujoco.studies.experiment.protocol import (
     PAPER_TABLE_2,
@@ -306,33 +307,40 @@ def run_study(
     progress: bool = False,
     on_variant: Callable[[int, int, str], None] | None = None,
     executor: Executor | None = None,
+    times: SessionTimes | None = None,
 ) -> StudyResult:
-    """Run the baseline and every variant, sharing simulations where they can."""
+    """Run the baseline and every variant, sharing simulations where they can, under one
+    overall bar of the study's trials (``outputs.progress``; its counts added to
+    ``times``)."""
     from mhi_mujoco.studies.experiment.summary import summarize_experiment
 
     planned = plan_study(study, overrides, baseline)
     simulated: dict[str, TrialMeasures] = {}
     results: list[ExperimentResult] = []
     keys = [simulation_key(v.cfg) for v in planned]
-    for number, (variant, key) in enumerate(zip(planned, keys, strict=True)):
-        if on_variant is not None:
-            fresh = key not in simulated
-            on_variant(number, len(planned), variant.label + ("" if fresh else " (re-analysed)"))
-        subjects, trials = plan_trials(variant.cfg)
-        recorded = representative_subjects(subjects, variant.cfg.protocol.recorded_subjects)
-        if key not in simulated:
-            by_index = {s.index: s for s in subjects}
-            scenarios = [trial_scenario(variant.cfg, by_index[t.subject], t) for t in trials]
-            keep = [i for i, t in enumerate(trials) if t.subject in recorded] if number == 0 else []
-            simulated[key] = measure_trials(
-                variant.cfg,
-                scenarios,
-                nthread=nthread,
-                progress=progress,
-                keep_force=keep,
-                executor=executor,
-            )
-        results.append(analyse(variant.cfg, trials, simulated[key], recorded))
+    total = simulated_trials(planned)
+    with overall(total, study.name, progress=progress, times=times) as bar:
+        for number, (variant, key) in enumerate(zip(planned, keys, strict=True)):
+            if on_variant is not None:
+                label = variant.label + ("" if key not in simulated else " (re-analysed)")
+                with bar.aside():
+                    on_variant(number, len(planned), label)
+            subjects, trials = plan_trials(variant.cfg)
+            recorded = representative_subjects(subjects, variant.cfg.protocol.recorded_subjects)
+            if key not in simulated:
+                by_index = {s.index: s for s in subjects}
+                scenarios = [trial_scenario(variant.cfg, by_index[t.subject], t) for t in trials]
+                keep = [i for i, t in enumerate(trials) if t.subject in recorded]
+                simulated[key] = measure_trials(
+                    variant.cfg,
+                    scenarios,
+                    nthread=nthread,
+                    progress=progress,
+                    keep_force=keep if number == 0 else [],
+                    executor=executor,
+                    on_chunk=bar.counter(),
+                )
+            results.append(analyse(variant.cfg, trials, simulated[key], recorded))
     summaries = [summarize_experiment(r) for r in results]
     rows = [_row(v, s) for v, s in zip(planned, summaries, strict=True)]
     interval = prediction_interval(study, planned, rows, results[0])

@@ -12,7 +12,6 @@ from __future__ import annotations
 import csv
 import json
 import shutil
-import sys
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -27,6 +26,7 @@ from mhi_mujoco.core.versions import versions
 from mhi_mujoco.loop.metrics import FLAG_METRICS, TEXT_METRICS
 from mhi_mujoco.outputs.checkpoint import checkpoint_folder, read_chunk, write_chunk
 from mhi_mujoco.outputs.files import json_writer, prepare_folder, write_all
+from mhi_mujoco.outputs.progress import Progress, SessionTimes, overall, say_resuming
 from mhi_mujoco.studies.executors import Executor
 from mhi_mujoco.studies.sweep.addons import SweepDesign, enabled_addons
 from mhi_mujoco.studies.sweep.grid import (
@@ -236,13 +236,16 @@ def run_sweep_files(
     *,
     force: bool = False,
     resume: bool = False,
+    progress: bool | None = None,
+    times: SessionTimes | None = None,
 ) -> dict[str, Any]:
     """Run a sweep and write its four files into ``out``, all or none.
 
     Finished chunks are kept in ``out/.partial`` as they arrive (in the order the
     executor finishes them), and chunks already kept there are not run again with
-    ``resume``; the folder goes once the results are written. Only metrics travel back
-    from the chunks, so that the driver's memory is the results table's.
+    ``resume`` (which says first what it found there and what is left); the folder goes
+    once the results are written. Only metrics travel back from the chunks, so that the
+    driver's memory is the results table's.
 
     Args:
       plan: the sweep, validated and cut into chunks.
@@ -251,6 +254,10 @@ def run_sweep_files(
         folder has been checked); it is shut down at the end.
       force: replace results, or an interrupted sweep, already in ``out``.
       resume: continue an interrupted sweep in ``out``.
+      progress: one overall bar of the trials on stderr (None: where stderr is a
+        terminal; ``outputs.progress``).
+      times: filled with this session's parts (trials simulated now and from the
+        checkpoint, the time simulating and the time analysing and writing).
 
     Raises:
       OutputError: ``out`` holds results (or an interrupted sweep) and neither flag is
@@ -262,36 +269,22 @@ def run_sweep_files(
         checkpoint = checkpoint_folder(
             out, identity(plan), kind="sweep", force=force, resume=resume
         )
+        times = times if times is not None else SessionTimes()
         design = sweep_design(plan)
+        total = plan.ntrials if design is None else plan.cfg.max_trials  # a design: at most
+        kept, chunks = _kept(checkpoint)
+        if resume:
+            say_resuming(out, kept, total, chunks, at_most=design is not None)
         executor = start_executor()
         try:
-            table, timing, stages = _run_stages(plan, design, executor, checkpoint)
+            bar = overall(total, plan.cfg.name, done=kept, progress=progress, times=times)
+            with times.simulating(), bar as trials_done:
+                table, timing, stages = _run_stages(plan, design, executor, checkpoint, trials_done)
             summary = sweep_summary(plan, table, executor, timing)
         finally:
             executor.shutdown()
-        if design is not None:
-            summary["trials"] = len(table["trial"])
-            summary["design"] = {
-                "kind": design.name,
-                "stages": stages,
-                "trials": len(table["trial"]),
-                "grid_trials": plan.ntrials,
-            }
-
-        from mhi_mujoco.studies.sweep.figure import sweep_figure
-
-        analysed = [(name, a, a.analyse(plan, table)) for name, a in enabled_addons(plan)]
-        for name, addon, rows in analysed:
-            summary[name] = addon.summary(plan, rows)
-        writers = {
-            out / "results.parquet": lambda path: write_parquet(table, path, plan.cfg.measures),
-            out / "results.csv": lambda path: write_csv(table, path),
-            out / "sweep.json": json_writer(summary),
-            out / "sweep.png": lambda path: sweep_figure(plan, table, summary, path),
-        }
-        for _, addon, rows in analysed:
-            addon.write(plan, rows, writers)
-        write_all(writers, folder=out)
+        with times.writing():
+            _write_sweep(plan, design, table, summary, stages, out)
         shutil.rmtree(checkpoint)
     except BaseException:
         if checkpoint is not None and checkpoint.is_dir() and not any(checkpoint.glob("chunk_*")):
@@ -300,6 +293,42 @@ def run_sweep_files(
             out.rmdir()
         raise
     return summary
+
+
+def _kept(checkpoint: Path) -> tuple[int, int]:
+    """The trials and the chunks a checkpoint holds (of every stage)."""
+    trials = chunks = 0
+    for path in sorted(checkpoint.glob("chunk_*.npz")):
+        stored = read_chunk(checkpoint, int(path.stem.removeprefix("chunk_")))
+        if stored is not None:
+            trials, chunks = trials + len(stored[0]["trials"]), chunks + 1
+    return trials, chunks
+
+
+def _write_sweep(plan: SweepPlan, design, table, summary, stages, out: Path) -> None:
+    """Analyse a finished sweep (its design, its add-ons) and write its files, all or none."""
+    from mhi_mujoco.studies.sweep.figure import sweep_figure
+
+    if design is not None:
+        summary["trials"] = len(table["trial"])
+        summary["design"] = {
+            "kind": design.name,
+            "stages": stages,
+            "trials": len(table["trial"]),
+            "grid_trials": plan.ntrials,
+        }
+    analysed = [(name, a, a.analyse(plan, table)) for name, a in enabled_addons(plan)]
+    for name, addon, rows in analysed:
+        summary[name] = addon.summary(plan, rows)
+    writers = {
+        out / "results.parquet": lambda path: write_parquet(table, path, plan.cfg.measures),
+        out / "results.csv": lambda path: write_csv(table, path),
+        out / "sweep.json": json_writer(summary),
+        out / "sweep.png": lambda path: sweep_figure(plan, table, summary, path),
+    }
+    for _, addon, rows in analysed:
+        addon.write(plan, rows, writers)
+    write_all(writers, folder=out)
 
 
 # A stage's chunks are kept in ``.partial`` from index stage × STAGE_CHUNKS on.
@@ -318,12 +347,16 @@ def sweep_design(plan: SweepPlan) -> SweepDesign | None:
 
 
 def _run_stages(
-    plan: SweepPlan, design: SweepDesign | None, executor: Executor, checkpoint: Path
+    plan: SweepPlan,
+    design: SweepDesign | None,
+    executor: Executor,
+    checkpoint: Path,
+    bar: Progress,
 ) -> tuple[dict[str, list], dict[str, Any], list[dict[str, Any]]]:
     """Run the sweep's stages: the whole plan without a design; with one, its stages in
-    turn, each chosen from the results so far. Returns the results table (with a
-    ``stage`` column under a design), the timing summed over the stages and a line per
-    stage (its trials and points)."""
+    turn, each chosen from the results so far; ``bar`` advanced by each chunk run.
+    Returns the results table (with a ``stage`` column under a design), the timing
+    summed over the stages and a line per stage (its trials and points)."""
     table: dict[str, list] | None = None
     timings: list[dict[str, Any]] = []
     stages: list[dict[str, Any]] = []
@@ -332,10 +365,7 @@ def _run_stages(
         offset = len(stages) * STAGE_CHUNKS
         chunks = _stored_chunks(stage_plan, checkpoint, offset)
         pending = [i for i in range(len(stage_plan.chunks)) if i not in chunks]
-        label = plan.cfg.name if design is None else f"{plan.cfg.name} stage {len(stages) + 1}"
-        timings.append(
-            _run_chunks(stage_plan, executor, checkpoint, chunks, pending, offset, label)
-        )
+        timings.append(_run_chunks(stage_plan, executor, checkpoint, chunks, pending, offset, bar))
         part = result_table(stage_plan, chunks)
         stages.append({"trials": stage_plan.ntrials, "points": stage_plan.cfg.npoints})
         if design is None:
@@ -400,31 +430,24 @@ def _run_chunks(
     checkpoint: Path,
     chunks: dict[int, dict[str, Any]],
     pending: list[int],
-    offset: int = 0,
-    label: str | None = None,
+    offset: int,
+    bar: Progress,
 ) -> dict[str, Any]:
-    """Run the pending chunks, keeping each as it finishes (at ``offset`` + its index);
-    return the timing."""
-    total = plan.ntrials
-    done = sum(len(plan.chunks[i]) for i in chunks)
-    bar = _progress(total, done, label or plan.cfg.name)
+    """Run the pending chunks, keeping each as it finishes (at ``offset`` + its index)
+    and advancing ``bar`` by its trials; return the timing."""
     simulated, chunk_wall = 0.0, 0.0
     started = time.perf_counter()
 
     def on_done(position: int, result: dict[str, Any]) -> None:
-        nonlocal done, simulated, chunk_wall
+        nonlocal simulated, chunk_wall
         index = pending[position]
         write_chunk(checkpoint, offset + index, result)
         chunks[index] = result
-        done += len(result["trials"])
         simulated += result["simulated_s"]
         chunk_wall += result["wall_s"]
-        bar(len(result["trials"]), done)
+        bar.advance(len(result["trials"]))
 
-    try:
-        executor.run(run_chunk, plan.payloads(pending), on_done, shared=compiled_models(plan))
-    finally:
-        bar(0, None)
+    executor.run(run_chunk, plan.payloads(pending), on_done, shared=compiled_models(plan))
     wall = time.perf_counter() - started
     return {
         "chunks_resumed": len(plan.chunks) - len(pending),
@@ -433,31 +456,6 @@ def _run_chunks(
         "simulated_trial_s": simulated,
         "trial_seconds_per_wall_second": simulated / wall if pending and wall > 0 else None,
     }
-
-
-def _progress(total: int, done: int, label: str) -> Callable[[int, int | None], None]:
-    """A progress bar over trials on stderr (a line per tenth when not a terminal);
-    call it with (trials just done, trials done in all), and (0, None) to close it."""
-    if sys.stderr.isatty():
-        from tqdm import tqdm
-
-        bar = tqdm(total=total, initial=done, desc=label, unit="trial", leave=False)
-
-        def update(step: int, so_far: int | None) -> None:
-            if so_far is None:
-                bar.close()
-            else:
-                bar.update(step)
-
-        return update
-    shown = [done * 10 // max(total, 1)]
-
-    def lines(step: int, so_far: int | None) -> None:
-        if so_far is not None and (so_far * 10 // total > shown[0] or so_far == total):
-            shown[0] = so_far * 10 // total
-            print(f"  {so_far} of {total} trials simulated", file=sys.stderr, flush=True)
-
-    return lines
 
 
 def format_count(cfg) -> str:
@@ -516,7 +514,7 @@ def format_sweep(summary: dict[str, Any]) -> str:
     rate = summary["trial_seconds_per_wall_second"]
     executor = summary["executor"]
     lines.append(
-        f"  simulated {summary['simulated_trial_s']:.4g} trial-s in {summary['wall_time_s']:.1f} s"
+        f"  {summary['simulated_trial_s']:.4g} trial-s simulated in this session"
         + (f" ({rate:.1f} trial-s per wall-s)" if rate else "")
         + f", {executor['executor']} executor, {summary['workers']} worker(s)"
     )
