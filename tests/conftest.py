@@ -11,6 +11,12 @@ import pytest
 USER_HOME = Path.home()
 SUITE_HOME = Path(tempfile.mkdtemp(prefix="mhi-mujoco-tests-home-"))
 os.environ["HOME"] = str(SUITE_HOME)
+# The runs that choose no tick take the Python one, the reference, here and in every
+# subprocess: the compiled tick compiles once per batch's configuration (seconds each, on
+# a fresh clone every time), which the tests of the compiled tick itself, the bench's and
+# the example plug-in's ask for by name (tests/test_compiled_tick.py checks it against
+# the Python tick bit for bit).
+os.environ["MHI_MUJOCO_TICK"] = "python"
 
 from mhi_mujoco.loop.engine import simulate  # noqa: E402 - after HOME is set
 from mhi_mujoco.loop.metrics import summarize  # noqa: E402 - after HOME is set

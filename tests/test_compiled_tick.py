@@ -27,7 +27,7 @@ def both(scenarios, **run):
     """The traces of the Python tick and of the automatic choice, and the tick it took."""
     options = {"keep": None, "metrics": True, "display_rate_hz": 60.0} | run
     python = build_loop(scenarios, nthread=1, tick="python").run(**options)
-    loop = build_loop(scenarios, nthread=1)
+    loop = build_loop(scenarios, nthread=1, tick="auto")
     return python, loop.run(**options), loop.tick_used
 
 
@@ -84,16 +84,30 @@ def test_the_metrics_alone_are_the_same_bit_for_bit():
 )
 def test_a_run_a_component_cannot_compile_keeps_the_python_tick(name, sets, estimators, reason):
     scenarios = trials(name, *sets, estimators=estimators)
-    loop = build_loop(scenarios, nthread=1)
+    loop = build_loop(scenarios, nthread=1, tick="auto")
     loop.run(keep=(), metrics=True)
     assert loop.tick_used.startswith("python (") and reason in loop.tick_used
     with pytest.raises(ScenarioError, match=r"tick = 'compiled': this run cannot take it \("):
         build_loop(scenarios, nthread=1, tick="compiled").run(keep=(), metrics=True)
 
 
-def test_an_unknown_tick_is_refused():
+def test_an_unknown_tick_is_refused(monkeypatch):
     with pytest.raises(ScenarioError, match=r"tick = 'fast': must be one of"):
         build_loop(trials("wall_slide")[:1], tick="fast")
+    monkeypatch.setenv("MHI_MUJOCO_TICK", "quick")
+    with pytest.raises(ScenarioError, match=r"MHI_MUJOCO_TICK = 'quick': must be one of"):
+        build_loop(trials("wall_slide")[:1])
+
+
+def test_the_environment_sets_the_tick_of_the_runs_that_choose_none(monkeypatch):
+    monkeypatch.setenv("MHI_MUJOCO_TICK", "auto")
+    loop = build_loop(trials("wall_slide")[:2])
+    loop.run(keep=(), metrics=True)
+    assert loop.tick_used == "compiled"
+    monkeypatch.setenv("MHI_MUJOCO_TICK", "python")
+    loop = build_loop(trials("wall_slide")[:2])
+    loop.run(keep=(), metrics=True)
+    assert loop.tick_used == "python (tick = 'python')"
 
 
 @numba.njit(cache=False)

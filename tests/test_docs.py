@@ -310,8 +310,11 @@ def load_toml_block(block: Block, folder: Path) -> None:
 
 def run_python(block: Block, folder: Path) -> None:
     env = environment("plugins" in block.words, folder.parent / "site")
+    # From a file, as a reader would save it: numba caches a compiled law beside its file.
+    script = folder / f"block_{block.line}.py"
+    script.write_text(block.code, encoding="utf-8")
     done = subprocess.run(
-        [sys.executable, "-c", block.code],
+        [sys.executable, str(script)],
         cwd=folder,
         env=env,
         capture_output=True,

@@ -17,6 +17,7 @@ reference, and the tests assert that both give the same traces, bit for bit.
 from __future__ import annotations
 
 import dataclasses
+import os
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -25,6 +26,7 @@ import mujoco
 import mujoco.batch
 import numpy as np
 
+from mhi_mujoco.core.errors import ScenarioError
 from mhi_mujoco.kernels import (
     age_law,
     cache_dir,
@@ -40,6 +42,24 @@ from mhi_mujoco.kernels.fuse import CompiledLaw, PerCall, fuse
 # ("auto"), always the Python one, or the compiled one (refused, with the reason, where
 # a component offers none).
 TICK_MODES = ("auto", "python", "compiled")
+
+# The environment variable that sets the tick of the runs that do not choose one.
+TICK_VARIABLE = "MHI_MUJOCO_TICK"
+
+
+def tick_mode(tick: str | None) -> str:
+    """``tick``, or (None) the environment's :data:`TICK_VARIABLE`, else "auto".
+
+    Raises:
+      ScenarioError: a value that is not one of :data:`TICK_MODES`, naming where it came
+        from.
+    """
+    where = "tick"
+    if tick is None:
+        tick, where = os.environ.get(TICK_VARIABLE, "auto"), TICK_VARIABLE
+    if tick not in TICK_MODES:
+        raise ScenarioError(f"{where} = {tick!r}: must be one of {TICK_MODES}")
+    return tick
 
 
 @dataclasses.dataclass(frozen=True)

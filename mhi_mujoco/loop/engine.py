@@ -41,7 +41,7 @@ from mhi_mujoco.core.resources import find
 from mhi_mujoco.estimators.bank import EstimatorBank, EstimatorSources
 from mhi_mujoco.kernels import compose_rows, rotate_back_rows
 from mhi_mujoco.loop.batch import check_shared, set_trial_parameters
-from mhi_mujoco.loop.compiled import TICK_MODES, compiled_tick, compiled_ticker
+from mhi_mujoco.loop.compiled import compiled_tick, compiled_ticker, tick_mode
 from mhi_mujoco.loop.recorder import (
     FrameRecorder,
     Recorder,
@@ -90,7 +90,7 @@ def simulate(
     display_rate_hz: float | None = None,
     keep: Collection[str] | None = None,
     metrics: bool = False,
-    tick: str = "auto",
+    tick: str | None = None,
 ) -> Trace:
     """Run every scenario as one trial of a single batch and record the trace.
 
@@ -104,7 +104,7 @@ def simulate(
       metrics: also reduce the metrics while running (``Trace.metrics``).
       tick: the haptic tick: "auto" (the compiled one where every component offers a
         law, :mod:`mhi_mujoco.loop.compiled`), "python" or "compiled" (an error where it
-        cannot be).
+        cannot be); None: the environment's ``MHI_MUJOCO_TICK``, else "auto".
 
     Raises:
       ScenarioError: trials that cannot share a batch, or an invalid smoother gain.
@@ -120,7 +120,7 @@ def build_loop(
     *,
     nthread: int = 0,
     model: mujoco.MjModel | None = None,
-    tick: str = "auto",
+    tick: str | None = None,
 ) -> ClosedLoop:
     """The closed loop of ``scenarios`` (one trial each, one batch), ready to ``run``.
 
@@ -162,10 +162,9 @@ class ClosedLoop(TrialColumns):
         scenarios: Sequence[Scenario],
         nthread: int = 0,
         model: mujoco.MjModel | None = None,
-        tick: str = "auto",
+        tick: str | None = None,
     ):
-        if tick not in TICK_MODES:
-            raise ScenarioError(f"tick = {tick!r}: must be one of {TICK_MODES}")
+        tick = tick_mode(tick)
         self.tick_mode, self.tick_used = tick, ""
         self.scenarios: tuple[Scenario, ...] = tuple(scenarios)
         scenarios = self.scenarios

@@ -82,12 +82,12 @@ def run_case(scenario_name: str, nsim: int, nthread: int, duration_s: float) -> 
     short = load_scenario(scenario_name, ["duration_s=0.01"])
     for count in (1, 2):
         warm = [dataclasses.replace(short, seed=i) for i in range(count)]
-        for tick in ("auto", "python"):
-            build_loop(warm, nthread=1, tick=tick).run(keep=(), metrics=True)
+        for mode in ("auto", "python"):
+            build_loop(warm, nthread=1, tick=mode).run(keep=(), metrics=True)
     warmup_s = time.perf_counter() - started
     base = load_scenario(scenario_name, [f"duration_s={duration_s}"])
     scenarios = [dataclasses.replace(base, seed=i) for i in range(nsim)]
-    loop = build_loop(scenarios, nthread=nthread)
+    loop = build_loop(scenarios, nthread=nthread, tick="auto")  # whatever the environment
     floor_s = loop.run_floor()
     started = time.perf_counter()
     loop.run(keep=(), metrics=True)  # the metrics are reduced while the batch runs
@@ -184,10 +184,10 @@ def realtime_factors(scenario_name: str, repeat: int = 3) -> dict[str, float | l
     with tempfile.TemporaryDirectory() as folder:
         for _ in range(repeat):
             started = time.perf_counter()
-            summarize(simulate([scenario]))
+            summarize(simulate([scenario], tick="auto"))
             bare.append(time.perf_counter() - started)
             started = time.perf_counter()
-            trace = simulate([scenario], display_rate_hz=scene.display_rate_hz)
+            trace = simulate([scenario], display_rate_hz=scene.display_rate_hz, tick="auto")
             summarize(trace)
             write_recording(trace, Path(folder) / "run.rrd", scene=scene)
             recorded.append(time.perf_counter() - started)

@@ -32,7 +32,7 @@ def tick_differences(scenarios: Sequence[Any], nthread: int = 1) -> tuple[str, l
     python = build_loop(scenarios, nthread=nthread, tick="python").run(
         keep=None, metrics=True, display_rate_hz=_FRAMES_HZ
     )
-    loop = build_loop(scenarios, nthread=nthread)
+    loop = build_loop(scenarios, nthread=nthread, tick="auto")
     compiled = loop.run(keep=None, metrics=True, display_rate_hz=_FRAMES_HZ)
     differ = [
         f"series {field!r} differs"
