@@ -84,8 +84,9 @@ def fuse(segments: Sequence[Sequence[CompiledLaw]], cache: Path) -> tuple[Callab
     of the guard law that returned False (the laws after it did not run).
 
     The laws' bound arguments travel in one ``numba`` structure (a ``StructRef`` of
-    one field per argument), so that a call unboxes one object, not one per array: a
-    fused tick's call costs about a microsecond, however many arrays its laws bind.
+    one field per bound number, and per array, each array once however many laws bind
+    it), so that a call unboxes one object, not one per array: a fused tick's call costs
+    about a microsecond, however many arrays its laws bind.
 
     Args:
       segments: the step laws, in the order they run, cut where a caller may start or
