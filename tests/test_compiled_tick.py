@@ -167,3 +167,28 @@ def test_a_diverging_trial_fails_alike_on_both_ticks(monkeypatch):
     assert used == "compiled"
     assert [f.trial for f in python.failures] == [1]
     assert_same(python, compiled)
+
+
+def test_a_chunked_run_gives_the_same_chunks_on_both_ticks():
+    """``run``'s streaming path (chunks of the trace handed on while the batch runs) on
+    the compiled tick, against the Python tick's."""
+    scenarios = trials("wall_slide")
+
+    def chunks(tick: str):
+        got = []
+
+        def keep(start, chunk):
+            series = {f: getattr(chunk, f) for f in TRACE_FIELDS if getattr(chunk, f) is not None}
+            got.append((start, {f: np.array(a) for f, a in series.items()}))
+
+        loop = build_loop(scenarios, nthread=1, tick=tick)
+        trace = loop.run(keep=None, metrics=True, chunk_ticks=137, on_chunk=keep)
+        return loop.tick_used, got, trace.metrics
+
+    (_, python, metrics), (used, compiled, compiled_metrics) = chunks("python"), chunks("auto")
+    assert used == "compiled" and len(python) == len(compiled) > 1
+    for (start, a), (other, b) in zip(python, compiled, strict=True):
+        assert start == other and a.keys() == b.keys()
+        for field in a:
+            assert np.array_equal(a[field], b[field], equal_nan=True), (start, field)
+    assert metrics == compiled_metrics
