@@ -14,6 +14,7 @@ from mhi_mujoco.loop.engine import build_loop
 from mhi_mujoco.loop.scenario import load_scenario
 from mhi_mujoco.loop.trace import TRACE_FIELDS
 from mhi_mujoco.plugins import EstimatorBase, register, unregister
+from mhi_mujoco.testing.ticks import trace_differences
 
 ESTIMATORS = ("raw", "smoother", "raw", "smoother")  # two groups, neither consecutive
 
@@ -32,15 +33,7 @@ def both(scenarios, **run):
 
 
 def assert_same(a, b) -> None:
-    for field in (*TRACE_FIELDS, "depth_true"):
-        x, y = getattr(a, field, None), getattr(b, field, None)
-        assert (x is None) == (y is None), field
-        if x is not None:
-            assert np.array_equal(x, y, equal_nan=True), f"{field} differs"
-    assert a.metrics == b.metrics
-    assert a.failures == b.failures
-    for field in ("xpos", "qpos"):
-        assert np.array_equal(getattr(a.frames, field), getattr(b.frames, field)), field
+    assert not trace_differences(a, b)
 
 
 @pytest.mark.parametrize(

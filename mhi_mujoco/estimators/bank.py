@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
-import math
 from collections.abc import Mapping, Sequence
 
 import numpy as np
@@ -26,7 +25,7 @@ from mhi_mujoco.estimators.base import (
     non_finite_error,
 )
 from mhi_mujoco.estimators.registry import get_estimator
-from mhi_mujoco.kernels import gather_flags_law, gather_law, scatter_law
+from mhi_mujoco.kernels import all_finite, gather_flags_law, gather_law, scatter_law
 from mhi_mujoco.kernels.fuse import CompiledLaw
 
 # The engine's arrays an estimator may read, each (nsim, ...) and updated in place.
@@ -209,8 +208,7 @@ class EstimatorBank:
                 out[:] = pose
             else:
                 out[group.index] = pose
-        # One reduction finds a NaN or Inf anywhere (a finite pose cannot sum to either).
-        if not math.isfinite(np.add.reduce(out, axis=None)):
+        if not all_finite(out):  # one sum finds a NaN or Inf anywhere
             self._non_finite(time_s)
         return out
 

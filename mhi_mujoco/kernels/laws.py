@@ -488,11 +488,17 @@ def metrics_law(
 
 
 @numba.njit(cache=True)
-def finite_law(tick, time_s, values):
-    """A guard: whether every element of ``values`` (n, 3) is finite (one sum: a finite
-    array cannot sum to NaN or Inf)."""
+def all_finite(values):
+    """Whether every element of ``values`` (n, 3) is finite (one sum: a finite array
+    cannot sum to NaN or Inf)."""
     total = 0.0
     for i in range(values.shape[0]):
         for j in range(values.shape[1]):
             total += values[i, j]
     return np.isfinite(total)
+
+
+@numba.njit(cache=True)
+def finite_law(tick, time_s, values):
+    """A guard: :func:`all_finite` of the estimators' poses."""
+    return all_finite(values)

@@ -105,7 +105,8 @@ def compiled_tick(loop: Any, run: Any) -> tuple[CompiledTick | None, str]:
     if render is None:
         return None, f"renderer {loop.scenarios[0].renderer_name()!r} has no compiled law"
     protect = loop.safety.compiled_law(loop.renderer.force)
-    assert protect is not None  # the fade alone has none: ``_python_only`` said so
+    if protect is None:
+        return None, "the odometry can go stale (the fade stays in Python)"
     out = loop.estimators.output
     after = [
         CompiledLaw(
@@ -167,8 +168,6 @@ def _python_only(loop: Any, run: Any) -> str:
         return "the tracker is on"
     if loop.true_renderer is not None:
         return "the renderer also renders the true end-effector"
-    if loop.can_go_stale:
-        return "the odometry can go stale (the fade stays in Python)"
     return ""
 
 

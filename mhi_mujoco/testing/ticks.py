@@ -2,7 +2,8 @@
 
 A component that offers a compiled law (``compiled_law``, see
 :mod:`mhi_mujoco.loop.compiled`) promises the Python tick's traces, bit for bit.
-:func:`tick_differences` runs a batch both ways and says what differs; the pytest
+:func:`tick_differences` runs a batch both ways and says what differs
+(:func:`trace_differences`); the pytest
 fixture ``mhi_compiled_tick`` fails a test on any difference, or when the batch did not
 take the compiled tick at all (naming the component that kept it in Python).
 """
@@ -27,28 +28,38 @@ def tick_differences(scenarios: Sequence[Any], nthread: int = 1) -> tuple[str, l
       line naming the series), and the compiled run's trace.
     """
     from mhi_mujoco.loop.engine import build_loop
-    from mhi_mujoco.loop.trace import TRACE_FIELDS
 
     python = build_loop(scenarios, nthread=nthread, tick="python").run(
         keep=None, metrics=True, display_rate_hz=_FRAMES_HZ
     )
     loop = build_loop(scenarios, nthread=nthread, tick="auto")
     compiled = loop.run(keep=None, metrics=True, display_rate_hz=_FRAMES_HZ)
+    return loop.tick_used, trace_differences(python, compiled), compiled
+
+
+def trace_differences(a: Any, b: Any) -> list[str]:
+    """What differs between two traces of one batch, to the bit: each series, the
+    display frames (where either has them), the metrics and the failures; a line each."""
+    from mhi_mujoco.loop.trace import TRACE_FIELDS
+
     differ = [
         f"series {field!r} differs"
         for field in (*TRACE_FIELDS, "depth_true")
-        if not _same(getattr(python, field, None), getattr(compiled, field, None))
+        if not _same(getattr(a, field, None), getattr(b, field, None))
     ]
-    differ += [
-        f"frames {field!r} differ"
-        for field in ("xpos", "xquat", "qpos")
-        if not _same(getattr(python.frames, field), getattr(compiled.frames, field))
-    ]
-    if python.metrics != compiled.metrics:
+    if (a.frames is None) != (b.frames is None):
+        differ.append("only one of them has display frames")
+    elif a.frames is not None:
+        differ += [
+            f"frames {field!r} differ"
+            for field in ("xpos", "xquat", "qpos")
+            if not _same(getattr(a.frames, field), getattr(b.frames, field))
+        ]
+    if a.metrics != b.metrics:
         differ.append("the metrics differ")
-    if python.failures != compiled.failures:
-        differ.append(f"the failures differ: {python.failures} against {compiled.failures}")
-    return loop.tick_used, differ, compiled
+    if a.failures != b.failures:
+        differ.append(f"the failures differ: {a.failures} against {b.failures}")
+    return differ
 
 
 def _same(a: np.ndarray | None, b: np.ndarray | None) -> bool:
