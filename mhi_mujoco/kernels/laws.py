@@ -291,7 +291,8 @@ def fold_tick(
 
 @numba.njit(cache=True)
 def due(tick, every, new):
-    """``sensing.base.sample_due``: whether a sensor sampling every ``every`` ticks
+    """``sensing.base.sample_due`` (which stays plain Python: the quick commands import
+    it without numba): whether a sensor sampling every ``every`` ticks
     samples now; on the tick after a sample its ``new`` flags are cleared."""
     if tick % every == 0:
         return True

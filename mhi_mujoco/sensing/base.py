@@ -21,7 +21,6 @@ import numpy as np
 from mhi_mujoco.core.components import ComponentTable, TrialColumns, check_factory
 from mhi_mujoco.core.errors import MhiError
 from mhi_mujoco.core.registry import Registry
-from mhi_mujoco.kernels import due
 
 
 class Sensor(Protocol):
@@ -36,8 +35,15 @@ class Sensor(Protocol):
 def sample_due(tick: int, every: int, new: np.ndarray) -> bool:
     """Whether a sensor sampling every ``every`` ticks samples at ``tick``; on the tick
     after a sample, its ``new`` flags (n,) are cleared (the held value is no longer new).
-    The law is ``kernels.due``, which the compiled tick's sensors call too."""
-    return bool(due(tick, every, new))
+
+    Plain Python, not ``kernels.due`` (the same rule, for the compiled tick's sensors):
+    this module is read by the commands that start without numba (``list``, ``--help``).
+    """
+    if tick % every == 0:
+        return True
+    if (tick - 1) % every == 0:
+        new[:] = False
+    return False
 
 
 # --- the sensor kind: a registry, a context, a configuration table ---------------------
