@@ -1,5 +1,7 @@
 """The contact filter, chatter and the passivity observer of ``metrics``."""
 
+import itertools
+
 import numpy as np
 import pytest
 
@@ -14,6 +16,7 @@ from mhi_mujoco.signals.vibration import (
     band_weight,
     contact_ripple,
     vibration_contact_rms,
+    vibration_measures,
     vibration_rms_bands,
 )
 
@@ -137,6 +140,53 @@ def test_contact_vibration_counts_a_bounce_that_steady_contact_leaves_out():
     # a gap as long as the chatter gap (0.1 s) separates two episodes: each constant
     force[1500:1600] = 0.0
     assert vibration_contact_rms(force[None], PERIOD)[0] == pytest.approx(0.0, abs=1e-9)
+
+
+def _episodes_by_scan(contact: np.ndarray, gap_ticks: int) -> np.ndarray:
+    """Episodes by their definition, tick by tick: a gap tick belongs to one when the
+    gap it lies in (between two contact ticks) has fewer than ``gap_ticks`` ticks."""
+    out = contact.copy()
+    for row, ticks in zip(out, contact, strict=True):
+        hits = np.flatnonzero(ticks)
+        for before, after in itertools.pairwise(hits):
+            if 0 < after - before - 1 < gap_ticks:
+                row[before + 1 : after] = True
+    return out
+
+
+@pytest.mark.parametrize("gap_ticks", [0, 1, 3, 20])
+def test_episodes_are_their_definition_on_random_contact(gap_ticks):
+    rng = np.random.default_rng(gap_ticks)
+    for _ in range(50):
+        shape = (int(rng.integers(1, 5)), int(rng.integers(1, 80)))
+        contact = rng.random(shape) < rng.random()
+        expected = _episodes_by_scan(contact, gap_ticks)
+        np.testing.assert_array_equal(contact_episodes(contact, gap_ticks), expected)
+
+
+def _chattering_batch() -> np.ndarray:
+    """Five trials: steady contact with ripple, one with bounces shorter than the
+    chatter gap, one with a long release, one without contact, one in contact at the
+    ends, (5, T) [N]."""
+    rng = np.random.default_rng(7)
+    base = np.where((T >= 0.5) & (T < 2.5), TOP_N, 0.0)
+    force = np.tile(base, (5, 1)) * (1.0 + 0.01 * rng.standard_normal((5, T.size)))
+    force[1, 1500:1510] = force[1, 1700:1705] = 0.0  # chatter
+    force[2, 1500:1700] = 0.0  # a release: two episodes
+    force[3] = 0.0
+    force[4] = TOP_N + 0.02 * np.sin(2 * np.pi * 150 * T)
+    return force
+
+
+@pytest.mark.parametrize("workers", [1, 2])
+def test_the_three_vibration_measures_at_once_are_each_one_to_the_bit(workers):
+    force = _chattering_batch()
+    flat, high = vibration_rms_bands(force, PERIOD, BANDS)
+    contact = vibration_contact_rms(force, PERIOD)
+    together = vibration_measures(force, PERIOD, workers=workers)
+    for alone, shared in zip((flat, high, contact), together, strict=True):
+        np.testing.assert_array_equal(shared, alone)  # NaN where alone is NaN
+    assert np.isnan(together[2][3]) and together[2][1] > together[0][1]  # the bounces
 
 
 def test_no_contact_means_no_contact_vibration_value():

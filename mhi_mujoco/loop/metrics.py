@@ -19,12 +19,7 @@ from mhi_mujoco.loop.trace import Trace
 from mhi_mujoco.signals.contact import contact_breaks, force_magnitude
 from mhi_mujoco.signals.energy import applied_force, device_force, non_passive, wall_energy
 from mhi_mujoco.signals.stability import STABILITY_MEASURES, holding, stability
-from mhi_mujoco.signals.vibration import (
-    HIGH_BAND_HZ,
-    VIBRATION_BAND_HZ,
-    vibration_contact_rms,
-    vibration_rms_bands,
-)
+from mhi_mujoco.signals.vibration import vibration_measures
 
 # The per-trial metrics of ``summarize`` (and ``summary.json``), in their order.
 METRIC_NAMES = (
@@ -159,11 +154,21 @@ class StreamingMetrics:
       nticks: ticks the run will have.
       wall_point: a point of each wall, (n, 3) [m].
       normal: each wall's inward normal, (n, 3).
+      workers: threads for the end-of-run vibration transforms (the batch's own: its
+        physics is done by then); the metrics do not depend on it.
     """
 
-    def __init__(self, scenarios, nticks: int, wall_point: np.ndarray, normal: np.ndarray):
+    def __init__(
+        self,
+        scenarios,
+        nticks: int,
+        wall_point: np.ndarray,
+        normal: np.ndarray,
+        workers: int = 1,
+    ):
         n = len(scenarios)
         self.scenarios = scenarios
+        self.workers = workers
         self.normal = normal
         self.wall_offset = np.einsum("ij,ij->i", wall_point, normal)
         self.force_n = np.zeros((nticks, n))  # time-major: one contiguous row per tick
@@ -295,6 +300,7 @@ class StreamingMetrics:
             energy_max=self.energy_max if self._observed else np.full(len(self.scenarios), np.nan),
             depth_true=self.depth_true[: self._ticks].T,
             holding=self.holding[: self._ticks].T,
+            workers=self.workers,
         )
 
 
@@ -311,14 +317,16 @@ def _metric_rows(
     energy_max,
     depth_true,
     holding,
+    workers=1,
 ) -> list[dict[str, float | bool | str | None]]:
     """The metrics dicts from the per-trial reductions both paths compute, (n,) each
     (``force_n``: the whole force magnitude series, (n, T); ``energy_max``: the
     passivity observer's maximum, NaN where unknown; ``depth_true``: the hand's true
-    penetration, (n, T) [m]; ``holding``: ticks of the script's hold, (n, T) bool)."""
+    penetration, (n, T) [m]; ``holding``: ticks of the script's hold, (n, T) bool;
+    ``workers``: threads for the vibration transforms)."""
     period = scenarios[0].timing.haptic_period_s
-    vibration, vibration_high = vibration_rms_bands(
-        force_n, period, (VIBRATION_BAND_HZ, HIGH_BAND_HZ)
+    vibration, vibration_high, vibration_contact = vibration_measures(
+        force_n, period, workers=workers
     )
     contact = force_n > 0.0
     breaks = contact_breaks(contact).astype(float)
@@ -337,7 +345,7 @@ def _metric_rows(
         "contact_time_s": contact.sum(axis=1) * period,
         "contact_breaks": breaks,
         "contact_breaks_per_s": breaks / (force_n.shape[1] * period),
-        "vibration_contact_rms_n": vibration_contact_rms(force_n, period),
+        "vibration_contact_rms_n": vibration_contact,
         "wall_energy_max_j": energy_max,
         "non_passive": np.where(np.isnan(energy_max), np.nan, non_passive(energy_max)),
         **stability(force_n, depth_true, holding, period),

@@ -110,7 +110,9 @@ class Recorder:
         if self.frames is not None and chunk_ticks is not None:
             self.frames.chunked(chunk_ticks)
         self.reducer = (
-            StreamingMetrics(loop.scenarios, nticks, loop.wall_point, loop.normal)
+            StreamingMetrics(
+                loop.scenarios, nticks, loop.wall_point, loop.normal, loop.batch.nthread
+            )
             if metrics
             else None
         )

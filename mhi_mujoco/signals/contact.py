@@ -76,12 +76,15 @@ def contact_episodes(contact: np.ndarray, gap_ticks: int) -> np.ndarray:
       contact: ticks with a rendered force, (n, T) bool.
       gap_ticks: the shortest gap that separates two episodes [ticks].
     """
-    n, nticks = contact.shape
-    tick = np.broadcast_to(np.arange(nticks), (n, nticks))
-    last = np.maximum.accumulate(np.where(contact, tick, -1), axis=1)  # latest contact ≤ t
-    following = np.minimum.accumulate(np.where(contact, tick, nticks)[:, ::-1], axis=1)[:, ::-1]
-    inside = (last >= 0) & (following < nticks)
-    return contact | (inside & (following - last - 1 < gap_ticks))
+    trial, start, stop = contact_stretches(contact)
+    # The gap after each stretch, up to the next stretch of the same trial.
+    short = (trial[1:] == trial[:-1]) & (start[1:] - stop[:-1] < gap_ticks)
+    rows, first, end = trial[1:][short], stop[:-1][short], start[1:][short]
+    # Gaps are disjoint, and each starts past the last one's end: +1 at a gap's first
+    # tick, −1 one past its last, summed along the row, marks each gap's ticks.
+    marks = np.zeros((contact.shape[0], contact.shape[1] + 1), np.int8)
+    marks[rows, first], marks[rows, end] = 1, -1
+    return contact | (np.cumsum(marks[:, :-1], axis=1, dtype=np.int8) > 0)
 
 
 def contact_stretches(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

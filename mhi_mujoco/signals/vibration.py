@@ -34,6 +34,7 @@ keeps whole contact episodes instead, chatter included.
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
+from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
@@ -78,6 +79,7 @@ def contact_ripple(
     period_s: float,
     weights: Sequence[Weight],
     stretches: np.ndarray | None = None,
+    workers: int = 1,
 ) -> list[np.ndarray]:
     """The force weighted by frequency within each contact stretch on its own.
 
@@ -96,6 +98,8 @@ def contact_ripple(
       period_s: haptic period [s].
       weights: the frequency weightings, each 0 below its band (at 0 Hz at least).
       stretches: the ticks to filter, (n, T) bool; None: contact, ``force_n > 0``.
+      workers: threads sharing the transforms (each stretch's is its own: the result
+        does not depend on it).
 
     Returns:
       One (n, T) array per weighting [N], 0 outside the stretches.
@@ -110,8 +114,9 @@ def contact_ripple(
     out = [np.zeros(force_n.shape) for _ in weights]
     trial, start, stop = contact_stretches(stretches)
     length = stop - start
-    # Stretches of one length go through one batched transform.
-    for ticks in np.unique(length[length >= 3]):
+
+    def filtered(ticks: int) -> tuple[np.ndarray, np.ndarray, list[np.ndarray]]:
+        # Stretches of one length go through one batched transform.
         same = np.nonzero(length == ticks)[0]
         rows = trial[same, None]
         cols = start[same, None] + np.arange(ticks)  # (m, L)
@@ -121,9 +126,21 @@ def contact_ripple(
         period = np.concatenate([r, -r[:, -2:0:-1]], axis=1)  # (m, 2L − 2)
         spectrum = np.fft.rfft(period, axis=1)
         freq = np.fft.rfftfreq(period.shape[1], d=period_s)
-        for target, weight in zip(out, weights, strict=True):
-            kept = np.fft.irfft(spectrum * weight(freq), n=period.shape[1], axis=1)
-            target[rows, cols] = kept[:, :ticks]
+        kept = [
+            np.fft.irfft(spectrum * weight(freq), n=period.shape[1], axis=1)[:, :ticks]
+            for weight in weights
+        ]
+        return rows, cols, kept
+
+    lengths = [int(ticks) for ticks in np.unique(length[length >= 3])]
+    if workers > 1 and len(lengths) > 1:  # numpy's transforms release the GIL
+        with ThreadPoolExecutor(min(workers, len(lengths))) as pool:
+            results = list(pool.map(filtered, lengths))
+    else:
+        results = [filtered(ticks) for ticks in lengths]
+    for rows, cols, kept in results:
+        for target, ripple in zip(out, kept, strict=True):
+            target[rows, cols] = ripple
     return out
 
 
@@ -139,7 +156,13 @@ def steady_ripple_rms(
     trial without steady contact.
     """
     ripples = contact_ripple(force_n, period_s, weights)
-    mask = steady_contact(force_n > 0.0, round(edge_s / period_s))
+    return _steady_rms(ripples, force_n > 0.0, round(edge_s / period_s))
+
+
+def _steady_rms(ripples: Sequence[np.ndarray], contact: np.ndarray, edge_ticks: int) -> list:
+    """Each ripple's RMS over the contact ticks at least ``edge_ticks`` from a make or
+    break, (n,) each; NaN for a trial without steady contact."""
+    mask = steady_contact(contact, edge_ticks)
     count = mask.sum(axis=1)
     return [
         np.where(count > 0, np.sqrt((ripple**2 * mask).sum(axis=1) / np.maximum(count, 1)), np.nan)
@@ -201,6 +224,43 @@ def vibration_contact_rms(
     """
     episodes = contact_episodes(force_n > 0.0, round(gap_s / period_s))
     (ripple,) = contact_ripple(force_n, period_s, [band_weight(band_hz)], episodes)
+    return _episode_rms(ripple, episodes)
+
+
+def _episode_rms(ripple: np.ndarray, episodes: np.ndarray) -> np.ndarray:
+    """The ripple's RMS over every tick of the episodes, (n,); NaN for a trial without
+    contact (``ripple`` is 0 outside the episodes)."""
     count = episodes.sum(axis=1)
-    power = (ripple**2).sum(axis=1)  # 0 outside the episodes
+    power = (ripple**2).sum(axis=1)
     return np.where(count > 0, np.sqrt(power / np.maximum(count, 1)), np.nan)
+
+
+def vibration_measures(
+    force_n: np.ndarray,
+    period_s: float,
+    edge_s: float = CONTACT_EDGE_S,
+    gap_s: float = CHATTER_GAP_S,
+    workers: int = 1,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The three vibration metrics at once, (n,) each [N]: :func:`vibration_rms` in
+    20–500 Hz and above 100 Hz, and :func:`vibration_contact_rms` in 20–500 Hz.
+
+    Each is what its own function gives, to the bit (a stretch's transform does not
+    depend on the others'). A trial that does not chatter has its episodes equal to its
+    contact stretches, so its contact RMS is the 20–500 Hz ripple the steady RMS already
+    filtered, over every contact tick; only the chattering trials' episodes are filtered
+    again. ``workers`` threads share the transforms (:func:`contact_ripple`).
+    """
+    contact = force_n > 0.0
+    episodes = contact_episodes(contact, round(gap_s / period_s))
+    bands = (VIBRATION_BAND_HZ, HIGH_BAND_HZ)
+    weights = [band_weight(b) for b in bands]
+    ripples = contact_ripple(force_n, period_s, weights, contact, workers)
+    vibration, high = _steady_rms(ripples, contact, round(edge_s / period_s))
+    ripple = ripples[0]
+    chatter = (episodes != contact).any(axis=1)
+    if chatter.any():
+        (ripple[chatter],) = contact_ripple(
+            force_n[chatter], period_s, weights[:1], episodes[chatter], workers
+        )
+    return vibration, high, _episode_rms(ripple, episodes)
