@@ -8,7 +8,9 @@ The public API (a contract: these names and their signatures stay):
   the :class:`Trace` (:func:`build_loop` composes that loop of registered components,
   to run it yourself); :func:`summarize` reduces a trace to each trial's metrics, the
   leaderboard's felt vibration and lag included (``Scenario.with_seed`` and
-  ``Scenario.with_estimator`` vary a trial);
+  ``Scenario.with_estimator`` vary a trial), as dicts; :func:`trial_metrics` gives the
+  same as :class:`TrialMetrics` (a typed field per metric, ``to_dict()`` the dict), and
+  :class:`RunSummary` is what ``summary.json`` holds (``RunSummary.load`` reads one);
 - :func:`load_experiment` and :func:`run_experiment` run a perceptual experiment (the
   paper's Table 2), :func:`write_experiment` writes its files (``results.json``, …) as
   the ``experiment`` command does; :func:`fit_population` fits the population psychometric model to
@@ -37,6 +39,9 @@ _EXPORTS = {
     "build_loop": "mhi_mujoco.loop.engine",
     "Trace": "mhi_mujoco.loop.trace",
     "summarize": "mhi_mujoco.analysis.leaderboard",
+    "trial_metrics": "mhi_mujoco.analysis.leaderboard",
+    "TrialMetrics": "mhi_mujoco.analysis.results",
+    "RunSummary": "mhi_mujoco.analysis.results",
     "load_experiment": "mhi_mujoco.studies.experiment.protocol",
     "run_experiment": "mhi_mujoco.studies.experiment.protocol",
     "write_experiment": "mhi_mujoco.studies.experiment.report",
@@ -62,6 +67,9 @@ __all__ = [  # noqa: RUF022 - in the order of the docstring
     "build_loop",
     "Trace",
     "summarize",
+    "trial_metrics",
+    "TrialMetrics",
+    "RunSummary",
     "load_experiment",
     "run_experiment",
     "write_experiment",
@@ -80,7 +88,8 @@ __all__ = [  # noqa: RUF022 - in the order of the docstring
 ]
 
 if TYPE_CHECKING:
-    from mhi_mujoco.analysis.leaderboard import summarize
+    from mhi_mujoco.analysis.leaderboard import summarize, trial_metrics
+    from mhi_mujoco.analysis.results import RunSummary, TrialMetrics
     from mhi_mujoco.analysis.tour_metrics import tour_metrics
     from mhi_mujoco.core.errors import MhiError
     from mhi_mujoco.estimators import (

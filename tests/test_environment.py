@@ -217,5 +217,5 @@ def test_a_failed_trial_has_no_tour_and_the_others_keep_theirs():
     assert tours[1] is None
     assert tours[0] == tour_metrics(trace)[0]
     summary = run_summary(failed)
-    assert summary["trials"][1]["tour"] is None
+    assert summary.trials[1].tour is None
     assert "n/a" in format_summary(summary)

@@ -8,6 +8,10 @@ the platform moves). A row puts the two sides together, the metrics of
 :func:`pareto_front` picks the estimators no other one beats on both felt vibration
 and estimation error. The ``oracle`` reads the true pose: its row is a bound that no
 real estimator can reach, shown but never ranked.
+
+:func:`trial_metrics` gives every trial's metrics with the two headline numbers (and
+any registered measures) as :class:`~mhi_mujoco.analysis.results.TrialMetrics`;
+:func:`summarize` gives the same as dicts (``mhi_mujoco.summarize``).
 """
 
 from __future__ import annotations
@@ -15,20 +19,19 @@ from __future__ import annotations
 import csv
 import io
 import math
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 
 import numpy as np
 
+from mhi_mujoco.analysis.results import HEADLINE_KEYS, Row, TrialMetrics, Value, leaderboard_row
 from mhi_mujoco.core.errors import MhiError
 from mhi_mujoco.core.tables import csv_cell
 from mhi_mujoco.loop.metrics import METRIC_NAMES
-from mhi_mujoco.loop.metrics import summarize as trial_metrics
+from mhi_mujoco.loop.metrics import summarize as metric_rows
 from mhi_mujoco.loop.trace import Trace
 from mhi_mujoco.perception.annoyance import AnnoyanceCfg, felt_vibration
 from mhi_mujoco.perception.base import check_measures
 from mhi_mujoco.signals.contact import force_magnitude
-
-Row = dict[str, str | bool | float | None]
 
 # The console table: header, row key, scale from SI to the shown unit, and format.
 _COLUMNS: tuple[tuple[str, str, float, str], ...] = (
@@ -145,7 +148,7 @@ def lag_of_cost(cost: np.ndarray, undefined: np.ndarray, period_s: float) -> np.
 
 def leaderboard_rows(
     trace: Trace,
-    metrics: list[dict[str, float | None]],
+    metrics: Sequence[Mapping[str, Value]],
     annoyance_cfg: AnnoyanceCfg,
     headline: list[dict[str, float | None]] | None = None,
 ) -> list[Row]:
@@ -154,7 +157,8 @@ def leaderboard_rows(
     Args:
       trace: the batch; it must hold ``estimate``, ``platform_true`` and ``force``
         unless ``headline`` is given.
-      metrics: the per-trial metrics of :func:`metrics.summarize` (or ``trace.metrics``).
+      metrics: the per-trial metrics of :func:`metrics.summarize` (or ``trace.metrics``,
+        or :func:`trial_metrics`).
       annoyance_cfg: the detector whose felt vibration the rows report.
       headline: the trials' :func:`headline_measures`, already reduced (a chunked run's:
         ``analysis.streaming``); None: computed from the trace.
@@ -184,18 +188,16 @@ def leaderboard_rows(
         )
     if headline is None:
         headline = headline_measures(trace, annoyance_cfg)
-    rows: list[Row] = []
-    for k, scenario in enumerate(trace.scenarios):
-        row: Row = {
-            "estimator": scenario.estimator.name,
-            "renderer": scenario.renderer_name(),
-            "oracle": bool(trace.ground_truth[k]),
-            "gain_K": _json_float(trace.gain[k]),
-        }
-        row.update(metrics[k])
-        row.update(headline[k])
-        rows.append(row)
-    return rows
+    return [
+        leaderboard_row(
+            scenario.estimator.name,
+            scenario.renderer_name(),
+            bool(trace.ground_truth[k]),
+            _json_float(trace.gain[k]),
+            {**metrics[k], **headline[k]},
+        )
+        for k, scenario in enumerate(trace.scenarios)
+    ]
 
 
 def trial_names(rows: Sequence[Row]) -> list[str]:
@@ -210,10 +212,6 @@ def trial_names(rows: Sequence[Row]) -> list[str]:
 
 def _mixed(rows: Sequence[Row]) -> bool:
     return len({row.get("renderer") for row in rows}) > 1
-
-
-# The leaderboard's headline numbers, after the metrics in every summary.
-HEADLINE_KEYS = ("felt_vibration_n", "lag_s")
 
 
 def summary_measures(names: Iterable[str], field: str = "measures") -> tuple[str, ...]:
@@ -253,14 +251,25 @@ def headline_rows(felt: np.ndarray, lag: np.ndarray, failures) -> list[dict[str,
     ]
 
 
-def summarize(
+def trial_metrics(
     trace: Trace, annoyance_cfg: AnnoyanceCfg | None = None, measures: Sequence[str] = ()
-) -> list[dict[str, float | bool | str | None]]:
-    """Every trial's metrics, as in ``summary.json``: the metrics by name
+) -> list[TrialMetrics]:
+    """Every trial's metrics, typed, as in ``summary.json``: the metrics
     (:func:`mhi_mujoco.loop.metrics.summarize`), the leaderboard's headline numbers
     ``felt_vibration_n`` and ``lag_s`` (:func:`headline_measures`), then each registered
-    measure of ``measures`` under its own name (:func:`~mhi_mujoco.perception.measures.
-    measure_trace`): what ``mhi_mujoco.summarize`` returns.
+    measure of ``measures`` (:func:`~mhi_mujoco.perception.measures.measure_trace`).
+
+    Args:
+      trace: the batch; the metrics need its ``ee_estimate``, ``ee_true``,
+        ``platform_true``, ``depth_*`` and ``force`` (a headline number whose series is
+        missing is None).
+      annoyance_cfg: the detector of ``felt_vibration_n`` and of the measures (None: the
+        Table-2 experiment's).
+      measures: registered measures to add, by name, in this order.
+
+    Returns:
+      One :class:`~mhi_mujoco.analysis.results.TrialMetrics` per trial, in trial order;
+      a failed trial's values are all None.
 
     Raises:
       ScenarioError: a measure that is not registered, given twice, or named as a metric.
@@ -270,11 +279,25 @@ def summarize(
     names = summary_measures(measures)
     extra = measure_trace(trace, names, annoyance_cfg)
     return [
-        {**metrics, **headline, **more}
+        TrialMetrics.from_dict({**metrics, **headline, **more}, measures=names)
         for metrics, headline, more in zip(
-            trial_metrics(trace), headline_measures(trace, annoyance_cfg), extra, strict=True
+            metric_rows(trace), headline_measures(trace, annoyance_cfg), extra, strict=True
         )
     ]
+
+
+def summarize(
+    trace: Trace, annoyance_cfg: AnnoyanceCfg | None = None, measures: Sequence[str] = ()
+) -> list[dict[str, float | bool | str | None]]:
+    """Every trial's metrics, as in ``summary.json``: :func:`trial_metrics` as dicts
+    (:meth:`~mhi_mujoco.analysis.results.TrialMetrics.to_dict`), the metrics by name, the
+    headline numbers, then each measure of ``measures`` under its own name: what
+    ``mhi_mujoco.summarize`` returns.
+
+    Raises:
+      ScenarioError: a measure that is not registered, given twice, or named as a metric.
+    """
+    return [m.to_dict() for m in trial_metrics(trace, annoyance_cfg, measures)]
 
 
 def format_leaderboard(rows: list[Row]) -> str:

@@ -134,7 +134,7 @@ def run_command(args: argparse.Namespace) -> int:
         f"  wrote {', '.join(map(str, written))} in {time.perf_counter() - started:.1f} s;"
         f" view with: rerun {recording}"
     )
-    failed = report_failures(summary["failed_trials"], len(scenarios))
+    failed = report_failures([f.to_dict() for f in summary.failures], len(scenarios))
     if args.spawn:
         spawn(recording)
     elif args.serve:

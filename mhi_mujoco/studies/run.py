@@ -1,9 +1,10 @@
 """A run of one scenario (or of several estimators side by side): its summary and files.
 
-``run_scenarios`` simulates the trials as one batch and writes ``summary.json`` and
-``run.rrd`` together, all or none; with several estimators also the leaderboard
-(``leaderboard.json``, ``leaderboard.csv``) and its Pareto figure (``pareto.png``).
-``format_summary`` is what the console shows.
+``run_scenarios`` simulates the trials as one batch and writes ``summary.json`` (a
+:class:`~mhi_mujoco.analysis.results.RunSummary`, :func:`run_summary`) and ``run.rrd``
+together, all or none; with several estimators also the leaderboard
+(``leaderboard.json``, ``leaderboard.csv``, from the summary's trials) and its Pareto
+figure (``pareto.png``). ``format_summary`` is what the console shows.
 """
 
 from __future__ import annotations
@@ -17,7 +18,8 @@ from typing import Any
 
 import numpy as np
 
-from mhi_mujoco.analysis.leaderboard import summarize, trial_names
+from mhi_mujoco.analysis.leaderboard import trial_metrics, trial_names
+from mhi_mujoco.analysis.results import RunSummary, TrialMetrics, TrialSummary
 from mhi_mujoco.analysis.tour_metrics import tour_metrics
 from mhi_mujoco.core.versions import versions
 from mhi_mujoco.loop.engine import build_loop, simulate
@@ -44,118 +46,76 @@ def run_files(ntrials: int, environment: bool = False) -> tuple[str, ...]:
 
 
 def run_summary(
-    trace: Trace, measures: Sequence[str] = (), metrics: list[dict[str, Any]] | None = None
-) -> dict[str, Any]:
-    """The contents of ``summary.json``.
+    trace: Trace, measures: Sequence[str] = (), metrics: Sequence[TrialMetrics] | None = None
+) -> RunSummary:
+    """The summary of a run, what ``summary.json`` holds (its ``to_dict()``).
 
-    The top-level ``estimator``, ``gain_K`` and ``metrics`` describe the first trial
-    (the only one of a plain run); ``trials`` lists every trial of a comparison. Each
-    trial's ``metrics`` are :func:`mhi_mujoco.summarize`'s, the same keys (the metrics and
-    the leaderboard's ``felt_vibration_n`` and ``lag_s``, then each of ``measures`` by its
-    name), or ``metrics`` where given (a chunked run's, reduced while it ran). With an
-    environment each trial also has ``tour`` (:mod:`mhi_mujoco.analysis.tour_metrics`).
+    Each trial's metrics are :func:`~mhi_mujoco.analysis.leaderboard.trial_metrics`'s
+    (the metrics, the leaderboard's ``felt_vibration_n`` and ``lag_s``, then each of
+    ``measures``), or ``metrics`` where given (a chunked run's, reduced while it ran).
+    With an environment each trial also has its ``tour``
+    (:mod:`mhi_mujoco.analysis.tour_metrics`).
     """
     if metrics is None:
-        metrics = summarize(trace, measures=measures)
-    tours = tour_metrics(trace) if trace.environment is not None else None
-    trials = [
-        {
-            "estimator": s.estimator.name,
-            "renderer": s.renderer_name(),
-            "gain_K": None if np.isnan(trace.gain[k]) else float(trace.gain[k]),
-            "oracle": bool(trace.ground_truth[k]),
-            "metrics": metrics[k],
-            **({} if tours is None else {"tour": tours[k]}),
-        }
-        for k, s in enumerate(trace.scenarios)
-    ]
+        metrics = trial_metrics(trace, measures=measures)
+    toured = trace.environment is not None
+    tours = tour_metrics(trace) if toured else [None] * trace.nsim
     first = trace.scenarios[0]
-    return {
-        "scenario": first.name,
-        **trials[0],
-        "seed": first.seed,
-        "duration_s": trace.duration_s,
-        "wall_time_s": trace.wall_time_s,
-        "realtime_factor": trace.realtime_factor,
-        "trials": trials,
-        "failed_trials": [
-            {**f.to_dict(), "estimator": trace.scenarios[f.trial].estimator.name}
-            for f in trace.failures
-        ],
-        "versions": versions(),
-        "resolved_scenario": first.to_dict(),
-    }
+    return RunSummary(
+        scenario=first.name,
+        seed=first.seed,
+        duration_s=trace.duration_s,
+        wall_time_s=trace.wall_time_s,
+        realtime_factor=trace.realtime_factor,
+        trials=tuple(
+            TrialSummary(
+                estimator=s.estimator.name,
+                renderer=s.renderer_name(),
+                gain_K=None if np.isnan(trace.gain[k]) else float(trace.gain[k]),
+                oracle=bool(trace.ground_truth[k]),
+                metrics=metrics[k],
+                tour=tours[k],
+                toured=toured,
+            )
+            for k, s in enumerate(trace.scenarios)
+        ),
+        failures=tuple(trace.failures),
+        versions=versions(),
+        resolved_scenario=first.to_dict(),
+    )
 
 
 def _fmt(value: float | None, scale: float = 1.0, digits: int = 3) -> str:
     return "n/a" if value is None else f"{value * scale:.{digits}f}"
 
 
-_COMPARED = (
-    ("force_jump_max_n", "largest force jump [N]", 1.0),
-    ("vibration_rms_n", "vibration 20-500 Hz [N rms]", 1.0),
-    ("vibration_above_100hz_rms_n", "vibration above 100 Hz [N rms]", 1.0),
-    ("force_max_n", "largest force [N]", 1.0),
-    ("penetration_max_m", "largest penetration [mm]", 1e3),
-    ("estimate_error_max_m", "estimate error max [mm]", 1e3),
-    ("estimate_error_rms_m", "estimate error rms [mm]", 1e3),
-    ("contact_breaks", "contact breaks", 1.0),
-    ("wall_energy_max_j", "wall energy given out [mJ]", 1e3),
-)
-
-
-def format_comparison(summary: dict[str, Any]) -> str:
-    """The trials of a comparison side by side."""
-    trials = summary["trials"]
-    names = [
-        name + (f" K={t['gain_K']:.4f}" if t["gain_K"] else "")
-        for t, name in zip(trials, trial_names(trials), strict=True)
-    ]
-    width = max(14, *(len(n) for n in names))
-    first = trials[0]["metrics"]
-    lines = [
-        f"{summary['scenario']}: {len(trials)} trials, seed {summary['seed']}, "
-        f"{summary['duration_s']:.2f} s simulated at {summary['realtime_factor']:.1f}x real time",
-        f"  {'':<32}" + "".join(f"{n:>{width + 2}}" for n in names),
-    ]
-    for key, title, scale in _COMPARED:
-        cells = "".join(f"{_fmt(t['metrics'][key], scale):>{width + 2}}" for t in trials)
-        lines.append(f"  {title:<32}{cells}")
-    lines.append(
-        f"  {'bound VM·TM (+ quantization) [mm]':<32}"
-        f"{_fmt(first['estimate_error_bound_m'], 1e3):>{width + 2}}"
-        f" (+ {_fmt(first['estimate_error_quantization_m'], 1e3)})"
-    )
-    return "\n".join(lines)
-
-
-def format_leaderboard_summary(summary: dict[str, Any]) -> str:
-    """The leaderboard of a run with several estimators, one line per estimator."""
+def format_leaderboard_summary(summary: RunSummary) -> str:
+    """The leaderboard of a run with several trials, one line per trial."""
     from mhi_mujoco.analysis.leaderboard import format_leaderboard
 
-    first = summary["trials"][0]["metrics"]
-    trials = summary["trials"]
-    renderers = len({t["renderer"] for t in trials})
+    trials = summary.trials
+    first = trials[0].metrics
+    renderers = len({t.renderer for t in trials})
     what = f"{len(trials)} estimators" if renderers == 1 else f"{len(trials)} trials"
     return "\n".join(
         [
-            f"{summary['scenario']}: {what}, seed {summary['seed']}, "
-            f"{summary['duration_s']:.2f} s simulated at {summary['realtime_factor']:.1f}x real "
+            f"{summary.scenario}: {what}, seed {summary.seed}, "
+            f"{summary.duration_s:.2f} s simulated at {summary.realtime_factor:.1f}x real "
             "time (one batch, the same operator)",
-            format_leaderboard(summary["leaderboard"]),
-            f"  bound VM·TM {_fmt(first['estimate_error_bound_m'], 1e3)} mm "
-            f"(+ quantization {_fmt(first['estimate_error_quantization_m'], 1e3)} mm); "
+            format_leaderboard(summary.leaderboard_rows()),
+            f"  bound VM·TM {_fmt(first.estimate_error_bound_m, 1e3)} mm "
+            f"(+ quantization {_fmt(first.estimate_error_quantization_m, 1e3)} mm); "
             "felt vibration: the Table-2 experiment's Pacinian-weighted detector",
         ]
     )
 
 
-def format_tour(summary: dict[str, Any]) -> str:
+def format_tour(summary: RunSummary) -> str:
     """The tour's numbers, one column per estimator."""
-    trials = summary["trials"]
-    names = trial_names(trials)
+    trials = summary.trials
+    names = trial_names([t.leaderboard_row() for t in trials])
     width = max(12, *(len(n) for n in names))
-    first = next((t["tour"] for t in trials if t["tour"] is not None), None)
+    first = next((t.tour for t in trials if t.tour is not None), None)
     if first is None:
         return "  tour: every trial failed"
     rows = (  # title, key, scale, digits
@@ -179,68 +139,68 @@ def format_tour(summary: dict[str, Any]) -> str:
     ]
     for title, key, scale, digits in rows:
         cells = "".join(
-            f"{_fmt(t['tour'][key] if t['tour'] else None, scale, digits):>{width + 2}}"
-            for t in trials
+            f"{_fmt(t.tour[key] if t.tour else None, scale, digits):>{width + 2}}" for t in trials
         )
         lines.append(f"  {title:<34}{cells}")
     return "\n".join(lines)
 
 
-def format_summary(summary: dict[str, Any]) -> str:
-    """A short, readable rendering of a run's summary (with a tour's numbers)."""
-    text = _format_run(summary)
-    if "tour" in summary["trials"][0]:
+def format_summary(summary: RunSummary) -> str:
+    """A short, readable rendering of a run's summary: one trial's metrics, or the
+    leaderboard of several (with a tour's numbers)."""
+    if len(summary.trials) > 1:
+        text = format_leaderboard_summary(summary)
+    else:
+        text = _format_trial(summary)
+    if summary.trials[0].toured:
         text += "\n" + format_tour(summary)
     return text
 
 
-def _format_run(summary: dict[str, Any]) -> str:
-    if "leaderboard" in summary:
-        return format_leaderboard_summary(summary)
-    if len(summary["trials"]) > 1:
-        return format_comparison(summary)
-    m = summary["metrics"]
-    gain = summary["gain_K"]
+def _format_trial(summary: RunSummary) -> str:
+    """The one trial of a plain run."""
+    (trial,) = summary.trials
+    m, gain = trial.metrics, trial.gain_K
     lines = [
-        f"{summary['scenario']}: estimator {summary['estimator']}"
+        f"{summary.scenario}: estimator {trial.estimator}"
         + (f" (K = {gain:.4f})" if gain is not None else "")
-        + f", seed {summary['seed']}, {summary['duration_s']:.2f} s simulated "
-        f"at {summary['realtime_factor']:.1f}x real time",
-        f"  estimate error   max {_fmt(m['estimate_error_max_m'], 1e3)} mm, "
-        f"rms {_fmt(m['estimate_error_rms_m'], 1e3)} mm "
-        f"(bound VM·TM {_fmt(m['estimate_error_bound_m'], 1e3)} mm "
-        f"+ quantization {_fmt(m['estimate_error_quantization_m'], 1e3)} mm)",
-        f"  penetration      max {_fmt(m['penetration_max_m'], 1e3)} mm "
-        f"(contact {m['contact_time_s']:.2f} s)",
-        f"  force            max {_fmt(m['force_max_n'])} N, "
-        f"largest jump between ticks {_fmt(m['force_jump_max_n'])} N",
-        f"  vibration        {_fmt(m['vibration_rms_n'])} N rms in 20-500 Hz during contact "
-        f"({_fmt(m['vibration_above_100hz_rms_n'])} N above 100 Hz)",
+        + f", seed {summary.seed}, {summary.duration_s:.2f} s simulated "
+        f"at {summary.realtime_factor:.1f}x real time",
+        f"  estimate error   max {_fmt(m.estimate_error_max_m, 1e3)} mm, "
+        f"rms {_fmt(m.estimate_error_rms_m, 1e3)} mm "
+        f"(bound VM·TM {_fmt(m.estimate_error_bound_m, 1e3)} mm "
+        f"+ quantization {_fmt(m.estimate_error_quantization_m, 1e3)} mm)",
+        f"  penetration      max {_fmt(m.penetration_max_m, 1e3)} mm "
+        f"(contact {_fmt(m.contact_time_s, digits=2)} s)",
+        f"  force            max {_fmt(m.force_max_n)} N, "
+        f"largest jump between ticks {_fmt(m.force_jump_max_n)} N",
+        f"  vibration        {_fmt(m.vibration_rms_n)} N rms in 20-500 Hz during contact "
+        f"({_fmt(m.vibration_above_100hz_rms_n)} N above 100 Hz)",
         f"  stability        {_stability(m)}",
     ]
     return "\n".join(lines)
 
 
-def _stability(m: dict[str, Any]) -> str:
+def _stability(m: TrialMetrics) -> str:
     """One line on the contact's stability: breaks, the passivity observer, the measure
     and the verdict derived from it."""
-    if m["contact_breaks"] is None:  # a failed trial: nothing of it is used
+    if m.contact_breaks is None:  # a failed trial: nothing of it is used
         return "n/a"
-    energy = m["wall_energy_max_j"]
+    energy = m.wall_energy_max_j
     passive = "" if energy is None else (
         f", the wall gave the hand {energy * 1e3:.2f} mJ net "
-        + ("(non-passive)" if m["non_passive"] else "(passive)")
+        + ("(non-passive)" if m.non_passive else "(passive)")
     )  # fmt: skip
-    breaks = int(m["contact_breaks"])
+    breaks = int(m.contact_breaks)
     head = f"{breaks} contact break{'s' if breaks != 1 else ''}{passive}; "
-    if m["verdict"] is None:
+    if m.verdict is None:
         return head + "no verdict (no hold or contact of 2 s or more to assess)"
     measure = (
-        f"cycle {m['cycle_rms_over_jnd']:.2f} force JND RMS at {m['cycle_frequency_hz']:.1f} Hz, "
-        f"airtime {m['airtime_share']:.0%}"
+        f"cycle {m.cycle_rms_over_jnd:.2f} force JND RMS at {m.cycle_frequency_hz:.1f} Hz, "
+        f"airtime {m.airtime_share:.0%}"
     )
-    verdict = _VERDICT_TEXT[m["verdict"]]
-    return f"{head}{measure}: {verdict} ({m['verdict_reason']})"
+    verdict = _VERDICT_TEXT[m.verdict]
+    return f"{head}{measure}: {verdict} ({m.verdict_reason})"
 
 
 # How the summary reads each verdict (mhi_mujoco.loop.metrics.VERDICTS).
@@ -253,25 +213,22 @@ _VERDICT_TEXT = {
 }
 
 
-def leaderboard(
-    trace: Trace, summary: dict[str, Any], headline: list[dict[str, Any]] | None = None
-) -> dict[str, Any]:
-    """The contents of ``leaderboard.json``: one row per estimator (``headline``: the
-    trials' felt vibration and lag where already reduced; None: from the trace)."""
-    from mhi_mujoco.analysis.leaderboard import leaderboard_rows, pareto_front
-    from mhi_mujoco.perception.annoyance import AnnoyanceCfg
+def leaderboard(summary: RunSummary) -> dict[str, Any]:
+    """The contents of ``leaderboard.json``: one row per trial (its names and its
+    metrics, the felt vibration and lag of the default detector included), and the
+    Pareto front of the estimators."""
+    from mhi_mujoco.analysis.leaderboard import pareto_front
 
-    metrics = [t["metrics"] for t in summary["trials"]]
-    rows = leaderboard_rows(trace, metrics, AnnoyanceCfg(), headline)
+    rows = summary.leaderboard_rows()
     return {
-        "scenario": summary["scenario"],
-        "seed": summary["seed"],
-        "duration_s": summary["duration_s"],
+        "scenario": summary.scenario,
+        "seed": summary.seed,
+        "duration_s": summary.duration_s,
         "felt_vibration_detector": "annoyance.felt_vibration with the default AnnoyanceCfg "
         "(the Table-2 experiment's detector)",
         "pareto_front": [rows[i]["estimator"] for i in pareto_front(rows)],
         "estimators": rows,
-        "versions": summary["versions"],
+        "versions": dict(summary.versions),
     }
 
 
@@ -282,7 +239,7 @@ def run_scenarios(
     nthread: int = 0,
     scene: SceneCfg | None = None,
     measures: Sequence[str] = (),
-) -> dict[str, Any]:
+) -> RunSummary:
     """Simulate the trials as one batch; write ``summary.json`` and ``run.rrd`` into
     ``out`` (and the leaderboard files for several estimators), all or none.
 
@@ -299,6 +256,9 @@ def run_scenarios(
       nthread: batch threads (0: all cores).
       scene: how the recording's 3D scene is drawn.
       measures: registered measures to add to every trial's metrics (``--measure``).
+
+    Returns:
+      The run's summary, as written to ``summary.json``.
     """
     scene = scene or SceneCfg()
     environment = bool(scenarios[0].environment.file)
@@ -356,15 +316,17 @@ def _streamed_run(scenarios, out: Path, nthread: int, scene: SceneCfg, streamed:
     recording.finish(trace, reduction)
     headline = reduction.headline(trace)
     assert trace.metrics is not None
-    metrics = [{**m, **h} for m, h in zip(trace.metrics, headline, strict=True)]
+    metrics = [
+        TrialMetrics.from_dict({**m, **h}, measures=())
+        for m, h in zip(trace.metrics, headline, strict=True)
+    ]
     summary = run_summary(trace, metrics=metrics)
     writers = {
         out / RECORDING_FILE: lambda path: os.replace(streamed, path),
-        out / SUMMARY_FILE: json_writer(summary),
+        out / SUMMARY_FILE: json_writer(summary.to_dict()),
     }
     if len(scenarios) > 1:
-        summary, more = _leaderboard_writers(trace, summary, out, headline)
-        writers |= more
+        writers |= _leaderboard_writers(summary, out)
     return summary, writers
 
 
@@ -379,39 +341,38 @@ def _whole_run(scenarios, out: Path, nthread: int, scene: SceneCfg, measures: Se
     summary = run_summary(trace, measures)
     writers = {
         out / RECORDING_FILE: lambda path: write_recording(trace, path, scene=scene),
-        out / SUMMARY_FILE: json_writer(summary),
+        out / SUMMARY_FILE: json_writer(summary.to_dict()),
     }
     if len(scenarios) > 1:
-        summary, more = _leaderboard_writers(trace, summary, out)
-        writers |= more
+        writers |= _leaderboard_writers(summary, out)
     if scenarios[0].environment.file:
         writers |= _tour_writers(trace, summary, out)
     return summary, writers
 
 
-def _leaderboard_writers(trace: Trace, summary: dict[str, Any], out: Path, headline=None):
-    """The summary with its leaderboard, and the leaderboard's writers."""
+def _leaderboard_writers(summary: RunSummary, out: Path) -> dict:
+    """The leaderboard's writers: ``leaderboard.json``, ``leaderboard.csv`` and
+    ``pareto.png``, from the summary's trials."""
     from mhi_mujoco.analysis.leaderboard import leaderboard_csv
     from mhi_mujoco.outputs.pareto import pareto_figure
 
-    board = leaderboard(trace, summary, headline)
+    board = leaderboard(summary)
     rows = board["estimators"]
-    title = f"{summary['scenario']}, seed {summary['seed']}: every estimator, one batch"
+    title = f"{summary.scenario}, seed {summary.seed}: every estimator, one batch"
     csv_text = leaderboard_csv(rows)
-    writers = {
+    return {
         out / "leaderboard.json": json_writer(board),
         out / "leaderboard.csv": lambda path: path.write_text(csv_text, encoding="utf-8"),
         out / "pareto.png": lambda path: pareto_figure(rows, path, title),
     }
-    return {**summary, "leaderboard": rows}, writers
 
 
-def _tour_writers(trace: Trace, summary: dict[str, Any], out: Path) -> dict:
+def _tour_writers(trace: Trace, summary: RunSummary, out: Path) -> dict:
     """``tour.png`` and ``tour.csv`` (the mean error per bin of distance walked)."""
     from mhi_mujoco.outputs.recording import trial_labels
     from mhi_mujoco.outputs.tour_figure import tour_figure
 
-    tours = [t["tour"] for t in summary["trials"]]
+    tours: list[Any] = [t.tour for t in summary.trials]  # a failed trial's is None
     labels = trial_labels(trace)
     lines = ["estimator,distance_walked_m,estimate_error_mean_mm"]
     for label, tour in zip(labels, tours, strict=True):
