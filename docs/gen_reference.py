@@ -380,6 +380,17 @@ def _name(text: str) -> str:
     return f'`{text}`{{: style="white-space: nowrap" }}'
 
 
+def _chosen_by(kind) -> str:
+    """The scenario key naming a component of ``kind`` and its parameters' table, from the
+    kind's declaration (``renderer.name`` and ``[renderer.<name>]``); "-" for a kind that
+    is not a scenario's component."""
+    declared = kind.declaration()
+    if declared is None:
+        return "-"
+    table = _name(f"[{declared.prefix}<name>]")
+    return f"{_name(declared.prefix + declared.selector)} ({table})"
+
+
 def components_reference() -> str:
     """The Markdown of ``reference/components.md``: every component kind of
     ``mhi_mujoco.plugins.KINDS``, its entry-point group, contract and built-ins."""
@@ -391,19 +402,21 @@ def components_reference() -> str:
         "",
         "Generated from `mhi_mujoco.plugins.KINDS` when the site is built: every kind of",
         "component, the entry-point group an installed package joins it through, the",
-        "contract it implements (importable from `mhi_mujoco.plugins`) and its built-ins,",
-        "registered as a plug-in is. `mhi-mujoco list` prints the same with the installed",
-        "plug-ins; [Write a plug-in](../guides/plugins.md) shows one of each.",
+        "contract it implements (importable from `mhi_mujoco.plugins`), the scenario key",
+        "that chooses one and the table of its parameters (from the kind's declaration),",
+        "and its built-ins, registered as a plug-in is. `mhi-mujoco list` prints the same",
+        "with the installed plug-ins; [Write a plug-in](../guides/plugins.md) shows one of",
+        "each.",
         "",
-        "| kind | entry-point group | contract | built-ins |",
-        "|---|---|---|---|",
+        "| kind | entry-point group | contract | chosen by (its parameters) | built-ins |",
+        "|---|---|---|---|---|",
     ]
     for kind in plugins.KINDS.values():
         registry = kind.load()
         groups = ", ".join(_name(g) for g in (registry.group, *registry.legacy_groups))
         names = ", ".join(_name(n) for n in registry.builtin()) or "(kinds of file)"
         contract = _name(f"plugins.{kind.contract}")
-        out.append(f"| {kind.name} | {groups} | {contract} | {names} |")
+        out.append(f"| {kind.name} | {groups} | {contract} | {_chosen_by(kind)} | {names} |")
     out += ["", "## Built-ins with parameters", ""]
     for kind in plugins.KINDS.values():
         registry = kind.load()

@@ -61,7 +61,7 @@ from mhi_mujoco.loop.engine import simulate
 from mhi_mujoco.loop.scenario import Scenario
 from mhi_mujoco.physics.integrators import INTEGRATOR_ENUM
 from mhi_mujoco.physics.model import MhiLayout, scenario_model
-from mhi_mujoco.rendering.base import RENDERERS, RendererContext
+from mhi_mujoco.rendering.base import RENDERER
 
 # Finite-difference step of mjd_transitionFD (centred): the state's and the command's.
 FD_EPS = 1e-6
@@ -206,18 +206,15 @@ def wall_law(
     )
     normal = np.asarray(trial.wall.normal, dtype=float)
     name = trial.renderer_name()
-    renderer = RENDERERS.make(
+    context = RENDERER.context_of(
         name,
-        RendererContext(
-            name=name,
-            scenarios=(trial,),
-            period_s=trial.timing.haptic_period_s,
-            wall_point=(estimate - force_n / k * normal)[None],
-            normal=normal[None],
-            environment=None,
-            params=(trial.renderer.parsed_params(name),),
-        ),
+        (trial,),
+        period_s=trial.timing.haptic_period_s,
+        wall_point=(estimate - force_n / k * normal)[None],
+        normal=normal[None],
+        environment=None,
     )
+    renderer = RENDERER.build(name, context)  # the loop's own path, contract checked
 
     def force(at: np.ndarray, last: np.ndarray) -> np.ndarray:
         renderer.reset(last[None])

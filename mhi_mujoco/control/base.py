@@ -8,7 +8,9 @@ batch's constants are set, so that it may reconfigure their actuators (the posit
 servo turns the velocity servos into force motors). It is chosen by name,
 ``platform.controller.name`` (or the older ``platform.control``; built-ins ``velocity``
 and ``position_on_odometry``), its parameters are ``[platform.controller.<name>]``, and
-installed packages join through the entry-point group ``mhi_mujoco.controllers``.
+installed packages join through the entry-point group ``mhi_mujoco.controllers``. The
+kind is declared once, in :data:`CONTROLLER` (its registry :data:`CONTROLLERS`, its table
+:class:`ControllerCfg`).
 """
 
 from __future__ import annotations
@@ -19,9 +21,8 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from mhi_mujoco.core.components import ComponentTable, TrialColumns, check_factory, conforming
+from mhi_mujoco.core.components import ComponentKind, ComponentTable, TrialColumns
 from mhi_mujoco.core.errors import MhiError
-from mhi_mujoco.core.registry import Registry
 
 
 class ControllerError(MhiError):
@@ -82,21 +83,25 @@ class PlatformController(Protocol):
         ...
 
 
-CONTROLLERS: Registry[Callable[[ControllerContext], PlatformController]] = Registry(
-    "platform controller",
-    "mhi_mujoco.controllers",
-    check=check_factory("platform controller", ControllerError),
+CONTROLLER: ComponentKind[Callable[[ControllerContext], PlatformController]] = ComponentKind(
+    name="controller",
+    noun="platform controller",
+    group="mhi_mujoco.controllers",
     builtins={
         "velocity": "mhi_mujoco.control.controllers:VelocityController",
         "position_on_odometry": "mhi_mujoco.control.controllers:PositionServo.from_context",
     },
-    reserved=("name",),
+    prefix="platform.controller.",
+    context=ControllerContext,
     error=ControllerError,
+    members=("reset", "command"),
+    base="its protocol",
 )
+CONTROLLERS = CONTROLLER.registry
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
-class ControllerCfg(ComponentTable):
+class ControllerCfg(ComponentTable, kind=CONTROLLER):
     """The ``[platform.controller]`` table: which controller, and each one's parameters.
 
     Attributes:
@@ -107,14 +112,6 @@ class ControllerCfg(ComponentTable):
 
     name: str = ""
     params: dict[str, dict[str, Any]] = dataclasses.field(default_factory=dict, hash=False)
-
-    registry = CONTROLLERS
-    prefix = "platform.controller."
-
-    def __post_init__(self) -> None:
-        if self.name:
-            CONTROLLERS.require("platform.controller.name", self.name)
-        self._check_params()
 
 
 class ControllerBank:
@@ -136,9 +133,7 @@ class ControllerBank:
         for name in dict.fromkeys(names):
             trials = np.array([k for k, n in enumerate(names) if n == name], dtype=np.int64)
             rows: Any = slice(None) if len(trials) == len(names) else trials
-            made = CONTROLLERS.make(name, make_context(name, trials))
-            conforming("platform controller", name, made, ("reset", "command"), "its protocol")
-            self.groups.append((made, rows))
+            self.groups.append((CONTROLLER.build(name, make_context(name, trials)), rows))
 
     def reset(self, odometry: np.ndarray) -> None:
         for controller, rows in self.groups:

@@ -26,11 +26,11 @@ from typing import Any
 
 from mhi_mujoco.core.components import ComponentTable
 from mhi_mujoco.estimators.gain import smoother_gain_field, validate_gain
-from mhi_mujoco.estimators.registry import ESTIMATORS, get_estimator
+from mhi_mujoco.estimators.registry import ESTIMATOR, get_estimator
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
-class EstimatorCfg(ComponentTable):
+class EstimatorCfg(ComponentTable, kind=ESTIMATOR):
     """Which estimator feeds the impedance controller, and the estimators' parameters.
 
     Attributes:
@@ -46,11 +46,8 @@ class EstimatorCfg(ComponentTable):
     # equal, since they share name and gain.
     params: Mapping[str, Mapping[str, Any]] = dataclasses.field(default_factory=dict, hash=False)
 
-    registry = ESTIMATORS
-    prefix = "estimator."
-
     def __post_init__(self) -> None:
-        ESTIMATORS.require("estimator.name", self.name)
+        self._check_selected()
         if self.gain != 0.0:
             validate_gain(self.gain, "estimator.gain")
         self._check_params()

@@ -1,19 +1,20 @@
 """Which estimators exist: the built-ins, those a script registers, and installed plug-ins.
 
-An estimator is found by name in :data:`ESTIMATORS`, a :class:`~mhi_mujoco.core.registry.Registry`
-like every other kind of component. Built-ins are declared in it the way a plug-in's entry
-point is (``"module:Class"``); a script calls :func:`register_estimator`; installed
-packages join through the entry-point group ``mhi_mujoco.estimators``, whose entry points
-name the class (``my_estimator = "my_package.module:MyEstimator"``), so that
-``pip install`` makes ``--estimator my_estimator`` work with no edit to mhi-mujoco.
+An estimator is found by name in :data:`ESTIMATORS`, the registry of the kind's
+declaration :data:`ESTIMATOR` (a :class:`~mhi_mujoco.core.components.ComponentKind`, as
+every kind of component has). Built-ins are declared in it the way a plug-in's entry point
+is (``"module:Class"``); a script calls :func:`register_estimator`; installed packages
+join through the entry-point group ``mhi_mujoco.estimators``, whose entry points name the
+class (``my_estimator = "my_package.module:MyEstimator"``), so that ``pip install`` makes
+``--estimator my_estimator`` work with no edit to mhi-mujoco.
 """
 
 from __future__ import annotations
 
 import dataclasses
 
+from mhi_mujoco.core.components import ComponentKind
 from mhi_mujoco.core.errors import EstimatorError
-from mhi_mujoco.core.registry import Registry
 
 ENTRY_POINT_GROUP = "mhi_mujoco.estimators"
 
@@ -39,10 +40,9 @@ def check_contract(name: str, cls: object, where: str = "") -> None:
         )
 
 
-ESTIMATORS: Registry[type] = Registry(
-    "estimator",
-    ENTRY_POINT_GROUP,
-    check=check_contract,
+ESTIMATOR: ComponentKind[type] = ComponentKind(
+    name="estimator",
+    group=ENTRY_POINT_GROUP,
     # The built-ins, in the order ``--estimator all`` runs them.
     builtins={
         "raw": "mhi_mujoco.estimators.raw:RawOdometry",
@@ -55,9 +55,16 @@ ESTIMATORS: Registry[type] = Registry(
         "fusion": "mhi_mujoco.estimators.fusion:TrackerFusion",
         "oracle": "mhi_mujoco.estimators.oracle:Oracle",
     },
-    reserved=("name", "gain", "all"),  # keys of [estimator] that are not estimator tables
+    prefix="estimator.",
+    # Made by the bank (mhi_mujoco.estimators.bank), one per group of trials of equal
+    # parameters, from an estimators.base.EstimatorContext, every call of the contract
+    # checked as it runs.
+    context=None,
     error=EstimatorError,
+    reserved=("name", "gain", "all"),  # keys of [estimator] that are not estimator tables
+    check=check_contract,
 )
+ESTIMATORS = ESTIMATOR.registry
 
 
 def register_estimator(name: str, cls: type, *, replace: bool = False) -> None:

@@ -32,9 +32,9 @@ import mujoco
 import mujoco.batch
 import numpy as np
 
-from mhi_mujoco.control.base import ControllerBank, ControllerContext
+from mhi_mujoco.control.base import CONTROLLER, ControllerBank
 from mhi_mujoco.control.platform import controller_name
-from mhi_mujoco.core.components import TrialColumns, conforming
+from mhi_mujoco.core.components import TrialColumns
 from mhi_mujoco.core.errors import EstimatorError, ModelError, ScenarioError, SimulationError
 from mhi_mujoco.core.pose import compose
 from mhi_mujoco.core.resources import find
@@ -52,7 +52,7 @@ from mhi_mujoco.loop.recorder import (
 )
 from mhi_mujoco.loop.scenario import Scenario
 from mhi_mujoco.loop.trace import TRACE_FIELDS, Trace, check_display_rate, display_ticks
-from mhi_mujoco.operators.base import OPERATORS, Operator, OperatorContext
+from mhi_mujoco.operators.base import OPERATOR, Operator
 from mhi_mujoco.physics.failures import (
     WARNING_COUNT,
     Failure,
@@ -62,9 +62,9 @@ from mhi_mujoco.physics.failures import (
 from mhi_mujoco.physics.integrators import INTEGRATOR_ENUM
 from mhi_mujoco.physics.model import MhiLayout, scenario_model
 from mhi_mujoco.rendering.bank import RendererBank, group_context, renderer_groups
-from mhi_mujoco.rendering.base import RENDERERS, Renderer, RendererContext
+from mhi_mujoco.rendering.base import RENDERER, Renderer
 from mhi_mujoco.rendering.environment import Environment, load_environment
-from mhi_mujoco.sensing.base import SENSORS, Sensor, SensorContext
+from mhi_mujoco.sensing.base import SENSOR, Sensor, SensorContext
 from mhi_mujoco.sensing.faults import (
     FaultInjector,
     FaultyOdometry,
@@ -176,15 +176,14 @@ class ClosedLoop(TrialColumns):
         self._set_hand()
         self.controllers = ControllerBank(
             [controller_name(s.platform) for s in scenarios],
-            lambda name, trials: ControllerContext(
-                name=name,
-                scenarios=[scenarios[k] for k in trials],
+            lambda name, trials: CONTROLLER.context_of(
+                name,
+                [scenarios[k] for k in trials],
                 trials=trials,
                 period_s=self.timing.platform_period_s,
                 layout=self.layout,
                 batch=self.batch,
                 model=model,
-                params=tuple(scenarios[k].platform.controller.parsed_params(name) for k in trials),
             ),
         )
         self.batch.set_const()
@@ -257,25 +256,22 @@ class ClosedLoop(TrialColumns):
         ones of ``[sensors] extra`` (``inputs.sensors``)."""
         scenarios = self.scenarios
 
-        def make(name: str) -> Any:
-            context = SensorContext(
-                name=name,
-                scenarios=scenarios,
+        def context(name: str) -> SensorContext:
+            return SENSOR.context_of(
+                name,
+                scenarios,
                 seeds=self.seeds,
                 start_pose=self.start_pose,
                 nticks=self.nticks,
                 arm_position=self.sensordata[:, self.layout.ee_in_arm_base],
-                params=tuple(s.sensors.parsed_params(name) for s in scenarios),
             )
-            return SENSORS.make(name, context)
 
-        self.encoders: Encoders = make("encoders")
-        self.odometry: Odometry = make("odometry")
-        self.wheel: WheelVelocity = make("wheel_velocity")
-        self.tracker: Tracker = make("tracker")
+        self.encoders: Encoders = SENSOR.make("encoders", context("encoders"))
+        self.odometry: Odometry = SENSOR.make("odometry", context("odometry"))
+        self.wheel: WheelVelocity = SENSOR.make("wheel_velocity", context("wheel_velocity"))
+        self.tracker: Tracker = SENSOR.make("tracker", context("tracker"))
         self.extra_sensors = {
-            name: conforming("sensor", name, make(name), _SENSOR, "sensing.base.SensorBase")
-            for name in scenarios[0].sensors.extra
+            name: SENSOR.build(name, context(name)) for name in scenarios[0].sensors.extra
         }
 
     def _build_estimators(self) -> None:
@@ -359,36 +355,24 @@ class ClosedLoop(TrialColumns):
         per renderer when the trials name several (:mod:`mhi_mujoco.rendering.bank`)."""
         scenarios = self.scenarios
         names = [s.renderer_name() for s in scenarios]
-        context = RendererContext(
-            name=names[0],
-            scenarios=scenarios,
+        context = RENDERER.context_of(
+            names[0],
+            scenarios,
             period_s=self.timing.haptic_period_s,
             wall_point=self.wall_point,
             normal=self.normal,
             environment=self.environment,
-            params=tuple(
-                s.renderer.parsed_params(n) for s, n in zip(scenarios, names, strict=True)
-            ),
+            params=RENDERER.params_of(scenarios, names),
         )
         groups = renderer_groups(names)
         if len(groups) == 1:
-            return self._make_renderer(context)
+            return RENDERER.build(context.name, context)
         return RendererBank(
             [
-                (rows, self._make_renderer(group_context(context, name, rows)))
+                (rows, RENDERER.build(name, group_context(context, name, rows)))
                 for name, rows in groups.items()
             ],
             len(scenarios),
-        )
-
-    @staticmethod
-    def _make_renderer(context: RendererContext) -> Renderer:
-        return conforming(
-            "renderer",
-            context.name,
-            RENDERERS.make(context.name, context),
-            _RENDERER,
-            "rendering.base.RendererBase",
         )
 
     def _operator(self) -> Operator:
@@ -396,9 +380,9 @@ class ClosedLoop(TrialColumns):
         registry."""
         scenarios = self.scenarios
         name = scenarios[0].operator_name()
-        context = OperatorContext(
-            name=name,
-            scenarios=scenarios,
+        context = OPERATOR.context_of(
+            name,
+            scenarios,
             start=self.ee_start,
             start_pose=self.start_pose,
             normal=self.normal,
@@ -406,15 +390,8 @@ class ClosedLoop(TrialColumns):
             stiffness_n_per_m=self.stiffness,
             environment=self.environment,
             seeds=self.seeds,
-            params=tuple(s.operator.parsed_params(name) for s in scenarios),
         )
-        return conforming(
-            "operator",
-            name,
-            OPERATORS.make(name, context),
-            _OPERATOR,
-            "operators.base.OperatorBase",
-        )
+        return OPERATOR.build(name, context)
 
     def _compose(self, pose: np.ndarray, cos_sin=None) -> np.ndarray:
         """x̂E = pose ∘ (arm offset + x̂H), into ``self.ee``."""
@@ -743,14 +720,6 @@ class _Run:
 
 # Where the flat wall's body goes when an environment replaces it [m].
 _PARKED_WALL = np.array([0.0, 0.0, -50.0])
-
-
-# What the loop uses of a renderer and of an operator (see their contracts).
-_RENDERER = ("reset", "render", "force", "depth", "series", "renders_truth")
-_SENSOR = ("sense", "reset", "reading", "new")
-
-
-_OPERATOR = ("phases", "references", "headings")
 
 
 def _span(indices: np.ndarray) -> slice:

@@ -6,7 +6,9 @@ script a block of ticks at a time (``references``), and pulls the hand's servos 
 the reference it gives. It is chosen by name, ``operator.name`` (built-ins: ``script``,
 the phase script of ``[operator]``, and ``tour``, the legs of ``[[tour.leg]]``; empty
 picks ``tour`` when the scenario has legs), its parameters are ``[operator.<name>]``, and
-installed packages join through the entry-point group ``mhi_mujoco.operators``.
+installed packages join through the entry-point group ``mhi_mujoco.operators``. The kind
+is declared once, in :data:`OPERATOR` (its registry :data:`OPERATORS`; its table is
+``operators.hand.OperatorCfg``).
 """
 
 from __future__ import annotations
@@ -17,9 +19,8 @@ from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 
-from mhi_mujoco.core.components import TrialColumns, check_factory
+from mhi_mujoco.core.components import ComponentKind, TrialColumns
 from mhi_mujoco.core.errors import MhiError
-from mhi_mujoco.core.registry import Registry
 
 if TYPE_CHECKING:
     from mhi_mujoco.rendering.environment import Environment
@@ -91,14 +92,17 @@ class OperatorBase:
         return None
 
 
-OPERATORS: Registry[Callable[[OperatorContext], Operator]] = Registry(
-    "operator",
-    "mhi_mujoco.operators",
-    check=check_factory("operator", OperatorError),
+OPERATOR: ComponentKind[Callable[[OperatorContext], Operator]] = ComponentKind(
+    name="operator",
+    group="mhi_mujoco.operators",
     builtins={
         "script": "mhi_mujoco.operators.hand:ScriptedOperator.from_context",
         "tour": "mhi_mujoco.operators.tour:TourOperator.from_context",
     },
-    reserved=("name",),
+    prefix="operator.",
+    context=OperatorContext,
     error=OperatorError,
+    members=("phases", "references", "headings"),
+    base="operators.base.OperatorBase",
 )
+OPERATORS = OPERATOR.registry

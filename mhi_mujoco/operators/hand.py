@@ -43,7 +43,7 @@ from mhi_mujoco.core.validation import (
     check_fields,
     require_choice,
 )
-from mhi_mujoco.operators.base import DONE, OPERATORS, OperatorBase, OperatorContext
+from mhi_mujoco.operators.base import DONE, OPERATOR, OperatorBase, OperatorContext
 
 Phase = Literal["approach", "press", "hold", "slide", "release", "walk", "tap"]
 PHASES: tuple[str, ...] = ("approach", "press", "hold", "slide", "release", "walk", "tap")
@@ -55,7 +55,7 @@ MIN_PRESS_FORCE_N = 0.1
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
-class OperatorCfg(ComponentTable):
+class OperatorCfg(ComponentTable, kind=OPERATOR):
     """The operator's hand and script.
 
     Attributes:
@@ -104,13 +104,8 @@ class OperatorCfg(ComponentTable):
     name: str = ""
     params: dict[str, dict[str, Any]] = dataclasses.field(default_factory=dict, hash=False)
 
-    registry = OPERATORS
-    prefix = "operator."
-
     def __post_init__(self) -> None:
-        if self.name:
-            OPERATORS.require("operator.name", self.name)
-        self._check_params()
+        super().__post_init__()  # the operator's name and each operator's table
         if not self.phases:
             raise ScenarioError(f"operator.phases = []: give at least one of {', '.join(PHASES)}")
         for phase in self.phases:

@@ -37,7 +37,8 @@ from scipy import special
 
 from mhi_mujoco.core.components import ComponentTable
 from mhi_mujoco.core.validation import Choice, Range, check_fields
-from mhi_mujoco.perception.detectors import DETECTORS, DetectorInput
+from mhi_mujoco.perception.base import MEASURE
+from mhi_mujoco.perception.detectors import DetectorInput
 from mhi_mujoco.signals.contact import CONTACT_EDGE_S
 from mhi_mujoco.signals.vibration import (
     VIBRATION_BAND_HZ,
@@ -57,7 +58,7 @@ _NORMAL_QUARTILE = float(special.ndtri(0.75))
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
-class AnnoyanceCfg(ComponentTable):
+class AnnoyanceCfg(ComponentTable, kind=MEASURE):
     """The detector.
 
     Attributes:
@@ -92,13 +93,9 @@ class AnnoyanceCfg(ComponentTable):
     measure: str = "felt"
     params: dict[str, dict[str, Any]] = dataclasses.field(default_factory=dict, hash=False)
 
-    registry = DETECTORS
-    prefix = "annoyance."
-
     def __post_init__(self) -> None:
         check_fields(self, "annoyance.")
-        DETECTORS.require("annoyance.measure", self.measure)
-        self._check_params()
+        super().__post_init__()  # the measure registered, each measure's table
 
 
 def threshold_db(freq_hz: np.ndarray, cfg: AnnoyanceCfg) -> np.ndarray:

@@ -8,7 +8,9 @@ chosen by name everywhere: ``mhi-mujoco run --measure NAME`` adds it to ``summar
 (and the leaderboard); an experiment's subjects report a trial when the measure named by
 ``annoyance.measure`` exceeds their level (a measure used that way is what the older
 documents call a detector). Installed packages join through the entry-point group
-``mhi_mujoco.measures``; the older group ``mhi_mujoco.detectors`` is still read.
+``mhi_mujoco.measures``; the older group ``mhi_mujoco.detectors`` is still read. The kind
+is declared once, in :data:`MEASURE` (its registry :data:`MEASURES`; its table is
+``perception.annoyance.AnnoyanceCfg``).
 """
 
 from __future__ import annotations
@@ -19,9 +21,8 @@ from typing import Any
 
 import numpy as np
 
-from mhi_mujoco.core.components import check_factory
+from mhi_mujoco.core.components import ComponentKind
 from mhi_mujoco.core.errors import MhiError, ScenarioError
-from mhi_mujoco.core.registry import Registry
 
 
 class MeasureError(MhiError):
@@ -53,20 +54,26 @@ class MeasureInput:
 
 Measure = Callable[[MeasureInput], np.ndarray]
 
-MEASURES: Registry[Measure] = Registry(
-    "measure",
-    "mhi_mujoco.measures",
-    check=check_factory("measure", MeasureError),
+MEASURE: ComponentKind[Measure] = ComponentKind(
+    name="measure",
+    group="mhi_mujoco.measures",
     builtins={
         "felt": "mhi_mujoco.perception.annoyance:felt_detector",
         "flat_band_20_500hz": "mhi_mujoco.perception.detectors:flat_band",
         "above_100hz": "mhi_mujoco.perception.detectors:above_100hz",
         "force_step": "mhi_mujoco.perception.detectors:force_step",
     },
-    reserved=("name", "measure"),
+    # Its parameters are [annoyance.<name>], and annoyance.measure chooses one. A measure
+    # is a function of the force, called with a MeasureInput per batch (what it returns
+    # is checked by perception.detectors.detect), not an object made once per run.
+    prefix="annoyance.",
+    context=MeasureInput,
     error=MeasureError,
+    selector="measure",
+    reserved=("name", "measure"),
     legacy_groups=("mhi_mujoco.detectors",),
 )
+MEASURES = MEASURE.registry
 
 
 def check_measures(

@@ -6,7 +6,9 @@ calls ``render(ee_estimate)`` and applies the safety to the force it returns. It
 by name, ``renderer.name`` in a scenario (built-ins: ``wall``, the flat wall's law, and
 ``proxy``, the god-object on an environment's primitives); its parameters are the table
 ``[renderer.<name>]``, parsed into its ``Params`` dataclass. Installed packages join
-through the entry-point group ``mhi_mujoco.renderers``.
+through the entry-point group ``mhi_mujoco.renderers``. The kind is declared once, in
+:data:`RENDERER`, from which its registry :data:`RENDERERS` and its table
+:class:`RendererCfg` are made.
 """
 
 from __future__ import annotations
@@ -17,9 +19,8 @@ from typing import TYPE_CHECKING, Any, ClassVar, Protocol
 
 import numpy as np
 
-from mhi_mujoco.core.components import ComponentTable, TrialColumns, check_factory
+from mhi_mujoco.core.components import ComponentKind, ComponentTable, TrialColumns
 from mhi_mujoco.core.errors import MhiError
-from mhi_mujoco.core.registry import Registry
 
 if TYPE_CHECKING:
     from mhi_mujoco.rendering.environment import Environment
@@ -97,21 +98,24 @@ class RendererBase:
         return None
 
 
-RENDERERS: Registry[Callable[[RendererContext], Renderer]] = Registry(
-    "renderer",
-    "mhi_mujoco.renderers",
-    check=check_factory("renderer", RendererError),
+RENDERER: ComponentKind[Callable[[RendererContext], Renderer]] = ComponentKind(
+    name="renderer",
+    group="mhi_mujoco.renderers",
     builtins={
         "wall": "mhi_mujoco.rendering.wall:WallRenderer.from_context",
         "proxy": "mhi_mujoco.rendering.proxy:ProxyRenderer.from_context",
     },
-    reserved=("name",),
+    prefix="renderer.",
+    context=RendererContext,
     error=RendererError,
+    members=("reset", "render", "force", "depth", "series", "renders_truth"),
+    base="rendering.base.RendererBase",
 )
+RENDERERS = RENDERER.registry
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
-class RendererCfg(ComponentTable):
+class RendererCfg(ComponentTable, kind=RENDERER):
     """The ``[renderer]`` table: which renderer, and each renderer's parameters.
 
     Attributes:
@@ -122,11 +126,3 @@ class RendererCfg(ComponentTable):
 
     name: str = ""
     params: dict[str, dict[str, Any]] = dataclasses.field(default_factory=dict, hash=False)
-
-    registry = RENDERERS
-    prefix = "renderer."
-
-    def __post_init__(self) -> None:
-        if self.name:
-            RENDERERS.require("renderer.name", self.name)
-        self._check_params()

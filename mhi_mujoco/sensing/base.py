@@ -5,9 +5,10 @@ and the faults wrapped around them) is called the same way, once a tick and in t
 order, with the simulator's true platform pose; a sensor slower than the haptic loop
 samples on its own ticks, holds its value in between, and clears its own ``new`` flag.
 
-Sensors are a component kind (:data:`SENSORS`, entry-point group ``mhi_mujoco.sensors``):
-the loop's own are made through it as a plug-in's is, and a scenario's ``[sensors] extra``
-adds registered sensors whose readings every estimator sees (``inputs.sensors``).
+Sensors are a component kind, declared in :data:`SENSOR` (its registry :data:`SENSORS`,
+entry-point group ``mhi_mujoco.sensors``, its table :class:`SensorsCfg`): the loop's own
+are made through it as a plug-in's is, and a scenario's ``[sensors] extra`` adds
+registered sensors whose readings every estimator sees (``inputs.sensors``).
 """
 
 from __future__ import annotations
@@ -18,9 +19,8 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from mhi_mujoco.core.components import ComponentTable, TrialColumns, check_factory
+from mhi_mujoco.core.components import ComponentKind, ComponentTable, TrialColumns
 from mhi_mujoco.core.errors import MhiError
-from mhi_mujoco.core.registry import Registry
 
 
 class Sensor(Protocol):
@@ -99,25 +99,31 @@ class SensorBase:
         return None
 
 
-SENSORS: Registry[Callable[[SensorContext], Sensor]] = Registry(
-    "sensor",
-    "mhi_mujoco.sensors",
-    check=check_factory("sensor", SensorError),
+SENSOR: ComponentKind[Callable[[SensorContext], Sensor]] = ComponentKind(
+    name="sensor",
+    group="mhi_mujoco.sensors",
     builtins={
         "encoders": "mhi_mujoco.sensing.sensors:Encoders.from_context",
         "odometry": "mhi_mujoco.sensing.sensors:Odometry.from_context",
         "wheel_velocity": "mhi_mujoco.sensing.sensors:WheelVelocity.from_context",
         "tracker": "mhi_mujoco.sensing.tracker:Tracker.from_context",
     },
-    reserved=("extra",),
+    prefix="sensors.",
+    context=SensorContext,
     error=SensorError,
+    selector="extra",
+    # What an extra sensor shows the estimators; the loop's own are read by their class.
+    members=("sense", "reset", "reading", "new"),
+    base="sensing.base.SensorBase",
+    reserved=("extra",),
 )
+SENSORS = SENSOR.registry
 # The loop's own sensors, always there; ``[sensors] extra`` adds others.
 BUILTIN_SENSORS = ("encoders", "odometry", "wheel_velocity", "tracker")
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
-class SensorsCfg(ComponentTable):
+class SensorsCfg(ComponentTable, kind=SENSOR):
     """The ``[sensors]`` table: the extra sensors every trial carries, beside the loop's
     own (encoders, odometry, wheel velocity, tracker: ``[sensing]``), and each one's
     parameters (``[sensors.<name>]``). Their readings reach every estimator as
@@ -131,12 +137,8 @@ class SensorsCfg(ComponentTable):
     extra: tuple[str, ...] = ()
     params: dict[str, dict[str, Any]] = dataclasses.field(default_factory=dict, hash=False)
 
-    registry = SENSORS
-    prefix = "sensors."
-
     def __post_init__(self) -> None:
         for i, name in enumerate(self.extra):
-            SENSORS.require(f"sensors.extra[{i}]", name)
             if name in BUILTIN_SENSORS:
                 raise SensorError(
                     f"sensors.extra[{i}] = {name!r}: the loop has it already ([sensing]); "
@@ -144,4 +146,4 @@ class SensorsCfg(ComponentTable):
                 )
         if len(set(self.extra)) != len(self.extra):
             raise SensorError(f"sensors.extra = {list(self.extra)!r}: each sensor once")
-        self._check_params()
+        super().__post_init__()  # each extra sensor registered, each one's table
