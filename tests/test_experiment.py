@@ -262,7 +262,30 @@ def test_resume_continues_an_interrupted_run_to_the_same_numbers(tmp_path, monke
     assert not (out / ".partial").exists()
 
 
-def test_resume_refuses_another_configuration(tmp_path, monkeypatch, capsys):
+def _interrupt_after_a_kept_chunk(monkeypatch):
+    """Interrupt an experiment in its second chunk, its first kept without simulating
+    it (a chunk's measures of 12 trials, all zero)."""
+    import mhi_mujoco.studies.experiment.protocol as experiment
+
+    calls = []
+
+    def first_then_interrupted(*args, **kwargs):
+        calls.append(1)
+        if len(calls) == 2:
+            raise KeyboardInterrupt
+        zeros = np.zeros(12)
+        detected = {name: zeros for name in experiment.measured_detectors(args[0].cfg)}
+        return {"detected": detected, "max": zeros, "kept": {}, "failures": []} | {
+            "wall_s": 0.0,
+            "floor_s": 0.0,
+        }
+
+    monkeypatch.setattr(experiment, "experiment_chunk", first_then_interrupted)
+
+
+def test_an_experiment_interrupted_before_its_first_chunk_leaves_nothing(
+    tmp_path, monkeypatch, capsys
+):
     import mhi_mujoco.studies.experiment.protocol as experiment
 
     def interrupted(*args, **kwargs):
@@ -271,6 +294,15 @@ def test_resume_refuses_another_configuration(tmp_path, monkeypatch, capsys):
     monkeypatch.setattr(experiment, "_run_chunk", interrupted)
     out = tmp_path / "exp"
     assert main(_experiment_args(out)) == 130
+    assert "interrupted; nothing was written" in capsys.readouterr().err
+    assert not out.exists()  # neither results nor an empty .partial (the sweep's rule)
+
+
+def test_resume_refuses_another_configuration(tmp_path, monkeypatch, capsys):
+    _interrupt_after_a_kept_chunk(monkeypatch)
+    out = tmp_path / "exp"
+    assert main(_experiment_args(out)) == 130
+    assert "1 finished chunk(s) are kept" in capsys.readouterr().err
     monkeypatch.undo()
     assert main(_experiment_args(out, "--resume", "--set", "protocol.seed=5")) == 1
     assert "made with another experiment configuration" in capsys.readouterr().err
@@ -382,3 +414,13 @@ def test_the_report_has_no_line_without_a_value(small_result):
     text = format_experiment({**summary, "other_detectors": unfitted})
     assert "ratio with other detector measures" not in text
     assert not any(line.rstrip().endswith(":") for line in text.splitlines())
+
+
+def test_resume_refuses_an_experiments_chunk_of_other_trials(tmp_path):
+    import mhi_mujoco.studies.experiment.protocol as experiment
+    from mhi_mujoco.core.errors import OutputError
+    from mhi_mujoco.outputs.checkpoint import keep_chunk
+
+    keep_chunk(tmp_path, 0, range(0, 6), {"failures": [], "wall_s": 0.0, "floor_s": 0.0})
+    with pytest.raises(OutputError, match="holds a chunk 0 of other trials"):
+        experiment._kept_chunks(tmp_path, [range(0, 12)])

@@ -17,8 +17,8 @@ def test_every_exported_name_resolves_and_every_kind_has_its_registry():
         assert getattr(plugins, name) is not None, name
     for kind in plugins.KINDS.values():
         registry = plugins.registry(kind.name)
-        # every kind has built-ins, but the studies: the bundled ones are kinds of file
-        assert bool(registry.builtin()) != (kind.name == "study"), kind.name
+        # every kind has built-ins, the studies too (the bundled kinds of file)
+        assert registry.builtin(), kind.name
         assert hasattr(plugins, kind.contract), kind.contract
 
 

@@ -134,7 +134,7 @@ def test_a_resumed_sweep_says_what_it_found_and_its_times_add_up(tmp_path, monke
     path.write_text(TINY_SWEEP, encoding="utf-8")
     out = tmp_path / "sweep"
     args = ["sweep", str(path), "--out", str(out), "--chunk-trials", "2"]
-    original, calls = report.write_chunk, []
+    original, calls = report.keep_chunk, []
 
     def interrupt_after_the_first_chunk(*args):
         calls.append(1)
@@ -142,7 +142,7 @@ def test_a_resumed_sweep_says_what_it_found_and_its_times_add_up(tmp_path, monke
             raise KeyboardInterrupt
         original(*args)
 
-    monkeypatch.setattr(report, "write_chunk", interrupt_after_the_first_chunk)
+    monkeypatch.setattr(report, "keep_chunk", interrupt_after_the_first_chunk)
     assert main(args) == 130
     monkeypatch.undo()
     capsys.readouterr()

@@ -407,7 +407,7 @@ def test_resume_continues_an_interrupted_sweep_to_the_same_bytes(tmp_path, monke
     assert _sweep(path, whole, "--chunk-trials", "2") == 0
     assert not (whole / ".partial").exists()
 
-    original, calls = report.write_chunk, []
+    original, calls = report.keep_chunk, []
 
     def interrupt_after_the_first_chunk(*args):
         calls.append(1)
@@ -416,7 +416,7 @@ def test_resume_continues_an_interrupted_sweep_to_the_same_bytes(tmp_path, monke
         original(*args)
 
     out = tmp_path / "interrupted"
-    monkeypatch.setattr(report, "write_chunk", interrupt_after_the_first_chunk)
+    monkeypatch.setattr(report, "keep_chunk", interrupt_after_the_first_chunk)
     assert _sweep(path, out, "--chunk-trials", "2") == 130
     assert "1 finished chunk(s) are kept" in capsys.readouterr().err
     assert sorted(p.name for p in (out / ".partial").iterdir()) == [

@@ -183,7 +183,7 @@ def test_an_adaptive_sweep_resumes_to_the_same_bytes(tmp_path, monkeypatch, caps
     stages = summary["design"]["stages"]
     assert [s["trials"] for s in stages] == [2, 2, 4]
     assert summary["trials"] == 8 == load_sweep(str(path)).max_trials
-    original, calls = report.write_chunk, []
+    original, calls = report.keep_chunk, []
 
     def interrupt_in_the_third_stage(*args):
         calls.append(1)
@@ -192,7 +192,7 @@ def test_an_adaptive_sweep_resumes_to_the_same_bytes(tmp_path, monkeypatch, caps
         original(*args)
 
     out = tmp_path / "interrupted"
-    monkeypatch.setattr(report, "write_chunk", interrupt_in_the_third_stage)
+    monkeypatch.setattr(report, "keep_chunk", interrupt_in_the_third_stage)
     assert _run(str(path), "--out", str(out)) == 130
     monkeypatch.undo()
     capsys.readouterr()

@@ -38,9 +38,8 @@ def list_command(args: argparse.Namespace) -> int:
 
 _NOTES = {
     "estimator": " (oracle: the true pose, a bound)",
-    # The bundled studies are files of their own kinds; a plug-in's names its kind.
-    "study": "(built-in: sweep, sensitivity, prior, coverage, replication; a plug-in's "
-    "file says kind = NAME; mhi-mujoco sweep FILE runs either)",
+    # The bundled studies are recognised by their files' tables; a plug-in's names its kind.
+    "study": " (a plug-in's file says kind = NAME)",
 }
 
 

@@ -1,18 +1,15 @@
 """The project's files: read once, ``--set`` applied, their kind known.
 
-Every file a command takes goes through :func:`read_file`: a scenario, an experiment
-protocol, a sweep, or a study built on them (sensitivity, prior, coverage). A file says
-what it is with a top-level ``kind`` key; one without is recognised by the table only
-its kind has (``protocol``, ``[[prior]]``, ``[coverage]``, ``experiment``, then ``base``
-or a ``[grid]``, ``[zip]`` or ``[sample]``), in that order, and is a scenario
-otherwise. A file of another kind than the command takes is refused in one line that
+Every file a command takes goes through :func:`read_file`: a scenario, or a study's
+file (a sweep, an experiment protocol, a study built on them, a plug-in's). Its kind is
+known from its ``kind`` key or its marks (``core.kinds``, derived from the studies
+registry); a file of another kind than the command takes is refused in one line that
 names the command that takes it.
 """
 
 from __future__ import annotations
 
 import copy
-import dataclasses
 import tomllib
 import typing
 import warnings
@@ -23,77 +20,29 @@ from typing import Any, TypeVar
 import tomli_w
 
 from mhi_mujoco.core.errors import ScenarioError
-from mhi_mujoco.core.registry import Registry
+from mhi_mujoco.core.kinds import STUDIES, FileKind, file_kind, file_kinds, kind_info
 from mhi_mujoco.core.resources import find
 
+# The kinds of file come from the studies registry (``core.kinds``); named here too, for
+# the callers of the one config path.
+__all__ = [
+    "STUDIES",
+    "FileKind",
+    "apply_override",
+    "build_from_file",
+    "dump_toml",
+    "file_kind",
+    "file_kinds",
+    "file_label",
+    "kind_info",
+    "kind_of_file",
+    "parse_override",
+    "read_file",
+    "read_toml",
+    "set_key",
+]
+
 T = TypeVar("T")
-
-
-@dataclasses.dataclass(frozen=True)
-class FileKind:
-    """One kind of file.
-
-    Attributes:
-      what: the kind, as a message names it ("an experiment protocol").
-      folder: the bundled folder its names are looked up in (``core.resources``).
-      command: the command that runs it.
-      marks: the top-level keys only its kind has (none: recognised by elimination).
-      listed: how ``mhi-mujoco list`` labels it in a folder of several kinds (None: the
-        folder's own kind, unlabelled).
-    """
-
-    what: str
-    folder: str
-    command: str
-    marks: tuple[str, ...] = ()
-    listed: str | None = None
-
-
-# In the order a file without ``kind`` is recognised by its mark.
-FILE_KINDS = {
-    "experiment": FileKind(
-        "an experiment protocol", "scenario", "experiment", ("protocol",), "experiment"
-    ),
-    "prior": FileKind("a prior study", "sweep", "sweep", ("prior",), "prior study"),
-    "coverage": FileKind("a coverage study", "sweep", "sweep", ("coverage",), "coverage study"),
-    # No mark of its own: a replication study names its kind.
-    "replication": FileKind("a replication study", "sweep", "sweep", (), "replication study"),
-    "sensitivity": FileKind(
-        "a sensitivity study", "sweep", "sweep", ("experiment",), "sensitivity study"
-    ),
-    "sweep": FileKind("a sweep", "sweep", "sweep", ("base", "grid", "zip", "sample")),
-    "scenario": FileKind("a scenario", "scenario", "run"),
-}
-
-
-# Studies a plug-in adds (entry-point group ``mhi_mujoco.studies``): a file names one by
-# its ``kind``, and ``mhi-mujoco sweep`` runs it (``mhi_mujoco.studies.study``).
-STUDIES: Registry[Any] = Registry("study", "mhi_mujoco.studies", reserved=tuple(FILE_KINDS))
-
-
-def kind_info(kind: str) -> FileKind:
-    """What a kind of file is: one of FILE_KINDS, or a plug-in study's (its ``what``)."""
-    if kind in FILE_KINDS:
-        return FILE_KINDS[kind]
-    what = str(getattr(STUDIES.get(kind), "what", f"a {kind} study"))
-    return FileKind(what, "sweep", "sweep", (), what.removeprefix("a ").removeprefix("an "))
-
-
-def file_kind(data: dict[str, Any], path: Path | str = "the file") -> str:
-    """The kind of a parsed file: its ``kind`` key, else the first kind whose mark it has,
-    else ``scenario``.
-
-    Raises:
-      ScenarioError: a ``kind`` that is none of FILE_KINDS nor an installed study.
-    """
-    if "kind" in data:
-        kind = data["kind"]
-        if kind not in FILE_KINDS and kind not in STUDIES:
-            kinds = ", ".join((*FILE_KINDS, *STUDIES.names()))
-            raise ScenarioError(f"{path}: kind = {kind!r}: must be one of {kinds}")
-        return kind
-    marked = (k for k, f in FILE_KINDS.items() if any(mark in data for mark in f.marks))
-    return next(marked, "scenario")
 
 
 def read_file(

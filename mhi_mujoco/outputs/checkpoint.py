@@ -1,25 +1,75 @@
-"""Checkpoints of a long run (an experiment, a sweep): its finished chunks, kept on disk.
+"""A study's outputs, all or none, and the checkpoints of a long run: its finished
+chunks, kept on disk.
 
-While the run goes, ``OUT/.partial`` holds ``<kind>.json`` (the resolved configuration
-the chunks belong to) and every chunk as it finishes, each file written atomically. An
-interrupted run continues with ``--resume`` from those chunks to the same numbers; a
-folder holding an interrupted run is refused without ``--resume`` or ``--force``, and
-``--resume`` refuses chunks made with another configuration.
+:func:`all_or_none` is the one writer every study runs in (a sweep, an experiment, a
+plug-in's): the output folder is checked before any work; while the run goes,
+``OUT/.partial`` holds ``<kind>.json`` (the resolved configuration the chunks belong to)
+and every chunk as it finishes (:func:`keep_chunk`, with its trial ids), each file written
+atomically; the results are written together (``outputs.files.write_all``), and then the
+checkpoint goes. A run that fails leaves what the folder held: its finished chunks (an
+empty ``.partial`` is removed, and a folder it created and left empty). An interrupted
+run continues with ``--resume`` from those chunks to the same numbers; a folder holding
+an interrupted run is refused without ``--resume`` or ``--force``, ``--resume`` refuses
+chunks made with another configuration, and a chunk of other trials than the plan's.
 """
 
 from __future__ import annotations
 
+import contextlib
 import json
 import shutil
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from mhi_mujoco.core.errors import OutputError
-from mhi_mujoco.outputs.files import json_writer, write_all
+from mhi_mujoco.outputs.files import json_writer, prepare_folder, write_all
 
 PARTIAL = ".partial"  # finished chunks of a run still going or interrupted
+
+
+@contextlib.contextmanager
+def all_or_none(
+    out: Path,
+    names: Sequence[str],
+    *,
+    force: bool = False,
+    resume: bool = False,
+    identity: dict[str, Any] | None = None,
+    kind: str = "",
+) -> Iterator[Path | None]:
+    """Run the body, which writes the files ``names`` into ``out`` all at once, with
+    chunks kept in a checkpoint; yields the checkpoint folder (None without
+    ``identity``: a run that keeps no chunks).
+
+    Args:
+      out: the output folder; created if missing (and removed again if nothing stays).
+      names: the files the run writes there.
+      force: replace results, or an interrupted run, already in ``out``.
+      resume: continue an interrupted run in ``out``.
+      identity: what the chunks belong to (:func:`checkpoint_folder`), or None.
+      kind: what runs (``experiment``, ``sweep``), for the checkpoint's file and messages.
+
+    Raises:
+      OutputError: ``out`` holds results (or an interrupted run) and neither flag is
+        given, it cannot be written, or ``resume`` finds another run's chunks.
+    """
+    created = prepare_folder(out, tuple(names), force or resume)
+    checkpoint: Path | None = None
+    try:
+        if identity is not None:
+            checkpoint = checkpoint_folder(out, identity, kind=kind, force=force, resume=resume)
+        yield checkpoint
+        if checkpoint is not None:
+            shutil.rmtree(checkpoint)
+    except BaseException:
+        if checkpoint is not None and checkpoint.is_dir() and not any(checkpoint.glob("chunk_*")):
+            shutil.rmtree(checkpoint)  # nothing finished: nothing to resume
+        if created and out.is_dir() and not any(out.iterdir()):
+            out.rmdir()
+        raise
 
 
 def checkpoint_folder(
@@ -99,6 +149,39 @@ def write_chunk(
             np.savez(handle, data=np.array(json.dumps(data)), **named)
 
     write_all({chunk_path(folder, index): write})
+
+
+def keep_chunk(
+    folder: Path,
+    index: int,
+    trials: Sequence[int],
+    data: dict[str, Any],
+    arrays: dict[str, np.ndarray] | None = None,
+) -> None:
+    """Keep finished chunk ``index`` of the trials ``trials`` (:func:`write_chunk`), its
+    trial ids beside its ``data``, so that :func:`kept_chunk` can check them."""
+    write_chunk(folder, index, {**data, "trials": [int(t) for t in trials]}, arrays)
+
+
+def kept_chunk(
+    folder: Path, index: int, trials: Sequence[int]
+) -> tuple[dict[str, Any], dict[str, np.ndarray]] | None:
+    """The chunk :func:`keep_chunk` kept at ``index`` (its data and its arrays), or None
+    when it has not finished.
+
+    Raises:
+      OutputError: the chunk cannot be read back, or it holds other trials than
+        ``trials`` (a checkpoint cut another way).
+    """
+    stored = read_chunk(folder, index)
+    if stored is None:
+        return None
+    data, arrays = stored
+    if not isinstance(data, dict) or data.get("trials") != [int(t) for t in trials]:
+        raise OutputError(
+            f"--resume: {folder} holds a chunk {index} of other trials; pass --force to start over"
+        )
+    return data, arrays
 
 
 def read_chunk(folder: Path, index: int) -> tuple[Any, dict[str, np.ndarray]] | None:

@@ -36,7 +36,8 @@ import dataclasses
 import importlib
 from typing import TYPE_CHECKING, Any
 
-if TYPE_CHECKING:  # the one annotation this module's own code needs
+if TYPE_CHECKING:  # the annotations this module's own code needs
+    from mhi_mujoco.core.components import ComponentKind
     from mhi_mujoco.core.registry import Registry
 
 
@@ -47,7 +48,9 @@ class Kind:
     Attributes:
       name: the kind, as :func:`register` and ``mhi-mujoco list`` name it.
       plural: its heading in ``mhi-mujoco list``.
-      registry: ``module:attribute`` of its :class:`Registry` (imported on first use).
+      registry: ``module:attribute`` of the kind's declaration (a scenario's component:
+        a ``core.components.ComponentKind``, whose registry is the kind's), or of its
+        :class:`Registry`; imported on first use.
       contract: the name, in this module, of what a component of the kind implements.
     """
 
@@ -57,6 +60,18 @@ class Kind:
     contract: str
 
     def load(self) -> Registry:
+        """The kind's registry."""
+        declared = self.declaration()
+        return declared.registry if declared is not None else self._target()
+
+    def declaration(self) -> ComponentKind | None:
+        """The kind's declaration, for a kind of a scenario's components; else None."""
+        from mhi_mujoco.core.components import ComponentKind
+
+        found = self._target()
+        return found if isinstance(found, ComponentKind) else None
+
+    def _target(self) -> Any:
         module, attribute = self.registry.split(":")
         return getattr(importlib.import_module(module), attribute)
 
@@ -64,18 +79,20 @@ class Kind:
 KINDS: dict[str, Kind] = {
     kind.name: kind
     for kind in (
-        Kind("estimator", "estimators", "mhi_mujoco.estimators.registry:ESTIMATORS", "Estimator"),
-        Kind("renderer", "renderers", "mhi_mujoco.rendering.base:RENDERERS", "Renderer"),
-        Kind("operator", "operators", "mhi_mujoco.operators.base:OPERATORS", "Operator"),
+        # The kinds of a scenario's components: their declarations.
+        Kind("estimator", "estimators", "mhi_mujoco.estimators.registry:ESTIMATOR", "Estimator"),
+        Kind("renderer", "renderers", "mhi_mujoco.rendering.base:RENDERER", "Renderer"),
+        Kind("operator", "operators", "mhi_mujoco.operators.base:OPERATOR", "Operator"),
         Kind(
             "controller",
             "platform controllers",
-            "mhi_mujoco.control.base:CONTROLLERS",
+            "mhi_mujoco.control.base:CONTROLLER",
             "PlatformController",
         ),
-        Kind("measure", "measures", "mhi_mujoco.perception.base:MEASURES", "Measure"),
-        Kind("sensor", "sensors", "mhi_mujoco.sensing.base:SENSORS", "Sensor"),
-        Kind("study", "studies", "mhi_mujoco.core.files:STUDIES", "Study"),
+        Kind("measure", "measures", "mhi_mujoco.perception.base:MEASURE", "Measure"),
+        Kind("sensor", "sensors", "mhi_mujoco.sensing.base:SENSOR", "Sensor"),
+        # The other kinds: their registries.
+        Kind("study", "studies", "mhi_mujoco.core.kinds:STUDIES", "Study"),
         Kind("executor", "executors", "mhi_mujoco.studies.executors:EXECUTORS", "Executor"),
         Kind(
             "sweep_addon",
@@ -176,6 +193,10 @@ _EXPORTS = {
     "StudyContext": "mhi_mujoco.studies.study",
     "StudyResult": "mhi_mujoco.studies.study",
     "StudyError": "mhi_mujoco.studies.study",
+    "PlannedStudy": "mhi_mujoco.studies.study",
+    "StudyRequest": "mhi_mujoco.studies.study",
+    "StudyPlan": "mhi_mujoco.studies.study",
+    "StudyOutcome": "mhi_mujoco.studies.study",
 }
 
 __all__ = ["KINDS", "Kind", "register", "registry", "unregister", *_EXPORTS]

@@ -46,7 +46,8 @@ from mhi_mujoco.core.config import convert
 from mhi_mujoco.core.errors import ScenarioError
 from mhi_mujoco.core.files import read_file
 from mhi_mujoco.core.validation import Name, check_fields, require_positive
-from mhi_mujoco.outputs.files import json_writer, run_and_write
+from mhi_mujoco.outputs.checkpoint import all_or_none
+from mhi_mujoco.outputs.files import json_writer, write_all
 from mhi_mujoco.outputs.recording.style import rgb as _rgb
 from mhi_mujoco.perception.population import (
     INTERVAL_METHOD,
@@ -406,18 +407,18 @@ def load_coverage_file(name_or_path: str, overrides: Sequence[str] = ()) -> tupl
 def run_coverage_files(
     cfg: CoverageCfg, out: Path, force: bool, progress: Callable[[int, int], None] | None = None
 ) -> dict[str, Any]:
-    """Run a coverage study and write ``coverage.json`` and ``coverage.png``, both or none."""
+    """Run a coverage study and write ``coverage.json`` and ``coverage.png``, both or none
+    (``outputs.checkpoint.all_or_none``)."""
     started = time.perf_counter()
-
-    def work(_) -> tuple[dict, dict]:
+    with all_or_none(out, COVERAGE_FILES, force=force):
         summary = run_coverage(cfg, progress)
         summary["wall_time_s"] = time.perf_counter() - started
-        return summary, {
+        writers = {
             out / "coverage.json": json_writer(summary),
             out / "coverage.png": lambda p: coverage_figure(summary, p),
         }
-
-    return run_and_write(out, COVERAGE_FILES, force, work)
+        write_all(writers, folder=out)
+    return summary
 
 
 def format_coverage(summary: dict[str, Any]) -> str:

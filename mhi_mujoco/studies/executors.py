@@ -21,11 +21,12 @@ order they finish, so that the caller can checkpoint every chunk as it arrives.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import itertools
 import os
 import socket
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from typing import Any, Protocol
 
 from mhi_mujoco.core.errors import MhiError, ScenarioError
@@ -329,3 +330,15 @@ def make_executor(
         cpus_per_task=cpus_per_task,
         node_ip_address=node_ip_address,
     )
+
+
+@contextlib.contextmanager
+def started(start_executor: Callable[[], Executor] | None) -> Iterator[Executor | None]:
+    """The executor ``start_executor`` makes (None without one: the study runs here),
+    shut down when the body ends or fails."""
+    executor = None if start_executor is None else start_executor()
+    try:
+        yield executor
+    finally:
+        if executor is not None:
+            executor.shutdown()

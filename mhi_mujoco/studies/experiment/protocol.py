@@ -38,7 +38,7 @@ import numpy as np
 
 from mhi_mujoco.loop.engine import build_loop
 from mhi_mujoco.loop.scenario import Scenario
-from mhi_mujoco.outputs.checkpoint import read_chunk, write_chunk
+from mhi_mujoco.outputs.checkpoint import keep_chunk, kept_chunk
 from mhi_mujoco.perception.annoyance import AnnoyanceCfg, felt_vibration
 from mhi_mujoco.perception.detectors import DETECTORS, DetectorInput, detect
 from mhi_mujoco.physics.failures import Failure
@@ -180,8 +180,8 @@ def _run_chunk(
     }
 
 
-def _save_chunk(folder: Path, number: int, done: dict) -> None:
-    """Keep a finished chunk in the checkpoint (``outputs.checkpoint``)."""
+def _save_chunk(folder: Path, number: int, trials: range, done: dict) -> None:
+    """Keep a finished chunk of ``trials`` in the checkpoint (``outputs.checkpoint``)."""
     arrays = {f"detected_{k}": v for k, v in done["detected"].items()} | {"max": done["max"]}
     arrays |= {f"kept_{t}": v for t, v in done["kept"].items()}
     meta = {
@@ -189,12 +189,12 @@ def _save_chunk(folder: Path, number: int, done: dict) -> None:
         "wall_s": done["wall_s"],
         "floor_s": done["floor_s"],
     }
-    write_chunk(folder, number, meta, arrays)
+    keep_chunk(folder, number, trials, meta, arrays)
 
 
-def _load_chunk(folder: Path, number: int) -> dict | None:
-    """A chunk :func:`_save_chunk` kept, or None."""
-    stored = read_chunk(folder, number)
+def _load_chunk(folder: Path, number: int, trials: range) -> dict | None:
+    """A chunk :func:`_save_chunk` kept, or None (one of other trials refused)."""
+    stored = kept_chunk(folder, number, trials)
     if stored is None:
         return None
     meta, arrays = stored
@@ -210,9 +210,9 @@ def _load_chunk(folder: Path, number: int) -> dict | None:
     return done
 
 
-def _kept_chunks(checkpoint: Path, count: int) -> dict[int, dict]:
-    """The chunks of ``count`` a checkpoint holds, by number."""
-    kept = {number: _load_chunk(checkpoint, number) for number in range(count)}
+def _kept_chunks(checkpoint: Path, chunks: list[range]) -> dict[int, dict]:
+    """The ``chunks`` (their trials) a checkpoint holds, by number."""
+    kept = {number: _load_chunk(checkpoint, number, t) for number, t in enumerate(chunks)}
     return {number: d for number, d in kept.items() if d is not None}
 
 
@@ -257,7 +257,8 @@ def measure_trials(
     period = cfg.scenario.timing.haptic_period_s
     keep = set(keep_force)
     starts = list(range(0, len(scenarios), chunk))
-    done = {} if checkpoint is None else _kept_chunks(checkpoint, len(starts))
+    cut = [range(start, min(start + chunk, len(scenarios))) for start in starts]
+    done = {} if checkpoint is None else _kept_chunks(checkpoint, cut)
     todo = [number for number in range(len(starts)) if number not in done]
     if on_start is not None:
         on_start(sum(len(d["max"]) for d in done.values()), len(done), len(scenarios))
@@ -277,7 +278,7 @@ def measure_trials(
     def finished(index: int, result: dict) -> None:
         number = todo[index]
         if checkpoint is not None:
-            _save_chunk(checkpoint, number, result)
+            _save_chunk(checkpoint, number, cut[number], result)
         done[number] = result
         if on_chunk is not None:
             count = sum(len(done[n]["max"]) for n in done)

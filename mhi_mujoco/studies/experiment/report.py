@@ -3,7 +3,8 @@
 ``results.json`` (``summarize_experiment``), ``trials.csv`` (``trial_rows``), the figure
 and the recording are written together, all or none. While the experiment runs, its
 finished chunks are kept in ``OUT/.partial`` (with the resolved configuration they belong
-to), so that an interrupted run can be continued with ``--resume`` to the same numbers.
+to), so that an interrupted run can be continued with ``--resume`` to the same numbers:
+the one writer of every study (``outputs.checkpoint.all_or_none``).
 """
 
 from __future__ import annotations
@@ -11,7 +12,6 @@ from __future__ import annotations
 import contextlib
 import csv
 import dataclasses
-import shutil
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any, Protocol
@@ -19,10 +19,11 @@ from typing import Any, Protocol
 import numpy as np
 
 from mhi_mujoco.core.tables import csv_cell
-from mhi_mujoco.outputs.checkpoint import checkpoint_folder
-from mhi_mujoco.outputs.files import json_writer, prepare_folder, write_all
+from mhi_mujoco.outputs.checkpoint import all_or_none
+from mhi_mujoco.outputs.files import json_writer, write_all
 from mhi_mujoco.outputs.progress import Progress, SessionTimes, overall, say_resuming, shown
 from mhi_mujoco.outputs.recording.experiment import write_experiment_recording
+from mhi_mujoco.studies.executors import started
 from mhi_mujoco.studies.experiment.analysis import ExperimentResult
 from mhi_mujoco.studies.experiment.figure import thresholds_figure
 from mhi_mujoco.studies.experiment.predictive import panel_predictive
@@ -132,28 +133,22 @@ def run_experiment_files(
     simulating and the time analysing and writing), for the command's last line.
     """
     names = (*EXPERIMENT_FILES, *(name for c in companions for name in c.files))
-    created = prepare_folder(out, names, force or resume)
-    checkpoint = checkpoint_folder(
-        out, resolved_dict(cfg), kind="experiment", force=force, resume=resume
-    )
     show = shown(progress)
     times = times if times is not None else SessionTimes()
-    try:
-        executor = None if start_executor is None else start_executor()
-        try:
-            with times.simulating():
-                result = None
-                for companion in companions:
-                    baseline = companion.run(
-                        cfg, executor=executor, nthread=nthread, progress=show, times=times
-                    )
-                    result = result if result is not None else baseline
-                if result is None:
-                    run = _Run(out if resume else None, nthread, measure_floor, show, times)
-                    result = _simulated(cfg, checkpoint, executor, run)
-        finally:
-            if executor is not None:
-                executor.shutdown()
+    with all_or_none(
+        out, names, force=force, resume=resume, identity=resolved_dict(cfg), kind="experiment"
+    ) as checkpoint:
+        assert checkpoint is not None
+        with started(start_executor) as executor, times.simulating():
+            result = None
+            for companion in companions:
+                baseline = companion.run(
+                    cfg, executor=executor, nthread=nthread, progress=show, times=times
+                )
+                result = result if result is not None else baseline
+            if result is None:
+                run = _Run(out if resume else None, nthread, measure_floor, show, times)
+                result = _simulated(cfg, checkpoint, executor, run)
         with times.writing():
             predictive = panel_predictive(result, progress=show)
             summary = summarize_experiment(result, predictive=predictive)
@@ -161,11 +156,6 @@ def run_experiment_files(
             for companion in companions:
                 extra |= companion.add_to(summary, out)
             write_all(_experiment_writers(result, summary, out) | extra, folder=out)
-        shutil.rmtree(checkpoint)
-    except BaseException:
-        if created and not any(out.iterdir()):
-            out.rmdir()
-        raise
     return summary
 
 
@@ -222,14 +212,9 @@ def write_experiment(result, out: Path | str, force: bool = False) -> dict[str, 
         be written.
     """
     out = Path(out)
-    created = prepare_folder(out, EXPERIMENT_FILES, force)
-    summary = summarize_experiment(result, predictive=panel_predictive(result))
-    try:
+    with all_or_none(out, EXPERIMENT_FILES, force=force):
+        summary = summarize_experiment(result, predictive=panel_predictive(result))
         write_all(_experiment_writers(result, summary, out), folder=out)
-    except BaseException:
-        if created and not any(out.iterdir()):
-            out.rmdir()
-        raise
     return summary
 
 

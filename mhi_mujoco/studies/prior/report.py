@@ -22,7 +22,9 @@ from typing import Any
 import numpy as np
 
 from mhi_mujoco.core.tables import csv_cell
-from mhi_mujoco.outputs.files import json_writer, run_and_write
+from mhi_mujoco.outputs.checkpoint import all_or_none
+from mhi_mujoco.outputs.files import json_writer, write_all
+from mhi_mujoco.studies.executors import started
 from mhi_mujoco.studies.prior.analysis import PAPER, csv_columns, output_names, study_summary
 from mhi_mujoco.studies.prior.draws import PriorStudyResult, run_prior_study
 from mhi_mujoco.studies.prior.file import PriorStudyCfg
@@ -78,20 +80,21 @@ def run_prior_files(
     nthread: int = 0,
     start_executor=None,
 ) -> dict[str, Any]:
-    """Run a prior study and write its five files into ``out``, all or none."""
-
-    def work(executor) -> tuple[dict[str, Any], dict]:
-        result = run_prior_study(
-            study,
-            overrides,
-            nthread=nthread,
-            progress=sys.stderr.isatty(),
-            on_step=lambda line: print(f"  {line}", file=sys.stderr, flush=True),
-            executor=executor,
-        )
-        return prior_writers(result, out)
-
-    return run_and_write(out, PRIOR_FILES, force, work, start_executor)
+    """Run a prior study and write its five files into ``out``, all or none
+    (``outputs.checkpoint.all_or_none``)."""
+    with all_or_none(out, PRIOR_FILES, force=force):
+        with started(start_executor) as executor:
+            result = run_prior_study(
+                study,
+                overrides,
+                nthread=nthread,
+                progress=sys.stderr.isatty(),
+                on_step=lambda line: print(f"  {line}", file=sys.stderr, flush=True),
+                executor=executor,
+            )
+        summary, writers = prior_writers(result, out)
+        write_all(writers, folder=out)
+    return summary
 
 
 def _interval(entry: dict[str, Any], key: str, digits: int = 2) -> str:

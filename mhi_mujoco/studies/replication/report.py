@@ -10,7 +10,8 @@ from pathlib import Path
 from typing import Any
 
 from mhi_mujoco.core.tables import csv_cell
-from mhi_mujoco.outputs.files import json_writer, run_and_write
+from mhi_mujoco.outputs.checkpoint import all_or_none
+from mhi_mujoco.outputs.files import json_writer, write_all
 from mhi_mujoco.studies.replication.figure import power_figure
 from mhi_mujoco.studies.replication.study import ReplicationCfg, run_replication
 
@@ -49,17 +50,17 @@ def run_replication_files(
     nthread: int = 0,
     progress: Callable[[str], None] | None = None,
 ) -> dict[str, Any]:
-    """Run a replication study and write its three files, all or none."""
-
-    def work(_) -> tuple[dict, dict]:
+    """Run a replication study and write its three files, all or none
+    (``outputs.checkpoint.all_or_none``)."""
+    with all_or_none(out, REPLICATION_FILES, force=force):
         summary, rows = run_replication(cfg, nthread=nthread, progress=progress)
-        return summary, {
+        writers = {
             out / "power.csv": lambda p: write_power_csv(rows, p),
             out / "power.png": lambda p: power_figure(rows, summary, p),
             out / "replication.json": json_writer(_json_safe(summary)),
         }
-
-    return run_and_write(out, REPLICATION_FILES, force, work)
+        write_all(writers, folder=out)
+    return summary
 
 
 def _json_safe(value: Any) -> Any:

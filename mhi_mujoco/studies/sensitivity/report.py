@@ -13,7 +13,9 @@ from typing import Any
 import numpy as np
 
 from mhi_mujoco.core.tables import csv_cell
-from mhi_mujoco.outputs.files import json_writer, run_and_write
+from mhi_mujoco.outputs.checkpoint import all_or_none
+from mhi_mujoco.outputs.files import json_writer, write_all
+from mhi_mujoco.studies.executors import started
 from mhi_mujoco.studies.experiment.protocol import PAPER_TABLE_2
 from mhi_mujoco.studies.sensitivity.study import (
     PAPER_RATIO,
@@ -69,20 +71,21 @@ def run_study_files(
     nthread: int = 0,
     start_executor=None,
 ) -> dict[str, Any]:
-    """Run a study and write its files into ``out``, all or none; return the summary."""
-
-    def work(executor) -> tuple[dict[str, Any], dict]:
-        result = run_study(
-            study,
-            overrides,
-            nthread=nthread,
-            progress=sys.stderr.isatty(),
-            on_variant=print_variant,
-            executor=executor,
-        )
-        return study_summary(result), study_writers(result, out)
-
-    return run_and_write(out, SENSITIVITY_FILES, force, work, start_executor)
+    """Run a study and write its files into ``out``, all or none
+    (``outputs.checkpoint.all_or_none``); return the summary."""
+    with all_or_none(out, SENSITIVITY_FILES, force=force):
+        with started(start_executor) as executor:
+            result = run_study(
+                study,
+                overrides,
+                nthread=nthread,
+                progress=sys.stderr.isatty(),
+                on_variant=print_variant,
+                executor=executor,
+            )
+        summary = study_summary(result)
+        write_all(study_writers(result, out), folder=out)
+    return summary
 
 
 def print_variant(number: int, total: int, label: str) -> None:

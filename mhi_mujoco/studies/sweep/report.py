@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import csv
 import json
-import shutil
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -19,15 +18,14 @@ from typing import Any
 
 import numpy as np
 
-from mhi_mujoco.core.errors import OutputError
 from mhi_mujoco.core.files import dump_toml
 from mhi_mujoco.core.tables import csv_cell
 from mhi_mujoco.core.versions import versions
 from mhi_mujoco.loop.metrics import FLAG_METRICS, TEXT_METRICS
-from mhi_mujoco.outputs.checkpoint import checkpoint_folder, read_chunk, write_chunk
-from mhi_mujoco.outputs.files import json_writer, prepare_folder, write_all
+from mhi_mujoco.outputs.checkpoint import all_or_none, keep_chunk, kept_chunk, read_chunk
+from mhi_mujoco.outputs.files import json_writer, write_all
 from mhi_mujoco.outputs.progress import Progress, SessionTimes, overall, say_resuming
-from mhi_mujoco.studies.executors import Executor
+from mhi_mujoco.studies.executors import Executor, started
 from mhi_mujoco.studies.sweep.addons import SweepDesign, enabled_addons
 from mhi_mujoco.studies.sweep.grid import (
     RESULT_METRICS,
@@ -263,35 +261,25 @@ def run_sweep_files(
       OutputError: ``out`` holds results (or an interrupted sweep) and neither flag is
         given, or it cannot be written.
     """
-    created = prepare_folder(out, sweep_files(plan), force or resume)
-    checkpoint: Path | None = None
-    try:
-        checkpoint = checkpoint_folder(
-            out, identity(plan), kind="sweep", force=force, resume=resume
-        )
+    with all_or_none(
+        out, sweep_files(plan), force=force, resume=resume, identity=identity(plan), kind="sweep"
+    ) as kept_in:
+        assert kept_in is not None
+        checkpoint = kept_in
         times = times if times is not None else SessionTimes()
         design = sweep_design(plan)
         total = plan.ntrials if design is None else plan.cfg.max_trials  # a design: at most
         kept, chunks = _kept(checkpoint)
         if resume:
             say_resuming(out, kept, total, chunks, at_most=design is not None)
-        executor = start_executor()
-        try:
+        with started(start_executor) as executor:
+            assert executor is not None
             bar = overall(total, plan.cfg.name, done=kept, progress=progress, times=times)
             with times.simulating(), bar as trials_done:
                 table, timing, stages = _run_stages(plan, design, executor, checkpoint, trials_done)
             summary = sweep_summary(plan, table, executor, timing)
-        finally:
-            executor.shutdown()
         with times.writing():
             _write_sweep(plan, design, table, summary, stages, out)
-        shutil.rmtree(checkpoint)
-    except BaseException:
-        if checkpoint is not None and checkpoint.is_dir() and not any(checkpoint.glob("chunk_*")):
-            shutil.rmtree(checkpoint)  # nothing finished: nothing to resume
-        if created and out.is_dir() and not any(out.iterdir()):
-            out.rmdir()
-        raise
     return summary
 
 
@@ -381,15 +369,9 @@ def _stored_chunks(plan: SweepPlan, checkpoint: Path, offset: int) -> dict[int, 
     """The chunks of ``plan`` kept in ``checkpoint`` (from index ``offset`` on)."""
     chunks = {}
     for index, trials in enumerate(plan.chunks):
-        stored = read_chunk(checkpoint, offset + index)
-        kept = None if stored is None else stored[0]
-        if kept is not None:
-            if kept["trials"] != [int(t) for t in trials]:
-                raise OutputError(
-                    f"--resume: {checkpoint} holds a chunk {offset + index} of other trials; "
-                    "pass --force to start over"
-                )
-            chunks[index] = kept
+        stored = kept_chunk(checkpoint, offset + index, [int(t) for t in trials])
+        if stored is not None:
+            chunks[index] = stored[0]
     return chunks
 
 
@@ -441,7 +423,7 @@ def _run_chunks(
     def on_done(position: int, result: dict[str, Any]) -> None:
         nonlocal simulated, chunk_wall
         index = pending[position]
-        write_chunk(checkpoint, offset + index, result)
+        keep_chunk(checkpoint, offset + index, result["trials"], result)
         chunks[index] = result
         simulated += result["simulated_s"]
         chunk_wall += result["wall_s"]
