@@ -11,6 +11,7 @@ from mhi_mujoco.outputs.checkpoint import (
     all_or_none,
     keep_chunk,
     kept_chunk,
+    write_chunk,
 )
 from mhi_mujoco.outputs.files import write_all
 
@@ -135,6 +136,16 @@ def test_resume_refuses_a_chunk_of_other_trials(tmp_path):
     ):
         kept_chunk(kept, 0, [0, 1, 2])
     assert (out / PARTIAL / "chunk_00000.npz").is_file()  # still there to resume
+
+
+def test_resume_takes_a_chunk_an_earlier_version_kept_without_its_trial_ids(tmp_path):
+    out = tmp_path / "out"
+    _interrupted(out)
+    write_chunk(out / PARTIAL, 0, {"value": 1.5})  # an experiment's chunk before the ids
+    with all_or_none(out, ["a.txt"], resume=True, identity=IDENTITY, kind="tiny") as kept:
+        data, _ = kept_chunk(kept, 0, [0, 1])
+        assert data == {"value": 1.5}
+        write_all({out / "a.txt": _text("done")}, folder=out)
 
 
 def test_resume_without_an_interrupted_run_is_refused(tmp_path):

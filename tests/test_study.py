@@ -118,6 +118,20 @@ def test_a_study_that_says_nothing_of_itself_is_refused():
         STUDIES.register("mute", Mute())
 
 
+@pytest.mark.parametrize(
+    ("members", "lacks", "contract"),
+    [
+        (("what", "files", "load", "describe"), "run", "Study"),
+        (("what", "plan"), "execute", "PlannedStudy"),
+    ],
+)
+def test_a_study_lacking_a_step_of_its_contract_is_refused_naming_it(members, lacks, contract):
+    study = type("Partial", (), dict.fromkeys(members, "x"))()
+    with pytest.raises(MhiError, match=rf"has no '{lacks}'; .*plugins\.{contract}\)"):
+        STUDIES.register("partial", study)
+    assert "partial" not in STUDIES
+
+
 def test_a_file_of_a_command_the_sweep_does_not_run_names_the_command(tmp_path, capsys):
     path = tmp_path / "scene.toml"
     path.write_text("duration_s = 1.0\n")

@@ -14,9 +14,10 @@ from mhi_mujoco.core.versions import __version__
 from mhi_mujoco.estimators.registry import ESTIMATORS
 from mhi_mujoco.loop.trace import DISPLAY_RATE_HZ
 from mhi_mujoco.studies.executors import EXECUTORS
+from mhi_mujoco.studies.study import CHUNK_TRIALS
 
 # A sweep's trials per chunk, and the size above which it asks for --yes.
-DEFAULT_CHUNK_TRIALS = 400
+DEFAULT_CHUNK_TRIALS = CHUNK_TRIALS
 DEFAULT_MAX_TRIALS = 100_000
 
 

@@ -28,7 +28,7 @@ from mhi_mujoco.cli.common import (
 
 def study_command(kind: str, args: argparse.Namespace, file: str, **options: Any) -> int:
     """Run the study of ``kind`` on ``file`` as the command line asks; its exit status."""
-    from mhi_mujoco.studies.study import StudyRequest, execute_study, plan_study
+    from mhi_mujoco.studies.study import CHUNK_TRIALS, StudyRequest, execute_study, plan_study
 
     request = StudyRequest(
         file=file,
@@ -37,7 +37,7 @@ def study_command(kind: str, args: argparse.Namespace, file: str, **options: Any
         resume=args.resume,
         nthread=args.nthread,
         executor=args.executor,
-        chunk_trials=getattr(args, "chunk_trials", 400),
+        chunk_trials=getattr(args, "chunk_trials", CHUNK_TRIALS),
         start_executor=executor_factory(args),
         guard=lambda trials, what: _guard(args, trials, what),
         check_executor=lambda: check_executor_options(args),

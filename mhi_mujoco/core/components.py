@@ -56,7 +56,8 @@ class ComponentTable:
 
     A subclass is a frozen dataclass with a ``params`` field that names its kind,
     ``class RendererCfg(ComponentTable, kind=RENDERER)``, which gives it ``registry`` and
-    ``prefix``. Its ``__post_init__``, if it has one of its own, calls this one's.
+    ``prefix``. Its ``__post_init__``, if it has one of its own, calls this one's, or
+    its two checks (``_check_selected``, ``_check_params``) with its own between them.
     """
 
     kind: ClassVar[ComponentKind]

@@ -46,14 +46,22 @@ SCENARIO_KIND = FileKind("a scenario", "scenario", "run")
 
 
 def _check_study(name: str, obj: object, where: str) -> None:
-    """A study says what its files are, and writes some (``studies.study.Study``)."""
-    missing = [a for a in ("what", "files") if not hasattr(obj, a)]
-    if hasattr(obj, "plan"):  # a study that plans itself names its files in its plan
-        missing = [a for a in missing if a != "files"]
+    """A study has what either contract asks (``studies.study``): ``what``, ``files``,
+    ``load``, ``describe`` and ``run`` (``Study``), or ``what``, ``plan`` and ``execute``
+    (``PlannedStudy``, which names its files in its plan)."""
+    planned = hasattr(obj, "plan")
+    needed = (
+        ("what", "plan", "execute") if planned else ("what", "files", "load", "describe", "run")
+    )
+    missing = [a for a in needed if not hasattr(obj, a)]
     if missing:
+        contract = (
+            "what, plan and execute (mhi_mujoco.plugins.PlannedStudy)"
+            if planned
+            else "what, files, load, describe and run (mhi_mujoco.plugins.Study)"
+        )
         raise ScenarioError(
-            f"study {name!r}{where}: has no {missing[0]!r}; a study declares what, files, "
-            "load, describe and run (mhi_mujoco.plugins.Study)"
+            f"study {name!r}{where}: has no {missing[0]!r}; a study declares {contract}"
         )
 
 

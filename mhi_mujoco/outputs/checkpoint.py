@@ -171,13 +171,17 @@ def kept_chunk(
 
     Raises:
       OutputError: the chunk cannot be read back, or it holds other trials than
-        ``trials`` (a checkpoint cut another way).
+        ``trials`` (a checkpoint cut another way). A chunk without trial ids (an
+        experiment's kept by an earlier version) is taken on the checkpoint's identity.
     """
     stored = read_chunk(folder, index)
     if stored is None:
         return None
     data, arrays = stored
-    if not isinstance(data, dict) or data.get("trials") != [int(t) for t in trials]:
+    # A chunk kept before the trial ids were (an experiment's, by an older version) has
+    # only the checkpoint's identity to go by, which already fixes how trials are cut.
+    older = isinstance(data, dict) and "trials" not in data
+    if not older and (not isinstance(data, dict) or data["trials"] != [int(t) for t in trials]):
         raise OutputError(
             f"--resume: {folder} holds a chunk {index} of other trials; pass --force to start over"
         )

@@ -115,32 +115,41 @@ def contact_ripple(
     trial, start, stop = contact_stretches(stretches)
     length = stop - start
 
-    def filtered(ticks: int) -> tuple[np.ndarray, np.ndarray, list[np.ndarray]]:
-        # Stretches of one length go through one batched transform.
+    def where(ticks: int) -> tuple[np.ndarray, np.ndarray]:
+        """The stretches of ``ticks`` ticks: their rows (m, 1) and ticks (m, L)."""
         same = np.nonzero(length == ticks)[0]
-        rows = trial[same, None]
-        cols = start[same, None] + np.arange(ticks)  # (m, L)
-        x = force_n[rows, cols]
+        return trial[same, None], start[same, None] + np.arange(ticks)
+
+    def filtered(ticks: int) -> list[np.ndarray]:
+        # Stretches of one length go through one batched transform.
+        x = force_n[where(ticks)]
         chord = x[:, :1] + (x[:, -1:] - x[:, :1]) * (np.arange(ticks) / (ticks - 1))
         r = x - chord
         period = np.concatenate([r, -r[:, -2:0:-1]], axis=1)  # (m, 2L − 2)
         spectrum = np.fft.rfft(period, axis=1)
         freq = np.fft.rfftfreq(period.shape[1], d=period_s)
-        kept = [
+        return [
             np.fft.irfft(spectrum * weight(freq), n=period.shape[1], axis=1)[:, :ticks]
             for weight in weights
         ]
-        return rows, cols, kept
 
-    lengths = [int(ticks) for ticks in np.unique(length[length >= 3])]
-    if workers > 1 and len(lengths) > 1:  # numpy's transforms release the GIL
-        with ThreadPoolExecutor(min(workers, len(lengths))) as pool:
-            results = list(pool.map(filtered, lengths))
-    else:
-        results = [filtered(ticks) for ticks in lengths]
-    for rows, cols, kept in results:
+    def write(ticks: int, kept: list[np.ndarray]) -> None:
+        rows, cols = where(ticks)
         for target, ripple in zip(out, kept, strict=True):
             target[rows, cols] = ripple
+
+    lengths = [int(ticks) for ticks in np.unique(length[length >= 3])]
+    if workers <= 1 or len(lengths) <= 1:
+        for ticks in lengths:
+            write(ticks, filtered(ticks))
+        return out
+    # numpy's transforms release the GIL. A window of ``workers`` lengths at a time, each
+    # written as it comes back: no more than that many lengths' ripples are held at once.
+    with ThreadPoolExecutor(min(workers, len(lengths))) as pool:
+        for first in range(0, len(lengths), workers):
+            window = lengths[first : first + workers]
+            for ticks, kept in zip(window, pool.map(filtered, window), strict=True):
+                write(ticks, kept)
     return out
 
 

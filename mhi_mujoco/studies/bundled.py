@@ -21,9 +21,9 @@ if TYPE_CHECKING:  # annotations only: the machinery is imported when a study pl
 
 
 def _wrote(out: Path, names: tuple[str, ...] | list[str], wall_s: float | None = None) -> str:
-    """The report's last line: the files written (and the wall time [s])."""
-    took = "" if wall_s is None else f" in {wall_s:.1f} s"
-    return f"  wrote {', '.join(str(out / n) for n in names)}{took}"
+    from mhi_mujoco.studies.study import wrote_line
+
+    return wrote_line(out, names, wall_s)
 
 
 def _out(request: StudyRequest) -> Path:

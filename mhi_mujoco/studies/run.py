@@ -25,7 +25,8 @@ from mhi_mujoco.core.versions import versions
 from mhi_mujoco.loop.engine import build_loop, simulate
 from mhi_mujoco.loop.scenario import Scenario
 from mhi_mujoco.loop.trace import Trace
-from mhi_mujoco.outputs.files import json_writer, prepare_folder, write_all
+from mhi_mujoco.outputs.checkpoint import all_or_none
+from mhi_mujoco.outputs.files import json_writer, write_all
 from mhi_mujoco.outputs.recording import write_recording
 from mhi_mujoco.outputs.recording.scene import SceneCfg
 
@@ -262,21 +263,19 @@ def run_scenarios(
     """
     scene = scene or SceneCfg()
     environment = bool(scenarios[0].environment.file)
-    created = prepare_folder(out, run_files(len(scenarios), environment), force)
-    streamed = None
-    try:
-        if environment or measures:
-            summary, writers = _whole_run(scenarios, out, nthread, scene, measures)
-        else:
-            streamed = _staging(out, RECORDING_FILE)
-            summary, writers = _streamed_run(scenarios, out, nthread, scene, streamed)
-        write_all(writers, folder=out)
-    except BaseException:
-        if streamed is not None:
-            streamed.unlink(missing_ok=True)
-        if created and not any(out.iterdir()):
-            out.rmdir()
-        raise
+    with all_or_none(out, run_files(len(scenarios), environment), force=force):
+        # The recording of a streamed run goes to a staged file while it runs.
+        streamed = None if environment or measures else _staging(out, RECORDING_FILE)
+        try:
+            if streamed is None:
+                summary, writers = _whole_run(scenarios, out, nthread, scene, measures)
+            else:
+                summary, writers = _streamed_run(scenarios, out, nthread, scene, streamed)
+            write_all(writers, folder=out)
+        except BaseException:
+            if streamed is not None:
+                streamed.unlink(missing_ok=True)
+            raise
     return summary
 
 

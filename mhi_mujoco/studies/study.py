@@ -43,6 +43,9 @@ from mhi_mujoco.core.files import STUDIES, read_file
 from mhi_mujoco.outputs.checkpoint import all_or_none
 from mhi_mujoco.outputs.files import write_all
 
+# The most trials a chunk of a checkpointed study has, one batch each (``--chunk-trials``).
+CHUNK_TRIALS = 400
+
 
 class StudyError(MhiError):
     """A study plug-in broke its contract (its files, its result)."""
@@ -158,7 +161,7 @@ class StudyRequest:
     resume: bool = False
     nthread: int = 0
     executor: str = "local"
-    chunk_trials: int = 400
+    chunk_trials: int = CHUNK_TRIALS
     start_executor: Callable[[], Any] | None = None
     say: Callable[[str], None] = _say
     guard: Callable[[int, str], None] = _unchecked
@@ -210,9 +213,10 @@ class StudyOutcome:
 
 
 class PlannedStudy(Protocol):
-    """A study that runs the runner's two steps itself (the bundled ones): it plans
-    chunks, runs them on an executor and keeps them in a checkpoint. It declares its
-    kind of file as :class:`Study` does; its files are its plan's."""
+    """A study that runs the runner's two steps itself (the bundled ones): it plans its
+    trials and runs them, on an executor where it has one (the sweep and the experiment
+    also keep finished chunks for ``--resume``). It declares its kind of file as
+    :class:`Study` does; its files are its plan's."""
 
     what: str
 
@@ -243,6 +247,12 @@ def plan_study(kind: str, request: StudyRequest) -> StudyPlan:
     return StudyPlan(str(name), line, tuple(found.files), cfg)
 
 
+def wrote_line(out: Path, names: Sequence[str], wall_s: float | None = None) -> str:
+    """A study report's last line: the files written into ``out`` (and the wall time [s])."""
+    took = "" if wall_s is None else f" in {wall_s:.1f} s"
+    return f"  wrote {', '.join(str(out / n) for n in names)}{took}"
+
+
 def execute_study(kind: str, plan: StudyPlan, request: StudyRequest) -> StudyOutcome:
     """Run the planned study of ``kind`` into ``request.out`` (its own ``execute``, else
     :func:`run_study`)."""
@@ -254,5 +264,4 @@ def execute_study(kind: str, plan: StudyPlan, request: StudyRequest) -> StudyOut
     out = request.out
     context = StudyContext(out=out, nthread=request.nthread, overrides=request.overrides)
     result, wall_s = run_study(study, plan.work, out, force=request.force, context=context)
-    wrote = f"  wrote {', '.join(str(out / n) for n in study.files)} in {wall_s:.1f} s"
-    return StudyOutcome(f"{result.report}\n{wrote}")
+    return StudyOutcome(f"{result.report}\n{wrote_line(out, study.files, wall_s)}")
