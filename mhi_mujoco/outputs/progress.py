@@ -44,23 +44,22 @@ class SessionTimes:
     simulate_s: float = 0.0
     write_s: float = 0.0
 
-    @contextlib.contextmanager
-    def simulating(self) -> Iterator[None]:
+    def simulating(self) -> contextlib.AbstractContextManager[None]:
         """Time the simulation (the trials' counts come from ``overall(times=...)``)."""
-        started = time.perf_counter()
-        try:
-            yield
-        finally:
-            self.simulate_s += time.perf_counter() - started
+        return self._timed("simulate_s")
+
+    def writing(self) -> contextlib.AbstractContextManager[None]:
+        """Time the analysis and the writing of the results."""
+        return self._timed("write_s")
 
     @contextlib.contextmanager
-    def writing(self) -> Iterator[None]:
-        """Time the analysis and the writing of the results."""
+    def _timed(self, field: str) -> Iterator[None]:
+        """Add the wall time of the body to ``field`` [s]."""
         started = time.perf_counter()
         try:
             yield
         finally:
-            self.write_s += time.perf_counter() - started
+            setattr(self, field, getattr(self, field) + time.perf_counter() - started)
 
     def line(self, total_s: float, unit: str = "trial") -> str:
         """``simulated 36 trials in 88.0 s (24 more from the checkpoint), analysed and wrote

@@ -26,6 +26,23 @@ def _wrote(out: Path, names: tuple[str, ...] | list[str], wall_s: float | None =
     return wrote_line(out, names, wall_s)
 
 
+def _closing(out: Path, names: tuple[str, ...], times: Any, started: float) -> list[str]:
+    """A checkpointed study's last lines: what it wrote, then where its time went
+    (``times``: its ``outputs.progress.SessionTimes``; ``started``: its perf_counter)."""
+    return [_wrote(out, names), f"  {times.line(time.perf_counter() - started)}"]
+
+
+def _runs_whole(option: str, whole: bool) -> None:
+    """Refuse an experiment's companion study (``option``) with ``--resume`` or
+    ``--measure-floor`` (``whole``): the companion runs whole."""
+    if whole:
+        from mhi_mujoco.core.errors import ScenarioError
+
+        raise ScenarioError(
+            f"{option}: a study runs whole; it takes neither --resume nor --measure-floor"
+        )
+
+
 def _out(request: StudyRequest) -> Path:
     assert request.out is not None  # the command names it from the plan
     return request.out
@@ -77,7 +94,7 @@ class SweepStudy:
             table = addon.format(summary[name])
             if table is not None:
                 lines.append(table)
-        lines += [_wrote(out, plan.files), f"  {times.line(time.perf_counter() - started)}"]
+        lines += _closing(out, plan.files, times, started)
         failed = summary["failed_trials"]
         warnings: tuple[str, ...] = ()
         if failed:
@@ -100,7 +117,6 @@ class ExperimentStudy:
     listed = "experiment"
 
     def plan(self, request: StudyRequest) -> StudyPlan:
-        from mhi_mujoco.core.errors import ScenarioError
         from mhi_mujoco.studies.experiment.plan import plan_trials
         from mhi_mujoco.studies.experiment.protocol import load_experiment
         from mhi_mujoco.studies.experiment.report import EXPERIMENT_FILES
@@ -114,21 +130,14 @@ class ExperimentStudy:
             from mhi_mujoco.studies.sensitivity.report import SensitivityCompanion
             from mhi_mujoco.studies.sensitivity.study import load_study
 
-            if whole:
-                raise ScenarioError(
-                    "--sensitivity: a study runs whole; it takes neither --resume nor "
-                    "--measure-floor"
-                )
+            _runs_whole("--sensitivity", whole)
             companions.append(SensitivityCompanion(load_study(sensitivity), request.overrides))
         if request.options.get("prior") is not None:
             from mhi_mujoco.studies.prior.report import PriorCompanion
             from mhi_mujoco.studies.prior.study import load_prior_study, plan_prior_study
 
             prior = load_prior_study(request.options["prior"])
-            if whole:
-                raise ScenarioError(
-                    "--prior: a study runs whole; it takes neither --resume nor --measure-floor"
-                )
+            _runs_whole("--prior", whole)
             plan_prior_study(prior, request.overrides)  # every draw checked before anything runs
             companions.append(PriorCompanion(prior, request.overrides))
         request.check_executor()
@@ -171,7 +180,7 @@ class ExperimentStudy:
                     f"{lost} trials of the study's variants failed (failed_trials in "
                     "sensitivity.csv)"
                 )
-        lines += [_wrote(out, plan.files), f"  {times.line(time.perf_counter() - started)}"]
+        lines += _closing(out, plan.files, times, started)
         return StudyOutcome(
             "\n".join(lines),
             tuple(warnings),
