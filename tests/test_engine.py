@@ -242,3 +242,28 @@ def test_wall_damping_is_rendered_and_never_pulls():
     assert not np.array_equal(damped.force, plain.force)
     # The force always pushes out of the wall (−n), never in.
     assert np.all(np.einsum("ntj,nj->nt", damped.force, damped.wall_normal) <= 1e-12)
+
+
+def test_the_replayed_floor_is_the_closed_loops_own_physics():
+    # The bench's floor replays the controls a run applied: the same batch stepped
+    # through them must end in the run's own state, bit for bit, whether stepped whole
+    # or in parts; the floor at rest is another motion.
+    from mhi_mujoco.loop.engine import build_loop
+
+    scenarios = [shortened("wall_slide", 0.3, f"seed={seed}") for seed in (0, 1)]
+    loop = build_loop(scenarios, nthread=1, tick="auto")
+    controls = loop.run_controls()
+    assert controls.shape == (loop.nticks, 2, loop.ctrl.shape[1])
+    assert np.abs(controls).max() > 0.0  # the run commanded something
+    loop.run(keep=())
+    final = loop.qpos.copy()
+    loop.run_floor(controls)
+    np.testing.assert_array_equal(loop.qpos, final)
+    steps = loop.floor_steps(controls)
+    spent = [steps(start, min(start + 70, loop.nticks)) for start in range(0, loop.nticks, 70)]
+    assert all(s > 0.0 for s in spent)
+    np.testing.assert_array_equal(loop.qpos, final)
+    loop.run_floor()
+    assert not np.array_equal(loop.qpos, final)
+    with pytest.raises(ValueError, match=r"controls of shape \(3, 2, \d+\): expected"):
+        loop.run_floor(controls[:3])

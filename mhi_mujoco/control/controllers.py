@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from mhi_mujoco.control.base import ControllerContext, ControllerInput
-from mhi_mujoco.control.platform import centring_error, position_servo, velocity_command
+from mhi_mujoco.control.platform import centring_error, platform_command, position_servo
 from mhi_mujoco.core.pose import wrap_angle
 
 
@@ -37,9 +37,10 @@ class VelocityController:
         return centring_error(inputs.arm, self.centre, inputs.odometry[:, 2], inputs.yaw_reference)
 
     def command(self, inputs: ControllerInput) -> np.ndarray:
-        return velocity_command(
-            self.error(inputs), self.tracking_gain, self.yaw_gain, self.max_speed,
-            self.max_yaw_rate,
+        # velocity_command of the centring error, in one compiled pass
+        return platform_command(
+            inputs.arm, self.centre, inputs.odometry[:, 2], inputs.yaw_reference,
+            self.tracking_gain, self.yaw_gain, self.max_speed, self.max_yaw_rate,
         )  # fmt: skip
 
 

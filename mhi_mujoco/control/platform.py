@@ -34,12 +34,17 @@ import numpy as np
 
 from mhi_mujoco.control.base import CONTROLLERS, ControllerCfg
 from mhi_mujoco.core.errors import ScenarioError
-from mhi_mujoco.core.pose import rotate_z, wrap_angle
 from mhi_mujoco.core.validation import (
     Positive,
     Range,
     check_fields,
     require_range,
+)
+from mhi_mujoco.kernels import (
+    centring_error_rows,
+    limit_speed_rows,
+    platform_command_rows,
+    velocity_command_rows,
 )
 
 
@@ -92,11 +97,17 @@ def controller_name(cfg: PlatformCfg) -> str:
     return cfg.controller.name or cfg.control
 
 
+def _rows(value, n: int) -> np.ndarray:
+    """``value`` as n floats (one per row; a scalar is every row's)."""
+    return np.broadcast_to(np.asarray(value, dtype=float), (n,))
+
+
 def limit_speed(velocity: np.ndarray, max_speed: np.ndarray) -> np.ndarray:
     """Scale each row of ``velocity`` (n, 2) down to at most ``max_speed`` (n,) in norm."""
-    speed = np.linalg.norm(velocity, axis=1)
-    scale = np.minimum(1.0, max_speed / np.maximum(speed, 1e-12))
-    return velocity * scale[:, None]
+    velocity = np.asarray(velocity, dtype=float)
+    out = np.empty(velocity.shape)
+    limit_speed_rows(velocity, _rows(max_speed, len(velocity)), out)
+    return out
 
 
 def centring_error(
@@ -106,7 +117,8 @@ def centring_error(
     yaw_reference: np.ndarray,
 ) -> np.ndarray:
     """How far the platform is from the pose that centres the device, (n, 3): the
-    world-frame offset R(ψ̂)(x̂H − c) in x and y [m], −wrap(ψ̂ − ψ0) for the heading [rad].
+    world-frame offset R(ψ̂)(x̂H − c) in x and y [m], −wrap(ψ̂ − ψ0) for the heading [rad]
+    (the heading error the short way round: odometry may report the heading wrapped).
 
     Args:
       arm_position: x̂H, end-effector in the device frame (encoders), (n, 3) [m].
@@ -114,9 +126,12 @@ def centring_error(
       yaw_estimate: ψ̂, (n,) [rad].
       yaw_reference: ψ0, (n,) [rad].
     """
-    offset_world = rotate_z(arm_position - workspace_centre, yaw_estimate)
-    # The heading error the short way round: odometry may report the heading wrapped.
-    return np.column_stack([offset_world[:, :2], -wrap_angle(yaw_estimate - yaw_reference)])
+    arm = np.asarray(arm_position, dtype=float)
+    yaw, n = _rows(yaw_estimate, len(arm)), len(arm)
+    out = np.empty((n, 3))
+    centre = np.asarray(workspace_centre, dtype=float)
+    centring_error_rows(arm, centre, np.cos(yaw), np.sin(yaw), yaw, _rows(yaw_reference, n), out)
+    return out
 
 
 def velocity_command(
@@ -135,9 +150,14 @@ def velocity_command(
       max_speed: VM, (n,) [m/s].
       max_yaw_rate: (n,) [rad/s].
     """
-    velocity = limit_speed(tracking_gain[:, None] * error[:, :2], max_speed)
-    yaw_rate = np.clip(yaw_gain * error[:, 2], -max_yaw_rate, max_yaw_rate)
-    return np.column_stack([velocity, yaw_rate])
+    error = np.asarray(error, dtype=float)
+    n = len(error)
+    out = np.empty((n, 3))
+    velocity_command_rows(
+        error, _rows(tracking_gain, n), _rows(yaw_gain, n), _rows(max_speed, n),
+        _rows(max_yaw_rate, n), out,
+    )  # fmt: skip
+    return out
 
 
 def platform_command(
@@ -149,9 +169,10 @@ def platform_command(
     yaw_gain: np.ndarray,
     max_speed: np.ndarray,
     max_yaw_rate: np.ndarray,
+    out: np.ndarray | None = None,
 ) -> np.ndarray:
     """Velocity command (vx, vy, ψ̇) in the world frame, (n, 3): :func:`velocity_command`
-    of the :func:`centring_error`.
+    of the :func:`centring_error`, in one compiled pass (the same scalar laws).
 
     Args:
       arm_position: x̂H, end-effector in the device frame (encoders), (n, 3) [m].
@@ -162,9 +183,18 @@ def platform_command(
       yaw_gain: kψ, (n,) [1/s].
       max_speed: VM, (n,) [m/s].
       max_yaw_rate: (n,) [rad/s].
+      out: an optional (n, 3) buffer.
     """
-    error = centring_error(arm_position, workspace_centre, yaw_estimate, yaw_reference)
-    return velocity_command(error, tracking_gain, yaw_gain, max_speed, max_yaw_rate)
+    arm = np.asarray(arm_position, dtype=float)
+    n = len(arm)
+    yaw = _rows(yaw_estimate, n)
+    out = np.empty((n, 3)) if out is None else out
+    platform_command_rows(
+        arm, np.asarray(workspace_centre, dtype=float), np.cos(yaw), np.sin(yaw), yaw,
+        _rows(yaw_reference, n), _rows(tracking_gain, n), _rows(yaw_gain, n),
+        _rows(max_speed, n), _rows(max_yaw_rate, n), out,
+    )  # fmt: skip
+    return out
 
 
 def position_servo(

@@ -100,6 +100,76 @@ def equation_2(y: float, odometry: float, gain: float) -> float:
 
 
 @numba.njit(cache=True)
+def minimum(a: float, b: float) -> float:
+    """The smaller of two numbers, NaN if either is (as ``np.minimum``)."""
+    if a != a or b != b:
+        return np.nan
+    return a if a <= b else b
+
+
+@numba.njit(cache=True)
+def speed_limited(vx: float, vy: float, max_speed: float) -> tuple[float, float]:
+    """(vx, vy) scaled down to at most ``max_speed`` in norm (the platform's VM)."""
+    scale = minimum(1.0, max_speed / maximum(np.sqrt(vx * vx + vy * vy), 1e-12))
+    return vx * scale, vy * scale
+
+
+@numba.njit(cache=True)
+def limit_speed_rows(velocity, max_speed, out):
+    """``out`` (n, 2) = each row of ``velocity`` (n, 2) :func:`speed_limited`."""
+    for i in range(velocity.shape[0]):
+        out[i, 0], out[i, 1] = speed_limited(velocity[i, 0], velocity[i, 1], max_speed[i])
+
+
+@numba.njit(cache=True)
+def centring_error_one(arm, centre, cos, sin, yaw, yaw_reference):
+    """The centring error of one trial: R(ψ̂)(x̂H − c) in x and y [m] (``cos``, ``sin``
+    those of ψ̂), −wrap(ψ̂ − ψ0) for the heading [rad]."""
+    x, y = rotate_xy(cos, sin, arm[0] - centre[0], arm[1] - centre[1])
+    return x, y, -wrap(yaw - yaw_reference)
+
+
+@numba.njit(cache=True)
+def centring_error_rows(arm, centre, cos, sin, yaw, yaw_reference, out):
+    """``out`` (n, 3) = each row's :func:`centring_error_one`."""
+    for i in range(arm.shape[0]):
+        out[i, 0], out[i, 1], out[i, 2] = centring_error_one(
+            arm[i], centre, cos[i], sin[i], yaw[i], yaw_reference[i]
+        )
+
+
+@numba.njit(cache=True)
+def velocity_law(ex, ey, eyaw, gain, yaw_gain, max_speed, max_yaw_rate):
+    """The velocity command (vx, vy, ψ̇) of one centring error (ex, ey, eψ):
+    v = sat_VM(k e_xy), ψ̇ = clip(kψ eψ, ±ψ̇max)."""
+    vx, vy = speed_limited(gain * ex, gain * ey, max_speed)
+    return vx, vy, minimum(maximum(yaw_gain * eyaw, -max_yaw_rate), max_yaw_rate)
+
+
+@numba.njit(cache=True)
+def velocity_command_rows(error, gain, yaw_gain, max_speed, max_yaw_rate, out):
+    """``out`` (n, 3) = each row's :func:`velocity_law` of its centring error (n, 3)."""
+    for i in range(error.shape[0]):
+        out[i, 0], out[i, 1], out[i, 2] = velocity_law(
+            error[i, 0], error[i, 1], error[i, 2], gain[i], yaw_gain[i], max_speed[i],
+            max_yaw_rate[i],
+        )  # fmt: skip
+
+
+@numba.njit(cache=True)
+def platform_command_rows(
+    arm, centre, cos, sin, yaw, yaw_reference, gain, yaw_gain, max_speed, max_yaw_rate, out
+):
+    """``out`` (n, 3) = each row's :func:`velocity_law` of its :func:`centring_error_one`,
+    in one pass."""
+    for i in range(arm.shape[0]):
+        ex, ey, eyaw = centring_error_one(arm[i], centre, cos[i], sin[i], yaw[i], yaw_reference[i])
+        out[i, 0], out[i, 1], out[i, 2] = velocity_law(
+            ex, ey, eyaw, gain[i], yaw_gain[i], max_speed[i], max_yaw_rate[i]
+        )
+
+
+@numba.njit(cache=True)
 def rotate_rows(vector, cos, sin, out):
     """``out`` = each row of ``vector`` (n, 3) rotated about z by its (cos, sin)."""
     for i in range(vector.shape[0]):

@@ -633,21 +633,60 @@ class ClosedLoop(TrialColumns):
             **rec,
         )
 
-    def run_floor(self) -> float:
+    def run_floor(self, controls: np.ndarray | None = None) -> float:
         """Wall time [s] of the bare-physics floor: the same batch stepped, tick by tick,
         with the same number of physics steps, and no sensing, estimation or control.
 
-        The controls stay at their initial values: no force, platform servos at rest,
-        the operator's servos holding the hand where it starts (a position servo's
-        "zero control"). The batch is reset afterwards by the next ``run``.
+        Without ``controls`` they stay at their initial values: no force, platform servos
+        at rest, the operator's servos holding the hand where it starts (a position
+        servo's "zero control"): the batch at rest, whose solver has less to do than in
+        motion. With ``controls`` (T, nsim, nu), those of a run (:meth:`run_controls`),
+        each tick's are copied in before its step: the physics of the closed loop's own
+        motion, with nothing else computed. The batch is reset afterwards by the next
+        ``run``.
+
+        Raises:
+          ValueError: ``controls`` are not one row of controls per tick and trial.
         """
+        return self.floor_steps(controls)(0, self.nticks)
+
+    def floor_steps(self, controls: np.ndarray | None = None) -> Callable[[int, int], float]:
+        """The floor of :meth:`run_floor` in parts: from a reset, ``steps(start, stop)``
+        steps ticks ``start`` to ``stop`` (in order, each once) and returns their wall
+        time [s], so that it can be timed between the chunks of another run."""
+        expected = (self.nticks, *self.ctrl.shape)
+        if controls is not None and controls.shape != expected:
+            raise ValueError(f"controls of shape {controls.shape}: expected {expected}")
         self._reset()
         substeps, stage = self.timing.substeps_per_tick, mujoco.mjtStage.mjSTAGE_VEL
-        started = time.perf_counter()
-        with mujoco_warnings_captured():
-            for _ in range(self.nticks):
-                self.batch.step(nstep=substeps, stage=stage)
-        return time.perf_counter() - started
+        step, ctrl = self.batch.step, self.ctrl
+
+        def steps(start: int, stop: int) -> float:
+            started = time.perf_counter()
+            with mujoco_warnings_captured():
+                if controls is None:
+                    for _ in range(start, stop):
+                        step(nstep=substeps, stage=stage)
+                else:
+                    for row in controls[start:stop]:
+                        ctrl[:] = row
+                        step(nstep=substeps, stage=stage)
+            return time.perf_counter() - started
+
+        return steps
+
+    def run_controls(self) -> np.ndarray:
+        """The controls of every tick of a run (metrics and series off), (T, nsim, nu):
+        what each physics step applied, for :meth:`run_floor`. A run whose trials all
+        complete is the same with any tick (the compiled tick is bit-identical to the
+        Python one), so these are the controls of any run of this batch."""
+        tape = _ControlTape(self.batch, self.ctrl, self.nticks)
+        batch, self.batch = self.batch, tape
+        try:
+            self.run(keep=())
+        finally:
+            self.batch = batch
+        return tape.controls
 
     def frame_recorder(self, display_rate_hz: float) -> FrameRecorder:
         ticks = display_ticks(self.nticks, self.timing.haptic_period_s, display_rate_hz)
@@ -686,6 +725,23 @@ class ClosedLoop(TrialColumns):
                 raise EstimatorError(first.cause)
             raise SimulationError(first.message(self.scenarios[first.trial].name))
         self._active_ids = np.flatnonzero(self._active)
+
+
+class _ControlTape:
+    """A batch that keeps the controls of each step it takes (``ClosedLoop.run_controls``);
+    everything else is the batch's own."""
+
+    def __init__(self, batch: mujoco.batch.Batch, ctrl: np.ndarray, nticks: int):
+        self._batch, self._ctrl, self._steps = batch, ctrl, 0
+        self.controls = np.zeros((nticks, *ctrl.shape))
+
+    def step(self, **options) -> None:
+        self.controls[self._steps] = self._ctrl
+        self._steps += 1
+        self._batch.step(**options)
+
+    def __getattr__(self, name: str):
+        return getattr(self._batch, name)
 
 
 def _check_run_options(keep, display_rate_hz: float | None) -> None:

@@ -276,7 +276,8 @@ class StreamingMetrics:
 
     def finish(self) -> list[dict[str, float | bool | str | None]]:
         """The per-trial metrics, as :func:`summarize` gives them."""
-        force_n = self.force_n[: self._ticks].T
+        # Trial-major copies of the time-major series: the analysis runs along each row.
+        force_n = np.ascontiguousarray(self.force_n[: self._ticks].T)
         jump = (
             self._jump_max
             if self._vector_force
@@ -298,8 +299,8 @@ class StreamingMetrics:
             force_n=force_n,
             jump=jump,
             energy_max=self.energy_max if self._observed else np.full(len(self.scenarios), np.nan),
-            depth_true=self.depth_true[: self._ticks].T,
-            holding=self.holding[: self._ticks].T,
+            depth_true=np.ascontiguousarray(self.depth_true[: self._ticks].T),
+            holding=np.ascontiguousarray(self.holding[: self._ticks].T),
             workers=self.workers,
         )
 

@@ -106,3 +106,41 @@ OPERATOR: ComponentKind[Callable[[OperatorContext], Operator]] = ComponentKind(
     base="operators.base.OperatorBase",
 )
 OPERATORS = OPERATOR.registry
+
+
+def script_phase(times_s: np.ndarray, starts_s: np.ndarray) -> np.ndarray:
+    """Each trial's phase at each instant, (n, B): the last phase started by then.
+
+    Args:
+      times_s: instants [s], (B,).
+      starts_s: when each trial's phases start [s], (n, P), the first at 0, increasing.
+    """
+    t = np.asarray(times_s, dtype=float)
+    # Counted one phase at a time: an (n, B) array at a time, not (n, B, P).
+    phase = np.zeros((len(starts_s), len(t)), dtype=np.int64)
+    for starts in starts_s[:, 1:].T:
+        phase += t[None, :] >= starts[:, None]
+    return phase
+
+
+def piecewise_script(
+    times_s: np.ndarray, starts_s: np.ndarray, origins: np.ndarray, velocity: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A script of constant-velocity phases at many instants: each trial's phase p runs
+    from ``starts_s[:, p]`` on, from ``origins[:, p]`` at ``velocity[:, p]``.
+
+    Args:
+      times_s: instants [s], (B,).
+      starts_s: (n, P) [s]; origins: (n, P, 3) [m]; velocity: (n, P, 3) [m/s].
+
+    Returns:
+      reference (n, B, 3) [m], its velocity (n, B, 3) [m/s] and the phase (n, B).
+    """
+    t = np.asarray(times_s, dtype=float)
+    phase = script_phase(t, starts_s)
+    # Each (trial, phase) pair as one flat index: a take of rows, not a two-array index.
+    flat = np.arange(len(starts_s))[:, None] * starts_s.shape[1] + phase
+    speed = np.take(velocity.reshape(-1, 3), flat, axis=0)
+    elapsed = t[None, :] - np.take(starts_s.ravel(), flat)
+    origin = np.take(origins.reshape(-1, 3), flat, axis=0)
+    return origin + speed * elapsed[..., None], speed, phase

@@ -43,7 +43,13 @@ from mhi_mujoco.core.validation import (
     check_fields,
     require_choice,
 )
-from mhi_mujoco.operators.base import DONE, OPERATOR, OperatorBase, OperatorContext
+from mhi_mujoco.operators.base import (
+    DONE,
+    OPERATOR,
+    OperatorBase,
+    OperatorContext,
+    piecewise_script,
+)
 
 Phase = Literal["approach", "press", "hold", "slide", "release", "walk", "tap"]
 PHASES: tuple[str, ...] = ("approach", "press", "hold", "slide", "release", "walk", "tap")
@@ -200,7 +206,6 @@ class ScriptedOperator(OperatorBase):
             }
             for k, phase in enumerate(self.phases[:-1]):
                 self.velocity[i, k], self.duration[i, k] = table[phase]
-        self._rows = np.arange(nsim)
         self._start = np.array(start, dtype=float)
         # Phase k runs from starts[:, k] to starts[:, k + 1], from origins[:, k] on.
         ends = np.cumsum(self.duration, axis=1)  # (nsim, nphase); `done` ends at inf
@@ -221,14 +226,7 @@ class ScriptedOperator(OperatorBase):
           reference (nsim, B, 3) [m], its velocity (nsim, B, 3) [m/s] and the phase
           index (nsim, B).
         """
-        t = np.asarray(times_s, dtype=float)
-        # Phase of each trial at each instant: the last phase started by then.
-        phase = (t[None, :, None] >= self._starts[:, None, 1:]).sum(axis=2)  # (nsim, B)
-        rows = self._rows[:, None]
-        velocity = self.velocity[rows, phase]
-        elapsed = t[None, :] - self._starts[rows, phase]
-        reference = self._origins[rows, phase] + velocity * elapsed[..., None]
-        return reference, velocity, phase
+        return piecewise_script(times_s, self._starts, self._origins, self.velocity)
 
     def update(self, time_s: float) -> tuple[np.ndarray, np.ndarray]:
         """The script at one instant: reference (nsim, 3) [m] and velocity (nsim, 3) [m/s].

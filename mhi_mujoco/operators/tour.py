@@ -34,7 +34,13 @@ import numpy as np
 from mhi_mujoco.core.errors import ScenarioError
 from mhi_mujoco.core.pose import wrap_angle
 from mhi_mujoco.core.validation import Range, check_fields, require_range
-from mhi_mujoco.operators.base import DONE, OperatorBase, OperatorContext
+from mhi_mujoco.operators.base import (
+    DONE,
+    OperatorBase,
+    OperatorContext,
+    piecewise_script,
+    script_phase,
+)
 from mhi_mujoco.rendering.environment import Primitives, outward_normal, primitives_near
 
 if TYPE_CHECKING:
@@ -226,21 +232,11 @@ class TourOperator(OperatorBase):
         self._rows = np.arange(nsim)
         self.end_s = ends[:, -2] if nphase > 1 else np.zeros(nsim)
 
-    def _phase(self, times_s: np.ndarray) -> np.ndarray:
-        t = np.asarray(times_s, dtype=float)
-        return (t[None, :, None] >= self._starts[:, None, 1:]).sum(axis=2)
-
     def references(self, times_s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The script at many instants: reference (nsim, B, 3), velocity (nsim, B, 3),
         phase index (nsim, B)."""
-        t = np.asarray(times_s, dtype=float)
-        phase = self._phase(t)
-        rows = self._rows[:, None]
-        velocity = self.velocity[rows, phase]
-        elapsed = t[None, :] - self._starts[rows, phase]
-        reference = self._origins[rows, phase] + velocity * elapsed[..., None]
-        return reference, velocity, phase
+        return piecewise_script(times_s, self._starts, self._origins, self.velocity)
 
     def headings(self, times_s: np.ndarray) -> np.ndarray:
         """The platform's heading reference at many instants, (nsim, B) [rad]."""
-        return self.heading[self._rows[:, None], self._phase(times_s)]
+        return self.heading[self._rows[:, None], script_phase(times_s, self._starts)]

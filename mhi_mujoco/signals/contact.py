@@ -48,11 +48,22 @@ def steady_contact(contact: np.ndarray, edge_ticks: int) -> np.ndarray:
     """
     if edge_ticks <= 0:
         return contact.copy()
-    w = edge_ticks
-    # Erosion: keep a tick when all 2w + 1 ticks centred on it are in contact.
-    padded = np.pad(contact.astype(np.int64), ((0, 0), (w, w)))
-    csum = np.concatenate([np.zeros((contact.shape[0], 1), np.int64), padded.cumsum(1)], axis=1)
-    return csum[:, 2 * w + 1 :] - csum[:, : -2 * w - 1] == 2 * w + 1
+    # Erosion: keep a tick when all 2w + 1 ticks centred on it are in contact (outside
+    # the trace counts as without): of each stretch [a, b), the ticks [a + w, b − w).
+    trial, start, stop = contact_stretches(contact)
+    first, end = start + edge_ticks, stop - edge_ticks
+    kept = first < end
+    return _marked(contact.shape, trial[kept], first[kept], end[kept])
+
+
+def _marked(shape: tuple[int, ...], rows, first, end) -> np.ndarray:
+    """(n, T) bool, True on the ticks ``first[k]`` to ``end[k]`` (exclusive) of row
+    ``rows[k]``: disjoint spans in row then time order, each starting past the last
+    one's end. A +1 at a span's first tick and a −1 one past its last, summed along the
+    row, mark its ticks."""
+    marks = np.zeros((shape[0], shape[1] + 1), np.int8)
+    marks[rows, first], marks[rows, end] = 1, -1
+    return np.cumsum(marks[:, :-1], axis=1, dtype=np.int8) > 0
 
 
 def contact_breaks(contact: np.ndarray) -> np.ndarray:
@@ -79,12 +90,8 @@ def contact_episodes(contact: np.ndarray, gap_ticks: int) -> np.ndarray:
     trial, start, stop = contact_stretches(contact)
     # The gap after each stretch, up to the next stretch of the same trial.
     short = (trial[1:] == trial[:-1]) & (start[1:] - stop[:-1] < gap_ticks)
-    rows, first, end = trial[1:][short], stop[:-1][short], start[1:][short]
-    # Gaps are disjoint, and each starts past the last one's end: +1 at a gap's first
-    # tick, −1 one past its last, summed along the row, marks each gap's ticks.
-    marks = np.zeros((contact.shape[0], contact.shape[1] + 1), np.int8)
-    marks[rows, first], marks[rows, end] = 1, -1
-    return contact | (np.cumsum(marks[:, :-1], axis=1, dtype=np.int8) > 0)
+    gaps = _marked(contact.shape, trial[1:][short], stop[:-1][short], start[1:][short])
+    return contact | gaps
 
 
 def contact_stretches(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -4,13 +4,22 @@ For the ``wall_slide`` model it measures, in one run on the user's machine:
 
 - per case (nsim × nthread × duration), in a fresh process of its own so that each peak
   memory is its own: the first call's cost of the compiled kernels (``warmup_s``: loading
-  them from their cache, or compiling them after an install), then the bare-physics
-  floor (the same batch stepped tick by tick with the same number of physics steps and
-  frozen controls, ``ClosedLoop.run_floor``), the full closed loop (sensing, estimator,
-  controllers, operator, and the reduction to metrics) on the tick it takes (``tick``:
-  the compiled one, :mod:`mhi_mujoco.loop.compiled`, or the Python one and why), their
-  ratio, the same batch on the Python tick, the reference (``python_ratio``), and the
-  process's peak resident memory;
+  them from their cache, or compiling them after an install), then the full closed loop
+  (sensing, estimator, controllers, operator, and the reduction to metrics) on the tick
+  it takes (``tick``: the compiled one, :mod:`mhi_mujoco.loop.compiled`, or the Python
+  one and why) against the bare-physics floor, and their ratio. The floor is the
+  physics of the closed loop's own motion: a twin batch of the same trials stepped
+  tick by tick through the controls the loop applied (recorded by an untimed run
+  first, ``ClosedLoop.run_controls``), with nothing else computed
+  (``ClosedLoop.run_floor``). The two take turns of :data:`TURN_TICKS` ticks, so that
+  both are timed in the same stretch of a shared machine's load: timed one after the
+  other, a single pair differed by up to 1.3× either way on a busy 2-core machine,
+  while their ratio in turns held within ±1 %. Also: the floor at rest
+  (``frozen_floor_s``, frozen controls: the hand held where it starts, the platform
+  still; its solver has less to do than in motion, and it is timed alone), the same
+  batch on the Python tick, the reference, in turns with the floor again
+  (``python_ratio``), and the process's peak
+  resident memory (less the bench's own record of the controls);
 - a single trial's real-time factor with and without the Rerun recording.
 
 With ``repeat`` N, every case runs N times (each in a fresh process) and the report
@@ -40,6 +49,11 @@ from mhi_mujoco.core.versions import versions
 from mhi_mujoco.outputs.progress import overall
 
 BENCH_SCENARIO = "wall_slide"
+
+# The closed loop and its floor take turns of this many ticks (see ``_in_turns``): short
+# against the bursts of other work on a shared machine, long against the caches each
+# turn leaves to the other.
+TURN_TICKS = 50
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
@@ -71,7 +85,7 @@ def _peak_rss_mb() -> float:
 
 
 def run_case(scenario_name: str, nsim: int, nthread: int, duration_s: float) -> dict[str, Any]:
-    """One case, in this process: floor and closed loop on the same batch."""
+    """One case, in this process: the closed loop against its floor, timed in turns."""
     from mhi_mujoco.loop.engine import build_loop
     from mhi_mujoco.loop.scenario import load_scenario
 
@@ -88,15 +102,14 @@ def run_case(scenario_name: str, nsim: int, nthread: int, duration_s: float) -> 
     base = load_scenario(scenario_name, [f"duration_s={duration_s}"])
     scenarios = [dataclasses.replace(base, seed=i) for i in range(nsim)]
     loop = build_loop(scenarios, nthread=nthread, tick="auto")  # whatever the environment
-    floor_s = loop.run_floor()
-    started = time.perf_counter()
-    loop.run(keep=(), metrics=True)  # the metrics are reduced while the batch runs
-    closed_s = time.perf_counter() - started
+    controls = loop.run_controls()  # untimed: what the floor replays
+    peak_rss_mb = _peak_rss_mb() - controls.nbytes / 2**20  # the loop's, less the tape
+    twin = build_loop(scenarios, nthread=nthread, tick="python")  # the floor's own batch
+    closed_s, floor_s = _in_turns(loop, twin, controls)
     tick = loop.tick_used  # the compiled tick, or the Python one and why
+    frozen_floor_s = twin.run_floor()
     loop.tick_mode = "python"  # the reference, on the same batch against the same floor
-    started = time.perf_counter()
-    loop.run(keep=(), metrics=True)
-    python_s = time.perf_counter() - started
+    python_s, python_floor_s = _in_turns(loop, twin, controls)
     return {
         "nsim": nsim,
         "nthread": nthread or os.cpu_count(),
@@ -104,12 +117,33 @@ def run_case(scenario_name: str, nsim: int, nthread: int, duration_s: float) -> 
         "floor_s": floor_s,
         "closed_loop_s": closed_s,
         "ratio": closed_s / floor_s,
-        "peak_rss_mb": _peak_rss_mb(),
+        "frozen_floor_s": frozen_floor_s,
+        "frozen_ratio": closed_s / frozen_floor_s,
+        "turn_ticks": TURN_TICKS,
+        "peak_rss_mb": peak_rss_mb,
         "warmup_s": warmup_s,
         "tick": tick,
         "python_closed_loop_s": python_s,
-        "python_ratio": python_s / floor_s,
+        "python_ratio": python_s / python_floor_s,
     }
+
+
+def _in_turns(loop: Any, twin: Any, controls: Any) -> tuple[float, float]:
+    """The closed loop's wall time [s] (its reset and its metrics' reduction included)
+    and its floor's: ``twin``, a batch of the same trials, replays ``controls`` (the
+    loop's own) for the :data:`TURN_TICKS` ticks of each chunk the loop has just run, so
+    both are timed in the same stretch of the machine's load."""
+    floor_steps = twin.floor_steps(controls)
+    floor, aside = [], []
+
+    def turn(start: int, chunk: Any) -> None:
+        began = time.perf_counter()
+        floor.append(floor_steps(start, start + len(chunk.time_s)))
+        aside.append(time.perf_counter() - began)
+
+    started = time.perf_counter()
+    loop.run(keep=(), metrics=True, chunk_ticks=TURN_TICKS, on_chunk=turn)
+    return time.perf_counter() - started - sum(aside), sum(floor)
 
 
 def _case_in_child(scenario: str, nsim: int, nthread: int, duration_s: float) -> dict[str, Any]:
@@ -135,6 +169,7 @@ def repeated_case(scenario: str, nsim: int, nthread: int, duration_s: float, rep
     spread (``ratio_min``, ``ratio_max``) and the largest peak memory."""
     runs = [_case_in_child(scenario, nsim, nthread, duration_s) for _ in range(repeat)]
     ratios = [r["ratio"] for r in runs]
+    frozen = [r["frozen_ratio"] for r in runs]
     return {
         "nsim": nsim,
         "nthread": runs[0]["nthread"],
@@ -145,6 +180,11 @@ def repeated_case(scenario: str, nsim: int, nthread: int, duration_s: float, rep
         "ratio_min": min(ratios),
         "ratio_max": max(ratios),
         "ratios": ratios,
+        "frozen_floor_s": statistics.median(r["frozen_floor_s"] for r in runs),
+        "frozen_ratio": statistics.median(frozen),
+        "frozen_ratio_min": min(frozen),
+        "frozen_ratio_max": max(frozen),
+        "turn_ticks": runs[0]["turn_ticks"],
         "repeat": repeat,
         "peak_rss_mb": max(r["peak_rss_mb"] for r in runs),
         "warmup_s": statistics.median(r["warmup_s"] for r in runs),
@@ -252,17 +292,23 @@ def format_bench(report: dict[str, Any]) -> str:
     median = " (medians)" if repeat > 1 else ""
     lines = [
         f"{'nsim':>6} {'nthread':>8} {'sim [s]':>8} {'floor [s]':>10} "
-        f"{'closed loop [s]':>16} {'ratio':>7} {'spread':>12} {'Python tick':>12} "
-        f"{'peak RSS [MB]':>14}{median}"
+        f"{'closed loop [s]':>16} {'ratio':>7} {'spread':>12} {'at rest':>8} "
+        f"{'Python tick':>12} {'peak RSS [MB]':>14}{median}"
     ]
+    nan = float("nan")
     for c in report["cases"]:
         spread = f"{c['ratio_min']:.2f}-{c['ratio_max']:.2f}" if repeat > 1 else ""
         lines.append(
             f"{c['nsim']:>6} {c['nthread']:>8} {c['duration_s']:>8g} "
             f"{c['floor_s']:>10.3f} {c['closed_loop_s']:>16.3f} {c['ratio']:>7.2f} "
-            f"{spread:>12} {c.get('python_ratio', float('nan')):>12.2f} "
-            f"{c['peak_rss_mb']:>14.0f}"
+            f"{spread:>12} {c.get('frozen_ratio', nan):>8.2f} "
+            f"{c.get('python_ratio', nan):>12.2f} {c['peak_rss_mb']:>14.0f}"
         )
+    lines.append(
+        "floor: the physics of the loop's own motion (its controls replayed), timed in "
+        f"turns of {TURN_TICKS} ticks with the closed loop; 'at rest': the closed loop "
+        "against the batch stepped with frozen controls, timed alone"
+    )
     ticks = sorted({c["tick"] for c in report["cases"] if "tick" in c})
     if ticks:
         lines.append(
