@@ -675,15 +675,16 @@ class ClosedLoop(TrialColumns):
 
         return steps
 
-    def run_controls(self) -> np.ndarray:
-        """The controls of every tick of a run (metrics and series off), (T, nsim, nu):
-        what each physics step applied, for :meth:`run_floor`. A run whose trials all
-        complete is the same with any tick (the compiled tick is bit-identical to the
-        Python one), so these are the controls of any run of this batch."""
+    def run_controls(self, metrics: bool = False) -> np.ndarray:
+        """The controls of every tick of a run (no series; the metrics reduced only with
+        ``metrics``), (T, nsim, nu): what each physics step applied, for
+        :meth:`run_floor`. A run whose trials all complete is the same with any tick (the
+        compiled tick is bit-identical to the Python one), so these are the controls of
+        any run of this batch."""
         tape = _ControlTape(self.batch, self.ctrl, self.nticks)
         batch, self.batch = self.batch, tape
         try:
-            self.run(keep=())
+            self.run(keep=(), metrics=metrics)
         finally:
             self.batch = batch
         return tape.controls

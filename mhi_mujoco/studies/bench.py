@@ -12,14 +12,14 @@ For the ``wall_slide`` model it measures, in one run on the user's machine:
   tick by tick through the controls the loop applied (recorded by an untimed run
   first, ``ClosedLoop.run_controls``), with nothing else computed
   (``ClosedLoop.run_floor``). The two take turns of :data:`TURN_TICKS` ticks, so that
-  both are timed in the same stretch of a shared machine's load: timed one after the
-  other, a single pair differed by up to 1.3× either way on a busy 2-core machine,
-  while their ratio in turns held within ±1 %. Also: the floor at rest
+  both are timed in the same stretch of a shared machine's load (on a busy 2-core
+  machine, 256 trials on 2 threads: 0.79 to 1.20 over 4 pairs timed one after the
+  other, 1.08 to 1.10 over 3 runs in turns). Also: the floor at rest
   (``frozen_floor_s``, frozen controls: the hand held where it starts, the platform
   still; its solver has less to do than in motion, and it is timed alone), the same
   batch on the Python tick, the reference, in turns with the floor again
-  (``python_ratio``), and the process's peak
-  resident memory (less the bench's own record of the controls);
+  (``python_ratio``), and the process's peak resident memory after the untimed run
+  (less the bench's own record of the controls; the twin batch comes after);
 - a single trial's real-time factor with and without the Rerun recording.
 
 With ``repeat`` N, every case runs N times (each in a fresh process) and the report
@@ -102,8 +102,10 @@ def run_case(scenario_name: str, nsim: int, nthread: int, duration_s: float) -> 
     base = load_scenario(scenario_name, [f"duration_s={duration_s}"])
     scenarios = [dataclasses.replace(base, seed=i) for i in range(nsim)]
     loop = build_loop(scenarios, nthread=nthread, tick="auto")  # whatever the environment
-    controls = loop.run_controls()  # untimed: what the floor replays
-    peak_rss_mb = _peak_rss_mb() - controls.nbytes / 2**20  # the loop's, less the tape
+    # Untimed: a run as the timed ones (its memory is the case's), and what the floor
+    # replays (the tape, left out of the memory).
+    controls = loop.run_controls(metrics=True)
+    peak_rss_mb = _peak_rss_mb() - controls.nbytes / 2**20
     twin = build_loop(scenarios, nthread=nthread, tick="python")  # the floor's own batch
     closed_s, floor_s = _in_turns(loop, twin, controls)
     tick = loop.tick_used  # the compiled tick, or the Python one and why
