@@ -18,6 +18,21 @@ def test_steady_contact_drops_the_edges():
     np.testing.assert_array_equal(steady_contact(contact, 2)[0], [0, 0, 0, 1, 1, 0, 0, 0])
 
 
+def test_steady_contact_is_the_erosion_of_contact_by_its_edge():
+    # By definition: a tick is steady when all 2w + 1 ticks centred on it are in contact,
+    # outside the trace counting as without (the trace's ends are edges).
+    rng = np.random.default_rng(3)
+    for _ in range(200):
+        n, length = int(rng.integers(1, 5)), int(rng.integers(1, 120))
+        contact = rng.random((n, length)) < rng.random()
+        if rng.random() < 0.5:  # long stretches as well as flicker
+            contact = np.repeat(contact[:, ::9], 9, axis=1)[:, :length]
+        for w in (1, 2, 7, 40):
+            padded = np.pad(contact, ((0, 0), (w, w)))
+            windows = np.lib.stride_tricks.sliding_window_view(padded, 2 * w + 1, axis=1)
+            np.testing.assert_array_equal(steady_contact(contact, w), windows.all(axis=2))
+
+
 def test_vibration_keeps_in_band_and_removes_out_of_band():
     # A 2 Hz swell of the force is the operator's, not vibration; a 100 Hz ripple is.
     t = np.arange(2000) * PERIOD

@@ -104,3 +104,36 @@ def test_position_servo_error_saturates_at_vm_over_omega():
 def test_bad_platform_control_is_refused(field, value):
     with pytest.raises(ScenarioError, match=f"platform.{field}"):
         PlatformCfg(**{field: value})
+
+
+def test_the_compiled_velocity_law_is_the_numpy_formula_to_the_bit():
+    # The law in numpy (rotation, wrap, norm, limit, clip) against the compiled pass that
+    # the controllers and these functions use, NaN rows included.
+    rng = np.random.default_rng(5)
+    for _ in range(50):
+        n = int(rng.integers(1, 40))
+        arm, centre = rng.normal(0.0, 0.2, (n, 3)), np.array([0.13, 0.0, -0.13])
+        yaw, reference = rng.normal(0.0, 5.0, n), rng.normal(0.0, 5.0, n)
+        gains = [rng.uniform(0.0, 50.0, n), rng.uniform(0.0, 5.0, n)]
+        limits = [rng.uniform(0.01, 1.0, n), rng.uniform(0.1, 2.0, n)]
+        arm[0] = np.nan if rng.random() < 0.2 else arm[0]
+        offset = arm - centre
+        x = np.cos(yaw) * offset[:, 0] - np.sin(yaw) * offset[:, 1]
+        y = np.sin(yaw) * offset[:, 0] + np.cos(yaw) * offset[:, 1]
+        heading = yaw - reference
+        wrapped = np.where(
+            np.abs(heading) < np.pi,
+            heading,
+            heading - 2 * np.pi * np.ceil((heading - np.pi) / (2 * np.pi)),
+        )
+        error = np.column_stack([x, y, -wrapped])
+        planar = gains[0][:, None] * error[:, :2]
+        scale = np.minimum(1.0, limits[0] / np.maximum(np.linalg.norm(planar, axis=1), 1e-12))
+        rate = np.clip(gains[1] * error[:, 2], -limits[1], limits[1])
+        expected = np.column_stack([planar * scale[:, None], rate])
+        np.testing.assert_array_equal(centring_error(arm, centre, yaw, reference), error)
+        np.testing.assert_array_equal(velocity_command(error, *gains, *limits), expected)
+        np.testing.assert_array_equal(
+            platform_command(arm, centre, yaw, reference, *gains, *limits), expected
+        )
+        np.testing.assert_array_equal(limit_speed(planar, limits[0]), planar * scale[:, None])
