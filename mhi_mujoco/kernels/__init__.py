@@ -64,8 +64,8 @@ with _caching_in(cache_dir()):
     from mhi_mujoco.kernels.proxy import *  # noqa: F403
 
 
-# The kernels a flat wall's closed loop calls each tick (those they call compile with
-# them), and those an environment's proxy adds.
+# The kernels a flat wall's closed loop calls each tick and every TM (those they call
+# compile with them), and those an environment's proxy adds.
 LOOP_KERNELS = (
     "compose_rows",
     "rotate_back_rows",
@@ -76,6 +76,7 @@ LOOP_KERNELS = (
     "jump_rows",
     "magnitude_rows",
     "fold_tick",
+    "platform_command_rows",
 )
 ENVIRONMENT_KERNELS = ("proxy_rows", "proxy_force_rows", "environment_distance_rows")
 
