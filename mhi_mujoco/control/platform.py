@@ -169,7 +169,6 @@ def platform_command(
     yaw_gain: np.ndarray,
     max_speed: np.ndarray,
     max_yaw_rate: np.ndarray,
-    out: np.ndarray | None = None,
 ) -> np.ndarray:
     """Velocity command (vx, vy, ψ̇) in the world frame, (n, 3): :func:`velocity_command`
     of the :func:`centring_error`, in one compiled pass (the same scalar laws).
@@ -183,12 +182,11 @@ def platform_command(
       yaw_gain: kψ, (n,) [1/s].
       max_speed: VM, (n,) [m/s].
       max_yaw_rate: (n,) [rad/s].
-      out: an optional (n, 3) buffer.
     """
     arm = np.asarray(arm_position, dtype=float)
     n = len(arm)
     yaw = _rows(yaw_estimate, n)
-    out = np.empty((n, 3)) if out is None else out
+    out = np.empty((n, 3))
     platform_command_rows(
         arm, np.asarray(workspace_centre, dtype=float), np.cos(yaw), np.sin(yaw), yaw,
         _rows(yaw_reference, n), _rows(tracking_gain, n), _rows(yaw_gain, n),

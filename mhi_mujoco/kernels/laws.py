@@ -96,9 +96,6 @@ def equation_2(y: float, odometry: float, gain: float) -> float:
     return equation_2_step(y, odometry - y, gain)
 
 
-# ---- loops over the trial axis -------------------------------------------------------
-
-
 @numba.njit(cache=True)
 def minimum(a: float, b: float) -> float:
     """The smaller of two numbers, NaN if either is (as ``np.minimum``)."""
@@ -115,18 +112,29 @@ def speed_limited(vx: float, vy: float, max_speed: float) -> tuple[float, float]
 
 
 @numba.njit(cache=True)
-def limit_speed_rows(velocity, max_speed, out):
-    """``out`` (n, 2) = each row of ``velocity`` (n, 2) :func:`speed_limited`."""
-    for i in range(velocity.shape[0]):
-        out[i, 0], out[i, 1] = speed_limited(velocity[i, 0], velocity[i, 1], max_speed[i])
-
-
-@numba.njit(cache=True)
 def centring_error_one(arm, centre, cos, sin, yaw, yaw_reference):
     """The centring error of one trial: R(ψ̂)(x̂H − c) in x and y [m] (``cos``, ``sin``
     those of ψ̂), −wrap(ψ̂ − ψ0) for the heading [rad]."""
     x, y = rotate_xy(cos, sin, arm[0] - centre[0], arm[1] - centre[1])
     return x, y, -wrap(yaw - yaw_reference)
+
+
+@numba.njit(cache=True)
+def velocity_law(ex, ey, eyaw, gain, yaw_gain, max_speed, max_yaw_rate):
+    """The velocity command (vx, vy, ψ̇) of one centring error (ex, ey, eψ):
+    v = sat_VM(k e_xy), ψ̇ = clip(kψ eψ, ±ψ̇max)."""
+    vx, vy = speed_limited(gain * ex, gain * ey, max_speed)
+    return vx, vy, minimum(maximum(yaw_gain * eyaw, -max_yaw_rate), max_yaw_rate)
+
+
+# ---- loops over the trial axis -------------------------------------------------------
+
+
+@numba.njit(cache=True)
+def limit_speed_rows(velocity, max_speed, out):
+    """``out`` (n, 2) = each row of ``velocity`` (n, 2) :func:`speed_limited`."""
+    for i in range(velocity.shape[0]):
+        out[i, 0], out[i, 1] = speed_limited(velocity[i, 0], velocity[i, 1], max_speed[i])
 
 
 @numba.njit(cache=True)
@@ -136,14 +144,6 @@ def centring_error_rows(arm, centre, cos, sin, yaw, yaw_reference, out):
         out[i, 0], out[i, 1], out[i, 2] = centring_error_one(
             arm[i], centre, cos[i], sin[i], yaw[i], yaw_reference[i]
         )
-
-
-@numba.njit(cache=True)
-def velocity_law(ex, ey, eyaw, gain, yaw_gain, max_speed, max_yaw_rate):
-    """The velocity command (vx, vy, ψ̇) of one centring error (ex, ey, eψ):
-    v = sat_VM(k e_xy), ψ̇ = clip(kψ eψ, ±ψ̇max)."""
-    vx, vy = speed_limited(gain * ex, gain * ey, max_speed)
-    return vx, vy, minimum(maximum(yaw_gain * eyaw, -max_yaw_rate), max_yaw_rate)
 
 
 @numba.njit(cache=True)
